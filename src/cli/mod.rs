@@ -1,0 +1,15 @@
+//! The command-line surface of `danced` (see the README): one module per subcommand, each with its
+//! validated `Args` and a `run` that returns an error for `main` to print as one line.
+
+pub mod analyze;
+pub mod beats;
+pub mod export;
+pub mod main_job;
+pub mod plan;
+pub mod scan;
+pub mod serve;
+
+/// An error for a part of the command line that a later issue builds.
+pub(crate) fn not_yet(what: &str) -> anyhow::Error {
+    anyhow::anyhow!("`{what}` is not built yet")
+}

@@ -1,0 +1,1 @@
+//! The operators' control socket: JSON lines over a Unix socket (owner: issue 8).

@@ -1,0 +1,1 @@
+//! Data-suite tests for `danced::mocap`.
