@@ -1,1 +1,897 @@
-//! The real-time tick loop: clock → pose → buses, ramps, stop, e-stop, statistics (owner: issue 7).
+//! The real-time tick loop: the music clock drives the servos.
+//!
+//! Each tick: wait for the tick's deadline on the [`MusicClock`], read the music position `t`,
+//! take the pose at `t + latency` (the robot's servo lag and audio latency), and send one sync
+//! write per bus; every `read_every` ticks, sync-read present positions for the tracking error
+//! and to catch silent servos. Before the music: a ramp from the present pose to the first pose
+//! (at least a second, longer if the joints' speed limits need it). After it, or on a stop: a
+//! ramp to rest, then torque off if configured. An e-stop holds or cuts torque at the next tick.
+//! A recoverable bus error leaves that servo out of the next write and is counted; a run of
+//! them, or an unrecoverable error, stops the run holding where it is.
+//!
+//! The scheduler is generic over its clock and its buses and reads time only through the clock.
+//! Nothing in the loop allocates: every buffer is sized before the first tick.
+
+mod handle;
+mod stats;
+
+pub use handle::{Phase, SchedulerHandle, Status};
+pub use stats::{JointTracking, Stats};
+
+use crate::bus::{BusError, ServoBus};
+use crate::clock::MusicClock;
+use crate::robot::Robot;
+use handle::{CMD_ESTOP, CMD_STOP};
+use serde::Serialize;
+use stats::Histogram;
+use std::sync::atomic::Ordering;
+use thiserror::Error;
+
+/// Why a scheduler cannot be built.
+#[derive(Debug, Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum SchedError {
+    #[error("trajectory: {frames} frames of {joints} joints need {want} angles, got {got}")]
+    FrameSize {
+        frames: usize,
+        joints: usize,
+        want: usize,
+        got: usize,
+    },
+    #[error("trajectory: no frames")]
+    NoFrames,
+    #[error("trajectory: angle {index} (frame {frame}, joint {joint}) is {value}, expected a finite number")]
+    NotFinite {
+        index: usize,
+        frame: usize,
+        joint: usize,
+        value: f64,
+    },
+    #[error("the trajectory has {got} joints, the robot `{robot}` has {want}")]
+    JointCount {
+        robot: String,
+        want: usize,
+        got: usize,
+    },
+    #[error("robot `{robot}` has {want} buses, {got} were given")]
+    BusCount {
+        robot: String,
+        want: usize,
+        got: usize,
+    },
+    #[error("robot `{robot}`: joint `{joint}` names bus {bus}, which does not exist")]
+    NoSuchBus {
+        robot: String,
+        joint: String,
+        bus: usize,
+    },
+    #[error("{field} is {value}, expected {expected}")]
+    BadSetting {
+        field: &'static str,
+        value: f64,
+        expected: &'static str,
+    },
+}
+
+/// A precomputed dance: joint angles in radians at every tick, already within the joints' limits.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Frames {
+    tick_hz: f64,
+    joints: usize,
+    angles: Vec<f64>,
+}
+
+impl Frames {
+    /// Frames sampled at `tick_hz`, frame `k` at song time `k / tick_hz`; `angles` holds the
+    /// frames one after the other, `joints` angles each (the robot's joint order).
+    pub fn new(tick_hz: f64, joints: usize, angles: Vec<f64>) -> Result<Frames, SchedError> {
+        if !(tick_hz.is_finite() && tick_hz > 0.0) {
+            return Err(SchedError::BadSetting {
+                field: "tick_hz",
+                value: tick_hz,
+                expected: "a positive rate",
+            });
+        }
+        if joints == 0 || angles.is_empty() {
+            return Err(SchedError::NoFrames);
+        }
+        if angles.len() % joints != 0 {
+            let frames = angles.len() / joints + 1;
+            return Err(SchedError::FrameSize {
+                frames,
+                joints,
+                want: frames * joints,
+                got: angles.len(),
+            });
+        }
+        if let Some((i, &v)) = angles.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(SchedError::NotFinite {
+                index: i,
+                frame: i / joints,
+                joint: i % joints,
+                value: v,
+            });
+        }
+        Ok(Frames {
+            tick_hz,
+            joints,
+            angles,
+        })
+    }
+
+    pub fn tick_hz(&self) -> f64 {
+        self.tick_hz
+    }
+    pub fn joints(&self) -> usize {
+        self.joints
+    }
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.angles.len() / self.joints
+    }
+    pub fn is_empty(&self) -> bool {
+        self.angles.is_empty()
+    }
+    /// Song time of the last frame, seconds.
+    pub fn duration_s(&self) -> f64 {
+        (self.len() - 1) as f64 / self.tick_hz
+    }
+    /// Frame `k`.
+    pub fn frame(&self, k: usize) -> &[f64] {
+        &self.angles[k * self.joints..(k + 1) * self.joints]
+    }
+    /// All angles, frame after frame.
+    pub fn angles(&self) -> &[f64] {
+        &self.angles
+    }
+    /// The pose at song time `t`: exact at frame times, linear between them, clamped to the ends.
+    pub fn pose_at(&self, t: f64, out: &mut [f64]) {
+        let x = (t * self.tick_hz).clamp(0.0, (self.len() - 1) as f64);
+        let i = (x.floor() as usize).min(self.len() - 1);
+        let a = x - i as f64;
+        let j = (i + 1).min(self.len() - 1);
+        let (p, q) = (self.frame(i), self.frame(j));
+        for (o, (&u, &v)) in out.iter_mut().zip(p.iter().zip(q)) {
+            *o = if a == 0.0 { u } else { u + (v - u) * a };
+        }
+    }
+}
+
+/// What an e-stop does.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "kebab-case")]
+pub enum EStopAction {
+    /// Send nothing more: every servo holds its last goal, torque on.
+    Hold,
+    /// Torque off on every bus.
+    TorqueOff,
+}
+
+/// How a run behaves (the rate and latency come from the robot).
+#[derive(Clone, Debug, PartialEq)]
+pub struct Config {
+    /// Least ramp from the present pose to the first pose, seconds (never under 1 s).
+    pub ramp_in_s: f64,
+    /// Least ramp to rest at the end or on a stop, seconds.
+    pub ramp_out_s: f64,
+    /// Read present positions every this many ticks (1 in lockstep: write, then read, each tick).
+    pub read_every: u32,
+    /// Torque off once at rest.
+    pub torque_off_at_end: bool,
+    pub estop: EStopAction,
+    /// Consecutive failed ticks of one servo that stop the run.
+    pub max_fault_run: u32,
+    /// A goal may move a joint at most this many times its speed limit over the elapsed time
+    /// (a guard against clock jumps; the trajectory itself is within the limits).
+    pub speed_guard: f64,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            ramp_in_s: 1.5,
+            ramp_out_s: 1.5,
+            read_every: 10,
+            torque_off_at_end: false,
+            estop: EStopAction::Hold,
+            max_fault_run: 5,
+            speed_guard: 1.5,
+        }
+    }
+}
+
+/// How a run ended.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+#[serde(tag = "outcome", rename_all = "kebab-case")]
+#[non_exhaustive]
+pub enum Outcome {
+    /// The song ended; the robot ramped to rest.
+    Finished,
+    /// Stopped on request (handle or signal); the robot ramped to rest.
+    Stopped,
+    /// E-stopped: held, or torque off.
+    EStopped { action: EStopAction },
+    /// A fault stopped the run, holding.
+    Faulted {
+        /// The joint whose servo failed, if one did (else the bus as a whole).
+        joint: Option<String>,
+        bus: usize,
+        #[serde(serialize_with = "ser_display")]
+        error: BusError,
+    },
+}
+
+fn ser_display<S: serde::Serializer>(e: &BusError, s: S) -> Result<S::Ok, S::Error> {
+    s.collect_str(e)
+}
+
+/// The end of a run.
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct Report {
+    #[serde(flatten)]
+    pub outcome: Outcome,
+    /// The ramp-in actually used, seconds.
+    pub ramp_in_s: f64,
+    pub stats: Stats,
+}
+
+#[derive(Clone, Copy, Debug, PartialEq)]
+enum Mode {
+    RampIn,
+    Dance,
+    /// Ramp from `from` (a pose buffer) to rest, starting at pose time `start` for `dur` s.
+    RampOut {
+        start: f64,
+        dur: f64,
+    },
+}
+
+/// The tick loop over clock `C` and buses `B`.
+pub struct Scheduler<C: MusicClock, B: ServoBus> {
+    robot: Robot,
+    frames: Frames,
+    buses: Vec<B>,
+    clock: C,
+    cfg: Config,
+    handle: SchedulerHandle,
+    // Joints of each bus and their ids, in robot order.
+    bus_joints: Vec<Vec<usize>>,
+    bus_ids: Vec<Vec<u8>>,
+    // Buffers, sized once.
+    goals: Vec<(u8, i32)>,
+    reads: Vec<Result<i32, BusError>>,
+    pose: Vec<f64>,
+    last_goal: Vec<f64>,
+    ramp_from: Vec<f64>,
+    first: Vec<f64>,
+    rest: Vec<f64>,
+    skip: Vec<bool>,
+    fault_run: Vec<u32>,
+    track_sum2: Vec<f64>,
+    track_max: Vec<f64>,
+    track_n: Vec<u64>,
+    hist: Histogram,
+    stats: Stats,
+}
+
+impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
+    /// A scheduler for `robot` (joint `j` of the robot is column `j` of `frames`), one bus per
+    /// entry of `robot.buses`, in that order.
+    pub fn new(
+        robot: &Robot,
+        frames: Frames,
+        buses: Vec<B>,
+        clock: C,
+        cfg: Config,
+    ) -> Result<Self, SchedError> {
+        let n = robot.joints.len();
+        if frames.joints() != n {
+            return Err(SchedError::JointCount {
+                robot: robot.name.clone(),
+                want: n,
+                got: frames.joints(),
+            });
+        }
+        if buses.len() != robot.buses.len() {
+            return Err(SchedError::BusCount {
+                robot: robot.name.clone(),
+                want: robot.buses.len(),
+                got: buses.len(),
+            });
+        }
+        if !(robot.tick_hz.is_finite() && robot.tick_hz > 0.0 && robot.tick_hz <= 10_000.0) {
+            return Err(SchedError::BadSetting {
+                field: "tick_hz",
+                value: robot.tick_hz,
+                expected: "a rate in (0, 10000] Hz",
+            });
+        }
+        if !(robot.latency_s.is_finite() && robot.latency_s.abs() < 1.0) {
+            return Err(SchedError::BadSetting {
+                field: "latency_s",
+                value: robot.latency_s,
+                expected: "under a second either way",
+            });
+        }
+        for (field, v) in [
+            ("ramp_in_s", cfg.ramp_in_s),
+            ("ramp_out_s", cfg.ramp_out_s),
+            ("speed_guard", cfg.speed_guard),
+        ] {
+            if !(v.is_finite() && v >= 0.0 && v < 600.0) {
+                return Err(SchedError::BadSetting {
+                    field,
+                    value: v,
+                    expected: "a number of seconds in [0, 600)",
+                });
+            }
+        }
+        if cfg.read_every == 0 {
+            return Err(SchedError::BadSetting {
+                field: "read_every",
+                value: 0.0,
+                expected: "at least 1 tick",
+            });
+        }
+        let mut bus_joints = vec![Vec::new(); buses.len()];
+        let mut bus_ids = vec![Vec::new(); buses.len()];
+        for (j, joint) in robot.joints.iter().enumerate() {
+            if joint.bus >= buses.len() {
+                return Err(SchedError::NoSuchBus {
+                    robot: robot.name.clone(),
+                    joint: joint.name.clone(),
+                    bus: joint.bus,
+                });
+            }
+            bus_joints[joint.bus].push(j);
+            bus_ids[joint.bus].push(joint.id);
+        }
+        let widest = bus_ids.iter().map(Vec::len).max().unwrap_or(0);
+        let handle = SchedulerHandle::new();
+        handle
+            .shared
+            .duration_s
+            .store(frames.duration_s().to_bits(), Ordering::Relaxed);
+        let rest = robot
+            .joints
+            .iter()
+            .map(|j| j.rest_rad.clamp(j.min_rad, j.max_rad))
+            .collect();
+        Ok(Scheduler {
+            frames,
+            buses,
+            clock,
+            cfg,
+            handle,
+            bus_joints,
+            bus_ids,
+            goals: Vec::with_capacity(widest),
+            reads: (0..widest).map(|_| Ok(0)).collect(),
+            pose: vec![0.0; n],
+            last_goal: vec![0.0; n],
+            ramp_from: vec![0.0; n],
+            first: vec![0.0; n],
+            rest,
+            skip: vec![false; n],
+            fault_run: vec![0; n],
+            track_sum2: vec![0.0; n],
+            track_max: vec![0.0; n],
+            track_n: vec![0; n],
+            hist: Histogram::new(),
+            stats: Stats::default(),
+            robot: robot.clone(),
+        })
+    }
+
+    /// The handle that stops, e-stops and watches this scheduler (from any thread).
+    pub fn handle(&self) -> SchedulerHandle {
+        self.handle.clone()
+    }
+
+    /// The clock and the buses back.
+    pub fn into_parts(self) -> (C, Vec<B>) {
+        (self.clock, self.buses)
+    }
+
+    pub fn buses(&self) -> &[B] {
+        &self.buses
+    }
+    pub fn buses_mut(&mut self) -> &mut [B] {
+        &mut self.buses
+    }
+    pub fn clock_mut(&mut self) -> &mut C {
+        &mut self.clock
+    }
+
+    /// Runs the dance to its end (or stop, e-stop, fault) on this thread.
+    pub fn run(&mut self) -> Report {
+        let shared = self.handle.shared.clone();
+        shared.set_phase(Phase::Starting);
+        let hz = self.robot.tick_hz;
+        let dt = 1.0 / hz;
+        let latency = self.robot.latency_s;
+        let n = self.robot.joints.len();
+
+        // The present pose, and torque on.
+        if let Err(outcome) = self.read_present_pose() {
+            return self.finish(outcome, 0.0);
+        }
+        for b in 0..self.buses.len() {
+            if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], true) {
+                self.stats.bus_errors += 1;
+                return self.finish(
+                    Outcome::Faulted {
+                        joint: None,
+                        bus: b,
+                        error: e,
+                    },
+                    0.0,
+                );
+            }
+        }
+
+        // The ramp in: at least a second, and slow enough for every joint's speed limit (a
+        // cosine ramp peaks at π/2 times its mean speed).
+        let mut ramp_in = self.cfg.ramp_in_s.max(1.0);
+        for (j, joint) in self.robot.joints.iter().enumerate() {
+            let target = self.frames.frame(0)[j].clamp(joint.min_rad, joint.max_rad);
+            self.first[j] = target;
+            self.last_goal[j] = self.ramp_from[j];
+            if joint.max_speed_rad_s > 0.0 {
+                ramp_in = ramp_in.max(
+                    std::f64::consts::FRAC_PI_2 * (target - self.ramp_from[j]).abs()
+                        / joint.max_speed_rad_s,
+                );
+            }
+        }
+        let p0 = -ramp_in;
+        let t0 = p0 - latency;
+        let duration = self.frames.duration_s();
+        self.clock.start(t0);
+        shared.set_phase(Phase::RampIn);
+        let mut mode = Mode::RampIn;
+        let mut k: u64 = 0;
+        let mut last_t = t0 - dt;
+        let mut first_tick = true;
+        let outcome = loop {
+            if shared.command.load(Ordering::Acquire) >= CMD_ESTOP {
+                break self.estop();
+            }
+            let deadline = t0 + k as f64 * dt;
+            self.clock.wait_until(deadline);
+            let cmd = shared.command.load(Ordering::Acquire);
+            if cmd >= CMD_ESTOP {
+                break self.estop();
+            }
+            let t = self.clock.now();
+            let lateness = t - deadline;
+            self.hist.record(lateness);
+            if lateness > 0.5 * dt {
+                self.stats.late_ticks += 1;
+                shared
+                    .late_ticks
+                    .store(self.stats.late_ticks, Ordering::Relaxed);
+            }
+            if first_tick {
+                self.stats.first_s = t;
+                first_tick = false;
+            }
+            let p = t + latency;
+
+            // A stop ramps to rest from wherever the robot is now.
+            if cmd >= CMD_STOP && !matches!(mode, Mode::RampOut { .. }) {
+                mode = self.enter_ramp_out(p);
+                shared.set_phase(Phase::RampOut);
+            }
+            // The pose at p.
+            let mut done = false;
+            loop {
+                match mode {
+                    Mode::RampIn => {
+                        if p >= 0.0 {
+                            mode = Mode::Dance;
+                            shared.set_phase(Phase::Dancing);
+                            continue;
+                        }
+                        let a = smooth((p - p0) / ramp_in);
+                        for j in 0..n {
+                            self.pose[j] =
+                                self.ramp_from[j] + (self.first[j] - self.ramp_from[j]) * a;
+                        }
+                    }
+                    Mode::Dance => {
+                        if p > duration {
+                            mode = self.enter_ramp_out(duration.max(p - dt));
+                            shared.set_phase(Phase::RampOut);
+                            continue;
+                        }
+                        self.frames.pose_at(p, &mut self.pose);
+                    }
+                    Mode::RampOut { start, dur } => {
+                        let x = if dur > 0.0 { (p - start) / dur } else { 1.0 };
+                        let a = smooth(x);
+                        for j in 0..n {
+                            self.pose[j] =
+                                self.ramp_from[j] + (self.rest[j] - self.ramp_from[j]) * a;
+                        }
+                        done = x >= 1.0;
+                    }
+                }
+                break;
+            }
+            // Safety: limits, and a guard on speed against clock jumps.
+            let elapsed = (t - last_t).max(dt);
+            for (j, joint) in self.robot.joints.iter().enumerate() {
+                let mut g = self.pose[j].clamp(joint.min_rad, joint.max_rad);
+                if joint.max_speed_rad_s > 0.0 && self.cfg.speed_guard > 0.0 {
+                    let step = joint.max_speed_rad_s * self.cfg.speed_guard * elapsed;
+                    g = g.clamp(self.last_goal[j] - step, self.last_goal[j] + step);
+                }
+                self.pose[j] = g;
+            }
+            last_t = t;
+
+            // One sync write per bus.
+            let read_now = k % self.cfg.read_every as u64 == 0;
+            let mut fault = None;
+            for b in 0..self.buses.len() {
+                if let Err(o) = self.write_bus(b) {
+                    fault = Some(o);
+                    break;
+                }
+            }
+            if fault.is_none() && read_now {
+                for b in 0..self.buses.len() {
+                    if let Err(o) = self.read_bus(b) {
+                        fault = Some(o);
+                        break;
+                    }
+                }
+            }
+            self.clock.cycle_done();
+            self.stats.ticks += 1;
+            self.stats.last_s = t;
+            shared.tick.store(self.stats.ticks, Ordering::Relaxed);
+            shared.music_s.store(t.to_bits(), Ordering::Relaxed);
+            shared
+                .bus_errors
+                .store(self.stats.bus_errors, Ordering::Relaxed);
+            shared
+                .frames_sent
+                .store(self.stats.frames_sent, Ordering::Relaxed);
+            if let Some(o) = fault {
+                break o;
+            }
+            if done {
+                let stopped = shared.command.load(Ordering::Acquire) >= CMD_STOP;
+                if self.cfg.torque_off_at_end {
+                    for b in 0..self.buses.len() {
+                        if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], false) {
+                            self.stats.bus_errors += 1;
+                            tracing::warn!("torque off at the end failed on bus {b}: {e}");
+                        }
+                    }
+                }
+                break if stopped {
+                    Outcome::Stopped
+                } else {
+                    Outcome::Finished
+                };
+            }
+            // Next deadline; if the clock ran more than a tick ahead, skip to the current one.
+            k += 1;
+            let now = self.clock.now();
+            let behind = ((now - (t0 + k as f64 * dt)) * hz).floor();
+            if behind >= 1.0 {
+                self.stats.skipped_ticks += behind as u64;
+                k += behind as u64;
+            }
+        };
+        self.finish(outcome, ramp_in)
+    }
+
+    /// Moves to a ramp to rest from the last goals, starting at pose time `start`.
+    fn enter_ramp_out(&mut self, start: f64) -> Mode {
+        let mut dur = self.cfg.ramp_out_s;
+        for (j, joint) in self.robot.joints.iter().enumerate() {
+            self.ramp_from[j] = self.last_goal[j];
+            if joint.max_speed_rad_s > 0.0 {
+                dur = dur.max(
+                    std::f64::consts::FRAC_PI_2 * (self.rest[j] - self.last_goal[j]).abs()
+                        / joint.max_speed_rad_s,
+                );
+            }
+        }
+        Mode::RampOut { start, dur }
+    }
+
+    fn estop(&mut self) -> Outcome {
+        let action = self.cfg.estop;
+        if action == EStopAction::TorqueOff {
+            for b in 0..self.buses.len() {
+                if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], false) {
+                    self.stats.bus_errors += 1;
+                    tracing::error!("e-stop: torque off failed on bus {b}: {e}");
+                }
+            }
+        }
+        Outcome::EStopped { action }
+    }
+
+    /// Reads every servo's present position into `ramp_from` (three tries per servo).
+    fn read_present_pose(&mut self) -> Result<(), Outcome> {
+        for b in 0..self.buses.len() {
+            let m = self.bus_ids[b].len();
+            let mut got = vec![None; m];
+            let mut last_err = None;
+            for _try in 0..3 {
+                let reads = &mut self.reads[..m];
+                match self.buses[b].read_positions(&self.bus_ids[b], reads) {
+                    Ok(()) => {}
+                    Err(e) if e.is_recoverable() => {
+                        self.stats.bus_errors += 1;
+                        last_err = Some((None, e));
+                        continue;
+                    }
+                    Err(e) => {
+                        self.stats.bus_errors += 1;
+                        return Err(Outcome::Faulted {
+                            joint: None,
+                            bus: b,
+                            error: e,
+                        });
+                    }
+                }
+                self.stats.reads += 1;
+                for (slot, r) in reads.iter().enumerate() {
+                    match r {
+                        Ok(ticks) => got[slot] = got[slot].or(Some(*ticks)),
+                        Err(e) if got[slot].is_none() => {
+                            self.stats.bus_errors += 1;
+                            last_err = Some((Some(slot), e.clone()));
+                        }
+                        Err(_) => {}
+                    }
+                }
+                if got.iter().all(Option::is_some) {
+                    break;
+                }
+            }
+            for (slot, &j) in self.bus_joints[b].iter().enumerate() {
+                match got[slot] {
+                    Some(ticks) => {
+                        let joint = &self.robot.joints[j];
+                        self.ramp_from[j] =
+                            joint.from_ticks(ticks).clamp(joint.min_rad, joint.max_rad);
+                    }
+                    None => {
+                        let error = match &last_err {
+                            Some((Some(s), e)) if *s == slot => e.clone(),
+                            Some((_, e)) => e.clone(),
+                            None => BusError::Timeout {
+                                id: self.robot.joints[j].id,
+                                waited_ms: 0,
+                            },
+                        };
+                        return Err(Outcome::Faulted {
+                            joint: Some(self.robot.joints[j].name.clone()),
+                            bus: b,
+                            error,
+                        });
+                    }
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Sends this tick's goals on bus `b` (leaving out servos that failed the tick before).
+    fn write_bus(&mut self, b: usize) -> Result<(), Outcome> {
+        self.goals.clear();
+        for (slot, &j) in self.bus_joints[b].iter().enumerate() {
+            if self.skip[j] {
+                self.skip[j] = false;
+                self.stats.skipped_goals += 1;
+                continue;
+            }
+            let joint = &self.robot.joints[j];
+            self.goals
+                .push((self.bus_ids[b][slot], joint.to_ticks(self.pose[j])));
+            self.last_goal[j] = self.pose[j];
+        }
+        if self.goals.is_empty() {
+            return Ok(());
+        }
+        match self.buses[b].write_goals(&self.goals) {
+            Ok(()) => {
+                self.stats.frames_sent += 1;
+                Ok(())
+            }
+            Err(e) => {
+                self.stats.bus_errors += 1;
+                let joint = self.joint_of(b, &e);
+                if e.is_recoverable() {
+                    if let Some(j) = joint {
+                        return self.servo_failed(b, j, e);
+                    }
+                    return Ok(());
+                }
+                Err(Outcome::Faulted {
+                    joint: joint.map(|j| self.robot.joints[j].name.clone()),
+                    bus: b,
+                    error: e,
+                })
+            }
+        }
+    }
+
+    /// Reads present positions on bus `b`: tracking error, and servos that fail.
+    fn read_bus(&mut self, b: usize) -> Result<(), Outcome> {
+        let m = self.bus_ids[b].len();
+        if m == 0 {
+            return Ok(());
+        }
+        for r in self.reads[..m].iter_mut() {
+            *r = Ok(0);
+        }
+        match self.buses[b].read_positions(&self.bus_ids[b], &mut self.reads[..m]) {
+            Ok(()) => self.stats.reads += 1,
+            Err(e) => {
+                self.stats.bus_errors += 1;
+                if e.is_recoverable() {
+                    return Ok(());
+                }
+                return Err(Outcome::Faulted {
+                    joint: self
+                        .joint_of(b, &e)
+                        .map(|j| self.robot.joints[j].name.clone()),
+                    bus: b,
+                    error: e,
+                });
+            }
+        }
+        for slot in 0..m {
+            let j = self.bus_joints[b][slot];
+            match &self.reads[slot] {
+                Ok(ticks) => {
+                    self.fault_run[j] = 0;
+                    let err = (self.robot.joints[j].from_ticks(*ticks) - self.last_goal[j]).abs();
+                    self.track_sum2[j] += err * err;
+                    self.track_n[j] += 1;
+                    if err > self.track_max[j] {
+                        self.track_max[j] = err;
+                    }
+                }
+                Err(e) => {
+                    self.stats.bus_errors += 1;
+                    let e = e.clone();
+                    self.servo_failed(b, j, e)?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// A servo failed this tick: skip it next tick, and stop on a run of failures or a hardware error.
+    fn servo_failed(&mut self, b: usize, j: usize, e: BusError) -> Result<(), Outcome> {
+        self.fault_run[j] += 1;
+        if !e.is_recoverable() || self.fault_run[j] >= self.cfg.max_fault_run {
+            return Err(Outcome::Faulted {
+                joint: Some(self.robot.joints[j].name.clone()),
+                bus: b,
+                error: e,
+            });
+        }
+        self.skip[j] = true;
+        Ok(())
+    }
+
+    /// The joint on bus `b` that an error names, if any.
+    fn joint_of(&self, b: usize, e: &BusError) -> Option<usize> {
+        let id = match e {
+            BusError::Timeout { id, .. }
+            | BusError::Corrupt { id, .. }
+            | BusError::Hardware { id, .. } => *id,
+            _ => return None,
+        };
+        self.bus_ids[b]
+            .iter()
+            .position(|&i| i == id)
+            .map(|slot| self.bus_joints[b][slot])
+    }
+
+    fn finish(&mut self, outcome: Outcome, ramp_in_s: f64) -> Report {
+        let phase = match &outcome {
+            Outcome::Finished | Outcome::Stopped => Phase::Done,
+            Outcome::EStopped { .. } => Phase::EStopped,
+            Outcome::Faulted { .. } => Phase::Faulted,
+        };
+        match &outcome {
+            Outcome::Faulted { joint, bus, error } => {
+                tracing::error!(
+                    "stopped on a fault (holding): bus {bus}{}: {error}",
+                    joint
+                        .as_ref()
+                        .map(|j| format!(", joint `{j}`"))
+                        .unwrap_or_default()
+                )
+            }
+            Outcome::EStopped { action } => tracing::warn!("e-stop: {action:?}"),
+            _ => {}
+        }
+        let mut stats = self.stats.clone();
+        stats.jitter_p50_ms = self.hist.quantile(0.5) * 1e3;
+        stats.jitter_p99_ms = self.hist.quantile(0.99) * 1e3;
+        stats.jitter_max_ms = self.hist.max_s() * 1e3;
+        stats.tracking = self
+            .robot
+            .joints
+            .iter()
+            .enumerate()
+            .map(|(j, joint)| JointTracking {
+                joint: joint.name.clone(),
+                samples: self.track_n[j],
+                rms_rad: if self.track_n[j] > 0 {
+                    (self.track_sum2[j] / self.track_n[j] as f64).sqrt()
+                } else {
+                    0.0
+                },
+                max_rad: self.track_max[j],
+            })
+            .collect();
+        self.handle
+            .shared
+            .bus_errors
+            .store(stats.bus_errors, Ordering::Relaxed);
+        self.handle.shared.set_phase(phase);
+        Report {
+            outcome,
+            ramp_in_s,
+            stats,
+        }
+    }
+}
+
+impl<C: MusicClock + 'static, B: ServoBus + 'static> Scheduler<C, B> {
+    /// Runs the dance on a dedicated thread (real-time priority where the system allows it).
+    /// The thread gives back the report and the scheduler (for its buses and clock).
+    pub fn spawn(
+        mut self,
+    ) -> std::io::Result<(SchedulerHandle, std::thread::JoinHandle<(Report, Self)>)> {
+        let handle = self.handle();
+        let t = std::thread::Builder::new()
+            .name("danced-rt".into())
+            .spawn(move || {
+                realtime_priority();
+                let r = self.run();
+                (r, self)
+            })?;
+        Ok((handle, t))
+    }
+}
+
+/// Raises the calling thread to SCHED_FIFO where permitted (a no-op with a debug line otherwise).
+pub fn realtime_priority() {
+    #[cfg(target_os = "linux")]
+    {
+        // SAFETY: plain libc calls on the current thread with a valid sched_param.
+        let ok = unsafe {
+            let param = libc::sched_param { sched_priority: 50 };
+            libc::pthread_setschedparam(libc::pthread_self(), libc::SCHED_FIFO, &param) == 0
+        };
+        if !ok {
+            tracing::debug!(
+                "no real-time priority for the tick thread (needs CAP_SYS_NICE): normal priority"
+            );
+        }
+    }
+}
+
+/// A smooth 0 → 1 ramp (half a cosine) over x in [0, 1]; its speed is zero at both ends.
+fn smooth(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    0.5 - 0.5 * (std::f64::consts::PI * x).cos()
+}
+
+#[cfg(test)]
+mod tests;
