@@ -444,6 +444,8 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 );
             }
         }
+        // A whole number of ticks, so that the dance's frames fall on ticks.
+        ramp_in = (ramp_in * hz - 1e-9).ceil() / hz;
         let p0 = -ramp_in;
         let t0 = p0 - latency;
         let duration = self.frames.duration_s();
@@ -581,7 +583,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             // Next deadline; if the clock ran more than a tick ahead, skip to the current one.
             k += 1;
             let now = self.clock.now();
-            let behind = ((now - (t0 + k as f64 * dt)) * hz).floor();
+            let behind = ((now - (t0 + k as f64 * dt)) * hz + 1e-6).floor();
             if behind >= 1.0 {
                 self.stats.skipped_ticks += behind as u64;
                 k += behind as u64;
