@@ -11,6 +11,7 @@
 
 pub mod audio;
 pub mod beats;
+pub mod cache;
 pub mod bus;
 pub mod cli;
 pub mod clock;
