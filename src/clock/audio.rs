@@ -144,6 +144,7 @@ impl AudioClock {
                 samples: pcm.samples.len(),
             });
         }
+        quiet_alsa();
         let host = cpal::default_host();
         let device = match &opts.device {
             None => host
@@ -235,25 +236,10 @@ impl AudioClock {
         let t0 = Instant::now();
         std::thread::sleep(opts.probe);
         let elapsed = t0.elapsed().as_secs_f64();
-        let took = clock.shared.total_frames.load(Ordering::Relaxed) as f64;
-        let allowed = (elapsed * 2.0 + 1.0) * rate as f64;
-        if took > allowed {
+        let took = clock.shared.total_frames.load(Ordering::Relaxed);
+        if let Err(why) = judge_probe(took, elapsed, rate) {
             clock.close();
-            return Err(ClockError::NotRealTime {
-                device: name,
-                detail: format!(
-                    "it took {:.1} s of audio in {:.3} s",
-                    took / rate as f64,
-                    elapsed
-                ),
-            });
-        }
-        if took == 0.0 {
-            clock.close();
-            return Err(ClockError::Stream {
-                device: name,
-                detail: format!("the device asked for no audio in {:.0} ms", elapsed * 1e3),
-            });
+            return Err(why.into_error(name));
         }
         Ok(clock)
     }
@@ -324,6 +310,74 @@ impl MusicClock for AudioClock {
         }
     }
 }
+
+/// Why a probed stream is not a clock.
+#[derive(Debug, PartialEq)]
+enum ProbeVerdict {
+    TooFast { took_s: f64, elapsed_s: f64 },
+    Silent { elapsed_s: f64 },
+}
+
+impl ProbeVerdict {
+    fn into_error(self, device: String) -> ClockError {
+        match self {
+            ProbeVerdict::TooFast { took_s, elapsed_s } => ClockError::NotRealTime {
+                device,
+                detail: format!("it took {took_s:.1} s of audio in {elapsed_s:.3} s"),
+            },
+            ProbeVerdict::Silent { elapsed_s } => ClockError::Stream {
+                device,
+                detail: format!("the device asked for no audio in {:.0} ms", elapsed_s * 1e3),
+            },
+        }
+    }
+}
+
+/// A real device takes about `rate` frames a second, plus its buffer up front (allowed: one
+/// second, and twice the rate); one that takes more is discarding audio (ALSA `null`), one that
+/// takes none is stuck.
+fn judge_probe(took_frames: u64, elapsed_s: f64, rate: u32) -> Result<(), ProbeVerdict> {
+    let allowed = (elapsed_s * 2.0 + 1.0) * rate as f64;
+    if took_frames as f64 > allowed {
+        return Err(ProbeVerdict::TooFast {
+            took_s: took_frames as f64 / rate as f64,
+            elapsed_s,
+        });
+    }
+    if took_frames == 0 {
+        return Err(ProbeVerdict::Silent { elapsed_s });
+    }
+    Ok(())
+}
+
+/// ALSA prints its own errors on stderr (a machine without a sound card gets a screenful while
+/// cpal looks for a device); we report the failure ourselves in one line, so silence them.
+#[cfg(target_os = "linux")]
+fn quiet_alsa() {
+    use std::os::raw::{c_char, c_int};
+    type Handler = unsafe extern "C" fn(*const c_char, c_int, *const c_char, c_int, *const c_char);
+    extern "C" {
+        // libasound, linked by cpal's ALSA backend.
+        fn snd_lib_error_set_handler(handler: Option<Handler>) -> c_int;
+    }
+    // Ignores every argument (ALSA calls it as a variadic function; the extra arguments are unread).
+    unsafe extern "C" fn ignore(
+        _: *const c_char,
+        _: c_int,
+        _: *const c_char,
+        _: c_int,
+        _: *const c_char,
+    ) {
+    }
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: installs a handler that reads nothing; libasound keeps a plain function pointer.
+    ONCE.call_once(|| unsafe {
+        snd_lib_error_set_handler(Some(ignore));
+    });
+}
+
+#[cfg(not(target_os = "linux"))]
+fn quiet_alsa() {}
 
 fn build_stream(
     device: &cpal::Device,
@@ -449,6 +503,29 @@ pub fn resample(samples: &[f32], from: u32, to: u32) -> Vec<f32> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn a_device_faster_than_real_time_or_silent_is_not_a_clock() {
+        // 0.25 s of probing at 48 kHz: a real device takes 12 000 frames plus its buffer.
+        assert_eq!(judge_probe(12_000 + 4096, 0.25, 48_000), Ok(()));
+        assert_eq!(
+            judge_probe(48_000, 0.25, 48_000),
+            Ok(()),
+            "a one-second buffer is allowed"
+        );
+        assert!(matches!(
+            judge_probe(5_000_000, 0.25, 48_000),
+            Err(ProbeVerdict::TooFast { .. })
+        ));
+        assert!(matches!(
+            judge_probe(0, 0.25, 48_000),
+            Err(ProbeVerdict::Silent { .. })
+        ));
+        let e = judge_probe(5_000_000, 0.25, 48_000)
+            .unwrap_err()
+            .into_error("null".into());
+        assert!(e.to_string().contains("`null` is not a clock"), "{e}");
+    }
 
     #[test]
     fn resampling_to_the_same_rate_changes_nothing() {
