@@ -1,0 +1,264 @@
+//! The wire format of the control socket, pure: one JSON object per line in each direction.
+//!
+//! Requests: `{"id": ANY, "cmd": "play", "routine": "NAME"}`, and `stop`, `estop`, `status`, `list`,
+//! `subscribe` (no arguments). Replies echo the request's `id`:
+//! `{"id": ..., "ok": true, ...fields}` or `{"id": ..., "ok": false, "error": {"code", "message"}}`.
+//! Events (after `subscribe`): `{"event": "started"|"finished"|"stopped"|"fault", "routine", "music_s", ...}`.
+//! See `docs/protocol.md`.
+
+use serde::{Deserialize, Serialize};
+use serde_json::{Map, Value};
+
+/// The longest request line accepted, in bytes (without the newline).
+pub const MAX_LINE: usize = 64 * 1024;
+
+/// A command from an operator.
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub enum Command {
+    /// Dance a configured routine.
+    Play { routine: String },
+    /// Ramp to rest now.
+    Stop,
+    /// Emergency stop: hold or torque off within one tick.
+    Estop,
+    /// State, routine, music position and statistics.
+    Status,
+    /// The configured routines.
+    List,
+    /// Send events on this connection from now on.
+    Subscribe,
+}
+
+/// A parsed request.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Request {
+    /// Echoed in the reply (any JSON value; `null` when absent).
+    pub id: Value,
+    pub command: Command,
+}
+
+/// Machine-readable error codes in replies.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+#[non_exhaustive]
+pub enum ErrorCode {
+    /// The line is not a JSON object.
+    InvalidJson,
+    /// The object has no `cmd`, or one this daemon does not know.
+    UnknownCommand,
+    /// A field is missing or of the wrong type.
+    BadRequest,
+    /// The line is longer than [`MAX_LINE`].
+    LineTooLong,
+    /// `play` names a routine that is not configured.
+    UnknownRoutine,
+    /// `play` while a dance runs (the daemon refuses rather than replace).
+    Busy,
+    /// The daemon cannot do it now (e.g. after a fault, or still planning).
+    Unavailable,
+    /// Anything else that went wrong inside the daemon.
+    Internal,
+}
+
+impl ErrorCode {
+    /// The code as it appears on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            ErrorCode::InvalidJson => "invalid_json",
+            ErrorCode::UnknownCommand => "unknown_command",
+            ErrorCode::BadRequest => "bad_request",
+            ErrorCode::LineTooLong => "line_too_long",
+            ErrorCode::UnknownRoutine => "unknown_routine",
+            ErrorCode::Busy => "busy",
+            ErrorCode::Unavailable => "unavailable",
+            ErrorCode::Internal => "internal",
+        }
+    }
+}
+
+/// A request that could not be served: the code and a message for a person.
+#[derive(Clone, Debug, PartialEq, thiserror::Error)]
+#[error("{}: {message}", code.as_str())]
+pub struct CtlError {
+    pub code: ErrorCode,
+    pub message: String,
+}
+
+impl CtlError {
+    pub fn new(code: ErrorCode, message: impl Into<String>) -> Self {
+        CtlError { code, message: message.into() }
+    }
+}
+
+/// Parses one request line. On error, returns the request's `id` when it could be read, so the
+/// reply can still echo it.
+pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
+    let value: Value = serde_json::from_str(line).map_err(|e| {
+        (Value::Null, CtlError::new(ErrorCode::InvalidJson, format!("not JSON: {e}")))
+    })?;
+    let Value::Object(obj) = value else {
+        return Err((Value::Null, CtlError::new(ErrorCode::InvalidJson, "expected a JSON object")));
+    };
+    let id = obj.get("id").cloned().unwrap_or(Value::Null);
+    let fail = |code, msg: String| Err((id.clone(), CtlError::new(code, msg)));
+    let cmd = match obj.get("cmd") {
+        Some(Value::String(s)) => s.as_str(),
+        Some(_) => return fail(ErrorCode::BadRequest, "field `cmd` must be a string".into()),
+        None => return fail(ErrorCode::UnknownCommand, "missing field `cmd`".into()),
+    };
+    let command = match cmd {
+        "play" => match obj.get("routine") {
+            Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
+            Some(_) => return fail(ErrorCode::BadRequest, "field `routine` must be a non-empty string".into()),
+            None => return fail(ErrorCode::BadRequest, "`play` needs a field `routine`".into()),
+        },
+        "stop" => Command::Stop,
+        "estop" => Command::Estop,
+        "status" => Command::Status,
+        "list" => Command::List,
+        "subscribe" => Command::Subscribe,
+        other => {
+            return fail(
+                ErrorCode::UnknownCommand,
+                format!("unknown command `{}` (expected play, stop, estop, status, list or subscribe)", truncate(other, 64)),
+            )
+        }
+    };
+    Ok(Request { id, command })
+}
+
+/// Serialises a request (what `dancectl` sends).
+pub fn request_line(id: u64, command: &Command) -> String {
+    let mut m = Map::new();
+    m.insert("id".into(), Value::from(id));
+    let (cmd, routine) = match command {
+        Command::Play { routine } => ("play", Some(routine)),
+        Command::Stop => ("stop", None),
+        Command::Estop => ("estop", None),
+        Command::Status => ("status", None),
+        Command::List => ("list", None),
+        Command::Subscribe => ("subscribe", None),
+    };
+    m.insert("cmd".into(), Value::from(cmd));
+    if let Some(r) = routine {
+        m.insert("routine".into(), Value::from(r.as_str()));
+    }
+    Value::Object(m).to_string()
+}
+
+/// A success reply: `{"id", "ok": true}` plus the fields of `body` (which must be an object or null).
+pub fn ok_reply(id: &Value, body: Value) -> String {
+    let mut m = Map::new();
+    m.insert("id".into(), id.clone());
+    m.insert("ok".into(), Value::Bool(true));
+    if let Value::Object(fields) = body {
+        for (k, v) in fields {
+            if k != "id" && k != "ok" {
+                m.insert(k, v);
+            }
+        }
+    }
+    Value::Object(m).to_string()
+}
+
+/// An error reply.
+pub fn err_reply(id: &Value, err: &CtlError) -> String {
+    serde_json::json!({
+        "id": id,
+        "ok": false,
+        "error": {"code": err.code.as_str(), "message": err.message},
+    })
+    .to_string()
+}
+
+/// What the daemon tells subscribers.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Event {
+    /// `started`, `finished`, `stopped`, `estop` or `fault`.
+    pub event: String,
+    /// The routine concerned, if any.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub routine: Option<String>,
+    /// Music time at the event, seconds.
+    pub music_s: f64,
+    /// A message for a person (faults).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub message: Option<String>,
+}
+
+fn truncate(s: &str, max: usize) -> &str {
+    if s.len() <= max {
+        return s;
+    }
+    let mut end = max;
+    while !s.is_char_boundary(end) {
+        end -= 1;
+    }
+    &s[..end]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use proptest::prelude::*;
+
+    #[test]
+    fn parses_every_command() {
+        let r = parse_request(r#"{"id": 7, "cmd": "play", "routine": "salsa"}"#).unwrap();
+        assert_eq!(r.id, Value::from(7));
+        assert_eq!(r.command, Command::Play { routine: "salsa".into() });
+        for (name, c) in [
+            ("stop", Command::Stop),
+            ("estop", Command::Estop),
+            ("status", Command::Status),
+            ("list", Command::List),
+            ("subscribe", Command::Subscribe),
+        ] {
+            let r = parse_request(&format!(r#"{{"id":"a","cmd":"{name}"}}"#)).unwrap();
+            assert_eq!(r.command, c);
+            assert_eq!(r.id, Value::from("a"));
+        }
+    }
+
+    #[test]
+    fn errors_name_the_problem_and_keep_the_id() {
+        let (id, e) = parse_request("{nope").unwrap_err();
+        assert_eq!((id, e.code), (Value::Null, ErrorCode::InvalidJson));
+        let (_, e) = parse_request("[1,2]").unwrap_err();
+        assert_eq!(e.code, ErrorCode::InvalidJson);
+        let (id, e) = parse_request(r#"{"id":3,"cmd":"dance"}"#).unwrap_err();
+        assert_eq!((id, e.code), (Value::from(3), ErrorCode::UnknownCommand));
+        assert!(e.message.contains("dance"));
+        let (_, e) = parse_request(r#"{"id":3,"cmd":"play"}"#).unwrap_err();
+        assert_eq!(e.code, ErrorCode::BadRequest);
+        let (_, e) = parse_request(r#"{"id":3,"cmd":"play","routine":5}"#).unwrap_err();
+        assert_eq!(e.code, ErrorCode::BadRequest);
+        let (_, e) = parse_request(r#"{"id":3}"#).unwrap_err();
+        assert_eq!(e.code, ErrorCode::UnknownCommand);
+    }
+
+    #[test]
+    fn replies_echo_the_id() {
+        let ok: Value = serde_json::from_str(&ok_reply(&Value::from("x"), serde_json::json!({"state": "idle"}))).unwrap();
+        assert_eq!(ok, serde_json::json!({"id": "x", "ok": true, "state": "idle"}));
+        let err: Value =
+            serde_json::from_str(&err_reply(&Value::from(1), &CtlError::new(ErrorCode::Busy, "dancing"))).unwrap();
+        assert_eq!(err, serde_json::json!({"id": 1, "ok": false, "error": {"code": "busy", "message": "dancing"}}));
+    }
+
+    #[test]
+    fn request_lines_round_trip() {
+        for c in [Command::Play { routine: "a b".into() }, Command::Stop, Command::Estop, Command::Status, Command::List, Command::Subscribe] {
+            let r = parse_request(&request_line(42, &c)).unwrap();
+            assert_eq!(r.command, c);
+            assert_eq!(r.id, Value::from(42));
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn never_panics_on_any_line(s in ".{0,200}") {
+            let _ = parse_request(&s);
+        }
+    }
+}
