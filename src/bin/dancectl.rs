@@ -1,15 +1,164 @@
-//! `dancectl`: tells a running `danced serve` what to do over its local socket (owner: issue 8).
+//! `dancectl`: tells a running `danced serve` what to do over its local socket.
+//!
+//! One request per run (`play`, `stop`, `estop`, `status`, `list`), or `watch` to print the daemon's
+//! events as they come. Human-readable by default, `--json` prints the daemon's reply as it is.
 
+use anyhow::{bail, Context};
+use clap::{Parser, Subcommand};
+use danced::control::protocol::{request_line, Command};
+use danced::control::server::default_socket_path;
+use serde_json::Value;
+use std::io::{BufRead, BufReader, Write};
+use std::os::unix::net::UnixStream;
+use std::path::PathBuf;
 use std::process::ExitCode;
+use std::time::Duration;
 
-const USAGE: &str = "usage: dancectl [--socket PATH] play ROUTINE | stop | estop | status | list | watch";
+#[derive(Debug, Parser)]
+#[command(name = "dancectl", version, about = "Controls a running `danced serve` over its local socket")]
+struct Cli {
+    /// The daemon's socket [default: $DANCED_SOCKET, $XDG_RUNTIME_DIR/danced.sock or /run/danced/danced.sock]
+    #[arg(long, global = true)]
+    socket: Option<PathBuf>,
+    /// Print the daemon's JSON replies (and events) instead of a summary.
+    #[arg(long, global = true)]
+    json: bool,
+    /// Seconds to wait for a reply.
+    #[arg(long, global = true, default_value_t = 10.0)]
+    timeout: f64,
+    #[command(subcommand)]
+    command: Cmd,
+}
+
+#[derive(Debug, Subcommand)]
+enum Cmd {
+    /// Dance a configured routine.
+    Play { routine: String },
+    /// Ramp to rest now.
+    Stop,
+    /// Emergency stop.
+    Estop,
+    /// Show the daemon's state.
+    Status,
+    /// List the configured routines.
+    List,
+    /// Print events (started, finished, stopped, fault) until interrupted.
+    Watch,
+}
 
 fn main() -> ExitCode {
-    let args: Vec<String> = std::env::args().skip(1).collect();
-    if args.iter().any(|a| a == "--help" || a == "-h") {
-        println!("{USAGE}");
-        return ExitCode::SUCCESS;
+    let cli = Cli::parse();
+    match run(cli) {
+        Ok(code) => code,
+        Err(e) => {
+            eprintln!("dancectl: {e:#}");
+            ExitCode::FAILURE
+        }
     }
-    eprintln!("dancectl: the control socket is not built yet\n{USAGE}");
-    ExitCode::FAILURE
+}
+
+fn run(cli: Cli) -> anyhow::Result<ExitCode> {
+    let path = cli.socket.clone().unwrap_or_else(default_socket_path);
+    let stream = UnixStream::connect(&path)
+        .with_context(|| format!("cannot connect to {} (is `danced serve` running?)", path.display()))?;
+    if !(cli.timeout.is_finite() && cli.timeout > 0.0) {
+        bail!("--timeout must be a positive number of seconds");
+    }
+    stream.set_read_timeout(Some(Duration::from_secs_f64(cli.timeout)))?;
+    let (command, watch) = match &cli.command {
+        Cmd::Play { routine } => (Command::Play { routine: routine.clone() }, false),
+        Cmd::Stop => (Command::Stop, false),
+        Cmd::Estop => (Command::Estop, false),
+        Cmd::Status => (Command::Status, false),
+        Cmd::List => (Command::List, false),
+        Cmd::Watch => (Command::Subscribe, true),
+    };
+    let mut w = stream.try_clone()?;
+    writeln!(w, "{}", request_line(1, &command)).context("sending the request")?;
+    let mut lines = BufReader::new(stream).lines();
+    let reply = next_reply(&mut lines, &path)?;
+    let ok = reply.get("ok").and_then(Value::as_bool) == Some(true);
+    if cli.json && !watch {
+        println!("{reply}");
+    } else if !ok {
+        let err = &reply["error"];
+        eprintln!(
+            "dancectl: {}: {}",
+            err["code"].as_str().unwrap_or("error"),
+            err["message"].as_str().unwrap_or("the daemon refused")
+        );
+        return Ok(ExitCode::FAILURE);
+    } else if !watch {
+        print_human(&cli.command, &reply);
+    }
+    if !ok {
+        return Ok(ExitCode::FAILURE);
+    }
+    if watch {
+        // Events may be far apart: no read timeout while watching.
+        w.set_read_timeout(None)?;
+        for line in lines {
+            let line = line.context("reading events")?;
+            if cli.json {
+                println!("{line}");
+            } else if let Ok(ev) = serde_json::from_str::<Value>(&line) {
+                let mut s = format!("{:>9.3} s  {}", ev["music_s"].as_f64().unwrap_or(0.0), ev["event"].as_str().unwrap_or("?"));
+                if let Some(r) = ev["routine"].as_str() {
+                    s += &format!("  {r}");
+                }
+                if let Some(m) = ev["message"].as_str() {
+                    s += &format!("  ({m})");
+                }
+                println!("{s}");
+            }
+            std::io::stdout().flush().ok();
+        }
+    }
+    Ok(ExitCode::SUCCESS)
+}
+
+fn next_reply(lines: &mut impl Iterator<Item = std::io::Result<String>>, path: &std::path::Path) -> anyhow::Result<Value> {
+    loop {
+        let line = match lines.next() {
+            Some(l) => l.with_context(|| format!("no reply from {}", path.display()))?,
+            None => bail!("{} closed the connection without replying", path.display()),
+        };
+        let v: Value = serde_json::from_str(&line).with_context(|| format!("the daemon sent something that is not JSON: {line}"))?;
+        // Skip events that may precede the reply.
+        if v.get("ok").is_some() {
+            return Ok(v);
+        }
+    }
+}
+
+fn print_human(cmd: &Cmd, reply: &Value) {
+    match cmd {
+        Cmd::List => {
+            if let Some(rs) = reply["routines"].as_array() {
+                for r in rs {
+                    let name = r["name"].as_str().unwrap_or("?");
+                    let song = r["song"].as_str().unwrap_or("");
+                    let state = r["state"].as_str().unwrap_or("");
+                    println!("{name:<20} {song:<30} {state}");
+                }
+                if rs.is_empty() {
+                    println!("(no routines configured)");
+                }
+            }
+        }
+        _ => {
+            if let Value::Object(m) = reply {
+                for (k, v) in m {
+                    if k == "id" || k == "ok" {
+                        continue;
+                    }
+                    match v {
+                        Value::String(s) => println!("{k}: {s}"),
+                        Value::Null => {}
+                        other => println!("{k}: {other}"),
+                    }
+                }
+            }
+        }
+    }
 }
