@@ -1,4 +1,23 @@
-//! Music decoding: WAV, FLAC, OGG/Vorbis and MP3 into mono `f32` PCM (owner: issue 2).
+//! Music decoding: WAV (8/16/24/32-bit integer and float PCM), FLAC, OGG/Vorbis and MP3 into mono
+//! `f32` PCM, any channel count mixed down to one, by `symphonia`.
+//!
+//! [`decode_file`] reads a path, [`decode_bytes`] a buffer in memory and [`decode_reader`] any
+//! seekable reader; all three give the same [`Pcm`] or a [`DecodeError`] that names the file and what
+//! is wrong with it (missing, not audio, an unsupported codec, truncated, empty, malformed).
+
+use std::fmt;
+use std::io::{Cursor, Read, Seek};
+use std::path::Path;
+
+use symphonia::core::audio::{AudioBuffer, AudioBufferRef, Signal};
+use symphonia::core::codecs::{DecoderOptions, CODEC_TYPE_NULL};
+use symphonia::core::conv::FromSample;
+use symphonia::core::errors::Error as SymError;
+use symphonia::core::formats::FormatOptions;
+use symphonia::core::io::{MediaSource, MediaSourceStream, ReadOnlySource};
+use symphonia::core::meta::MetadataOptions;
+use symphonia::core::probe::Hint;
+use symphonia::core::sample::Sample;
 
 /// Mono PCM audio.
 #[derive(Clone, Debug, Default, PartialEq)]
@@ -17,5 +36,553 @@ impl Pcm {
         } else {
             self.samples.len() as f64 / self.sample_rate as f64
         }
+    }
+}
+
+/// The lowest sample rate the decoder accepts, in Hz.
+pub const MIN_SAMPLE_RATE: u32 = 8_000;
+/// The highest sample rate the decoder accepts, in Hz.
+pub const MAX_SAMPLE_RATE: u32 = 192_000;
+
+/// Why a song could not be decoded. Every variant names the file (`file`: its path, or the label
+/// given to [`decode_bytes`]/[`decode_reader`]). None of them is worth retrying: the file itself has
+/// to change.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DecodeError {
+    /// The file could not be opened or read (missing, a directory, no permission).
+    #[error("{file}: cannot read the file: {source}")]
+    Io {
+        file: String,
+        #[source]
+        source: std::io::Error,
+    },
+    /// The file holds no bytes at all.
+    #[error("{file}: the file is empty (0 bytes), expected WAV, FLAC, OGG/Vorbis or MP3 audio")]
+    EmptyFile { file: String },
+    /// No container format recognised: not audio, or a format we do not read.
+    #[error("{file}: not a recognised audio file (expected WAV, FLAC, OGG/Vorbis or MP3)")]
+    UnknownFormat { file: String },
+    /// The container holds no audio track we can decode.
+    #[error("{file}: the container holds no decodable audio track ({detail})")]
+    NoAudioTrack { file: String, detail: String },
+    /// The track uses a codec or codec feature we do not decode.
+    #[error("{file}: unsupported audio codec: {detail}")]
+    UnsupportedCodec { file: String, detail: String },
+    /// The sample rate is missing or outside what we accept.
+    #[error(
+        "{file}: sample rate {sample_rate} Hz is outside the supported {MIN_SAMPLE_RATE}..={MAX_SAMPLE_RATE} Hz"
+    )]
+    BadSampleRate { file: String, sample_rate: u32 },
+    /// The stream is damaged at some point.
+    #[error("{file}: malformed audio data at {at_s:.3} s: {detail}")]
+    Malformed {
+        file: String,
+        at_s: f64,
+        detail: String,
+    },
+    /// The file ends before the length its header announces.
+    #[error(
+        "{file}: truncated: the header announces {expected_frames} sample frames but the file ends after {decoded_frames}"
+    )]
+    Truncated {
+        file: String,
+        expected_frames: u64,
+        decoded_frames: u64,
+    },
+    /// The stream decodes to zero samples.
+    #[error("{file}: the file contains no audio samples (zero-length audio)")]
+    NoSamples { file: String },
+}
+
+/// Decodes a song file into mono PCM. The extension (if any) is only a hint; the content decides.
+pub fn decode_file(path: &Path) -> Result<Pcm, DecodeError> {
+    let file_label = path.display().to_string();
+    let file = std::fs::File::open(path).map_err(|source| DecodeError::Io {
+        file: file_label.clone(),
+        source,
+    })?;
+    let meta = file.metadata().map_err(|source| DecodeError::Io {
+        file: file_label.clone(),
+        source,
+    })?;
+    if meta.is_dir() {
+        return Err(DecodeError::Io {
+            file: file_label,
+            source: std::io::Error::new(
+                std::io::ErrorKind::InvalidInput,
+                "is a directory, expected an audio file",
+            ),
+        });
+    }
+    if meta.len() == 0 {
+        return Err(DecodeError::EmptyFile { file: file_label });
+    }
+    let ext = path.extension().and_then(|e| e.to_str());
+    decode_source(Box::new(file), ext, &file_label)
+}
+
+/// Decodes a song held in memory. `ext` is an optional file-extension hint (`"wav"`, `"ogg"`, ...);
+/// `label` names the data in error messages.
+pub fn decode_bytes(bytes: Vec<u8>, ext: Option<&str>, label: &str) -> Result<Pcm, DecodeError> {
+    if bytes.is_empty() {
+        return Err(DecodeError::EmptyFile {
+            file: label.to_string(),
+        });
+    }
+    decode_source(Box::new(Cursor::new(bytes)), ext, label)
+}
+
+/// Decodes a song from any seekable reader (see [`decode_bytes`] for `ext` and `label`).
+pub fn decode_reader<R: Read + Seek + Send + Sync + 'static>(
+    reader: R,
+    ext: Option<&str>,
+    label: &str,
+) -> Result<Pcm, DecodeError> {
+    decode_source(Box::new(SeekableReader(reader)), ext, label)
+}
+
+/// Decodes a song from a reader that cannot seek (a pipe). Formats that need to seek to find their
+/// length (OGG) still decode, from the start to the end.
+pub fn decode_stream<R: Read + Send + Sync + 'static>(
+    reader: R,
+    ext: Option<&str>,
+    label: &str,
+) -> Result<Pcm, DecodeError> {
+    decode_source(Box::new(ReadOnlySource::new(reader)), ext, label)
+}
+
+/// A `Read + Seek` adapter that tells symphonia it may seek.
+struct SeekableReader<R>(R);
+
+impl<R: Read> Read for SeekableReader<R> {
+    fn read(&mut self, buf: &mut [u8]) -> std::io::Result<usize> {
+        self.0.read(buf)
+    }
+}
+
+impl<R: Seek> Seek for SeekableReader<R> {
+    fn seek(&mut self, pos: std::io::SeekFrom) -> std::io::Result<u64> {
+        self.0.seek(pos)
+    }
+}
+
+impl<R: Read + Seek + Send + Sync> MediaSource for SeekableReader<R> {
+    fn is_seekable(&self) -> bool {
+        true
+    }
+    fn byte_len(&self) -> Option<u64> {
+        None
+    }
+}
+
+/// How many consecutive undecodable packets we skip (as players do for a damaged MP3 frame)
+/// before calling the stream malformed.
+const MAX_BAD_PACKETS_IN_A_ROW: usize = 8;
+
+fn decode_source(
+    source: Box<dyn MediaSource>,
+    ext: Option<&str>,
+    file: &str,
+) -> Result<Pcm, DecodeError> {
+    let file = file.to_string();
+    let mss = MediaSourceStream::new(source, Default::default());
+    let mut hint = Hint::new();
+    if let Some(ext) = ext {
+        hint.with_extension(ext);
+    }
+    let probed = symphonia::default::get_probe()
+        .format(
+            &hint,
+            mss,
+            &FormatOptions::default(),
+            &MetadataOptions::default(),
+        )
+        .map_err(|e| match e {
+            SymError::IoError(source) if source.kind() != std::io::ErrorKind::UnexpectedEof => {
+                DecodeError::Io {
+                    file: file.clone(),
+                    source,
+                }
+            }
+            SymError::Unsupported(_) | SymError::IoError(_) => {
+                DecodeError::UnknownFormat { file: file.clone() }
+            }
+            other => DecodeError::Malformed {
+                file: file.clone(),
+                at_s: 0.0,
+                detail: other.to_string(),
+            },
+        })?;
+    let mut format = probed.format;
+    let track = format
+        .tracks()
+        .iter()
+        .find(|t| t.codec_params.codec != CODEC_TYPE_NULL)
+        .ok_or_else(|| DecodeError::NoAudioTrack {
+            file: file.clone(),
+            detail: "no track with a known codec".into(),
+        })?;
+    let track_id = track.id;
+    let params = track.codec_params.clone();
+    let expected_frames = params.n_frames;
+    let is_pcm = is_pcm_codec(params.codec);
+    let mut decoder = symphonia::default::get_codecs()
+        .make(&params, &DecoderOptions::default())
+        .map_err(|e| DecodeError::UnsupportedCodec {
+            file: file.clone(),
+            detail: e.to_string(),
+        })?;
+
+    let mut sample_rate = params.sample_rate.unwrap_or(0);
+    let mut samples: Vec<f32> =
+        Vec::with_capacity(expected_frames.unwrap_or(0).min(1 << 28) as usize);
+    let mut bad_in_a_row = 0usize;
+    let mut largest_packet = 0u64;
+    let at = |samples: &Vec<f32>, sr: u32| {
+        if sr == 0 {
+            0.0
+        } else {
+            samples.len() as f64 / sr as f64
+        }
+    };
+    loop {
+        let packet = match format.next_packet() {
+            Ok(p) => p,
+            Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            // A chained stream (a new logical OGG stream) ends what we decode.
+            Err(SymError::ResetRequired) => break,
+            Err(SymError::IoError(source)) => return Err(DecodeError::Io { file, source }),
+            Err(e) => {
+                return Err(DecodeError::Malformed {
+                    file: file.clone(),
+                    at_s: at(&samples, sample_rate),
+                    detail: e.to_string(),
+                })
+            }
+        };
+        if packet.track_id() != track_id {
+            continue;
+        }
+        match decoder.decode(&packet) {
+            Ok(buf) => {
+                bad_in_a_row = 0;
+                let spec = *buf.spec();
+                if sample_rate == 0 {
+                    sample_rate = spec.rate;
+                }
+                largest_packet = largest_packet.max(buf.frames() as u64);
+                mix_down(&buf, &mut samples);
+            }
+            Err(SymError::DecodeError(detail)) => {
+                bad_in_a_row += 1;
+                if bad_in_a_row > MAX_BAD_PACKETS_IN_A_ROW {
+                    return Err(DecodeError::Malformed {
+                        file: file.clone(),
+                        at_s: at(&samples, sample_rate),
+                        detail: detail.to_string(),
+                    });
+                }
+            }
+            Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
+            Err(SymError::Unsupported(detail)) => {
+                return Err(DecodeError::UnsupportedCodec {
+                    file,
+                    detail: detail.to_string(),
+                })
+            }
+            Err(e) => {
+                return Err(DecodeError::Malformed {
+                    file: file.clone(),
+                    at_s: at(&samples, sample_rate),
+                    detail: e.to_string(),
+                })
+            }
+        }
+    }
+    if !(MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(&sample_rate) {
+        return Err(DecodeError::BadSampleRate { file, sample_rate });
+    }
+    let decoded_frames = samples.len() as u64;
+    if let Some(expected) = expected_frames {
+        // PCM is exact; a lossy codec may come up short by its encoder delay or one packet.
+        let tolerance = if is_pcm {
+            0
+        } else {
+            2 * largest_packet.max(4096)
+        };
+        if decoded_frames + tolerance < expected {
+            return Err(DecodeError::Truncated {
+                file,
+                expected_frames: expected,
+                decoded_frames,
+            });
+        }
+    }
+    if samples.is_empty() {
+        return Err(DecodeError::NoSamples { file });
+    }
+    Ok(Pcm {
+        samples,
+        sample_rate,
+    })
+}
+
+fn is_pcm_codec(codec: symphonia::core::codecs::CodecType) -> bool {
+    use symphonia::core::codecs::*;
+    [
+        CODEC_TYPE_PCM_S8,
+        CODEC_TYPE_PCM_U8,
+        CODEC_TYPE_PCM_S16LE,
+        CODEC_TYPE_PCM_S16BE,
+        CODEC_TYPE_PCM_U16LE,
+        CODEC_TYPE_PCM_U16BE,
+        CODEC_TYPE_PCM_S24LE,
+        CODEC_TYPE_PCM_S24BE,
+        CODEC_TYPE_PCM_U24LE,
+        CODEC_TYPE_PCM_U24BE,
+        CODEC_TYPE_PCM_S32LE,
+        CODEC_TYPE_PCM_S32BE,
+        CODEC_TYPE_PCM_U32LE,
+        CODEC_TYPE_PCM_U32BE,
+        CODEC_TYPE_PCM_F32LE,
+        CODEC_TYPE_PCM_F32BE,
+        CODEC_TYPE_PCM_F64LE,
+        CODEC_TYPE_PCM_F64BE,
+        CODEC_TYPE_PCM_ALAW,
+        CODEC_TYPE_PCM_MULAW,
+        CODEC_TYPE_FLAC,
+    ]
+    .contains(&codec)
+}
+
+/// Appends the mean of all channels of `buf` to `out`.
+fn mix_down(buf: &AudioBufferRef<'_>, out: &mut Vec<f32>) {
+    match buf {
+        AudioBufferRef::U8(b) => mix_planes(b, out),
+        AudioBufferRef::U16(b) => mix_planes(b, out),
+        AudioBufferRef::U24(b) => mix_planes(b, out),
+        AudioBufferRef::U32(b) => mix_planes(b, out),
+        AudioBufferRef::S8(b) => mix_planes(b, out),
+        AudioBufferRef::S16(b) => mix_planes(b, out),
+        AudioBufferRef::S24(b) => mix_planes(b, out),
+        AudioBufferRef::S32(b) => mix_planes(b, out),
+        AudioBufferRef::F32(b) => mix_planes(b, out),
+        AudioBufferRef::F64(b) => mix_planes(b, out),
+    }
+}
+
+fn mix_planes<S: Sample>(buf: &AudioBuffer<S>, out: &mut Vec<f32>)
+where
+    f32: FromSample<S>,
+{
+    let channels = buf.spec().channels.count();
+    let frames = buf.frames();
+    let start = out.len();
+    out.extend(buf.chan(0).iter().map(|&s| f32::from_sample(s)));
+    if channels > 1 {
+        for c in 1..channels {
+            for (o, &s) in out[start..].iter_mut().zip(buf.chan(c)) {
+                *o += f32::from_sample(s);
+            }
+        }
+        let scale = 1.0 / channels as f32;
+        for o in &mut out[start..start + frames] {
+            *o *= scale;
+        }
+    }
+}
+
+impl fmt::Display for Pcm {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        write!(
+            f,
+            "{:.3} s of mono audio at {} Hz",
+            self.duration_s(),
+            self.sample_rate
+        )
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn wav_bytes(spec: hound::WavSpec, frames: usize, f: impl Fn(usize, u16) -> f64) -> Vec<u8> {
+        let mut cur = Cursor::new(Vec::new());
+        {
+            let mut w = hound::WavWriter::new(&mut cur, spec).unwrap();
+            for i in 0..frames {
+                for c in 0..spec.channels {
+                    let v = f(i, c);
+                    match (spec.sample_format, spec.bits_per_sample) {
+                        (hound::SampleFormat::Float, _) => w.write_sample(v as f32).unwrap(),
+                        (hound::SampleFormat::Int, 8) => {
+                            w.write_sample((v * 127.0).round() as i8).unwrap()
+                        }
+                        (hound::SampleFormat::Int, 16) => {
+                            w.write_sample((v * 32767.0).round() as i16).unwrap()
+                        }
+                        (hound::SampleFormat::Int, 24) => {
+                            w.write_sample((v * 8_388_607.0).round() as i32).unwrap()
+                        }
+                        (hound::SampleFormat::Int, _) => w
+                            .write_sample((v * 2_147_483_647.0).round() as i32)
+                            .unwrap(),
+                    }
+                }
+            }
+            w.finalize().unwrap();
+        }
+        cur.into_inner()
+    }
+
+    fn spec(channels: u16, rate: u32, bits: u16, float: bool) -> hound::WavSpec {
+        hound::WavSpec {
+            channels,
+            sample_rate: rate,
+            bits_per_sample: bits,
+            sample_format: if float {
+                hound::SampleFormat::Float
+            } else {
+                hound::SampleFormat::Int
+            },
+        }
+    }
+
+    #[test]
+    fn every_wav_sample_format_decodes_to_the_same_ramp() {
+        for (bits, float) in [
+            (8, false),
+            (16, false),
+            (24, false),
+            (32, false),
+            (32, true),
+        ] {
+            let bytes = wav_bytes(spec(1, 8000, bits, float), 800, |i, _| {
+                (i as f64 / 800.0) - 0.5
+            });
+            let pcm = decode_bytes(bytes, Some("wav"), "ramp.wav").unwrap();
+            assert_eq!(pcm.sample_rate, 8000);
+            assert_eq!(pcm.samples.len(), 800, "{bits}-bit float={float}");
+            let tol = if bits == 8 { 0.02 } else { 1e-3 };
+            for (i, s) in pcm.samples.iter().enumerate() {
+                let want = (i as f32 / 800.0) - 0.5;
+                assert!(
+                    (s - want).abs() < tol,
+                    "{bits}-bit float={float}: sample {i} is {s}, want {want}"
+                );
+            }
+        }
+    }
+
+    #[test]
+    fn channels_are_averaged() {
+        // Left +0.5, right -0.25, third channel 0.25: the mean is 1/6.
+        let bytes = wav_bytes(spec(3, 48_000, 16, false), 480, |_, c| {
+            [0.5, -0.25, 0.25][c as usize]
+        });
+        let pcm = decode_bytes(bytes, None, "three.wav").unwrap();
+        assert_eq!(pcm.sample_rate, 48_000);
+        assert_eq!(pcm.samples.len(), 480);
+        assert!(pcm.samples.iter().all(|s| (s - 1.0 / 6.0).abs() < 1e-3));
+    }
+
+    #[test]
+    fn sample_rates_from_8k_to_192k_decode_and_others_are_rejected() {
+        for rate in [8_000, 11_025, 44_100, 96_000, 192_000] {
+            let pcm = decode_bytes(
+                wav_bytes(spec(2, rate, 16, false), 100, |_, _| 0.1),
+                None,
+                "r.wav",
+            )
+            .unwrap();
+            assert_eq!(pcm.sample_rate, rate);
+        }
+        let err = decode_bytes(
+            wav_bytes(spec(1, 4_000, 16, false), 100, |_, _| 0.1),
+            None,
+            "low.wav",
+        )
+        .unwrap_err();
+        assert!(
+            matches!(
+                err,
+                DecodeError::BadSampleRate {
+                    sample_rate: 4_000,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+        assert!(err.to_string().contains("low.wav"));
+    }
+
+    #[test]
+    fn truncated_wav_is_an_error_naming_the_lengths() {
+        let mut bytes = wav_bytes(spec(1, 8000, 16, false), 8000, |i, _| {
+            (i as f64 * 0.01).sin()
+        });
+        bytes.truncate(bytes.len() / 2);
+        let err = decode_bytes(bytes, Some("wav"), "cut.wav").unwrap_err();
+        match &err {
+            DecodeError::Truncated {
+                expected_frames,
+                decoded_frames,
+                ..
+            } => {
+                assert_eq!(*expected_frames, 8000);
+                assert!(*decoded_frames < 4000);
+            }
+            other => panic!("expected Truncated, got {other}"),
+        }
+        assert!(err.to_string().starts_with("cut.wav: truncated"), "{err}");
+    }
+
+    #[test]
+    fn zero_length_audio_is_an_error() {
+        let bytes = wav_bytes(spec(1, 8000, 16, false), 0, |_, _| 0.0);
+        let err = decode_bytes(bytes, Some("wav"), "nothing.wav").unwrap_err();
+        assert!(matches!(err, DecodeError::NoSamples { .. }), "{err}");
+    }
+
+    #[test]
+    fn text_and_empty_input_are_errors() {
+        let err = decode_bytes(
+            b"hello, this is not a song\n".repeat(100),
+            Some("txt"),
+            "notes.txt",
+        )
+        .unwrap_err();
+        assert!(matches!(err, DecodeError::UnknownFormat { .. }), "{err}");
+        assert!(
+            err.to_string()
+                .contains("notes.txt: not a recognised audio file"),
+            "{err}"
+        );
+        let err = decode_bytes(Vec::new(), Some("wav"), "empty.wav").unwrap_err();
+        assert!(matches!(err, DecodeError::EmptyFile { .. }), "{err}");
+    }
+
+    #[test]
+    fn missing_file_names_the_path() {
+        let err = decode_file(Path::new("/nonexistent/dir/song.ogg")).unwrap_err();
+        assert!(matches!(err, DecodeError::Io { .. }), "{err}");
+        assert!(
+            err.to_string().contains("/nonexistent/dir/song.ogg"),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn reader_and_bytes_agree() {
+        let bytes = wav_bytes(spec(2, 22_050, 24, false), 1000, |i, c| {
+            ((i + c as usize) as f64 * 0.003).sin() * 0.7
+        });
+        let a = decode_bytes(bytes.clone(), None, "a").unwrap();
+        let b = decode_reader(Cursor::new(bytes.clone()), None, "b").unwrap();
+        let c = decode_stream(Cursor::new(bytes), None, "c").unwrap();
+        assert_eq!(a, b);
+        assert_eq!(a, c);
     }
 }
