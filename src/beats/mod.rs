@@ -1,6 +1,22 @@
-//! Beat tracking: the seed paper's Find-Beats and the default tracker (owner: issue 2).
+//! Beat tracking: the times and strengths of the beats of a song, from its PCM.
+//!
+//! Two methods ([`Method`]): the seed paper's Find-Beats ([`paper`]), kept faithfully as the
+//! baseline, and the default tracker ([`tracker`]: spectral-flux onsets, a local tempo path,
+//! Ellis-style dynamic programming, no beats where there is no pulse). [`track`] is pure: PCM in,
+//! [`BeatTrack`] out. [`eval`] scores beats against a reference the way mir_eval does, and
+//! [`parse_beats_file`] reads the `*.beats` annotation format.
 
 use serde::{Deserialize, Serialize};
+
+pub mod eval;
+pub mod fir;
+pub mod paper;
+pub mod tracker;
+
+pub use paper::PaperParams;
+pub use tracker::TrackerParams;
+
+use crate::audio::Pcm;
 
 /// One beat of a song.
 #[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
@@ -20,4 +36,181 @@ pub struct BeatTrack {
     pub tempo_bpm: f64,
     /// Beats in increasing time order.
     pub beats: Vec<Beat>,
+}
+
+impl BeatTrack {
+    /// The beat times, in seconds.
+    pub fn times(&self) -> Vec<f64> {
+        self.beats.iter().map(|b| b.t).collect()
+    }
+}
+
+/// Which beat tracker to run.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Method {
+    /// The seed paper's Find-Beats (the baseline).
+    Paper,
+    /// The default tracker: onsets, tempo path, dynamic programming.
+    #[default]
+    Default,
+}
+
+impl Method {
+    /// The name used on the command line and in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            Method::Paper => "paper",
+            Method::Default => "default",
+        }
+    }
+}
+
+impl std::fmt::Display for Method {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+/// The beats of `pcm` by `method`, with that method's default parameters.
+/// `BeatTrack::duration_s` is the PCM's duration.
+pub fn track(pcm: &Pcm, method: Method) -> BeatTrack {
+    match method {
+        Method::Paper => paper::find_beats(pcm, &PaperParams::default()),
+        Method::Default => tracker::track(pcm, &TrackerParams::default()),
+    }
+}
+
+/// The dominant tempo of a beat list: 60 over the median interval between beats, 0 for fewer than
+/// two beats.
+pub fn tempo_of(beats: &[Beat]) -> f64 {
+    let mut d: Vec<f64> = beats.windows(2).map(|w| w[1].t - w[0].t).filter(|&d| d > 0.0).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    let m = d.len() / 2;
+    let median = if d.len() % 2 == 1 { d[m] } else { 0.5 * (d[m - 1] + d[m]) };
+    60.0 / median
+}
+
+/// One line of a `*.beats` file.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct AnnotatedBeat {
+    /// Seconds from the start of the song.
+    pub t: f64,
+    /// Position in the bar, 1 for a downbeat (`None` when the line has only a time).
+    pub beat_in_bar: Option<u32>,
+}
+
+/// A `*.beats` file that does not parse.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[non_exhaustive]
+pub enum BeatsFileError {
+    /// The time field is not a finite, non-negative number.
+    #[error("line {line}: expected a time in seconds (a number >= 0), found {found:?}")]
+    BadTime { line: usize, found: String },
+    /// The beat-in-bar field is not a positive whole number.
+    #[error("line {line}: expected the beat in the bar (a whole number >= 1) after the tab, found {found:?}")]
+    BadBeatInBar { line: usize, found: String },
+    /// Beat times must increase.
+    #[error("line {line}: beat time {t} is not after the previous beat {previous}")]
+    NotIncreasing { line: usize, t: f64, previous: f64 },
+}
+
+/// Parses the `*.beats` format: one beat per line, `time_seconds<TAB>beat_in_bar` (the second
+/// field optional; any whitespace separates), `#` starts a comment, blank lines are ignored.
+/// Line numbers in errors count from 1.
+pub fn parse_beats_file(text: &str) -> Result<Vec<AnnotatedBeat>, BeatsFileError> {
+    let mut out: Vec<AnnotatedBeat> = Vec::new();
+    for (i, raw) in text.lines().enumerate() {
+        let line = i + 1;
+        let content = raw.split('#').next().unwrap_or("").trim();
+        if content.is_empty() {
+            continue;
+        }
+        let mut fields = content.split_whitespace();
+        let time_field = fields.next().unwrap_or("");
+        let t: f64 = time_field
+            .parse()
+            .ok()
+            .filter(|t: &f64| t.is_finite() && *t >= 0.0)
+            .ok_or_else(|| BeatsFileError::BadTime { line, found: time_field.to_string() })?;
+        let beat_in_bar = match fields.next() {
+            None => None,
+            Some(f) => Some(
+                f.parse::<u32>()
+                    .ok()
+                    .filter(|&b| b >= 1)
+                    .ok_or_else(|| BeatsFileError::BadBeatInBar { line, found: f.to_string() })?,
+            ),
+        };
+        if let Some(prev) = out.last() {
+            if t <= prev.t {
+                return Err(BeatsFileError::NotIncreasing { line, t, previous: prev.t });
+            }
+        }
+        out.push(AnnotatedBeat { t, beat_in_bar });
+    }
+    Ok(out)
+}
+
+/// The beat times of a `*.beats` file (see [`parse_beats_file`] for the format and the errors).
+pub fn load_beats_file(text: &str) -> Result<Vec<f64>, BeatsFileError> {
+    Ok(parse_beats_file(text)?.into_iter().map(|b| b.t).collect())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn beats_file_parses_times_bars_and_comments() {
+        let text = "# header\n0.000000\t1\n0.5\t2   # inline\n\n1.25\n";
+        let beats = parse_beats_file(text).unwrap();
+        assert_eq!(beats.len(), 3);
+        assert_eq!(beats[1], AnnotatedBeat { t: 0.5, beat_in_bar: Some(2) });
+        assert_eq!(beats[2].beat_in_bar, None);
+        assert_eq!(load_beats_file(text).unwrap(), vec![0.0, 0.5, 1.25]);
+    }
+
+    #[test]
+    fn beats_file_errors_name_the_line() {
+        assert_eq!(
+            load_beats_file("0.0\t1\nabc\t2\n"),
+            Err(BeatsFileError::BadTime { line: 2, found: "abc".into() })
+        );
+        assert_eq!(
+            load_beats_file("0.0\t0\n"),
+            Err(BeatsFileError::BadBeatInBar { line: 1, found: "0".into() })
+        );
+        let e = load_beats_file("1.0\t1\n0.5\t2\n").unwrap_err();
+        assert!(e.to_string().starts_with("line 2:"), "{e}");
+        assert!(matches!(load_beats_file("-1\t1"), Err(BeatsFileError::BadTime { line: 1, .. })));
+    }
+
+    #[test]
+    fn method_names_round_trip() {
+        assert_eq!(serde_json::to_string(&Method::Paper).unwrap(), "\"paper\"");
+        assert_eq!(serde_json::from_str::<Method>("\"default\"").unwrap(), Method::Default);
+        assert_eq!(Method::default(), Method::Default);
+        assert_eq!(<Method as clap::ValueEnum>::from_str("paper", false).unwrap(), Method::Paper);
+    }
+
+    #[test]
+    fn tempo_is_sixty_over_the_median_interval() {
+        let beats: Vec<Beat> = [0.0, 0.5, 1.0, 1.5, 3.0].iter().map(|&t| Beat { t, strength: 1.0 }).collect();
+        assert!((tempo_of(&beats) - 120.0).abs() < 1e-9);
+        assert_eq!(tempo_of(&beats[..1]), 0.0);
+    }
+
+    #[test]
+    fn track_reports_the_pcm_duration_for_both_methods() {
+        let pcm = Pcm { samples: vec![0.0; 16_000 * 7], sample_rate: 16_000 };
+        for m in [Method::Paper, Method::Default] {
+            let t = track(&pcm, m);
+            assert!((t.duration_s - 7.0).abs() < 1e-9);
+            assert!(t.beats.is_empty(), "{m}: silence has no beats");
+        }
+    }
 }

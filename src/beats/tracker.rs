@@ -1,0 +1,467 @@
+//! The default beat tracker: multi-band spectral-flux onset strength, a local tempo path (windowed
+//! autocorrelation under a log-normal tempo prior, smoothed by Viterbi so it follows tempo changes
+//! but not octave flips), beat tracking by dynamic programming in the manner of Ellis (2007) against
+//! that local tempo, and a gate that removes beats where the music has no pulse.
+//!
+//! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
+
+use super::{Beat, BeatTrack};
+use crate::audio::Pcm;
+use realfft::RealFftPlanner;
+use serde::{Deserialize, Serialize};
+
+/// The parameters of the default tracker. [`TrackerParams::default`] gives the tuned defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct TrackerParams {
+    /// Onset frames per second (the hop is rounded to whole samples). Default 100.
+    pub frame_rate_hz: f64,
+    /// Slowest tempo considered, BPM. Default 60.
+    pub min_bpm: f64,
+    /// Fastest tempo considered, BPM. Default 200.
+    pub max_bpm: f64,
+    /// Centre of the log-normal tempo prior, BPM. Default 120.
+    pub prior_bpm: f64,
+    /// Width (standard deviation) of the tempo prior, in octaves. Default 1.0.
+    pub prior_octaves: f64,
+    /// Length of the windows the local tempo is measured over, seconds. Default 8.
+    pub tempo_window_s: f64,
+    /// Step between tempo windows, seconds. Default 1.
+    pub tempo_hop_s: f64,
+    /// Cost of changing tempo between consecutive windows, per octave of change (Viterbi). Default 1.
+    pub tempo_change_cost: f64,
+    /// Ellis's tightness: how strongly beat intervals are held to the local period. Default 100.
+    pub tightness: f64,
+    /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.2.
+    pub gate_ratio: f64,
+    /// Beats are removed where more than half of the beats within this many seconds are weak. Default 1.
+    pub gate_radius_s: f64,
+    /// Added to the tracked beat times (seconds) to move a beat from the onset-frame centre onto
+    /// the attack. Default −0.01, measured on click tracks.
+    pub time_offset_s: f64,
+}
+
+impl Default for TrackerParams {
+    fn default() -> Self {
+        TrackerParams {
+            frame_rate_hz: 100.0,
+            min_bpm: 60.0,
+            max_bpm: 200.0,
+            prior_bpm: 120.0,
+            prior_octaves: 1.0,
+            tempo_window_s: 8.0,
+            tempo_hop_s: 1.0,
+            tempo_change_cost: 1.0,
+            tightness: 100.0,
+            gate_ratio: 0.2,
+            gate_radius_s: 1.0,
+            time_offset_s: -0.01,
+        }
+    }
+}
+
+/// Onset strength of a song, one value per frame.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Onsets {
+    /// Spectral flux summed over all bands, per frame.
+    pub all: Vec<f32>,
+    /// Spectral flux of the bands below [`LOW_BAND_HZ`] (kick drum, bass), per frame.
+    pub low: Vec<f32>,
+    /// Frames per second (exact).
+    pub frame_rate: f64,
+}
+
+/// Upper edge of the "low" onset bands, Hz.
+pub const LOW_BAND_HZ: f64 = 200.0;
+
+/// Box-filters and decimates `samples` by `k` (the analysis needs no more than about 11 kHz).
+fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
+    if k == 1 {
+        return samples.to_vec();
+    }
+    let inv = 1.0 / k as f32;
+    samples.chunks(k).map(|c| c.iter().sum::<f32>() * inv).collect()
+}
+
+/// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (about 46 ms
+/// windows on the signal decimated to about 11 kHz), half-wave rectified frame-to-frame increase.
+pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
+    let sr = pcm.sample_rate.max(1) as usize;
+    let k = (sr / 11_025).max(1);
+    let fs = sr as f64 / k as f64;
+    let x = decimate(&pcm.samples, k);
+    let n_fft = if fs < 16_000.0 { 512 } else { 1024 };
+    let hop = ((fs / frame_rate_hz).round() as usize).max(1);
+    let frame_rate = fs / hop as f64;
+    let n_frames = x.len().div_ceil(hop);
+
+    // Bands: a third of an octave wide from 30 Hz up, at least one FFT bin each.
+    let bin_hz = fs / n_fft as f64;
+    let n_bins = n_fft / 2 + 1;
+    let mut edges = vec![((30.0 / bin_hz).floor() as usize).max(1)];
+    let mut f = 30.0f64;
+    loop {
+        f *= 2f64.powf(1.0 / 3.0);
+        let b = ((f / bin_hz).round() as usize).min(n_bins);
+        if b > *edges.last().unwrap() {
+            edges.push(b);
+        }
+        if b >= n_bins {
+            break;
+        }
+    }
+    let bands: Vec<(usize, usize)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
+    let n_low = bands.iter().filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ).count().max(1);
+
+    let window: Vec<f32> =
+        (0..n_fft).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32).collect();
+    let wsum: f32 = window.iter().sum();
+    let norm = 4.0 / (wsum * wsum); // a full-scale sine gives about 1 in its bin
+    let gamma = 1.0e4f32;
+
+    let mut planner = RealFftPlanner::<f32>::new();
+    let fft = planner.plan_fft_forward(n_fft);
+    let mut buf = fft.make_input_vec();
+    let mut spec = fft.make_output_vec();
+    let mut scratch = fft.make_scratch_vec();
+    let mut prev = vec![0.0f32; bands.len()];
+    let mut cur = vec![0.0f32; bands.len()];
+    let mut all = vec![0.0f32; n_frames];
+    let mut low = vec![0.0f32; n_frames];
+    let half = n_fft as isize / 2;
+    for t in 0..n_frames {
+        let start = (t * hop) as isize - half;
+        for (i, b) in buf.iter_mut().enumerate() {
+            let j = start + i as isize;
+            *b = if j >= 0 && (j as usize) < x.len() { x[j as usize] * window[i] } else { 0.0 };
+        }
+        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch).expect("planner lengths");
+        for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
+            let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
+            *c = (1.0 + gamma * e).ln();
+        }
+        if t > 0 {
+            let mut s_all = 0.0;
+            let mut s_low = 0.0;
+            for (bi, (&c, &p)) in cur.iter().zip(&prev).enumerate() {
+                let d = (c - p).max(0.0);
+                s_all += d;
+                if bi < n_low {
+                    s_low += d;
+                }
+            }
+            all[t] = s_all / bands.len() as f32;
+            low[t] = s_low / n_low as f32;
+        }
+        std::mem::swap(&mut prev, &mut cur);
+    }
+    Onsets { all, low, frame_rate }
+}
+
+/// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
+/// the tempo prior, smoothed across windows by Viterbi. Also returns, per frame, the pulse clarity
+/// of its window (the normalized autocorrelation at the chosen period, 0 when there is no pulse).
+pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f64>, Vec<f32>) {
+    let n = onset.len();
+    let lag_lo = ((60.0 / p.max_bpm) * frame_rate).floor().max(2.0) as usize;
+    let lag_hi = ((60.0 / p.min_bpm) * frame_rate).ceil() as usize;
+    let prior_lag = 60.0 / p.prior_bpm * frame_rate;
+    let win = ((p.tempo_window_s * frame_rate) as usize).max(2 * lag_hi + 1);
+    let step = ((p.tempo_hop_s * frame_rate) as usize).max(1);
+    if n == 0 || lag_hi <= lag_lo {
+        return (vec![prior_lag; n], vec![0.0; n]);
+    }
+    let n_lags = lag_hi - lag_lo + 1;
+    let prior: Vec<f64> = (lag_lo..=lag_hi)
+        .map(|l| {
+            let oct = (l as f64 / prior_lag).log2() / p.prior_octaves;
+            (-0.5 * oct * oct).exp()
+        })
+        .collect();
+    let centres: Vec<usize> = (0..n.div_ceil(step)).map(|i| i * step + step / 2).filter(|&c| c < n).collect();
+    let centres = if centres.is_empty() { vec![n / 2] } else { centres };
+    let mut seg = Vec::with_capacity(win);
+    let mut emissions: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
+    let mut clarity_w: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
+    for &c in &centres {
+        let a = c.saturating_sub(win / 2);
+        let b = (a + win).min(n);
+        let a = b.saturating_sub(win);
+        seg.clear();
+        seg.extend(onset[a..b].iter().map(|&v| v as f64));
+        let mean = seg.iter().sum::<f64>() / seg.len() as f64;
+        seg.iter_mut().for_each(|v| *v -= mean);
+        let acf = |lag: usize| -> f64 {
+            if lag >= seg.len() {
+                return 0.0;
+            }
+            seg[..seg.len() - lag].iter().zip(&seg[lag..]).map(|(x, y)| x * y).sum::<f64>()
+        };
+        let e0 = acf(0);
+        let raw: Vec<f64> = if e0 <= 1e-12 {
+            vec![0.0; n_lags]
+        } else {
+            (lag_lo..=lag_hi).map(|l| (acf(l) / e0).max(0.0)).collect()
+        };
+        let em: Vec<f64> = raw.iter().zip(&prior).map(|(r, pr)| r * pr).collect();
+        emissions.push(em);
+        clarity_w.push(raw);
+    }
+    // Viterbi over lags: maximise the sum of emissions minus the cost of tempo changes.
+    let log_lag: Vec<f64> = (lag_lo..=lag_hi).map(|l| (l as f64).log2()).collect();
+    let mut score = emissions[0].clone();
+    let mut back: Vec<Vec<usize>> = Vec::with_capacity(centres.len());
+    back.push((0..n_lags).collect());
+    for em in emissions.iter().skip(1) {
+        let mut next = vec![0.0; n_lags];
+        let mut bp = vec![0usize; n_lags];
+        for j in 0..n_lags {
+            let (mut best, mut arg) = (f64::NEG_INFINITY, 0);
+            for i in 0..n_lags {
+                let s = score[i] - p.tempo_change_cost * (log_lag[i] - log_lag[j]).abs();
+                if s > best {
+                    best = s;
+                    arg = i;
+                }
+            }
+            next[j] = best + em[j];
+            bp[j] = arg;
+        }
+        score = next;
+        back.push(bp);
+    }
+    let mut path = vec![0usize; centres.len()];
+    let mut cur = score.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(0);
+    for w in (0..centres.len()).rev() {
+        path[w] = cur;
+        cur = back[w][cur];
+    }
+    // Refine each window's lag by a parabola through its neighbours, then spread to frames.
+    let lag_of = |w: usize| -> f64 {
+        let i = path[w];
+        let e = &emissions[w];
+        if i > 0 && i + 1 < n_lags {
+            let (a, b, c) = (e[i - 1], e[i], e[i + 1]);
+            let den = a - 2.0 * b + c;
+            if den < 0.0 {
+                return (lag_lo + i) as f64 + (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+            }
+        }
+        (lag_lo + i) as f64
+    };
+    let mut period = vec![0.0; n];
+    let mut clarity = vec![0.0f32; n];
+    for (t, (per, cl)) in period.iter_mut().zip(clarity.iter_mut()).enumerate() {
+        let w = (t / step).min(centres.len() - 1);
+        *per = lag_of(w);
+        *cl = clarity_w[w][path[w]] as f32;
+    }
+    (period, clarity)
+}
+
+/// Ellis's dynamic programme: the frames of the beat sequence that maximises the onset strength at
+/// the beats minus `tightness × ln(interval / period)²` per interval, with a period per frame.
+pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
+    let n = onset.len();
+    if n == 0 {
+        return Vec::new();
+    }
+    let mean = onset.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
+    let var = onset.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n as f64;
+    let sd = var.sqrt();
+    if sd <= 1e-12 {
+        return Vec::new();
+    }
+    // Local score: onsets over their spread, smoothed by a narrow Gaussian (width period / 32).
+    let mut local = vec![0.0f64; n];
+    for t in 0..n {
+        let p = period[t];
+        let half = (p / 16.0).ceil() as isize;
+        let mut acc = 0.0;
+        for d in -half..=half {
+            let j = t as isize + d;
+            if (0..n as isize).contains(&j) {
+                let z = d as f64 * 32.0 / p;
+                acc += (-0.5 * z * z).exp() * onset[j as usize] as f64;
+            }
+        }
+        local[t] = acc / sd;
+    }
+    let mut cum = vec![0.0f64; n];
+    let mut back = vec![usize::MAX; n];
+    for t in 0..n {
+        let p = period[t];
+        let lo = (t as f64 - 2.0 * p).round().max(0.0) as usize;
+        let hi_f = t as f64 - (p / 2.0).round();
+        let mut best = f64::NEG_INFINITY;
+        let mut arg = usize::MAX;
+        if hi_f >= 0.0 {
+            for j in lo..=(hi_f as usize) {
+                let r = ((t - j) as f64 / p).ln();
+                let s = cum[j] - tightness * r * r;
+                if s > best {
+                    best = s;
+                    arg = j;
+                }
+            }
+        }
+        // A sequence may start at any frame within the first two periods.
+        if arg == usize::MAX || (best < 0.0 && (t as f64) < 2.0 * p) {
+            cum[t] = local[t];
+        } else {
+            cum[t] = local[t] + best;
+            back[t] = arg;
+        }
+    }
+    // The last beat: the best cumulative score within the final period.
+    let last_p = period[n - 1].round() as usize;
+    let from = n.saturating_sub(last_p.max(1));
+    let mut t = (from..n).max_by(|&a, &b| cum[a].total_cmp(&cum[b])).unwrap_or(n - 1);
+    let mut beats = vec![t];
+    while back[t] != usize::MAX {
+        t = back[t];
+        beats.push(t);
+    }
+    beats.reverse();
+    beats
+}
+
+/// Onset strength at a beat: the largest raw onset within two frames of it.
+fn onset_at(onset: &[f32], t: usize) -> f32 {
+    let a = t.saturating_sub(2);
+    let b = (t + 3).min(onset.len());
+    onset[a..b].iter().copied().fold(0.0, f32::max)
+}
+
+fn quantile(mut v: Vec<f32>, q: f64) -> f32 {
+    if v.is_empty() {
+        return 0.0;
+    }
+    v.sort_by(f32::total_cmp);
+    let i = ((v.len() - 1) as f64 * q).round() as usize;
+    v[i]
+}
+
+/// Onsets below this (log-energy increase per band, per frame) are no sound at all.
+const SILENT_ONSET: f32 = 1e-3;
+
+/// The default tracker on `pcm` with `p`.
+pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
+    let duration_s = pcm.duration_s();
+    let none = BeatTrack { duration_s, tempo_bpm: 0.0, beats: Vec::new() };
+    if pcm.samples.is_empty() || pcm.sample_rate == 0 {
+        return none;
+    }
+    let on = onset_strength(pcm, p.frame_rate_hz);
+    let (period, _clarity) = local_period(&on.all, on.frame_rate, p);
+    let frames = dp_beats(&on.all, &period, p.tightness);
+    if frames.is_empty() {
+        return none;
+    }
+    // Gate: remove beats where most beats around are weak (no pulse), and everything in silence.
+    let strengths: Vec<f32> = frames.iter().map(|&t| onset_at(&on.all, t)).collect();
+    let typical = quantile(strengths.clone(), 0.75);
+    if typical < SILENT_ONSET {
+        return none;
+    }
+    let weak: Vec<bool> = strengths.iter().map(|&s| (s as f64) < p.gate_ratio * typical as f64).collect();
+    let radius = p.gate_radius_s * on.frame_rate;
+    let top = quantile(strengths.clone(), 0.95).max(SILENT_ONSET);
+    let mut beats = Vec::with_capacity(frames.len());
+    let mut lo = 0;
+    let mut hi = 0;
+    for (i, &t) in frames.iter().enumerate() {
+        while (frames[lo] as f64) < t as f64 - radius {
+            lo += 1;
+        }
+        while hi < frames.len() && (frames[hi] as f64) <= t as f64 + radius {
+            hi += 1;
+        }
+        let n_weak = weak[lo..hi].iter().filter(|&&w| w).count();
+        if 2 * n_weak > hi - lo {
+            continue;
+        }
+        let time = (t as f64 / on.frame_rate + p.time_offset_s).max(0.0);
+        beats.push(Beat { t: time, strength: (strengths[i] / top).clamp(0.0, 1.0) });
+    }
+    BeatTrack { duration_s, tempo_bpm: super::tempo_of(&beats), beats }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    /// A click track: a short decaying noise burst plus a low thump at every time in `beats`.
+    pub(crate) fn clicks(beats: &[f64], duration_s: f64, sr: u32) -> Pcm {
+        let n = (duration_s * sr as f64) as usize;
+        let mut samples = vec![0.0f32; n];
+        let mut seed = 12345u64;
+        for &b in beats {
+            let s0 = (b * sr as f64).round() as usize;
+            for i in 0..(sr as usize / 10) {
+                if s0 + i >= n {
+                    break;
+                }
+                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = ((seed >> 33) as f64 / (1u64 << 31) as f64) - 1.0;
+                let t = i as f64 / sr as f64;
+                let thump = (2.0 * std::f64::consts::PI * 80.0 * t).sin();
+                samples[s0 + i] += (0.5 * (noise * 0.6 + thump) * (-t * 40.0).exp()) as f32;
+            }
+        }
+        Pcm { samples, sample_rate: sr }
+    }
+
+    fn grid(from: f64, to: f64, bpm: f64) -> Vec<f64> {
+        let mut v = Vec::new();
+        let mut t = from;
+        while t < to - 1e-9 {
+            v.push(t);
+            t += 60.0 / bpm;
+        }
+        v
+    }
+
+    #[test]
+    fn click_track_with_a_tempo_change_is_tracked_within_20_ms() {
+        let mut reference = grid(0.5, 20.0, 100.0);
+        let last = *reference.last().unwrap();
+        reference.extend(grid(last + 60.0 / 128.0, 40.0, 128.0));
+        let track = track(&clicks(&reference, 40.0, 22_050), &TrackerParams::default());
+        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
+        // Every reference beat after the first two seconds has an estimate within 20 ms, and there
+        // are no extra beats.
+        for &r in reference.iter().filter(|&&r| r > 2.0 && r < 39.0) {
+            let d = est.iter().map(|e| (e - r).abs()).fold(f64::INFINITY, f64::min);
+            assert!(d <= 0.020, "beat {r:.3}: nearest estimate {d:.3} s away; estimates {est:?}");
+        }
+        assert!(crate::beats::eval::f_measure_with(&reference, &est, 0.02, 2.0) > 0.98);
+        assert!(track.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+    }
+
+    #[test]
+    fn silence_gives_no_beats_and_no_tempo() {
+        let track = track(&Pcm { samples: vec![0.0; 22_050 * 10], sample_rate: 22_050 }, &TrackerParams::default());
+        assert!(track.beats.is_empty());
+        assert_eq!(track.tempo_bpm, 0.0);
+        assert!((track.duration_s - 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_gap_without_clicks_gets_no_beats() {
+        let mut reference = grid(0.5, 15.0, 120.0);
+        reference.extend(grid(23.0, 35.0, 120.0));
+        let track = track(&clicks(&reference, 35.0, 16_000), &TrackerParams::default());
+        let inside: Vec<f64> = track.beats.iter().map(|b| b.t).filter(|&t| t > 15.0 + 1.0 && t < 23.0 - 0.1).collect();
+        assert!(inside.is_empty(), "beats in the gap: {inside:?}");
+        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
+        assert!(crate::beats::eval::f_measure(&reference, &est) > 0.95);
+    }
+
+    #[test]
+    fn onset_strength_peaks_at_a_click() {
+        let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), 100.0);
+        let peak = on.all.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
+        assert!((peak as f64 / on.frame_rate - 1.0).abs() < 0.03, "peak at frame {peak}");
+        assert!(on.low[peak] > 0.0);
+    }
+}
