@@ -177,7 +177,9 @@ impl MotionGraph {
     pub fn move_times_s(&self, figure: usize) -> impl Iterator<Item = (f64, &Move)> + '_ {
         let f = &self.figures[figure];
         let dt = self.clips[f.clip].frame_time_s;
-        f.moves.iter().map(move |m| ((m.frame - f.start_frame) as f64 * dt, m))
+        f.moves
+            .iter()
+            .map(move |m| ((m.frame - f.start_frame) as f64 * dt, m))
     }
 
     /// The pose `local_s` seconds into a figure at normal speed (clamped to the figure).
@@ -187,4 +189,353 @@ impl MotionGraph {
         let frame = f.start_frame as f64 + local_s / clip.frame_time_s;
         clip.pose_at_frame(frame.clamp(f.start_frame as f64, f.end_frame as f64))
     }
+}
+
+pub mod bvh;
+pub mod distance;
+pub mod fk;
+pub mod graph;
+pub mod moves;
+pub mod skeleton;
+
+pub use distance::{align, frame_distance, Alignment};
+pub use skeleton::{SkeletonOverrides, SkeletonProfile};
+
+use std::path::{Path, PathBuf};
+
+/// Settings of the analysis. Every field has a default; in TOML or JSON any subset may be given
+/// (unknown fields are refused).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct AnalyzeOptions {
+    /// Frames per second of every clip, overriding the files' `Frame Time` (and `library.toml`).
+    pub fps: Option<f64>,
+    /// Seconds per frame of every clip; the same as `fps` said the other way (give one of them).
+    pub frame_time_s: Option<f64>,
+    /// ε: two frames are similar when their frame distance (RMS per body-part point after the best
+    /// floor alignment, body heights) is below this. Default 0.035 (about 6 cm on a grown-up).
+    pub epsilon: f32,
+    /// Minimum figure length, seconds: no pair of one clip closer in time than this is similar, and
+    /// no cut makes a figure shorter than this. Default 0.5.
+    pub min_figure_s: f64,
+    /// τ of the move test `v_in · v_out < τ`, (body heights per second)². Default −0.02.
+    pub tau: f32,
+    /// Lag of the velocity estimate for moves, seconds (at least one frame). Default 0.05.
+    pub move_lag_s: f64,
+    /// Moves closer than this, seconds, are merged into the strongest. Default 0.15.
+    pub move_merge_s: f64,
+    /// Velocity change, body heights per second, for move strength `1 − 1/e`. Default 1.
+    pub move_strength_scale: f32,
+    /// Body part → joint name overrides for rigs whose names are not recognised.
+    pub skeleton: SkeletonOverrides,
+    /// Keep only the largest strongly connected component of the graph (no dead ends). Default false.
+    pub largest_scc_only: bool,
+}
+
+impl Default for AnalyzeOptions {
+    fn default() -> Self {
+        AnalyzeOptions {
+            fps: None,
+            frame_time_s: None,
+            epsilon: 0.035,
+            min_figure_s: 0.5,
+            tau: -0.02,
+            move_lag_s: 0.05,
+            move_merge_s: 0.15,
+            move_strength_scale: 1.0,
+            skeleton: SkeletonOverrides::new(),
+            largest_scc_only: false,
+        }
+    }
+}
+
+impl AnalyzeOptions {
+    /// The move-detection settings.
+    pub fn move_params(&self) -> moves::MoveParams {
+        moves::MoveParams {
+            tau: self.tau,
+            lag_s: self.move_lag_s,
+            merge_s: self.move_merge_s,
+            strength_scale: self.move_strength_scale,
+        }
+    }
+
+    /// The frame-time override, if any.
+    pub fn frame_time_override(&self) -> Result<Option<f64>, MocapError> {
+        match (self.fps, self.frame_time_s) {
+            (Some(_), Some(_)) => Err(bad("fps", "give either fps or frame_time_s, not both")),
+            (Some(f), None) if f.is_finite() && f > 0.0 => Ok(Some(1.0 / f)),
+            (None, Some(t)) if t.is_finite() && t > 0.0 => Ok(Some(t)),
+            (Some(_), None) => Err(bad("fps", "a positive number of frames per second")),
+            (None, Some(_)) => Err(bad("frame_time_s", "a positive number of seconds")),
+            (None, None) => Ok(None),
+        }
+    }
+
+    fn validate(&self) -> Result<(), MocapError> {
+        self.frame_time_override()?;
+        let pos = |v: f64| v.is_finite() && v > 0.0;
+        if !pos(self.epsilon as f64) {
+            return Err(bad("epsilon", "a positive distance in body heights"));
+        }
+        if !(self.min_figure_s.is_finite() && self.min_figure_s >= 0.0) {
+            return Err(bad("min_figure_s", "zero or a positive number of seconds"));
+        }
+        if !self.tau.is_finite() {
+            return Err(bad("tau", "a finite number"));
+        }
+        if !pos(self.move_lag_s) {
+            return Err(bad("move_lag_s", "a positive number of seconds"));
+        }
+        if !(self.move_merge_s.is_finite() && self.move_merge_s >= 0.0) {
+            return Err(bad("move_merge_s", "zero or a positive number of seconds"));
+        }
+        if !pos(self.move_strength_scale as f64) {
+            return Err(bad(
+                "move_strength_scale",
+                "a positive speed in body heights per second",
+            ));
+        }
+        Ok(())
+    }
+}
+
+fn bad(field: &'static str, expected: &'static str) -> MocapError {
+    MocapError::BadOption { field, expected }
+}
+
+/// Errors of loading and analysing a motion library.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum MocapError {
+    #[error("{}: {source}", path.display())]
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("{}:{}: {}", path.display(), source.line, source.kind)]
+    Bvh {
+        path: PathBuf,
+        source: bvh::BvhError,
+    },
+    #[error("{}: {message}", path.display())]
+    Config { path: PathBuf, message: String },
+    #[error("clip `{clip}`: {source}")]
+    Skeleton {
+        clip: String,
+        source: skeleton::ProfileError,
+    },
+    #[error("clip `{clip}` has {frames} frame(s): a clip needs at least 2")]
+    TooShort { clip: String, frames: usize },
+    #[error("no clips to analyse{}", if what.is_empty() { String::new() } else { format!(" ({what})") })]
+    NoClips { what: String },
+    #[error("option `{field}`: expected {expected}")]
+    BadOption {
+        field: &'static str,
+        expected: &'static str,
+    },
+}
+
+/// The per-library settings file `library.toml` in a motion directory.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LibraryConfig {
+    /// Frames per second of the clips (overrides the files' `Frame Time`).
+    pub fps: Option<f64>,
+    /// Body part → joint name overrides.
+    pub skeleton: SkeletonOverrides,
+}
+
+/// One clip to analyse: its name, its parsed BVH and any skeleton overrides of its own (applied under
+/// the options' overrides).
+pub struct ClipInput {
+    pub name: String,
+    pub bvh: bvh::Bvh,
+    pub skeleton: SkeletonOverrides,
+}
+
+/// Analyses parsed clips into a motion graph (see [`graph`] for how).
+pub fn analyze(
+    clips: Vec<(String, bvh::Bvh)>,
+    options: &AnalyzeOptions,
+) -> Result<MotionGraph, MocapError> {
+    analyze_inputs(
+        clips
+            .into_iter()
+            .map(|(name, bvh)| ClipInput {
+                name,
+                bvh,
+                skeleton: SkeletonOverrides::new(),
+            })
+            .collect(),
+        options,
+    )
+    .map(|(g, _)| g)
+}
+
+/// [`analyze`] with per-clip overrides, also returning the search statistics.
+pub fn analyze_inputs(
+    inputs: Vec<ClipInput>,
+    options: &AnalyzeOptions,
+) -> Result<(MotionGraph, graph::SearchStats), MocapError> {
+    options.validate()?;
+    if inputs.is_empty() {
+        return Err(MocapError::NoClips {
+            what: String::new(),
+        });
+    }
+    let ft = options.frame_time_override()?;
+    let params = options.move_params();
+    let prepared: Vec<Result<(Clip, Vec<Move>), MocapError>> = {
+        use rayon::prelude::*;
+        inputs
+            .into_par_iter()
+            .map(|input| {
+                let mut overrides = input.skeleton;
+                overrides.extend(options.skeleton.clone());
+                let profile =
+                    SkeletonProfile::detect(&input.bvh, &overrides).map_err(|source| {
+                        MocapError::Skeleton {
+                            clip: input.name.clone(),
+                            source,
+                        }
+                    })?;
+                if input.bvh.frames() < 2 {
+                    return Err(MocapError::TooShort {
+                        clip: input.name,
+                        frames: input.bvh.frames(),
+                    });
+                }
+                let frame_time_s = ft.unwrap_or(input.bvh.frame_time_s);
+                let poses = fk::clip_poses(&input.bvh, &profile);
+                let moves = moves::detect_moves(&poses, frame_time_s, &params);
+                Ok((
+                    Clip {
+                        name: input.name,
+                        frame_time_s,
+                        poses,
+                    },
+                    moves,
+                ))
+            })
+            .collect()
+    };
+    let (mut clips, mut clip_moves) = (Vec::new(), Vec::new());
+    for p in prepared {
+        let (c, m) = p?;
+        clips.push(c);
+        clip_moves.push(m);
+    }
+    let frames = graph::LibraryFrames::new(&clips, options.min_figure_s);
+    let pairs = graph::similar_pairs(&frames, options.epsilon);
+    let minima = graph::local_minima(&frames, &pairs);
+    let (mut g, mut stats) =
+        graph::build(clips, &frames, &minima, options.min_figure_s, &clip_moves);
+    stats.similar_pairs = pairs.len();
+    if options.largest_scc_only {
+        g = g.restricted_to(&g.largest_scc());
+    }
+    Ok((g, stats))
+}
+
+/// Reads and parses one BVH file.
+pub fn read_bvh(path: &Path) -> Result<bvh::Bvh, MocapError> {
+    let text = std::fs::read_to_string(path).map_err(|source| MocapError::Io {
+        path: path.into(),
+        source,
+    })?;
+    bvh::parse_str(&text).map_err(|source| MocapError::Bvh {
+        path: path.into(),
+        source,
+    })
+}
+
+/// The clips named by files and directories: a directory means all its `*.bvh` (sorted by name)
+/// under the settings of its `library.toml`, if it has one.
+pub fn load_inputs(paths: &[PathBuf]) -> Result<Vec<ClipInput>, MocapError> {
+    let mut out = Vec::new();
+    for path in paths {
+        let meta = std::fs::metadata(path).map_err(|source| MocapError::Io {
+            path: path.clone(),
+            source,
+        })?;
+        if meta.is_dir() {
+            let cfg_path = path.join("library.toml");
+            let cfg: LibraryConfig = if cfg_path.exists() {
+                let text = std::fs::read_to_string(&cfg_path).map_err(|source| MocapError::Io {
+                    path: cfg_path.clone(),
+                    source,
+                })?;
+                toml::from_str(&text).map_err(|e| MocapError::Config {
+                    path: cfg_path.clone(),
+                    message: e.to_string(),
+                })?
+            } else {
+                LibraryConfig::default()
+            };
+            if let Some(fps) = cfg.fps {
+                if !(fps.is_finite() && fps > 0.0) {
+                    return Err(MocapError::Config {
+                        path: cfg_path,
+                        message: format!(
+                            "fps = {fps}: expected a positive number of frames per second"
+                        ),
+                    });
+                }
+            }
+            let mut files: Vec<PathBuf> = std::fs::read_dir(path)
+                .map_err(|source| MocapError::Io {
+                    path: path.clone(),
+                    source,
+                })?
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| {
+                    p.is_file() && p.extension().is_some_and(|x| x.eq_ignore_ascii_case("bvh"))
+                })
+                .collect();
+            files.sort();
+            if files.is_empty() {
+                return Err(MocapError::NoClips {
+                    what: format!("no *.bvh in {}", path.display()),
+                });
+            }
+            for f in files {
+                let mut bvh = read_bvh(&f)?;
+                if let Some(fps) = cfg.fps {
+                    bvh = bvh.with_frame_time(1.0 / fps);
+                }
+                out.push(ClipInput {
+                    name: clip_name(&f),
+                    bvh,
+                    skeleton: cfg.skeleton.clone(),
+                });
+            }
+        } else {
+            out.push(ClipInput {
+                name: clip_name(path),
+                bvh: read_bvh(path)?,
+                skeleton: SkeletonOverrides::new(),
+            });
+        }
+    }
+    Ok(out)
+}
+
+fn clip_name(p: &Path) -> String {
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+/// Loads BVH files and directories (see [`load_inputs`]) and analyses them.
+pub fn load_library(
+    paths: &[PathBuf],
+    options: &AnalyzeOptions,
+) -> Result<MotionGraph, MocapError> {
+    if paths.is_empty() {
+        return Err(MocapError::NoClips {
+            what: "no files or directories given".into(),
+        });
+    }
+    analyze_inputs(load_inputs(paths)?, options).map(|(g, _)| g)
 }

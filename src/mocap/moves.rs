@@ -1,0 +1,216 @@
+//! Dance moves: frames where a body part's velocity turns sharply (`v_in · v_out < τ`).
+//!
+//! Parts watched: the pelvis ("hips"), the hands, the elbows (forearm joints), the knees (shin
+//! joints) and the feet (ankles). Positions are taken in the body's floor-aligned frame of each frame
+//! — origin under the pelvis, X along the hip line, Y up — so turning or travelling on the spot does
+//! not make every joint "move"; the pelvis itself uses its world displacement turned into that frame.
+//! Velocities are in body heights per second over a lag of `lag_s` (at least one frame):
+//! `v_in = (q[i] − q[i−k]) / (k·dt)`, `v_out = (q[i+k] − q[i]) / (k·dt)`. With τ < 0 only a reversal
+//! at speed counts (`τ = −0.02` asks for e.g. two opposite velocities of 0.14 body heights per second,
+//! about 25 cm/s for a grown-up); mocap jitter and a slow turn through standstill do not.
+//! The strength is `1 − exp(−|v_out − v_in| / strength_scale)`, in [0, 1). Moves of any parts closer
+//! than `merge_s` are near-duplicates: only the strongest is kept (ties: earliest frame, then part).
+
+use super::{BodyPart, BodyPose, Move};
+use glam::Vec3;
+use std::collections::BTreeSet;
+
+/// The parts whose velocity turns are moves.
+pub const MOVE_PARTS: [BodyPart; 9] = [
+    BodyPart::Pelvis,
+    BodyPart::LeftHand,
+    BodyPart::RightHand,
+    BodyPart::LeftForearm,
+    BodyPart::RightForearm,
+    BodyPart::LeftShin,
+    BodyPart::RightShin,
+    BodyPart::LeftFoot,
+    BodyPart::RightFoot,
+];
+
+/// The settings of move detection (see the module docs).
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct MoveParams {
+    /// Threshold on `v_in · v_out`, (body heights per second)².
+    pub tau: f32,
+    /// Lag of the velocity estimate, seconds.
+    pub lag_s: f64,
+    /// Window within which moves are merged, seconds.
+    pub merge_s: f64,
+    /// Velocity change, body heights per second, that gives strength `1 − 1/e`.
+    pub strength_scale: f32,
+}
+
+/// The floor-aligned body frame of a pose: origin under the pelvis, `x` along the hip line.
+#[derive(Clone, Copy)]
+struct BodyFrame {
+    origin: Vec3,
+    x: Vec3,
+    z: Vec3,
+}
+
+impl BodyFrame {
+    fn of(p: &BodyPose, previous: Option<Vec3>) -> BodyFrame {
+        let pelvis = p.at(BodyPart::Pelvis);
+        let line = p.at(BodyPart::RightThigh) - p.at(BodyPart::LeftThigh);
+        let flat = Vec3::new(line.x, 0.0, line.z);
+        let x = if flat.length_squared() > 1e-8 {
+            flat.normalize()
+        } else {
+            previous.unwrap_or(Vec3::X)
+        };
+        BodyFrame {
+            origin: Vec3::new(pelvis.x, 0.0, pelvis.z),
+            x,
+            z: x.cross(Vec3::Y),
+        }
+    }
+    fn dir(&self, v: Vec3) -> Vec3 {
+        Vec3::new(v.dot(self.x), v.y, v.dot(self.z))
+    }
+    fn local(&self, p: Vec3) -> Vec3 {
+        self.dir(p - self.origin)
+    }
+}
+
+/// The moves of a clip, in frame order.
+pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
+    let n = poses.len();
+    let k = ((params.lag_s / frame_time_s).round() as usize).max(1);
+    if n < 2 * k + 1 {
+        return Vec::new();
+    }
+    let mut frames = Vec::with_capacity(n);
+    let mut prev = None;
+    for p in poses {
+        let f = BodyFrame::of(p, prev);
+        prev = Some(f.x);
+        frames.push(f);
+    }
+    let scale = 1.0 / (k as f32 * frame_time_s as f32);
+    let mut cands: Vec<Move> = Vec::new();
+    for i in k..n - k {
+        for part in MOVE_PARTS {
+            let j = part.index();
+            let (v_in, v_out) = if part == BodyPart::Pelvis {
+                let f = &frames[i];
+                (
+                    f.dir(poses[i].pos[j] - poses[i - k].pos[j]) * scale,
+                    f.dir(poses[i + k].pos[j] - poses[i].pos[j]) * scale,
+                )
+            } else {
+                let q0 = frames[i - k].local(poses[i - k].pos[j]);
+                let q1 = frames[i].local(poses[i].pos[j]);
+                let q2 = frames[i + k].local(poses[i + k].pos[j]);
+                ((q1 - q0) * scale, (q2 - q1) * scale)
+            };
+            if v_in.dot(v_out) < params.tau {
+                let strength = 1.0 - (-(v_out - v_in).length() / params.strength_scale).exp();
+                cands.push(Move {
+                    frame: i,
+                    part,
+                    strength,
+                });
+            }
+        }
+    }
+    merge(
+        cands,
+        ((params.merge_s / frame_time_s).round() as usize).max(1),
+    )
+}
+
+/// Keeps the strongest move of every cluster closer than `window` frames; result in frame order.
+pub fn merge(mut cands: Vec<Move>, window: usize) -> Vec<Move> {
+    cands.sort_by(|a, b| {
+        b.strength
+            .total_cmp(&a.strength)
+            .then(a.frame.cmp(&b.frame))
+            .then(a.part.cmp(&b.part))
+    });
+    let mut taken: BTreeSet<usize> = BTreeSet::new();
+    let mut out = Vec::new();
+    for m in cands {
+        let lo = m.frame.saturating_sub(window - 1);
+        if taken.range(lo..m.frame + window).next().is_none() {
+            taken.insert(m.frame);
+            out.push(m);
+        }
+    }
+    out.sort_by_key(|m| m.frame);
+    out
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::Quat;
+
+    fn still(n: usize) -> Vec<BodyPose> {
+        let mut p = BodyPose {
+            pos: [Vec3::ZERO; BodyPart::COUNT],
+            rot: [Quat::IDENTITY; BodyPart::COUNT],
+        };
+        for (k, part) in BodyPart::ALL.iter().enumerate() {
+            p.pos[k] = Vec3::new(k as f32 * 0.01, 0.5 + k as f32 * 0.02, 0.0);
+            let _ = part;
+        }
+        p.pos[BodyPart::LeftThigh.index()] = Vec3::new(-0.1, 0.5, 0.0);
+        p.pos[BodyPart::RightThigh.index()] = Vec3::new(0.1, 0.5, 0.0);
+        vec![p; n]
+    }
+
+    const P: MoveParams = MoveParams {
+        tau: -0.02,
+        lag_s: 0.05,
+        merge_s: 0.15,
+        strength_scale: 1.0,
+    };
+
+    #[test]
+    fn a_hand_that_hits_and_returns_is_one_move_at_the_turn() {
+        let mut poses = still(121);
+        let h = BodyPart::RightHand.index();
+        for (i, p) in poses.iter_mut().enumerate() {
+            // Out at 1 body height per second for 0.5 s, then straight back.
+            let t = i as f32 / 60.0;
+            let x = if t <= 0.5 { t } else { 1.0 - t };
+            p.pos[h].z += x.max(0.0);
+        }
+        let m = detect_moves(&poses, 1.0 / 60.0, &P);
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert_eq!(m[0].frame, 30);
+        assert_eq!(m[0].part, BodyPart::RightHand);
+        assert!(m[0].strength > 0.8, "{}", m[0].strength);
+    }
+
+    #[test]
+    fn turning_on_the_spot_is_not_a_move() {
+        let base = still(121);
+        let poses: Vec<BodyPose> = base
+            .iter()
+            .enumerate()
+            .map(|(i, p)| {
+                // Swing left and right about the vertical, reversing every half second.
+                let t = i as f32 / 60.0;
+                let a = (t * std::f32::consts::TAU).sin() * 1.5;
+                let q = Quat::from_rotation_y(a);
+                let mut out = *p;
+                out.pos.iter_mut().for_each(|x| *x = q * *x);
+                out
+            })
+            .collect();
+        assert!(detect_moves(&poses, 1.0 / 60.0, &P).is_empty());
+    }
+
+    #[test]
+    fn merge_keeps_the_strongest_of_a_cluster() {
+        let mv = |frame, strength| Move {
+            frame,
+            part: BodyPart::LeftFoot,
+            strength,
+        };
+        let out = merge(vec![mv(10, 0.2), mv(12, 0.9), mv(14, 0.5), mv(40, 0.1)], 9);
+        assert_eq!(out, vec![mv(12, 0.9), mv(40, 0.1)]);
+    }
+}
