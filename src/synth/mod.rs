@@ -1,6 +1,28 @@
 //! Motion synthesis: a choreography that covers the song and puts dance moves on its beats
 //! (owner: issue 4).
+//!
+//! [`plan`] takes the beats of a song and the transition graph of a motion library and returns a
+//! [`Choreography`]: a walk of the graph (each figure may follow the one before), every figure
+//! time-warped within `[min_speed, max_speed]` so that chosen moves land exactly on beats, from the
+//! start of the song to its end — through passages with no beat too, where figures play at normal
+//! speed. Three searches share one layout of figures on the song (`timing`): greedy with
+//! backtracking, probabilistic greedy, and a genetic algorithm. [`metrics`] measures any plan and
+//! [`score`] is the objective. Pure and deterministic for a seed (`ChaCha8Rng`); no I/O, no clock.
 
+mod genetic;
+mod greedy;
+mod metrics;
+mod options;
+pub mod plot;
+mod timing;
+
+pub use metrics::{dance_moves, metrics, metrics_with, score, song_time, PlanMetrics};
+pub use options::{GeneticOptions, GreedyOptions, LocalWeights, ScoreWeights, SynthOptions};
+
+use crate::beats::BeatTrack;
+use crate::mocap::MotionGraph;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
 use serde::{Deserialize, Serialize};
 
 /// One point of a segment's time warp: at song time `song_s` the figure is `local_s` seconds in
@@ -30,7 +52,9 @@ impl Segment {
     pub fn speed(&self) -> f64 {
         let (a, b) = (self.warp.first(), self.warp.last());
         match (a, b) {
-            (Some(a), Some(b)) if b.song_s > a.song_s => (b.local_s - a.local_s) / (b.song_s - a.song_s),
+            (Some(a), Some(b)) if b.song_s > a.song_s => {
+                (b.local_s - a.local_s) / (b.song_s - a.song_s)
+            }
             _ => 1.0,
         }
     }
@@ -47,7 +71,11 @@ impl Segment {
         for k in w.windows(2) {
             if t <= k[1].song_s {
                 let span = k[1].song_s - k[0].song_s;
-                let a = if span > 0.0 { (t - k[0].song_s) / span } else { 1.0 };
+                let a = if span > 0.0 {
+                    (t - k[0].song_s) / span
+                } else {
+                    1.0
+                };
                 return k[0].local_s + a * (k[1].local_s - k[0].local_s);
             }
         }
@@ -72,7 +100,307 @@ impl Choreography {
         if self.segments.is_empty() {
             return None;
         }
-        let i = self.segments.partition_point(|s| s.end_s < t).min(self.segments.len() - 1);
+        let i = self
+            .segments
+            .partition_point(|s| s.end_s < t)
+            .min(self.segments.len() - 1);
         Some((i, self.segments[i].local_at(t)))
+    }
+}
+
+/// What can go wrong when planning.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum SynthError {
+    /// The options file is not valid TOML for [`SynthOptions`].
+    #[error("{file}: {message}")]
+    Config { file: String, message: String },
+    /// An option is out of range.
+    #[error("{file}: `{field}` must be {expected}")]
+    BadOption {
+        file: String,
+        field: String,
+        expected: String,
+    },
+    /// The song's beat track is unusable.
+    #[error("beat track: `{field}` is {got}, expected {expected}")]
+    BadSong {
+        field: String,
+        got: f64,
+        expected: String,
+    },
+    /// A beat is out of order or not a time.
+    #[error("beat track: beat {index} is at {t} s, expected {expected}")]
+    BadBeat {
+        index: usize,
+        t: f64,
+        expected: String,
+    },
+    /// The motion graph has no figures.
+    #[error("motion graph: no figures to dance")]
+    EmptyGraph,
+    /// The motion graph is inconsistent.
+    #[error("motion graph: figure {figure}: expected {expected}")]
+    BadGraph { figure: usize, expected: String },
+    /// No walk of the graph can go on for ever, so no dance can cover every song.
+    #[error("motion graph: none of its {figures} figures lies on a cycle of transitions, so no dance can go on to the end of a song (analyse more clips, or a looser similarity threshold)")]
+    NoCycle { figures: usize },
+    /// A choreography breaks a rule (see [`validate`]).
+    #[error("plan: segment {segment}: expected {expected}")]
+    InvalidPlan { segment: usize, expected: String },
+}
+
+/// The search that builds the dance.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum Algorithm {
+    /// Greedy with backtracking (the paper's Algorithms VI.1 and VI.2).
+    Greedy,
+    /// Greedy that rejects often-used figures at random, for variety.
+    Probabilistic,
+    /// A genetic algorithm over walks of the graph.
+    Genetic,
+}
+
+impl Algorithm {
+    /// Every algorithm, in the order of the paper's table.
+    pub const ALL: [Algorithm; 3] = [
+        Algorithm::Greedy,
+        Algorithm::Probabilistic,
+        Algorithm::Genetic,
+    ];
+
+    /// The name on the command line.
+    pub fn name(self) -> &'static str {
+        match self {
+            Algorithm::Greedy => "greedy",
+            Algorithm::Probabilistic => "probabilistic",
+            Algorithm::Genetic => "genetic",
+        }
+    }
+}
+
+impl std::fmt::Display for Algorithm {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.name())
+    }
+}
+
+impl std::str::FromStr for Algorithm {
+    type Err = String;
+    fn from_str(s: &str) -> Result<Self, String> {
+        match s {
+            "greedy" => Ok(Algorithm::Greedy),
+            "probabilistic" => Ok(Algorithm::Probabilistic),
+            "genetic" => Ok(Algorithm::Genetic),
+            _ => Err(format!(
+                "unknown algorithm `{s}`, expected greedy, probabilistic or genetic"
+            )),
+        }
+    }
+}
+
+/// Plans a dance for the song: see the module documentation. Deterministic for a given `seed`
+/// (greedy ignores it).
+pub fn plan(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    opts: &SynthOptions,
+    algorithm: Algorithm,
+    seed: u64,
+) -> Result<Choreography, SynthError> {
+    plan_with_progress(track, graph, opts, algorithm, seed, &|_, _| {})
+}
+
+/// [`plan`], calling `progress(done, total)` as the genetic algorithm finishes each generation.
+pub fn plan_with_progress(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    opts: &SynthOptions,
+    algorithm: Algorithm,
+    seed: u64,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Choreography, SynthError> {
+    let ctx = timing::Ctx::new(track, graph, opts)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let placements = match algorithm {
+        Algorithm::Greedy => greedy::run(&ctx, None),
+        Algorithm::Probabilistic => greedy::run(&ctx, Some(&mut rng)),
+        Algorithm::Genetic => genetic::run(&ctx, track, graph, &mut rng, progress),
+    };
+    Ok(timing::to_choreography(ctx.end, &placements))
+}
+
+/// Checks that a plan is a dance of `graph` within `opts`' limits: segments start at 0, follow one
+/// another without gaps, each figure may follow the one before (an edge of the graph), every warp
+/// runs from `(start_s, 0)` to `(end_s, figure duration)` with each piece's speed in
+/// `[min_speed, max_speed]` and changes between pieces of at most `max_speed_step`, and the last
+/// segment reaches the end of the song.
+pub fn validate(
+    graph: &MotionGraph,
+    plan: &Choreography,
+    opts: &SynthOptions,
+) -> Result<(), SynthError> {
+    const TOL: f64 = 1e-6;
+    let bad = |segment: usize, expected: String| Err(SynthError::InvalidPlan { segment, expected });
+    if plan.segments.is_empty() {
+        return bad(0, "at least one segment".into());
+    }
+    let mut prev_speed: Option<f64> = None;
+    for (i, seg) in plan.segments.iter().enumerate() {
+        if seg.figure >= graph.figures.len() {
+            return bad(
+                i,
+                format!("a figure below {}, got {}", graph.figures.len(), seg.figure),
+            );
+        }
+        let want_start = if i == 0 {
+            0.0
+        } else {
+            plan.segments[i - 1].end_s
+        };
+        if (seg.start_s - want_start).abs() > TOL {
+            return bad(i, format!("a start at {want_start} s, got {}", seg.start_s));
+        }
+        if i > 0 {
+            let from = plan.segments[i - 1].figure;
+            if !graph.next[from].iter().any(|e| e.to == seg.figure) {
+                return bad(
+                    i,
+                    format!(
+                        "figure {} to follow figure {from} (no such transition)",
+                        seg.figure
+                    ),
+                );
+            }
+        }
+        let w = &seg.warp;
+        let dur = graph.duration_s(seg.figure);
+        if w.len() < 2 {
+            return bad(i, "a warp with at least two knots".into());
+        }
+        let (a, b) = (w[0], w[w.len() - 1]);
+        if (a.song_s - seg.start_s).abs() > TOL || a.local_s.abs() > TOL {
+            return bad(
+                i,
+                format!(
+                    "a first warp knot at ({}, 0), got ({}, {})",
+                    seg.start_s, a.song_s, a.local_s
+                ),
+            );
+        }
+        if (b.song_s - seg.end_s).abs() > TOL || (b.local_s - dur).abs() > TOL {
+            return bad(
+                i,
+                format!(
+                    "a last warp knot at ({}, {dur}), got ({}, {})",
+                    seg.end_s, b.song_s, b.local_s
+                ),
+            );
+        }
+        for (k, p) in w.windows(2).enumerate() {
+            let dt = p[1].song_s - p[0].song_s;
+            if dt <= 0.0 {
+                return bad(
+                    i,
+                    format!("warp knot {} after knot {k} in song time", k + 1),
+                );
+            }
+            let s = (p[1].local_s - p[0].local_s) / dt;
+            if s < opts.min_speed - TOL || s > opts.max_speed + TOL {
+                return bad(
+                    i,
+                    format!(
+                        "speeds in [{}, {}], piece {k} plays at {s}",
+                        opts.min_speed, opts.max_speed
+                    ),
+                );
+            }
+            if let Some(q) = prev_speed {
+                if (s - q).abs() > opts.max_speed_step + TOL {
+                    return bad(
+                        i,
+                        format!(
+                            "speed changes of at most {}, piece {k} goes from {q} to {s}",
+                            opts.max_speed_step
+                        ),
+                    );
+                }
+            }
+            prev_speed = Some(s);
+        }
+    }
+    let last = &plan.segments[plan.segments.len() - 1];
+    if last.end_s < plan.duration_s - TOL {
+        return bad(
+            plan.segments.len() - 1,
+            format!(
+                "the dance to reach the end of the song at {} s, it stops at {}",
+                plan.duration_s, last.end_s
+            ),
+        );
+    }
+    Ok(())
+}
+
+/// Hand-built graphs and beat lists for the tests.
+#[cfg(test)]
+pub(crate) mod testutil {
+    use crate::beats::{Beat, BeatTrack};
+    use crate::mocap::{BodyPart, Clip, Edge, Figure, MotionGraph, Move};
+
+    /// Frames per second of the test clips.
+    pub const FPS: f64 = 100.0;
+
+    /// A graph with one clip per figure: `(duration s, move times s)`, and edges `(from, to)`.
+    pub fn graph(figs: &[(f64, &[f64])], edges: &[(usize, usize)]) -> MotionGraph {
+        let mut g = MotionGraph::default();
+        for (i, (dur, moves)) in figs.iter().enumerate() {
+            g.clips.push(Clip {
+                name: format!("clip{i}"),
+                frame_time_s: 1.0 / FPS,
+                poses: Vec::new(),
+            });
+            g.figures.push(Figure {
+                id: i,
+                clip: i,
+                start_frame: 0,
+                end_frame: (dur * FPS).round() as usize,
+                moves: moves
+                    .iter()
+                    .map(|t| Move {
+                        frame: (t * FPS).round() as usize,
+                        part: BodyPart::LeftHand,
+                        strength: 1.0,
+                    })
+                    .collect(),
+            });
+            g.next.push(Vec::new());
+        }
+        for &(a, b) in edges {
+            g.next[a].push(Edge {
+                to: b,
+                rot_y: 0.0,
+                offset_xz: [0.0, 0.0],
+                distance: 0.1,
+            });
+        }
+        g
+    }
+
+    /// Beats every `period` s from `first` up to `duration`, strength 1.
+    pub fn steady(period: f64, duration: f64, first: f64) -> BeatTrack {
+        let n = ((duration - first) / period + 1e-9).floor() as usize + 1;
+        let ts: Vec<f64> = (0..n).map(|k| first + k as f64 * period).collect();
+        beats_at(&ts, duration)
+    }
+
+    /// Beats at the given times, strength 1.
+    pub fn beats_at(ts: &[f64], duration: f64) -> BeatTrack {
+        BeatTrack {
+            duration_s: duration,
+            tempo_bpm: 0.0,
+            beats: ts.iter().map(|&t| Beat { t, strength: 1.0 }).collect(),
+        }
     }
 }

@@ -1,0 +1,359 @@
+//! What a plan achieves, measured on the choreography itself (not on what a search believed), and
+//! the score the searches maximise.
+
+use super::{Choreography, Segment, SynthOptions};
+use crate::beats::BeatTrack;
+use crate::mocap::MotionGraph;
+use serde::{Deserialize, Serialize};
+
+/// The measures of a plan (the `danced plan --json` fields).
+///
+/// A *move* of the dance is an instant at which some body part's move plays (moves of several parts
+/// at one frame count once), after time-warping, within the song. The move at a figure's last frame
+/// is the next figure's first; it counts only for the last figure.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PlanMetrics {
+    /// Beats of the song.
+    pub song_beats: usize,
+    /// Beats with a dance move within the match window (±50 ms).
+    pub matched_beats: usize,
+    /// `song_beats − matched_beats`.
+    pub missed_beats: usize,
+    /// Dance moves within the song.
+    pub moves: usize,
+    /// Dance moves within the match window of some beat.
+    pub matched_moves: usize,
+    /// Beats inside the span the dance covers.
+    pub coverage_beats: usize,
+    /// The part of the song's duration the dance covers, in [0, 1].
+    pub coverage_fraction: f64,
+    /// Duration-weighted mean of |speed − 1| over the dance.
+    pub avg_speed_deviation: f64,
+    /// Figures used at least once.
+    pub distinct_figures: usize,
+    /// Shannon entropy of figure use (by segment count), bits.
+    pub figure_entropy_bits: f64,
+    /// AIST++ Beat Alignment Score: mean over dance moves of `exp(−d²/2σ²)`, `d` the distance to the
+    /// nearest beat (0 when there are no beats or no moves).
+    pub beat_alignment_score: f64,
+    /// Sum over matched beats of beat strength × strength of the nearest move, over the sum of all
+    /// beat strengths (0 with no beats).
+    pub strength_match: f64,
+    /// Figures in the library (normalises the entropy in the score).
+    pub library_figures: usize,
+}
+
+/// Song time at which a segment plays figure time `local` (inverse of the warp).
+pub fn song_time(seg: &Segment, local: f64) -> f64 {
+    let w = &seg.warp;
+    if w.is_empty() {
+        return seg.start_s;
+    }
+    if local <= w[0].local_s {
+        return w[0].song_s;
+    }
+    for k in w.windows(2) {
+        if local <= k[1].local_s {
+            let span = k[1].local_s - k[0].local_s;
+            if span <= 0.0 {
+                return k[0].song_s;
+            }
+            return k[0].song_s + (local - k[0].local_s) / span * (k[1].song_s - k[0].song_s);
+        }
+    }
+    w[w.len() - 1].song_s
+}
+
+/// The dance's moves `(song time, strength)` in time order, within `[0, duration]`.
+pub fn dance_moves(graph: &MotionGraph, plan: &Choreography) -> Vec<(f64, f32)> {
+    let mut out: Vec<(f64, f32)> = Vec::new();
+    let n = plan.segments.len();
+    for (k, seg) in plan.segments.iter().enumerate() {
+        let Some(fig) = graph.figures.get(seg.figure) else {
+            continue;
+        };
+        let Some(clip) = graph.clips.get(fig.clip) else {
+            continue;
+        };
+        let dt = clip.frame_time_s;
+        let mut last_frame = usize::MAX;
+        let mut mv: Vec<(usize, f32)> = fig
+            .moves
+            .iter()
+            .filter(|m| {
+                m.frame >= fig.start_frame
+                    && (m.frame < fig.end_frame || (k + 1 == n && m.frame == fig.end_frame))
+            })
+            .map(|m| (m.frame, m.strength))
+            .collect();
+        mv.sort_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
+        for (frame, s) in mv {
+            if frame == last_frame {
+                continue;
+            }
+            last_frame = frame;
+            let t = song_time(seg, (frame - fig.start_frame) as f64 * dt);
+            if t >= 0.0 && t <= plan.duration_s {
+                out.push((t, s));
+            }
+        }
+    }
+    out.sort_by(|a, b| a.0.total_cmp(&b.0));
+    out
+}
+
+/// Index of the element of sorted `xs` nearest to `t`.
+fn nearest(xs: &[f64], t: f64) -> Option<usize> {
+    if xs.is_empty() {
+        return None;
+    }
+    let i = xs.partition_point(|&x| x < t);
+    match (i.checked_sub(1), xs.get(i)) {
+        (Some(a), Some(&b)) => Some(if t - xs[a] <= b - t { a } else { i }),
+        (Some(a), None) => Some(a),
+        (None, _) => Some(i),
+    }
+}
+
+/// Measures a plan with the default match window and σ (50 ms).
+pub fn metrics(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography) -> PlanMetrics {
+    metrics_with(track, graph, plan, &SynthOptions::default())
+}
+
+/// Measures a plan with the match window and σ of `opts`.
+pub fn metrics_with(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    plan: &Choreography,
+    opts: &SynthOptions,
+) -> PlanMetrics {
+    let song = if plan.duration_s > 0.0 {
+        plan.duration_s
+    } else {
+        track.duration_s
+    };
+    let beats: Vec<f64> = track
+        .beats
+        .iter()
+        .map(|b| b.t)
+        .filter(|&t| t <= song)
+        .collect();
+    let bstr: Vec<f32> = track
+        .beats
+        .iter()
+        .filter(|b| b.t <= song)
+        .map(|b| b.strength.clamp(0.0, 1.0))
+        .collect();
+    let moves = dance_moves(graph, plan);
+    let mtimes: Vec<f64> = moves.iter().map(|m| m.0).collect();
+    let win = opts.match_window_s + 1e-9;
+
+    let mut matched_beats = 0;
+    let mut strength_hit = 0.0;
+    for (j, &b) in beats.iter().enumerate() {
+        if let Some(i) = nearest(&mtimes, b) {
+            if (mtimes[i] - b).abs() <= win {
+                matched_beats += 1;
+                strength_hit += (bstr[j] * moves[i].1) as f64;
+            }
+        }
+    }
+    let total_strength: f64 = bstr.iter().map(|&s| s as f64).sum();
+    let mut matched_moves = 0;
+    let mut bas = 0.0;
+    let two_s2 = 2.0 * opts.bas_sigma_s * opts.bas_sigma_s;
+    for &t in &mtimes {
+        if let Some(j) = nearest(&beats, t) {
+            let d = beats[j] - t;
+            if d.abs() <= win {
+                matched_moves += 1;
+            }
+            bas += (-d * d / two_s2).exp();
+        }
+    }
+
+    let mut covered = 0.0;
+    let mut dev = 0.0;
+    let mut coverage_beats = 0;
+    let mut counted_to = f64::NEG_INFINITY;
+    for seg in &plan.segments {
+        let (a, b) = (seg.start_s.max(0.0), seg.end_s.min(song));
+        if b > a {
+            covered += b - a;
+            let from = a.max(counted_to);
+            coverage_beats += beats
+                .iter()
+                .filter(|&&t| t >= from && t <= b && t > counted_to)
+                .count();
+            counted_to = counted_to.max(b);
+        }
+        for k in seg.warp.windows(2) {
+            let (x, y) = (k[0].song_s.max(0.0), k[1].song_s.min(song));
+            let span = k[1].song_s - k[0].song_s;
+            if y > x && span > 0.0 {
+                let s = (k[1].local_s - k[0].local_s) / span;
+                dev += (y - x) * (s - 1.0).abs();
+            }
+        }
+    }
+    let mut counts = std::collections::BTreeMap::new();
+    for seg in &plan.segments {
+        *counts.entry(seg.figure).or_insert(0usize) += 1;
+    }
+    let nseg = plan.segments.len() as f64;
+    let entropy = counts
+        .values()
+        .map(|&c| c as f64 / nseg)
+        .map(|p| -p * p.log2())
+        .sum::<f64>();
+    PlanMetrics {
+        song_beats: beats.len(),
+        matched_beats,
+        missed_beats: beats.len() - matched_beats,
+        moves: mtimes.len(),
+        matched_moves,
+        coverage_beats,
+        coverage_fraction: if song > 0.0 {
+            (covered / song).min(1.0)
+        } else {
+            0.0
+        },
+        avg_speed_deviation: if covered > 0.0 { dev / covered } else { 0.0 },
+        distinct_figures: counts.len(),
+        figure_entropy_bits: entropy.max(0.0),
+        beat_alignment_score: if mtimes.is_empty() || beats.is_empty() {
+            0.0
+        } else {
+            bas / mtimes.len() as f64
+        },
+        strength_match: if total_strength > 0.0 {
+            strength_hit / total_strength
+        } else {
+            0.0
+        },
+        library_figures: graph.figures.len(),
+    }
+}
+
+fn frac(a: usize, b: usize) -> f64 {
+    if b == 0 {
+        0.0
+    } else {
+        a as f64 / b as f64
+    }
+}
+
+/// The plan score: `w1·beatpercent + w2·movepercent + w3·length − w4·avgspeeddev` (the paper's), plus
+/// `w5·strength_match + w6·entropy / log2(library figures)`, with the weights of `opts.score`.
+pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
+    let w = &opts.score;
+    let variety = if m.library_figures > 1 {
+        m.figure_entropy_bits / (m.library_figures as f64).log2()
+    } else {
+        0.0
+    };
+    w.beat * frac(m.matched_beats, m.song_beats)
+        + w.moves * frac(m.matched_moves, m.moves)
+        + w.length * m.coverage_fraction
+        - w.speed_dev * m.avg_speed_deviation
+        + w.strength * m.strength_match
+        + w.variety * variety
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::synth::testutil::*;
+    use crate::synth::WarpKnot;
+
+    fn seg(figure: usize, knots: &[(f64, f64)]) -> Segment {
+        Segment {
+            figure,
+            start_s: knots[0].0,
+            end_s: knots[knots.len() - 1].0,
+            warp: knots
+                .iter()
+                .map(|&(s, l)| WarpKnot {
+                    song_s: s,
+                    local_s: l,
+                })
+                .collect(),
+        }
+    }
+
+    #[test]
+    fn known_answer_on_a_hand_built_plan() {
+        // Figure 0: 2 s, moves at 0.5, 1.0, 1.5. Figure 1: 1 s, a move at 0.25.
+        let g = graph(
+            &[(2.0, &[0.5, 1.0, 1.5]), (1.0, &[0.25])],
+            &[(0, 1), (1, 0)],
+        );
+        // Beats at 0.5 s steps up to 3.0 (6 beats: 0.5 … 3.0) in a 3 s song.
+        let track = steady(0.5, 3.0, 0.5);
+        assert_eq!(track.beats.len(), 6);
+        // Figure 0 at normal speed on [0, 2]; figure 1 slowed to 0.8 on [2, 3.25] but the song ends at 3.
+        let plan = Choreography {
+            duration_s: 3.0,
+            segments: vec![
+                seg(0, &[(0.0, 0.0), (2.0, 2.0)]),
+                seg(1, &[(2.0, 0.0), (3.25, 1.0)]),
+            ],
+        };
+        let m = metrics(&track, &g, &plan);
+        // Moves at 0.5, 1.0, 1.5 and 2.0 + 0.25/0.8 = 2.3125.
+        assert_eq!(m.moves, 4);
+        assert_eq!(m.song_beats, 6);
+        assert_eq!(m.matched_beats, 3);
+        assert_eq!(m.missed_beats, 3);
+        assert_eq!(m.matched_moves, 3);
+        assert_eq!(m.coverage_beats, 6);
+        assert!((m.coverage_fraction - 1.0).abs() < 1e-12);
+        // Speed 1 for 2 s, speed 0.8 for the 1 s inside the song: (0 + 1 × 0.2) / 3.
+        assert!((m.avg_speed_deviation - 0.2 / 3.0).abs() < 1e-12, "{m:?}");
+        assert_eq!(m.distinct_figures, 2);
+        assert!((m.figure_entropy_bits - 1.0).abs() < 1e-12);
+        // BAS: three moves at d = 0, one at d = 0.1875 from 2.5.
+        let far = (-(0.1875f64 * 0.1875) / (2.0 * 0.05 * 0.05)).exp();
+        assert!((m.beat_alignment_score - (3.0 + far) / 4.0).abs() < 1e-12);
+        // Strengths are all 1 in the test graph and beats: 3 of 6.
+        assert!((m.strength_match - 0.5).abs() < 1e-12);
+        let opts = SynthOptions::default();
+        let w = &opts.score;
+        let want = w.beat * 0.5 + w.moves * 0.75 + w.length * 1.0 - w.speed_dev * (0.2 / 3.0)
+            + w.strength * 0.5
+            + w.variety * 1.0;
+        assert!((score(&m, &opts) - want).abs() < 1e-12);
+    }
+
+    #[test]
+    fn a_move_51_ms_off_is_not_matched_and_49_ms_is() {
+        let g = graph(&[(1.0, &[0.5])], &[(0, 0)]);
+        let track = beats_at(&[0.551, 1.451], 2.0);
+        let plan = Choreography {
+            duration_s: 2.0,
+            segments: vec![
+                seg(0, &[(0.0, 0.0), (1.0, 1.0)]),
+                seg(0, &[(1.0, 0.0), (2.0, 1.0)]),
+            ],
+        };
+        let m = metrics(&track, &g, &plan);
+        assert_eq!(m.moves, 2);
+        assert_eq!(m.matched_beats, 1, "{m:?}");
+        assert_eq!(m.matched_moves, 1);
+    }
+
+    #[test]
+    fn a_dance_that_stops_early_covers_part_of_the_song() {
+        let g = graph(&[(1.0, &[])], &[(0, 0)]);
+        let track = steady(0.5, 4.0, 0.5);
+        let plan = Choreography {
+            duration_s: 4.0,
+            segments: vec![seg(0, &[(0.0, 0.0), (1.0, 1.0)])],
+        };
+        let m = metrics(&track, &g, &plan);
+        assert!((m.coverage_fraction - 0.25).abs() < 1e-12);
+        assert_eq!(m.coverage_beats, 2);
+        assert_eq!(m.moves, 0);
+        assert_eq!(m.beat_alignment_score, 0.0);
+    }
+}

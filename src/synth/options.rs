@@ -1,0 +1,278 @@
+//! The synthesizer's weights and limits (`config/synth.toml`), with documented defaults.
+//!
+//! Every field has a default (`SynthOptions::default()`), and the shipped `config/synth.toml` holds
+//! exactly those defaults with a comment on each; a file may set any subset of them.
+
+use super::SynthError;
+use serde::{Deserialize, Serialize};
+
+/// The weights of the plan score (the paper's `Score(S)` plus beat strength and variety).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct ScoreWeights {
+    /// w1: weight of the fraction of song beats that have a move on them.
+    pub beat: f64,
+    /// w2: weight of the fraction of dance moves that fall on a beat.
+    pub moves: f64,
+    /// w3: weight of the fraction of the song that the dance covers.
+    pub length: f64,
+    /// w4: weight of the average speed deviation (subtracted).
+    pub speed_dev: f64,
+    /// Weight of beat strength × move strength over the matched beats, normalised by the song's
+    /// total beat strength (strong moves on strong beats).
+    pub strength: f64,
+    /// Weight of the entropy of figure use, normalised by log2 of the number of usable figures.
+    pub variety: f64,
+}
+
+impl Default for ScoreWeights {
+    fn default() -> Self {
+        ScoreWeights {
+            beat: 1.0,
+            moves: 0.2,
+            length: 1.0,
+            speed_dev: 1.0,
+            strength: 0.2,
+            variety: 0.1,
+        }
+    }
+}
+
+/// The weights of the local objective that greedy search maximises figure by figure (one
+/// figure placed on the song, its moves pinned to beats by the time warp).
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct LocalWeights {
+    /// Gain of a beat that gets a move.
+    pub hit: f64,
+    /// Cost of a beat that passes with no move on it.
+    pub miss: f64,
+    /// Extra gain of a hit, times beat strength × move strength.
+    pub strength: f64,
+    /// Cost per song second of `|speed − 1|`.
+    pub speed_dev: f64,
+    /// Cost per unit of speed change between consecutive warp pieces.
+    pub speed_step: f64,
+}
+
+impl Default for LocalWeights {
+    fn default() -> Self {
+        LocalWeights {
+            hit: 1.0,
+            miss: 1.0,
+            strength: 0.5,
+            speed_dev: 2.0,
+            speed_step: 0.5,
+        }
+    }
+}
+
+/// Settings of greedy search with backtracking and of the probabilistic greedy.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GreedyOptions {
+    /// When the best next figure misses a beat, search this many figures ahead...
+    pub backtrack_depth: usize,
+    /// ...over this many best candidates at each level.
+    pub backtrack_width: usize,
+    /// Probabilistic greedy: a candidate is rejected with probability `1 − exp(−reject_rate · uses)`,
+    /// `uses` being how often its figure is already in the dance.
+    pub reject_rate: f64,
+    /// Probabilistic greedy: only candidates whose local objective is within this margin of the best
+    /// may replace it (so variety does not cost beats).
+    pub reject_margin: f64,
+}
+
+impl Default for GreedyOptions {
+    fn default() -> Self {
+        GreedyOptions {
+            backtrack_depth: 3,
+            backtrack_width: 4,
+            reject_rate: 0.7,
+            reject_margin: 1.0,
+        }
+    }
+}
+
+/// Settings of the genetic algorithm.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct GeneticOptions {
+    /// Individuals per generation.
+    pub population: usize,
+    /// Generations at most.
+    pub generations: usize,
+    /// Stop early after this many generations without a better plan.
+    pub stall_generations: usize,
+    /// Best individuals copied unchanged into the next generation.
+    pub elite: usize,
+    /// Individuals drawn per tournament when choosing a parent.
+    pub tournament: usize,
+    /// Probability that a child is bred by crossover (otherwise it is a copy of one parent).
+    pub crossover_rate: f64,
+    /// Probability that a child is mutated (once, and again with the same probability, up to 3 times).
+    pub mutation_rate: f64,
+    /// Crossover only at a shared figure whose start times in the two parents are at most this far
+    /// apart, seconds (so the child keeps both parents' timing).
+    pub crossover_window_s: f64,
+}
+
+impl Default for GeneticOptions {
+    fn default() -> Self {
+        GeneticOptions {
+            population: 48,
+            generations: 80,
+            stall_generations: 25,
+            elite: 4,
+            tournament: 3,
+            crossover_rate: 0.8,
+            mutation_rate: 0.6,
+            crossover_window_s: 2.0,
+        }
+    }
+}
+
+/// Everything the synthesizer can be told. See `config/synth.toml` for the documented defaults.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default, deny_unknown_fields)]
+pub struct SynthOptions {
+    /// Slowest playback speed of a figure (figure seconds per song second).
+    pub min_speed: f64,
+    /// Fastest playback speed of a figure.
+    pub max_speed: f64,
+    /// Largest speed change between two consecutive pieces of the time warp, within a figure or
+    /// across a figure boundary, so the robot can follow.
+    pub max_speed_step: f64,
+    /// A move is on a beat when it is at most this far from it, seconds (±50 ms).
+    pub match_window_s: f64,
+    /// σ of the AIST++ Beat Alignment Score, seconds.
+    pub bas_sigma_s: f64,
+    /// Figures shorter than this are never used (seconds at normal speed).
+    pub min_figure_s: f64,
+    pub score: ScoreWeights,
+    pub local: LocalWeights,
+    pub greedy: GreedyOptions,
+    pub genetic: GeneticOptions,
+}
+
+impl Default for SynthOptions {
+    fn default() -> Self {
+        SynthOptions {
+            min_speed: 0.75,
+            max_speed: 1.33,
+            max_speed_step: 0.3,
+            match_window_s: 0.05,
+            bas_sigma_s: 0.05,
+            min_figure_s: 0.05,
+            score: ScoreWeights::default(),
+            local: LocalWeights::default(),
+            greedy: GreedyOptions::default(),
+            genetic: GeneticOptions::default(),
+        }
+    }
+}
+
+impl SynthOptions {
+    /// Parses `config/synth.toml`-style text (any subset of the fields) and validates it. `file`
+    /// names the source in errors.
+    pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SynthError> {
+        let opts: SynthOptions = toml::from_str(text).map_err(|e| SynthError::Config {
+            file: file.to_string(),
+            message: e.message().to_string(),
+        })?;
+        opts.validate()
+            .map_err(|(field, expected)| SynthError::BadOption {
+                file: file.to_string(),
+                field,
+                expected,
+            })?;
+        Ok(opts)
+    }
+
+    /// Checks the limits: `Err((field, what was expected))`.
+    pub fn validate(&self) -> Result<(), (String, String)> {
+        let bad = |f: &str, e: &str| Err((f.to_string(), e.to_string()));
+        let finite_pos = |x: f64| x.is_finite() && x > 0.0;
+        if !finite_pos(self.min_speed) || self.min_speed > 1.0 {
+            return bad("min_speed", "a number in (0, 1]");
+        }
+        if !self.max_speed.is_finite() || self.max_speed < 1.0 || self.max_speed <= self.min_speed {
+            return bad("max_speed", "a finite number ≥ 1 and above min_speed");
+        }
+        if !finite_pos(self.max_speed_step) {
+            return bad("max_speed_step", "a number above 0");
+        }
+        if !finite_pos(self.match_window_s) || self.match_window_s > 1.0 {
+            return bad("match_window_s", "seconds in (0, 1]");
+        }
+        if !finite_pos(self.bas_sigma_s) {
+            return bad("bas_sigma_s", "seconds above 0");
+        }
+        if !finite_pos(self.min_figure_s) {
+            return bad("min_figure_s", "seconds above 0");
+        }
+        let w = &self.score;
+        for (name, v) in [
+            ("score.beat", w.beat),
+            ("score.moves", w.moves),
+            ("score.length", w.length),
+            ("score.speed_dev", w.speed_dev),
+            ("score.strength", w.strength),
+            ("score.variety", w.variety),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return bad(name, "a finite weight ≥ 0");
+            }
+        }
+        let l = &self.local;
+        for (name, v) in [
+            ("local.hit", l.hit),
+            ("local.miss", l.miss),
+            ("local.strength", l.strength),
+            ("local.speed_dev", l.speed_dev),
+            ("local.speed_step", l.speed_step),
+        ] {
+            if !v.is_finite() || v < 0.0 {
+                return bad(name, "a finite weight ≥ 0");
+            }
+        }
+        let g = &self.greedy;
+        if g.backtrack_width == 0 {
+            return bad("greedy.backtrack_width", "at least 1");
+        }
+        if g.backtrack_depth > 6 {
+            return bad(
+                "greedy.backtrack_depth",
+                "at most 6 (the search grows as width^depth)",
+            );
+        }
+        if !g.reject_rate.is_finite() || g.reject_rate < 0.0 {
+            return bad("greedy.reject_rate", "a finite number ≥ 0");
+        }
+        if !g.reject_margin.is_finite() || g.reject_margin < 0.0 {
+            return bad("greedy.reject_margin", "a finite number ≥ 0");
+        }
+        let ga = &self.genetic;
+        if ga.population < 2 {
+            return bad("genetic.population", "at least 2");
+        }
+        if ga.elite >= ga.population {
+            return bad("genetic.elite", "fewer than genetic.population");
+        }
+        if ga.tournament == 0 {
+            return bad("genetic.tournament", "at least 1");
+        }
+        for (name, v) in [
+            ("genetic.crossover_rate", ga.crossover_rate),
+            ("genetic.mutation_rate", ga.mutation_rate),
+        ] {
+            if !(0.0..=1.0).contains(&v) {
+                return bad(name, "a probability in [0, 1]");
+            }
+        }
+        if !ga.crossover_window_s.is_finite() || ga.crossover_window_s < 0.0 {
+            return bad("genetic.crossover_window_s", "seconds ≥ 0");
+        }
+        Ok(())
+    }
+}

@@ -1,0 +1,1 @@
+//! An SVG timeline of a plan (filled in below).
