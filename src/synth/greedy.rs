@@ -51,24 +51,14 @@ fn future(ctx: &Ctx, p: &Placement, depth: usize) -> f64 {
 }
 
 /// Chooses the next placement after `prev`.
-fn step(
-    ctx: &Ctx,
-    prev: Option<&Placement>,
-    uses: &[u32],
-    lookahead: bool,
-    rng: Option<&mut ChaCha8Rng>,
-) -> Placement {
+fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng: Option<&mut ChaCha8Rng>) -> Placement {
     let mut cands = ranked(ctx, prev);
     let g = &ctx.opts.greedy;
-    let beats_ahead = cands
-        .first()
-        .is_some_and(|(_, p)| ctx.lower(p.t0) < ctx.beats.len());
+    let beats_ahead = cands.first().is_some_and(|(_, p)| ctx.lower(p.t0) < ctx.beats.len());
     if lookahead && g.backtrack_depth > 1 && beats_ahead && cands[0].1.misses > 0 {
         let w = g.backtrack_width.min(cands.len());
-        let mut top: Vec<(f64, Placement)> = cands
-            .drain(..w)
-            .map(|(k, p)| (k + future(ctx, &p, g.backtrack_depth - 1), p))
-            .collect();
+        let mut top: Vec<(f64, Placement)> =
+            cands.drain(..w).map(|(k, p)| (k + future(ctx, &p, g.backtrack_depth - 1), p)).collect();
         top.sort_by(|a, b| b.0.total_cmp(&a.0));
         // Keep the rest behind the re-ranked top; only the order of the top matters from here.
         top.extend(cands);
@@ -78,11 +68,7 @@ fn step(
         None => cands.swap_remove(0).1,
         Some(rng) => {
             let best = cands[0].0;
-            let eligible = cands
-                .iter()
-                .take_while(|(k, _)| *k >= best - g.reject_margin)
-                .count()
-                .max(1);
+            let eligible = cands.iter().take_while(|(k, _)| *k >= best - g.reject_margin).count().max(1);
             let mut pick = eligible - 1;
             for (i, (_, p)) in cands.iter().take(eligible).enumerate() {
                 let reject = 1.0 - (-g.reject_rate * uses[p.figure] as f64).exp();
@@ -97,12 +83,7 @@ fn step(
 }
 
 /// Continues a dance from its last placement to the end of the song.
-pub(crate) fn extend(
-    ctx: &Ctx,
-    out: &mut Vec<Placement>,
-    lookahead: bool,
-    mut rng: Option<&mut ChaCha8Rng>,
-) {
+pub(crate) fn extend(ctx: &Ctx, out: &mut Vec<Placement>, lookahead: bool, mut rng: Option<&mut ChaCha8Rng>) {
     let mut uses = vec![0u32; ctx.figs.len()];
     for p in out.iter() {
         uses[p.figure] += 1;

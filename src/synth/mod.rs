@@ -52,9 +52,7 @@ impl Segment {
     pub fn speed(&self) -> f64 {
         let (a, b) = (self.warp.first(), self.warp.last());
         match (a, b) {
-            (Some(a), Some(b)) if b.song_s > a.song_s => {
-                (b.local_s - a.local_s) / (b.song_s - a.song_s)
-            }
+            (Some(a), Some(b)) if b.song_s > a.song_s => (b.local_s - a.local_s) / (b.song_s - a.song_s),
             _ => 1.0,
         }
     }
@@ -71,11 +69,7 @@ impl Segment {
         for k in w.windows(2) {
             if t <= k[1].song_s {
                 let span = k[1].song_s - k[0].song_s;
-                let a = if span > 0.0 {
-                    (t - k[0].song_s) / span
-                } else {
-                    1.0
-                };
+                let a = if span > 0.0 { (t - k[0].song_s) / span } else { 1.0 };
                 return k[0].local_s + a * (k[1].local_s - k[0].local_s);
             }
         }
@@ -100,10 +94,7 @@ impl Choreography {
         if self.segments.is_empty() {
             return None;
         }
-        let i = self
-            .segments
-            .partition_point(|s| s.end_s < t)
-            .min(self.segments.len() - 1);
+        let i = self.segments.partition_point(|s| s.end_s < t).min(self.segments.len() - 1);
         Some((i, self.segments[i].local_at(t)))
     }
 }
@@ -117,25 +108,13 @@ pub enum SynthError {
     Config { file: String, message: String },
     /// An option is out of range.
     #[error("{file}: `{field}` must be {expected}")]
-    BadOption {
-        file: String,
-        field: String,
-        expected: String,
-    },
+    BadOption { file: String, field: String, expected: String },
     /// The song's beat track is unusable.
     #[error("beat track: `{field}` is {got}, expected {expected}")]
-    BadSong {
-        field: String,
-        got: f64,
-        expected: String,
-    },
+    BadSong { field: String, got: f64, expected: String },
     /// A beat is out of order or not a time.
     #[error("beat track: beat {index} is at {t} s, expected {expected}")]
-    BadBeat {
-        index: usize,
-        t: f64,
-        expected: String,
-    },
+    BadBeat { index: usize, t: f64, expected: String },
     /// The motion graph has no figures.
     #[error("motion graph: no figures to dance")]
     EmptyGraph,
@@ -164,11 +143,7 @@ pub enum Algorithm {
 
 impl Algorithm {
     /// Every algorithm, in the order of the paper's table.
-    pub const ALL: [Algorithm; 3] = [
-        Algorithm::Greedy,
-        Algorithm::Probabilistic,
-        Algorithm::Genetic,
-    ];
+    pub const ALL: [Algorithm; 3] = [Algorithm::Greedy, Algorithm::Probabilistic, Algorithm::Genetic];
 
     /// The name on the command line.
     pub fn name(self) -> &'static str {
@@ -193,9 +168,7 @@ impl std::str::FromStr for Algorithm {
             "greedy" => Ok(Algorithm::Greedy),
             "probabilistic" => Ok(Algorithm::Probabilistic),
             "genetic" => Ok(Algorithm::Genetic),
-            _ => Err(format!(
-                "unknown algorithm `{s}`, expected greedy, probabilistic or genetic"
-            )),
+            _ => Err(format!("unknown algorithm `{s}`, expected greedy, probabilistic or genetic")),
         }
     }
 }
@@ -236,11 +209,7 @@ pub fn plan_with_progress(
 /// runs from `(start_s, 0)` to `(end_s, figure duration)` with each piece's speed in
 /// `[min_speed, max_speed]` and changes between pieces of at most `max_speed_step`, and the last
 /// segment reaches the end of the song.
-pub fn validate(
-    graph: &MotionGraph,
-    plan: &Choreography,
-    opts: &SynthOptions,
-) -> Result<(), SynthError> {
+pub fn validate(graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -> Result<(), SynthError> {
     const TOL: f64 = 1e-6;
     let bad = |segment: usize, expected: String| Err(SynthError::InvalidPlan { segment, expected });
     if plan.segments.is_empty() {
@@ -249,29 +218,16 @@ pub fn validate(
     let mut prev_speed: Option<f64> = None;
     for (i, seg) in plan.segments.iter().enumerate() {
         if seg.figure >= graph.figures.len() {
-            return bad(
-                i,
-                format!("a figure below {}, got {}", graph.figures.len(), seg.figure),
-            );
+            return bad(i, format!("a figure below {}, got {}", graph.figures.len(), seg.figure));
         }
-        let want_start = if i == 0 {
-            0.0
-        } else {
-            plan.segments[i - 1].end_s
-        };
+        let want_start = if i == 0 { 0.0 } else { plan.segments[i - 1].end_s };
         if (seg.start_s - want_start).abs() > TOL {
             return bad(i, format!("a start at {want_start} s, got {}", seg.start_s));
         }
         if i > 0 {
             let from = plan.segments[i - 1].figure;
             if !graph.next[from].iter().any(|e| e.to == seg.figure) {
-                return bad(
-                    i,
-                    format!(
-                        "figure {} to follow figure {from} (no such transition)",
-                        seg.figure
-                    ),
-                );
+                return bad(i, format!("figure {} to follow figure {from} (no such transition)", seg.figure));
             }
         }
         let w = &seg.warp;
@@ -281,49 +237,25 @@ pub fn validate(
         }
         let (a, b) = (w[0], w[w.len() - 1]);
         if (a.song_s - seg.start_s).abs() > TOL || a.local_s.abs() > TOL {
-            return bad(
-                i,
-                format!(
-                    "a first warp knot at ({}, 0), got ({}, {})",
-                    seg.start_s, a.song_s, a.local_s
-                ),
-            );
+            return bad(i, format!("a first warp knot at ({}, 0), got ({}, {})", seg.start_s, a.song_s, a.local_s));
         }
         if (b.song_s - seg.end_s).abs() > TOL || (b.local_s - dur).abs() > TOL {
-            return bad(
-                i,
-                format!(
-                    "a last warp knot at ({}, {dur}), got ({}, {})",
-                    seg.end_s, b.song_s, b.local_s
-                ),
-            );
+            return bad(i, format!("a last warp knot at ({}, {dur}), got ({}, {})", seg.end_s, b.song_s, b.local_s));
         }
         for (k, p) in w.windows(2).enumerate() {
             let dt = p[1].song_s - p[0].song_s;
             if dt <= 0.0 {
-                return bad(
-                    i,
-                    format!("warp knot {} after knot {k} in song time", k + 1),
-                );
+                return bad(i, format!("warp knot {} after knot {k} in song time", k + 1));
             }
             let s = (p[1].local_s - p[0].local_s) / dt;
             if s < opts.min_speed - TOL || s > opts.max_speed + TOL {
-                return bad(
-                    i,
-                    format!(
-                        "speeds in [{}, {}], piece {k} plays at {s}",
-                        opts.min_speed, opts.max_speed
-                    ),
-                );
+                return bad(i, format!("speeds in [{}, {}], piece {k} plays at {s}", opts.min_speed, opts.max_speed));
             }
             if let Some(q) = prev_speed {
                 if (s - q).abs() > opts.max_speed_step + TOL {
                     return bad(
                         i,
-                        format!(
-                            "speed changes of at most {}, piece {k} goes from {q} to {s}",
-                            opts.max_speed_step
-                        ),
+                        format!("speed changes of at most {}, piece {k} goes from {q} to {s}", opts.max_speed_step),
                     );
                 }
             }
@@ -334,10 +266,7 @@ pub fn validate(
     if last.end_s < plan.duration_s - TOL {
         return bad(
             plan.segments.len() - 1,
-            format!(
-                "the dance to reach the end of the song at {} s, it stops at {}",
-                plan.duration_s, last.end_s
-            ),
+            format!("the dance to reach the end of the song at {} s, it stops at {}", plan.duration_s, last.end_s),
         );
     }
     Ok(())
@@ -356,11 +285,7 @@ pub(crate) mod testutil {
     pub fn graph(figs: &[(f64, &[f64])], edges: &[(usize, usize)]) -> MotionGraph {
         let mut g = MotionGraph::default();
         for (i, (dur, moves)) in figs.iter().enumerate() {
-            g.clips.push(Clip {
-                name: format!("clip{i}"),
-                frame_time_s: 1.0 / FPS,
-                poses: Vec::new(),
-            });
+            g.clips.push(Clip { name: format!("clip{i}"), frame_time_s: 1.0 / FPS, poses: Vec::new() });
             g.figures.push(Figure {
                 id: i,
                 clip: i,
@@ -368,22 +293,13 @@ pub(crate) mod testutil {
                 end_frame: (dur * FPS).round() as usize,
                 moves: moves
                     .iter()
-                    .map(|t| Move {
-                        frame: (t * FPS).round() as usize,
-                        part: BodyPart::LeftHand,
-                        strength: 1.0,
-                    })
+                    .map(|t| Move { frame: (t * FPS).round() as usize, part: BodyPart::LeftHand, strength: 1.0 })
                     .collect(),
             });
             g.next.push(Vec::new());
         }
         for &(a, b) in edges {
-            g.next[a].push(Edge {
-                to: b,
-                rot_y: 0.0,
-                offset_xz: [0.0, 0.0],
-                distance: 0.1,
-            });
+            g.next[a].push(Edge { to: b, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.1 });
         }
         g
     }

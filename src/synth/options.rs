@@ -27,14 +27,7 @@ pub struct ScoreWeights {
 
 impl Default for ScoreWeights {
     fn default() -> Self {
-        ScoreWeights {
-            beat: 1.0,
-            moves: 0.2,
-            length: 1.0,
-            speed_dev: 1.0,
-            strength: 0.2,
-            variety: 0.1,
-        }
+        ScoreWeights { beat: 1.0, moves: 0.2, length: 1.0, speed_dev: 1.0, strength: 0.2, variety: 0.1 }
     }
 }
 
@@ -57,13 +50,7 @@ pub struct LocalWeights {
 
 impl Default for LocalWeights {
     fn default() -> Self {
-        LocalWeights {
-            hit: 1.0,
-            miss: 1.0,
-            strength: 0.5,
-            speed_dev: 2.0,
-            speed_step: 0.5,
-        }
+        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 2.0, speed_step: 0.5 }
     }
 }
 
@@ -85,12 +72,7 @@ pub struct GreedyOptions {
 
 impl Default for GreedyOptions {
     fn default() -> Self {
-        GreedyOptions {
-            backtrack_depth: 3,
-            backtrack_width: 4,
-            reject_rate: 0.7,
-            reject_margin: 1.0,
-        }
+        GreedyOptions { backtrack_depth: 3, backtrack_width: 4, reject_rate: 0.7, reject_margin: 1.0 }
     }
 }
 
@@ -176,16 +158,13 @@ impl SynthOptions {
     /// Parses `config/synth.toml`-style text (any subset of the fields) and validates it. `file`
     /// names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SynthError> {
-        let opts: SynthOptions = toml::from_str(text).map_err(|e| SynthError::Config {
+        let opts: SynthOptions = toml::from_str(text)
+            .map_err(|e| SynthError::Config { file: file.to_string(), message: e.message().to_string() })?;
+        opts.validate().map_err(|(field, expected)| SynthError::BadOption {
             file: file.to_string(),
-            message: e.message().to_string(),
+            field,
+            expected,
         })?;
-        opts.validate()
-            .map_err(|(field, expected)| SynthError::BadOption {
-                file: file.to_string(),
-                field,
-                expected,
-            })?;
         Ok(opts)
     }
 
@@ -241,10 +220,7 @@ impl SynthOptions {
             return bad("greedy.backtrack_width", "at least 1");
         }
         if g.backtrack_depth > 6 {
-            return bad(
-                "greedy.backtrack_depth",
-                "at most 6 (the search grows as width^depth)",
-            );
+            return bad("greedy.backtrack_depth", "at most 6 (the search grows as width^depth)");
         }
         if !g.reject_rate.is_finite() || g.reject_rate < 0.0 {
             return bad("greedy.reject_rate", "a finite number ≥ 0");
@@ -262,10 +238,7 @@ impl SynthOptions {
         if ga.tournament == 0 {
             return bad("genetic.tournament", "at least 1");
         }
-        for (name, v) in [
-            ("genetic.crossover_rate", ga.crossover_rate),
-            ("genetic.mutation_rate", ga.mutation_rate),
-        ] {
+        for (name, v) in [("genetic.crossover_rate", ga.crossover_rate), ("genetic.mutation_rate", ga.mutation_rate)] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(name, "a probability in [0, 1]");
             }
