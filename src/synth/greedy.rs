@@ -55,7 +55,8 @@ fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng:
     let mut cands = ranked(ctx, prev);
     let g = &ctx.opts.greedy;
     let beats_ahead = cands.first().is_some_and(|(_, p)| ctx.lower(p.t0) < ctx.beats.len());
-    if lookahead && g.backtrack_depth > 1 && beats_ahead && cands[0].1.misses > 0 {
+    let near_end = cands.first().is_some_and(|(_, p)| !p.is_final && ctx.end - p.t_end < 2.0 * ctx.max_dur);
+    if lookahead && g.backtrack_depth > 1 && ((beats_ahead && cands[0].1.misses > 0) || near_end) {
         let w = g.backtrack_width.min(cands.len());
         let mut top: Vec<(f64, Placement)> =
             cands.drain(..w).map(|(k, p)| (k + future(ctx, &p, g.backtrack_depth - 1), p)).collect();

@@ -320,3 +320,220 @@ pub(crate) mod testutil {
         }
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::testutil::*;
+    use super::*;
+    use proptest::prelude::*;
+
+    fn small_ga() -> SynthOptions {
+        let mut o = SynthOptions::default();
+        o.genetic.population = 10;
+        o.genetic.generations = 5;
+        o
+    }
+
+    /// Figure 0 has moves every 0.5 s, figure 1 none; both may follow either.
+    fn two_figures() -> MotionGraph {
+        graph(&[(2.0, &[0.5, 1.0, 1.5]), (2.0, &[])], &[(0, 0), (0, 1), (1, 0), (1, 1)])
+    }
+
+    #[test]
+    fn greedy_takes_the_figure_whose_moves_hit_the_beats() {
+        let g = two_figures();
+        let track = steady(0.5, 10.0, 0.5);
+        let plan = plan(&track, &g, &SynthOptions::default(), Algorithm::Greedy, 0).unwrap();
+        validate(&g, &plan, &SynthOptions::default()).unwrap();
+        assert!(plan.segments.iter().all(|s| s.figure == 0), "{plan:?}");
+        let m = metrics(&track, &g, &plan);
+        // Every beat but those at the figure boundaries (2, 4, 6, 8, 10 s) has a move: 20 − 5.
+        assert_eq!(m.song_beats, 20);
+        assert_eq!(m.matched_beats, 15, "{m:?}");
+        assert_eq!(m.avg_speed_deviation, 0.0);
+        assert_eq!(m.coverage_fraction, 1.0);
+    }
+
+    #[test]
+    fn greedy_warps_to_a_tempo_other_than_the_figures() {
+        // Moves every 0.45 s, beats every 0.5 s (speed 0.9) with no beat at figure boundaries.
+        let g = graph(&[(1.8, &[0.45, 0.9, 1.35])], &[(0, 0)]);
+        let track = steady(0.5, 12.0, 0.5);
+        let opts = SynthOptions::default();
+        let plan = plan(&track, &g, &opts, Algorithm::Greedy, 0).unwrap();
+        validate(&g, &plan, &opts).unwrap();
+        let m = metrics(&track, &g, &plan);
+        assert_eq!(m.matched_moves, m.moves, "{m:?}");
+        assert!(m.matched_beats as f64 >= 0.7 * m.song_beats as f64, "{m:?}");
+        assert!(m.avg_speed_deviation > 0.05 && m.avg_speed_deviation <= 0.15, "{m:?}");
+    }
+
+    #[test]
+    fn every_algorithm_dances_through_a_20_second_gap_without_beats() {
+        let g = two_figures();
+        let mut ts: Vec<f64> = (1..=20).map(|k| k as f64 * 0.5).collect();
+        ts.extend((0..20).map(|k| 30.0 + k as f64 * 0.5));
+        let track = beats_at(&ts, 40.0);
+        let opts = small_ga();
+        for alg in Algorithm::ALL {
+            let plan = plan(&track, &g, &opts, alg, 7).unwrap();
+            validate(&g, &plan, &opts).unwrap();
+            let m = metrics(&track, &g, &plan);
+            assert_eq!(m.coverage_fraction, 1.0, "{alg}");
+            // The last figure ends with the song, or plays on past it when no figure fits exactly.
+            let end = plan.segments.last().unwrap().end_s;
+            assert!((40.0..40.0 + 2.0 / 0.75).contains(&end), "{alg}: {end}");
+            // In the gap the dance goes on at normal speed.
+            let gap: Vec<&Segment> = plan.segments.iter().filter(|s| s.start_s > 11.0 && s.end_s < 29.0).collect();
+            assert!(gap.len() >= 6, "{alg}: {gap:?}");
+            assert!(gap.iter().all(|s| (s.speed() - 1.0).abs() < 1e-9), "{alg}");
+        }
+    }
+
+    #[test]
+    fn a_song_without_beats_is_danced_end_to_end() {
+        let g = two_figures();
+        let track = beats_at(&[], 9.0);
+        for alg in Algorithm::ALL {
+            let plan = plan(&track, &g, &small_ga(), alg, 1).unwrap();
+            validate(&g, &plan, &small_ga()).unwrap();
+            assert_eq!(metrics(&track, &g, &plan).coverage_fraction, 1.0);
+        }
+    }
+
+    #[test]
+    fn dead_ends_are_never_entered() {
+        // 0 ↔ 1 is a cycle; 2 is a dead end full of perfectly placed moves.
+        let g = graph(&[(2.0, &[]), (2.0, &[]), (2.0, &[0.5, 1.0, 1.5])], &[(0, 1), (1, 0), (0, 2), (1, 2)]);
+        let track = steady(0.5, 20.0, 0.5);
+        for alg in Algorithm::ALL {
+            let plan = plan(&track, &g, &small_ga(), alg, 3).unwrap();
+            assert!(plan.segments.iter().all(|s| s.figure != 2), "{alg}");
+            assert_eq!(metrics(&track, &g, &plan).coverage_fraction, 1.0);
+        }
+    }
+
+    #[test]
+    fn bad_inputs_are_clear_errors() {
+        let g = two_figures();
+        let o = SynthOptions::default();
+        let e = plan(&beats_at(&[1.0, 0.5], 3.0), &g, &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(matches!(e, SynthError::BadBeat { index: 1, .. }), "{e}");
+        let e = plan(&beats_at(&[f64::NAN], 3.0), &g, &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(matches!(e, SynthError::BadBeat { index: 0, .. }), "{e}");
+        let e = plan(&beats_at(&[], 0.0), &g, &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(e.to_string().contains("duration_s"), "{e}");
+        let e = plan(&beats_at(&[], 3.0), &MotionGraph::default(), &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(matches!(e, SynthError::EmptyGraph));
+        let acyclic = graph(&[(1.0, &[]), (1.0, &[])], &[(0, 1)]);
+        let e = plan(&beats_at(&[], 3.0), &acyclic, &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(matches!(e, SynthError::NoCycle { figures: 2 }), "{e}");
+        let mut broken = two_figures();
+        broken.next[1][0].to = 9;
+        let e = plan(&beats_at(&[], 3.0), &broken, &o, Algorithm::Greedy, 0).unwrap_err();
+        assert!(e.to_string().contains("figure 1") && e.to_string().contains("9"), "{e}");
+        let mut slow = o.clone();
+        slow.min_speed = 1.5;
+        let e = plan(&beats_at(&[], 3.0), &g, &slow, Algorithm::Greedy, 0).unwrap_err();
+        assert!(e.to_string().contains("min_speed"), "{e}");
+    }
+
+    #[test]
+    fn options_parse_and_reject_unknown_or_bad_fields() {
+        let o = SynthOptions::from_toml_str("max_speed = 1.25\n[genetic]\npopulation = 20\n", "t.toml").unwrap();
+        assert_eq!(o.max_speed, 1.25);
+        assert_eq!(o.genetic.population, 20);
+        assert_eq!(o.min_speed, SynthOptions::default().min_speed);
+        let e = SynthOptions::from_toml_str("max_sped = 1.2\n", "t.toml").unwrap_err();
+        assert!(e.to_string().contains("t.toml") && e.to_string().contains("max_sped"), "{e}");
+        let e = SynthOptions::from_toml_str("[genetic]\nelite = 100\n", "t.toml").unwrap_err();
+        assert!(e.to_string().contains("genetic.elite"), "{e}");
+    }
+
+    #[test]
+    fn the_shipped_config_holds_the_defaults() {
+        let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/synth.toml");
+        let text = std::fs::read_to_string(path).unwrap();
+        assert_eq!(SynthOptions::from_toml_str(&text, path).unwrap(), SynthOptions::default());
+    }
+
+    #[test]
+    fn validate_catches_a_jump_the_graph_does_not_allow() {
+        let g = graph(&[(1.0, &[]), (1.0, &[])], &[(0, 0), (1, 1)]);
+        let seg = |f: usize, a: f64| Segment {
+            figure: f,
+            start_s: a,
+            end_s: a + 1.0,
+            warp: vec![WarpKnot { song_s: a, local_s: 0.0 }, WarpKnot { song_s: a + 1.0, local_s: 1.0 }],
+        };
+        let plan = Choreography { duration_s: 2.0, segments: vec![seg(0, 0.0), seg(1, 1.0)] };
+        let e = validate(&g, &plan, &SynthOptions::default()).unwrap_err();
+        assert!(e.to_string().contains("no such transition"), "{e}");
+        let ok = Choreography { duration_s: 2.0, segments: vec![seg(0, 0.0), seg(0, 1.0)] };
+        validate(&g, &ok, &SynthOptions::default()).unwrap();
+    }
+
+    /// A random strongly connected graph: a ring plus extra edges, figures with random moves.
+    fn arb_graph() -> impl Strategy<Value = MotionGraph> {
+        (2usize..7)
+            .prop_flat_map(|n| {
+                (
+                    proptest::collection::vec((0.3f64..3.0, proptest::collection::vec(0.0f64..1.0, 0..6)), n),
+                    proptest::collection::vec((0..n, 0..n), 0..2 * n),
+                )
+            })
+            .prop_map(|(figs, extra)| {
+                let n = figs.len();
+                let figs: Vec<(f64, Vec<f64>)> =
+                    figs.into_iter().map(|(d, ms)| (d, ms.into_iter().map(|u| u * d).collect())).collect();
+                let refs: Vec<(f64, &[f64])> = figs.iter().map(|(d, m)| (*d, m.as_slice())).collect();
+                let mut edges: Vec<(usize, usize)> = (0..n).map(|i| (i, (i + 1) % n)).collect();
+                edges.extend(extra);
+                graph(&refs, &edges)
+            })
+    }
+
+    /// Beats at a random tempo with a random gap, in a song of random length.
+    fn arb_track() -> impl Strategy<Value = BeatTrack> {
+        (60.0f64..200.0, 5.0f64..60.0, 0.0f64..1.0, 0.0f64..25.0, proptest::collection::vec(0.0f32..1.0, 8)).prop_map(
+            |(bpm, dur, gap_at, gap, strengths)| {
+                let period = 60.0 / bpm;
+                let (g0, g1) = (gap_at * dur, gap_at * dur + gap);
+                let mut t = 0.3;
+                let mut beats = Vec::new();
+                let mut k = 0;
+                while t <= dur {
+                    if t < g0 || t > g1 {
+                        beats.push(crate::beats::Beat { t, strength: strengths[k % 8] });
+                        k += 1;
+                    }
+                    t += period;
+                }
+                BeatTrack { duration_s: dur, tempo_bpm: bpm, beats }
+            },
+        )
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 48, ..ProptestConfig::default() })]
+
+        #[test]
+        fn every_plan_is_a_valid_walk_that_covers_the_song(
+            g in arb_graph(), track in arb_track(), alg in 0usize..3, seed in any::<u64>()
+        ) {
+            let opts = small_ga();
+            let alg = Algorithm::ALL[alg];
+            let plan = plan(&track, &g, &opts, alg, seed).unwrap();
+            // Valid walk, contiguous, speeds in range, speed steps bounded, reaches the end.
+            prop_assert!(validate(&g, &plan, &opts).is_ok(), "{:?}", validate(&g, &plan, &opts));
+            let m = metrics(&track, &g, &plan);
+            prop_assert_eq!(m.coverage_fraction, 1.0);
+            prop_assert_eq!(m.coverage_beats, m.song_beats);
+            prop_assert!(m.avg_speed_deviation <= opts.max_speed - 1.0 + 1e-9);
+            prop_assert!(m.matched_beats <= m.song_beats && m.matched_moves <= m.moves);
+            // Same seed, same plan.
+            let again = super::plan(&track, &g, &opts, alg, seed).unwrap();
+            prop_assert_eq!(plan, again);
+        }
+    }
+}

@@ -32,9 +32,10 @@ pub(crate) struct Ctx<'a> {
     pub succ: Vec<Vec<usize>>,
     /// The live figures, in index order (the candidates of the first figure).
     pub starts: Vec<usize>,
-    /// The shortest live figure's duration over `max_speed`: a gap shorter than this at the end of the
-    /// song cannot be filled by another figure.
-    pub min_fill_s: f64,
+    /// The shortest duration among each figure's usable successors (infinite for none).
+    pub succ_min_dur: Vec<f64>,
+    /// The longest usable figure, seconds.
+    pub max_dur: f64,
 }
 
 /// One figure laid out on the song.
@@ -185,7 +186,7 @@ impl<'a> Ctx<'a> {
         if starts.is_empty() {
             return Err(SynthError::NoCycle { figures: n });
         }
-        let succ = graph
+        let succ: Vec<Vec<usize>> = graph
             .next
             .iter()
             .map(|edges| {
@@ -196,8 +197,10 @@ impl<'a> Ctx<'a> {
                 v.into_iter().map(|x| x.1).collect()
             })
             .collect();
-        let min_fill_s = starts.iter().map(|&i| figs[i].dur).fold(f64::INFINITY, f64::min) / opts.max_speed;
-        Ok(Ctx { opts, end: track.duration_s, beats, strength, figs, succ, starts, min_fill_s })
+        let succ_min_dur =
+            succ.iter().map(|v: &Vec<usize>| v.iter().map(|&j| figs[j].dur).fold(f64::INFINITY, f64::min)).collect();
+        let max_dur = starts.iter().map(|&i| figs[i].dur).fold(0.0, f64::max);
+        Ok(Ctx { opts, end: track.duration_s, beats, strength, figs, succ, starts, succ_min_dur, max_dur })
     }
 
     /// Index of the first beat at or after `t`.
@@ -299,7 +302,9 @@ impl<'a> Ctx<'a> {
         }
         let (mut v, mut at, mut s_out, mut t_end, mut missed) = best_nat.expect("the start node always closes");
         let mut is_final = t_end >= self.end - EPS;
-        if is_final || self.end - t_end < self.min_fill_s {
+        // The shortest gap another figure can fill after this one, starting at speed s_out.
+        let fill = self.succ_min_dur[figure] / smax.min(s_out + step);
+        if is_final || self.end - t_end < fill {
             // End exactly at the song's end if some node can reach it within the speed limits.
             let mut best_fin: Option<(f64, usize, f64, u32)> = None;
             for (i, p) in nodes.iter().enumerate() {
