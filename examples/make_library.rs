@@ -23,7 +23,8 @@ fn main() -> anyhow::Result<()> {
         }
     }
     let src = dir.join("figures.toml");
-    let text = std::fs::read_to_string(&src).with_context(|| format!("reading {}", src.display()))?;
+    let text =
+        std::fs::read_to_string(&src).with_context(|| format!("reading {}", src.display()))?;
     let out = generator::generate(&text).with_context(|| format!("in {}", src.display()))?;
     let mut stale = Vec::new();
     for (name, body) in out.files() {
@@ -47,9 +48,18 @@ fn main() -> anyhow::Result<()> {
             }
         }
     }
-    let seconds: f64 = out.figures.iter().map(|g| (g.frames.len() - 1) as f64).sum::<f64>() / out.fps as f64;
+    let seconds: f64 = out
+        .figures
+        .iter()
+        .map(|g| (g.frames.len() - 1) as f64)
+        .sum::<f64>()
+        / out.fps as f64;
     if check && !stale.is_empty() {
-        bail!("{} is out of date with figures.toml: {}", dir.display(), stale.join(", "));
+        bail!(
+            "{} is out of date with figures.toml: {}",
+            dir.display(),
+            stale.join(", ")
+        );
     }
     eprintln!(
         "{} {} figures, {:.1} s of motion at {} fps in {}",

@@ -21,6 +21,7 @@ pub struct Joint {
 }
 
 /// Joint indices, in [`JOINTS`] order (depth first, the order of the BVH hierarchy).
+#[allow(dead_code)] // the complete list; the toes are only named by the tests
 pub mod j {
     pub const HIPS: usize = 0;
     pub const SPINE: usize = 1;
@@ -45,8 +46,18 @@ pub mod j {
     pub const R_TOE: usize = 20;
 }
 
-const fn joint(name: &'static str, parent: usize, offset: [f64; 3], end: Option<[f64; 3]>) -> Joint {
-    Joint { name, parent: Some(parent), offset, end }
+const fn joint(
+    name: &'static str,
+    parent: usize,
+    offset: [f64; 3],
+    end: Option<[f64; 3]>,
+) -> Joint {
+    Joint {
+        name,
+        parent: Some(parent),
+        offset,
+        end,
+    }
 }
 
 /// Thigh and shin lengths, metres.
@@ -61,7 +72,12 @@ pub const FOOT_HALF_SPACING: f64 = 0.09;
 
 /// The skeleton: about 1.69 m from the ankles' floor to the top of the head at `bounce = 0`.
 pub const JOINTS: [Joint; 21] = [
-    Joint { name: "Hips", parent: None, offset: [0.0, 0.0, 0.0], end: None },
+    Joint {
+        name: "Hips",
+        parent: None,
+        offset: [0.0, 0.0, 0.0],
+        end: None,
+    },
     joint("Spine", j::HIPS, [0.0, 0.10, 0.0], None),
     joint("Spine1", j::SPINE, [0.0, 0.15, 0.0], None),
     joint("Neck", j::SPINE1, [0.0, 0.21, 0.0], None),
@@ -69,19 +85,44 @@ pub const JOINTS: [Joint; 21] = [
     joint("LeftShoulder", j::SPINE1, [0.04, 0.17, 0.0], None),
     joint("LeftArm", j::L_SHOULDER, [0.13, 0.0, 0.0], None),
     joint("LeftForeArm", j::L_ARM, [0.28, 0.0, 0.0], None),
-    joint("LeftHand", j::L_FOREARM, [0.25, 0.0, 0.0], Some([0.17, 0.0, 0.0])),
+    joint(
+        "LeftHand",
+        j::L_FOREARM,
+        [0.25, 0.0, 0.0],
+        Some([0.17, 0.0, 0.0]),
+    ),
     joint("RightShoulder", j::SPINE1, [-0.04, 0.17, 0.0], None),
     joint("RightArm", j::R_SHOULDER, [-0.13, 0.0, 0.0], None),
     joint("RightForeArm", j::R_ARM, [-0.28, 0.0, 0.0], None),
-    joint("RightHand", j::R_FOREARM, [-0.25, 0.0, 0.0], Some([-0.17, 0.0, 0.0])),
+    joint(
+        "RightHand",
+        j::R_FOREARM,
+        [-0.25, 0.0, 0.0],
+        Some([-0.17, 0.0, 0.0]),
+    ),
     joint("LeftUpLeg", j::HIPS, [FOOT_HALF_SPACING, -0.06, 0.0], None),
     joint("LeftLeg", j::L_UPLEG, [0.0, -THIGH, 0.0], None),
     joint("LeftFoot", j::L_LEG, [0.0, -SHIN, 0.0], None),
-    joint("LeftToeBase", j::L_FOOT, [0.0, -0.06, 0.12], Some([0.0, 0.0, 0.07])),
-    joint("RightUpLeg", j::HIPS, [-FOOT_HALF_SPACING, -0.06, 0.0], None),
+    joint(
+        "LeftToeBase",
+        j::L_FOOT,
+        [0.0, -0.06, 0.12],
+        Some([0.0, 0.0, 0.07]),
+    ),
+    joint(
+        "RightUpLeg",
+        j::HIPS,
+        [-FOOT_HALF_SPACING, -0.06, 0.0],
+        None,
+    ),
     joint("RightLeg", j::R_UPLEG, [0.0, -THIGH, 0.0], None),
     joint("RightFoot", j::R_LEG, [0.0, -SHIN, 0.0], None),
-    joint("RightToeBase", j::R_FOOT, [0.0, -0.06, 0.12], Some([0.0, 0.0, 0.07])),
+    joint(
+        "RightToeBase",
+        j::R_FOOT,
+        [0.0, -0.06, 0.12],
+        Some([0.0, 0.0, 0.07]),
+    ),
 ];
 
 /// One frame of the skeleton: the root position and every joint's local rotation.
@@ -101,6 +142,7 @@ impl Frame {
     }
 
     /// World positions and rotations of every joint (forward kinematics).
+    #[allow(dead_code)] // used by the tests' checks on the generated motion
     pub fn world(&self) -> ([DVec3; 21], [DQuat; 21]) {
         let mut pos = [DVec3::ZERO; 21];
         let mut rot = [DQuat::IDENTITY; 21];
@@ -203,7 +245,8 @@ pub fn frame_of(pose: &Pose) -> Result<Frame, PoseError> {
     let mut rot = [DQuat::IDENTITY; 21];
 
     // Pelvis, torso (relative to the heading, not to the pelvis), head (relative to the chest).
-    let root = heading * DVec3::new(cm(C::Sway), 0.0, cm(C::Shift)) + DVec3::new(0.0, HIPS_HEIGHT - cm(C::Bounce), 0.0);
+    let root = heading * DVec3::new(cm(C::Sway), 0.0, cm(C::Shift))
+        + DVec3::new(0.0, HIPS_HEIGHT - cm(C::Bounce), 0.0);
     let hips = ry(v(C::Turn) + v(C::HipYaw)) * rz(v(C::HipRoll));
     rot[j::HIPS] = hips;
     let chest = ry(v(C::Turn) + v(C::Twist)) * rz(-v(C::Side)) * rx(v(C::Lean));
@@ -217,20 +260,40 @@ pub fn frame_of(pose: &Pose) -> Result<Frame, PoseError> {
     // Arms: direction in the chest frame by elevation and azimuth, then the roll about the bone.
     let l_collar = rz(v(C::LShrug));
     rot[j::L_SHOULDER] = l_collar;
-    rot[j::L_ARM] = l_collar.inverse() * ry(-v(C::LFwd)) * rz(v(C::LRaise) - 90.0) * rx(-v(C::LRoll));
+    rot[j::L_ARM] =
+        l_collar.inverse() * ry(-v(C::LFwd)) * rz(v(C::LRaise) - 90.0) * rx(-v(C::LRoll));
     rot[j::L_FOREARM] = ry(-v(C::LElbow));
     rot[j::L_HAND] = ry(-v(C::LWrist));
     let r_collar = rz(-v(C::RShrug));
     rot[j::R_SHOULDER] = r_collar;
-    rot[j::R_ARM] = r_collar.inverse() * ry(v(C::RFwd)) * rz(90.0 - v(C::RRaise)) * rx(-v(C::RRoll));
+    rot[j::R_ARM] =
+        r_collar.inverse() * ry(v(C::RFwd)) * rz(90.0 - v(C::RRaise)) * rx(-v(C::RRoll));
     rot[j::R_FOREARM] = ry(v(C::RElbow));
     rot[j::R_HAND] = ry(v(C::RWrist));
 
     // Legs: the ankle goes where the foot controls say, the foot stays flat (or lifted level),
     // the knee bends towards the toes.
     for (left, upleg, leg, foot, fx, fz, lift, toe) in [
-        (true, j::L_UPLEG, j::L_LEG, j::L_FOOT, C::LFootX, C::LFootZ, C::LLift, C::LToeOut),
-        (false, j::R_UPLEG, j::R_LEG, j::R_FOOT, C::RFootX, C::RFootZ, C::RLift, C::RToeOut),
+        (
+            true,
+            j::L_UPLEG,
+            j::L_LEG,
+            j::L_FOOT,
+            C::LFootX,
+            C::LFootZ,
+            C::LLift,
+            C::LToeOut,
+        ),
+        (
+            false,
+            j::R_UPLEG,
+            j::R_LEG,
+            j::R_FOOT,
+            C::RFootX,
+            C::RFootZ,
+            C::RLift,
+            C::RToeOut,
+        ),
     ] {
         let side = if left { 1.0 } else { -1.0 };
         let hip_joint = root + hips * DVec3::from(JOINTS[upleg].offset);
@@ -240,7 +303,10 @@ pub fn frame_of(pose: &Pose) -> Result<Frame, PoseError> {
         let d = ankle - hip_joint;
         let dist = d.length();
         if dist > THIGH + SHIN - 0.003 || dist < 0.2 {
-            return Err(PoseError::Unreachable { left, distance_m: dist });
+            return Err(PoseError::Unreachable {
+                left,
+                distance_m: dist,
+            });
         }
         let u = d / dist;
         let pole = foot_world * DVec3::Z;
@@ -299,12 +365,22 @@ mod tests {
     fn euler_zxy_is_rz_rx_ry() {
         let q = rz(30.0) * rx(-20.0) * ry(50.0);
         let (z, x, y) = q.to_euler(EulerRot::ZXY);
-        assert!((z.to_degrees() - 30.0).abs() < 1e-9 && (x.to_degrees() + 20.0).abs() < 1e-9 && (y.to_degrees() - 50.0).abs() < 1e-9);
+        assert!(
+            (z.to_degrees() - 30.0).abs() < 1e-9
+                && (x.to_degrees() + 20.0).abs() < 1e-9
+                && (y.to_degrees() - 50.0).abs() < 1e-9
+        );
     }
 
     #[test]
     fn arms_point_where_the_controls_say() {
-        let (pos, _) = frame_of(&pose(&[(C::LRaise, 0.0), (C::RRaise, 90.0), (C::RFwd, 90.0)])).unwrap().world();
+        let (pos, _) = frame_of(&pose(&[
+            (C::LRaise, 0.0),
+            (C::RRaise, 90.0),
+            (C::RFwd, 90.0),
+        ]))
+        .unwrap()
+        .world();
         let l = (pos[j::L_FOREARM] - pos[j::L_ARM]).normalize();
         let r = (pos[j::R_FOREARM] - pos[j::R_ARM]).normalize();
         assert!(l.abs_diff_eq(DVec3::NEG_Y, 1e-9), "left arm down: {l}");
@@ -313,23 +389,53 @@ mod tests {
 
     #[test]
     fn roll_90_folds_the_forearm_up_from_horizontal_arms() {
-        let p = pose(&[(C::LRaise, 90.0), (C::LRoll, 90.0), (C::LElbow, 90.0), (C::RRaise, 90.0), (C::RFwd, 90.0), (C::RRoll, 90.0), (C::RElbow, 90.0)]);
+        let p = pose(&[
+            (C::LRaise, 90.0),
+            (C::LRoll, 90.0),
+            (C::LElbow, 90.0),
+            (C::RRaise, 90.0),
+            (C::RFwd, 90.0),
+            (C::RRoll, 90.0),
+            (C::RElbow, 90.0),
+        ]);
         let (pos, _) = frame_of(&p).unwrap().world();
-        assert!((pos[j::L_HAND] - pos[j::L_FOREARM]).normalize().abs_diff_eq(DVec3::Y, 1e-9));
-        assert!((pos[j::R_HAND] - pos[j::R_FOREARM]).normalize().abs_diff_eq(DVec3::Y, 1e-9));
+        assert!((pos[j::L_HAND] - pos[j::L_FOREARM])
+            .normalize()
+            .abs_diff_eq(DVec3::Y, 1e-9));
+        assert!((pos[j::R_HAND] - pos[j::R_FOREARM])
+            .normalize()
+            .abs_diff_eq(DVec3::Y, 1e-9));
     }
 
     #[test]
     fn feet_stay_where_the_controls_put_them() {
-        let p = pose(&[(C::Bounce, 8.0), (C::Sway, 6.0), (C::HipYaw, 20.0), (C::Turn, 40.0), (C::RFootZ, 15.0), (C::RLift, 5.0)]);
+        let p = pose(&[
+            (C::Bounce, 8.0),
+            (C::Sway, 6.0),
+            (C::HipYaw, 20.0),
+            (C::Turn, 40.0),
+            (C::RFootZ, 15.0),
+            (C::RLift, 5.0),
+        ]);
         let fr = frame_of(&p).unwrap();
         let (pos, rot) = fr.world();
         let h = ry(40.0);
         let l = h * DVec3::new(FOOT_HALF_SPACING, 0.0, 0.0) + DVec3::Y * ANKLE_HEIGHT;
         let r = h * DVec3::new(-FOOT_HALF_SPACING, 0.0, 0.15) + DVec3::Y * (ANKLE_HEIGHT + 0.05);
-        assert!(pos[j::L_FOOT].abs_diff_eq(l, 1e-9), "{} vs {l}", pos[j::L_FOOT]);
-        assert!(pos[j::R_FOOT].abs_diff_eq(r, 1e-9), "{} vs {r}", pos[j::R_FOOT]);
-        assert!(rot[j::L_FOOT].abs_diff_eq(h, 1e-9), "left foot flat, along the heading");
+        assert!(
+            pos[j::L_FOOT].abs_diff_eq(l, 1e-9),
+            "{} vs {l}",
+            pos[j::L_FOOT]
+        );
+        assert!(
+            pos[j::R_FOOT].abs_diff_eq(r, 1e-9),
+            "{} vs {r}",
+            pos[j::R_FOOT]
+        );
+        assert!(
+            rot[j::L_FOOT].abs_diff_eq(h, 1e-9),
+            "left foot flat, along the heading"
+        );
         // The knee bends forward: the knee is in front of the hip-ankle line.
         let knee = pos[j::L_LEG];
         assert!((h.inverse() * (knee - pos[j::L_UPLEG])).z > 0.0);

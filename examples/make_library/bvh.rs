@@ -37,7 +37,10 @@ fn hierarchy(out: &mut String, joint: usize, depth: usize) {
     vec3(out, jt.offset);
     out.push('\n');
     if jt.parent.is_none() {
-        let _ = writeln!(out, "{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation");
+        let _ = writeln!(
+            out,
+            "{pad}  CHANNELS 6 Xposition Yposition Zposition Zrotation Xrotation Yrotation"
+        );
     } else {
         let _ = writeln!(out, "{pad}  CHANNELS 3 Zrotation Xrotation Yrotation");
     }
@@ -61,7 +64,12 @@ fn hierarchy(out: &mut String, joint: usize, depth: usize) {
 pub fn write(frames: &[Frame], fps: u32) -> String {
     let mut out = String::from("HIERARCHY\n");
     hierarchy(&mut out, 0, 0);
-    let _ = writeln!(out, "MOTION\nFrames: {}\nFrame Time: {:.6}", frames.len(), 1.0 / fps as f64);
+    let _ = writeln!(
+        out,
+        "MOTION\nFrames: {}\nFrame Time: {:.6}",
+        frames.len(),
+        1.0 / fps as f64
+    );
     // Unwrap every angle against the previous frame, so a channel never jumps by 360 degrees.
     let mut prev: Option<[[f64; 3]; 21]> = None;
     for f in frames {

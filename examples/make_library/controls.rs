@@ -108,7 +108,10 @@ pub fn mirrored(i: usize) -> (usize, f64) {
             } else {
                 format!("l_{}", &c.name[2..])
             };
-            (index_of(&other).expect("every l_ control has an r_ twin"), 1.0)
+            (
+                index_of(&other).expect("every l_ control has an r_ twin"),
+                1.0,
+            )
         }
     }
 }

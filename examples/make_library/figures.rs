@@ -110,14 +110,20 @@ pub struct Library {
 }
 
 fn bad(at: String, msg: impl Into<String>) -> Error {
-    Error::Figures { at, msg: msg.into() }
+    Error::Figures {
+        at,
+        msg: msg.into(),
+    }
 }
 
 fn number(v: &toml::Value, at: &str) -> Result<f64, Error> {
     match v {
         toml::Value::Float(f) => Ok(*f),
         toml::Value::Integer(i) => Ok(*i as f64),
-        other => Err(bad(at.to_string(), format!("expected a number, found {}", other.type_str()))),
+        other => Err(bad(
+            at.to_string(),
+            format!("expected a number, found {}", other.type_str()),
+        )),
     }
 }
 
@@ -126,7 +132,10 @@ fn check_range(i: usize, v: f64, at: &str) -> Result<(), Error> {
     if !(v.is_finite() && v >= c.min && v <= c.max) {
         return Err(bad(
             at.to_string(),
-            format!("{} = {v} is outside {}..={} {} ({})", c.name, c.min, c.max, c.unit, c.doc),
+            format!(
+                "{} = {v} is outside {}..={} {} ({})",
+                c.name, c.min, c.max, c.unit, c.doc
+            ),
         ));
     }
     Ok(())
@@ -145,7 +154,10 @@ fn mirror_pose(p: &Pose) -> Pose {
 pub fn load(text: &str) -> Result<Library, Error> {
     let raw: RawLibrary = toml::from_str(text).map_err(|e| Error::Toml(e.to_string()))?;
     if !(10..=240).contains(&raw.fps) {
-        return Err(bad("fps".into(), format!("expected 10..=240 frames per second, found {}", raw.fps)));
+        return Err(bad(
+            "fps".into(),
+            format!("expected 10..=240 frames per second, found {}", raw.fps),
+        ));
     }
     let mut poses = BTreeMap::new();
     for (name, fields) in &raw.pose {
@@ -154,10 +166,13 @@ pub fn load(text: &str) -> Result<Library, Error> {
         for (k, v) in fields {
             let at = format!("pose.{name}.{k}");
             if k == "hub" {
-                hub = v.as_bool().ok_or_else(|| bad(at.clone(), "expected true or false"))?;
+                hub = v
+                    .as_bool()
+                    .ok_or_else(|| bad(at.clone(), "expected true or false"))?;
                 continue;
             }
-            let i = index_of(k).ok_or_else(|| bad(at.clone(), "unknown control (see the README for the list)"))?;
+            let i = index_of(k)
+                .ok_or_else(|| bad(at.clone(), "unknown control (see the README for the list)"))?;
             if i == C::Turn as usize {
                 return Err(bad(at, "a pose cannot set the heading; set `turn` on keys"));
             }
@@ -166,7 +181,10 @@ pub fn load(text: &str) -> Result<Library, Error> {
             pose.0[i] = x;
         }
         if hub && mirror_pose(&pose) != pose {
-            return Err(bad(format!("pose.{name}"), "a hub pose must be left/right symmetric"));
+            return Err(bad(
+                format!("pose.{name}"),
+                "a hub pose must be left/right symmetric",
+            ));
         }
         poses.insert(name.clone(), NamedPose { pose, hub });
     }
@@ -177,39 +195,76 @@ pub fn load(text: &str) -> Result<Library, Error> {
         if !names.insert(f.name.clone()) {
             return Err(bad(at, "duplicate figure name"));
         }
-        if f.name.is_empty() || !f.name.chars().all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_') {
-            return Err(bad(at, "a figure name is lowercase letters, digits and `_` (it names the file)"));
+        if f.name.is_empty()
+            || !f
+                .name
+                .chars()
+                .all(|c| c.is_ascii_lowercase() || c.is_ascii_digit() || c == '_')
+        {
+            return Err(bad(
+                at,
+                "a figure name is lowercase letters, digits and `_` (it names the file)",
+            ));
         }
         figures.push(expand(f, &poses, raw.fps, &at)?);
     }
     if figures.is_empty() {
         return Err(bad("figure".into(), "expected at least one [[figure]]"));
     }
-    Ok(Library { fps: raw.fps, notes: raw.notes.clone(), poses, figures })
+    Ok(Library {
+        fps: raw.fps,
+        notes: raw.notes.clone(),
+        poses,
+        figures,
+    })
 }
 
-fn hub<'a>(poses: &'a BTreeMap<String, NamedPose>, name: &str, at: &str) -> Result<&'a NamedPose, Error> {
+fn hub<'a>(
+    poses: &'a BTreeMap<String, NamedPose>,
+    name: &str,
+    at: &str,
+) -> Result<&'a NamedPose, Error> {
     match poses.get(name) {
         Some(p) if p.hub => Ok(p),
-        Some(_) => Err(bad(at.to_string(), format!("pose `{name}` is not a hub (`hub = true`)"))),
+        Some(_) => Err(bad(
+            at.to_string(),
+            format!("pose `{name}` is not a hub (`hub = true`)"),
+        )),
         None => Err(bad(at.to_string(), format!("no pose named `{name}`"))),
     }
 }
 
-fn expand(f: &RawFigure, poses: &BTreeMap<String, NamedPose>, fps: u32, at: &str) -> Result<Figure, Error> {
+fn expand(
+    f: &RawFigure,
+    poses: &BTreeMap<String, NamedPose>,
+    fps: u32,
+    at: &str,
+) -> Result<Figure, Error> {
     if !(60.0..=200.0).contains(&f.bpm) {
-        return Err(bad(format!("{at}.bpm"), format!("expected 60..=200 beats per minute, found {}", f.bpm)));
+        return Err(bad(
+            format!("{at}.bpm"),
+            format!("expected 60..=200 beats per minute, found {}", f.bpm),
+        ));
     }
     let frames_per_beat = fps as f64 * 60.0 / f.bpm;
     let frame_of = |beat: f64| (beat * frames_per_beat).round() as usize;
     let start = hub(poses, &f.start, &format!("{at}.start"))?;
     let end = hub(poses, &f.end, &format!("{at}.end"))?;
-    let mut keys = vec![Key { frame: 0, beat: 0.0, pose: start.pose, ease: Ease::Stop, hub: Some(f.start.clone()) }];
+    let mut keys = vec![Key {
+        frame: 0,
+        beat: 0.0,
+        pose: start.pose,
+        ease: Ease::Stop,
+        hub: Some(f.start.clone()),
+    }];
     let mut t0 = 0.0;
     for (si, s) in f.section.iter().enumerate() {
         let sat = format!("{at}.section[{si}]");
         if !(s.beats > 0.0) {
-            return Err(bad(format!("{sat}.beats"), "expected a positive number of beats"));
+            return Err(bad(
+                format!("{sat}.beats"),
+                "expected a positive number of beats",
+            ));
         }
         if s.repeat == 0 {
             return Err(bad(format!("{sat}.repeat"), "expected at least 1"));
@@ -223,18 +278,37 @@ fn expand(f: &RawFigure, poses: &BTreeMap<String, NamedPose>, fps: u32, at: &str
             let heading0 = keys.last().expect("the start key").pose.get(C::Turn);
             for (ki, k) in s.keys.iter().enumerate() {
                 let kat = format!("{sat}.keys[{ki}]");
-                let beat_in = number(k.get("at").ok_or_else(|| bad(kat.clone(), "missing `at` (beats from the section start)"))?, &format!("{kat}.at"))?;
+                let beat_in = number(
+                    k.get("at").ok_or_else(|| {
+                        bad(kat.clone(), "missing `at` (beats from the section start)")
+                    })?,
+                    &format!("{kat}.at"),
+                )?;
                 if !(beat_in > 0.0 && beat_in <= s.beats) {
-                    return Err(bad(format!("{kat}.at"), format!("expected 0 < at <= {} (the section's beats), found {beat_in}", s.beats)));
+                    return Err(bad(
+                        format!("{kat}.at"),
+                        format!(
+                            "expected 0 < at <= {} (the section's beats), found {beat_in}",
+                            s.beats
+                        ),
+                    ));
                 }
                 let prev = keys.last().expect("the start key");
                 let heading_prev = prev.pose.get(C::Turn);
                 let mut pose = prev.pose;
                 let mut named = None;
                 if let Some(p) = k.get("pose") {
-                    let name = p.as_str().ok_or_else(|| bad(format!("{kat}.pose"), "expected a pose name"))?;
-                    let np = poses.get(name).ok_or_else(|| bad(format!("{kat}.pose"), format!("no pose named `{name}`")))?;
-                    pose = if mirror { mirror_pose(&np.pose) } else { np.pose };
+                    let name = p
+                        .as_str()
+                        .ok_or_else(|| bad(format!("{kat}.pose"), "expected a pose name"))?;
+                    let np = poses.get(name).ok_or_else(|| {
+                        bad(format!("{kat}.pose"), format!("no pose named `{name}`"))
+                    })?;
+                    pose = if mirror {
+                        mirror_pose(&np.pose)
+                    } else {
+                        np.pose
+                    };
                     if np.hub {
                         named = Some(name.to_string());
                     }
@@ -250,11 +324,18 @@ fn expand(f: &RawFigure, poses: &BTreeMap<String, NamedPose>, fps: u32, at: &str
                                 Some("smooth") => Ease::Smooth,
                                 Some("stop") => Ease::Stop,
                                 Some("hit") => Ease::Hit,
-                                _ => return Err(bad(fat, "expected \"smooth\", \"stop\" or \"hit\"")),
+                                _ => {
+                                    return Err(bad(
+                                        fat,
+                                        "expected \"smooth\", \"stop\" or \"hit\"",
+                                    ))
+                                }
                             }
                         }
                         _ => {
-                            let i = index_of(name).ok_or_else(|| bad(fat.clone(), "unknown control (see the README for the list)"))?;
+                            let i = index_of(name).ok_or_else(|| {
+                                bad(fat.clone(), "unknown control (see the README for the list)")
+                            })?;
                             let x = number(v, &fat)?;
                             check_range(i, x, &fat)?;
                             if i == C::Turn as usize {
@@ -272,22 +353,40 @@ fn expand(f: &RawFigure, poses: &BTreeMap<String, NamedPose>, fps: u32, at: &str
                 if frame <= prev.frame {
                     return Err(bad(format!("{kat}.at"), format!("key at beat {beat} falls on frame {frame}, not after the previous key (frame {})", prev.frame)));
                 }
-                keys.push(Key { frame, beat, pose, ease, hub: named });
+                keys.push(Key {
+                    frame,
+                    beat,
+                    pose,
+                    ease,
+                    hub: named,
+                });
             }
             t0 += s.beats;
         }
     }
     if !(f.outro > 0.0) {
-        return Err(bad(format!("{at}.outro"), "expected a positive number of beats"));
+        return Err(bad(
+            format!("{at}.outro"),
+            "expected a positive number of beats",
+        ));
     }
     let beats = t0 + f.outro;
     let mut last = end.pose;
     last.0[C::Turn as usize] = keys.last().expect("the start key").pose.get(C::Turn);
     let frame = frame_of(beats);
     if frame <= keys.last().expect("the start key").frame {
-        return Err(bad(format!("{at}.outro"), "the end hub falls on the last key's frame"));
+        return Err(bad(
+            format!("{at}.outro"),
+            "the end hub falls on the last key's frame",
+        ));
     }
-    keys.push(Key { frame, beat: beats, pose: last, ease: Ease::Stop, hub: Some(f.end.clone()) });
+    keys.push(Key {
+        frame,
+        beat: beats,
+        pose: last,
+        ease: Ease::Stop,
+        hub: Some(f.end.clone()),
+    });
     Ok(Figure {
         name: f.name.clone(),
         bpm: f.bpm,
@@ -297,4 +396,111 @@ fn expand(f: &RawFigure, poses: &BTreeMap<String, NamedPose>, fps: u32, at: &str
         beats,
         keys,
     })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const HEAD: &str = "fps = 30\n[pose.h]\nhub = true\nbounce = 2\n[pose.x]\nl_raise = 90\n";
+
+    fn figure(section: &str) -> String {
+        format!("{HEAD}[[figure]]\nname = \"f\"\nbpm = 120\nnotes = \"\"\nstart = \"h\"\nend = \"h\"\n[[figure.section]]\n{section}")
+    }
+
+    fn err(text: &str) -> String {
+        load(text).expect_err("should be rejected").to_string()
+    }
+
+    #[test]
+    fn a_good_figure_expands_with_repeats_mirrors_and_turns() {
+        let lib = load(&figure(
+            "beats = 2\nrepeat = 2\nmirror = true\nkeys = [{ at = 1, pose = \"x\", sway = 4, turn = 90, ease = \"hit\" }, { at = 2, pose = \"h\" }]\n",
+        ))
+        .unwrap();
+        let k = &lib.figures[0].keys;
+        assert_eq!(k.len(), 6, "start, 2 x 2 keys, end");
+        assert_eq!(
+            k.iter().map(|k| k.frame).collect::<Vec<_>>(),
+            [0, 15, 30, 45, 60, 75]
+        );
+        assert_eq!(k[1].pose.get(C::LRaise), 90.0);
+        assert_eq!(k[1].pose.get(C::Sway), 4.0);
+        assert_eq!(k[1].pose.get(C::Turn), 90.0);
+        // The mirrored repetition: the right arm, the other side, turning back.
+        assert_eq!(k[3].pose.get(C::RRaise), 90.0);
+        assert_eq!(k[3].pose.get(C::LRaise), 0.0);
+        assert_eq!(k[3].pose.get(C::Sway), -4.0);
+        assert_eq!(k[3].pose.get(C::Turn), 0.0);
+        assert_eq!(k[1].ease, Ease::Hit);
+        assert_eq!(k[2].hub.as_deref(), Some("h"));
+        assert_eq!(k[3].hub, None);
+        assert_eq!(lib.figures[0].beats, 5.0);
+    }
+
+    #[test]
+    fn unknown_controls_name_the_figure_section_and_key() {
+        let e = err(&figure("beats = 2\nkeys = [{ at = 1, l_raize = 10 }]\n"));
+        assert!(
+            e.contains("figure[0] (f).section[0].keys[0].l_raize") && e.contains("unknown control"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn out_of_range_values_say_the_range_and_meaning() {
+        let e = err(&figure("beats = 2\nkeys = [{ at = 1, l_elbow = 170 }]\n"));
+        assert!(
+            e.contains("l_elbow = 170 is outside 0..=150 deg") && e.contains("elbow bend"),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn keys_must_lie_inside_their_section_and_move_forward() {
+        let e = err(&figure("beats = 2\nkeys = [{ at = 3, l_raise = 10 }]\n"));
+        assert!(
+            e.contains(".keys[0].at") && e.contains("0 < at <= 2"),
+            "{e}"
+        );
+        let e = err(&figure("beats = 2\nkeys = [{ at = 1 }, { at = 1.01 }]\n"));
+        assert!(e.contains("not after the previous key"), "{e}");
+        let e = err(&figure("beats = 2\nkeys = [{ l_raise = 10 }]\n"));
+        assert!(e.contains("missing `at`"), "{e}");
+    }
+
+    #[test]
+    fn hubs_must_exist_be_hubs_and_be_symmetric() {
+        let e = err(&figure("beats = 2\nkeys = [{ at = 1, pose = \"nope\" }]\n"));
+        assert!(e.contains("no pose named `nope`"), "{e}");
+        let e =
+            err(&figure("beats = 2\nkeys = [{ at = 1 }]\n").replace("end = \"h\"", "end = \"x\""));
+        assert!(
+            e.contains("figure[0] (f).end") && e.contains("not a hub"),
+            "{e}"
+        );
+        let e = err(&figure("beats = 2\nkeys = [{ at = 1 }]\n")
+            .replace("bounce = 2", "bounce = 2\nsway = 3"));
+        assert!(e.contains("pose.h") && e.contains("symmetric"), "{e}");
+    }
+
+    #[test]
+    fn bad_toml_and_bad_types_are_errors_not_panics() {
+        assert!(err("fps = ").contains("figures.toml"));
+        let e = err(&figure(
+            "beats = 2\nkeys = [{ at = 1, l_raise = \"high\" }]\n",
+        ));
+        assert!(
+            e.contains("l_raise") && e.contains("expected a number"),
+            "{e}"
+        );
+        let e = err(&figure(
+            "beats = 2\nkeys = [{ at = 1, ease = \"sharp\" }]\n",
+        ));
+        assert!(e.contains("\"smooth\", \"stop\" or \"hit\""), "{e}");
+        assert!(
+            err(&figure("beats = 2\nkeys = [{ at = 1 }]\n").replace("bpm = 120", "bpm = 0"))
+                .contains("bpm")
+        );
+    }
 }
