@@ -2,7 +2,18 @@
 //!
 //! Contract for the scheduler and buses: joints are in file order; each names its bus by index into
 //! [`Robot::buses`] and converts between radians at the joint and raw servo ticks.
+//!
+//! Parsing is two stages, as in ripgrep: [`parse_str`] first deserialises the file into raw serde
+//! structs (every value keeps its place in the file), then validates them into a [`Robot`]: ids unique
+//! on a bus, `min_rad < max_rad`, the rest angle inside the limits, every bus, servo model and body
+//! part known. Each mistake is one [`RobotError`] naming the file, the line and the key. The schema is
+//! documented in `robots/README.md`.
 
+mod parse;
+
+pub use parse::{load, parse_str, servo_model, RobotError, SERVO_MODELS};
+
+use crate::mocap::BodyPart;
 use serde::{Deserialize, Serialize};
 
 /// The wire protocol of a servo bus.
@@ -15,6 +26,26 @@ pub enum Protocol {
     FeetechSts,
     /// Feetech SCS (big-endian words).
     FeetechScs,
+}
+
+impl Protocol {
+    /// The name used in robot files (`dynamixel2`, `feetech-sts`, `feetech-scs`).
+    pub fn name(self) -> &'static str {
+        match self {
+            Protocol::Dynamixel2 => "dynamixel2",
+            Protocol::FeetechSts => "feetech-sts",
+            Protocol::FeetechScs => "feetech-scs",
+        }
+    }
+
+    /// The largest servo id a device may have (the broadcast id and reserved ids excluded):
+    /// 252 on Dynamixel 2.0 (253 is reserved, 254 is broadcast), 253 on Feetech (254 is broadcast).
+    pub fn max_id(self) -> u8 {
+        match self {
+            Protocol::Dynamixel2 => 252,
+            Protocol::FeetechSts | Protocol::FeetechScs => 253,
+        }
+    }
 }
 
 /// One serial bus of the robot.
@@ -77,7 +108,8 @@ impl Joint {
     /// Angle in radians for raw ticks.
     pub fn from_ticks(&self, ticks: i32) -> f64 {
         let per_rad = self.model.ticks_per_rev as f64 / std::f64::consts::TAU;
-        (ticks - self.model.center_ticks - self.zero_offset_ticks) as f64 / per_rad * self.direction as f64
+        (ticks - self.model.center_ticks - self.zero_offset_ticks) as f64 / per_rad
+            * self.direction as f64
     }
 }
 
@@ -92,4 +124,257 @@ pub struct Robot {
     pub buses: Vec<BusSpec>,
     /// Joints in file order.
     pub joints: Vec<Joint>,
+    /// How the human dance drives the joints (one entry per joint, in joint order), what the legs do
+    /// and the soft margin kept inside the limits. Read by `danced::retarget`.
+    pub mapping: Mapping,
+    /// Whether the scheduler turns the torque off after the ramp-out at the end of a dance (`false`
+    /// keeps the robot holding its rest pose: the default, so a humanoid does not fold up).
+    pub torque_off_at_end: bool,
 }
+
+impl Robot {
+    /// The rest angle of every joint, in joint order (radians): where a dance ramps in from and out to.
+    pub fn rest_pose(&self) -> Vec<f64> {
+        self.joints.iter().map(|j| j.rest_rad).collect()
+    }
+
+    /// The index of the joint with this name.
+    pub fn joint_index(&self, name: &str) -> Option<usize> {
+        self.joints.iter().position(|j| j.name == name)
+    }
+}
+
+/// How the human dance drives a robot's joints.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Mapping {
+    /// One drive per joint, in joint order.
+    pub drives: Vec<Drive>,
+    /// What the legs do (`[legs]` in the file).
+    pub legs: Legs,
+    /// Width of the zone inside each joint's limits where a goal is eased (softly saturated) towards the
+    /// limit instead of stopping dead at it, radians. Goals never leave `[min_rad, max_rad]`.
+    pub soft_margin_rad: f64,
+}
+
+/// How one joint follows the human: `angle = offset + Σ scale · channel`. A joint with no terms holds
+/// its rest angle.
+#[derive(Clone, Debug, PartialEq, Default)]
+pub struct Drive {
+    pub terms: Vec<DriveTerm>,
+    /// Radians added to the sum.
+    pub offset: f64,
+}
+
+/// One term of a [`Drive`]: a measured human angle times a scale.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DriveTerm {
+    pub channel: Channel,
+    pub scale: f64,
+}
+
+/// The legs policy of a humanoid.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Legs {
+    pub mode: LegsMode,
+    /// Knee flexion of the stance, radians (hips and ankles take half each, so the feet stay flat
+    /// and under the hips).
+    pub knee_bend_rad: f64,
+    /// Extra knee flexion at each beat in stance mode, radians (0 = no bounce). Needs the beat
+    /// times in `RetargetOptions::beats`.
+    pub bounce_rad: f64,
+    /// Thigh and shin lengths of the robot, metres (leg inverse kinematics in mocap mode).
+    pub thigh_m: f64,
+    pub shin_m: f64,
+}
+
+impl Default for Legs {
+    fn default() -> Self {
+        Legs {
+            mode: LegsMode::Stance,
+            knee_bend_rad: 0.6,
+            bounce_rad: 0.0,
+            thigh_m: 0.11,
+            shin_m: 0.11,
+        }
+    }
+}
+
+/// What the legs do.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LegsMode {
+    /// Feet planted, knees slightly bent, an optional bounce on the beat (the default).
+    Stance,
+    /// Leg motion from the capture, with the pelvis kept over the feet.
+    Mocap,
+}
+
+impl LegsMode {
+    pub fn name(self) -> &'static str {
+        match self {
+            LegsMode::Stance => "stance",
+            LegsMode::Mocap => "mocap",
+        }
+    }
+}
+
+/// Which way a human angle is measured (the second half of a [`Channel`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Axis {
+    Pitch,
+    Roll,
+    Yaw,
+    Elevation,
+    Flex,
+    Pan,
+    Tilt,
+}
+
+/// A human angle measured on the dancer, in radians, that a joint can follow. Arm and leg channels
+/// are mirror-symmetric: the same number on both sides means mirrored poses. All of them are
+/// measured from directions and relative rotations in the dancer's own body frames, so they do not
+/// depend on where the dancer stands or faces, on the rig's rest pose or on its bone lengths. See
+/// `robots/README.md` for the exact definitions.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Channel {
+    /// Upper arm swing in the chest frame, OP3 order (pitch about the shoulder axis, then roll): 0
+    /// with the arm down or out sideways, +π/2 forward, π overhead, −π/2 backward.
+    ArmPitch(Side),
+    /// Upper arm roll after the pitch: 0 out sideways (T-pose), +π/2 down, negative raised above the
+    /// shoulder.
+    ArmRoll(Side),
+    /// Angle between the upper arm and the chest's down direction: 0 down, π/2 level, π overhead.
+    ArmElevation(Side),
+    /// Elbow flexion: angle between upper arm and forearm, 0 straight.
+    Elbow(Side),
+    /// Head turn against the chest, positive to the dancer's left.
+    HeadPan,
+    /// Head nod against the chest, positive looking up.
+    HeadTilt,
+    /// Chest twist against the pelvis about the vertical, positive to the dancer's left.
+    ChestYaw,
+    /// Chest lean against the pelvis, positive forward.
+    ChestPitch,
+    /// Chest lean against the pelvis, positive to the dancer's left.
+    ChestRoll,
+    /// Hip turn (toes outward positive), from the legs policy.
+    HipYaw(Side),
+    /// Hip abduction (leg outward positive), from the legs policy.
+    HipRoll(Side),
+    /// Hip flexion (thigh forward positive), from the legs policy.
+    HipPitch(Side),
+    /// Knee flexion, from the legs policy.
+    Knee(Side),
+    /// Ankle pitch that keeps the sole flat (toes up against the shin positive), from the legs policy.
+    AnklePitch(Side),
+    /// Ankle roll that keeps the sole flat (sole turned outward positive), from the legs policy.
+    AnkleRoll(Side),
+}
+
+/// Left or right.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub enum Side {
+    Left,
+    Right,
+}
+
+impl Side {
+    /// +1 on the left, −1 on the right (the dancer's left is the +Y of its body frame).
+    pub fn sign(self) -> f64 {
+        match self {
+            Side::Left => 1.0,
+            Side::Right => -1.0,
+        }
+    }
+}
+
+impl Channel {
+    /// The channel measured on `part` along `axis`, if there is one.
+    pub fn of(part: BodyPart, axis: Axis) -> Option<Channel> {
+        use BodyPart as P;
+        let side = match part {
+            P::LeftUpperArm | P::LeftForearm | P::LeftThigh | P::LeftShin | P::LeftFoot => {
+                Side::Left
+            }
+            _ => Side::Right,
+        };
+        Some(match (part, axis) {
+            (P::LeftUpperArm | P::RightUpperArm, Axis::Pitch) => Channel::ArmPitch(side),
+            (P::LeftUpperArm | P::RightUpperArm, Axis::Roll) => Channel::ArmRoll(side),
+            (P::LeftUpperArm | P::RightUpperArm, Axis::Elevation) => Channel::ArmElevation(side),
+            (P::LeftForearm | P::RightForearm, Axis::Flex) => Channel::Elbow(side),
+            (P::Head, Axis::Pan) => Channel::HeadPan,
+            (P::Head, Axis::Tilt) => Channel::HeadTilt,
+            (P::Chest, Axis::Yaw) => Channel::ChestYaw,
+            (P::Chest, Axis::Pitch) => Channel::ChestPitch,
+            (P::Chest, Axis::Roll) => Channel::ChestRoll,
+            (P::LeftThigh | P::RightThigh, Axis::Yaw) => Channel::HipYaw(side),
+            (P::LeftThigh | P::RightThigh, Axis::Roll) => Channel::HipRoll(side),
+            (P::LeftThigh | P::RightThigh, Axis::Pitch) => Channel::HipPitch(side),
+            (P::LeftShin | P::RightShin, Axis::Flex) => Channel::Knee(side),
+            (P::LeftFoot | P::RightFoot, Axis::Pitch) => Channel::AnklePitch(side),
+            (P::LeftFoot | P::RightFoot, Axis::Roll) => Channel::AnkleRoll(side),
+            _ => return None,
+        })
+    }
+
+    /// The axes a body part can be measured along (for error messages).
+    pub fn axes_of(part: BodyPart) -> Vec<&'static str> {
+        AXES.iter()
+            .filter(|(_, a)| Channel::of(part, *a).is_some())
+            .map(|(n, _)| *n)
+            .collect()
+    }
+
+    /// Whether the legs policy computes this channel (rather than the dancer's arms, head and chest).
+    pub fn is_leg(self) -> bool {
+        matches!(
+            self,
+            Channel::HipYaw(_)
+                | Channel::HipRoll(_)
+                | Channel::HipPitch(_)
+                | Channel::Knee(_)
+                | Channel::AnklePitch(_)
+                | Channel::AnkleRoll(_)
+        )
+    }
+
+    /// A dense index in `0..Channel::COUNT`.
+    pub fn index(self) -> usize {
+        let s = |side: Side| match side {
+            Side::Left => 0,
+            Side::Right => 1,
+        };
+        match self {
+            Channel::ArmPitch(x) => s(x),
+            Channel::ArmRoll(x) => 2 + s(x),
+            Channel::ArmElevation(x) => 4 + s(x),
+            Channel::Elbow(x) => 6 + s(x),
+            Channel::HeadPan => 8,
+            Channel::HeadTilt => 9,
+            Channel::ChestYaw => 10,
+            Channel::ChestPitch => 11,
+            Channel::ChestRoll => 12,
+            Channel::HipYaw(x) => 13 + s(x),
+            Channel::HipRoll(x) => 15 + s(x),
+            Channel::HipPitch(x) => 17 + s(x),
+            Channel::Knee(x) => 19 + s(x),
+            Channel::AnklePitch(x) => 21 + s(x),
+            Channel::AnkleRoll(x) => 23 + s(x),
+        }
+    }
+
+    /// Number of channels.
+    pub const COUNT: usize = 25;
+}
+
+/// Axis names as written in robot files.
+pub(crate) const AXES: [(&str, Axis); 7] = [
+    ("pitch", Axis::Pitch),
+    ("roll", Axis::Roll),
+    ("yaw", Axis::Yaw),
+    ("elevation", Axis::Elevation),
+    ("flex", Axis::Flex),
+    ("pan", Axis::Pan),
+    ("tilt", Axis::Tilt),
+];
