@@ -1,1 +1,428 @@
 //! Retargeting: the human dance onto the robot's joints, within angle and speed limits (owner: issue 5).
+//!
+//! Three steps, all pure:
+//! 1. [`Retargeter::pose_at`]: the dancer's pose at a song time (the [`Choreography`]'s segment and
+//!    its time warp, [`MotionGraph::pose`]) is measured as human angles ([`Channel`]s: directions and
+//!    relative rotations in the dancer's own body frames) and mapped through each joint's drive
+//!    (`offset + Σ scale · channel`). Near a figure boundary the two figures cross-fade over
+//!    [`RetargetOptions::blend_s`]; the edge's alignment (a turn about the vertical and a shift on the
+//!    floor) leaves body-frame angles unchanged by construction, so the fade is all that remains.
+//!    The legs follow the robot's legs policy (`stance` or `mocap`).
+//! 2. Limits: every goal is eased into `[min_rad, max_rad]` with the robot's soft margin.
+//! 3. Speed: each joint's goal sequence is limited to `max_speed_rad_s / tick_hz` per tick with
+//!    look-ahead (a backward pass, so a joint leaves early and arrives on the beat, then a forward
+//!    pass from the first frame).
+//!
+//! [`trajectory`] does all three for every tick of a song into a [`Trajectory`], which the scheduler
+//! streams: frame `k` is the goal for pose time `k / tick_hz`.
+
+mod features;
+mod output;
+
+pub use features::Channels;
+
+use crate::mocap::MotionGraph;
+use crate::robot::{Channel, LegsMode, Robot};
+use crate::synth::Choreography;
+use serde::Serialize;
+
+/// Knobs of the retargeting that are not part of the robot.
+#[derive(Clone, Debug, PartialEq)]
+pub struct RetargetOptions {
+    /// Length of the cross-fade centred on each figure boundary, seconds (shortened where a segment
+    /// is shorter than that).
+    pub blend_s: f64,
+    /// Beat times of the song, seconds, for the stance's bounce (empty: no bounce).
+    pub beats: Vec<f64>,
+    /// Overrides the robot's legs mode.
+    pub legs: Option<LegsMode>,
+}
+
+impl Default for RetargetOptions {
+    fn default() -> Self {
+        RetargetOptions {
+            blend_s: 0.3,
+            beats: Vec::new(),
+            legs: None,
+        }
+    }
+}
+
+/// Maps the dance at any song time onto the robot's joints (raw angles, before limits).
+#[derive(Clone, Debug)]
+pub struct Retargeter<'a> {
+    robot: &'a Robot,
+    graph: &'a MotionGraph,
+    choreo: &'a Choreography,
+    opts: RetargetOptions,
+    mocap_legs: bool,
+}
+
+impl<'a> Retargeter<'a> {
+    /// A retargeter for one robot and one dance. Segments must name figures of `graph`.
+    pub fn new(
+        robot: &'a Robot,
+        graph: &'a MotionGraph,
+        choreo: &'a Choreography,
+        opts: &RetargetOptions,
+    ) -> Self {
+        let mut opts = opts.clone();
+        opts.beats.retain(|b| b.is_finite());
+        opts.beats.sort_by(f64::total_cmp);
+        let mode = opts.legs.unwrap_or(robot.mapping.legs.mode);
+        Retargeter {
+            robot,
+            graph,
+            choreo,
+            opts,
+            mocap_legs: mode == LegsMode::Mocap,
+        }
+    }
+
+    /// The human angles at song time `t`, cross-faded across figure boundaries.
+    pub fn channels_at(&self, t: f64) -> Channels {
+        let mut out = [0.0; Channel::COUNT];
+        let segs = &self.choreo.segments;
+        let Some((i, _)) = self.choreo.locate(t) else {
+            return out;
+        };
+        let dur = |k: usize| (segs[k].end_s - segs[k].start_s).max(0.0);
+        let half = |a: usize, b: usize| {
+            (0.5 * self.opts.blend_s)
+                .min(0.5 * dur(a))
+                .min(0.5 * dur(b))
+                .max(0.0)
+        };
+        let fade = if i + 1 < segs.len() && t > segs[i].end_s - half(i, i + 1) {
+            Some((i, i + 1, segs[i].end_s, half(i, i + 1)))
+        } else if i > 0 && t < segs[i].start_s + half(i - 1, i) {
+            Some((i - 1, i, segs[i].start_s, half(i - 1, i)))
+        } else {
+            None
+        };
+        match fade {
+            Some((a, b, at, h)) if h > 0.0 => {
+                let w = smoothstep((t - (at - h)) / (2.0 * h));
+                let mut other = [0.0; Channel::COUNT];
+                self.segment_channels(a, t, &mut out);
+                self.segment_channels(b, t, &mut other);
+                for (x, y) in out.iter_mut().zip(other.iter()) {
+                    *x += w * (y - *x);
+                }
+            }
+            _ => self.segment_channels(i, t, &mut out),
+        }
+        if !self.mocap_legs {
+            features::stance_legs(
+                self.robot.mapping.legs.knee_bend_rad + self.bounce(t),
+                &mut out,
+            );
+        }
+        out
+    }
+
+    fn segment_channels(&self, k: usize, t: f64, out: &mut Channels) {
+        let seg = &self.choreo.segments[k];
+        if seg.figure >= self.graph.figures.len() {
+            return;
+        }
+        let pose = self.graph.pose(seg.figure, seg.local_at(t));
+        features::measure(&pose, &self.robot.mapping.legs, self.mocap_legs, out);
+        for v in out.iter_mut() {
+            if !v.is_finite() {
+                *v = 0.0;
+            }
+        }
+    }
+
+    /// Extra knee flexion of the stance at `t`: deepest on each beat, none half-way between, faded
+    /// out half a beat before the first and after the last beat.
+    fn bounce(&self, t: f64) -> f64 {
+        let (b, amp) = (&self.opts.beats, self.robot.mapping.legs.bounce_rad);
+        if b.len() < 2 || amp == 0.0 {
+            return 0.0;
+        }
+        let k = b.partition_point(|&x| x <= t);
+        let phase = if k == 0 {
+            ((b[0] - t) / (b[1] - b[0]).max(1e-6)).min(0.5)
+        } else if k == b.len() {
+            ((t - b[k - 1]) / (b[k - 1] - b[k - 2]).max(1e-6)).min(0.5)
+        } else {
+            (t - b[k - 1]) / (b[k] - b[k - 1]).max(1e-6)
+        };
+        amp * 0.5 * (1.0 + (std::f64::consts::TAU * phase).cos())
+    }
+
+    /// The robot's joint angles at song time `t`, in joint order, before limits: each joint's drive
+    /// applied to [`Retargeter::channels_at`]. A joint without a drive holds its rest angle; an
+    /// empty choreography gives the rest pose.
+    pub fn pose_at(&self, t: f64) -> Vec<f64> {
+        let mut out = vec![0.0; self.robot.joints.len()];
+        self.pose_into(t, &mut out);
+        out
+    }
+
+    /// [`Retargeter::pose_at`] into a buffer of one value per joint.
+    pub fn pose_into(&self, t: f64, out: &mut [f64]) {
+        if self.choreo.segments.is_empty() {
+            for (o, j) in out.iter_mut().zip(&self.robot.joints) {
+                *o = j.rest_rad;
+            }
+            return;
+        }
+        let ch = self.channels_at(t);
+        for ((o, j), d) in out
+            .iter_mut()
+            .zip(&self.robot.joints)
+            .zip(&self.robot.mapping.drives)
+        {
+            *o = if d.terms.is_empty() {
+                j.rest_rad
+            } else {
+                d.offset
+                    + d.terms
+                        .iter()
+                        .map(|term| term.scale * ch[term.channel.index()])
+                        .sum::<f64>()
+            };
+        }
+    }
+}
+
+fn smoothstep(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+/// An angle eased into `[lo, hi]`: unchanged inside `[lo + margin, hi - margin]`, saturating smoothly
+/// (tanh) in the margin, never outside the limits.
+pub fn soft_clamp(x: f64, lo: f64, hi: f64, margin: f64) -> f64 {
+    let m = margin.min(0.25 * (hi - lo)).max(0.0);
+    let (a, b) = (lo + m, hi - m);
+    let y = if x > b && m > 0.0 {
+        b + m * ((x - b) / m).tanh()
+    } else if x < a && m > 0.0 {
+        a - m * ((a - x) / m).tanh()
+    } else {
+        x
+    };
+    y.clamp(lo, hi)
+}
+
+/// Limits one joint's goal sequence to `step` radians per tick, with look-ahead: a backward pass
+/// starts each move early enough to arrive on time, then a forward pass holds the first frame's
+/// speed. Returns how many frames differ from the input. The input must lie in `[lo, hi]`; so does
+/// the output.
+pub fn limit_speed(goals: &mut [f64], step: f64) -> usize {
+    let before: Vec<f64> = goals.to_vec();
+    let s = step * (1.0 - 1e-9);
+    for k in (0..goals.len().saturating_sub(1)).rev() {
+        let next = goals[k + 1];
+        goals[k] = goals[k].clamp(next - s, next + s);
+    }
+    for k in 1..goals.len() {
+        let prev = goals[k - 1];
+        goals[k] = goals[k].clamp(prev - s, prev + s);
+    }
+    goals
+        .iter()
+        .zip(&before)
+        .filter(|(a, b)| (*a - *b).abs() > 1e-9)
+        .count()
+}
+
+/// How often the limits bit, per joint.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct RetargetStats {
+    /// Joint names, in joint order.
+    pub joints: Vec<String>,
+    /// Frames in the trajectory.
+    pub frames: usize,
+    /// Frames whose mapped angle was outside the joint's `[min_rad, max_rad]` (clamped), per joint.
+    pub clamped: Vec<usize>,
+    /// Frames the speed limit changed, per joint.
+    pub speed_limited: Vec<usize>,
+}
+
+impl RetargetStats {
+    /// Share of frames clamped on joint `j`, in [0, 1].
+    pub fn clamped_share(&self, j: usize) -> f64 {
+        self.clamped[j] as f64 / self.frames.max(1) as f64
+    }
+    /// Share of frames the speed limit changed on joint `j`, in [0, 1].
+    pub fn speed_limited_share(&self, j: usize) -> f64 {
+        self.speed_limited[j] as f64 / self.frames.max(1) as f64
+    }
+    /// The largest clamped share over all joints, and its joint.
+    pub fn worst_clamped(&self) -> Option<(usize, f64)> {
+        (0..self.joints.len())
+            .map(|j| (j, self.clamped_share(j)))
+            .max_by(|a, b| a.1.total_cmp(&b.1))
+    }
+}
+
+/// Every tick's joint goals for a whole dance, within limits and speed limits.
+///
+/// Frame `k` is the goal for pose time `k / tick_hz` (seconds of song; the scheduler adds the
+/// robot's latency to the music position before looking up). Frames are stored flat, one row of
+/// `joints()` angles per tick, so a lookup is an index and a slice: no allocation, no search.
+#[derive(Clone, Debug, PartialEq)]
+pub struct Trajectory {
+    /// Robot name.
+    pub robot: String,
+    pub tick_hz: f64,
+    /// Limits the trajectory was made under, per joint (radians, radians per second).
+    pub names: Vec<String>,
+    pub ids: Vec<u8>,
+    pub min_rad: Vec<f64>,
+    pub max_rad: Vec<f64>,
+    pub max_speed_rad_s: Vec<f64>,
+    /// The robot's rest pose: where the scheduler ramps in from and out to.
+    pub rest: Vec<f64>,
+    frames: Vec<f64>,
+    pub stats: RetargetStats,
+}
+
+impl Trajectory {
+    /// Number of joints per frame.
+    pub fn joints(&self) -> usize {
+        self.names.len()
+    }
+    /// Number of frames.
+    pub fn len(&self) -> usize {
+        self.frames.len() / self.joints().max(1)
+    }
+    pub fn is_empty(&self) -> bool {
+        self.frames.is_empty()
+    }
+    /// Time of the last frame, seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.len().saturating_sub(1) as f64 / self.tick_hz
+    }
+    /// Frame `k` (one angle per joint, radians). Panics if `k >= len()`.
+    pub fn frame(&self, k: usize) -> &[f64] {
+        let n = self.joints();
+        &self.frames[k * n..(k + 1) * n]
+    }
+    /// The frame for pose time `t`: the last tick at or before `t`, the first frame before the start
+    /// and the last after the end (the rest pose if the trajectory is empty). O(1).
+    pub fn frame_at(&self, t: f64) -> &[f64] {
+        if self.is_empty() {
+            return &self.rest;
+        }
+        let k = (t * self.tick_hz + 1e-9).floor();
+        let k = if k.is_nan() || k < 0.0 {
+            0
+        } else {
+            (k as usize).min(self.len() - 1)
+        };
+        self.frame(k)
+    }
+    /// Iterates over the frames in order.
+    pub fn frames(&self) -> impl Iterator<Item = &[f64]> {
+        self.frames.chunks_exact(self.joints().max(1))
+    }
+}
+
+/// The whole dance at `tick_hz` with default [`RetargetOptions`]: every tick's joint angles, eased
+/// into the limits with the soft margin and speed-limited with look-ahead. Covers `0..=duration_s`
+/// of the choreography (the last segment's end if longer).
+pub fn trajectory(
+    robot: &Robot,
+    graph: &MotionGraph,
+    choreo: &Choreography,
+    tick_hz: f64,
+) -> Trajectory {
+    trajectory_with(robot, graph, choreo, &RetargetOptions::default(), tick_hz)
+}
+
+/// [`trajectory`] with options (beats for the bounce, blend length, legs override).
+pub fn trajectory_with(
+    robot: &Robot,
+    graph: &MotionGraph,
+    choreo: &Choreography,
+    opts: &RetargetOptions,
+    tick_hz: f64,
+) -> Trajectory {
+    let tick_hz = if tick_hz.is_finite() && tick_hz > 0.0 {
+        tick_hz
+    } else {
+        robot.tick_hz
+    };
+    let n = robot.joints.len();
+    let end = choreo
+        .segments
+        .last()
+        .map_or(0.0, |s| s.end_s)
+        .max(choreo.duration_s);
+    let end = if end.is_finite() { end.max(0.0) } else { 0.0 };
+    let count = (end * tick_hz + 1e-9).floor() as usize + 1;
+    let rt = Retargeter::new(robot, graph, choreo, opts);
+    let mut raw = vec![0.0; count * n];
+    for (k, row) in raw.chunks_exact_mut(n.max(1)).enumerate().take(count) {
+        rt.pose_into(k as f64 / tick_hz, row);
+    }
+    let margin = robot.mapping.soft_margin_rad;
+    let mut stats = RetargetStats {
+        joints: robot.joints.iter().map(|j| j.name.clone()).collect(),
+        frames: count,
+        clamped: vec![0; n],
+        speed_limited: vec![0; n],
+    };
+    let mut column = vec![0.0; count];
+    for (j, joint) in robot.joints.iter().enumerate() {
+        for (k, c) in column.iter_mut().enumerate() {
+            let x = raw[k * n + j];
+            let x = if x.is_finite() { x } else { joint.rest_rad };
+            if x < joint.min_rad || x > joint.max_rad {
+                stats.clamped[j] += 1;
+            }
+            *c = soft_clamp(x, joint.min_rad, joint.max_rad, margin);
+        }
+        stats.speed_limited[j] = limit_speed(&mut column, joint.max_speed_rad_s / tick_hz);
+        for (k, c) in column.iter().enumerate() {
+            raw[k * n + j] = *c;
+        }
+    }
+    Trajectory {
+        robot: robot.name.clone(),
+        tick_hz,
+        names: stats.joints.clone(),
+        ids: robot.joints.iter().map(|j| j.id).collect(),
+        min_rad: robot.joints.iter().map(|j| j.min_rad).collect(),
+        max_rad: robot.joints.iter().map(|j| j.max_rad).collect(),
+        max_speed_rad_s: robot.joints.iter().map(|j| j.max_speed_rad_s).collect(),
+        rest: robot.rest_pose(),
+        frames: if n == 0 { Vec::new() } else { raw },
+        stats,
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn soft_clamp_is_identity_inside_and_never_leaves_the_limits() {
+        assert_eq!(soft_clamp(0.3, -1.0, 1.0, 0.1), 0.3);
+        assert!(soft_clamp(0.95, -1.0, 1.0, 0.1) < 0.95);
+        assert!(soft_clamp(0.95, -1.0, 1.0, 0.1) > 0.9);
+        assert!(soft_clamp(50.0, -1.0, 1.0, 0.1) <= 1.0);
+        assert!(soft_clamp(-50.0, -1.0, 1.0, 0.1) >= -1.0);
+        // monotonic
+        let xs: Vec<f64> = (-300..300).map(|i| i as f64 * 0.01).collect();
+        let ys: Vec<f64> = xs.iter().map(|&x| soft_clamp(x, -1.0, 1.0, 0.1)).collect();
+        assert!(ys.windows(2).all(|w| w[1] >= w[0]));
+    }
+
+    #[test]
+    fn speed_limit_arrives_on_time_instead_of_lagging() {
+        // A step from 0 to 1 at frame 10, at most 0.3 per frame.
+        let mut g: Vec<f64> = (0..20).map(|k| if k >= 10 { 1.0 } else { 0.0 }).collect();
+        let changed = limit_speed(&mut g, 0.3);
+        assert!((g[10] - 1.0).abs() < 1e-6, "arrives at the step: {g:?}");
+        assert!(g[6] < 1e-6 && g[7] > 0.05, "leaves early: {g:?}");
+        assert!(g.windows(2).all(|w| (w[1] - w[0]).abs() <= 0.3));
+        assert_eq!(changed, 3);
+    }
+}
