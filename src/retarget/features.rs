@@ -113,7 +113,7 @@ pub(crate) fn arm_angles(d_local: DVec3, side: Side) -> (f64, f64, f64) {
 pub(crate) fn leg_ik(a: DVec3, l1: f64, l2: f64) -> [f64; 5] {
     let len = l1 + l2;
     let a = a * len;
-    let d = a.length().clamp(0.45 * len, 0.985 * len);
+    let d = a.length().clamp(0.45 * len, len);
     let dir = a.try_normalize().unwrap_or(DVec3::NEG_Z);
     let roll = dir.y.atan2(-dir.z);
     let fwd = dir.x.atan2((dir.y * dir.y + dir.z * dir.z).sqrt());
