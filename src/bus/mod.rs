@@ -1,8 +1,25 @@
 //! Servo buses over a byte transport (owner: issue 6).
 //!
 //! Contract for the scheduler: one [`ServoBus`] per serial port; goals and positions are raw ticks.
+//!
+//! Layers: a [`Transport`](transport::Transport) moves bytes ([`SerialTransport`](transport::SerialTransport)
+//! on any serial path, [`MemoryTransport`](transport::MemoryTransport) in process); the pure codecs in
+//! [`crate::protocol`] frame packets; [`DynamixelBus`](dynamixel::DynamixelBus) and
+//! [`FeetechBus`](feetech::FeetechBus) implement [`ServoBus`] and [`Discover`] over any transport;
+//! [`fake`] has servos that answer with the device side of the codecs; [`wire`] says how fast a
+//! baud can cycle. [`open`] opens the bus of a robot description on its serial port.
 
+use crate::robot::{BusSpec, Protocol};
 use thiserror::Error;
+
+pub mod dynamixel;
+pub mod fake;
+pub mod feetech;
+mod link;
+pub mod transport;
+pub mod wire;
+
+pub use link::DEFAULT_MARGIN;
 
 /// What went wrong on a bus, for one servo or for the whole bus.
 #[derive(Debug, Error, Clone, PartialEq)]
@@ -20,6 +37,14 @@ pub enum BusError {
     /// The port is gone or failed. Not recoverable.
     #[error("port {port}: {detail}")]
     Port { port: String, detail: String },
+    /// The servo answered that it refused the instruction (Dynamixel error number: instruction,
+    /// data range, data length, data limit or access error). Not recoverable: the request is wrong.
+    #[error("servo {id} refused the instruction: {detail}")]
+    Rejected { id: u8, detail: String },
+    /// The request itself is invalid (an id out of range or repeated, slices of different
+    /// lengths, too many servos for one packet). Not recoverable.
+    #[error("bad bus request: {detail}")]
+    BadRequest { detail: String },
 }
 
 impl BusError {
@@ -37,7 +62,115 @@ pub trait ServoBus: Send {
     /// Read present positions of `ids` in one sync read; `out[k]` is the result for `ids[k]`
     /// (a silent servo is an error in its slot, never a missing entry). The outer error is for
     /// the bus as a whole.
-    fn read_positions(&mut self, ids: &[u8], out: &mut [Result<i32, BusError>]) -> Result<(), BusError>;
+    fn read_positions(
+        &mut self,
+        ids: &[u8],
+        out: &mut [Result<i32, BusError>],
+    ) -> Result<(), BusError>;
     /// Torque on or off for `ids`.
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError>;
+}
+
+/// What a servo answers to a ping.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+pub struct PingInfo {
+    pub id: u8,
+    /// Model number (1020 for an XM430-W350, 777 for an STS3215).
+    pub model: u16,
+    /// Firmware version (Dynamixel: from the ping; Feetech: the major version register, `None`
+    /// when the servo did not answer that read).
+    pub firmware: Option<u8>,
+}
+
+/// Finding servos on a bus.
+pub trait Discover {
+    /// Pings one servo.
+    fn ping(&mut self, id: u8) -> Result<PingInfo, BusError>;
+    /// Every servo that answers, by ascending id (empty when none does).
+    fn scan(&mut self) -> Result<Vec<PingInfo>, BusError>;
+}
+
+/// A bus on a serial port, of either protocol.
+#[derive(Debug)]
+pub enum SerialBus {
+    Dynamixel(dynamixel::DynamixelBus<transport::SerialTransport>),
+    Feetech(feetech::FeetechBus<transport::SerialTransport>),
+}
+
+/// Opens a serial port and the bus of `protocol` on it.
+pub fn open_port(protocol: Protocol, port: &str, baud: u32) -> Result<SerialBus, BusError> {
+    let t = transport::SerialTransport::open(port, baud).map_err(|e| BusError::Port {
+        port: port.to_owned(),
+        detail: format!("cannot open at {baud} baud: {e}"),
+    })?;
+    Ok(match protocol {
+        Protocol::Dynamixel2 => SerialBus::Dynamixel(dynamixel::DynamixelBus::new(t, port, baud)),
+        Protocol::FeetechSts => SerialBus::Feetech(feetech::FeetechBus::new(
+            t,
+            port,
+            baud,
+            crate::protocol::feetech::Endian::Little,
+        )),
+        Protocol::FeetechScs => SerialBus::Feetech(feetech::FeetechBus::new(
+            t,
+            port,
+            baud,
+            crate::protocol::feetech::Endian::Big,
+        )),
+    })
+}
+
+/// Opens the bus of a robot description on its port.
+pub fn open(spec: &BusSpec) -> Result<SerialBus, BusError> {
+    open_port(spec.protocol, &spec.port, spec.baud)
+}
+
+impl SerialBus {
+    /// Sets the time allowed beyond wire time for replies (default [`DEFAULT_MARGIN`]).
+    pub fn set_margin(&mut self, margin: std::time::Duration) {
+        match self {
+            SerialBus::Dynamixel(b) => b.set_margin(margin),
+            SerialBus::Feetech(b) => b.set_margin(margin),
+        }
+    }
+}
+
+impl ServoBus for SerialBus {
+    fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.write_goals(goals),
+            SerialBus::Feetech(b) => b.write_goals(goals),
+        }
+    }
+    fn read_positions(
+        &mut self,
+        ids: &[u8],
+        out: &mut [Result<i32, BusError>],
+    ) -> Result<(), BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.read_positions(ids, out),
+            SerialBus::Feetech(b) => b.read_positions(ids, out),
+        }
+    }
+    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.set_torque(ids, on),
+            SerialBus::Feetech(b) => b.set_torque(ids, on),
+        }
+    }
+}
+
+impl Discover for SerialBus {
+    fn ping(&mut self, id: u8) -> Result<PingInfo, BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.ping(id),
+            SerialBus::Feetech(b) => b.ping(id),
+        }
+    }
+    fn scan(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.scan(),
+            SerialBus::Feetech(b) => b.scan(),
+        }
+    }
 }

@@ -107,7 +107,11 @@ pub mod xm430 {
                 (ELECTRICAL_SHOCK, "electrical shock"),
                 (OVERLOAD, "overload"),
             ];
-            let v: Vec<&str> = names.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+            let v: Vec<&str> = names
+                .iter()
+                .filter(|(b, _)| bits & b != 0)
+                .map(|(_, n)| *n)
+                .collect();
             if v.is_empty() {
                 format!("hardware error status {bits:#04x}")
             } else {
@@ -124,7 +128,11 @@ const CRC_TABLE: [u16; 256] = {
         let mut crc = (i as u16) << 8;
         let mut bit = 0;
         while bit < 8 {
-            crc = if crc & 0x8000 != 0 { (crc << 1) ^ 0x8005 } else { crc << 1 };
+            crc = if crc & 0x8000 != 0 {
+                (crc << 1) ^ 0x8005
+            } else {
+                crc << 1
+            };
             bit += 1;
         }
         table[i] = crc;
@@ -135,7 +143,9 @@ const CRC_TABLE: [u16; 256] = {
 
 /// The Protocol 2.0 CRC-16 (polynomial 0x8005, initial value 0, not reflected) of `bytes`.
 pub fn crc16(bytes: &[u8]) -> u16 {
-    bytes.iter().fold(0u16, |crc, &b| (crc << 8) ^ CRC_TABLE[(((crc >> 8) as u8) ^ b) as usize])
+    bytes.iter().fold(0u16, |crc, &b| {
+        (crc << 8) ^ CRC_TABLE[(((crc >> 8) as u8) ^ b) as usize]
+    })
 }
 
 /// Byte-stuffing state: how much of `FF FF FD` the bytes so far end with (3 = all of it).
@@ -165,7 +175,10 @@ impl<'a> PacketWriter<'a> {
     pub fn begin(out: &'a mut Vec<u8>, id: u8, instruction: u8) -> Self {
         out.clear();
         out.extend_from_slice(&[0xFF, 0xFF, 0xFD, 0x00, id, 0, 0, instruction]);
-        PacketWriter { out, stuffing: Stuffing::default() }
+        PacketWriter {
+            out,
+            stuffing: Stuffing::default(),
+        }
     }
 
     /// Appends one parameter byte.
@@ -196,7 +209,11 @@ impl<'a> PacketWriter<'a> {
     pub fn finish(self) -> Result<(), ProtocolError> {
         let length = self.out.len() - 8 + 3;
         if length > MAX_LENGTH {
-            return Err(ProtocolError::TooLarge { protocol: NAME, length, max: MAX_LENGTH });
+            return Err(ProtocolError::TooLarge {
+                protocol: NAME,
+                length,
+                max: MAX_LENGTH,
+            });
         }
         self.out[5..7].copy_from_slice(&(length as u16).to_le_bytes());
         let crc = crc16(self.out);
@@ -207,7 +224,9 @@ impl<'a> PacketWriter<'a> {
 
 /// `out` = a ping of `id` ([`BROADCAST`] pings every servo; each answers in turn).
 pub fn ping(out: &mut Vec<u8>, id: u8) {
-    PacketWriter::begin(out, id, instruction::PING).finish().expect("a ping always fits");
+    PacketWriter::begin(out, id, instruction::PING)
+        .finish()
+        .expect("a ping always fits");
 }
 
 /// `out` = a read of `length` bytes at `address` from `id`.
@@ -226,11 +245,18 @@ pub fn write(out: &mut Vec<u8>, id: u8, address: u16, data: &[u8]) -> Result<(),
 
 /// `out` = a reboot of `id` (clears a hardware error; torque comes back off).
 pub fn reboot(out: &mut Vec<u8>, id: u8) {
-    PacketWriter::begin(out, id, instruction::REBOOT).finish().expect("a reboot always fits");
+    PacketWriter::begin(out, id, instruction::REBOOT)
+        .finish()
+        .expect("a reboot always fits");
 }
 
 /// `out` = one sync read of `length` bytes at `address` from each of `ids`; they answer in order.
-pub fn sync_read(out: &mut Vec<u8>, address: u16, length: u16, ids: &[u8]) -> Result<(), ProtocolError> {
+pub fn sync_read(
+    out: &mut Vec<u8>,
+    address: u16,
+    length: u16,
+    ids: &[u8],
+) -> Result<(), ProtocolError> {
     let mut w = PacketWriter::begin(out, BROADCAST, instruction::SYNC_READ);
     w.u16(address).u16(length).bytes(ids);
     w.finish()
@@ -286,12 +312,23 @@ impl Framing for DynamixelFraming {
         }
         let id = p[4];
         if id == 0xFD || id == 0xFF {
-            return Step::Invalid { consumed: i + 1, error: ProtocolError::BadId { protocol: NAME, id } };
+            return Step::Invalid {
+                consumed: i + 1,
+                error: ProtocolError::BadId { protocol: NAME, id },
+            };
         }
         let length = u16::from_le_bytes([p[5], p[6]]) as usize;
         if !(3..=MAX_LENGTH).contains(&length) {
-            let error = ProtocolError::BadLength { protocol: NAME, id, length, expected: "3..=4096" };
-            return Step::Invalid { consumed: i + 1, error };
+            let error = ProtocolError::BadLength {
+                protocol: NAME,
+                id,
+                length,
+                expected: "3..=4096",
+            };
+            return Step::Invalid {
+                consumed: i + 1,
+                error,
+            };
         }
         let total = 7 + length;
         if p.len() < total {
@@ -300,7 +337,15 @@ impl Framing for DynamixelFraming {
         let got = u16::from_le_bytes([p[total - 2], p[total - 1]]);
         let want = crc16(&p[..total - 2]);
         if got != want {
-            return Step::Invalid { consumed: i + 1, error: ProtocolError::BadChecksum { protocol: NAME, id, got, want } };
+            return Step::Invalid {
+                consumed: i + 1,
+                error: ProtocolError::BadChecksum {
+                    protocol: NAME,
+                    id,
+                    got,
+                    want,
+                },
+            };
         }
         params.clear();
         let mut stuffing = Stuffing::default();
@@ -312,7 +357,11 @@ impl Framing for DynamixelFraming {
             params.push(b);
             stuffing.feed(b);
         }
-        Step::Frame { consumed: i + total, id, instruction: p[7] }
+        Step::Frame {
+            consumed: i + total,
+            id,
+            instruction: p[7],
+        }
     }
 }
 
@@ -337,8 +386,17 @@ impl<'a> Status<'a> {
             });
         }
         match frame.params.split_first() {
-            Some((&error, params)) => Ok(Status { id: frame.id, error, params }),
-            None => Err(ProtocolError::BadParams { protocol: NAME, instruction: 0x55, params: 0, expected: "an error byte" }),
+            Some((&error, params)) => Ok(Status {
+                id: frame.id,
+                error,
+                params,
+            }),
+            None => Err(ProtocolError::BadParams {
+                protocol: NAME,
+                instruction: 0x55,
+                params: 0,
+                expected: "an error byte",
+            }),
         }
     }
 
@@ -357,20 +415,44 @@ impl<'a> Status<'a> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Instruction<'a> {
     Ping,
-    Read { address: u16, length: u16 },
-    Write { address: u16, data: &'a [u8] },
+    Read {
+        address: u16,
+        length: u16,
+    },
+    Write {
+        address: u16,
+        data: &'a [u8],
+    },
     Reboot,
-    SyncRead { address: u16, length: u16, ids: &'a [u8] },
+    SyncRead {
+        address: u16,
+        length: u16,
+        ids: &'a [u8],
+    },
     /// `data` is `length + 1` bytes per servo: its id, then its bytes.
-    SyncWrite { address: u16, length: u16, data: &'a [u8] },
+    SyncWrite {
+        address: u16,
+        length: u16,
+        data: &'a [u8],
+    },
     /// `entries` is 5 bytes per servo: id, address (2), length (2).
-    BulkRead { entries: &'a [u8] },
+    BulkRead {
+        entries: &'a [u8],
+    },
     /// Any other instruction (reg write, action, factory reset, ...), unparsed.
-    Other { instruction: u8, params: &'a [u8] },
+    Other {
+        instruction: u8,
+        params: &'a [u8],
+    },
 }
 
 fn bad(instruction: u8, params: usize, expected: &'static str) -> ProtocolError {
-    ProtocolError::BadParams { protocol: NAME, instruction, params, expected }
+    ProtocolError::BadParams {
+        protocol: NAME,
+        instruction,
+        params,
+        expected,
+    }
 }
 
 impl<'a> Instruction<'a> {
@@ -382,18 +464,46 @@ impl<'a> Instruction<'a> {
         Ok(match frame.instruction {
             PING if p.is_empty() => Instruction::Ping,
             PING => return Err(bad(PING, p.len(), "0")),
-            READ if p.len() == 4 => Instruction::Read { address: word(0), length: word(2) },
+            READ if p.len() == 4 => Instruction::Read {
+                address: word(0),
+                length: word(2),
+            },
             READ => return Err(bad(READ, p.len(), "4")),
-            WRITE if p.len() > 2 => Instruction::Write { address: word(0), data: &p[2..] },
+            WRITE if p.len() > 2 => Instruction::Write {
+                address: word(0),
+                data: &p[2..],
+            },
             WRITE => return Err(bad(WRITE, p.len(), "an address and at least one byte")),
             REBOOT if p.is_empty() => Instruction::Reboot,
             REBOOT => return Err(bad(REBOOT, p.len(), "0")),
-            SYNC_READ if p.len() > 4 && word(2) > 0 => Instruction::SyncRead { address: word(0), length: word(2), ids: &p[4..] },
-            SYNC_READ => return Err(bad(SYNC_READ, p.len(), "address, length > 0 and at least one id")),
-            SYNC_WRITE if p.len() > 4 && word(2) > 0 && (p.len() - 4) % (word(2) as usize + 1) == 0 => {
-                Instruction::SyncWrite { address: word(0), length: word(2), data: &p[4..] }
+            SYNC_READ if p.len() > 4 && word(2) > 0 => Instruction::SyncRead {
+                address: word(0),
+                length: word(2),
+                ids: &p[4..],
+            },
+            SYNC_READ => {
+                return Err(bad(
+                    SYNC_READ,
+                    p.len(),
+                    "address, length > 0 and at least one id",
+                ))
             }
-            SYNC_WRITE => return Err(bad(SYNC_WRITE, p.len(), "address, length > 0 and (1 + length) bytes per servo")),
+            SYNC_WRITE
+                if p.len() > 4 && word(2) > 0 && (p.len() - 4) % (word(2) as usize + 1) == 0 =>
+            {
+                Instruction::SyncWrite {
+                    address: word(0),
+                    length: word(2),
+                    data: &p[4..],
+                }
+            }
+            SYNC_WRITE => {
+                return Err(bad(
+                    SYNC_WRITE,
+                    p.len(),
+                    "address, length > 0 and (1 + length) bytes per servo",
+                ))
+            }
             BULK_READ if !p.is_empty() && p.len() % 5 == 0 => Instruction::BulkRead { entries: p },
             BULK_READ => return Err(bad(BULK_READ, p.len(), "5 bytes per servo")),
             STATUS => {
@@ -404,7 +514,10 @@ impl<'a> Instruction<'a> {
                     expected: "an instruction",
                 })
             }
-            other => Instruction::Other { instruction: other, params: p },
+            other => Instruction::Other {
+                instruction: other,
+                params: p,
+            },
         })
     }
 }
@@ -414,7 +527,9 @@ mod tests {
     use super::*;
 
     fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace().map(|b| u8::from_str_radix(b, 16).unwrap()).collect()
+        s.split_whitespace()
+            .map(|b| u8::from_str_radix(b, 16).unwrap())
+            .collect()
     }
 
     fn decode_one(bytes: &[u8]) -> (u8, u8, Vec<u8>) {
@@ -452,8 +567,16 @@ mod tests {
         let mut out = Vec::new();
         sync_read(&mut out, 132, 4, &[1, 2]).unwrap();
         assert_eq!(out, hex("FF FF FD 00 FE 09 00 82 84 00 04 00 01 02 CE FA"));
-        sync_write(&mut out, 116, [(1u8, 150u32.to_le_bytes()), (2, 170u32.to_le_bytes())]).unwrap();
-        assert_eq!(out, hex("FF FF FD 00 FE 11 00 83 74 00 04 00 01 96 00 00 00 02 AA 00 00 00 82 87"));
+        sync_write(
+            &mut out,
+            116,
+            [(1u8, 150u32.to_le_bytes()), (2, 170u32.to_le_bytes())],
+        )
+        .unwrap();
+        assert_eq!(
+            out,
+            hex("FF FF FD 00 FE 11 00 83 74 00 04 00 01 96 00 00 00 02 AA 00 00 00 82 87")
+        );
         reboot(&mut out, 1);
         assert_eq!(out, hex("FF FF FD 00 01 03 00 08 2F 4E"));
     }
@@ -462,12 +585,18 @@ mod tests {
     fn stuffing_round_trips_and_counts_in_length() {
         let mut out = Vec::new();
         sync_write(&mut out, 116, [(1u8, 0x00FD_FFFFu32.to_le_bytes())]).unwrap();
-        assert_eq!(out, hex("ff ff fd 00 fe 0d 00 83 74 00 04 00 01 ff ff fd fd 00 62 86"));
+        assert_eq!(
+            out,
+            hex("ff ff fd 00 fe 0d 00 83 74 00 04 00 01 ff ff fd fd 00 62 86")
+        );
         let (_, _, params) = decode_one(&out);
         assert_eq!(params, [0x74, 0, 4, 0, 1, 0xFF, 0xFF, 0xFD, 0x00]);
         // The sliding window finds FF FF FD inside FF FF FF FD.
         write(&mut out, 3, 0, &[0xFF, 0xFF, 0xFF, 0xFD, 0xFD]).unwrap();
-        assert_eq!(&out[8..out.len() - 2], &[0, 0, 0xFF, 0xFF, 0xFF, 0xFD, 0xFD, 0xFD]);
+        assert_eq!(
+            &out[8..out.len() - 2],
+            &[0, 0, 0xFF, 0xFF, 0xFF, 0xFD, 0xFD, 0xFD]
+        );
         let (_, _, params) = decode_one(&out);
         assert_eq!(params, [0, 0, 0xFF, 0xFF, 0xFF, 0xFD, 0xFD]);
     }
@@ -489,7 +618,9 @@ mod tests {
             results.push(r.map(|f| (f.id, f.params.to_vec())));
         }
         // The stray partial headers hide nothing; the corrupt packet is reported; the good one is found.
-        assert!(results.iter().any(|r| matches!(r, Err(ProtocolError::BadChecksum { id: 7, .. }))));
+        assert!(results
+            .iter()
+            .any(|r| matches!(r, Err(ProtocolError::BadChecksum { id: 7, .. }))));
         assert_eq!(results.last(), Some(&Ok((7, vec![0, 1, 2, 3, 4]))));
         assert_eq!(results.iter().filter(|r| r.is_ok()).count(), 1);
     }
@@ -498,10 +629,16 @@ mod tests {
     fn rejects_bad_length_and_bad_id() {
         let mut d = Decoder::new();
         d.push(&hex("FF FF FD 00 01 02 00 55 00"));
-        assert!(matches!(d.next_frame(), Some(Err(ProtocolError::BadLength { length: 2, .. }))));
+        assert!(matches!(
+            d.next_frame(),
+            Some(Err(ProtocolError::BadLength { length: 2, .. }))
+        ));
         let mut d = Decoder::new();
         d.push(&hex("FF FF FD 00 FF 03 00 01 00 00"));
-        assert!(matches!(d.next_frame(), Some(Err(ProtocolError::BadId { id: 0xFF, .. }))));
+        assert!(matches!(
+            d.next_frame(),
+            Some(Err(ProtocolError::BadId { id: 0xFF, .. }))
+        ));
     }
 
     #[test]
@@ -525,7 +662,10 @@ mod tests {
         stream.extend_from_slice(&good);
         let mut d = Decoder::new();
         d.push(&stream);
-        assert!(d.next_frame().is_none(), "the lying LENGTH (256) asks for more bytes");
+        assert!(
+            d.next_frame().is_none(),
+            "the lying LENGTH (256) asks for more bytes"
+        );
         assert!(d.give_up_pending());
         let f = d.next_frame().unwrap().unwrap();
         assert_eq!((f.id, f.params), (4, &[0u8, 9][..]));
@@ -538,19 +678,47 @@ mod tests {
         let mut d = Decoder::new();
         d.push(&out);
         let f = d.next_frame().unwrap().unwrap();
-        assert_eq!(Instruction::parse(f).unwrap(), Instruction::SyncRead { address: 132, length: 4, ids: &[1, 2, 3] });
-        let f = Frame { id: 1, instruction: instruction::READ, params: &[1, 2, 3] };
-        assert!(matches!(Instruction::parse(f), Err(ProtocolError::BadParams { params: 3, .. })));
-        let f = Frame { id: 254, instruction: instruction::SYNC_WRITE, params: &[116, 0, 4, 0, 1, 2, 3] };
+        assert_eq!(
+            Instruction::parse(f).unwrap(),
+            Instruction::SyncRead {
+                address: 132,
+                length: 4,
+                ids: &[1, 2, 3]
+            }
+        );
+        let f = Frame {
+            id: 1,
+            instruction: instruction::READ,
+            params: &[1, 2, 3],
+        };
+        assert!(matches!(
+            Instruction::parse(f),
+            Err(ProtocolError::BadParams { params: 3, .. })
+        ));
+        let f = Frame {
+            id: 254,
+            instruction: instruction::SYNC_WRITE,
+            params: &[116, 0, 4, 0, 1, 2, 3],
+        };
         assert!(Instruction::parse(f).is_err());
     }
 
     #[test]
     fn status_reads_alert_and_error_number() {
-        let s = Status::from_frame(Frame { id: 3, instruction: 0x55, params: &[0x80 | 4, 1] }).unwrap();
+        let s = Status::from_frame(Frame {
+            id: 3,
+            instruction: 0x55,
+            params: &[0x80 | 4, 1],
+        })
+        .unwrap();
         assert!(s.alert());
         assert_eq!(s.error_number(), error::DATA_RANGE);
         assert_eq!(s.params, &[1]);
-        assert!(Status::from_frame(Frame { id: 3, instruction: 0x02, params: &[0] }).is_err());
+        assert!(Status::from_frame(Frame {
+            id: 3,
+            instruction: 0x02,
+            params: &[0]
+        })
+        .is_err());
     }
 }

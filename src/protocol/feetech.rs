@@ -43,7 +43,11 @@ pub mod error {
             (OVERCURRENT, "overcurrent"),
             (OVERLOAD, "overload"),
         ];
-        let v: Vec<&str> = names.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+        let v: Vec<&str> = names
+            .iter()
+            .filter(|(b, _)| bits & b != 0)
+            .map(|(_, n)| *n)
+            .collect();
         if v.is_empty() {
             format!("error byte {bits:#04x}")
         } else {
@@ -165,7 +169,11 @@ impl<'a> PacketWriter<'a> {
     pub fn finish(self) -> Result<(), ProtocolError> {
         let length = self.out.len() - 5 + 2;
         if length > 0xFF {
-            return Err(ProtocolError::TooLarge { protocol: NAME, length, max: 0xFF });
+            return Err(ProtocolError::TooLarge {
+                protocol: NAME,
+                length,
+                max: 0xFF,
+            });
         }
         self.out[3] = length as u8;
         let c = checksum(&self.out[2..]);
@@ -176,7 +184,9 @@ impl<'a> PacketWriter<'a> {
 
 /// `out` = a ping of `id`.
 pub fn ping(out: &mut Vec<u8>, id: u8) {
-    PacketWriter::begin(out, id, instruction::PING).finish().expect("a ping always fits");
+    PacketWriter::begin(out, id, instruction::PING)
+        .finish()
+        .expect("a ping always fits");
 }
 
 /// `out` = a read of `length` bytes at `address` from `id`.
@@ -194,7 +204,12 @@ pub fn write(out: &mut Vec<u8>, id: u8, address: u8, data: &[u8]) -> Result<(), 
 }
 
 /// `out` = one sync read of `length` bytes at `address` from each of `ids`; they answer in order.
-pub fn sync_read(out: &mut Vec<u8>, address: u8, length: u8, ids: &[u8]) -> Result<(), ProtocolError> {
+pub fn sync_read(
+    out: &mut Vec<u8>,
+    address: u8,
+    length: u8,
+    ids: &[u8],
+) -> Result<(), ProtocolError> {
     let mut w = PacketWriter::begin(out, BROADCAST, instruction::SYNC_READ);
     w.u8(address).u8(length).bytes(ids);
     w.finish()
@@ -255,12 +270,23 @@ impl Framing for FeetechFraming {
         }
         let id = p[2];
         if id == 0xFD {
-            return Step::Invalid { consumed: i + 1, error: ProtocolError::BadId { protocol: NAME, id } };
+            return Step::Invalid {
+                consumed: i + 1,
+                error: ProtocolError::BadId { protocol: NAME, id },
+            };
         }
         let length = p[3] as usize;
         if length < 2 {
-            let error = ProtocolError::BadLength { protocol: NAME, id, length, expected: "2..=255" };
-            return Step::Invalid { consumed: i + 1, error };
+            let error = ProtocolError::BadLength {
+                protocol: NAME,
+                id,
+                length,
+                expected: "2..=255",
+            };
+            return Step::Invalid {
+                consumed: i + 1,
+                error,
+            };
         }
         let total = 4 + length;
         if p.len() < total {
@@ -269,12 +295,24 @@ impl Framing for FeetechFraming {
         let want = checksum(&p[2..total - 1]);
         let got = p[total - 1];
         if got != want {
-            let error = ProtocolError::BadChecksum { protocol: NAME, id, got: got as u16, want: want as u16 };
-            return Step::Invalid { consumed: i + 1, error };
+            let error = ProtocolError::BadChecksum {
+                protocol: NAME,
+                id,
+                got: got as u16,
+                want: want as u16,
+            };
+            return Step::Invalid {
+                consumed: i + 1,
+                error,
+            };
         }
         params.clear();
         params.extend_from_slice(&p[5..total - 1]);
-        Step::Frame { consumed: i + total, id, instruction: p[4] }
+        Step::Frame {
+            consumed: i + total,
+            id,
+            instruction: p[4],
+        }
     }
 }
 
@@ -291,7 +329,11 @@ impl<'a> Status<'a> {
     /// The status packet in a frame. Feetech status packets are told from instructions only by
     /// context (who sent them), so every frame reads as one.
     pub fn from_frame(frame: Frame<'a>) -> Self {
-        Status { id: frame.id, error: frame.instruction, params: frame.params }
+        Status {
+            id: frame.id,
+            error: frame.instruction,
+            params: frame.params,
+        }
     }
 }
 
@@ -299,16 +341,38 @@ impl<'a> Status<'a> {
 #[derive(Clone, Copy, Debug, PartialEq, Eq)]
 pub enum Instruction<'a> {
     Ping,
-    Read { address: u8, length: u8 },
-    Write { address: u8, data: &'a [u8] },
-    SyncRead { address: u8, length: u8, ids: &'a [u8] },
+    Read {
+        address: u8,
+        length: u8,
+    },
+    Write {
+        address: u8,
+        data: &'a [u8],
+    },
+    SyncRead {
+        address: u8,
+        length: u8,
+        ids: &'a [u8],
+    },
     /// `data` is `length + 1` bytes per servo: its id, then its bytes.
-    SyncWrite { address: u8, length: u8, data: &'a [u8] },
-    Other { instruction: u8, params: &'a [u8] },
+    SyncWrite {
+        address: u8,
+        length: u8,
+        data: &'a [u8],
+    },
+    Other {
+        instruction: u8,
+        params: &'a [u8],
+    },
 }
 
 fn bad(instruction: u8, params: usize, expected: &'static str) -> ProtocolError {
-    ProtocolError::BadParams { protocol: NAME, instruction, params, expected }
+    ProtocolError::BadParams {
+        protocol: NAME,
+        instruction,
+        params,
+        expected,
+    }
 }
 
 impl<'a> Instruction<'a> {
@@ -319,17 +383,46 @@ impl<'a> Instruction<'a> {
         Ok(match frame.instruction {
             PING if p.is_empty() => Instruction::Ping,
             PING => return Err(bad(PING, p.len(), "0")),
-            READ if p.len() == 2 && p[1] > 0 => Instruction::Read { address: p[0], length: p[1] },
+            READ if p.len() == 2 && p[1] > 0 => Instruction::Read {
+                address: p[0],
+                length: p[1],
+            },
             READ => return Err(bad(READ, p.len(), "address and length > 0")),
-            WRITE if p.len() > 1 => Instruction::Write { address: p[0], data: &p[1..] },
+            WRITE if p.len() > 1 => Instruction::Write {
+                address: p[0],
+                data: &p[1..],
+            },
             WRITE => return Err(bad(WRITE, p.len(), "an address and at least one byte")),
-            SYNC_READ if p.len() > 2 && p[1] > 0 => Instruction::SyncRead { address: p[0], length: p[1], ids: &p[2..] },
-            SYNC_READ => return Err(bad(SYNC_READ, p.len(), "address, length > 0 and at least one id")),
-            SYNC_WRITE if p.len() > 2 && p[1] > 0 && (p.len() - 2) % (p[1] as usize + 1) == 0 => {
-                Instruction::SyncWrite { address: p[0], length: p[1], data: &p[2..] }
+            SYNC_READ if p.len() > 2 && p[1] > 0 => Instruction::SyncRead {
+                address: p[0],
+                length: p[1],
+                ids: &p[2..],
+            },
+            SYNC_READ => {
+                return Err(bad(
+                    SYNC_READ,
+                    p.len(),
+                    "address, length > 0 and at least one id",
+                ))
             }
-            SYNC_WRITE => return Err(bad(SYNC_WRITE, p.len(), "address, length > 0 and (1 + length) bytes per servo")),
-            other => Instruction::Other { instruction: other, params: p },
+            SYNC_WRITE if p.len() > 2 && p[1] > 0 && (p.len() - 2) % (p[1] as usize + 1) == 0 => {
+                Instruction::SyncWrite {
+                    address: p[0],
+                    length: p[1],
+                    data: &p[2..],
+                }
+            }
+            SYNC_WRITE => {
+                return Err(bad(
+                    SYNC_WRITE,
+                    p.len(),
+                    "address, length > 0 and (1 + length) bytes per servo",
+                ))
+            }
+            other => Instruction::Other {
+                instruction: other,
+                params: p,
+            },
         })
     }
 }
@@ -339,7 +432,9 @@ mod tests {
     use super::*;
 
     fn hex(s: &str) -> Vec<u8> {
-        s.split_whitespace().map(|b| u8::from_str_radix(b, 16).unwrap()).collect()
+        s.split_whitespace()
+            .map(|b| u8::from_str_radix(b, 16).unwrap())
+            .collect()
     }
 
     #[test]
@@ -349,11 +444,28 @@ mod tests {
         assert_eq!(out, hex("ff ff 01 02 01 fb"));
         read(&mut out, 1, sts3215::MODEL, 2);
         assert_eq!(out, hex("ff ff 01 04 02 03 02 f3"));
-        write(&mut out, 2, sts3215::GOAL_POSITION, &Endian::Little.word(2048)).unwrap();
+        write(
+            &mut out,
+            2,
+            sts3215::GOAL_POSITION,
+            &Endian::Little.word(2048),
+        )
+        .unwrap();
         assert_eq!(out, hex("ff ff 02 05 03 2a 00 08 c3"));
-        sync_write(&mut out, 42, [(1u8, Endian::Little.word(1024)), (2, Endian::Little.word(2048)), (3, Endian::Little.word(3072))])
-            .unwrap();
-        assert_eq!(out, hex("ff ff fe 0d 83 2a 02 01 00 04 02 00 08 03 00 0c 27"));
+        sync_write(
+            &mut out,
+            42,
+            [
+                (1u8, Endian::Little.word(1024)),
+                (2, Endian::Little.word(2048)),
+                (3, Endian::Little.word(3072)),
+            ],
+        )
+        .unwrap();
+        assert_eq!(
+            out,
+            hex("ff ff fe 0d 83 2a 02 01 00 04 02 00 08 03 00 0c 27")
+        );
         sync_read(&mut out, 56, 2, &[1, 2, 3]).unwrap();
         assert_eq!(out, hex("ff ff fe 07 82 38 02 01 02 03 38"));
     }
@@ -369,7 +481,10 @@ mod tests {
         let s = Status::from_frame(f);
         assert_eq!((s.id, s.error, s.params), (1, 0, &[0x09u8, 0x03][..]));
         assert_eq!(Endian::Little.read([s.params[0], s.params[1]]), 777);
-        assert!(matches!(d.next_frame(), Some(Err(ProtocolError::BadChecksum { id: 2, .. }))));
+        assert!(matches!(
+            d.next_frame(),
+            Some(Err(ProtocolError::BadChecksum { id: 2, .. }))
+        ));
         let mut found = None;
         while let Some(r) = d.next_frame() {
             if let Ok(f) = r {
@@ -383,28 +498,50 @@ mod tests {
     fn rejects_bad_length() {
         let mut d = Decoder::new();
         d.push(&hex("ff ff 01 01 00 fd"));
-        assert!(matches!(d.next_frame(), Some(Err(ProtocolError::BadLength { length: 1, .. }))));
+        assert!(matches!(
+            d.next_frame(),
+            Some(Err(ProtocolError::BadLength { length: 1, .. }))
+        ));
     }
 
     #[test]
     fn words_and_positions_by_endianness() {
         assert_eq!(Endian::Big.word(0x1234), [0x12, 0x34]);
         assert_eq!(Endian::Little.word(0x1234), [0x34, 0x12]);
-        assert_eq!(Endian::Little.position(Endian::Little.position_word(-100)), -100);
+        assert_eq!(
+            Endian::Little.position(Endian::Little.position_word(-100)),
+            -100
+        );
         assert_eq!(Endian::Little.position_word(-1), [0x01, 0x80]);
         assert_eq!(Endian::Big.position(Endian::Big.position_word(1000)), 1000);
     }
 
     #[test]
     fn parses_instructions() {
-        let f = Frame { id: 0xFE, instruction: instruction::SYNC_WRITE, params: &[42, 2, 1, 0, 4, 2, 0, 8] };
+        let f = Frame {
+            id: 0xFE,
+            instruction: instruction::SYNC_WRITE,
+            params: &[42, 2, 1, 0, 4, 2, 0, 8],
+        };
         assert_eq!(
             Instruction::parse(f).unwrap(),
-            Instruction::SyncWrite { address: 42, length: 2, data: &[1, 0, 4, 2, 0, 8] }
+            Instruction::SyncWrite {
+                address: 42,
+                length: 2,
+                data: &[1, 0, 4, 2, 0, 8]
+            }
         );
-        let f = Frame { id: 0xFE, instruction: instruction::SYNC_WRITE, params: &[42, 2, 1, 0] };
+        let f = Frame {
+            id: 0xFE,
+            instruction: instruction::SYNC_WRITE,
+            params: &[42, 2, 1, 0],
+        };
         assert!(Instruction::parse(f).is_err());
-        let f = Frame { id: 1, instruction: instruction::READ, params: &[56, 0] };
+        let f = Frame {
+            id: 1,
+            instruction: instruction::READ,
+            params: &[56, 0],
+        };
         assert!(Instruction::parse(f).is_err());
     }
 }

@@ -34,22 +34,50 @@ pub mod feetech;
 pub enum ProtocolError {
     /// The checksum (Dynamixel CRC-16, Feetech one-byte sum) does not match the packet.
     #[error("{protocol} packet for id {id}: bad checksum (packet says {got:#06x}, bytes give {want:#06x})")]
-    BadChecksum { protocol: &'static str, id: u8, got: u16, want: u16 },
+    BadChecksum {
+        protocol: &'static str,
+        id: u8,
+        got: u16,
+        want: u16,
+    },
     /// The LENGTH field is outside what the protocol allows.
     #[error("{protocol} packet for id {id}: bad LENGTH field {length} (expected {expected})")]
-    BadLength { protocol: &'static str, id: u8, length: usize, expected: &'static str },
+    BadLength {
+        protocol: &'static str,
+        id: u8,
+        length: usize,
+        expected: &'static str,
+    },
     /// The id byte is not a servo id or the broadcast id.
     #[error("{protocol} packet: bad id {id:#04x} (expected 0..=252 or broadcast 254)")]
     BadId { protocol: &'static str, id: u8 },
     /// The parameters do not fit the instruction (wrong count, zero length, ...).
-    #[error("{protocol} instruction {instruction:#04x}: {params} parameter bytes, expected {expected}")]
-    BadParams { protocol: &'static str, instruction: u8, params: usize, expected: &'static str },
+    #[error(
+        "{protocol} instruction {instruction:#04x}: {params} parameter bytes, expected {expected}"
+    )]
+    BadParams {
+        protocol: &'static str,
+        instruction: u8,
+        params: usize,
+        expected: &'static str,
+    },
     /// A status packet where an instruction was expected, or the other way round.
-    #[error("{protocol} packet for id {id}: instruction byte {instruction:#04x}, expected {expected}")]
-    UnexpectedInstruction { protocol: &'static str, id: u8, instruction: u8, expected: &'static str },
+    #[error(
+        "{protocol} packet for id {id}: instruction byte {instruction:#04x}, expected {expected}"
+    )]
+    UnexpectedInstruction {
+        protocol: &'static str,
+        id: u8,
+        instruction: u8,
+        expected: &'static str,
+    },
     /// An instruction to encode would not fit in one packet.
     #[error("{protocol} packet too large: {length} bytes of LENGTH, at most {max}")]
-    TooLarge { protocol: &'static str, length: usize, max: usize },
+    TooLarge {
+        protocol: &'static str,
+        length: usize,
+        max: usize,
+    },
 }
 
 /// One decoded packet: for Dynamixel the instruction byte (`0x55` for a status packet) and the
@@ -67,12 +95,19 @@ pub struct Frame<'a> {
 pub enum Step {
     /// A valid packet of `consumed` bytes (garbage before it included); its parameters were
     /// written to the caller's buffer.
-    Frame { consumed: usize, id: u8, instruction: u8 },
+    Frame {
+        consumed: usize,
+        id: u8,
+        instruction: u8,
+    },
     /// No complete packet yet; the first `garbage` bytes can never start one and may be dropped.
     NeedMore { garbage: usize },
     /// A packet header whose packet is invalid; drop `consumed` bytes (up to just past the bad
     /// header, so a packet hidden inside it is still found) and look again.
-    Invalid { consumed: usize, error: ProtocolError },
+    Invalid {
+        consumed: usize,
+        error: ProtocolError,
+    },
 }
 
 /// A packet framing: finds, checks and unpacks one packet at the start of a buffer.
@@ -104,7 +139,13 @@ impl<F: Framing> Default for Decoder<F> {
 impl<F: Framing> Decoder<F> {
     /// An empty decoder with room for a few kilobytes of input.
     pub fn new() -> Self {
-        Decoder { buf: Vec::with_capacity(4096), start: 0, params: Vec::with_capacity(1024), skipped: 0, _framing: PhantomData }
+        Decoder {
+            buf: Vec::with_capacity(4096),
+            start: 0,
+            params: Vec::with_capacity(1024),
+            skipped: 0,
+            _framing: PhantomData,
+        }
     }
 
     /// Appends received bytes.
@@ -137,9 +178,17 @@ impl<F: Framing> Decoder<F> {
     pub fn next_frame(&mut self) -> Option<Result<Frame<'_>, ProtocolError>> {
         let step = F::parse(&self.buf[self.start..], &mut self.params);
         match step {
-            Step::Frame { consumed, id, instruction } => {
+            Step::Frame {
+                consumed,
+                id,
+                instruction,
+            } => {
                 self.start += consumed;
-                Some(Ok(Frame { id, instruction, params: &self.params }))
+                Some(Ok(Frame {
+                    id,
+                    instruction,
+                    params: &self.params,
+                }))
             }
             Step::NeedMore { garbage } => {
                 self.start += garbage;

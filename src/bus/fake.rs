@@ -1,0 +1,957 @@
+//! Fake servos that speak the real protocols: a [`FakeServoSet`] decodes instructions with the
+//! device side of [`crate::protocol`], runs them against an in-memory control table per
+//! [`FakeServo`] (XM430 for Dynamixel 2.0, STS3215 for Feetech STS, the same addresses big-endian
+//! for SCS), answers with status packets, and moves each servo toward its goal with a first-order
+//! response. Each servo can be told to misbehave ([`Fault`]): not answer, answer corrupted, report a
+//! hardware error, answer late. Every goal received is recorded with the time it arrived.
+//!
+//! Serve it on any [`Transport`]: [`FakeServoSet::connect`] (in-process, a [`MemoryTransport`]
+//! pair), [`FakeServoSet::open_pty`] (a pseudo-terminal the host opens as a serial port), or
+//! [`FakeServoSet::serve`]; or feed it bytes directly with [`FakeServoSet::respond`].
+//!
+//! Time is the wall clock since creation, or a manual clock ([`FakeServoSet::manual_clock`],
+//! [`FakeServoSet::advance`]) for deterministic tests.
+
+use super::transport::{MemoryTransport, Pty, Transport};
+use crate::protocol::{dynamixel, feetech, Frame};
+use crate::robot::Protocol;
+use std::io;
+use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::{Arc, Mutex, MutexGuard};
+use std::thread::JoinHandle;
+use std::time::{Duration, Instant};
+
+/// A hardware error a fake servo can report (mapped to each protocol's bits).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub enum Hazard {
+    Voltage,
+    Overheating,
+    Overload,
+}
+
+/// How a fake servo misbehaves.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Default)]
+pub enum Fault {
+    /// Behaves.
+    #[default]
+    None,
+    /// Ignores everything, as if unplugged.
+    Silent,
+    /// Answers with a wrong checksum.
+    Corrupt,
+    /// Reports a hardware error in every status (Dynamixel: the alert bit and Hardware Error
+    /// Status; Feetech: the error byte), turns its torque off and refuses to turn it on until a
+    /// reboot.
+    Hardware(Hazard),
+    /// Answers after this delay.
+    Late(Duration),
+}
+
+/// A goal position a fake servo received.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct GoalRecord {
+    /// When it arrived, on the set's clock (since creation, or the manual clock).
+    pub at: Duration,
+    pub id: u8,
+    pub goal: i32,
+}
+
+/// An instruction packet the set received (any id).
+#[derive(Clone, Debug, PartialEq, Eq)]
+pub struct Received {
+    pub at: Duration,
+    pub id: u8,
+    pub instruction: u8,
+    pub params: Vec<u8>,
+}
+
+/// The model number the fake SCS servos report (no real SCS model is emulated; the addresses are
+/// the STS3215's, big-endian).
+pub const FAKE_SCS_MODEL: u16 = 0x0500;
+
+#[derive(Clone, Copy, Debug)]
+struct Layout {
+    protocol: Protocol,
+    table: usize,
+    model: usize,
+    firmware: usize,
+    torque: usize,
+    goal: usize,
+    present: usize,
+    /// Bytes of a position register.
+    width: usize,
+    moving: usize,
+    hardware: Option<usize>,
+}
+
+impl Layout {
+    fn of(protocol: Protocol) -> Layout {
+        use dynamixel::xm430 as x;
+        use feetech::sts3215 as s;
+        match protocol {
+            Protocol::Dynamixel2 => Layout {
+                protocol,
+                table: x::TABLE_SIZE,
+                model: x::MODEL as usize,
+                firmware: x::FIRMWARE as usize,
+                torque: x::TORQUE_ENABLE as usize,
+                goal: x::GOAL_POSITION as usize,
+                present: x::PRESENT_POSITION as usize,
+                width: 4,
+                moving: x::MOVING as usize,
+                hardware: Some(x::HARDWARE_ERROR as usize),
+            },
+            Protocol::FeetechSts | Protocol::FeetechScs => Layout {
+                protocol,
+                table: s::TABLE_SIZE,
+                model: s::MODEL as usize,
+                firmware: s::FIRMWARE_MAJOR as usize,
+                torque: s::TORQUE_ENABLE as usize,
+                goal: s::GOAL_POSITION as usize,
+                present: s::PRESENT_POSITION as usize,
+                width: 2,
+                moving: s::MOVING as usize,
+                hardware: None,
+            },
+        }
+    }
+
+    fn endian(&self) -> feetech::Endian {
+        match self.protocol {
+            Protocol::FeetechScs => feetech::Endian::Big,
+            _ => feetech::Endian::Little,
+        }
+    }
+
+    fn encode_position(&self, ticks: i32, out: &mut [u8]) {
+        match self.protocol {
+            Protocol::Dynamixel2 => out[..4].copy_from_slice(&ticks.to_le_bytes()),
+            _ => out[..2].copy_from_slice(&self.endian().position_word(ticks)),
+        }
+    }
+
+    fn decode_position(&self, b: &[u8]) -> i32 {
+        match self.protocol {
+            Protocol::Dynamixel2 => i32::from_le_bytes([b[0], b[1], b[2], b[3]]),
+            _ => self.endian().position([b[0], b[1]]),
+        }
+    }
+
+    fn word(&self, v: u16) -> [u8; 2] {
+        match self.protocol {
+            Protocol::FeetechScs => v.to_be_bytes(),
+            _ => v.to_le_bytes(),
+        }
+    }
+}
+
+/// One fake servo: a control table, a position that follows the goal, a fault switch.
+#[derive(Clone, Debug)]
+pub struct FakeServo {
+    pub id: u8,
+    pub model: u16,
+    pub firmware: u8,
+    pub fault: Fault,
+    table: Vec<u8>,
+    position: f64,
+    goal: f64,
+    last: Duration,
+}
+
+impl FakeServo {
+    fn new(layout: &Layout, id: u8, model: u16, firmware: u8) -> Self {
+        let mut table = vec![0u8; layout.table];
+        table[layout.model..layout.model + 2].copy_from_slice(&layout.word(model));
+        table[layout.firmware] = firmware;
+        let id_addr = match layout.protocol {
+            Protocol::Dynamixel2 => dynamixel::xm430::ID as usize,
+            _ => feetech::sts3215::ID as usize,
+        };
+        table[id_addr] = id;
+        let mut s = FakeServo {
+            id,
+            model,
+            firmware,
+            fault: Fault::None,
+            table,
+            position: 2048.0,
+            goal: 2048.0,
+            last: Duration::ZERO,
+        };
+        layout.encode_position(2048, &mut s.table[layout.goal..]);
+        s
+    }
+
+    fn torque(&self, l: &Layout) -> bool {
+        self.table[l.torque] != 0
+    }
+
+    /// Advances the first-order response to `now`.
+    fn update(&mut self, l: &Layout, now: Duration, tau: f64) {
+        let dt = now.saturating_sub(self.last).as_secs_f64();
+        self.last = now;
+        if self.torque(l) && dt > 0.0 {
+            let k = if tau > 0.0 { (-dt / tau).exp() } else { 0.0 };
+            self.position = self.goal + (self.position - self.goal) * k;
+        }
+        let p = self.position.round() as i32;
+        l.encode_position(p, &mut self.table[l.present..]);
+        self.table[l.moving] = ((self.goal - self.position).abs() > 1.0 && self.torque(l)) as u8;
+    }
+
+    fn write(
+        &mut self,
+        l: &Layout,
+        address: usize,
+        data: &[u8],
+        now: Duration,
+        tau: f64,
+        goals: &mut Vec<GoalRecord>,
+    ) -> bool {
+        if address + data.len() > self.table.len() || data.is_empty() {
+            return false;
+        }
+        self.update(l, now, tau);
+        self.table[address..address + data.len()].copy_from_slice(data);
+        let covers = |a: usize, w: usize| address <= a && a + w <= address + data.len();
+        if covers(l.torque, 1) && matches!(self.fault, Fault::Hardware(_)) {
+            self.table[l.torque] = 0;
+        }
+        if covers(l.goal, l.width) {
+            let g = l.decode_position(&self.table[l.goal..]);
+            self.goal = g as f64;
+            goals.push(GoalRecord {
+                at: now,
+                id: self.id,
+                goal: g,
+            });
+        }
+        true
+    }
+
+    fn hazard_bits(&self, l: &Layout) -> u8 {
+        let Fault::Hardware(h) = self.fault else {
+            return 0;
+        };
+        match (l.protocol, h) {
+            (Protocol::Dynamixel2, Hazard::Voltage) => dynamixel::xm430::hardware::INPUT_VOLTAGE,
+            (Protocol::Dynamixel2, Hazard::Overheating) => dynamixel::xm430::hardware::OVERHEATING,
+            (Protocol::Dynamixel2, Hazard::Overload) => dynamixel::xm430::hardware::OVERLOAD,
+            (_, Hazard::Voltage) => feetech::error::VOLTAGE,
+            (_, Hazard::Overheating) => feetech::error::OVERHEAT,
+            (_, Hazard::Overload) => feetech::error::OVERLOAD,
+        }
+    }
+}
+
+#[derive(Debug)]
+enum Clock {
+    Wall(Instant),
+    Manual(Duration),
+}
+
+#[derive(Debug)]
+enum Codec {
+    Dynamixel(dynamixel::Decoder),
+    Feetech(feetech::Decoder),
+}
+
+#[derive(Debug)]
+struct Inner {
+    layout: Layout,
+    servos: Vec<FakeServo>,
+    clock: Clock,
+    tau: f64,
+    goals: Vec<GoalRecord>,
+    received: Vec<Received>,
+    record_instructions: bool,
+    codec: Codec,
+    scratch: Vec<u8>,
+}
+
+/// A reply to send, after a delay.
+type Reply = (Duration, Vec<u8>);
+
+impl Inner {
+    fn now(&self) -> Duration {
+        match self.clock {
+            Clock::Wall(t0) => t0.elapsed(),
+            Clock::Manual(t) => t,
+        }
+    }
+
+    fn servo(&mut self, id: u8) -> Option<&mut FakeServo> {
+        self.servos.iter_mut().find(|s| s.id == id)
+    }
+
+    fn process(&mut self, bytes: &[u8]) -> Vec<Reply> {
+        let mut replies = Vec::new();
+        let mut codec = std::mem::replace(&mut self.codec, Codec::Feetech(feetech::Decoder::new()));
+        match &mut codec {
+            Codec::Dynamixel(d) => {
+                d.push(bytes);
+                while let Some(r) = d.next_frame() {
+                    if let Ok(frame) = r {
+                        self.dynamixel(frame, &mut replies);
+                    }
+                }
+            }
+            Codec::Feetech(d) => {
+                d.push(bytes);
+                while let Some(r) = d.next_frame() {
+                    if let Ok(frame) = r {
+                        self.feetech(frame, &mut replies);
+                    }
+                }
+            }
+        }
+        self.codec = codec;
+        // Merge replies that go out back to back, so a sync read's replies are one write.
+        let mut merged: Vec<Reply> = Vec::with_capacity(replies.len());
+        for (delay, bytes) in replies {
+            match merged.last_mut() {
+                Some((_, prev)) if delay.is_zero() => prev.extend_from_slice(&bytes),
+                _ => merged.push((delay, bytes)),
+            }
+        }
+        merged
+    }
+
+    fn record(&mut self, frame: &Frame<'_>) {
+        if self.record_instructions {
+            let at = self.now();
+            self.received.push(Received {
+                at,
+                id: frame.id,
+                instruction: frame.instruction,
+                params: frame.params.to_vec(),
+            });
+        }
+    }
+
+    /// Queues a status from servo `k`, applying its fault.
+    fn reply(&mut self, k: usize, params: &[u8], number: u8, replies: &mut Vec<Reply>) {
+        let l = self.layout;
+        let s = &self.servos[k];
+        let mut out = Vec::with_capacity(16 + params.len());
+        let hazard = s.hazard_bits(&l);
+        let encoded = match l.protocol {
+            Protocol::Dynamixel2 => {
+                let alert = if hazard != 0 {
+                    dynamixel::error::ALERT
+                } else {
+                    0
+                };
+                dynamixel::status(&mut out, s.id, alert | number, params)
+            }
+            _ => feetech::status(&mut out, s.id, hazard, params),
+        };
+        if encoded.is_err() {
+            return;
+        }
+        let delay = match s.fault {
+            Fault::Silent => return,
+            Fault::Corrupt => {
+                let last = out.len() - 1;
+                out[last] ^= 0x5A;
+                Duration::ZERO
+            }
+            Fault::Late(d) => d,
+            _ => Duration::ZERO,
+        };
+        replies.push((delay, out));
+    }
+
+    fn index(&self, id: u8) -> Option<usize> {
+        self.servos
+            .iter()
+            .position(|s| s.id == id && s.fault != Fault::Silent)
+    }
+
+    /// Reads `len` bytes at `address` of servo `k` into `scratch`; false when out of the table.
+    fn read_into_scratch(&mut self, k: usize, address: usize, len: usize) -> bool {
+        let (l, now, tau) = (self.layout, self.now(), self.tau);
+        let s = &mut self.servos[k];
+        s.update(&l, now, tau);
+        if let Some(hw) = l.hardware {
+            s.table[hw] = s.hazard_bits(&l);
+        }
+        self.scratch.clear();
+        match s.table.get(address..address + len) {
+            Some(b) => {
+                self.scratch.extend_from_slice(b);
+                true
+            }
+            None => false,
+        }
+    }
+
+    fn reply_read(&mut self, k: usize, address: usize, len: usize, replies: &mut Vec<Reply>) {
+        if self.read_into_scratch(k, address, len) {
+            let data = std::mem::take(&mut self.scratch);
+            self.reply(k, &data, 0, replies);
+            self.scratch = data;
+        } else if self.layout.protocol == Protocol::Dynamixel2 {
+            self.reply(k, &[], dynamixel::error::ACCESS, replies);
+        }
+    }
+
+    fn apply_write(&mut self, k: usize, address: usize, data: &[u8]) -> bool {
+        let (l, now, tau) = (self.layout, self.now(), self.tau);
+        let mut goals = std::mem::take(&mut self.goals);
+        let ok = self.servos[k].write(&l, address, data, now, tau, &mut goals);
+        self.goals = goals;
+        ok
+    }
+
+    fn dynamixel(&mut self, frame: Frame<'_>, replies: &mut Vec<Reply>) {
+        use dynamixel::Instruction as I;
+        if frame.instruction == dynamixel::instruction::STATUS {
+            return;
+        }
+        self.record(&frame);
+        let unicast = self.index(frame.id);
+        let instr = match dynamixel::Instruction::parse(frame) {
+            Ok(i) => i,
+            Err(_) => {
+                if let Some(k) = unicast {
+                    self.reply(k, &[], dynamixel::error::INSTRUCTION, replies);
+                }
+                return;
+            }
+        };
+        match instr {
+            I::Ping if frame.id == dynamixel::BROADCAST => {
+                for k in 0..self.servos.len() {
+                    if self.servos[k].fault != Fault::Silent {
+                        let s = &self.servos[k];
+                        let m = s.model.to_le_bytes();
+                        let p = [m[0], m[1], s.firmware];
+                        self.reply(k, &p, 0, replies);
+                    }
+                }
+            }
+            I::Ping => {
+                if let Some(k) = unicast {
+                    let s = &self.servos[k];
+                    let m = s.model.to_le_bytes();
+                    let p = [m[0], m[1], s.firmware];
+                    self.reply(k, &p, 0, replies);
+                }
+            }
+            I::Read { address, length } => {
+                if let Some(k) = unicast {
+                    self.reply_read(k, address as usize, length as usize, replies);
+                }
+            }
+            I::Write { address, data } => {
+                if frame.id == dynamixel::BROADCAST {
+                    for k in 0..self.servos.len() {
+                        if self.servos[k].fault != Fault::Silent {
+                            self.apply_write(k, address as usize, data);
+                        }
+                    }
+                } else if let Some(k) = unicast {
+                    let ok = self.apply_write(k, address as usize, data);
+                    let number = if ok { 0 } else { dynamixel::error::ACCESS };
+                    self.reply(k, &[], number, replies);
+                }
+            }
+            I::Reboot => {
+                if let Some(k) = unicast {
+                    let l = self.layout;
+                    let s = &mut self.servos[k];
+                    if matches!(s.fault, Fault::Hardware(_)) {
+                        s.fault = Fault::None;
+                    }
+                    s.table[l.torque] = 0;
+                    self.reply(k, &[], 0, replies);
+                }
+            }
+            I::SyncRead {
+                address,
+                length,
+                ids,
+            } => {
+                for &id in ids {
+                    if let Some(k) = self.index(id) {
+                        self.reply_read(k, address as usize, length as usize, replies);
+                    }
+                }
+            }
+            I::SyncWrite {
+                address,
+                length,
+                data,
+            } => {
+                for chunk in data.chunks_exact(length as usize + 1) {
+                    if let Some(k) = self.index(chunk[0]) {
+                        self.apply_write(k, address as usize, &chunk[1..]);
+                    }
+                }
+            }
+            I::BulkRead { entries } => {
+                for e in entries.chunks_exact(5) {
+                    if let Some(k) = self.index(e[0]) {
+                        let address = u16::from_le_bytes([e[1], e[2]]) as usize;
+                        let length = u16::from_le_bytes([e[3], e[4]]) as usize;
+                        self.reply_read(k, address, length, replies);
+                    }
+                }
+            }
+            I::Other { .. } => {
+                if let Some(k) = unicast {
+                    self.reply(k, &[], dynamixel::error::INSTRUCTION, replies);
+                }
+            }
+        }
+    }
+
+    fn feetech(&mut self, frame: Frame<'_>, replies: &mut Vec<Reply>) {
+        use feetech::Instruction as I;
+        self.record(&frame);
+        let unicast = self.index(frame.id);
+        let Ok(instr) = feetech::Instruction::parse(frame) else {
+            return;
+        };
+        match instr {
+            I::Ping => {
+                if let Some(k) = unicast {
+                    self.reply(k, &[], 0, replies);
+                }
+            }
+            I::Read { address, length } => {
+                if let Some(k) = unicast {
+                    self.reply_read(k, address as usize, length as usize, replies);
+                }
+            }
+            I::Write { address, data } => {
+                if frame.id == feetech::BROADCAST {
+                    for k in 0..self.servos.len() {
+                        if self.servos[k].fault != Fault::Silent {
+                            self.apply_write(k, address as usize, data);
+                        }
+                    }
+                } else if let Some(k) = unicast {
+                    if self.apply_write(k, address as usize, data) {
+                        self.reply(k, &[], 0, replies);
+                    }
+                }
+            }
+            I::SyncRead {
+                address,
+                length,
+                ids,
+            } => {
+                for &id in ids {
+                    if let Some(k) = self.index(id) {
+                        self.reply_read(k, address as usize, length as usize, replies);
+                    }
+                }
+            }
+            I::SyncWrite {
+                address,
+                length,
+                data,
+            } => {
+                for chunk in data.chunks_exact(length as usize + 1) {
+                    if let Some(k) = self.index(chunk[0]) {
+                        self.apply_write(k, address as usize, &chunk[1..]);
+                    }
+                }
+            }
+            I::Other { .. } => {}
+        }
+    }
+}
+
+/// A set of fake servos on one bus. Cheap to clone: clones share the servos.
+#[derive(Clone, Debug)]
+pub struct FakeServoSet {
+    inner: Arc<Mutex<Inner>>,
+}
+
+impl FakeServoSet {
+    /// Servos `ids` of the standard model of `protocol`: XM430-W350 (model 1020, firmware 52) for
+    /// Dynamixel 2.0, STS3215 (model 777, firmware 3) for Feetech STS, [`FAKE_SCS_MODEL`] for SCS.
+    /// All start at 2048 ticks with torque off and no fault; time constant 50 ms.
+    pub fn new(protocol: Protocol, ids: impl IntoIterator<Item = u8>) -> Self {
+        let layout = Layout::of(protocol);
+        let (model, firmware) = match protocol {
+            Protocol::Dynamixel2 => (dynamixel::xm430::MODEL_NUMBER, 52),
+            Protocol::FeetechSts => (feetech::sts3215::MODEL_NUMBER, 3),
+            Protocol::FeetechScs => (FAKE_SCS_MODEL, 1),
+        };
+        let mut servos: Vec<FakeServo> = ids
+            .into_iter()
+            .map(|id| FakeServo::new(&layout, id, model, firmware))
+            .collect();
+        servos.sort_by_key(|s| s.id);
+        servos.dedup_by_key(|s| s.id);
+        let codec = match protocol {
+            Protocol::Dynamixel2 => Codec::Dynamixel(dynamixel::Decoder::new()),
+            _ => Codec::Feetech(feetech::Decoder::new()),
+        };
+        let inner = Inner {
+            layout,
+            servos,
+            clock: Clock::Wall(Instant::now()),
+            tau: 0.05,
+            goals: Vec::new(),
+            received: Vec::new(),
+            record_instructions: true,
+            codec,
+            scratch: Vec::with_capacity(256),
+        };
+        FakeServoSet {
+            inner: Arc::new(Mutex::new(inner)),
+        }
+    }
+
+    fn lock(&self) -> MutexGuard<'_, Inner> {
+        self.inner.lock().unwrap_or_else(|e| e.into_inner())
+    }
+
+    /// The protocol the set speaks.
+    pub fn protocol(&self) -> Protocol {
+        self.lock().layout.protocol
+    }
+
+    /// The ids of the servos, ascending.
+    pub fn ids(&self) -> Vec<u8> {
+        self.lock().servos.iter().map(|s| s.id).collect()
+    }
+
+    /// Switches to a manual clock at zero: time moves only with [`advance`](Self::advance).
+    pub fn manual_clock(self) -> Self {
+        self.lock().clock = Clock::Manual(Duration::ZERO);
+        self
+    }
+
+    /// Moves the manual clock forward (no effect on a wall clock).
+    pub fn advance(&self, dt: Duration) {
+        if let Clock::Manual(t) = &mut self.lock().clock {
+            *t += dt;
+        }
+    }
+
+    /// The set's time now.
+    pub fn now(&self) -> Duration {
+        self.lock().now()
+    }
+
+    /// Sets the first-order time constant of the position response (0 = jumps to the goal).
+    pub fn set_time_constant(&self, tau: Duration) {
+        self.lock().tau = tau.as_secs_f64();
+    }
+
+    /// Sets the misbehaviour of servo `id` (no effect for an unknown id).
+    pub fn set_fault(&self, id: u8, fault: Fault) {
+        let mut g = self.lock();
+        let l = g.layout;
+        if let Some(s) = g.servo(id) {
+            s.fault = fault;
+            if matches!(fault, Fault::Hardware(_)) {
+                s.table[l.torque] = 0;
+            }
+        }
+    }
+
+    /// The misbehaviour of servo `id`.
+    pub fn fault(&self, id: u8) -> Option<Fault> {
+        self.lock()
+            .servos
+            .iter()
+            .find(|s| s.id == id)
+            .map(|s| s.fault)
+    }
+
+    /// Puts servo `id` at `ticks` (its goal too), as if moved by hand before the run.
+    pub fn set_position(&self, id: u8, ticks: i32) {
+        let mut g = self.lock();
+        let (l, now) = (g.layout, g.now());
+        if let Some(s) = g.servo(id) {
+            s.position = ticks as f64;
+            s.goal = ticks as f64;
+            s.last = now;
+            l.encode_position(ticks, &mut s.table[l.goal..]);
+            l.encode_position(ticks, &mut s.table[l.present..]);
+        }
+    }
+
+    /// The present position of servo `id` now, in ticks.
+    pub fn position(&self, id: u8) -> Option<i32> {
+        let mut g = self.lock();
+        let (l, now, tau) = (g.layout, g.now(), g.tau);
+        g.servo(id).map(|s| {
+            s.update(&l, now, tau);
+            s.position.round() as i32
+        })
+    }
+
+    /// The goal position of servo `id`.
+    pub fn goal(&self, id: u8) -> Option<i32> {
+        self.lock()
+            .servos
+            .iter()
+            .find(|s| s.id == id)
+            .map(|s| s.goal.round() as i32)
+    }
+
+    /// Whether servo `id` has torque on.
+    pub fn torque(&self, id: u8) -> Option<bool> {
+        let g = self.lock();
+        let l = g.layout;
+        g.servos.iter().find(|s| s.id == id).map(|s| s.torque(&l))
+    }
+
+    /// A control-table byte of servo `id`.
+    pub fn register(&self, id: u8, address: usize) -> Option<u8> {
+        self.lock()
+            .servos
+            .iter()
+            .find(|s| s.id == id)
+            .and_then(|s| s.table.get(address).copied())
+    }
+
+    /// Every goal received so far, in order of arrival.
+    pub fn goals(&self) -> Vec<GoalRecord> {
+        self.lock().goals.clone()
+    }
+
+    /// Every goal received so far; forgets them.
+    pub fn take_goals(&self) -> Vec<GoalRecord> {
+        std::mem::take(&mut self.lock().goals)
+    }
+
+    /// Every instruction packet received so far (when recording, the default).
+    pub fn received(&self) -> Vec<Received> {
+        self.lock().received.clone()
+    }
+
+    /// Every instruction packet received so far; forgets them.
+    pub fn take_received(&self) -> Vec<Received> {
+        std::mem::take(&mut self.lock().received)
+    }
+
+    /// Whether to record instruction packets (on by default; off for long benchmark runs).
+    pub fn set_recording(&self, on: bool) {
+        let mut g = self.lock();
+        g.record_instructions = on;
+        g.received.clear();
+    }
+
+    /// Feeds bytes from the host; returns the bytes the servos answer (late replies included,
+    /// without waiting).
+    pub fn respond(&self, bytes: &[u8]) -> Vec<u8> {
+        self.lock()
+            .process(bytes)
+            .into_iter()
+            .flat_map(|(_, b)| b)
+            .collect()
+    }
+
+    /// Serves the set on `transport` on a thread until the server is stopped or dropped, or the
+    /// transport fails.
+    pub fn serve<T: Transport + 'static>(&self, mut transport: T) -> FakeServer {
+        let stop = Arc::new(AtomicBool::new(false));
+        let (set, flag) = (self.clone(), stop.clone());
+        let handle = std::thread::Builder::new()
+            .name("fake-servos".into())
+            .spawn(move || -> io::Result<()> {
+                let mut buf = [0u8; 4096];
+                while !flag.load(Ordering::Relaxed) {
+                    let n = transport.read(&mut buf, Instant::now() + Duration::from_millis(20))?;
+                    if n == 0 {
+                        continue;
+                    }
+                    let replies = set.lock().process(&buf[..n]);
+                    for (delay, bytes) in replies {
+                        if !delay.is_zero() {
+                            std::thread::sleep(delay);
+                        }
+                        transport.write_all(&bytes)?;
+                    }
+                }
+                Ok(())
+            })
+            .expect("spawning a thread");
+        FakeServer {
+            stop,
+            handle: Some(handle),
+        }
+    }
+
+    /// Serves the set on one end of an in-process pair; returns the host's end.
+    pub fn connect(&self) -> (MemoryTransport, FakeServer) {
+        let (host, device) = MemoryTransport::pair();
+        (host, self.serve(device))
+    }
+
+    /// Serves the set on a new pseudo-terminal; returns the path the host opens.
+    pub fn open_pty(&self) -> io::Result<(PathBuf, FakeServer)> {
+        let pty = Pty::open()?;
+        let path = pty.slave_path().to_path_buf();
+        Ok((path, self.serve(pty.into_master())))
+    }
+}
+
+/// A running [`FakeServoSet::serve`] thread; stops when dropped.
+#[derive(Debug)]
+pub struct FakeServer {
+    stop: Arc<AtomicBool>,
+    handle: Option<JoinHandle<io::Result<()>>>,
+}
+
+impl FakeServer {
+    /// Stops serving (closing the device end, which the host sees as the port disappearing)
+    /// and returns how the thread ended.
+    pub fn stop(mut self) -> io::Result<()> {
+        self.stop.store(true, Ordering::Relaxed);
+        match self.handle.take().map(|h| h.join()) {
+            Some(Ok(r)) => r,
+            Some(Err(_)) => Err(io::Error::other("the fake servo thread panicked")),
+            None => Ok(()),
+        }
+    }
+}
+
+impl Drop for FakeServer {
+    fn drop(&mut self) {
+        self.stop.store(true, Ordering::Relaxed);
+        if let Some(h) = self.handle.take() {
+            let _ = h.join();
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn one_status(protocol: Protocol, bytes: &[u8]) -> Vec<(u8, u8, Vec<u8>)> {
+        let mut v = Vec::new();
+        match protocol {
+            Protocol::Dynamixel2 => {
+                let mut d = dynamixel::Decoder::new();
+                d.push(bytes);
+                while let Some(r) = d.next_frame() {
+                    let s = dynamixel::Status::from_frame(r.unwrap()).unwrap();
+                    v.push((s.id, s.error, s.params.to_vec()));
+                }
+            }
+            _ => {
+                let mut d = feetech::Decoder::new();
+                d.push(bytes);
+                while let Some(r) = d.next_frame() {
+                    let s = feetech::Status::from_frame(r.unwrap());
+                    v.push((s.id, s.error, s.params.to_vec()));
+                }
+            }
+        }
+        v
+    }
+
+    #[test]
+    fn answers_a_ping_with_the_model_and_firmware() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1, 2]);
+        let mut out = Vec::new();
+        dynamixel::ping(&mut out, dynamixel::BROADCAST);
+        let replies = one_status(Protocol::Dynamixel2, &set.respond(&out));
+        assert_eq!(
+            replies,
+            vec![(1, 0, vec![0xFC, 0x03, 52]), (2, 0, vec![0xFC, 0x03, 52])]
+        );
+    }
+
+    #[test]
+    fn goals_move_the_servo_with_a_first_order_response_and_are_recorded() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1]).manual_clock();
+        set.set_time_constant(Duration::from_millis(100));
+        let mut out = Vec::new();
+        dynamixel::write(&mut out, 1, 64, &[1]).unwrap();
+        set.respond(&out);
+        set.advance(Duration::from_millis(5));
+        dynamixel::sync_write(&mut out, 116, [(1u8, 3048i32.to_le_bytes())]).unwrap();
+        set.respond(&out);
+        set.advance(Duration::from_millis(100));
+        // One time constant: 63.2% of the way from 2048 to 3048.
+        assert_eq!(set.position(1), Some(2680));
+        assert_eq!(
+            set.goals(),
+            vec![GoalRecord {
+                at: Duration::from_millis(5),
+                id: 1,
+                goal: 3048
+            }]
+        );
+        dynamixel::read(&mut out, 1, 132, 4);
+        let r = one_status(Protocol::Dynamixel2, &set.respond(&out));
+        assert_eq!(r[0].2, 2680i32.to_le_bytes());
+    }
+
+    #[test]
+    fn torque_off_holds_still() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [3]).manual_clock();
+        let mut out = Vec::new();
+        feetech::sync_write(&mut out, 42, [(3u8, [0x00, 0x0C])]).unwrap();
+        set.respond(&out);
+        set.advance(Duration::from_secs(1));
+        assert_eq!(set.position(3), Some(2048));
+        assert_eq!(set.goal(3), Some(3072));
+    }
+
+    #[test]
+    fn misbehaviours() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1, 2, 3, 4]);
+        set.set_fault(1, Fault::Silent);
+        set.set_fault(2, Fault::Corrupt);
+        set.set_fault(3, Fault::Hardware(Hazard::Overload));
+        let mut out = Vec::new();
+        dynamixel::sync_read(&mut out, 132, 4, &[1, 2, 3, 4]).unwrap();
+        let bytes = set.respond(&out);
+        let mut d = dynamixel::Decoder::new();
+        d.push(&bytes);
+        let mut seen = Vec::new();
+        while let Some(r) = d.next_frame() {
+            seen.push(r.map(|f| (f.id, f.params[0])));
+        }
+        assert!(matches!(
+            seen[0],
+            Err(crate::protocol::ProtocolError::BadChecksum { id: 2, .. })
+        ));
+        assert!(seen.contains(&Ok((3, 0x80))), "{seen:?}");
+        assert!(seen.contains(&Ok((4, 0))), "{seen:?}");
+        assert!(!seen.iter().any(|r| matches!(r, Ok((1, _)))));
+        assert_eq!(set.register(3, 70), Some(0x20));
+    }
+
+    #[test]
+    fn late_replies_carry_their_delay() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [1, 2]);
+        set.set_fault(2, Fault::Late(Duration::from_millis(30)));
+        let mut out = Vec::new();
+        feetech::sync_read(&mut out, 56, 2, &[1, 2]).unwrap();
+        let replies = set.lock().process(&out);
+        assert_eq!(replies.len(), 2);
+        assert_eq!(replies[0].0, Duration::ZERO);
+        assert_eq!(replies[1].0, Duration::from_millis(30));
+    }
+
+    #[test]
+    fn hardware_error_refuses_torque_until_reboot() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [5]);
+        set.set_fault(5, Fault::Hardware(Hazard::Overheating));
+        let mut out = Vec::new();
+        dynamixel::write(&mut out, 5, 64, &[1]).unwrap();
+        set.respond(&out);
+        assert_eq!(set.torque(5), Some(false));
+        dynamixel::reboot(&mut out, 5);
+        set.respond(&out);
+        assert_eq!(set.fault(5), Some(Fault::None));
+        dynamixel::write(&mut out, 5, 64, &[1]).unwrap();
+        set.respond(&out);
+        assert_eq!(set.torque(5), Some(true));
+    }
+}

@@ -1,0 +1,384 @@
+//! A [`ServoBus`] of Feetech STS (little-endian) or SCS (big-endian) servos (STS3215 memory table:
+//! torque enable 40, goal position 42, present position 56, model number 3) over any [`Transport`].
+//!
+//! One control cycle is one sync write of goals and one sync read of present positions. A silent
+//! servo is a [`BusError::Timeout`] in its slot, a bad checksum a [`BusError::Corrupt`], a non-zero
+//! error byte a [`BusError::Hardware`] naming its bits. No allocation in a cycle without errors.
+
+use super::link::{index_ids, Link};
+use super::transport::Transport;
+use super::wire::bytes_time;
+use super::{BusError, Discover, PingInfo, ServoBus};
+use crate::protocol::feetech::{self as ft, sts3215, Endian, FeetechFraming, Status};
+use crate::protocol::ProtocolError;
+use std::time::{Duration, Instant};
+
+/// Bytes of one status reply carrying `n` data bytes.
+const fn status_bytes(n: usize) -> usize {
+    6 + n
+}
+
+/// Time allowed per id for a reply during a scan, beyond wire time.
+pub const SCAN_MARGIN: Duration = Duration::from_millis(10);
+
+/// A Feetech STS or SCS bus.
+#[derive(Debug)]
+pub struct FeetechBus<T> {
+    link: Link<T, FeetechFraming>,
+    endian: Endian,
+    reply: Vec<u8>,
+    scan_margin: Duration,
+}
+
+fn request_error(e: ProtocolError) -> BusError {
+    BusError::BadRequest {
+        detail: e.to_string(),
+    }
+}
+
+fn hardware(id: u8, bits: u8) -> BusError {
+    BusError::Hardware {
+        id,
+        detail: ft::error::describe(bits),
+    }
+}
+
+impl<T: Transport> FeetechBus<T> {
+    /// A bus on `transport` with words in `endian` order (STS: little, SCS: big); `port` names it
+    /// in errors, `baud` sets reply deadlines.
+    pub fn new(transport: T, port: impl Into<String>, baud: u32, endian: Endian) -> Self {
+        FeetechBus {
+            link: Link::new(transport, port.into(), baud),
+            endian,
+            reply: Vec::with_capacity(256),
+            scan_margin: SCAN_MARGIN,
+        }
+    }
+
+    /// Sets the time allowed beyond wire time for replies (default [`super::DEFAULT_MARGIN`]).
+    pub fn set_margin(&mut self, margin: Duration) {
+        self.link.margin = margin;
+    }
+
+    /// The same, by value.
+    pub fn with_margin(mut self, margin: Duration) -> Self {
+        self.set_margin(margin);
+        self
+    }
+
+    /// Sets the time a scan waits for each id beyond wire time (default [`SCAN_MARGIN`]).
+    pub fn set_scan_margin(&mut self, margin: Duration) {
+        self.scan_margin = margin;
+    }
+
+    /// The transport, e.g. to close it in a test.
+    pub fn transport_mut(&mut self) -> &mut T {
+        &mut self.link.transport
+    }
+
+    /// Sends the request in `link.out` to servo `id` and waits for its status until `margin` past
+    /// wire time; returns the error byte, with the parameters in `self.reply`.
+    fn transact(&mut self, id: u8, expect: usize, margin: Duration) -> Result<u8, BusError> {
+        let sent = self.link.send()?;
+        let deadline =
+            sent + bytes_time(self.link.out.len() + status_bytes(expect), self.link.baud) + margin;
+        loop {
+            while let Some(r) = self.link.decoder.next_frame() {
+                match r {
+                    Ok(f) if f.id == id => {
+                        let st = Status::from_frame(f);
+                        self.reply.clear();
+                        self.reply.extend_from_slice(st.params);
+                        return Ok(st.error);
+                    }
+                    Ok(_) => {}
+                    Err(
+                        e @ (ProtocolError::BadChecksum { id: got, .. }
+                        | ProtocolError::BadLength { id: got, .. }),
+                    ) if got == id => {
+                        return Err(BusError::Corrupt {
+                            id,
+                            detail: e.to_string(),
+                        });
+                    }
+                    Err(_) => {}
+                }
+            }
+            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
+                return Err(BusError::Timeout {
+                    id,
+                    waited_ms: sent.elapsed().as_millis() as u64,
+                });
+            }
+        }
+    }
+
+    /// Reads `length` bytes at `address` of servo `id`.
+    pub fn read(&mut self, id: u8, address: u8, length: u8) -> Result<Vec<u8>, BusError> {
+        ft::read(&mut self.link.out, id, address, length);
+        let error = self.transact(id, length as usize, self.link.margin)?;
+        if error != 0 {
+            return Err(hardware(id, error));
+        }
+        if self.reply.len() != length as usize {
+            return Err(BusError::Corrupt {
+                id,
+                detail: format!(
+                    "asked for {length} bytes at {address}, got {}",
+                    self.reply.len()
+                ),
+            });
+        }
+        Ok(self.reply.clone())
+    }
+
+    /// Writes `data` at `address` of servo `id` and waits for its acknowledgement.
+    pub fn write(&mut self, id: u8, address: u8, data: &[u8]) -> Result<(), BusError> {
+        ft::write(&mut self.link.out, id, address, data).map_err(request_error)?;
+        match self.transact(id, 0, self.link.margin)? {
+            0 => Ok(()),
+            bits => Err(hardware(id, bits)),
+        }
+    }
+
+    fn ping_with(&mut self, id: u8, margin: Duration) -> Result<PingInfo, BusError> {
+        ft::ping(&mut self.link.out, id);
+        self.transact(id, 0, margin)?;
+        // As the official SDK does: the model number is a read after the ping. A hardware error
+        // in the error byte does not hide the servo.
+        ft::read(&mut self.link.out, id, sts3215::MODEL, 2);
+        self.transact(id, 2, margin)?;
+        let model = match self.reply[..] {
+            [a, b] => self.endian.read([a, b]),
+            _ => {
+                return Err(BusError::Corrupt {
+                    id,
+                    detail: format!(
+                        "model number read gave {} bytes, expected 2",
+                        self.reply.len()
+                    ),
+                })
+            }
+        };
+        ft::read(&mut self.link.out, id, sts3215::FIRMWARE_MAJOR, 1);
+        let firmware = match self.transact(id, 1, margin) {
+            Ok(_) if self.reply.len() == 1 => Some(self.reply[0]),
+            _ => None,
+        };
+        Ok(PingInfo {
+            id,
+            model,
+            firmware,
+        })
+    }
+}
+
+impl<T: Transport> ServoBus for FeetechBus<T> {
+    fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
+        if goals.is_empty() {
+            return Ok(());
+        }
+        index_ids(goals.iter().map(|g| g.0), &mut [0; 256])?;
+        let endian = self.endian;
+        ft::sync_write(
+            &mut self.link.out,
+            sts3215::GOAL_POSITION,
+            goals.iter().map(|&(id, g)| (id, endian.position_word(g))),
+        )
+        .map_err(request_error)?;
+        self.link.send().map(|_| ())
+    }
+
+    fn read_positions(
+        &mut self,
+        ids: &[u8],
+        out: &mut [Result<i32, BusError>],
+    ) -> Result<(), BusError> {
+        if ids.len() != out.len() {
+            return Err(BusError::BadRequest {
+                detail: format!("{} ids but {} result slots", ids.len(), out.len()),
+            });
+        }
+        if ids.is_empty() {
+            return Ok(());
+        }
+        let mut slot = [u8::MAX; 256];
+        index_ids(ids.iter().copied(), &mut slot)?;
+        let mut done = [false; 253];
+        ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
+            .map_err(request_error)?;
+        let sent = self.link.send()?;
+        let deadline = self.link.deadline(sent, ids.len() * status_bytes(2));
+        let mut left = ids.len();
+        let endian = self.endian;
+        while left > 0 {
+            while let Some(r) = self.link.decoder.next_frame() {
+                let (id, result) = match r {
+                    Ok(f) => {
+                        let st = Status::from_frame(f);
+                        if st.error != 0 {
+                            (st.id, Err(hardware(st.id, st.error)))
+                        } else if st.params.len() != 2 {
+                            let detail = format!(
+                                "expected 2 bytes of present position, got {}",
+                                st.params.len()
+                            );
+                            (st.id, Err(BusError::Corrupt { id: st.id, detail }))
+                        } else {
+                            (st.id, Ok(endian.position([st.params[0], st.params[1]])))
+                        }
+                    }
+                    Err(
+                        e @ (ProtocolError::BadChecksum { id, .. }
+                        | ProtocolError::BadLength { id, .. }),
+                    ) => (
+                        id,
+                        Err(BusError::Corrupt {
+                            id,
+                            detail: e.to_string(),
+                        }),
+                    ),
+                    Err(_) => continue,
+                };
+                let k = slot[id as usize];
+                if k == u8::MAX || done[k as usize] {
+                    continue;
+                }
+                done[k as usize] = true;
+                out[k as usize] = result;
+                left -= 1;
+                if left == 0 {
+                    break;
+                }
+            }
+            if left == 0 {
+                break;
+            }
+            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
+                break;
+            }
+        }
+        let waited_ms = sent.elapsed().as_millis() as u64;
+        for (k, &id) in ids.iter().enumerate() {
+            if !done[k] {
+                out[k] = Err(BusError::Timeout { id, waited_ms });
+            }
+        }
+        Ok(())
+    }
+
+    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+        if ids.is_empty() {
+            return Ok(());
+        }
+        index_ids(ids.iter().copied(), &mut [0; 256])?;
+        ft::sync_write(
+            &mut self.link.out,
+            sts3215::TORQUE_ENABLE,
+            ids.iter().map(|&id| (id, [on as u8])),
+        )
+        .map_err(request_error)?;
+        self.link.send().map(|_| ())
+    }
+}
+
+impl<T: Transport> Discover for FeetechBus<T> {
+    fn ping(&mut self, id: u8) -> Result<PingInfo, BusError> {
+        self.ping_with(id, self.link.margin)
+    }
+
+    /// Pings every id 0..=252 in turn (a Feetech broadcast ping makes every servo answer at once).
+    fn scan(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        let mut found = Vec::new();
+        let started = Instant::now();
+        for id in 0..=252u8 {
+            match self.ping_with(id, self.scan_margin) {
+                Ok(p) => found.push(p),
+                Err(e) if e.is_recoverable() => {}
+                Err(e) => return Err(e),
+            }
+        }
+        tracing::debug!(
+            elapsed_ms = started.elapsed().as_millis() as u64,
+            "feetech scan done"
+        );
+        Ok(found)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::bus::fake::{FakeServoSet, Fault, Hazard};
+    use crate::robot::Protocol;
+
+    #[test]
+    fn sts_and_scs_cycles_with_per_servo_results() {
+        for (protocol, endian) in [
+            (Protocol::FeetechSts, Endian::Little),
+            (Protocol::FeetechScs, Endian::Big),
+        ] {
+            let set = FakeServoSet::new(protocol, 1..=4);
+            set.set_time_constant(Duration::ZERO);
+            let (t, _server) = set.connect();
+            let mut b = FeetechBus::new(t, "memory", 1_000_000, endian)
+                .with_margin(Duration::from_millis(100));
+            b.set_torque(&[1, 2, 3, 4], true).unwrap();
+            b.write_goals(&[(1, 100), (2, 200), (3, 300), (4, 400)])
+                .unwrap();
+            set.set_fault(2, Fault::Silent);
+            set.set_fault(3, Fault::Corrupt);
+            set.set_fault(4, Fault::Hardware(Hazard::Overheating));
+            b.set_margin(Duration::from_millis(30));
+            let mut out = vec![Ok(0); 4];
+            b.read_positions(&[1, 2, 3, 4], &mut out).unwrap();
+            assert_eq!(out[0], Ok(100), "{protocol:?}");
+            assert!(
+                matches!(out[1], Err(BusError::Timeout { id: 2, .. })),
+                "{:?}",
+                out[1]
+            );
+            assert!(
+                matches!(out[2], Err(BusError::Corrupt { id: 3, .. })),
+                "{:?}",
+                out[2]
+            );
+            assert_eq!(
+                out[3],
+                Err(BusError::Hardware {
+                    id: 4,
+                    detail: "overheating".into()
+                })
+            );
+        }
+    }
+
+    #[test]
+    fn ping_reads_the_model_and_scan_lists_who_answers() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [2, 5]);
+        set.set_fault(5, Fault::Hardware(Hazard::Overload));
+        let (t, _server) = set.connect();
+        let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
+            .with_margin(Duration::from_millis(100));
+        b.set_scan_margin(Duration::from_millis(2));
+        assert_eq!(
+            b.ping(2).unwrap(),
+            PingInfo {
+                id: 2,
+                model: 777,
+                firmware: Some(3)
+            }
+        );
+        let found = b.scan().unwrap();
+        assert_eq!(
+            found.iter().map(|p| (p.id, p.model)).collect::<Vec<_>>(),
+            vec![(2, 777), (5, 777)]
+        );
+        b.write(2, sts3215::GOAL_POSITION, &[0x00, 0x04]).unwrap();
+        assert_eq!(set.goal(2), Some(1024));
+        assert_eq!(
+            b.read(2, sts3215::GOAL_POSITION, 2).unwrap(),
+            vec![0x00, 0x04]
+        );
+    }
+}
