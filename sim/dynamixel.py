@@ -1,0 +1,429 @@
+"""Dynamixel Protocol 2.0, device side: framing (CRC-16, byte stuffing) and servos answering on a bus.
+
+Framing follows the ROBOTIS e-manual: `FF FF FD 00 | ID | LEN_L LEN_H | INST | PARAMS | CRC_L CRC_H`,
+LEN counting the bytes after itself, `FF FF FD` inside the packet followed by a stuffed `FD`
+(counted in LEN, covered by the CRC). Instructions served: ping (also broadcast), read, write,
+reg write, action, reboot, factory reset, clear, sync read, sync write, bulk read, bulk write.
+"""
+
+from __future__ import annotations
+
+from dataclasses import dataclass
+
+from .bus import Plant, Servo
+from .servo import ACCESS, LENGTH, LIMIT
+
+HEADER = b"\xff\xff\xfd\x00"
+BROADCAST = 0xFE
+MAX_LEN = 4096
+
+PING, READ, WRITE, REG_WRITE, ACTION, FACTORY_RESET, REBOOT, CLEAR = 0x01, 0x02, 0x03, 0x04, 0x05, 0x06, 0x08, 0x10
+STATUS, SYNC_READ, SYNC_WRITE, BULK_READ, BULK_WRITE = 0x55, 0x82, 0x83, 0x92, 0x93
+
+# status error field
+ERR_RESULT, ERR_INSTRUCTION, ERR_CRC, ERR_RANGE, ERR_LENGTH, ERR_LIMIT, ERR_ACCESS = 1, 2, 3, 4, 5, 6, 7
+ALERT = 0x80
+_TABLE_ERR = {ACCESS: ERR_ACCESS, LENGTH: ERR_LENGTH, LIMIT: ERR_LIMIT}
+
+
+def _crc_table():
+    table = []
+    for i in range(256):
+        c = i << 8
+        for _ in range(8):
+            c = ((c << 1) ^ 0x8005) if c & 0x8000 else (c << 1)
+        table.append(c & 0xFFFF)
+    return table
+
+
+_CRC = _crc_table()
+
+
+def crc16(data: bytes) -> int:
+    crc = 0
+    for b in data:
+        crc = ((crc << 8) ^ _CRC[((crc >> 8) ^ b) & 0xFF]) & 0xFFFF
+    return crc
+
+
+def stuff(body: bytes) -> bytes:
+    """Insert FD after every FF FF FD in the instruction/params part of a packet."""
+    out = bytearray()
+    for b in body:
+        out.append(b)
+        if b == 0xFD and len(out) >= 3 and out[-3] == 0xFF and out[-2] == 0xFF:
+            out.append(0xFD)
+    return bytes(out)
+
+
+def unstuff(body: bytes) -> tuple[bytes, bool]:
+    """Remove stuffing. Returns the bytes and whether an FF FF FD was left unstuffed (a spec violation)."""
+    out = bytearray()
+    missing = False
+    i = 0
+    n = len(body)
+    while i < n:
+        b = body[i]
+        out.append(b)
+        if b == 0xFD and len(out) >= 3 and out[-3] == 0xFF and out[-2] == 0xFF:
+            if i + 1 < n and body[i + 1] == 0xFD:
+                i += 1  # skip the stuffed byte
+            else:
+                missing = True
+        i += 1
+    return bytes(out), missing
+
+
+def encode(servo_id: int, instruction: int, params: bytes = b"") -> bytes:
+    """One packet (instruction or status), stuffed and with its CRC."""
+    body = stuff(bytes([instruction]) + bytes(params))
+    length = len(body) + 2
+    head = HEADER + bytes([servo_id, length & 0xFF, length >> 8]) + body
+    crc = crc16(head)
+    return head + bytes([crc & 0xFF, crc >> 8])
+
+
+def encode_status(servo_id: int, error: int, params: bytes = b"") -> bytes:
+    return encode(servo_id, STATUS, bytes([error]) + bytes(params))
+
+
+@dataclass
+class Packet:
+    id: int
+    instruction: int
+    params: bytes
+
+
+@dataclass
+class FrameError:
+    kind: str  # crc | garbage | length | missing_stuffing | truncated
+    detail: str
+    id: int | None = None
+
+
+class Parser:
+    """Splits a byte stream into packets, resynchronising on the header after any damage."""
+
+    def __init__(self):
+        self.buf = bytearray()
+
+    def pending(self) -> int:
+        return len(self.buf)
+
+    def drop_partial(self) -> FrameError | None:
+        """The host went quiet in the middle of a packet: forget it."""
+        if not self.buf:
+            return None
+        n = len(self.buf)
+        self.buf.clear()
+        return FrameError("truncated", f"{n} bytes of an unfinished packet")
+
+    def feed(self, data: bytes) -> list:
+        self.buf += data
+        out: list = []
+        buf = self.buf
+        while True:
+            i = buf.find(HEADER)
+            if i < 0:
+                keep = 0
+                for k in (3, 2, 1):  # a header may be arriving
+                    if len(buf) >= k and bytes(buf[-k:]) == HEADER[:k]:
+                        keep = k
+                        break
+                if len(buf) > keep:
+                    out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
+                    del buf[: len(buf) - keep]
+                break
+            if i > 0:
+                out.append(FrameError("garbage", f"{i} bytes before a packet header"))
+                del buf[:i]
+            if len(buf) < 7:
+                break
+            length = buf[5] | (buf[6] << 8)
+            if length < 3 or length > MAX_LEN:
+                out.append(FrameError("length", f"LENGTH {length} is outside 3..{MAX_LEN}", buf[4]))
+                del buf[:1]
+                continue
+            total = 7 + length
+            if len(buf) < total:
+                break
+            raw = bytes(buf[:total])
+            want = crc16(raw[:-2])
+            got = raw[-2] | (raw[-1] << 8)
+            if want != got:
+                out.append(FrameError("crc", f"CRC {got:04x}, computed {want:04x}", raw[4]))
+                del buf[:1]
+                continue
+            del buf[:total]
+            body, missing = unstuff(raw[7:-2])
+            if missing:
+                out.append(FrameError("missing_stuffing", "FF FF FD inside the packet without its stuffed FD", raw[4]))
+            out.append(Packet(raw[4], body[0], body[1:]))
+        return out
+
+
+def _le(b: bytes) -> int:
+    return int.from_bytes(b, "little")
+
+
+class DynamixelBus:
+    """Servos on one Dynamixel Protocol 2.0 bus. `feed(bytes)` returns the replies, packet by packet."""
+
+    protocol = "dynamixel"
+
+    def __init__(self, servos: list[Servo], plant: Plant):
+        self.servos = {s.id: s for s in servos}
+        self.plant = plant
+        self.parser = Parser()
+
+    # -- stream ---------------------------------------------------------------------------
+    def feed(self, data: bytes) -> list[bytes]:
+        replies: list[bytes] = []
+        for item in self.parser.feed(data):
+            if isinstance(item, FrameError):
+                self.plant.protocol_error(item.kind, item.detail)
+                s = self.servos.get(item.id) if item.kind == "crc" else None
+                if s is not None and not self.plant.is_silent(s.id):
+                    replies.append(encode_status(s.id, self._err(s, ERR_CRC)))
+            else:
+                replies.extend(self.handle(item))
+        return replies
+
+    def drop_partial(self) -> None:
+        e = self.parser.drop_partial()
+        if e is not None:
+            self.plant.protocol_error(e.kind, e.detail)
+
+    # -- instructions ---------------------------------------------------------------------
+    def _err(self, s: Servo, code: int = 0) -> int:
+        return code | (ALERT if s.table.get("hardware_error_status") else 0)
+
+    def _live(self, servo_id: int) -> Servo | None:
+        s = self.servos.get(servo_id)
+        if s is None or self.plant.is_silent(servo_id):
+            return None
+        return s
+
+    def _level(self, s: Servo) -> int:
+        return s.table.get("status_return_level")
+
+    def handle(self, p: Packet) -> list[bytes]:
+        ins, params = p.instruction, p.params
+        bcast = p.id == BROADCAST
+        if ins == PING:
+            ids = sorted(self.servos) if bcast else [p.id]
+            out = []
+            for i in ids:
+                s = self._live(i)
+                if s is not None:
+                    model = s.table.get("model_number")
+                    out.append(encode_status(i, self._err(s), bytes([model & 0xFF, model >> 8, s.table.get("firmware_version")])))
+            return out
+        if ins == SYNC_WRITE:
+            return self._sync_write(params)
+        if ins == SYNC_READ:
+            return self._sync_read(params)
+        if ins == BULK_WRITE:
+            return self._bulk_write(params)
+        if ins == BULK_READ:
+            return self._bulk_read(params)
+        if ins == STATUS:
+            self.plant.protocol_error("unexpected_status", f"a status packet from the host side (id {p.id})")
+            return []
+        targets = sorted(self.servos) if bcast else [p.id]
+        out = []
+        for i in targets:
+            s = self._live(i)
+            if s is None:
+                continue
+            reply = self._unicast(s, ins, params)
+            if reply is not None and not bcast:
+                out.append(reply)
+        return out
+
+    def _unicast(self, s: Servo, ins: int, params: bytes) -> bytes | None:
+        level = self._level(s)
+        if ins == READ:
+            if len(params) != 4:
+                self.plant.protocol_error("bad_params", f"read of id {s.id} with {len(params)} parameter bytes, expected 4")
+                return encode_status(s.id, self._err(s, ERR_LENGTH)) if level >= 1 else None
+            self.plant.before_read()
+            self.plant.refresh(s)
+            data = s.table.read(_le(params[0:2]), _le(params[2:4]))
+            if isinstance(data, str):
+                self.plant.protocol_error("rejected_read", f"read of id {s.id} at {_le(params[0:2])}+{_le(params[2:4])}")
+                return encode_status(s.id, self._err(s, _TABLE_ERR[data])) if level >= 1 else None
+            return encode_status(s.id, self._err(s), data) if level >= 1 else None
+        if ins in (WRITE, REG_WRITE):
+            if len(params) < 3:
+                self.plant.protocol_error("bad_params", f"write to id {s.id} with {len(params)} parameter bytes, expected at least 3")
+                return encode_status(s.id, self._err(s, ERR_LENGTH)) if level >= 2 else None
+            addr, data = _le(params[0:2]), bytes(params[2:])
+            if ins == REG_WRITE:
+                chk = s.table.check_write(addr, data, s.torque_on)
+                code = _TABLE_ERR[chk] if isinstance(chk, str) else 0
+                if not code:
+                    s.registered = (addr, data)
+                    s.table.mem[s.model.reg("registered_instruction").addr] = 1
+            else:
+                code = self.write(s, addr, data)
+                if code is None:  # id changed: the new id answers
+                    return None
+            return encode_status(s.id, self._err(s, code)) if level >= 2 else None
+        if ins == ACTION:
+            if s.registered is not None:
+                addr, data = s.registered
+                s.registered = None
+                s.table.mem[s.model.reg("registered_instruction").addr] = 0
+                self.write(s, addr, data)
+            return encode_status(s.id, self._err(s)) if level >= 2 else None
+        if ins == REBOOT:
+            self._set_torque(s, False)
+            s.table.set("hardware_error_status", 0)
+            return encode_status(s.id, 0) if level >= 2 else None
+        if ins == FACTORY_RESET:
+            # resets everything but the id and baud rate (the simulator keeps its wiring)
+            self._set_torque(s, False)
+            keep = (s.id, s.table.get("baud_rate"))
+            for r in s.model.registers:
+                s.table.set(r.name, r.default)
+            s.table.set("id", keep[0])
+            s.table.set("baud_rate", keep[1])
+            return encode_status(s.id, 0) if level >= 2 else None
+        if ins == CLEAR:
+            return encode_status(s.id, self._err(s)) if level >= 2 else None
+        self.plant.protocol_error("unknown_instruction", f"instruction 0x{ins:02x} to id {s.id}")
+        return encode_status(s.id, self._err(s, ERR_INSTRUCTION))
+
+    def _set_torque(self, s: Servo, on: bool) -> None:
+        if on and not s.torque_on:
+            self.plant.refresh(s)
+            s.table.set(s.model.goal_position, s.table.get(s.model.present_position))
+        s.table.set(s.model.torque_enable, 1 if on else 0)
+        self.plant.on_torque(s, on)
+
+    def write(self, s: Servo, addr: int, data: bytes) -> int | None:
+        """Apply a host write to one servo; returns the status error code (0 = done), None if the id changed."""
+        items = s.table.check_write(addr, data, s.torque_on)
+        if isinstance(items, str):
+            self.plant.protocol_error("rejected_write", f"write to id {s.id} at address {addr}, {len(data)} bytes: {items} error")
+            return _TABLE_ERR[items]
+        values = {r.name: s.table.item_value(r, data, addr) for r in items}
+        if s.model.goal_position in values:
+            g = values[s.model.goal_position]
+            lo, hi = s.table.get("min_position_limit"), s.table.get("max_position_limit")
+            if not lo <= g <= hi:
+                self.plant.protocol_error("rejected_write", f"goal position {g} for id {s.id} outside its position limits {lo}..{hi}")
+                return ERR_LIMIT
+        if s.model.torque_enable in values and values[s.model.torque_enable] not in (0, 1):
+            self.plant.protocol_error("rejected_write", f"torque enable {values[s.model.torque_enable]} for id {s.id}, expected 0 or 1")
+            return ERR_RANGE
+        torque = values.pop(s.model.torque_enable, None)
+        was_on = s.torque_on
+        s.table.write(addr, data)
+        if torque is not None:
+            s.table.set(s.model.torque_enable, int(was_on))  # _set_torque makes the change
+            if bool(torque) != was_on:
+                self._set_torque(s, bool(torque))
+        if s.model.goal_position in values:
+            self.plant.on_goal(s, values[s.model.goal_position])
+        if "id" in values and values["id"] != s.id:
+            new = values["id"]
+            if new in self.servos or new >= BROADCAST:
+                s.table.set("id", s.id)
+                self.plant.protocol_error("rejected_write", f"id {s.id} -> {new}: id taken or invalid")
+                return ERR_RANGE
+            del self.servos[s.id]
+            s.id = new
+            self.servos[new] = s
+            return None
+        return 0
+
+    def _frame(self, kind: str, goals: dict[int, int]) -> None:
+        if goals:
+            self.plant.on_frame(kind, goals)
+
+    def _sync_write(self, params: bytes) -> list[bytes]:
+        if len(params) < 4:
+            self.plant.protocol_error("bad_params", f"sync write with {len(params)} parameter bytes")
+            return []
+        addr, n = _le(params[0:2]), _le(params[2:4])
+        body = params[4:]
+        if n == 0 or len(body) % (n + 1):
+            self.plant.protocol_error("bad_params", f"sync write of {n}-byte items with {len(body)} bytes of id+data")
+            return []
+        goal_addr = None
+        goals = {}
+        for k in range(0, len(body), n + 1):
+            i, data = body[k], bytes(body[k + 1 : k + 1 + n])
+            s = self._live(i)
+            if s is None:
+                continue
+            ga = s.model.reg(s.model.goal_position)
+            if self.write(s, addr, data) == 0 and addr <= ga.addr < addr + n:
+                goal_addr = ga
+                goals[s.id] = s.table.get(s.model.goal_position)
+        if goal_addr is not None:
+            self._frame("sync_write", goals)
+        return []
+
+    def _bulk_write(self, params: bytes) -> list[bytes]:
+        goals = {}
+        k = 0
+        while k + 5 <= len(params):
+            i, addr, n = params[k], _le(params[k + 1 : k + 3]), _le(params[k + 3 : k + 5])
+            data = bytes(params[k + 5 : k + 5 + n])
+            k += 5 + n
+            if len(data) != n:
+                self.plant.protocol_error("bad_params", f"bulk write item for id {i} cut short")
+                return []
+            s = self._live(i)
+            if s is None:
+                continue
+            ga = s.model.reg(s.model.goal_position).addr
+            if self.write(s, addr, data) == 0 and addr <= ga < addr + n:
+                goals[s.id] = s.table.get(s.model.goal_position)
+        if k != len(params):
+            self.plant.protocol_error("bad_params", f"bulk write with {len(params) - k} trailing bytes")
+        self._frame("bulk_write", goals)
+        return []
+
+    def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
+        if self._level(s) < 1:
+            return None
+        self.plant.refresh(s)
+        data = s.table.read(addr, n)
+        if isinstance(data, str):
+            self.plant.protocol_error("rejected_read", f"read of id {s.id} at {addr}+{n}")
+            return encode_status(s.id, self._err(s, _TABLE_ERR[data]))
+        return encode_status(s.id, self._err(s), data)
+
+    def _sync_read(self, params: bytes) -> list[bytes]:
+        if len(params) < 5:
+            self.plant.protocol_error("bad_params", f"sync read with {len(params)} parameter bytes")
+            return []
+        addr, n = _le(params[0:2]), _le(params[2:4])
+        self.plant.before_read()
+        out = []
+        for i in params[4:]:
+            s = self._live(i)
+            if s is not None:
+                r = self._read_reply(s, addr, n)
+                if r is not None:
+                    out.append(r)
+        return out
+
+    def _bulk_read(self, params: bytes) -> list[bytes]:
+        if len(params) == 0 or len(params) % 5:
+            self.plant.protocol_error("bad_params", f"bulk read with {len(params)} parameter bytes, expected 5 per servo")
+            return []
+        self.plant.before_read()
+        out = []
+        for k in range(0, len(params), 5):
+            i, addr, n = params[k], _le(params[k + 1 : k + 3]), _le(params[k + 3 : k + 5])
+            s = self._live(i)
+            if s is not None:
+                r = self._read_reply(s, addr, n)
+                if r is not None:
+                    out.append(r)
+        return out
