@@ -1,0 +1,171 @@
+"""`python -m sim`: run the simulated robot on a pty, check a run's log, render a log to a GIF/MP4.
+
+    python -m sim --robot humanoid|arm --link PATH --clock wall|lockstep --log run.json [options]
+    python -m sim check run.json [--max-p95-rad X] [--min-frames N] [--allow-fall] [--quiet]
+    python -m sim render run.json OUT.gif|OUT.mp4 [--fps N] [--size WxH]
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+import time
+from pathlib import Path
+
+from .faults import FaultSpecError, Faults, parse_silent, parse_stall
+from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
+
+
+def _run_parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="python -m sim", description="A MuJoCo robot that answers on a pseudo-terminal as its servos would.")
+    p.add_argument("--robot", required=True, choices=sorted(ROBOTS), help="which simulated robot")
+    p.add_argument("--link", required=True, help="path of the symlink to the pty (the daemon's --port)")
+    p.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep", help="lockstep: one physics tick per goal frame; wall: real time")
+    p.add_argument("--log", help="write the run's log (JSON) here")
+    p.add_argument("--robot-file", help="robot description for joint limits and tick rate (default robots/ROBOT.toml if present)")
+    p.add_argument("--tick-hz", type=float, help="ticks per second (default: the robot file's tick_hz, else 100)")
+    p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
+    p.add_argument("--frames", type=int, help="stop after this many goal frames")
+    p.add_argument("--idle-exit", type=float, help="stop when the host has sent nothing for this many seconds after its first frame")
+    p.add_argument("--drop", type=float, default=0.0, help="share of replies to drop (0..1)")
+    p.add_argument("--corrupt", type=float, default=0.0, help="share of replies with one byte corrupted (0..1)")
+    p.add_argument("--stall", action="append", default=[], metavar="AT:SECONDS", help="at simulated time AT, answer nothing for SECONDS of wall time")
+    p.add_argument("--silent", action="append", default=[], metavar="ID[:FROM[:UNTIL]]", help="servo ID does not answer (from/until simulated seconds)")
+    p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+    p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
+    p.add_argument("--render-fps", type=int, default=25)
+    p.add_argument("--render-size", default="480x360")
+    p.add_argument("--quiet", action="store_true")
+    return p
+
+
+def run(argv) -> int:
+    a = _run_parser().parse_args(argv)
+    from .server import LinkError, PtyLink, serve
+    from .simulation import Simulation
+
+    spec = ROBOTS[a.robot]
+    try:
+        faults = Faults(a.drop, a.corrupt, [parse_stall(s) for s in a.stall], [parse_silent(s) for s in a.silent], a.seed)
+        rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
+        rfile = load_robot_file(rpath, spec) if rpath else None
+    except (FaultSpecError, RobotFileError) as e:
+        print(f"sim: {e}", file=sys.stderr)
+        return 2
+    hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
+    try:
+        sim = Simulation(spec, a.clock, hz, rfile, faults)
+        link = PtyLink(a.link)
+    except (ValueError, LinkError) as e:
+        print(f"sim: {e}", file=sys.stderr)
+        return 2
+
+    def ready(lk):
+        if not a.quiet:
+            lim = f"limits from {rfile.path}" if rfile else "no robot file: limits not checked"
+            print(f"sim: {spec.name} ({spec.protocol}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
+                  f"clock {a.clock} at {hz:g} Hz; {lim}", file=sys.stderr, flush=True)
+
+    t0 = time.monotonic()
+    try:
+        why = serve(sim, link, a.duration, a.frames, a.idle_exit, ready)
+    finally:
+        link.close()
+    wall = time.monotonic() - t0
+    log = sim.log()
+    log["summary"]["stopped_because"] = why
+    log["summary"]["wall_seconds_total"] = round(wall, 3)
+    s = log["summary"]
+    if a.log:
+        Path(a.log).parent.mkdir(parents=True, exist_ok=True)
+        Path(a.log).write_text(json.dumps(log, separators=(",", ":")))
+    if not a.quiet:
+        p95 = s["tracking"]["p95_rad"]
+        print(f"sim: stopped ({why}): {s['frames_received']} frames, {s['sim_seconds']:.2f} s simulated in {wall:.2f} s wall, "
+              f"{s['protocol_errors']} protocol errors, tracking p95 {p95 if p95 is None else round(p95, 4)} rad, "
+              f"fell: {s['fell']}, goals outside limits: {s['limits']['goals_outside']}", file=sys.stderr)
+    if a.render:
+        from .render import render_log
+
+        w, h = (int(x) for x in a.render_size.lower().split("x"))
+        render_log(log, a.render, fps=a.render_fps, width=w, height=h)
+        if not a.quiet:
+            print(f"sim: rendered {a.render}", file=sys.stderr)
+    return 0
+
+
+def check(argv) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim check", description="Fail unless a run's log meets the bounds.")
+    p.add_argument("log")
+    p.add_argument("--max-p95-rad", type=float, help="bound on the tracking error p95 of every joint")
+    p.add_argument("--min-frames", type=int, default=1, help="fewest goal frames the run must have received")
+    p.add_argument("--allow-fall", action="store_true")
+    p.add_argument("--allow-protocol-errors", action="store_true")
+    p.add_argument("--require-limits", action="store_true", help="fail when the limits were not checked (no robot file)")
+    p.add_argument("--require-timing", action="store_true", help="fail unless timing statistics were produced")
+    a = p.parse_args(argv)
+    try:
+        s = json.loads(Path(a.log).read_text())["summary"]
+    except (OSError, ValueError, KeyError) as e:
+        print(f"sim check: {a.log}: not a simulator log: {e}", file=sys.stderr)
+        return 2
+    bad = []
+    if s["frames_received"] < a.min_frames:
+        bad.append(f"{s['frames_received']} frames received, expected at least {a.min_frames}")
+    if s["frames_with_all_servos"] != s["frames_received"]:
+        bad.append(f"{s['frames_received'] - s['frames_with_all_servos']} frames did not carry a goal for every servo")
+    if s["protocol_errors"] and not a.allow_protocol_errors:
+        bad.append(f"{s['protocol_errors']} protocol errors: {s['protocol_errors_by_kind']}")
+    if s["fell"] and not a.allow_fall:
+        bad.append(f"the robot fell at {s['fell_at']:.2f} s: {s['fall_reason']}")
+    if s["limits"]["goals_outside"]:
+        bad.append(f"{s['limits']['goals_outside']} goals outside the robot file's limits: {s['limits']['goals_outside_by_joint']}")
+    if a.require_limits and not s["limits"]["checked"]:
+        bad.append("joint limits were not checked (no robot file)")
+    if a.max_p95_rad is not None:
+        for n, v in s["tracking"]["per_joint"].items():
+            if v["p95_rad"] is not None and v["p95_rad"] > a.max_p95_rad:
+                bad.append(f"{n}: tracking error p95 {v['p95_rad']:.4f} rad over {a.max_p95_rad}")
+    if a.require_timing and not s.get("timing"):
+        bad.append("no timing statistics in the log")
+    name = Path(a.log).name
+    if bad:
+        for b in bad:
+            print(f"sim check {name}: FAIL: {b}", file=sys.stderr)
+        return 1
+    p95 = s["tracking"]["p95_rad"]
+    print(f"sim check {name}: ok: {s['frames_received']} frames, {s['sim_seconds']:.1f} s, 0 protocol errors, "
+          f"tracking p95 {p95 if p95 is None else round(p95, 4)} rad (worst joint {s['tracking']['worst_joint_p95']}), "
+          f"fell: {s['fell']}, min base height {s['min_base_height']}", file=sys.stderr)
+    return 0
+
+
+def render(argv) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim render", description="Render a run's log offscreen to a GIF or MP4 (or a PNG still).")
+    p.add_argument("log")
+    p.add_argument("out")
+    p.add_argument("--fps", type=int, default=25)
+    p.add_argument("--size", default="480x360")
+    p.add_argument("--at", type=float, help="a PNG still of the moment AT seconds (OUT must end in .png)")
+    a = p.parse_args(argv)
+    from .render import render_log
+
+    w, h = (int(x) for x in a.size.lower().split("x"))
+    render_log(json.loads(Path(a.log).read_text()), a.out, fps=a.fps, width=w, height=h, at=a.at)
+    return 0
+
+
+def main(argv=None) -> int:
+    argv = list(sys.argv[1:] if argv is None else argv)
+    if argv and argv[0] == "check":
+        return check(argv[1:])
+    if argv and argv[0] == "render":
+        return render(argv[1:])
+    if argv and argv[0] == "bench":
+        from .bench import main as bench
+
+        return bench(argv[1:])
+    if argv and argv[0] == "run":
+        argv = argv[1:]
+    return run(argv)
