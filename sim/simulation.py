@@ -75,7 +75,7 @@ class Simulation:
         self.out_of_limits_count: dict[str, int] = {}
         self.goal = np.full(len(self.names), np.nan)  # radians; nan = no goal since torque on
         self.sample_s = 1.0 / sample_hz if sample_hz else self.tick_s
-        self.next_sample = 0.0
+        self.next_sample = self.tick_s if not sample_hz else self.sample_s
         self.samples_t: list[float] = []
         self.samples_q: list[np.ndarray] = []
         self.samples_base: list[np.ndarray] = []
