@@ -106,6 +106,7 @@ class Parser:
 
     def __init__(self):
         self.buf = bytearray()
+        self.damaged = False  # the bytes after a bad packet's header are that packet, not new garbage
 
     def pending(self) -> int:
         return len(self.buf)
@@ -130,19 +131,22 @@ class Parser:
                     if len(buf) >= k and bytes(buf[-k:]) == HEADER[:k]:
                         keep = k
                         break
-                if len(buf) > keep:
+                if len(buf) > keep and not self.damaged:
                     out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
-                    del buf[: len(buf) - keep]
+                del buf[: len(buf) - keep]
                 break
             if i > 0:
-                out.append(FrameError("garbage", f"{i} bytes before a packet header"))
+                if not self.damaged:
+                    out.append(FrameError("garbage", f"{i} bytes before a packet header"))
                 del buf[:i]
+            self.damaged = False
             if len(buf) < 7:
                 break
             length = buf[5] | (buf[6] << 8)
             if length < 3 or length > MAX_LEN:
                 out.append(FrameError("length", f"LENGTH {length} is outside 3..{MAX_LEN}", buf[4]))
                 del buf[:1]
+                self.damaged = True
                 continue
             total = 7 + length
             if len(buf) < total:
@@ -153,6 +157,7 @@ class Parser:
             if want != got:
                 out.append(FrameError("crc", f"CRC {got:04x}, computed {want:04x}", raw[4]))
                 del buf[:1]
+                self.damaged = True
                 continue
             del buf[:total]
             body, missing = unstuff(raw[7:-2])

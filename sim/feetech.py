@@ -42,6 +42,7 @@ class FrameError:
 class Parser:
     def __init__(self):
         self.buf = bytearray()
+        self.damaged = False  # the bytes after a bad packet's header are that packet, not new garbage
 
     def pending(self) -> int:
         return len(self.buf)
@@ -61,13 +62,15 @@ class Parser:
             i = buf.find(HEADER)
             if i < 0:
                 keep = 1 if buf[-1:] == b"\xff" else 0
-                if len(buf) > keep:
+                if len(buf) > keep and not self.damaged:
                     out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
-                    del buf[: len(buf) - keep]
+                del buf[: len(buf) - keep]
                 break
             if i > 0:
-                out.append(FrameError("garbage", f"{i} bytes before a packet header"))
+                if not self.damaged:
+                    out.append(FrameError("garbage", f"{i} bytes before a packet header"))
                 del buf[:i]
+            self.damaged = False
             if len(buf) < 4:
                 break
             if buf[2] == 0xFF:  # FF FF FF: the header starts one byte later
@@ -78,6 +81,7 @@ class Parser:
             if length < 2:
                 out.append(FrameError("length", f"LEN {length} of a packet to id {buf[2]}, expected at least 2"))
                 del buf[:2]
+                self.damaged = True
                 continue
             total = 4 + length
             if len(buf) < total:
@@ -87,6 +91,7 @@ class Parser:
             if raw[-1] != want:
                 out.append(FrameError("checksum", f"checksum {raw[-1]:02x} of a packet to id {raw[2]}, computed {want:02x}"))
                 del buf[:2]
+                self.damaged = True
                 continue
             del buf[:total]
             out.append(Packet(raw[2], raw[4], raw[5:-1]))
