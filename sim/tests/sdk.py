@@ -5,7 +5,15 @@ from __future__ import annotations
 import math
 
 import dynamixel_sdk as dxl
+import dynamixel_sdk.port_handler
 import scservo_sdk as scs
+import scservo_sdk.port_handler
+
+# The SDKs wait 2 x 16 ms (a USB adapter's latency timer) + 2 ms for a reply. A test machine shared
+# with compilers can deschedule the simulator for longer than that, so the tests give replies 100 ms.
+TEST_LATENCY_TIMER_MS = 50
+dynamixel_sdk.port_handler.LATENCY_TIMER = TEST_LATENCY_TIMER_MS
+scservo_sdk.port_handler.LATENCY_TIMER = TEST_LATENCY_TIMER_MS
 
 TICKS_PER_RAD = 4096 / (2 * math.pi)
 
