@@ -81,6 +81,8 @@ fn robot(joints: usize, latency_s: f64) -> Robot {
                 rest_rad: -0.2 + 0.1 * j as f64,
             })
             .collect(),
+        mapping: Default::default(),
+        torque_off_at_end: false,
     }
 }
 

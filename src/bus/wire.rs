@@ -187,6 +187,8 @@ mod tests {
                     rest_rad: 0.0,
                 })
                 .collect(),
+            mapping: Default::default(),
+            torque_off_at_end: false,
         }
     }
 
