@@ -1,10 +1,694 @@
 //! The main job: `danced --robot R --song S ...`: plan, then dance with the music (owner: issue 7).
+//!
+//! Prepare (decode, beats, library, plan, retarget — each result cached on disk by content), open
+//! the buses (the robot's ports, or in-memory fake servos with `--dry-run`) and the clock, then
+//! run the scheduler on its own thread until the song ends, a signal or an operator stops it.
+
+use crate::bus::dynamixel::DynamixelBus;
+use crate::bus::fake::{FakeServer, FakeServoSet};
+use crate::bus::feetech::FeetechBus;
+use crate::bus::{BusError, ServoBus};
+use crate::cache::{Cache, Key, KeyBuilder};
+use crate::clock::{AudioClock, AudioOptions, ClockKind, LockstepClock, MusicClock, WallClock};
+use crate::protocol::feetech::Endian;
+use crate::robot::Protocol;
+use crate::scheduler::{
+    self, EStopAction, Frames, Outcome, Phase, Report, Scheduler, SchedulerHandle,
+};
+use anyhow::{anyhow, bail, Context};
+use indicatif::{ProgressBar, ProgressStyle};
+use std::path::{Path, PathBuf};
+use std::time::{Duration, Instant};
 
 /// Arguments of the main job.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// Robot description (`robots/*.toml`).
+    #[arg(long, value_name = "FILE")]
+    pub robot: Option<PathBuf>,
+    /// The song to dance to (WAV, FLAC, OGG/Vorbis, MP3).
+    #[arg(long, value_name = "FILE")]
+    pub song: Option<PathBuf>,
+    /// Motion library: a folder of BVH clips.
+    #[arg(long, value_name = "DIR", default_value = "config/library")]
+    pub library: PathBuf,
+    /// Frames per second of the clips, overriding their `Frame Time`.
+    #[arg(long, value_name = "N")]
+    pub fps: Option<f64>,
+    /// The search that builds the dance: greedy, probabilistic or genetic.
+    #[arg(long, value_name = "A", default_value = "greedy")]
+    pub algorithm: crate::synth::Algorithm,
+    /// Seed of the probabilistic and genetic searches.
+    #[arg(long, value_name = "N", default_value_t = 1)]
+    pub seed: u64,
+    /// Serial port of the robot's bus (`PATH` for the first bus, `NAME=PATH` for a named one; repeat for more).
+    #[arg(long, value_name = "PATH")]
+    pub port: Vec<String>,
+    /// The music clock.
+    #[arg(long, value_enum, default_value = "audio")]
+    pub clock: ClockKind,
+    /// Drive in-memory fake servos instead of the robot's ports, and print the statistics.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// Take `stop`, `estop` and `status` from operators on this control socket.
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    /// Audio output device (default: the system's default device).
+    #[arg(long, value_name = "NAME")]
+    pub audio_device: Option<String>,
+    /// Beat tracker.
+    #[arg(long, value_enum, default_value = "default")]
+    pub beats: crate::beats::Method,
+    /// Turn the torque off once at rest (overrides the robot file).
+    #[arg(long)]
+    pub torque_off: bool,
+    /// What an e-stop does.
+    #[arg(long, value_enum, default_value = "hold")]
+    pub estop: EStopAction,
+    /// Cache folder (default `$XDG_CACHE_HOME/danced` or `~/.cache/danced`).
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+    /// Neither read nor write the cache.
+    #[arg(long)]
+    pub no_cache: bool,
+    /// Print the report as one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+}
 
 /// Runs the main job.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    Err(super::not_yet("danced --robot R --song S"))
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let t_start = Instant::now();
+    let robot_path = args.robot.clone().ok_or_else(|| {
+        anyhow!("--robot FILE is required (e.g. --robot robots/humanoid.toml); see --help")
+    })?;
+    let song_path = args.song.clone().ok_or_else(|| {
+        anyhow!("--song FILE is required (e.g. --song config/songs/demo.wav); see --help")
+    })?;
+    if let Some(fps) = args.fps {
+        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
+            bail!("--fps {fps}: expected a frame rate in (0, 1000]");
+        }
+    }
+    let mut robot = crate::robot::load(&robot_path)
+        .with_context(|| format!("robot {}", robot_path.display()))?;
+    apply_ports(&mut robot, &args.port)?;
+
+    let progress = spinner();
+    let cache = if args.no_cache {
+        None
+    } else {
+        args.cache_dir
+            .clone()
+            .or_else(Cache::default_dir)
+            .map(Cache::at)
+    };
+    let prep = prepare(
+        &args,
+        &robot,
+        &robot_path,
+        &song_path,
+        cache.as_ref(),
+        &progress,
+    )?;
+    progress.finish_and_clear();
+    tracing::info!(
+        "ready in {:.2} s{}: {:.1} s of dance, {} joints at {} Hz",
+        t_start.elapsed().as_secs_f64(),
+        if prep.from_cache {
+            " (from the cache)"
+        } else {
+            ""
+        },
+        prep.frames.duration_s(),
+        prep.frames.joints(),
+        robot.tick_hz
+    );
+
+    // Clock.
+    let clock_kind = args.clock;
+    let clock: Box<dyn MusicClock> = match clock_kind {
+        ClockKind::Lockstep => Box::new(LockstepClock::new(robot.tick_hz)),
+        ClockKind::Wall => Box::new(WallClock::new()),
+        ClockKind::Audio => {
+            let pcm = match prep.pcm {
+                Some(p) => p,
+                None => decode(&song_path)?,
+            };
+            let opts = AudioOptions {
+                device: args.audio_device.clone(),
+                ..AudioOptions::default()
+            };
+            match AudioClock::open(&pcm, &opts) {
+                Ok(c) => {
+                    tracing::info!(
+                        "playing on `{}` at {} Hz; the music is the clock",
+                        c.device(),
+                        c.sample_rate()
+                    );
+                    Box::new(c)
+                }
+                Err(e) => {
+                    tracing::warn!("no usable sound output ({e}): following the wall clock instead, without sound");
+                    Box::new(WallClock::new())
+                }
+            }
+        }
+    };
+
+    let cfg = scheduler::Config {
+        read_every: if clock_kind == ClockKind::Lockstep {
+            1
+        } else {
+            ((robot.tick_hz / 10.0).round() as u32).max(1)
+        },
+        torque_off_at_end: args.torque_off || robot_torque_off(&robot),
+        estop: args.estop,
+        ..scheduler::Config::default()
+    };
+    let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
+    let report = dance(
+        &robot,
+        prep.frames,
+        buses,
+        clock,
+        cfg,
+        args.socket.as_deref(),
+        t_start,
+    )?;
+
+    if args.json {
+        let mut j = serde_json::to_value(&report.0)?;
+        if let (Some(servos), Some(obj)) = (&report.1, j.as_object_mut()) {
+            obj.insert("servos".into(), serde_json::to_value(&servos.0)?);
+        }
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        print!("{}", report.0.stats);
+        if let Some(servos) = &report.1 {
+            print!("{servos}");
+        }
+    }
+    match report.0.outcome {
+        Outcome::Finished | Outcome::Stopped => Ok(()),
+        Outcome::EStopped { action } => bail!("e-stopped ({action:?})"),
+        Outcome::Faulted { joint, bus, error } => bail!(
+            "stopped on a fault, holding: bus {} `{}`{}: {error}",
+            bus,
+            robot.buses.get(bus).map(|b| b.name.as_str()).unwrap_or("?"),
+            joint.map(|j| format!(", joint `{j}`")).unwrap_or_default()
+        ),
+    }
+}
+
+/// The robot file's torque-off-at-end setting.
+fn robot_torque_off(robot: &crate::robot::Robot) -> bool {
+    robot.torque_off_at_end
+}
+
+/// `--port PATH` replaces the first bus's port; `--port NAME=PATH` the named bus's.
+fn apply_ports(robot: &mut crate::robot::Robot, ports: &[String]) -> anyhow::Result<()> {
+    for (k, p) in ports.iter().enumerate() {
+        let (bus, path) = match p.split_once('=') {
+            Some((name, path)) => {
+                let i = robot
+                    .buses
+                    .iter()
+                    .position(|b| b.name == name)
+                    .ok_or_else(|| {
+                        let names: Vec<_> = robot.buses.iter().map(|b| b.name.as_str()).collect();
+                        anyhow!(
+                            "--port {p}: the robot has no bus `{name}` (its buses: {})",
+                            names.join(", ")
+                        )
+                    })?;
+                (i, path)
+            }
+            None if k < robot.buses.len() => (k, p.as_str()),
+            None => bail!(
+                "--port {p}: the robot has only {} bus(es); name the bus with NAME=PATH",
+                robot.buses.len()
+            ),
+        };
+        robot.buses[bus].port = path.to_string();
+    }
+    Ok(())
+}
+
+fn spinner() -> ProgressBar {
+    let pb = ProgressBar::new_spinner();
+    pb.set_style(
+        ProgressStyle::with_template("{spinner} {elapsed:>3} {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_spinner()),
+    );
+    pb.enable_steady_tick(Duration::from_millis(100));
+    pb
+}
+
+/// What the dance needs, from the cache or made now.
+struct Prepared {
+    frames: Frames,
+    /// The decoded song, when it had to be decoded anyway.
+    pcm: Option<crate::audio::Pcm>,
+    from_cache: bool,
+}
+
+fn decode(song: &Path) -> anyhow::Result<crate::audio::Pcm> {
+    crate::audio::decode_file(song).with_context(|| format!("song {}", song.display()))
+}
+
+/// The keys of the three cached results: beats of the song, the plan, the trajectory.
+struct Keys {
+    beats: Key,
+    plan: Key,
+    frames: Key,
+}
+
+fn keys(
+    args: &Args,
+    robot: &crate::robot::Robot,
+    robot_path: &Path,
+    song: &[u8],
+) -> anyhow::Result<Keys> {
+    let synth_opts = crate::synth::SynthOptions::default();
+    let beats = KeyBuilder::new("beats")
+        .bytes("song", song)
+        .str("method", args.beats.name())
+        .finish();
+    let plan = KeyBuilder::new("plan")
+        .key("beats", &beats)
+        .dir("library", &args.library)
+        .with_context(|| format!("library {}", args.library.display()))?
+        .f64("fps", args.fps.unwrap_or(0.0))
+        .str("algorithm", args.algorithm.name())
+        .u64("seed", args.seed)
+        .str("synth", &format!("{synth_opts:?}"))
+        .finish();
+    let frames = KeyBuilder::new("frames")
+        .key("plan", &plan)
+        .file("robot", robot_path)?
+        .f64("tick_hz", robot.tick_hz)
+        .finish();
+    Ok(Keys {
+        beats,
+        plan,
+        frames,
+    })
+}
+
+fn prepare(
+    args: &Args,
+    robot: &crate::robot::Robot,
+    robot_path: &Path,
+    song_path: &Path,
+    cache: Option<&Cache>,
+    pb: &ProgressBar,
+) -> anyhow::Result<Prepared> {
+    pb.set_message(format!("reading {}", song_path.display()));
+    let song = std::fs::read(song_path).with_context(|| format!("song {}", song_path.display()))?;
+    let keys = keys(args, robot, robot_path, &song)?;
+    let store = |what: &str, r: Result<PathBuf, crate::cache::CacheError>| {
+        if let Err(e) = r {
+            tracing::warn!("could not cache the {what}: {e}");
+        }
+    };
+    if let Some(f) = cache.and_then(|c| c.get_frames("frames", &keys.frames)) {
+        if f.joints() == robot.joints.len() {
+            tracing::debug!("trajectory {} from the cache", keys.frames);
+            return Ok(Prepared {
+                frames: f,
+                pcm: None,
+                from_cache: true,
+            });
+        }
+    }
+
+    pb.set_message(format!("decoding {}", song_path.display()));
+    let ext = song_path.extension().and_then(|e| e.to_str());
+    let label = song_path.display().to_string();
+    let pcm =
+        crate::audio::decode_bytes(song, ext, &label).with_context(|| format!("song {label}"))?;
+
+    let track =
+        match cache.and_then(|c| c.get_json::<crate::beats::BeatTrack>("beats", &keys.beats)) {
+            Some(t) => t,
+            None => {
+                pb.set_message("finding the beats");
+                let t = crate::beats::track(&pcm, args.beats);
+                if let Some(c) = cache {
+                    store("beats", c.put_json("beats", &keys.beats, &t));
+                }
+                t
+            }
+        };
+    tracing::info!(
+        "{} beats, {:.1} BPM, {:.1} s",
+        track.beats.len(),
+        track.tempo_bpm,
+        track.duration_s
+    );
+
+    pb.set_message(format!("analysing the library {}", args.library.display()));
+    let aopts = crate::mocap::AnalyzeOptions {
+        fps: args.fps,
+        ..crate::mocap::AnalyzeOptions::default()
+    };
+    let graph = crate::mocap::load_library(&[args.library.clone()], &aopts)
+        .with_context(|| format!("library {}", args.library.display()))?;
+
+    let plan =
+        match cache.and_then(|c| c.get_json::<crate::synth::Choreography>("plan", &keys.plan)) {
+            Some(p) if p.segments.iter().all(|s| s.figure < graph.figures.len()) => p,
+            _ => {
+                pb.set_message(format!("planning the dance ({})", args.algorithm.name()));
+                let p = crate::synth::plan(
+                    &track,
+                    &graph,
+                    &crate::synth::SynthOptions::default(),
+                    args.algorithm,
+                    args.seed,
+                )
+                .context("planning the dance")?;
+                if let Some(c) = cache {
+                    store("plan", c.put_json("plan", &keys.plan, &p));
+                }
+                p
+            }
+        };
+
+    pb.set_message(format!("retargeting onto {}", robot.name));
+    let ropts = crate::retarget::RetargetOptions {
+        beats: track.beats.iter().map(|b| b.t).collect(),
+        ..crate::retarget::RetargetOptions::default()
+    };
+    let traj = crate::retarget::trajectory_with(robot, &graph, &plan, &ropts, robot.tick_hz);
+    let angles: Vec<f64> = traj.frames().flatten().copied().collect();
+    let frames =
+        Frames::new(traj.tick_hz, traj.joints(), angles).context("the retargeted trajectory")?;
+    if let Some(c) = cache {
+        store("trajectory", c.put_frames("frames", &keys.frames, &frames));
+    }
+    Ok(Prepared {
+        frames,
+        pcm: Some(pcm),
+        from_cache: false,
+    })
+}
+
+/// A bus of any kind: the robot's serial ports, or in-memory fake servos for a dry run.
+pub struct AnyBus {
+    bus: Box<dyn ServoBus>,
+    /// A dry run's fake servos, their server, and (in lockstep) the time each write moves them.
+    fake: Option<(FakeServoSet, FakeServer, Option<Duration>)>,
+}
+
+impl ServoBus for AnyBus {
+    fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
+        let r = self.bus.write_goals(goals);
+        if let Some((set, _, Some(dt))) = &self.fake {
+            set.advance(*dt);
+        }
+        r
+    }
+    fn read_positions(
+        &mut self,
+        ids: &[u8],
+        out: &mut [Result<i32, BusError>],
+    ) -> Result<(), BusError> {
+        self.bus.read_positions(ids, out)
+    }
+    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+        self.bus.set_torque(ids, on)
+    }
+}
+
+/// Where a dry run's fake servo ended.
+#[derive(Debug, serde::Serialize)]
+struct ServoEnd {
+    bus: String,
+    joint: String,
+    id: u8,
+    goal: Option<i32>,
+    present: Option<i32>,
+    /// The joint's rest pose, in ticks.
+    rest: i32,
+    torque: Option<bool>,
+}
+
+/// What the dry run's fake servos ended at, for the report.
+struct ServoSummary(Vec<ServoEnd>);
+
+impl std::fmt::Display for ServoSummary {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let at_rest = self.0.iter().filter(|s| s.goal == Some(s.rest)).count();
+        let torque_on = self.0.iter().filter(|s| s.torque == Some(true)).count();
+        writeln!(
+            f,
+            "fake servos: {} of {} at rest, torque on for {}",
+            at_rest,
+            self.0.len(),
+            torque_on
+        )
+    }
+}
+
+fn open_buses(
+    robot: &crate::robot::Robot,
+    dry_run: bool,
+    lockstep: bool,
+) -> anyhow::Result<Vec<AnyBus>> {
+    let mut out = Vec::with_capacity(robot.buses.len());
+    if !dry_run {
+        crate::bus::wire::check_robot(robot)?;
+    }
+    for (b, spec) in robot.buses.iter().enumerate() {
+        if !dry_run {
+            let bus = crate::bus::open(spec).with_context(|| format!("bus `{}`", spec.name))?;
+            out.push(AnyBus {
+                bus: Box::new(bus),
+                fake: None,
+            });
+            continue;
+        }
+        let joints: Vec<_> = robot.joints.iter().filter(|j| j.bus == b).collect();
+        let mut set = FakeServoSet::new(spec.protocol, joints.iter().map(|j| j.id));
+        if lockstep {
+            set = set.manual_clock();
+        }
+        // A robot that was left at rest.
+        for j in &joints {
+            set.set_position(j.id, j.to_ticks(j.rest_rad.clamp(j.min_rad, j.max_rad)));
+        }
+        set.set_recording(false);
+        let (transport, server) = set.connect();
+        let name = format!("memory:{}", spec.name);
+        let bus: Box<dyn ServoBus> = match spec.protocol {
+            Protocol::Dynamixel2 => Box::new(DynamixelBus::new(transport, name, spec.baud)),
+            Protocol::FeetechSts => {
+                Box::new(FeetechBus::new(transport, name, spec.baud, Endian::Little))
+            }
+            Protocol::FeetechScs => {
+                Box::new(FeetechBus::new(transport, name, spec.baud, Endian::Big))
+            }
+        };
+        let step = lockstep.then(|| Duration::from_secs_f64(1.0 / robot.tick_hz));
+        out.push(AnyBus {
+            bus,
+            fake: Some((set, server, step)),
+        });
+    }
+    Ok(out)
+}
+
+fn summarise(robot: &crate::robot::Robot, buses: &[AnyBus]) -> Option<ServoSummary> {
+    let mut v = Vec::new();
+    for (b, bus) in buses.iter().enumerate() {
+        let (set, _, _) = bus.fake.as_ref()?;
+        for j in robot.joints.iter().filter(|j| j.bus == b) {
+            v.push(ServoEnd {
+                bus: robot.buses[b].name.clone(),
+                joint: j.name.clone(),
+                id: j.id,
+                goal: set.goal(j.id),
+                present: set.position(j.id),
+                rest: j.to_ticks(j.rest_rad.clamp(j.min_rad, j.max_rad)),
+                torque: set.torque(j.id),
+            });
+        }
+    }
+    Some(ServoSummary(v))
+}
+
+/// Runs the scheduler on its thread; the main thread shows progress and serves the socket.
+fn dance(
+    robot: &crate::robot::Robot,
+    frames: Frames,
+    buses: Vec<AnyBus>,
+    clock: Box<dyn MusicClock>,
+    cfg: scheduler::Config,
+    socket: Option<&Path>,
+    t_start: Instant,
+) -> anyhow::Result<(Report, Option<ServoSummary>)> {
+    let duration = frames.duration_s();
+    let sched = Scheduler::new(robot, frames, buses, clock, cfg)?;
+    let handle = sched.handle();
+    handle
+        .stop_on_signals()
+        .context("installing the SIGINT/SIGTERM handlers")?;
+    let socket = match socket {
+        Some(p) => Some(serve_socket(p, &handle)?),
+        None => None,
+    };
+    let (handle, join) = sched.spawn().context("starting the tick thread")?;
+    let bar = ProgressBar::new((duration * 10.0).max(1.0) as u64);
+    bar.set_style(
+        ProgressStyle::with_template("{prefix:>9} [{bar:40}] {msg}")
+            .unwrap_or_else(|_| ProgressStyle::default_bar()),
+    );
+    let mut first_frame = None;
+    loop {
+        let st = handle.status();
+        if first_frame.is_none() && st.frames_sent > 0 {
+            first_frame = Some(t_start.elapsed());
+            if let Some(s) = &socket {
+                s.event("started", st.music_s, None);
+            }
+            tracing::info!(
+                "first frame {:.0} ms after start",
+                t_start.elapsed().as_secs_f64() * 1e3
+            );
+        }
+        if st.phase.is_final() || join.is_finished() {
+            break;
+        }
+        bar.set_prefix(phase_name(st.phase));
+        bar.set_position((st.music_s.max(0.0) * 10.0) as u64);
+        bar.set_message(format!(
+            "{:6.1} / {:.1} s  late {}  errors {}",
+            st.music_s, duration, st.late_ticks, st.bus_errors
+        ));
+        std::thread::sleep(if first_frame.is_none() {
+            Duration::from_millis(1)
+        } else {
+            Duration::from_millis(100)
+        });
+    }
+    let (report, sched) = join
+        .join()
+        .map_err(|_| anyhow!("the tick thread panicked"))?;
+    let servos = summarise(robot, sched.buses());
+    bar.finish_and_clear();
+    if let Some(s) = &socket {
+        let (event, message) = match &report.outcome {
+            Outcome::Finished => ("finished", None),
+            Outcome::Stopped => ("stopped", None),
+            Outcome::EStopped { .. } => ("estop", None),
+            Outcome::Faulted { error, .. } => ("fault", Some(error.to_string())),
+        };
+        s.event(event, report.stats.last_s, message);
+    }
+    Ok((report, servos))
+}
+
+fn phase_name(p: Phase) -> &'static str {
+    match p {
+        Phase::Starting => "starting",
+        Phase::RampIn => "ramp in",
+        Phase::Dancing => "dancing",
+        Phase::RampOut => "ramp out",
+        Phase::Done => "done",
+        Phase::EStopped => "e-stopped",
+        _ => "fault",
+    }
+}
+
+/// The main job's side of the control socket: one dance, no routines.
+struct JobDaemon {
+    handle: SchedulerHandle,
+    events: tokio::sync::broadcast::Sender<crate::control::protocol::Event>,
+}
+
+impl crate::control::server::Daemon for JobDaemon {
+    fn handle(
+        &self,
+        command: &crate::control::protocol::Command,
+    ) -> Result<serde_json::Value, crate::control::protocol::CtlError> {
+        use crate::control::protocol::{Command, CtlError, ErrorCode};
+        match command {
+            Command::Stop => self.handle.stop(),
+            Command::Estop => self.handle.estop(),
+            Command::Status | Command::Subscribe => {}
+            Command::List => return Ok(serde_json::json!({ "routines": [] })),
+            Command::Play { .. } => return Err(CtlError::new(
+                ErrorCode::Busy,
+                "this danced runs one song from its command line; routines are for `danced serve`",
+            )),
+        }
+        let st = self.handle.status();
+        Ok(serde_json::json!({ "state": st.phase, "status": st }))
+    }
+    fn events(&self) -> tokio::sync::broadcast::Receiver<crate::control::protocol::Event> {
+        self.events.subscribe()
+    }
+}
+
+/// The socket while it is served: dropping it ends the server and removes the socket file.
+struct SocketGuard {
+    path: PathBuf,
+    shutdown: tokio::sync::watch::Sender<bool>,
+    events: tokio::sync::broadcast::Sender<crate::control::protocol::Event>,
+    thread: Option<std::thread::JoinHandle<()>>,
+}
+
+impl SocketGuard {
+    fn event(&self, event: &str, music_s: f64, message: Option<String>) {
+        let _ = self.events.send(crate::control::protocol::Event {
+            event: event.into(),
+            routine: None,
+            music_s,
+            message,
+        });
+    }
+}
+
+impl Drop for SocketGuard {
+    fn drop(&mut self) {
+        let _ = self.shutdown.send(true);
+        if let Some(t) = self.thread.take() {
+            let _ = t.join();
+        }
+        let _ = std::fs::remove_file(&self.path);
+    }
+}
+
+fn serve_socket(path: &Path, handle: &SchedulerHandle) -> anyhow::Result<SocketGuard> {
+    let listener = crate::control::server::bind(path, None)?;
+    let (events, _) = tokio::sync::broadcast::channel(64);
+    let (shutdown, rx) = tokio::sync::watch::channel(false);
+    let daemon = std::sync::Arc::new(JobDaemon {
+        handle: handle.clone(),
+        events: events.clone(),
+    });
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()
+        .context("the socket's runtime")?;
+    let thread = std::thread::Builder::new()
+        .name("danced-socket".into())
+        .spawn(move || {
+            rt.block_on(async move {
+                match tokio::net::UnixListener::from_std(listener) {
+                    Ok(l) => crate::control::server::serve(l, daemon, rx).await,
+                    Err(e) => tracing::error!("control socket: {e}"),
+                }
+            })
+        })
+        .context("starting the socket thread")?;
+    tracing::info!("control socket on {}", path.display());
+    Ok(SocketGuard {
+        path: path.to_path_buf(),
+        shutdown,
+        events,
+        thread: Some(thread),
+    })
 }
