@@ -353,14 +353,22 @@ fn prepare(
         fps: args.fps,
         ..crate::mocap::AnalyzeOptions::default()
     };
+    let t = Instant::now();
     let graph = crate::mocap::load_library(&[args.library.clone()], &aopts)
         .with_context(|| format!("library {}", args.library.display()))?;
+    tracing::info!(
+        "library: {} clips, {} figures, analysed in {:.2} s",
+        graph.clips.len(),
+        graph.figures.len(),
+        t.elapsed().as_secs_f64()
+    );
 
     let plan =
         match cache.and_then(|c| c.get_json::<crate::synth::Choreography>("plan", &keys.plan)) {
             Some(p) if p.segments.iter().all(|s| s.figure < graph.figures.len()) => p,
             _ => {
                 pb.set_message(format!("planning the dance ({})", args.algorithm.name()));
+                let t = Instant::now();
                 let p = crate::synth::plan(
                     &track,
                     &graph,
@@ -369,6 +377,11 @@ fn prepare(
                     args.seed,
                 )
                 .context("planning the dance")?;
+                tracing::info!(
+                    "planned {} figures in {:.2} s",
+                    p.segments.len(),
+                    t.elapsed().as_secs_f64()
+                );
                 if let Some(c) = cache {
                     store("plan", c.put_json("plan", &keys.plan, &p));
                 }
@@ -377,6 +390,7 @@ fn prepare(
         };
 
     pb.set_message(format!("retargeting onto {}", robot.name));
+    let t = Instant::now();
     let ropts = crate::retarget::RetargetOptions {
         beats: track.beats.iter().map(|b| b.t).collect(),
         ..crate::retarget::RetargetOptions::default()
@@ -385,6 +399,11 @@ fn prepare(
     let angles: Vec<f64> = traj.frames().flatten().copied().collect();
     let frames =
         Frames::new(traj.tick_hz, traj.joints(), angles).context("the retargeted trajectory")?;
+    tracing::info!(
+        "retargeted {} frames in {:.2} s",
+        frames.len(),
+        t.elapsed().as_secs_f64()
+    );
     if let Some(c) = cache {
         store("trajectory", c.put_frames("frames", &keys.frames, &frames));
     }
