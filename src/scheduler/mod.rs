@@ -872,8 +872,9 @@ impl<C: MusicClock + 'static, B: ServoBus + 'static> Scheduler<C, B> {
     }
 }
 
-/// Raises the calling thread to SCHED_FIFO where permitted (a no-op with a debug line otherwise).
-pub fn realtime_priority() {
+/// Raises the calling thread to SCHED_FIFO where permitted; returns whether it did (a debug line
+/// otherwise: the loop then runs at normal priority).
+pub fn realtime_priority() -> bool {
     #[cfg(target_os = "linux")]
     {
         // SAFETY: plain libc calls on the current thread with a valid sched_param.
@@ -886,7 +887,10 @@ pub fn realtime_priority() {
                 "no real-time priority for the tick thread (needs CAP_SYS_NICE): normal priority"
             );
         }
+        ok
     }
+    #[cfg(not(target_os = "linux"))]
+    false
 }
 
 /// A smooth 0 → 1 ramp (half a cosine) over x in [0, 1]; its speed is zero at both ends.
