@@ -35,6 +35,9 @@ pub struct TrackerParams {
     pub gate_ratio: f64,
     /// Beats are removed where more than half of the beats within this many seconds are weak. Default 1.
     pub gate_radius_s: f64,
+    /// Weight of the low bands (kick drum, bass) against all bands in the onset the beats are
+    /// placed on: the kick marks the beat where a snare on the off-beat would mislead. Default 1.
+    pub low_weight: f64,
     /// Added to the tracked beat times (seconds) to move a beat from the onset-frame centre onto
     /// the attack. Default −0.01, measured on click tracks.
     pub time_offset_s: f64,
@@ -54,7 +57,8 @@ impl Default for TrackerParams {
             tightness: 100.0,
             gate_ratio: 0.2,
             gate_radius_s: 1.0,
-            time_offset_s: -0.01,
+            low_weight: 1.0,
+            time_offset_s: 0.0,
         }
     }
 }
@@ -179,30 +183,52 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         .collect();
     let centres: Vec<usize> = (0..n.div_ceil(step)).map(|i| i * step + step / 2).filter(|&c| c < n).collect();
     let centres = if centres.is_empty() { vec![n / 2] } else { centres };
-    let mut seg = Vec::with_capacity(win);
+    let max_lag = 4 * lag_hi + 1;
+    let fft_len = (win.min(n) + max_lag + 1).next_power_of_two();
+    let mut planner = RealFftPlanner::<f32>::new();
+    let fwd = planner.plan_fft_forward(fft_len);
+    let inv = planner.plan_fft_inverse(fft_len);
+    let mut buf = fwd.make_input_vec();
+    let mut spec = fwd.make_output_vec();
     let mut emissions: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
     let mut clarity_w: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
+    let mut a = vec![0.0f64; max_lag + 2];
     for &c in &centres {
-        let a = c.saturating_sub(win / 2);
-        let b = (a + win).min(n);
-        let a = b.saturating_sub(win);
-        seg.clear();
-        seg.extend(onset[a..b].iter().map(|&v| v as f64));
-        let mean = seg.iter().sum::<f64>() / seg.len() as f64;
-        seg.iter_mut().for_each(|v| *v -= mean);
-        let acf = |lag: usize| -> f64 {
-            if lag >= seg.len() {
-                return 0.0;
-            }
-            seg[..seg.len() - lag].iter().zip(&seg[lag..]).map(|(x, y)| x * y).sum::<f64>()
-        };
-        let e0 = acf(0);
-        let raw: Vec<f64> = if e0 <= 1e-12 {
-            vec![0.0; n_lags]
+        let lo = c.saturating_sub(win / 2);
+        let hi = (lo + win).min(n);
+        let lo = hi.saturating_sub(win);
+        let seg = &onset[lo..hi];
+        let mean = seg.iter().sum::<f32>() / seg.len() as f32;
+        buf.fill(0.0);
+        buf[..seg.len()].iter_mut().zip(seg).for_each(|(b, &v)| *b = v - mean);
+        fwd.process(&mut buf, &mut spec).expect("planner lengths");
+        spec.iter_mut().for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
+        inv.process(&mut spec, &mut buf).expect("planner lengths");
+        let e0 = buf[0] as f64;
+        if e0 <= 1e-12 {
+            a.fill(0.0);
         } else {
-            (lag_lo..=lag_hi).map(|l| (acf(l) / e0).max(0.0)).collect()
+            a.iter_mut().zip(&buf).for_each(|(a, &b)| *a = (b as f64 / e0).max(0.0));
+        }
+        // The comb: a beat period is confirmed by its bar (two, three or four beats) and its
+        // half-beat; a dotted or triplet period (a syncopation) is not.
+        let peak = |l: f64| -> f64 {
+            let l = l.round() as usize;
+            if l + 1 >= a.len() {
+                0.0
+            } else {
+                a[l.saturating_sub(1)].max(a[l]).max(a[l + 1])
+            }
         };
-        let em: Vec<f64> = raw.iter().zip(&prior).map(|(r, pr)| r * pr).collect();
+        let raw: Vec<f64> = (lag_lo..=lag_hi).map(|l| a[l]).collect();
+        let em: Vec<f64> = (lag_lo..=lag_hi)
+            .zip(&prior)
+            .map(|(l, pr)| {
+                let t = l as f64;
+                let s = a[l] + 0.5 * peak(2.0 * t).max(peak(3.0 * t)) + 0.25 * peak(4.0 * t) + 0.5 * peak(t / 2.0);
+                s * pr
+            })
+            .collect();
         emissions.push(em);
         clarity_w.push(raw);
     }
@@ -325,6 +351,22 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
     beats
 }
 
+/// `a / sd(a) + w × b / sd(b)`: two onset curves on a common scale.
+fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
+    let sd = |v: &[f32]| -> f32 {
+        let n = v.len().max(1) as f64;
+        let m = v.iter().map(|&x| x as f64).sum::<f64>() / n;
+        let var = v.iter().map(|&x| (x as f64 - m).powi(2)).sum::<f64>() / n;
+        if var > 1e-24 {
+            var.sqrt() as f32
+        } else {
+            1.0
+        }
+    };
+    let (sa, sb) = (1.0 / sd(a), w as f32 / sd(b));
+    a.iter().zip(b).map(|(&x, &y)| x * sa + y * sb).collect()
+}
+
 /// Onset strength at a beat: the largest raw onset within two frames of it.
 fn onset_at(onset: &[f32], t: usize) -> f32 {
     let a = t.saturating_sub(2);
@@ -353,7 +395,8 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     }
     let on = onset_strength(pcm, p.frame_rate_hz);
     let (period, _clarity) = local_period(&on.all, on.frame_rate, p);
-    let frames = dp_beats(&on.all, &period, p.tightness);
+    let placed = weighted_sum(&on.all, &on.low, p.low_weight);
+    let frames = dp_beats(&placed, &period, p.tightness);
     if frames.is_empty() {
         return none;
     }
