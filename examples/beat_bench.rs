@@ -20,6 +20,10 @@ fn main() -> anyhow::Result<()> {
         .map(|s| s.parse())
         .transpose()?
         .unwrap_or(3);
+    // Parameter overrides for tuning, as JSON: --paper '{"lp1_cutoff_hz": 120}' --tracker '{...}'.
+    let json_arg = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
+    let paper: beats::PaperParams = merge(beats::PaperParams::default(), json_arg("--paper"))?;
+    let tracker: beats::TrackerParams = merge(beats::TrackerParams::default(), json_arg("--tracker"))?;
     let root = std::env::var_os("DANCED_SHARED_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
@@ -42,28 +46,38 @@ fn main() -> anyhow::Result<()> {
 
     println!("beat_bench: one core, best of {repeat} runs; speed = seconds of audio per second");
     println!(
-        "{:<18} {:>7} {:>9} | {:>6} {:>9} {:>9} | {:>6} {:>9} {:>9} {:>7} | {:>8}",
-        "song", "len s", "decode x", "paper F", "analysis", "+decode", "dflt F", "analysis", "+decode", "BPM", "ref BPM"
+        "{:<18} {:>7} {:>9} | {:>6} {:>11} {:>9} {:>9} | {:>6} {:>11} {:>9} {:>9} {:>7} | {:>8}",
+        "song", "len s", "decode x", "paper F", "offset/hits", "analysis", "+decode", "dflt F", "offset/hits", "analysis", "+decode", "BPM", "ref BPM"
     );
     for (name, audio, beats_path) in &songs {
         if !audio.exists() {
             println!("{name:<18} missing: {}", audio.display());
             continue;
         }
-        let reference = beats::load_beats_file(&std::fs::read_to_string(beats_path)?)?;
+        let mut reference = beats::load_beats_file(&std::fs::read_to_string(beats_path)?)?;
         let (pcm, decode_s) = best_of(repeat, || decode_file(audio).map_err(anyhow::Error::from))?;
         let len = pcm.duration_s();
+        // music004's renders are its first 60 s; its annotations cover the whole piece.
+        reference.retain(|&t| t <= len);
         let mut cells = Vec::new();
         let mut tempo = 0.0;
         for method in [Method::Paper, Method::Default] {
-            let (track, analysis_s) = best_of(repeat, || Ok(beats::track(&pcm, method)))?;
+            let (track, analysis_s) = best_of(repeat, || {
+                Ok(match method {
+                    Method::Paper => beats::paper::find_beats(&pcm, &paper),
+                    Method::Default => beats::tracker::track(&pcm, &tracker),
+                })
+            })?;
+            let (offset, n) = mean_offset(&reference, &track.times());
             let f = f_measure(&reference, &track.times());
             if method == Method::Default {
                 tempo = track.tempo_bpm;
             }
             cells.push(format!(
-                "{:>6.3} {:>8.0}x {:>8.0}x",
+                "{:>6.3} {:>+6.0}ms/{:<4} {:>8.0}x {:>8.0}x",
                 f,
+                offset * 1000.0,
+                n,
                 len / analysis_s,
                 len / (analysis_s + decode_s)
             ));
@@ -92,6 +106,30 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Res
         out = Some(v);
     }
     Ok((out.expect("ran at least once"), best))
+}
+
+/// `base` with the fields present in the JSON object `over` replaced.
+fn merge<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, over: Option<String>) -> anyhow::Result<T> {
+    let Some(over) = over else { return Ok(base) };
+    let mut v = serde_json::to_value(base)?;
+    let o: serde_json::Value = serde_json::from_str(&over)?;
+    for (k, x) in o.as_object().ok_or_else(|| anyhow::anyhow!("expected a JSON object: {over}"))? {
+        anyhow::ensure!(v.get(k).is_some(), "unknown parameter {k}");
+        v[k] = x.clone();
+    }
+    Ok(serde_json::from_value(v)?)
+}
+
+/// Mean signed error (estimate minus reference, seconds) of the estimates within 70 ms of a
+/// reference beat after 5 s, and how many there are.
+fn mean_offset(reference: &[f64], estimated: &[f64]) -> (f64, usize) {
+    let d: Vec<f64> = estimated
+        .iter()
+        .filter(|&&e| e >= 5.0)
+        .filter_map(|&e| reference.iter().map(|&r| e - r).min_by(|a, b| a.abs().total_cmp(&b.abs())))
+        .filter(|d| d.abs() <= 0.07)
+        .collect();
+    (if d.is_empty() { 0.0 } else { d.iter().sum::<f64>() / d.len() as f64 }, d.len())
 }
 
 fn ref_tempo(reference: &[f64]) -> f64 {
