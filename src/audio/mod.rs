@@ -51,12 +51,8 @@ pub const MAX_SAMPLE_RATE: u32 = 192_000;
 #[non_exhaustive]
 pub enum DecodeError {
     /// The file could not be opened or read (missing, a directory, no permission).
-    #[error("{file}: cannot read the file: {source}")]
-    Io {
-        file: String,
-        #[source]
-        source: std::io::Error,
-    },
+    #[error("{file}: cannot read the file: {cause}")]
+    Io { file: String, cause: std::io::Error },
     /// The file holds no bytes at all.
     #[error("{file}: the file is empty (0 bytes), expected WAV, FLAC, OGG/Vorbis or MP3 audio")]
     EmptyFile { file: String },
@@ -98,20 +94,20 @@ pub enum DecodeError {
 /// Decodes a song file into mono PCM. The extension (if any) is only a hint; the content decides.
 pub fn decode_file(path: &Path) -> Result<Pcm, DecodeError> {
     let file_label = path.display().to_string();
-    let file = std::fs::File::open(path).map_err(|source| DecodeError::Io {
+    let file = std::fs::File::open(path).map_err(|cause| DecodeError::Io {
         file: file_label.clone(),
-        source,
+        cause,
     })?;
-    let meta = file.metadata().map_err(|source| DecodeError::Io {
+    let meta = file.metadata().map_err(|cause| DecodeError::Io {
         file: file_label.clone(),
-        source,
+        cause,
     })?;
     if meta.is_dir() {
         return Err(DecodeError::Io {
             file: file_label,
-            source: std::io::Error::new(
+            cause: std::io::Error::new(
                 std::io::ErrorKind::InvalidInput,
-                "is a directory, expected an audio file",
+                "it is a directory, expected an audio file",
             ),
         });
     }
@@ -199,10 +195,10 @@ fn decode_source(
             &MetadataOptions::default(),
         )
         .map_err(|e| match e {
-            SymError::IoError(source) if source.kind() != std::io::ErrorKind::UnexpectedEof => {
+            SymError::IoError(cause) if cause.kind() != std::io::ErrorKind::UnexpectedEof => {
                 DecodeError::Io {
                     file: file.clone(),
-                    source,
+                    cause,
                 }
             }
             SymError::Unsupported(_) | SymError::IoError(_) => {
@@ -252,7 +248,7 @@ fn decode_source(
             Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
             // A chained stream (a new logical OGG stream) ends what we decode.
             Err(SymError::ResetRequired) => break,
-            Err(SymError::IoError(source)) => return Err(DecodeError::Io { file, source }),
+            Err(SymError::IoError(cause)) => return Err(DecodeError::Io { file, cause }),
             Err(e) => {
                 return Err(DecodeError::Malformed {
                     file: file.clone(),

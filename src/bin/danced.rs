@@ -34,7 +34,8 @@ fn main() -> ExitCode {
         .with_writer(std::io::stderr)
         .with_env_filter(
             tracing_subscriber::EnvFilter::try_from_env("DANCED_LOG")
-                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info")),
+                // symphonia logs its probing failures as errors; the decode error we return says it.
+                .unwrap_or_else(|_| tracing_subscriber::EnvFilter::new("info,symphonia=off")),
         )
         .without_time()
         .init();
