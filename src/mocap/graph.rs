@@ -149,53 +149,107 @@ impl LibraryFrames {
     }
 }
 
+/// How much work the pruned search did.
+#[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
+pub struct SearchWork {
+    /// Pairs in neighbouring grid cells (looked at).
+    pub grid_pairs: u64,
+    /// Of those, pairs within ε on the principal axes.
+    pub axis_pairs: u64,
+    /// Of those, pairs whose full descriptor bound is below ε (closed-form distance computed).
+    pub exact_pairs: u64,
+}
+
 /// All similar pairs (distance < `eps`), pruned; sorted by `(a, b)`.
 pub fn similar_pairs(frames: &LibraryFrames, eps: f32) -> Vec<SimilarPair> {
+    similar_pairs_with_work(frames, eps).0
+}
+
+/// Number of principal axes used: the grid is over the first two, the third is checked next.
+const AXES: usize = 3;
+
+/// [`similar_pairs`] and how many pairs each pruning stage let through.
+///
+/// Frames are projected onto the first [`AXES`] principal axes of their descriptors (orthonormal,
+/// so a projected distance never exceeds the descriptor distance), put in a grid of ε-sized cells
+/// over the first two, and only pairs in the same or neighbouring cells are looked at.
+pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<SimilarPair>, SearchWork) {
     let n = frames.len();
     if n < 2 {
-        return Vec::new();
+        return (Vec::new(), SearchWork::default());
     }
-    let axis = principal_axis(&frames.desc);
-    let proj: Vec<f32> = frames.desc.iter().map(|d| dot(d, &axis)).collect();
-    let mut order: Vec<u32> = (0..n as u32).collect();
-    order.sort_by(|&a, &b| {
-        proj[a as usize]
-            .total_cmp(&proj[b as usize])
-            .then(a.cmp(&b))
-    });
-    let sorted_proj: Vec<f32> = order.iter().map(|&g| proj[g as usize]).collect();
+    let axes = principal_axes(&frames.desc);
+    let proj: Vec<[f32; AXES]> = frames.desc.iter().map(|d| axes.map(|ax| dot(d, &ax))).collect();
+    let cell = eps * 1.0002;
+    let cell_of = |p: &[f32; AXES]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
+    let mut cells: std::collections::BTreeMap<(i64, i64), Vec<u32>> = std::collections::BTreeMap::new();
+    for (g, p) in proj.iter().enumerate() {
+        cells.entry(cell_of(p)).or_default().push(g as u32);
+    }
+    let keys: Vec<(i64, i64)> = cells.keys().copied().collect();
     let eps2 = eps * eps;
-    let mut pairs: Vec<SimilarPair> = (0..n)
-        .into_par_iter()
-        .with_min_len(64)
-        .flat_map_iter(|s| {
-            let ga = order[s] as usize;
-            let (pa, da, ra) = (sorted_proj[s], &frames.desc[ga], &frames.prep[ga]);
-            let mut out = Vec::new();
-            for t in s + 1..n {
-                // |Δ projection| ≤ descriptor distance ≤ frame distance (axis is a unit vector).
-                if sorted_proj[t] - pa >= eps {
-                    break;
-                }
-                let gb = order[t] as usize;
-                if !frames.allowed(ga, gb) || !within(da, &frames.desc[gb], eps2) {
-                    continue;
-                }
-                let d2 = ra.d2(&frames.prep[gb]);
-                if d2 < eps2 {
-                    let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
-                    out.push(SimilarPair {
-                        a: a as u32,
-                        b: b as u32,
-                        distance: d2.sqrt(),
-                    });
+    // Prune with a little slack against rounding; the closed-form distance alone decides.
+    let slack2 = eps2 * 1.0002;
+    let check = |ga: usize, gb: usize, out: &mut Vec<SimilarPair>, work: &mut SearchWork| {
+        work.grid_pairs += 1;
+        let (pa, pb) = (&proj[ga], &proj[gb]);
+        let mut s = 0.0f32;
+        for k in 0..AXES {
+            let d = pa[k] - pb[k];
+            s += d * d;
+        }
+        if s >= slack2 || !frames.allowed(ga, gb) {
+            return;
+        }
+        work.axis_pairs += 1;
+        if !within(&frames.desc[ga], &frames.desc[gb], slack2) {
+            return;
+        }
+        work.exact_pairs += 1;
+        let d2 = frames.prep[ga].d2(&frames.prep[gb]);
+        if d2 < eps2 {
+            let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
+            out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
+        }
+    };
+    let (mut pairs, work) = keys
+        .par_iter()
+        .map(|&(cx, cy)| {
+            let (mut out, mut work) = (Vec::new(), SearchWork::default());
+            let here = &cells[&(cx, cy)];
+            for (i, &ga) in here.iter().enumerate() {
+                for &gb in &here[i + 1..] {
+                    check(ga as usize, gb as usize, &mut out, &mut work);
                 }
             }
-            out
+            // Half of the neighbourhood, so each pair of cells is visited once.
+            for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
+                if let Some(there) = cells.get(&(cx + dx, cy + dy)) {
+                    for &ga in here {
+                        for &gb in there {
+                            check(ga as usize, gb as usize, &mut out, &mut work);
+                        }
+                    }
+                }
+            }
+            (out, work)
         })
-        .collect();
+        .reduce(
+            || (Vec::new(), SearchWork::default()),
+            |(mut a, wa), (b, wb)| {
+                a.extend(b);
+                (
+                    a,
+                    SearchWork {
+                        grid_pairs: wa.grid_pairs + wb.grid_pairs,
+                        axis_pairs: wa.axis_pairs + wb.axis_pairs,
+                        exact_pairs: wa.exact_pairs + wb.exact_pairs,
+                    },
+                )
+            },
+        );
     pairs.sort_by_key(|p| (p.a, p.b));
-    pairs
+    (pairs, work)
 }
 
 /// All similar pairs by checking every pair: the reference [`similar_pairs`] must equal.
@@ -246,8 +300,11 @@ fn within(a: &[f32; DESC], b: &[f32; DESC], limit2: f32) -> bool {
     s < limit2
 }
 
-/// The first principal axis of the descriptors (power iteration on the covariance), a unit vector.
-fn principal_axis(desc: &[[f32; DESC]]) -> [f32; DESC] {
+/// The first [`AXES`] principal axes of the descriptors (power iteration on the covariance with
+/// deflation, then Gram–Schmidt), orthonormal and shrunk by 1e-4 so that rounding cannot make a
+/// projected distance exceed the descriptor distance. Any orthonormal axes keep the search exact;
+/// principal ones make it prune well.
+fn principal_axes(desc: &[[f32; DESC]]) -> [[f32; DESC]; AXES] {
     let n = desc.len() as f64;
     let mut mean = [0.0f64; DESC];
     for d in desc {
@@ -257,32 +314,52 @@ fn principal_axis(desc: &[[f32; DESC]]) -> [f32; DESC] {
     }
     let mut cov = vec![0.0f64; DESC * DESC];
     for d in desc {
-        let c: Vec<f64> = (0..DESC).map(|k| d[k] as f64 - mean[k]).collect();
+        let c: [f64; DESC] = std::array::from_fn(|k| d[k] as f64 - mean[k]);
         for i in 0..DESC {
             for j in 0..DESC {
                 cov[i * DESC + j] += c[i] * c[j];
             }
         }
     }
-    let mut v = [1.0f64 / (DESC as f64).sqrt(); DESC];
-    for _ in 0..200 {
-        let mut w = [0.0f64; DESC];
-        for i in 0..DESC {
-            w[i] = (0..DESC).map(|j| cov[i * DESC + j] * v[j]).sum();
+    let mut found: Vec<[f64; DESC]> = Vec::new();
+    for a in 0..AXES {
+        // A start vector that is not orthogonal to much: all ones, tilted per axis.
+        let mut v: [f64; DESC] = std::array::from_fn(|k| 1.0 + ((k * (a + 1)) % 7) as f64 * 0.1);
+        for _ in 0..300 {
+            let mut w = [0.0f64; DESC];
+            for i in 0..DESC {
+                w[i] = (0..DESC).map(|j| cov[i * DESC + j] * v[j]).sum();
+            }
+            for u in &found {
+                let p: f64 = w.iter().zip(u).map(|(x, y)| x * y).sum();
+                w.iter_mut().zip(u).for_each(|(x, y)| *x -= p * y);
+            }
+            let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
+            if norm <= 1e-30 {
+                break;
+            }
+            v = w.map(|x| x / norm);
         }
-        let norm = w.iter().map(|x| x * x).sum::<f64>().sqrt();
-        if norm <= 1e-30 {
-            break;
+        for u in &found {
+            let p: f64 = v.iter().zip(u).map(|(x, y)| x * y).sum();
+            v.iter_mut().zip(u).for_each(|(x, y)| *x -= p * y);
         }
-        v = w.map(|x| x / norm);
+        let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt();
+        if norm > 1e-12 {
+            v = v.map(|x| x / norm);
+        } else {
+            // Degenerate data: any unit vector orthogonal to the others will do.
+            v = std::array::from_fn(|k| if k == a { 1.0 } else { 0.0 });
+            for u in &found {
+                let p: f64 = v.iter().zip(u).map(|(x, y)| x * y).sum();
+                v.iter_mut().zip(u).for_each(|(x, y)| *x -= p * y);
+            }
+            let norm = v.iter().map(|x| x * x).sum::<f64>().sqrt().max(1e-12);
+            v = v.map(|x| x / norm);
+        }
+        found.push(v);
     }
-    // Renormalise in f32 so |Δ projection| ≤ |Δ descriptor| holds in the arithmetic we use.
-    let mut out = v.map(|x| x as f32);
-    let norm = out.iter().map(|x| x * x).sum::<f32>().sqrt();
-    if norm > 0.0 {
-        out.iter_mut().for_each(|x| *x /= norm * (1.0 + 1e-5));
-    }
-    out
+    std::array::from_fn(|a| found[a].map(|x| (x * (1.0 - 1e-4)) as f32))
 }
 
 /// The similar pairs that are local minima of the distance in their clips' distance matrix.
@@ -587,5 +664,79 @@ impl MotionGraph {
             figures,
             next,
         }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use glam::{Quat, Vec3};
+    use rand::{Rng, SeedableRng};
+
+    /// A random walk of poses: clips that come back near earlier poses now and then.
+    fn wander(seed: u64, frames: usize) -> Clip {
+        let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
+        let mut p = [Vec3::ZERO; BodyPart::COUNT];
+        for (k, q) in p.iter_mut().enumerate() {
+            *q = Vec3::new(rng.gen_range(-0.2..0.2), k as f32 / 17.0, rng.gen_range(-0.2..0.2));
+        }
+        let mut poses = Vec::new();
+        for _ in 0..frames {
+            for q in p.iter_mut() {
+                *q += Vec3::new(rng.gen_range(-0.01..0.01), rng.gen_range(-0.005..0.005), rng.gen_range(-0.01..0.01));
+                *q = q.clamp(Vec3::new(-0.3, 0.0, -0.3), Vec3::new(0.3, 1.0, 0.3));
+            }
+            let spin = Quat::from_rotation_y(rng.gen_range(-3.0..3.0));
+            let mut pose = BodyPose { pos: p, rot: [Quat::IDENTITY; BodyPart::COUNT] };
+            pose.pos.iter_mut().for_each(|q| *q = spin * *q + Vec3::new(1.0, 0.0, -2.0));
+            poses.push(pose);
+        }
+        Clip { name: format!("w{seed}"), frame_time_s: 1.0 / 30.0, poses }
+    }
+
+    #[test]
+    fn pruned_search_equals_brute_force() {
+        let clips = vec![wander(1, 400), wander(2, 300), wander(3, 250)];
+        let frames = LibraryFrames::new(&clips, 0.3);
+        for eps in [0.02f32, 0.05, 0.1, 0.3] {
+            let (fast, work) = similar_pairs_with_work(&frames, eps);
+            let slow = similar_pairs_brute(&frames, eps);
+            assert_eq!(fast, slow, "eps {eps}");
+            assert!(eps > 0.1 || !slow.is_empty() || work.grid_pairs > 0, "eps {eps}: nothing looked at");
+        }
+        // The test is only worth something if some pairs are similar.
+        assert!(!similar_pairs_brute(&frames, 0.1).is_empty());
+    }
+
+    #[test]
+    fn local_minima_keep_one_pair_per_valley() {
+        // The same clip twice: a whole diagonal of zero distances, one local minimum at its start.
+        let c = wander(7, 60);
+        let mut twice = c.clone();
+        twice.poses.extend(c.poses.iter().copied());
+        let frames = LibraryFrames::new(std::slice::from_ref(&twice), 0.5);
+        let pairs = similar_pairs(&frames, 0.01);
+        assert!(pairs.len() >= 60, "{}", pairs.len());
+        let minima = local_minima(&frames, &pairs);
+        assert_eq!(minima.len(), 1, "{minima:?}");
+        assert_eq!((minima[0].a, minima[0].b), (0, 60));
+    }
+
+    #[test]
+    fn scc_of_a_small_graph() {
+        let fig = |id| Figure { id, clip: 0, start_frame: id, end_frame: id + 1, moves: vec![] };
+        let e = |to| Edge { to, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.0 };
+        // 0 -> 1 -> 2 -> 0, 2 -> 3, 3 dead end, 4 -> 4.
+        let g = MotionGraph {
+            clips: vec![],
+            figures: (0..5).map(fig).collect(),
+            next: vec![vec![e(1)], vec![e(2)], vec![e(0), e(3)], vec![], vec![e(4)]],
+        };
+        assert_eq!(g.strongly_connected_components(), vec![vec![0, 1, 2], vec![3], vec![4]]);
+        assert_eq!(g.dead_ends(), vec![3]);
+        let sub = g.restricted_to(&g.largest_scc());
+        assert_eq!(sub.figures.len(), 3);
+        assert!(sub.dead_ends().is_empty());
+        assert_eq!(sub.next[2].len(), 1);
     }
 }
