@@ -179,10 +179,15 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
         return (Vec::new(), SearchWork::default());
     }
     let axes = principal_axes(&frames.desc);
-    let proj: Vec<[f32; AXES]> = frames.desc.iter().map(|d| axes.map(|ax| dot(d, &ax))).collect();
+    let proj: Vec<[f32; AXES]> = frames
+        .desc
+        .iter()
+        .map(|d| axes.map(|ax| dot(d, &ax)))
+        .collect();
     let cell = eps * 1.0002;
     let cell_of = |p: &[f32; AXES]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-    let mut cells: std::collections::BTreeMap<(i64, i64), Vec<u32>> = std::collections::BTreeMap::new();
+    let mut cells: std::collections::BTreeMap<(i64, i64), Vec<u32>> =
+        std::collections::BTreeMap::new();
     for (g, p) in proj.iter().enumerate() {
         cells.entry(cell_of(p)).or_default().push(g as u32);
     }
@@ -209,7 +214,11 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
         let d2 = frames.prep[ga].d2(&frames.prep[gb]);
         if d2 < eps2 {
             let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
-            out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
+            out.push(SimilarPair {
+                a: a as u32,
+                b: b as u32,
+                distance: d2.sqrt(),
+            });
         }
     };
     let (mut pairs, work) = keys
@@ -678,20 +687,37 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut p = [Vec3::ZERO; BodyPart::COUNT];
         for (k, q) in p.iter_mut().enumerate() {
-            *q = Vec3::new(rng.gen_range(-0.2..0.2), k as f32 / 17.0, rng.gen_range(-0.2..0.2));
+            *q = Vec3::new(
+                rng.gen_range(-0.2..0.2),
+                k as f32 / 17.0,
+                rng.gen_range(-0.2..0.2),
+            );
         }
         let mut poses = Vec::new();
         for _ in 0..frames {
             for q in p.iter_mut() {
-                *q += Vec3::new(rng.gen_range(-0.01..0.01), rng.gen_range(-0.005..0.005), rng.gen_range(-0.01..0.01));
+                *q += Vec3::new(
+                    rng.gen_range(-0.01..0.01),
+                    rng.gen_range(-0.005..0.005),
+                    rng.gen_range(-0.01..0.01),
+                );
                 *q = q.clamp(Vec3::new(-0.3, 0.0, -0.3), Vec3::new(0.3, 1.0, 0.3));
             }
             let spin = Quat::from_rotation_y(rng.gen_range(-3.0..3.0));
-            let mut pose = BodyPose { pos: p, rot: [Quat::IDENTITY; BodyPart::COUNT] };
-            pose.pos.iter_mut().for_each(|q| *q = spin * *q + Vec3::new(1.0, 0.0, -2.0));
+            let mut pose = BodyPose {
+                pos: p,
+                rot: [Quat::IDENTITY; BodyPart::COUNT],
+            };
+            pose.pos
+                .iter_mut()
+                .for_each(|q| *q = spin * *q + Vec3::new(1.0, 0.0, -2.0));
             poses.push(pose);
         }
-        Clip { name: format!("w{seed}"), frame_time_s: 1.0 / 30.0, poses }
+        Clip {
+            name: format!("w{seed}"),
+            frame_time_s: 1.0 / 30.0,
+            poses,
+        }
     }
 
     #[test]
@@ -702,7 +728,10 @@ mod tests {
             let (fast, work) = similar_pairs_with_work(&frames, eps);
             let slow = similar_pairs_brute(&frames, eps);
             assert_eq!(fast, slow, "eps {eps}");
-            assert!(eps > 0.1 || !slow.is_empty() || work.grid_pairs > 0, "eps {eps}: nothing looked at");
+            assert!(
+                eps > 0.1 || !slow.is_empty() || work.grid_pairs > 0,
+                "eps {eps}: nothing looked at"
+            );
         }
         // The test is only worth something if some pairs are similar.
         assert!(!similar_pairs_brute(&frames, 0.1).is_empty());
@@ -724,15 +753,29 @@ mod tests {
 
     #[test]
     fn scc_of_a_small_graph() {
-        let fig = |id| Figure { id, clip: 0, start_frame: id, end_frame: id + 1, moves: vec![] };
-        let e = |to| Edge { to, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.0 };
+        let fig = |id| Figure {
+            id,
+            clip: 0,
+            start_frame: id,
+            end_frame: id + 1,
+            moves: vec![],
+        };
+        let e = |to| Edge {
+            to,
+            rot_y: 0.0,
+            offset_xz: [0.0, 0.0],
+            distance: 0.0,
+        };
         // 0 -> 1 -> 2 -> 0, 2 -> 3, 3 dead end, 4 -> 4.
         let g = MotionGraph {
             clips: vec![],
             figures: (0..5).map(fig).collect(),
             next: vec![vec![e(1)], vec![e(2)], vec![e(0), e(3)], vec![], vec![e(4)]],
         };
-        assert_eq!(g.strongly_connected_components(), vec![vec![0, 1, 2], vec![3], vec![4]]);
+        assert_eq!(
+            g.strongly_connected_components(),
+            vec![vec![0, 1, 2], vec![3], vec![4]]
+        );
         assert_eq!(g.dead_ends(), vec![3]);
         let sub = g.restricted_to(&g.largest_scc());
         assert_eq!(sub.figures.len(), 3);

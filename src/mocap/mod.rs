@@ -218,7 +218,7 @@ pub struct AnalyzeOptions {
     /// Minimum figure length, seconds: no pair of one clip closer in time than this is similar, and
     /// no cut makes a figure shorter than this. Default 0.5.
     pub min_figure_s: f64,
-    /// τ of the move test `v_in · v_out < τ`, (body heights per second)². Default −0.02.
+    /// τ of the move test `v_in · v_out < τ`, (body heights per second)². Default −0.005.
     pub tau: f32,
     /// Lag of the velocity estimate for moves, seconds (at least one frame). Default 0.05.
     pub move_lag_s: f64,
@@ -239,7 +239,7 @@ impl Default for AnalyzeOptions {
             frame_time_s: None,
             epsilon: 0.035,
             min_figure_s: 0.5,
-            tau: -0.02,
+            tau: -0.005,
             move_lag_s: 0.05,
             move_merge_s: 0.15,
             move_strength_scale: 1.0,

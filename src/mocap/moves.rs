@@ -6,8 +6,8 @@
 //! not make every joint "move"; the pelvis itself uses its world displacement turned into that frame.
 //! Velocities are in body heights per second over a lag of `lag_s` (at least one frame):
 //! `v_in = (q[i] − q[i−k]) / (k·dt)`, `v_out = (q[i+k] − q[i]) / (k·dt)`. With τ < 0 only a reversal
-//! at speed counts (`τ = −0.02` asks for e.g. two opposite velocities of 0.14 body heights per second,
-//! about 25 cm/s for a grown-up); mocap jitter and a slow turn through standstill do not.
+//! at speed counts (the default `τ = −0.005` asks for e.g. two opposite velocities of 0.07 body heights per second,
+//! about 12 cm/s for a grown-up); mocap jitter and a slow turn through standstill do not.
 //! The strength is `1 − exp(−|v_out − v_in| / strength_scale)`, in [0, 1). Moves of any parts closer
 //! than `merge_s` are near-duplicates: only the strongest is kept (ties: earliest frame, then part).
 
