@@ -124,6 +124,9 @@ pub enum SynthError {
     /// No walk of the graph can go on for ever, so no dance can cover every song.
     #[error("motion graph: none of its {figures} figures lies on a cycle of transitions, so no dance can go on to the end of a song (analyse more clips, or a looser similarity threshold)")]
     NoCycle { figures: usize },
+    /// The timeline could not be drawn.
+    #[error("plot: {message}")]
+    Plot { message: String },
     /// A choreography breaks a rule (see [`validate`]).
     #[error("plan: segment {segment}: expected {expected}")]
     InvalidPlan { segment: usize, expected: String },
