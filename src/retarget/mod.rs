@@ -80,11 +80,20 @@ impl<'a> Retargeter<'a> {
     }
 
     /// The human angles at song time `t`, cross-faded across figure boundaries.
+    ///
+    /// Each clip frame is measured exactly and the angles are interpolated between the two frames
+    /// around the figure time (so a trajectory measures each frame once, see [`trajectory`]).
     pub fn channels_at(&self, t: f64) -> Channels {
         let mut out = [0.0; Channel::COUNT];
+        self.channels_into(t, &mut out, &mut None);
+        out
+    }
+
+    fn channels_into(&self, t: f64, out: &mut Channels, cache: &mut Option<FrameCache>) {
         let segs = &self.choreo.segments;
         let Some((i, _)) = self.choreo.locate(t) else {
-            return out;
+            *out = [0.0; Channel::COUNT];
+            return;
         };
         let dur = |k: usize| (segs[k].end_s - segs[k].start_s).max(0.0);
         let half = |a: usize, b: usize| {
@@ -104,33 +113,92 @@ impl<'a> Retargeter<'a> {
             Some((a, b, at, h)) if h > 0.0 => {
                 let w = smoothstep((t - (at - h)) / (2.0 * h));
                 let mut other = [0.0; Channel::COUNT];
-                self.segment_channels(a, t, &mut out);
-                self.segment_channels(b, t, &mut other);
+                self.segment_channels(a, t, out, cache);
+                self.segment_channels(b, t, &mut other, cache);
                 for (x, y) in out.iter_mut().zip(other.iter()) {
                     *x += w * (y - *x);
                 }
             }
-            _ => self.segment_channels(i, t, &mut out),
+            _ => self.segment_channels(i, t, out, cache),
         }
         if !self.mocap_legs {
-            features::stance_legs(
-                self.robot.mapping.legs.knee_bend_rad + self.bounce(t),
-                &mut out,
-            );
+            features::stance_legs(self.robot.mapping.legs.knee_bend_rad + self.bounce(t), out);
         }
-        out
     }
 
-    fn segment_channels(&self, k: usize, t: f64, out: &mut Channels) {
+    /// The channels of segment `k` at song time `t`: its time warp, then the two clip frames around
+    /// the figure time (clamped to the figure), measured and interpolated.
+    fn segment_channels(
+        &self,
+        k: usize,
+        t: f64,
+        out: &mut Channels,
+        cache: &mut Option<FrameCache>,
+    ) {
+        *out = [0.0; Channel::COUNT];
         let seg = &self.choreo.segments[k];
-        if seg.figure >= self.graph.figures.len() {
+        let Some(fig) = self.graph.figures.get(seg.figure) else {
+            return;
+        };
+        let Some(clip) = self.graph.clips.get(fig.clip) else {
+            return;
+        };
+        if clip.poses.is_empty() {
             return;
         }
-        let pose = self.graph.pose(seg.figure, seg.local_at(t));
-        features::measure(&pose, &self.robot.mapping.legs, self.mocap_legs, out);
-        for v in out.iter_mut() {
-            if !v.is_finite() {
-                *v = 0.0;
+        let last = clip.poses.len() - 1;
+        let (lo, hi) = (
+            fig.start_frame.min(last) as f64,
+            fig.end_frame.min(last) as f64,
+        );
+        let local = seg.local_at(t);
+        let f = if clip.frame_time_s > 0.0 && local.is_finite() {
+            (lo + local / clip.frame_time_s).clamp(lo, hi.max(lo))
+        } else {
+            lo
+        };
+        let i = f.floor() as usize;
+        let a = f - i as f64;
+        *out = self.frame_channels(fig.clip, i, cache);
+        if a > 1e-9 && i < last {
+            let next = self.frame_channels(fig.clip, i + 1, cache);
+            for (x, y) in out.iter_mut().zip(next.iter()) {
+                *x += a * (y - *x);
+            }
+        }
+    }
+
+    /// The channels of one clip frame, measured once per cache.
+    fn frame_channels(
+        &self,
+        clip: usize,
+        frame: usize,
+        cache: &mut Option<FrameCache>,
+    ) -> Channels {
+        let measure = || {
+            let mut ch = [0.0; Channel::COUNT];
+            features::measure(
+                &self.graph.clips[clip].poses[frame],
+                &self.robot.mapping.legs,
+                self.mocap_legs,
+                &mut ch,
+            );
+            for v in ch.iter_mut() {
+                if !v.is_finite() {
+                    *v = 0.0;
+                }
+            }
+            ch
+        };
+        match cache {
+            None => measure(),
+            Some(c) => {
+                let slot = c.start[clip] + frame;
+                if !c.done[slot] {
+                    c.slots[slot] = measure();
+                    c.done[slot] = true;
+                }
+                c.slots[slot]
             }
         }
     }
@@ -164,13 +232,18 @@ impl<'a> Retargeter<'a> {
 
     /// [`Retargeter::pose_at`] into a buffer of one value per joint.
     pub fn pose_into(&self, t: f64, out: &mut [f64]) {
+        self.pose_cached(t, out, &mut None)
+    }
+
+    fn pose_cached(&self, t: f64, out: &mut [f64], cache: &mut Option<FrameCache>) {
         if self.choreo.segments.is_empty() {
             for (o, j) in out.iter_mut().zip(&self.robot.joints) {
                 *o = j.rest_rad;
             }
             return;
         }
-        let ch = self.channels_at(t);
+        let mut ch = [0.0; Channel::COUNT];
+        self.channels_into(t, &mut ch, cache);
         for ((o, j), d) in out
             .iter_mut()
             .zip(&self.robot.joints)
@@ -185,6 +258,30 @@ impl<'a> Retargeter<'a> {
                         .map(|term| term.scale * ch[term.channel.index()])
                         .sum::<f64>()
             };
+        }
+    }
+}
+
+/// The measured channels of every clip frame used so far, so a trajectory measures each frame once.
+struct FrameCache {
+    /// Index of each clip's first frame in `slots`.
+    start: Vec<usize>,
+    slots: Vec<Channels>,
+    done: Vec<bool>,
+}
+
+impl FrameCache {
+    fn new(graph: &MotionGraph) -> FrameCache {
+        let mut start = Vec::with_capacity(graph.clips.len());
+        let mut n = 0;
+        for c in &graph.clips {
+            start.push(n);
+            n += c.poses.len();
+        }
+        FrameCache {
+            start,
+            slots: vec![[0.0; Channel::COUNT]; n],
+            done: vec![false; n],
         }
     }
 }
@@ -218,11 +315,11 @@ pub fn limit_speed(goals: &mut [f64], step: f64) -> usize {
     let s = step * (1.0 - 1e-9);
     for k in (0..goals.len().saturating_sub(1)).rev() {
         let next = goals[k + 1];
-        goals[k] = goals[k].clamp(next - s, next + s);
+        goals[k] = goals[k].max(next - s).min(next + s);
     }
     for k in 1..goals.len() {
         let prev = goals[k - 1];
-        goals[k] = goals[k].clamp(prev - s, prev + s);
+        goals[k] = goals[k].max(prev - s).min(prev + s);
     }
     goals
         .iter()
@@ -359,8 +456,9 @@ pub fn trajectory_with(
     let count = (end * tick_hz + 1e-9).floor() as usize + 1;
     let rt = Retargeter::new(robot, graph, choreo, opts);
     let mut raw = vec![0.0; count * n];
+    let mut cache = Some(FrameCache::new(graph));
     for (k, row) in raw.chunks_exact_mut(n.max(1)).enumerate().take(count) {
-        rt.pose_into(k as f64 / tick_hz, row);
+        rt.pose_cached(k as f64 / tick_hz, row, &mut cache);
     }
     let margin = robot.mapping.soft_margin_rad;
     let mut stats = RetargetStats {
@@ -369,19 +467,46 @@ pub fn trajectory_with(
         clamped: vec![0; n],
         speed_limited: vec![0; n],
     };
-    let mut column = vec![0.0; count];
-    for (j, joint) in robot.joints.iter().enumerate() {
-        for (k, c) in column.iter_mut().enumerate() {
-            let x = raw[k * n + j];
-            let x = if x.is_finite() { x } else { joint.rest_rad };
-            if x < joint.min_rad || x > joint.max_rad {
+    // Limits, then speed, row by row over all joints at once (the joints are independent chains,
+    // so the passes vectorise instead of waiting on one joint's previous frame).
+    let (lo, hi): (Vec<f64>, Vec<f64>) =
+        robot.joints.iter().map(|j| (j.min_rad, j.max_rad)).unzip();
+    let rest = robot.rest_pose();
+    for row in raw.chunks_exact_mut(n.max(1)) {
+        for j in 0..n {
+            let x = if row[j].is_finite() { row[j] } else { rest[j] };
+            if x < lo[j] || x > hi[j] {
                 stats.clamped[j] += 1;
             }
-            *c = soft_clamp(x, joint.min_rad, joint.max_rad, margin);
+            row[j] = soft_clamp(x, lo[j], hi[j], margin);
         }
-        stats.speed_limited[j] = limit_speed(&mut column, joint.max_speed_rad_s / tick_hz);
-        for (k, c) in column.iter().enumerate() {
-            raw[k * n + j] = *c;
+    }
+    let step: Vec<f64> = robot
+        .joints
+        .iter()
+        .map(|j| j.max_speed_rad_s / tick_hz * (1.0 - 1e-9))
+        .collect();
+    let before = raw.clone();
+    for k in (0..count.saturating_sub(1)).rev() {
+        let (head, tail) = raw.split_at_mut((k + 1) * n);
+        let (row, next) = (&mut head[k * n..], &tail[..n]);
+        for j in 0..n {
+            row[j] = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
+        }
+    }
+    for k in 1..count {
+        let (head, tail) = raw.split_at_mut(k * n);
+        let (prev, row) = (&head[(k - 1) * n..], &mut tail[..n]);
+        for j in 0..n {
+            row[j] = row[j].max(prev[j] - step[j]).min(prev[j] + step[j]);
+        }
+    }
+    for (row, old) in raw
+        .chunks_exact(n.max(1))
+        .zip(before.chunks_exact(n.max(1)))
+    {
+        for j in 0..n {
+            stats.speed_limited[j] += ((row[j] - old[j]).abs() > 1e-9) as usize;
         }
     }
     Trajectory {
