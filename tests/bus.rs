@@ -1,0 +1,275 @@
+//! Servo buses end to end: the public API over pseudo-terminals to fake servo sets, and the built
+//! `danced scan` as a user runs it.
+
+use danced::bus::dynamixel::DynamixelBus;
+use danced::bus::fake::{FakeServoSet, Fault, Hazard};
+use danced::bus::feetech::FeetechBus;
+use danced::bus::transport::SerialTransport;
+use danced::bus::{open_port, BusError, Discover, ServoBus};
+use danced::protocol::feetech::Endian;
+use danced::robot::Protocol;
+use std::process::Command;
+use std::time::Duration;
+
+fn pty_bus(set: &FakeServoSet) -> (DynamixelBus<SerialTransport>, danced::bus::fake::FakeServer) {
+    let (path, server) = set.open_pty().unwrap();
+    let t = SerialTransport::open(path.to_str().unwrap(), 1_000_000).unwrap();
+    (
+        DynamixelBus::new(t, path.display().to_string(), 1_000_000)
+            .with_margin(Duration::from_millis(300)),
+        server,
+    )
+}
+
+#[test]
+fn twenty_dynamixels_over_a_pty_follow_their_goals() {
+    let ids: Vec<u8> = (1..=20).collect();
+    let set = FakeServoSet::new(Protocol::Dynamixel2, ids.clone());
+    set.set_time_constant(Duration::ZERO);
+    let (mut bus, _server) = pty_bus(&set);
+    bus.set_torque(&ids, true).unwrap();
+    let mut out = vec![Ok(0); ids.len()];
+    for cycle in 0..20 {
+        let goals: Vec<(u8, i32)> = ids
+            .iter()
+            .map(|&id| (id, 1000 + 10 * id as i32 + cycle))
+            .collect();
+        bus.write_goals(&goals).unwrap();
+        bus.read_positions(&ids, &mut out).unwrap();
+        let want: Vec<Result<i32, BusError>> = goals.iter().map(|g| Ok(g.1)).collect();
+        assert_eq!(out, want, "cycle {cycle}");
+    }
+    // Every goal arrived once, in order, with non-decreasing arrival times.
+    let goals = set.goals();
+    assert_eq!(goals.len(), 20 * 20);
+    assert!(goals.windows(2).all(|w| w[0].at <= w[1].at));
+    assert_eq!(
+        goals.last().map(|g| (g.id, g.goal)),
+        Some((20, 1000 + 200 + 19))
+    );
+}
+
+#[test]
+fn a_servo_that_stops_answering_mid_run_is_a_timeout_in_its_slot_only() {
+    let ids = [1u8, 2, 3];
+    let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
+    let (mut bus, _server) = pty_bus(&set);
+    let mut out = vec![Ok(0); 3];
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert!(out.iter().all(|r| r.is_ok()));
+    set.set_fault(2, Fault::Silent);
+    bus.set_margin(Duration::from_millis(40));
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert_eq!(out.len(), 3, "never a shorter list");
+    assert_eq!(out[0], Ok(2048));
+    assert!(
+        matches!(out[1], Err(BusError::Timeout { id: 2, .. })),
+        "{:?}",
+        out[1]
+    );
+    assert_eq!(out[2], Ok(2048));
+    set.set_fault(2, Fault::None);
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert!(out.iter().all(|r| r.is_ok()), "it answers again: {out:?}");
+}
+
+#[test]
+fn corrupted_and_hardware_error_replies_over_a_pty() {
+    let ids = [1u8, 2, 3];
+    let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
+    set.set_fault(1, Fault::Corrupt);
+    set.set_fault(2, Fault::Hardware(Hazard::Overheating));
+    let (mut bus, _server) = pty_bus(&set);
+    let mut out = vec![Ok(0); 3];
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert!(
+        matches!(&out[0], Err(e @ BusError::Corrupt { id: 1, .. }) if e.is_recoverable()),
+        "{:?}",
+        out[0]
+    );
+    assert!(
+        matches!(&out[1], Err(e @ BusError::Hardware { id: 2, detail }) if !e.is_recoverable() && detail == "overheating"),
+        "{:?}",
+        out[1]
+    );
+    assert_eq!(out[2], Ok(2048));
+}
+
+#[test]
+fn a_late_reply_is_a_timeout_and_is_dropped_before_the_next_cycle() {
+    let ids = [1u8, 2, 3];
+    let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
+    set.set_fault(2, Fault::Late(Duration::from_millis(150)));
+    let (mut bus, _server) = pty_bus(&set);
+    bus.set_margin(Duration::from_millis(50));
+    let mut out = vec![Ok(0); 3];
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert_eq!(out[0], Ok(2048));
+    assert!(
+        matches!(out[1], Err(BusError::Timeout { id: 2, .. })),
+        "{:?}",
+        out[1]
+    );
+    // Servo 3 answers after the late one, so past the deadline too: a timeout, not a missing entry.
+    assert!(
+        matches!(out[2], Err(BusError::Timeout { id: 3, .. })),
+        "{:?}",
+        out[2]
+    );
+    // The late replies arrive while nobody reads; the next cycle drops them and reads afresh.
+    std::thread::sleep(Duration::from_millis(250));
+    set.set_fault(2, Fault::None);
+    set.set_position(3, 100);
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert_eq!(out, vec![Ok(2048), Ok(2048), Ok(100)]);
+}
+
+#[test]
+fn a_port_that_disappears_is_an_unrecoverable_bus_error() {
+    let set = FakeServoSet::new(Protocol::Dynamixel2, [1]);
+    let (mut bus, server) = pty_bus(&set);
+    let mut out = vec![Ok(0); 1];
+    bus.read_positions(&[1], &mut out).unwrap();
+    assert_eq!(out[0], Ok(2048));
+    server.stop().unwrap();
+    let err = bus.read_positions(&[1], &mut out).unwrap_err();
+    assert!(matches!(err, BusError::Port { .. }), "{err:?}");
+    assert!(!err.is_recoverable());
+}
+
+#[test]
+fn feetech_sts_over_a_pty() {
+    let ids = [1u8, 2, 3];
+    let set = FakeServoSet::new(Protocol::FeetechSts, ids);
+    set.set_time_constant(Duration::ZERO);
+    let (path, _server) = set.open_pty().unwrap();
+    let t = SerialTransport::open(path.to_str().unwrap(), 1_000_000).unwrap();
+    let mut bus = FeetechBus::new(t, "pty", 1_000_000, Endian::Little)
+        .with_margin(Duration::from_millis(300));
+    bus.set_torque(&ids, true).unwrap();
+    bus.write_goals(&[(1, 1024), (2, 2048), (3, 3072)]).unwrap();
+    let mut out = vec![Ok(0); 3];
+    bus.read_positions(&ids, &mut out).unwrap();
+    assert_eq!(out, vec![Ok(1024), Ok(2048), Ok(3072)]);
+    assert_eq!(bus.ping(3).unwrap().model, 777);
+}
+
+#[test]
+fn open_port_names_the_port_when_it_cannot_open() {
+    let err = open_port(Protocol::Dynamixel2, "/nonexistent/ttyUSB9", 57_600).unwrap_err();
+    assert!(
+        matches!(&err, BusError::Port { port, .. } if port == "/nonexistent/ttyUSB9"),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("/nonexistent/ttyUSB9"));
+}
+
+fn danced(args: &[&str]) -> std::process::Output {
+    Command::new(env!("CARGO_BIN_EXE_danced"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn danced_scan_lists_dynamixels_as_json() {
+    let set = FakeServoSet::new(Protocol::Dynamixel2, [1, 4, 12]);
+    let (path, _server) = set.open_pty().unwrap();
+    let out = danced(&[
+        "scan",
+        "--port",
+        path.to_str().unwrap(),
+        "--protocol",
+        "dynamixel",
+        "--baud",
+        "1000000",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let doc: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    assert_eq!(doc["port"], path.to_str().unwrap());
+    assert_eq!(doc["protocol"], "dynamixel");
+    assert_eq!(doc["baud"], 1_000_000);
+    let servos: Vec<(u64, u64, u64)> = doc["servos"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| {
+            (
+                s["id"].as_u64().unwrap(),
+                s["model"].as_u64().unwrap(),
+                s["firmware"].as_u64().unwrap(),
+            )
+        })
+        .collect();
+    assert_eq!(servos, vec![(1, 1020, 52), (4, 1020, 52), (12, 1020, 52)]);
+}
+
+#[test]
+fn danced_scan_lists_feetech_servos_for_people() {
+    let set = FakeServoSet::new(Protocol::FeetechSts, [3, 200]);
+    let (path, _server) = set.open_pty().unwrap();
+    let out = danced(&[
+        "scan",
+        "--port",
+        path.to_str().unwrap(),
+        "--protocol",
+        "feetech",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let text = String::from_utf8_lossy(&out.stdout);
+    let lines: Vec<&str> = text.lines().collect();
+    assert_eq!(lines.len(), 2, "{text}");
+    assert!(
+        lines[0].contains("id   3") && lines[0].contains("777") && lines[0].contains("STS3215"),
+        "{text}"
+    );
+    assert!(lines[1].contains("id 200"), "{text}");
+}
+
+#[test]
+fn danced_scan_says_clearly_when_nothing_answers() {
+    let set = FakeServoSet::new(Protocol::Dynamixel2, [1]);
+    set.set_fault(1, Fault::Silent);
+    let (path, _server) = set.open_pty().unwrap();
+    let out = danced(&[
+        "scan",
+        "--port",
+        path.to_str().unwrap(),
+        "--protocol",
+        "dynamixel",
+        "--timeout-ms",
+        "5",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(
+        err.contains("no servo answered")
+            && err.contains(path.to_str().unwrap())
+            && err.contains("57600"),
+        "{err}"
+    );
+}
+
+#[test]
+fn danced_scan_names_a_port_that_does_not_exist() {
+    let out = danced(&[
+        "scan",
+        "--port",
+        "/nonexistent/ttyUSB9",
+        "--protocol",
+        "feetech",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("/nonexistent/ttyUSB9"), "{err}");
+    assert_eq!(err.trim().lines().count(), 1, "one clear line: {err}");
+}
