@@ -285,10 +285,17 @@ impl Inner {
         self.servos.iter_mut().find(|s| s.id == id)
     }
 
-    fn process(&mut self, bytes: &[u8]) -> Vec<Reply> {
+    fn new_codec(&self) -> Codec {
+        match self.layout.protocol {
+            Protocol::Dynamixel2 => Codec::Dynamixel(dynamixel::Decoder::new()),
+            _ => Codec::Feetech(feetech::Decoder::new()),
+        }
+    }
+
+    /// Decodes `bytes` with `codec` (each connection has its own) and runs the instructions.
+    fn process(&mut self, codec: &mut Codec, bytes: &[u8]) -> Vec<Reply> {
         let mut replies = Vec::new();
-        let mut codec = std::mem::replace(&mut self.codec, Codec::Feetech(feetech::Decoder::new()));
-        match &mut codec {
+        match codec {
             Codec::Dynamixel(d) => {
                 d.push(bytes);
                 while let Some(r) = d.next_frame() {
@@ -306,7 +313,6 @@ impl Inner {
                 }
             }
         }
-        self.codec = codec;
         // Merge replies that go out back to back, so a sync read's replies are one write.
         let mut merged: Vec<Reply> = Vec::with_capacity(replies.len());
         for (delay, bytes) in replies {
@@ -742,14 +748,15 @@ impl FakeServoSet {
         g.received.clear();
     }
 
-    /// Feeds bytes from the host; returns the bytes the servos answer (late replies included,
+    /// Feeds bytes from the host (decoded by the set's own decoder, apart from any served
+    /// connection's); returns the bytes the servos answer (late replies included,
     /// without waiting).
     pub fn respond(&self, bytes: &[u8]) -> Vec<u8> {
-        self.lock()
-            .process(bytes)
-            .into_iter()
-            .flat_map(|(_, b)| b)
-            .collect()
+        let mut g = self.lock();
+        let mut codec = std::mem::replace(&mut g.codec, Codec::Feetech(feetech::Decoder::new()));
+        let replies = g.process(&mut codec, bytes);
+        g.codec = codec;
+        replies.into_iter().flat_map(|(_, b)| b).collect()
     }
 
     /// Serves the set on `transport` on a thread until the server is stopped or dropped, or the
@@ -761,12 +768,13 @@ impl FakeServoSet {
             .name("fake-servos".into())
             .spawn(move || -> io::Result<()> {
                 let mut buf = [0u8; 4096];
+                let mut codec = set.lock().new_codec();
                 while !flag.load(Ordering::Relaxed) {
                     let n = transport.read(&mut buf, Instant::now() + Duration::from_millis(20))?;
                     if n == 0 {
                         continue;
                     }
-                    let replies = set.lock().process(&buf[..n]);
+                    let replies = set.lock().process(&mut codec, &buf[..n]);
                     for (delay, bytes) in replies {
                         if !delay.is_zero() {
                             std::thread::sleep(delay);
@@ -933,7 +941,9 @@ mod tests {
         set.set_fault(2, Fault::Late(Duration::from_millis(30)));
         let mut out = Vec::new();
         feetech::sync_read(&mut out, 56, 2, &[1, 2]).unwrap();
-        let replies = set.lock().process(&out);
+        let mut g = set.lock();
+        let mut codec = g.new_codec();
+        let replies = g.process(&mut codec, &out);
         assert_eq!(replies.len(), 2);
         assert_eq!(replies[0].0, Duration::ZERO);
         assert_eq!(replies[1].0, Duration::from_millis(30));

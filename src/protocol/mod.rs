@@ -13,7 +13,8 @@
 //! type (`serial2`): it has no device side, so fake servos and the simulator could not share its code,
 //! and it cannot run over an in-memory transport. It also has faults that matter to a dance tick loop:
 //! `sync_read*` returns `Ok` with a shorter list when a servo does not answer (only the `_cb` variants
-//! report per-servo errors), `bulk_read` with more than one servo writes every entry at offset `i`
+//! report per-servo errors) and, as it waits for the replies one id at a time, takes the next
+//! servo's reply for the silent one's and drops it, so one silent servo loses two; `bulk_read` with more than one servo writes every entry at offset `i`
 //! instead of `5 * i` (a malformed packet), its `Bus` needs 1024-byte buffers for more than 22 servos
 //! in one sync write, and its byte stuffing misses the pattern in `FF FF FF FD` (the spec's sliding
 //! window finds `FF FF FD` there). The framing itself is small (a CRC table, a stuffing state machine,
