@@ -218,3 +218,125 @@ impl<F: Framing> Decoder<F> {
         true
     }
 }
+
+#[cfg(test)]
+mod props {
+    use super::*;
+    use proptest::prelude::*;
+
+    /// Bytes rich in header fragments (`FF`, `FD`, `00`), to stress the header scan.
+    fn nasty() -> impl Strategy<Value = u8> {
+        prop_oneof![Just(0xFFu8), Just(0xFD), Just(0x00), any::<u8>()]
+    }
+
+    /// Drains a decoder completely, giving up on stuck packets: must terminate.
+    fn drain<F: Framing>(d: &mut Decoder<F>) -> Vec<(u8, u8, Vec<u8>)> {
+        let mut frames = Vec::new();
+        let mut steps = 0usize;
+        loop {
+            steps += 1;
+            assert!(steps < 1_000_000, "the decoder does not make progress");
+            let r = d
+                .next_frame()
+                .map(|r| r.map(|f| (f.id, f.instruction, f.params.to_vec())));
+            match r {
+                Some(Ok(f)) => frames.push(f),
+                Some(Err(_)) => {}
+                None => {
+                    if !d.give_up_pending() {
+                        return frames;
+                    }
+                }
+            }
+        }
+    }
+
+    proptest! {
+        #[test]
+        fn dynamixel_never_panics_and_always_drains(bytes in prop::collection::vec(nasty(), 0..600), split in 0usize..600) {
+            let mut d = dynamixel::Decoder::new();
+            let split = split.min(bytes.len());
+            d.push(&bytes[..split]);
+            while let Some(_r) = d.next_frame() {}
+            d.push(&bytes[split..]);
+            drain(&mut d);
+            prop_assert_eq!(d.pending(), 0);
+        }
+
+        #[test]
+        fn feetech_never_panics_and_always_drains(bytes in prop::collection::vec(nasty(), 0..600), split in 0usize..600) {
+            let mut d = feetech::Decoder::new();
+            let split = split.min(bytes.len());
+            d.push(&bytes[..split]);
+            while let Some(_r) = d.next_frame() {}
+            d.push(&bytes[split..]);
+            drain(&mut d);
+            prop_assert_eq!(d.pending(), 0);
+        }
+
+        #[test]
+        fn dynamixel_resynchronises_after_garbage(
+            garbage in prop::collection::vec(nasty(), 0..200),
+            id in 0u8..=252,
+            params in prop::collection::vec(nasty(), 0..60),
+        ) {
+            let mut packet = Vec::new();
+            dynamixel::status(&mut packet, id, 0, &params).unwrap();
+            let mut d = dynamixel::Decoder::new();
+            d.push(&garbage);
+            d.push(&packet);
+            let mut want = vec![0u8];
+            want.extend_from_slice(&params);
+            let frames = drain(&mut d);
+            prop_assert!(frames.contains(&(id, 0x55, want)), "lost the packet after {:02x?}", garbage);
+        }
+
+        #[test]
+        fn feetech_resynchronises_after_garbage(
+            garbage in prop::collection::vec(0u8..0xFF, 0..200),
+            trailing_ff in any::<bool>(),
+            id in 0u8..=252,
+            params in prop::collection::vec(nasty(), 0..60),
+        ) {
+            let mut packet = Vec::new();
+            feetech::status(&mut packet, id, 0, &params).unwrap();
+            let mut d = feetech::Decoder::new();
+            d.push(&garbage);
+            if trailing_ff {
+                d.push(&[0xFF]);
+            }
+            d.push(&packet);
+            let frames = drain(&mut d);
+            prop_assert!(frames.contains(&(id, 0, params.clone())), "lost the packet after {:02x?}", garbage);
+        }
+
+        #[test]
+        fn dynamixel_stuffing_round_trips(id in 0u8..=252, instruction in 1u8..0x55, params in prop::collection::vec(nasty(), 0..300)) {
+            let mut out = Vec::new();
+            let mut w = dynamixel::PacketWriter::begin(&mut out, id, instruction);
+            w.bytes(&params);
+            w.finish().unwrap();
+            // After the header, FF FF FD appears only stuffed, as FF FF FD FD.
+            let body = &out[8..out.len() - 2];
+            let unstuffed = body.windows(3).enumerate().any(|(k, w)| w == [0xFF, 0xFF, 0xFD] && body.get(k + 3) != Some(&0xFD));
+            prop_assert!(!unstuffed, "unstuffed pattern in {:02x?}", body);
+            let mut d = dynamixel::Decoder::new();
+            d.push(&out);
+            let f = d.next_frame().unwrap().unwrap();
+            prop_assert_eq!((f.id, f.instruction, f.params), (id, instruction, &params[..]));
+        }
+
+        #[test]
+        fn a_flipped_byte_is_never_taken_for_the_packet(params in prop::collection::vec(any::<u8>(), 1..40), at in any::<prop::sample::Index>(), bit in 0u8..8) {
+            let mut out = Vec::new();
+            dynamixel::status(&mut out, 1, 0, &params).unwrap();
+            let k = at.index(out.len());
+            out[k] ^= 1 << bit;
+            let mut d = dynamixel::Decoder::new();
+            d.push(&out);
+            let mut want = vec![0u8];
+            want.extend_from_slice(&params);
+            prop_assert!(!drain(&mut d).contains(&(1, 0x55, want)));
+        }
+    }
+}
