@@ -21,6 +21,7 @@ class Servo:
     model: ServoModel
     table: ControlTable = field(init=False)
     registered: tuple[int, bytes] | None = None  # a reg-write waiting for its action
+    stamp: int = -1  # the plant's state counter when the live registers were last filled
 
     def __post_init__(self):
         self.table = ControlTable(self.model, self.id)

@@ -67,7 +67,7 @@ def run(argv) -> int:
             print(f"sim: {spec.name} ({spec.protocol}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
                   f"clock {a.clock} at {hz:g} Hz; {lim}", file=sys.stderr, flush=True)
 
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     try:
         why = serve(sim, link, a.duration, a.frames, a.idle_exit, ready)
     finally:
@@ -76,6 +76,7 @@ def run(argv) -> int:
     log = sim.log()
     log["summary"]["stopped_because"] = why
     log["summary"]["wall_seconds_total"] = round(wall, 3)
+    log["summary"]["cpu_seconds_serving"] = round(time.process_time() - c0, 3)
     s = log["summary"]
     if a.log:
         Path(a.log).parent.mkdir(parents=True, exist_ok=True)

@@ -10,7 +10,7 @@ rising ticks = the positive direction of the joint axis.
 from __future__ import annotations
 
 import math
-from dataclasses import dataclass
+from dataclasses import dataclass, field
 
 TICKS_PER_REV = 4096
 CENTER_TICKS = 2048
@@ -50,12 +50,13 @@ class ServoModel:
     goal_position: str
     present_position: str
     little_endian: bool = True
+    by_name: dict = field(init=False, compare=False, hash=False, repr=False)
+
+    def __post_init__(self):
+        object.__setattr__(self, "by_name", {r.name: r for r in self.registers})
 
     def reg(self, name: str) -> Register:
-        for r in self.registers:
-            if r.name == name:
-                return r
-        raise KeyError(name)
+        return self.by_name[name]
 
 
 def _r(name, addr, size, access, default=0, eeprom=False, signed=False):
@@ -203,6 +204,7 @@ class ControlTable:
 
     def __init__(self, model: ServoModel, servo_id: int):
         self.model = model
+        self._order = "little" if model.little_endian else "big"
         self.mem = bytearray(model.table_size)
         self._by_addr: dict[int, Register] = {}
         self._owner = [None] * model.table_size
@@ -215,16 +217,19 @@ class ControlTable:
 
     # -- typed access (the simulator's side) --------------------------------------------------
     def get(self, name: str) -> int:
-        r = self.model.reg(name)
-        raw = bytes(self.mem[r.addr : r.addr + r.size])
-        return int.from_bytes(raw, "little" if self.model.little_endian else "big", signed=r.signed)
+        r = self.model.by_name[name]
+        return int.from_bytes(self.mem[r.addr : r.addr + r.size], self._order, signed=r.signed)
 
     def set(self, name: str, value: int) -> None:
-        r = self.model.reg(name)
-        lo, hi = (-(1 << (8 * r.size - 1)), (1 << (8 * r.size - 1)) - 1) if r.signed else (0, (1 << (8 * r.size)) - 1)
-        value = max(lo, min(hi, int(value)))
-        order = "little" if self.model.little_endian else "big"
-        self.mem[r.addr : r.addr + r.size] = value.to_bytes(r.size, order, signed=r.signed)
+        """Store a value, saturated to what the item can hold."""
+        r = self.model.by_name[name]
+        if r.signed:
+            lim = 1 << (8 * r.size - 1)
+            value = -lim if value < -lim else (lim - 1 if value >= lim else int(value))
+        else:
+            top = (1 << (8 * r.size)) - 1
+            value = 0 if value < 0 else (top if value > top else int(value))
+        self.mem[r.addr : r.addr + r.size] = value.to_bytes(r.size, self._order, signed=r.signed)
 
     def set_raw_word(self, name: str, raw: int) -> None:
         """Store an unsigned bit pattern (for Feetech sign-magnitude words)."""

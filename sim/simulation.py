@@ -52,6 +52,8 @@ class Simulation:
             raise ValueError(f"clock {clock!r}: expected lockstep or wall")
         if not tick_hz > 0:
             raise ValueError(f"tick rate {tick_hz}: expected a positive number of ticks per second")
+        self.version = 0  # physics state counter: bumped on every step
+        self._live = (-1, None, None, None)  # (version, q, qd, actuator force) of all joints
         self.spec = spec
         self.clock = clock
         self.tick_s = 1.0 / tick_hz
@@ -93,8 +95,14 @@ class Simulation:
         return self.body.time
 
     def refresh(self, s: Servo) -> None:
+        if s.stamp == self.version:  # nothing moved since this servo's table was last filled
+            return
+        s.stamp = self.version
+        if self._live[0] != self.version:
+            self._live = (self.version, self.body.q(), self.body.qd(), self.body.data.actuator_force[self.body.act].copy())
+        k = self.body.index[s.joint]
+        q, v, f = float(self._live[1][k]), float(self._live[2][k]), float(self._live[3][k])
         j = s.joint
-        q, v, f = self.body.position(j), self.body.velocity(j), self.body.effort(j)
         t = s.table
         ticks = rad_to_ticks(q)
         if s.model.name == "xm430-w350":
@@ -103,7 +111,6 @@ class Simulation:
             t.set("present_current", round(f / 4.1 * 2300 / 2.69))  # 4.1 N m at 2.3 A stall, 2.69 mA units
             t.set("present_pwm", round(max(-1.0, min(1.0, f / 4.1)) * 885))
             t.set("moving", int(abs(v) > 10 * 0.229 * 2 * math.pi / 60))
-            t.set("position_trajectory", t.get("goal_position"))
             t.set("realtime_tick", int(self.time * 1000) % 32768)
         else:  # STS3215: position wraps to one turn; speed and load are sign-magnitude
             t.set("present_position", ticks % 4096)
@@ -115,6 +122,7 @@ class Simulation:
             t.set("moving", int(abs(v) > 0.05))
 
     def on_torque(self, s: Servo, on: bool) -> None:
+        self.version += 1
         self.body.set_torque(s.joint, on)
         k = self.body.index[s.joint]
         if on:
@@ -136,7 +144,7 @@ class Simulation:
             self._commit("write")
 
     def is_silent(self, servo_id: int) -> bool:
-        return self.faults.is_silent(servo_id, self.time)
+        return bool(self.faults.silences) and self.faults.is_silent(servo_id, self.time)
 
     def protocol_error(self, kind: str, detail: str) -> None:
         self.error_counts[kind] = self.error_counts.get(kind, 0) + 1
@@ -189,6 +197,7 @@ class Simulation:
         dt = self.body.timestep
         while self.time + dt * 0.5 < t:
             self.body.step()
+            self.version += 1
             if self.time + dt * 0.5 >= self.next_sample:
                 self._sample()
                 self.next_sample += self.sample_s

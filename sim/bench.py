@@ -1,0 +1,98 @@
+"""Benchmark: a lockstep run driven by the official SDK, as the daemon would drive it.
+
+    python -m sim bench [--robot humanoid|arm] [--seconds 60] [--hz 100]
+
+Starts `python -m sim --clock lockstep` on a pty, then a host built on dynamixel-sdk (or
+feetech-servo-sdk for the arm) does, every tick, one sync write of all goals and one sync read of
+all present positions, for the length of a song. Prints the wall time of the whole run and per tick.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import math
+import os
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim bench")
+    p.add_argument("--robot", choices=("humanoid", "arm"), default="humanoid")
+    p.add_argument("--seconds", type=float, default=60.0, help="song length to simulate")
+    p.add_argument("--hz", type=float, default=100.0)
+    a = p.parse_args(argv)
+    import dynamixel_sdk as dxl
+    import scservo_sdk as scs
+
+    tmp = Path(tempfile.mkdtemp(prefix="sim-bench-"))
+    link, log = tmp / "tty", tmp / "run.json"
+    proc = subprocess.Popen(
+        [sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", "lockstep", "--tick-hz", str(a.hz),
+         "--log", str(log), "--quiet"],
+        cwd=REPO,
+    )
+    try:
+        while not link.is_symlink():
+            if proc.poll() is not None:
+                print("bench: the simulator exited early", file=sys.stderr)
+                return 1
+            time.sleep(0.02)
+        if a.robot == "humanoid":
+            ids, goal_addr, pres_addr, width = list(range(1, 21)), 116, 132, 4
+            port, ph = dxl.PortHandler(str(link)), dxl.PacketHandler(2.0)
+            sdk = dxl
+            base = {i: 0.0 for i in ids}
+            base.update({3: -1.3, 4: 1.3})
+        else:
+            ids, goal_addr, pres_addr, width = list(range(1, 7)), 42, 56, 2
+            port, ph = scs.PortHandler(str(link)), scs.PacketHandler(0)
+            sdk = scs
+            base = {i: 0.0 for i in ids}
+        assert port.openPort() and port.setBaudRate(1_000_000)
+        for i in ids:
+            ph.write1ByteTxRx(port, i, 64 if a.robot == "humanoid" else 40, 1)
+        sw = sdk.GroupSyncWrite(port, ph, goal_addr, width)
+        sr = sdk.GroupSyncRead(port, ph, pres_addr, width)
+        for i in ids:
+            sr.addParam(i)
+        ticks = int(round(a.seconds * a.hz))
+        failures = 0
+        cycle = []
+        t_start, c_start = time.perf_counter(), time.process_time()
+        for k in range(ticks):
+            t0 = time.perf_counter()
+            sw.clearParam()
+            phase = 2 * math.pi * k / a.hz  # a 1 Hz arm wave
+            for i in ids:
+                q = base[i] + (0.4 * math.sin(phase) if i in (1, 2) else 0.0)
+                v = int(round(2048 + q * 4096 / (2 * math.pi)))
+                sw.addParam(i, v.to_bytes(width, "little", signed=width == 4))
+            sw.txPacket()
+            if sr.txRxPacket() != sdk.COMM_SUCCESS:
+                failures += 1
+            cycle.append(time.perf_counter() - t0)
+        wall = time.perf_counter() - t_start
+        host_cpu = time.process_time() - c_start
+        port.closePort()
+    finally:
+        proc.send_signal(signal.SIGTERM)
+        proc.wait(timeout=60)
+    s = json.loads(log.read_text())["summary"]
+    cycle.sort()
+    print(f"bench: {a.robot}, lockstep, {len(ids)} servos, {ticks} ticks at {a.hz:g} Hz ({a.seconds:g} s of song)")
+    print(f"  wall {wall:.2f} s for the run ({a.seconds / wall:.2f}x real time), per tick mean {1000 * wall / ticks:.2f} ms, "
+          f"p50 {1000 * cycle[len(cycle) // 2]:.2f} ms, p99 {1000 * cycle[int(len(cycle) * 0.99)]:.2f} ms, max {1000 * cycle[-1]:.2f} ms")
+    print(f"  cpu: simulator {s['cpu_seconds_serving']:.2f} s (whole session), SDK host {host_cpu:.2f} s; "
+          f"load average at the end {os.getloadavg()[0]:.1f} on {os.cpu_count()} cores")
+    print(f"  frames received {s['frames_received']}, failed reads {failures}, protocol errors {s['protocol_errors']}, "
+          f"fell {s['fell']}, tracking p95 {s['tracking']['p95_rad']:.4f} rad")
+    os.remove(log)
+    return 0 if failures == 0 and s["frames_received"] == ticks else 1
