@@ -5,7 +5,8 @@
   robot file written for the OP3 drives this body unchanged. Sizes are the OP3's published link
   lengths (thigh 110 mm, shank 110 mm, shoulder width 120 mm, upper arm 90 mm, about 0.51 m tall);
   masses are the OP3's published per-link masses rounded (about 3.15 kg in all). Geometry is boxes
-  and capsules; there is no self-collision (every part collides with the floor only).
+  and capsules. Everything collides with the floor; the arms also collide with the trunk, head and
+  legs (class "arm"), so an arm swung into the body stops there as on the real robot.
 
   Actuators: one position servo per joint standing for a Dynamixel XM430-W350 at 12 V:
     forcerange 4.1 N m          = stall torque at 12 V (e-manual)
@@ -39,10 +40,14 @@
 
   <default>
     <joint damping="0.85" armature="0.045" frictionloss="0.03"/>
-    <geom contype="2" conaffinity="1" friction="1.0 0.02 0.002" material="shell"/>
+    <!-- contact bits: floor 1/2, body 2/(1|4), arms (2|4)/1: body-floor, arm-floor and arm-body touch -->
+    <geom contype="2" conaffinity="5" friction="1.0 0.02 0.002" material="shell"/>
     <position kp="19" ctrlrange="-3.14159 3.14159" forcerange="-4.1 4.1"/>
     <default class="servo">
       <geom type="box" material="servo"/>
+    </default>
+    <default class="arm">
+      <geom contype="6" conaffinity="1"/>
     </default>
     <default class="foot">
       <geom type="box" material="accent" friction="1.2 0.02 0.002"/>
@@ -76,10 +81,10 @@
         <geom class="servo" pos="0 0.008 0" size="0.012 0.01 0.012" mass="0.012"/>
         <body name="l_sho_roll_link" pos="0.019 0.0285 -0.01">
           <joint name="l_sho_roll" axis="-1 0 0"/>
-          <geom type="capsule" fromto="-0.019 0.01 0 -0.019 0.08 0" size="0.019" mass="0.178"/>
+          <geom class="arm" type="capsule" fromto="-0.019 0.01 0 -0.019 0.08 0" size="0.019" mass="0.178"/>
           <body name="l_el_link" pos="0 0.0904 -0.0001">
             <joint name="l_el" axis="1 0 0"/>
-            <geom type="capsule" fromto="-0.019 0.01 0.004 -0.019 0.12 0.004" size="0.013" mass="0.041"/>
+            <geom class="arm" type="capsule" fromto="-0.019 0.01 0.004 -0.019 0.12 0.004" size="0.013" mass="0.041"/>
           </body>
         </body>
       </body>
@@ -89,10 +94,10 @@
         <geom class="servo" pos="0 -0.008 0" size="0.012 0.01 0.012" mass="0.012"/>
         <body name="r_sho_roll_link" pos="0.019 -0.0285 -0.01">
           <joint name="r_sho_roll" axis="-1 0 0"/>
-          <geom type="capsule" fromto="-0.019 -0.01 0 -0.019 -0.08 0" size="0.019" mass="0.178"/>
+          <geom class="arm" type="capsule" fromto="-0.019 -0.01 0 -0.019 -0.08 0" size="0.019" mass="0.178"/>
           <body name="r_el_link" pos="0 -0.0904 -0.0001">
             <joint name="r_el" axis="1 0 0"/>
-            <geom type="capsule" fromto="-0.019 -0.01 0.004 -0.019 -0.12 0.004" size="0.013" mass="0.041"/>
+            <geom class="arm" type="capsule" fromto="-0.019 -0.01 0.004 -0.019 -0.12 0.004" size="0.013" mass="0.041"/>
           </body>
         </body>
       </body>
