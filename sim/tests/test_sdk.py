@@ -121,3 +121,28 @@ def test_feetech_torque_off_lets_the_arm_drop(start_sim):
     assert rad(pos[2]) > held + 0.3  # gravity pulls the limp shoulder further down
     host.close()
     sim.stop()
+
+
+def test_wall_clock_mode_runs_physics_in_real_time_and_reports_frame_timing(start_sim):
+    import time
+
+    sim = start_sim("humanoid", clock="wall")
+    host = DxlHost(sim.link, range(1, 21))
+    t0 = time.monotonic()
+    host.torque(True)  # physics starts now
+    for _ in range(20):
+        host.cycle(HUMANOID_STAND)
+        time.sleep(0.01)
+    time.sleep(0.5)
+    host.cycle(HUMANOID_STAND)  # answered after physics caught up with the wall clock
+    elapsed = time.monotonic() - t0
+    host.close()
+    log = sim.stop()
+    s = log["summary"]
+    last = log["frames"][-1]["t"]
+    assert s["clock"] == "wall" and s["frames_received"] == 21
+    assert last >= 0.5 + 20 * 0.01  # physics ran through the time the host waited
+    assert last <= elapsed + 0.01  # and never ahead of the wall clock
+    t = s["timing"]
+    assert t["frames"] == 21 and t["interval_max_s"] >= 0.5 and t["interval_p50_s"] >= 0.01
+    assert not s["fell"]
