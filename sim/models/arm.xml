@@ -4,7 +4,8 @@
   Six Feetech STS3215 servos (7.4 V, 1:345): shoulder_pan (id 1), shoulder_lift (2), elbow_flex (3),
   wrist_flex (4), wrist_roll (5), gripper (6). Link lengths are the SO-101's (shoulder height 0.12 m,
   upper arm 0.116 m, forearm 0.135 m, wrist to jaw tip about 0.1 m); every link carries a 55 g servo.
-  Zero pose: the arm points straight up, the jaw closed. The base is bolted to the table.
+  Zero pose: the arm points straight up (as robots/arm.toml); positive shoulder_lift, elbow_flex and
+  wrist_flex tilt forward (+x), positive gripper opens the jaw. The base is bolted to the table.
 
   Actuators standing for an STS3215 at 7.4 V:
     forcerange 1.9 N m           = stall torque 19.5 kg cm
@@ -68,7 +69,7 @@
                 <geom class="servo" pos="0 0 0.01" euler="0 0 1.5708"/>
                 <geom name="fixed_jaw" type="box" pos="0.012 0 0.06" size="0.004 0.012 0.035" mass="0.02"/>
                 <body name="jaw" pos="-0.01 0 0.03">
-                  <joint name="gripper" axis="0 1 0" range="-0.2 1.8"/>
+                  <joint name="gripper" axis="0 -1 0" range="-0.2 1.8"/>
                   <geom name="moving_jaw" type="box" pos="0 0 0.03" size="0.004 0.012 0.03" mass="0.015"/>
                 </body>
               </body>

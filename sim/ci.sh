@@ -1,0 +1,113 @@
+#!/usr/bin/env bash
+# The simulator's checks, run by .ci/test after the Rust suites:
+#  1. the simulator's own tests (pytest: protocols on golden bytes, the official SDKs over the pty,
+#     faults, models against the reference OP3 in ../shared/models when it is there);
+#  2. when the built `danced` has a lockstep clock: the daemon's dry runs on the simulated robots,
+#     humanoid (Dynamixel) and arm (Feetech), on the demo song with the default library and on the
+#     first 60 s of freedoom/D_DDTBL2 with the salsa library, each checked by `python -m sim check`
+#     (every frame arrived, zero protocol errors, never fell, tracking p95 bound, no goal outside the
+#     robot file's limits); and one short wall-clock run that must produce timing statistics.
+# Environment: DANCED=path (a built danced; default: cargo build --release), SIM_P95_BOUND (rad).
+set -euo pipefail
+cd "$(dirname "$0")/.."
+
+OUT=sim/out/ci
+rm -rf "$OUT"
+mkdir -p "$OUT"
+
+echo "== sim: the simulator's tests"
+python3 -m pytest -q -p no:cacheprovider sim/tests
+
+if [ -z "${DANCED:-}" ]; then
+  cargo build --locked --release --bin danced
+  DANCED=target/release/danced
+fi
+if ! "$DANCED" --help 2>&1 | grep -q lockstep; then
+  echo "== sim: $DANCED has no --clock lockstep yet: the dry runs were not run"
+  exit 0
+fi
+
+# Tracking error bound, radians, for every joint's p95 (see README, "The simulator"): the servo
+# model lags a moving goal by about 50 ms, and the robot files cap joint speed at 4-5 rad/s.
+P95_BOUND="${SIM_P95_BOUND:-0.25}"
+FFMPEG="$(python3 -c 'import imageio_ffmpeg; print(imageio_ffmpeg.get_ffmpeg_exe())')"
+SHARED=../shared/data
+failed=()
+
+# trim SRC to SECONDS (0 = whole) into a mono WAV at DST; prints its duration in seconds
+to_wav() {
+  local src=$1 dst=$2 seconds=$3
+  if [ "$seconds" = 0 ]; then "$FFMPEG" -v error -y -i "$src" -ac 1 "$dst"
+  else "$FFMPEG" -v error -y -t "$seconds" -i "$src" -ac 1 "$dst"; fi
+  python3 -c 'import sys, wave; w = wave.open(sys.argv[1]); print(w.getnframes() / w.getframerate())' "$dst"
+}
+
+# dry_run NAME ROBOT SONG_WAV SECONDS CLOCK [danced args...]
+dry_run() {
+  local name=$1 robot=$2 song=$3 seconds=$4 clock=$5
+  shift 5
+  local link="$OUT/$name.tty" log="$OUT/$name.json" rc=0
+  echo "== sim: dry run $name: $robot, $clock, $(basename "$song") (${seconds} s) $*"
+  python3 -m sim --robot "$robot" --link "$link" --clock "$clock" --log "$log" \
+    --robot-file "robots/$robot.toml" 2> "$OUT/$name.sim.stderr" &
+  local sim_pid=$!
+  for _ in $(seq 400); do [ -L "$link" ] && break; sleep 0.05; done
+  if [ ! -L "$link" ]; then
+    echo "sim: FAIL $name: the simulator did not start: $(tail -3 "$OUT/$name.sim.stderr")"
+    kill "$sim_pid" 2>/dev/null || true
+    failed+=("$name")
+    return
+  fi
+  "$DANCED" --robot "robots/$robot.toml" --song "$song" --port "$link" --clock "$clock" "$@" \
+    > "$OUT/$name.stdout" 2> "$OUT/$name.stderr" || rc=$?
+  kill -TERM "$sim_pid" 2>/dev/null || true
+  wait "$sim_pid" || true
+  tail -1 "$OUT/$name.sim.stderr"
+  if [ "$rc" != 0 ]; then
+    echo "sim: FAIL $name: danced exited with $rc: $(tail -3 "$OUT/$name.stderr")"
+    failed+=("$name")
+    return
+  fi
+  local hz min_frames extra=()
+  hz=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["summary"]["tick_hz"])' "$log")
+  min_frames=$(python3 -c 'import sys; print(int(float(sys.argv[1]) * float(sys.argv[2])) - 1)' "$seconds" "$hz")
+  [ "$clock" = wall ] && extra+=(--require-timing)
+  if ! python3 -m sim check "$log" --min-frames "$min_frames" --max-p95-rad "$P95_BOUND" --require-limits "${extra[@]}"; then
+    failed+=("$name")
+  fi
+}
+
+demo_src=""
+for f in config/songs/demo.wav config/songs/demo.ogg config/songs/demo.flac config/songs/demo.mp3; do
+  [ -f "$f" ] && demo_src=$f && break
+done
+if [ -n "$demo_src" ]; then
+  demo_s=$(to_wav "$demo_src" "$OUT/demo.wav" 0)
+  short_s=$(to_wav "$demo_src" "$OUT/demo-8s.wav" 8)
+  for robot in humanoid arm; do
+    dry_run "$robot-demo" "$robot" "$OUT/demo.wav" "$demo_s" lockstep
+  done
+  dry_run "humanoid-demo-wall" humanoid "$OUT/demo-8s.wav" "$short_s" wall
+else
+  echo "sim: FAIL: no demo song in config/songs/"
+  failed+=("demo-song")
+fi
+
+if [ -d "$SHARED" ]; then
+  salsa_s=$(to_wav "$SHARED/music/freedoom/D_DDTBL2_FluidR3.ogg" "$OUT/D_DDTBL2-60s.wav" 60)
+  for robot in humanoid arm; do
+    dry_run "$robot-ddtbl2-salsa" "$robot" "$OUT/D_DDTBL2-60s.wav" "$salsa_s" lockstep \
+      --library "$SHARED/motion/cmu-salsa" --fps 60
+  done
+elif [ "${CI:-}" = true ]; then
+  echo "sim: FAIL: $SHARED is missing under CI: the salsa dry runs cannot run"
+  failed+=("shared-data")
+else
+  echo "== sim: $SHARED not found: the salsa dry runs were not run"
+fi
+
+if [ ${#failed[@]} -gt 0 ]; then
+  echo "sim: dry runs failed: ${failed[*]} (logs in $OUT)"
+  exit 1
+fi
+echo "sim: all dry runs passed (logs in $OUT)"
