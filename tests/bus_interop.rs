@@ -245,6 +245,9 @@ fn our_bus_and_dynamixel2_agree_over_the_same_pty_kind() {
     .with_margin(Duration::from_millis(300));
     ours.set_torque(&[5, 6], true).unwrap();
     ours.write_goals(&[(5, 100), (6, -200)]).unwrap();
+    // A round trip, so the fake has applied the (unanswered) sync write before we hang up.
+    let mut out = vec![Ok(0); 2];
+    ours.read_positions(&[5, 6], &mut out).unwrap();
     drop(ours);
     let (mut theirs, _server2) = third_party_bus(&set);
     let read = theirs
