@@ -2,7 +2,9 @@
 
     python -m sim --robot humanoid|arm --link PATH --clock wall|lockstep --log run.json [options]
     python -m sim check run.json [--max-p95-rad X] [--min-frames N] [--allow-fall] [--quiet]
-    python -m sim render run.json OUT.gif|OUT.mp4 [--fps N] [--size WxH]
+    python -m sim render run.json OUT.gif|OUT.mp4|OUT.png [--fps N] [--size WxH] [--at SECONDS]
+    python -m sim demo [--robot R] [--render OUT.gif]    # a built-in pose sequence, no daemon needed
+    python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
 """
 
 from __future__ import annotations
@@ -67,7 +69,7 @@ def run(argv) -> int:
             print(f"sim: {spec.name} ({spec.protocol}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
                   f"clock {a.clock} at {hz:g} Hz; {lim}", file=sys.stderr, flush=True)
 
-    t0 = time.monotonic()
+    t0, c0 = time.monotonic(), time.process_time()
     try:
         why = serve(sim, link, a.duration, a.frames, a.idle_exit, ready)
     finally:
@@ -76,6 +78,7 @@ def run(argv) -> int:
     log = sim.log()
     log["summary"]["stopped_because"] = why
     log["summary"]["wall_seconds_total"] = round(wall, 3)
+    log["summary"]["cpu_seconds_serving"] = round(time.process_time() - c0, 3)
     s = log["summary"]
     if a.log:
         Path(a.log).parent.mkdir(parents=True, exist_ok=True)
@@ -162,6 +165,10 @@ def main(argv=None) -> int:
         return check(argv[1:])
     if argv and argv[0] == "render":
         return render(argv[1:])
+    if argv and argv[0] == "demo":
+        from .demo import main as demo
+
+        return demo(argv[1:])
     if argv and argv[0] == "bench":
         from .bench import main as bench
 
