@@ -21,33 +21,79 @@ fn main() -> anyhow::Result<()> {
         .transpose()?
         .unwrap_or(3);
     // Parameter overrides for tuning, as JSON: --paper '{"lp1_cutoff_hz": 120}' --tracker '{...}'.
-    let json_arg = |flag: &str| args.iter().position(|a| a == flag).and_then(|i| args.get(i + 1)).cloned();
+    let json_arg = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
     let paper: beats::PaperParams = merge(beats::PaperParams::default(), json_arg("--paper"))?;
-    let tracker: beats::TrackerParams = merge(beats::TrackerParams::default(), json_arg("--tracker"))?;
+    let tracker: beats::TrackerParams =
+        merge(beats::TrackerParams::default(), json_arg("--tracker"))?;
     let root = std::env::var_os("DANCED_SHARED_DATA")
         .map(PathBuf::from)
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
     let music = root.join("music");
     let mut songs: Vec<(String, PathBuf, PathBuf)> = vec![
-        ("D_DDTBL2", "freedoom/D_DDTBL2_FluidR3.ogg", "freedoom/D_DDTBL2.beats"),
-        ("D_MESSAG", "freedoom/D_MESSAG_FluidR3.ogg", "freedoom/D_MESSAG.beats"),
-        ("D_RUNNIN", "freedoom/D_RUNNIN_FluidR3.ogg", "freedoom/D_RUNNIN.beats"),
-        ("music004 FluidR3", "planetblupi/music004_FluidR3_first60s.ogg", "planetblupi/music004.beats"),
-        ("music004 official", "planetblupi/music004_official_first60s.ogg", "planetblupi/music004.beats"),
+        (
+            "D_DDTBL2",
+            "freedoom/D_DDTBL2_FluidR3.ogg",
+            "freedoom/D_DDTBL2.beats",
+        ),
+        (
+            "D_MESSAG",
+            "freedoom/D_MESSAG_FluidR3.ogg",
+            "freedoom/D_MESSAG.beats",
+        ),
+        (
+            "D_RUNNIN",
+            "freedoom/D_RUNNIN_FluidR3.ogg",
+            "freedoom/D_RUNNIN.beats",
+        ),
+        (
+            "music004 FluidR3",
+            "planetblupi/music004_FluidR3_first60s.ogg",
+            "planetblupi/music004.beats",
+        ),
+        (
+            "music004 official",
+            "planetblupi/music004_official_first60s.ogg",
+            "planetblupi/music004.beats",
+        ),
     ]
     .into_iter()
     .map(|(n, a, b)| (n.to_string(), music.join(a), music.join(b)))
     .collect();
     let demo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/songs");
-    songs.push(("demo (project)".into(), demo.join("demo.wav"), demo.join("demo.beats")));
+    songs.push((
+        "demo (project)".into(),
+        demo.join("demo.wav"),
+        demo.join("demo.beats"),
+    ));
     if let Some(i) = args.iter().position(|a| a == "--song") {
-        songs = vec![(args[i + 1].clone(), PathBuf::from(&args[i + 1]), PathBuf::from(&args[i + 2]))];
+        songs = vec![(
+            args[i + 1].clone(),
+            PathBuf::from(&args[i + 1]),
+            PathBuf::from(&args[i + 2]),
+        )];
     }
 
     println!("beat_bench: one core, best of {repeat} runs; speed = seconds of audio per second");
     println!(
         "{:<18} {:>7} {:>9} | {:>6} {:>11} {:>9} {:>9} | {:>6} {:>11} {:>9} {:>9} {:>7} | {:>8}",
-        "song", "len s", "decode x", "paper F", "offset/hits", "analysis", "+decode", "dflt F", "offset/hits", "analysis", "+decode", "BPM", "ref BPM"
+        "song",
+        "len s",
+        "decode x",
+        "paper F",
+        "offset/hits",
+        "analysis",
+        "+decode",
+        "dflt F",
+        "offset/hits",
+        "analysis",
+        "+decode",
+        "BPM",
+        "ref BPM"
     );
     for (name, audio, beats_path) in &songs {
         if !audio.exists() {
@@ -109,11 +155,17 @@ fn best_of<T>(n: usize, mut f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Res
 }
 
 /// `base` with the fields present in the JSON object `over` replaced.
-fn merge<T: serde::Serialize + serde::de::DeserializeOwned>(base: T, over: Option<String>) -> anyhow::Result<T> {
+fn merge<T: serde::Serialize + serde::de::DeserializeOwned>(
+    base: T,
+    over: Option<String>,
+) -> anyhow::Result<T> {
     let Some(over) = over else { return Ok(base) };
     let mut v = serde_json::to_value(base)?;
     let o: serde_json::Value = serde_json::from_str(&over)?;
-    for (k, x) in o.as_object().ok_or_else(|| anyhow::anyhow!("expected a JSON object: {over}"))? {
+    for (k, x) in o
+        .as_object()
+        .ok_or_else(|| anyhow::anyhow!("expected a JSON object: {over}"))?
+    {
         anyhow::ensure!(v.get(k).is_some(), "unknown parameter {k}");
         v[k] = x.clone();
     }
@@ -126,14 +178,28 @@ fn mean_offset(reference: &[f64], estimated: &[f64]) -> (f64, usize) {
     let d: Vec<f64> = estimated
         .iter()
         .filter(|&&e| e >= 5.0)
-        .filter_map(|&e| reference.iter().map(|&r| e - r).min_by(|a, b| a.abs().total_cmp(&b.abs())))
+        .filter_map(|&e| {
+            reference
+                .iter()
+                .map(|&r| e - r)
+                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
+        })
         .filter(|d| d.abs() <= 0.07)
         .collect();
-    (if d.is_empty() { 0.0 } else { d.iter().sum::<f64>() / d.len() as f64 }, d.len())
+    (
+        if d.is_empty() {
+            0.0
+        } else {
+            d.iter().sum::<f64>() / d.len() as f64
+        },
+        d.len(),
+    )
 }
 
 fn ref_tempo(reference: &[f64]) -> f64 {
-    let beats: Vec<beats::Beat> = reference.iter().map(|&t| beats::Beat { t, strength: 1.0 }).collect();
+    let beats: Vec<beats::Beat> = reference
+        .iter()
+        .map(|&t| beats::Beat { t, strength: 1.0 })
+        .collect();
     beats::tempo_of(&beats)
 }
-

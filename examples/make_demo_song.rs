@@ -108,7 +108,13 @@ impl Mix {
             let t = i as f64 / SR as f64;
             let saw = 2.0 * ((f * t) % 1.0) - 1.0;
             lp += 0.08 * (saw - lp);
-            let env = (t / 0.005).min(1.0) * (0.4 + 0.6 * (-t / 0.15).exp()) * if t > len_s { (-(t - len_s) / 0.01).exp() } else { 1.0 };
+            let env = (t / 0.005).min(1.0)
+                * (0.4 + 0.6 * (-t / 0.15).exp())
+                * if t > len_s {
+                    (-(t - len_s) / 0.01).exp()
+                } else {
+                    1.0
+                };
             gain * lp * env
         });
         self.add(t0, sound);
@@ -116,14 +122,25 @@ impl Mix {
 
     fn pad(&mut self, t0: f64, notes: &[f64], len_s: f64, attack_s: f64, gain: f64) {
         let n = ((len_s + 0.6) * SR as f64) as usize;
-        let freqs: Vec<f64> = notes.iter().flat_map(|&m| [midi_hz(m) * 0.997, midi_hz(m) * 1.003]).collect();
+        let freqs: Vec<f64> = notes
+            .iter()
+            .flat_map(|&m| [midi_hz(m) * 0.997, midi_hz(m) * 1.003])
+            .collect();
         let mut lp = 0.0;
         let sound = (0..n).map(move |i| {
             let t = i as f64 / SR as f64;
-            let raw: f64 = freqs.iter().map(|f| 2.0 * ((f * t + 0.37 * f) % 1.0) - 1.0).sum::<f64>() / freqs.len() as f64;
+            let raw: f64 = freqs
+                .iter()
+                .map(|f| 2.0 * ((f * t + 0.37 * f) % 1.0) - 1.0)
+                .sum::<f64>()
+                / freqs.len() as f64;
             lp += 0.05 * (raw - lp);
             let attack = (t / attack_s).min(1.0);
-            let release = if t > len_s { (-(t - len_s) / 0.15).exp() } else { 1.0 };
+            let release = if t > len_s {
+                (-(t - len_s) / 0.15).exp()
+            } else {
+                1.0
+            };
             gain * lp * attack * attack * release
         });
         self.add(t0, sound);
@@ -137,17 +154,53 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/songs"));
     std::fs::create_dir_all(&out_dir)?;
     let sections = [
-        Section { bpm: 100.0, bars: 8, groove: true, four_on_floor: false, free_s: 0.0 },
-        Section { bpm: 128.0, bars: 6, groove: true, four_on_floor: true, free_s: 0.0 },
-        Section { bpm: 0.0, bars: 0, groove: false, four_on_floor: false, free_s: 8.0 },
-        Section { bpm: 128.0, bars: 6, groove: true, four_on_floor: true, free_s: 0.0 },
+        Section {
+            bpm: 100.0,
+            bars: 8,
+            groove: true,
+            four_on_floor: false,
+            free_s: 0.0,
+        },
+        Section {
+            bpm: 128.0,
+            bars: 6,
+            groove: true,
+            four_on_floor: true,
+            free_s: 0.0,
+        },
+        Section {
+            bpm: 0.0,
+            bars: 0,
+            groove: false,
+            four_on_floor: false,
+            free_s: 8.0,
+        },
+        Section {
+            bpm: 128.0,
+            bars: 6,
+            groove: true,
+            four_on_floor: true,
+            free_s: 0.0,
+        },
     ];
     let lead_in = 0.5;
     let tail = 1.3;
     let total: f64 = lead_in
-        + sections.iter().map(|s| if s.groove { s.bars as f64 * 4.0 * 60.0 / s.bpm } else { s.free_s }).sum::<f64>()
+        + sections
+            .iter()
+            .map(|s| {
+                if s.groove {
+                    s.bars as f64 * 4.0 * 60.0 / s.bpm
+                } else {
+                    s.free_s
+                }
+            })
+            .sum::<f64>()
         + tail;
-    let mut mix = Mix { buf: vec![0.0; (total * SR as f64).ceil() as usize], rng: ChaCha8Rng::seed_from_u64(2026) };
+    let mut mix = Mix {
+        buf: vec![0.0; (total * SR as f64).ceil() as usize],
+        rng: ChaCha8Rng::seed_from_u64(2026),
+    };
     let mut beats = String::from(
         "# demo song of danced, rendered by examples/make_demo_song.rs: exact beat times (s) and beat-in-bar\n\
          # 100 BPM from 0.5 s, 128 BPM from 19.7 s, no beats in the pad-only passage 30.95-38.95 s\n",
@@ -175,7 +228,13 @@ fn main() -> anyhow::Result<()> {
             let root = ROOTS[i] as f64;
             let bar_t = t;
             let pad_root = root + 12.0;
-            mix.pad(bar_t, &[pad_root, pad_root + THIRDS[i] as f64, pad_root + 7.0], 4.0 * beat, 0.3, 0.35);
+            mix.pad(
+                bar_t,
+                &[pad_root, pad_root + THIRDS[i] as f64, pad_root + 7.0],
+                4.0 * beat,
+                0.3,
+                0.35,
+            );
             for b in 0..4 {
                 let bt = bar_t + b as f64 * beat;
                 writeln!(beats, "{bt:.6}\t{}", b + 1)?;
@@ -192,7 +251,12 @@ fn main() -> anyhow::Result<()> {
                 }
                 // Bass: root on the beat, root or fifth on the "and".
                 mix.bass(bt, root, beat * 0.45, 0.55);
-                mix.bass(bt + beat / 2.0, root + if b % 2 == 1 { 7.0 } else { 12.0 }, beat * 0.4, 0.45);
+                mix.bass(
+                    bt + beat / 2.0,
+                    root + if b % 2 == 1 { 7.0 } else { 12.0 },
+                    beat * 0.4,
+                    0.45,
+                );
             }
             t += 4.0 * beat;
             bar_no += 1;
@@ -206,7 +270,12 @@ fn main() -> anyhow::Result<()> {
 
     let peak = mix.buf.iter().fold(0.0f64, |m, x| m.max(x.abs()));
     let scale = 0.89 / peak.max(1e-9);
-    let spec = hound::WavSpec { channels: 1, sample_rate: SR, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: SR,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let wav_path = out_dir.join("demo.wav");
     let mut w = hound::WavWriter::create(&wav_path, spec)?;
     for x in &mix.buf {

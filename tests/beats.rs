@@ -11,18 +11,26 @@ fn repo(rel: &str) -> PathBuf {
 }
 
 fn demo_reference() -> Vec<f64> {
-    beats::load_beats_file(&std::fs::read_to_string(repo("config/songs/demo.beats")).unwrap()).unwrap()
+    beats::load_beats_file(&std::fs::read_to_string(repo("config/songs/demo.beats")).unwrap())
+        .unwrap()
 }
 
 /// The pad-only passage of the demo song (seconds), from its beat file's header.
 const BEATLESS: (f64, f64) = (30.95, 38.95);
 
 fn danced(args: &[&str]) -> Output {
-    Command::new(env!("CARGO_BIN_EXE_danced")).args(args).output().expect("danced runs")
+    Command::new(env!("CARGO_BIN_EXE_danced"))
+        .args(args)
+        .output()
+        .expect("danced runs")
 }
 
 fn json_of(out: &Output) -> serde_json::Value {
-    assert!(out.status.success(), "danced failed: {}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "danced failed: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     serde_json::from_slice(&out.stdout).expect("stdout is one JSON document")
 }
 
@@ -30,7 +38,11 @@ fn json_of(out: &Output) -> serde_json::Value {
 fn demo_song_files_agree() {
     let pcm = decode_file(&repo("config/songs/demo.wav")).unwrap();
     assert_eq!(pcm.sample_rate, 22_050);
-    assert!((45.0..=60.0).contains(&pcm.duration_s()), "{}", pcm.duration_s());
+    assert!(
+        (45.0..=60.0).contains(&pcm.duration_s()),
+        "{}",
+        pcm.duration_s()
+    );
     let reference = demo_reference();
     assert!(reference.iter().all(|&t| t < pcm.duration_s()));
     assert!(
@@ -45,9 +57,21 @@ fn demo_song_files_agree() {
 
 #[test]
 fn default_method_tracks_the_demo_song() {
-    let out = danced(&["beats", repo("config/songs/demo.wav").to_str().unwrap(), "--json"]);
+    let out = danced(&[
+        "beats",
+        repo("config/songs/demo.wav").to_str().unwrap(),
+        "--json",
+    ]);
     let v = json_of(&out);
-    for key in ["song", "duration_s", "sample_rate", "method", "tempo_bpm", "elapsed_s", "beats"] {
+    for key in [
+        "song",
+        "duration_s",
+        "sample_rate",
+        "method",
+        "tempo_bpm",
+        "elapsed_s",
+        "beats",
+    ] {
         assert!(v.get(key).is_some(), "missing {key} in {v}");
     }
     assert_eq!(v["method"], "default");
@@ -55,20 +79,41 @@ fn default_method_tracks_the_demo_song() {
     assert!((v["duration_s"].as_f64().unwrap() - 51.5).abs() < 0.01);
     let beats = v["beats"].as_array().unwrap();
     let times: Vec<f64> = beats.iter().map(|b| b["t"].as_f64().unwrap()).collect();
-    assert!(times.windows(2).all(|w| w[0] < w[1]), "beats in increasing order");
-    assert!(beats.iter().all(|b| (0.0..=1.0).contains(&b["strength"].as_f64().unwrap())));
+    assert!(
+        times.windows(2).all(|w| w[0] < w[1]),
+        "beats in increasing order"
+    );
+    assert!(beats
+        .iter()
+        .all(|b| (0.0..=1.0).contains(&b["strength"].as_f64().unwrap())));
     let f = f_measure(&demo_reference(), &times);
     assert!(f >= 0.95, "F = {f}");
-    let inside: Vec<f64> = times.iter().copied().filter(|&t| t > BEATLESS.0 + 1.0 && t < BEATLESS.1).collect();
-    assert!(inside.is_empty(), "beats in the beatless passage beyond its first second: {inside:?}");
+    let inside: Vec<f64> = times
+        .iter()
+        .copied()
+        .filter(|&t| t > BEATLESS.0 + 1.0 && t < BEATLESS.1)
+        .collect();
+    assert!(
+        inside.is_empty(),
+        "beats in the beatless passage beyond its first second: {inside:?}"
+    );
     // The tempo reported is the later, longer-lasting 128 BPM.
     let tempo = v["tempo_bpm"].as_f64().unwrap();
-    assert!((tempo - 128.0).abs() < 2.0 || (tempo - 100.0).abs() < 2.0, "tempo {tempo}");
+    assert!(
+        (tempo - 128.0).abs() < 2.0 || (tempo - 100.0).abs() < 2.0,
+        "tempo {tempo}"
+    );
 }
 
 #[test]
 fn paper_method_runs_from_the_command_line() {
-    let out = danced(&["beats", repo("config/songs/demo.wav").to_str().unwrap(), "--method", "paper", "--json"]);
+    let out = danced(&[
+        "beats",
+        repo("config/songs/demo.wav").to_str().unwrap(),
+        "--method",
+        "paper",
+        "--json",
+    ]);
     let v = json_of(&out);
     assert_eq!(v["method"], "paper");
     let n = v["beats"].as_array().unwrap().len();
@@ -90,7 +135,11 @@ fn readable_summary_names_the_song_tempo_and_the_gap() {
 fn library_and_binary_agree() {
     let pcm = decode_file(&repo("config/songs/demo.wav")).unwrap();
     let track = beats::track(&pcm, Method::Default);
-    let v = json_of(&danced(&["beats", repo("config/songs/demo.wav").to_str().unwrap(), "--json"]));
+    let v = json_of(&danced(&[
+        "beats",
+        repo("config/songs/demo.wav").to_str().unwrap(),
+        "--json",
+    ]));
     assert_eq!(v["beats"].as_array().unwrap().len(), track.beats.len());
     assert!((track.duration_s - pcm.duration_s()).abs() < 1e-12);
 }
@@ -98,7 +147,12 @@ fn library_and_binary_agree() {
 // ---- bad input: one clear line on stderr naming the file and the problem, non-zero exit ----
 
 fn wav(path: &Path, rate: u32, samples: &[i16]) {
-    let spec = hound::WavSpec { channels: 1, sample_rate: rate, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: rate,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(path, spec).unwrap();
     for &s in samples {
         w.write_sample(s).unwrap();
@@ -112,7 +166,10 @@ fn assert_fails_clearly(path: &Path, expect: &str) {
     assert!(!out.status.success(), "{}: should fail", path.display());
     assert!(out.stdout.is_empty(), "nothing on stdout");
     assert_eq!(stderr.lines().count(), 1, "one line on stderr: {stderr:?}");
-    assert!(stderr.contains(&path.display().to_string()), "names the file: {stderr}");
+    assert!(
+        stderr.contains(&path.display().to_string()),
+        "names the file: {stderr}"
+    );
     assert!(stderr.contains(expect), "says {expect:?}: {stderr}");
     assert!(!stderr.contains("panicked"), "{stderr}");
 }
@@ -130,7 +187,9 @@ fn unknown_format_and_not_audio() {
     assert_fails_clearly(&text, "not a recognised audio file");
     // Random bytes behind an audio extension.
     let fake = dir.path().join("fake.ogg");
-    let bytes: Vec<u8> = (0..50_000u32).map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8).collect();
+    let bytes: Vec<u8> = (0..50_000u32)
+        .map(|i| (i.wrapping_mul(2_654_435_761) >> 13) as u8)
+        .collect();
     std::fs::write(&fake, bytes).unwrap();
     assert_fails_clearly(&fake, "not a recognised audio file");
     // A directory.
@@ -147,7 +206,11 @@ fn truncated_file() {
     assert_fails_clearly(&cut, "truncated");
     // Cut inside the header.
     let head = dir.path().join("head.wav");
-    std::fs::write(&head, &std::fs::read(repo("config/songs/demo.wav")).unwrap()[..20]).unwrap();
+    std::fs::write(
+        &head,
+        &std::fs::read(repo("config/songs/demo.wav")).unwrap()[..20],
+    )
+    .unwrap();
     let out = danced(&["beats", head.to_str().unwrap()]);
     assert!(!out.status.success());
     assert_eq!(String::from_utf8_lossy(&out.stderr).lines().count(), 1);
@@ -170,7 +233,13 @@ fn silence_is_not_an_error() {
     let quiet = dir.path().join("quiet.wav");
     wav(&quiet, 16_000, &vec![0; 16_000 * 5]);
     for method in ["default", "paper"] {
-        let v = json_of(&danced(&["beats", quiet.to_str().unwrap(), "--method", method, "--json"]));
+        let v = json_of(&danced(&[
+            "beats",
+            quiet.to_str().unwrap(),
+            "--method",
+            method,
+            "--json",
+        ]));
         assert_eq!(v["beats"].as_array().unwrap().len(), 0, "{method}");
         assert_eq!(v["tempo_bpm"], 0.0);
         assert!((v["duration_s"].as_f64().unwrap() - 5.0).abs() < 1e-9);
@@ -182,6 +251,12 @@ fn decode_errors_are_typed() {
     let dir = tempfile::tempdir().unwrap();
     let zero = dir.path().join("zero.wav");
     wav(&zero, 8_000, &[]);
-    assert!(matches!(decode_file(&zero), Err(DecodeError::NoSamples { .. })));
-    assert!(matches!(decode_file(&dir.path().join("absent.flac")), Err(DecodeError::Io { .. })));
+    assert!(matches!(
+        decode_file(&zero),
+        Err(DecodeError::NoSamples { .. })
+    ));
+    assert!(matches!(
+        decode_file(&dir.path().join("absent.flac")),
+        Err(DecodeError::Io { .. })
+    ));
 }

@@ -86,6 +86,9 @@ pub enum DecodeError {
         expected_frames: u64,
         decoded_frames: u64,
     },
+    /// An OGG stream that stops without its end-of-stream page: the file was cut short.
+    #[error("{file}: truncated: the OGG stream {detail}")]
+    TruncatedOgg { file: String, detail: &'static str },
     /// The stream decodes to zero samples.
     #[error("{file}: the file contains no audio samples (zero-length audio)")]
     NoSamples { file: String },
@@ -177,11 +180,19 @@ impl<R: Read + Seek + Send + Sync> MediaSource for SeekableReader<R> {
 const MAX_BAD_PACKETS_IN_A_ROW: usize = 8;
 
 fn decode_source(
-    source: Box<dyn MediaSource>,
+    mut source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
 ) -> Result<Pcm, DecodeError> {
     let file = file.to_string();
+    if source.is_seekable() {
+        if let Some(detail) = ogg_cut_short(&mut source).map_err(|cause| DecodeError::Io {
+            file: file.clone(),
+            cause,
+        })? {
+            return Err(DecodeError::TruncatedOgg { file, detail });
+        }
+    }
     let mss = MediaSourceStream::new(source, Default::default());
     let mut hint = Hint::new();
     if let Some(ext) = ext {
@@ -322,6 +333,71 @@ fn decode_source(
         samples,
         sample_rate,
     })
+}
+
+/// For an OGG file (one starting with the `OggS` capture pattern), whether it ends cleanly: its
+/// last page must be complete and carry the end-of-stream flag. Decoders stop quietly at the cut,
+/// so this is how a truncated OGG file is told from a short song. Leaves `src` at its start.
+fn ogg_cut_short(src: &mut Box<dyn MediaSource>) -> std::io::Result<Option<&'static str>> {
+    use std::io::SeekFrom;
+    let mut magic = [0u8; 4];
+    let got = read_up_to(src, &mut magic)?;
+    if got < 4 || &magic != b"OggS" {
+        src.seek(SeekFrom::Start(0))?;
+        return Ok(None);
+    }
+    let len = src.seek(SeekFrom::End(0))?;
+    // A page is at most 27 + 255 + 255 * 255 bytes.
+    let tail_len = len.min(27 + 255 + 255 * 255);
+    src.seek(SeekFrom::Start(len - tail_len))?;
+    let mut tail = vec![0u8; tail_len as usize];
+    let got = read_up_to(src, &mut tail)?;
+    tail.truncate(got);
+    src.seek(SeekFrom::Start(0))?;
+    Ok(last_ogg_page_problem(&tail))
+}
+
+/// What is wrong with the end of an OGG stream whose last bytes are `tail`, if anything.
+fn last_ogg_page_problem(tail: &[u8]) -> Option<&'static str> {
+    // The last page is the one whose header, segment table and body end exactly at the end.
+    let mut saw_a_page = false;
+    for at in (0..tail.len().saturating_sub(26)).rev() {
+        let h = &tail[at..];
+        if &h[..4] != b"OggS" || h[4] != 0 {
+            continue;
+        }
+        saw_a_page = true;
+        let n_seg = h[26] as usize;
+        if h.len() < 27 + n_seg {
+            continue;
+        }
+        let body: usize = h[27..27 + n_seg].iter().map(|&b| b as usize).sum();
+        if 27 + n_seg + body == h.len() {
+            return if h[5] & 0x04 == 0 {
+                Some("ends without its end-of-stream page (the file is cut short)")
+            } else {
+                None
+            };
+        }
+    }
+    if saw_a_page {
+        Some("ends in the middle of a page (the file is cut short)")
+    } else {
+        None
+    }
+}
+
+fn read_up_to(src: &mut Box<dyn MediaSource>, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match src.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
 }
 
 fn is_pcm_codec(codec: symphonia::core::codecs::CodecType) -> bool {
@@ -533,6 +609,43 @@ mod tests {
             other => panic!("expected Truncated, got {other}"),
         }
         assert!(err.to_string().starts_with("cut.wav: truncated"), "{err}");
+    }
+
+    #[test]
+    fn ogg_ends_are_checked() {
+        // A last page: header (27 bytes, 2 segments), the segment table, 300 bytes of body.
+        let page = |flags: u8| {
+            let mut p = b"OggS".to_vec();
+            p.push(0);
+            p.push(flags);
+            p.extend([0u8; 20]);
+            p.push(2);
+            p.extend([255u8, 45]);
+            p.extend(vec![7u8; 300]);
+            p
+        };
+        let mut good = vec![1u8; 1000];
+        good.extend(page(0x04));
+        assert_eq!(last_ogg_page_problem(&good), None);
+        let mut no_eos = vec![1u8; 1000];
+        no_eos.extend(page(0x00));
+        assert!(last_ogg_page_problem(&no_eos)
+            .unwrap()
+            .contains("end-of-stream"));
+        let mut cut = good.clone();
+        cut.truncate(cut.len() - 10);
+        assert!(last_ogg_page_problem(&cut)
+            .unwrap()
+            .contains("middle of a page"));
+        let mut src: Box<dyn MediaSource> = Box::new(Cursor::new(cut));
+        assert!(
+            ogg_cut_short(&mut src).unwrap().is_none(),
+            "not an OGG file: it does not start with OggS"
+        );
+        let mut cut_ogg = page(0x02);
+        cut_ogg.extend(page(0x00));
+        let err = decode_bytes(cut_ogg, Some("ogg"), "cut.ogg").unwrap_err();
+        assert!(matches!(err, DecodeError::TruncatedOgg { .. }), "{err}");
     }
 
     #[test]

@@ -14,7 +14,12 @@ pub fn f_measure(reference: &[f64], estimated: &[f64]) -> f64 {
 }
 
 /// [`f_measure`] with an explicit hit window and trim time (seconds).
-pub fn f_measure_with(reference: &[f64], estimated: &[f64], window_s: f64, min_beat_time_s: f64) -> f64 {
+pub fn f_measure_with(
+    reference: &[f64],
+    estimated: &[f64],
+    window_s: f64,
+    min_beat_time_s: f64,
+) -> f64 {
     let r = trimmed_sorted(reference, min_beat_time_s);
     let e = trimmed_sorted(estimated, min_beat_time_s);
     if r.is_empty() || e.is_empty() {
@@ -109,7 +114,12 @@ mod tests {
 
     /// Maximum matching by brute force (augmenting paths), to check the greedy.
     fn max_matching(r: &[f64], e: &[f64], w: f64) -> usize {
-        fn try_kuhn(i: usize, adj: &[Vec<usize>], seen: &mut [bool], owner: &mut [Option<usize>]) -> bool {
+        fn try_kuhn(
+            i: usize,
+            adj: &[Vec<usize>],
+            seen: &mut [bool],
+            owner: &mut [Option<usize>],
+        ) -> bool {
             for &j in &adj[i] {
                 if !seen[j] {
                     seen[j] = true;
@@ -121,10 +131,14 @@ mod tests {
             }
             false
         }
-        let adj: Vec<Vec<usize>> =
-            r.iter().map(|&rt| (0..e.len()).filter(|&j| (rt - e[j]).abs() <= w).collect()).collect();
+        let adj: Vec<Vec<usize>> = r
+            .iter()
+            .map(|&rt| (0..e.len()).filter(|&j| (rt - e[j]).abs() <= w).collect())
+            .collect();
         let mut owner = vec![None; e.len()];
-        (0..r.len()).filter(|&i| try_kuhn(i, &adj, &mut vec![false; e.len()], &mut owner)).count()
+        (0..r.len())
+            .filter(|&i| try_kuhn(i, &adj, &mut vec![false; e.len()], &mut owner))
+            .count()
     }
 
     proptest! {

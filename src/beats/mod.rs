@@ -46,7 +46,9 @@ impl BeatTrack {
 }
 
 /// Which beat tracker to run.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
+)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// The seed paper's Find-Beats (the baseline).
@@ -84,13 +86,21 @@ pub fn track(pcm: &Pcm, method: Method) -> BeatTrack {
 /// The dominant tempo of a beat list: 60 over the median interval between beats, 0 for fewer than
 /// two beats.
 pub fn tempo_of(beats: &[Beat]) -> f64 {
-    let mut d: Vec<f64> = beats.windows(2).map(|w| w[1].t - w[0].t).filter(|&d| d > 0.0).collect();
+    let mut d: Vec<f64> = beats
+        .windows(2)
+        .map(|w| w[1].t - w[0].t)
+        .filter(|&d| d > 0.0)
+        .collect();
     if d.is_empty() {
         return 0.0;
     }
     d.sort_by(f64::total_cmp);
     let m = d.len() / 2;
-    let median = if d.len() % 2 == 1 { d[m] } else { 0.5 * (d[m - 1] + d[m]) };
+    let median = if d.len() % 2 == 1 {
+        d[m]
+    } else {
+        0.5 * (d[m - 1] + d[m])
+    };
     60.0 / median
 }
 
@@ -135,19 +145,26 @@ pub fn parse_beats_file(text: &str) -> Result<Vec<AnnotatedBeat>, BeatsFileError
             .parse()
             .ok()
             .filter(|t: &f64| t.is_finite() && *t >= 0.0)
-            .ok_or_else(|| BeatsFileError::BadTime { line, found: time_field.to_string() })?;
+            .ok_or_else(|| BeatsFileError::BadTime {
+                line,
+                found: time_field.to_string(),
+            })?;
         let beat_in_bar = match fields.next() {
             None => None,
-            Some(f) => Some(
-                f.parse::<u32>()
-                    .ok()
-                    .filter(|&b| b >= 1)
-                    .ok_or_else(|| BeatsFileError::BadBeatInBar { line, found: f.to_string() })?,
-            ),
+            Some(f) => Some(f.parse::<u32>().ok().filter(|&b| b >= 1).ok_or_else(|| {
+                BeatsFileError::BadBeatInBar {
+                    line,
+                    found: f.to_string(),
+                }
+            })?),
         };
         if let Some(prev) = out.last() {
             if t <= prev.t {
-                return Err(BeatsFileError::NotIncreasing { line, t, previous: prev.t });
+                return Err(BeatsFileError::NotIncreasing {
+                    line,
+                    t,
+                    previous: prev.t,
+                });
             }
         }
         out.push(AnnotatedBeat { t, beat_in_bar });
@@ -169,7 +186,13 @@ mod tests {
         let text = "# header\n0.000000\t1\n0.5\t2   # inline\n\n1.25\n";
         let beats = parse_beats_file(text).unwrap();
         assert_eq!(beats.len(), 3);
-        assert_eq!(beats[1], AnnotatedBeat { t: 0.5, beat_in_bar: Some(2) });
+        assert_eq!(
+            beats[1],
+            AnnotatedBeat {
+                t: 0.5,
+                beat_in_bar: Some(2)
+            }
+        );
         assert_eq!(beats[2].beat_in_bar, None);
         assert_eq!(load_beats_file(text).unwrap(), vec![0.0, 0.5, 1.25]);
     }
@@ -178,35 +201,56 @@ mod tests {
     fn beats_file_errors_name_the_line() {
         assert_eq!(
             load_beats_file("0.0\t1\nabc\t2\n"),
-            Err(BeatsFileError::BadTime { line: 2, found: "abc".into() })
+            Err(BeatsFileError::BadTime {
+                line: 2,
+                found: "abc".into()
+            })
         );
         assert_eq!(
             load_beats_file("0.0\t0\n"),
-            Err(BeatsFileError::BadBeatInBar { line: 1, found: "0".into() })
+            Err(BeatsFileError::BadBeatInBar {
+                line: 1,
+                found: "0".into()
+            })
         );
         let e = load_beats_file("1.0\t1\n0.5\t2\n").unwrap_err();
         assert!(e.to_string().starts_with("line 2:"), "{e}");
-        assert!(matches!(load_beats_file("-1\t1"), Err(BeatsFileError::BadTime { line: 1, .. })));
+        assert!(matches!(
+            load_beats_file("-1\t1"),
+            Err(BeatsFileError::BadTime { line: 1, .. })
+        ));
     }
 
     #[test]
     fn method_names_round_trip() {
         assert_eq!(serde_json::to_string(&Method::Paper).unwrap(), "\"paper\"");
-        assert_eq!(serde_json::from_str::<Method>("\"default\"").unwrap(), Method::Default);
+        assert_eq!(
+            serde_json::from_str::<Method>("\"default\"").unwrap(),
+            Method::Default
+        );
         assert_eq!(Method::default(), Method::Default);
-        assert_eq!(<Method as clap::ValueEnum>::from_str("paper", false).unwrap(), Method::Paper);
+        assert_eq!(
+            <Method as clap::ValueEnum>::from_str("paper", false).unwrap(),
+            Method::Paper
+        );
     }
 
     #[test]
     fn tempo_is_sixty_over_the_median_interval() {
-        let beats: Vec<Beat> = [0.0, 0.5, 1.0, 1.5, 3.0].iter().map(|&t| Beat { t, strength: 1.0 }).collect();
+        let beats: Vec<Beat> = [0.0, 0.5, 1.0, 1.5, 3.0]
+            .iter()
+            .map(|&t| Beat { t, strength: 1.0 })
+            .collect();
         assert!((tempo_of(&beats) - 120.0).abs() < 1e-9);
         assert_eq!(tempo_of(&beats[..1]), 0.0);
     }
 
     #[test]
     fn track_reports_the_pcm_duration_for_both_methods() {
-        let pcm = Pcm { samples: vec![0.0; 16_000 * 7], sample_rate: 16_000 };
+        let pcm = Pcm {
+            samples: vec![0.0; 16_000 * 7],
+            sample_rate: 16_000,
+        };
         for m in [Method::Paper, Method::Default] {
             let t = track(&pcm, m);
             assert!((t.duration_s - 7.0).abs() < 1e-9);

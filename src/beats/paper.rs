@@ -46,12 +46,19 @@ pub fn envelope(pcm: &Pcm, params: &PaperParams) -> (Vec<f32>, f64) {
     if pcm.samples.is_empty() || sr <= 0.0 {
         return (Vec::new(), params.envelope_rate_hz);
     }
-    let lp1 = lowpass_taps(params.lp1_cutoff_hz, sr, (params.lp1_length_s * sr).round() as usize);
+    let lp1 = lowpass_taps(
+        params.lp1_cutoff_hz,
+        sr,
+        (params.lp1_length_s * sr).round() as usize,
+    );
     let step = ((sr / params.envelope_rate_hz).round() as usize).max(1);
     let rate = sr / step as f64;
     let low = convolve_same(&pcm.samples, &lp1);
     let inv = 1.0 / step as f32;
-    let sub: Vec<f32> = low.chunks(step).map(|c| c.iter().map(|x| x.abs()).sum::<f32>() * inv).collect();
+    let sub: Vec<f32> = low
+        .chunks(step)
+        .map(|c| c.iter().map(|x| x.abs()).sum::<f32>() * inv)
+        .collect();
     let lp2 = lowpass_taps(params.lp2_cutoff_hz, rate, params.lp2_taps);
     (convolve_same(&sub, &lp2), rate)
 }
@@ -69,10 +76,17 @@ pub fn find_beats(pcm: &Pcm, params: &PaperParams) -> BeatTrack {
         beats = maxima
             .iter()
             .filter(|&&i| env[i] as f64 > mean)
-            .map(|&i| Beat { t: i as f64 / rate, strength: (env[i] / top).clamp(0.0, 1.0) })
+            .map(|&i| Beat {
+                t: i as f64 / rate,
+                strength: (env[i] / top).clamp(0.0, 1.0),
+            })
             .collect();
     }
-    BeatTrack { duration_s: pcm.duration_s(), tempo_bpm: super::tempo_of(&beats), beats }
+    BeatTrack {
+        duration_s: pcm.duration_s(),
+        tempo_bpm: super::tempo_of(&beats),
+        beats,
+    }
 }
 
 #[cfg(test)]
@@ -83,13 +97,29 @@ mod tests {
     #[test]
     fn lp1_and_lp2_have_the_documented_responses() {
         let p = PaperParams::default();
-        let lp1 = lowpass_taps(p.lp1_cutoff_hz, 44_100.0, (p.lp1_length_s * 44_100.0).round() as usize);
+        let lp1 = lowpass_taps(
+            p.lp1_cutoff_hz,
+            44_100.0,
+            (p.lp1_length_s * 44_100.0).round() as usize,
+        );
         assert_eq!(lp1.len(), 1103);
-        assert!(gain_at(&lp1, 60.0, 44_100.0) > 0.97, "a kick drum's fundamental passes");
-        assert!(gain_at(&lp1, 1_000.0, 44_100.0) < 0.003, "a snare's body is stopped");
+        assert!(
+            gain_at(&lp1, 60.0, 44_100.0) > 0.97,
+            "a kick drum's fundamental passes"
+        );
+        assert!(
+            gain_at(&lp1, 1_000.0, 44_100.0) < 0.003,
+            "a snare's body is stopped"
+        );
         let lp2 = lowpass_taps(p.lp2_cutoff_hz, 100.0, p.lp2_taps);
-        assert!(gain_at(&lp2, 2.0, 100.0) > 0.95, "the beat rate (120 BPM) passes");
-        assert!(gain_at(&lp2, 10.0, 100.0) < 0.003, "the 10 Hz wobble is stopped");
+        assert!(
+            gain_at(&lp2, 2.0, 100.0) > 0.95,
+            "the beat rate (120 BPM) passes"
+        );
+        assert!(
+            gain_at(&lp2, 10.0, 100.0) < 0.003,
+            "the 10 Hz wobble is stopped"
+        );
     }
 
     #[test]
@@ -101,22 +131,42 @@ mod tests {
             .map(|i| {
                 let t = i as f64 / sr as f64;
                 let since = t % 0.5;
-                let kick = (2.0 * std::f64::consts::PI * 60.0 * since).sin() * (-since * 12.0).exp();
+                let kick =
+                    (2.0 * std::f64::consts::PI * 60.0 * since).sin() * (-since * 12.0).exp();
                 let hiss = 0.3 * (2.0 * std::f64::consts::PI * 2000.0 * t).sin();
                 (0.8 * kick + hiss) as f32
             })
             .collect();
-        let track = find_beats(&Pcm { samples, sample_rate: sr as u32 }, &PaperParams::default());
-        assert!((track.tempo_bpm - 120.0).abs() < 2.0, "tempo {}", track.tempo_bpm);
+        let track = find_beats(
+            &Pcm {
+                samples,
+                sample_rate: sr as u32,
+            },
+            &PaperParams::default(),
+        );
+        assert!(
+            (track.tempo_bpm - 120.0).abs() < 2.0,
+            "tempo {}",
+            track.tempo_bpm
+        );
         let times: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         let reference: Vec<f64> = (0..24).map(|i| i as f64 * 0.5).collect();
         // The envelope peaks a little after the attack (the decay is smoothed), so allow 0.1 s.
-        assert!(crate::beats::eval::f_measure_with(&reference, &times, 0.1, 1.0) > 0.9, "{times:?}");
+        assert!(
+            crate::beats::eval::f_measure_with(&reference, &times, 0.1, 1.0) > 0.9,
+            "{times:?}"
+        );
     }
 
     #[test]
     fn silence_has_no_beats() {
-        let track = find_beats(&Pcm { samples: vec![0.0; 44_100 * 3], sample_rate: 44_100 }, &PaperParams::default());
+        let track = find_beats(
+            &Pcm {
+                samples: vec![0.0; 44_100 * 3],
+                sample_rate: 44_100,
+            },
+            &PaperParams::default(),
+        );
         assert!(track.beats.is_empty());
         assert_eq!(track.tempo_bpm, 0.0);
         assert!((track.duration_s - 3.0).abs() < 1e-9);

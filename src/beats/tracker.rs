@@ -83,7 +83,10 @@ fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
         return samples.to_vec();
     }
     let inv = 1.0 / k as f32;
-    samples.chunks(k).map(|c| c.iter().sum::<f32>() * inv).collect()
+    samples
+        .chunks(k)
+        .map(|c| c.iter().sum::<f32>() * inv)
+        .collect()
 }
 
 /// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (about 46 ms
@@ -114,10 +117,15 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
         }
     }
     let bands: Vec<(usize, usize)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
-    let n_low = bands.iter().filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ).count().max(1);
+    let n_low = bands
+        .iter()
+        .filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ)
+        .count()
+        .max(1);
 
-    let window: Vec<f32> =
-        (0..n_fft).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32).collect();
+    let window: Vec<f32> = (0..n_fft)
+        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
+        .collect();
     let wsum: f32 = window.iter().sum();
     let norm = 4.0 / (wsum * wsum); // a full-scale sine gives about 1 in its bin
     let gamma = 1.0e4f32;
@@ -136,11 +144,17 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
         let start = (t * hop) as isize - half;
         for (i, b) in buf.iter_mut().enumerate() {
             let j = start + i as isize;
-            *b = if j >= 0 && (j as usize) < x.len() { x[j as usize] * window[i] } else { 0.0 };
+            *b = if j >= 0 && (j as usize) < x.len() {
+                x[j as usize] * window[i]
+            } else {
+                0.0
+            };
         }
-        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch).expect("planner lengths");
+        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
+            .expect("planner lengths");
         for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
-            let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
+            let e: f32 =
+                spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
             *c = (1.0 + gamma * e).ln();
         }
         if t > 0 {
@@ -158,7 +172,11 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
         }
         std::mem::swap(&mut prev, &mut cur);
     }
-    Onsets { all, low, frame_rate }
+    Onsets {
+        all,
+        low,
+        frame_rate,
+    }
 }
 
 /// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
@@ -181,8 +199,15 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
             (-0.5 * oct * oct).exp()
         })
         .collect();
-    let centres: Vec<usize> = (0..n.div_ceil(step)).map(|i| i * step + step / 2).filter(|&c| c < n).collect();
-    let centres = if centres.is_empty() { vec![n / 2] } else { centres };
+    let centres: Vec<usize> = (0..n.div_ceil(step))
+        .map(|i| i * step + step / 2)
+        .filter(|&c| c < n)
+        .collect();
+    let centres = if centres.is_empty() {
+        vec![n / 2]
+    } else {
+        centres
+    };
     let max_lag = 4 * lag_hi + 1;
     let fft_len = (win.min(n) + max_lag + 1).next_power_of_two();
     let mut planner = RealFftPlanner::<f32>::new();
@@ -200,15 +225,21 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         let seg = &onset[lo..hi];
         let mean = seg.iter().sum::<f32>() / seg.len() as f32;
         buf.fill(0.0);
-        buf[..seg.len()].iter_mut().zip(seg).for_each(|(b, &v)| *b = v - mean);
+        buf[..seg.len()]
+            .iter_mut()
+            .zip(seg)
+            .for_each(|(b, &v)| *b = v - mean);
         fwd.process(&mut buf, &mut spec).expect("planner lengths");
-        spec.iter_mut().for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
+        spec.iter_mut()
+            .for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
         inv.process(&mut spec, &mut buf).expect("planner lengths");
         let e0 = buf[0] as f64;
         if e0 <= 1e-12 {
             a.fill(0.0);
         } else {
-            a.iter_mut().zip(&buf).for_each(|(a, &b)| *a = (b as f64 / e0).max(0.0));
+            a.iter_mut()
+                .zip(&buf)
+                .for_each(|(a, &b)| *a = (b as f64 / e0).max(0.0));
         }
         // The comb: a beat period is confirmed by its bar (two, three or four beats) and its
         // half-beat; a dotted or triplet period (a syncopation) is not.
@@ -225,7 +256,10 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
             .zip(&prior)
             .map(|(l, pr)| {
                 let t = l as f64;
-                let s = a[l] + 0.5 * peak(2.0 * t).max(peak(3.0 * t)) + 0.25 * peak(4.0 * t) + 0.5 * peak(t / 2.0);
+                let s = a[l]
+                    + 0.5 * peak(2.0 * t).max(peak(3.0 * t))
+                    + 0.25 * peak(4.0 * t)
+                    + 0.5 * peak(t / 2.0);
                 s * pr
             })
             .collect();
@@ -256,7 +290,12 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         back.push(bp);
     }
     let mut path = vec![0usize; centres.len()];
-    let mut cur = score.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(0);
+    let mut cur = score
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|x| x.0)
+        .unwrap_or(0);
     for w in (0..centres.len()).rev() {
         path[w] = cur;
         cur = back[w][cur];
@@ -292,7 +331,11 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
         return Vec::new();
     }
     let mean = onset.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
-    let var = onset.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n as f64;
+    let var = onset
+        .iter()
+        .map(|&v| (v as f64 - mean).powi(2))
+        .sum::<f64>()
+        / n as f64;
     let sd = var.sqrt();
     if sd <= 1e-12 {
         return Vec::new();
@@ -341,7 +384,9 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
     // The last beat: the best cumulative score within the final period.
     let last_p = period[n - 1].round() as usize;
     let from = n.saturating_sub(last_p.max(1));
-    let mut t = (from..n).max_by(|&a, &b| cum[a].total_cmp(&cum[b])).unwrap_or(n - 1);
+    let mut t = (from..n)
+        .max_by(|&a, &b| cum[a].total_cmp(&cum[b]))
+        .unwrap_or(n - 1);
     let mut beats = vec![t];
     while back[t] != usize::MAX {
         t = back[t];
@@ -389,7 +434,11 @@ const SILENT_ONSET: f32 = 1e-3;
 /// The default tracker on `pcm` with `p`.
 pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     let duration_s = pcm.duration_s();
-    let none = BeatTrack { duration_s, tempo_bpm: 0.0, beats: Vec::new() };
+    let none = BeatTrack {
+        duration_s,
+        tempo_bpm: 0.0,
+        beats: Vec::new(),
+    };
     if pcm.samples.is_empty() || pcm.sample_rate == 0 {
         return none;
     }
@@ -406,7 +455,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if typical < SILENT_ONSET {
         return none;
     }
-    let weak: Vec<bool> = strengths.iter().map(|&s| (s as f64) < p.gate_ratio * typical as f64).collect();
+    let weak: Vec<bool> = strengths
+        .iter()
+        .map(|&s| (s as f64) < p.gate_ratio * typical as f64)
+        .collect();
     let radius = p.gate_radius_s * on.frame_rate;
     let top = quantile(strengths.clone(), 0.95).max(SILENT_ONSET);
     let mut beats = Vec::with_capacity(frames.len());
@@ -424,9 +476,16 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
             continue;
         }
         let time = (t as f64 / on.frame_rate + p.time_offset_s).max(0.0);
-        beats.push(Beat { t: time, strength: (strengths[i] / top).clamp(0.0, 1.0) });
+        beats.push(Beat {
+            t: time,
+            strength: (strengths[i] / top).clamp(0.0, 1.0),
+        });
     }
-    BeatTrack { duration_s, tempo_bpm: super::tempo_of(&beats), beats }
+    BeatTrack {
+        duration_s,
+        tempo_bpm: super::tempo_of(&beats),
+        beats,
+    }
 }
 
 #[cfg(test)]
@@ -444,14 +503,19 @@ mod tests {
                 if s0 + i >= n {
                     break;
                 }
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let noise = ((seed >> 33) as f64 / (1u64 << 31) as f64) - 1.0;
                 let t = i as f64 / sr as f64;
                 let thump = (2.0 * std::f64::consts::PI * 80.0 * t).sin();
                 samples[s0 + i] += (0.5 * (noise * 0.6 + thump) * (-t * 40.0).exp()) as f32;
             }
         }
-        Pcm { samples, sample_rate: sr }
+        Pcm {
+            samples,
+            sample_rate: sr,
+        }
     }
 
     fn grid(from: f64, to: f64, bpm: f64) -> Vec<f64> {
@@ -474,16 +538,31 @@ mod tests {
         // Every reference beat after the first two seconds has an estimate within 20 ms, and there
         // are no extra beats.
         for &r in reference.iter().filter(|&&r| r > 2.0 && r < 39.0) {
-            let d = est.iter().map(|e| (e - r).abs()).fold(f64::INFINITY, f64::min);
-            assert!(d <= 0.020, "beat {r:.3}: nearest estimate {d:.3} s away; estimates {est:?}");
+            let d = est
+                .iter()
+                .map(|e| (e - r).abs())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                d <= 0.020,
+                "beat {r:.3}: nearest estimate {d:.3} s away; estimates {est:?}"
+            );
         }
         assert!(crate::beats::eval::f_measure_with(&reference, &est, 0.02, 2.0) > 0.98);
-        assert!(track.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+        assert!(track
+            .beats
+            .iter()
+            .all(|b| (0.0..=1.0).contains(&b.strength)));
     }
 
     #[test]
     fn silence_gives_no_beats_and_no_tempo() {
-        let track = track(&Pcm { samples: vec![0.0; 22_050 * 10], sample_rate: 22_050 }, &TrackerParams::default());
+        let track = track(
+            &Pcm {
+                samples: vec![0.0; 22_050 * 10],
+                sample_rate: 22_050,
+            },
+            &TrackerParams::default(),
+        );
         assert!(track.beats.is_empty());
         assert_eq!(track.tempo_bpm, 0.0);
         assert!((track.duration_s - 10.0).abs() < 1e-9);
@@ -494,7 +573,12 @@ mod tests {
         let mut reference = grid(0.5, 15.0, 120.0);
         reference.extend(grid(23.0, 35.0, 120.0));
         let track = track(&clicks(&reference, 35.0, 16_000), &TrackerParams::default());
-        let inside: Vec<f64> = track.beats.iter().map(|b| b.t).filter(|&t| t > 15.0 + 1.0 && t < 23.0 - 0.1).collect();
+        let inside: Vec<f64> = track
+            .beats
+            .iter()
+            .map(|b| b.t)
+            .filter(|&t| t > 15.0 + 1.0 && t < 23.0 - 0.1)
+            .collect();
         assert!(inside.is_empty(), "beats in the gap: {inside:?}");
         let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         assert!(crate::beats::eval::f_measure(&reference, &est) > 0.95);
@@ -503,8 +587,17 @@ mod tests {
     #[test]
     fn onset_strength_peaks_at_a_click() {
         let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), 100.0);
-        let peak = on.all.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
-        assert!((peak as f64 / on.frame_rate - 1.0).abs() < 0.03, "peak at frame {peak}");
+        let peak = on
+            .all
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0;
+        assert!(
+            (peak as f64 / on.frame_rate - 1.0).abs() < 0.03,
+            "peak at frame {peak}"
+        );
         assert!(on.low[peak] > 0.0);
     }
 }

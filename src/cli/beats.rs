@@ -40,7 +40,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let decoded = started.elapsed().as_secs_f64();
     let track = beats::track(&pcm, args.method);
     let elapsed_s = started.elapsed().as_secs_f64();
-    tracing::debug!(decode_s = decoded, analysis_s = elapsed_s - decoded, "beats done");
+    tracing::debug!(
+        decode_s = decoded,
+        analysis_s = elapsed_s - decoded,
+        "beats done"
+    );
     let report = Report {
         song: args.song.display().to_string(),
         duration_s: track.duration_s,
@@ -50,7 +54,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         elapsed_s,
         beats: &track.beats,
     };
-    let text = if args.json { serde_json::to_string(&report)? + "\n" } else { summary(&report, &track) };
+    let text = if args.json {
+        serde_json::to_string(&report)? + "\n"
+    } else {
+        summary(&report, &track)
+    };
     write_stdout(&text)
 }
 
@@ -69,21 +77,44 @@ fn write_stdout(text: &str) -> anyhow::Result<()> {
 fn summary(r: &Report<'_>, track: &BeatTrack) -> String {
     use std::fmt::Write as _;
     let mut s = String::new();
-    let _ = writeln!(s, "{}: {:.2} s at {} Hz, method {}", r.song, r.duration_s, r.sample_rate, r.method);
+    let _ = writeln!(
+        s,
+        "{}: {:.2} s at {} Hz, method {}",
+        r.song, r.duration_s, r.sample_rate, r.method
+    );
     if track.beats.is_empty() {
-        let _ = writeln!(s, "no beats (no pulse found), analysed in {:.3} s", r.elapsed_s);
+        let _ = writeln!(
+            s,
+            "no beats (no pulse found), analysed in {:.3} s",
+            r.elapsed_s
+        );
         return s;
     }
-    let _ = writeln!(s, "{} beats, tempo {:.1} BPM, analysed in {:.3} s", track.beats.len(), r.tempo_bpm, r.elapsed_s);
+    let _ = writeln!(
+        s,
+        "{} beats, tempo {:.1} BPM, analysed in {:.3} s",
+        track.beats.len(),
+        r.tempo_bpm,
+        r.elapsed_s
+    );
     let _ = writeln!(s, "beat times in seconds (strength in brackets):");
-    let period = if r.tempo_bpm > 0.0 { 60.0 / r.tempo_bpm } else { f64::INFINITY };
+    let period = if r.tempo_bpm > 0.0 {
+        60.0 / r.tempo_bpm
+    } else {
+        f64::INFINITY
+    };
     let mut on_line = 0;
     for (i, b) in track.beats.iter().enumerate() {
         if i > 0 && b.t - track.beats[i - 1].t > 2.0 * period {
             if on_line != 0 {
                 s.push('\n');
             }
-            let _ = writeln!(s, "  -- no beats from {:.2} s to {:.2} s --", track.beats[i - 1].t, b.t);
+            let _ = writeln!(
+                s,
+                "  -- no beats from {:.2} s to {:.2} s --",
+                track.beats[i - 1].t,
+                b.t
+            );
             on_line = 0;
         }
         let _ = write!(s, "  {:8.3} ({:.2})", b.t, b.strength);
