@@ -15,6 +15,11 @@ use serde::{Deserialize, Serialize};
 pub struct TrackerParams {
     /// Onset frames per second (the hop is rounded to whole samples). Default 100.
     pub frame_rate_hz: f64,
+    /// The signal is box-filtered and decimated to about this rate before the STFT, Hz (a whole
+    /// decimation factor). Default 5512.5: the onsets of drums and bass are all below 2.7 kHz too.
+    pub analysis_rate_hz: f64,
+    /// STFT window length, seconds (rounded up to a power-of-two number of samples). Default 0.046.
+    pub window_s: f64,
     /// Slowest tempo considered, BPM. Default 60.
     pub min_bpm: f64,
     /// Fastest tempo considered, BPM. Default 200.
@@ -47,6 +52,8 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             frame_rate_hz: 100.0,
+            analysis_rate_hz: 5512.5,
+            window_s: 0.046,
             min_bpm: 60.0,
             max_bpm: 200.0,
             prior_bpm: 120.0,
@@ -89,15 +96,18 @@ fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
         .collect()
 }
 
-/// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (about 46 ms
-/// windows on the signal decimated to about 11 kHz), half-wave rectified frame-to-frame increase.
-pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
+/// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (windows of about
+/// `p.window_s` on the signal box-decimated to about `p.analysis_rate_hz`), half-wave rectified
+/// frame-to-frame increase.
+pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let sr = pcm.sample_rate.max(1) as usize;
-    let k = (sr / 11_025).max(1);
+    let k = ((sr as f64 / p.analysis_rate_hz).floor() as usize).max(1);
     let fs = sr as f64 / k as f64;
     let x = decimate(&pcm.samples, k);
-    let n_fft = if fs < 16_000.0 { 512 } else { 1024 };
-    let hop = ((fs / frame_rate_hz).round() as usize).max(1);
+    let n_fft = ((fs * p.window_s).round() as usize)
+        .next_power_of_two()
+        .max(16);
+    let hop = ((fs / p.frame_rate_hz).round() as usize).max(1);
     let frame_rate = fs / hop as f64;
     let n_frames = x.len().div_ceil(hop);
 
@@ -142,13 +152,20 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
         let start = (t * hop) as isize - half;
-        for (i, b) in buf.iter_mut().enumerate() {
-            let j = start + i as isize;
-            *b = if j >= 0 && (j as usize) < x.len() {
-                x[j as usize] * window[i]
-            } else {
-                0.0
-            };
+        if start >= 0 && start as usize + n_fft <= x.len() {
+            let seg = &x[start as usize..start as usize + n_fft];
+            buf.iter_mut()
+                .zip(seg.iter().zip(&window))
+                .for_each(|(b, (x, w))| *b = x * w);
+        } else {
+            for (i, b) in buf.iter_mut().enumerate() {
+                let j = start + i as isize;
+                *b = if j >= 0 && (j as usize) < x.len() {
+                    x[j as usize] * window[i]
+                } else {
+                    0.0
+                };
+            }
         }
         fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
             .expect("planner lengths");
@@ -341,36 +358,58 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
         return Vec::new();
     }
     // Local score: onsets over their spread, smoothed by a narrow Gaussian (width period / 32).
+    // The period changes once per tempo window, so the kernel and the interval penalties are
+    // tabulated per period.
+    let mut kernel: Vec<f64> = Vec::new();
+    let mut penalty: Vec<f64> = Vec::new();
+    let mut tab_p = f64::NAN;
     let mut local = vec![0.0f64; n];
     for t in 0..n {
         let p = period[t];
-        let half = (p / 16.0).ceil() as isize;
+        if p != tab_p {
+            let half = (p / 16.0).ceil() as isize;
+            kernel = (-half..=half)
+                .map(|d| (-0.5 * (d as f64 * 32.0 / p).powi(2)).exp())
+                .collect();
+            tab_p = p;
+        }
+        let half = (kernel.len() / 2) as isize;
         let mut acc = 0.0;
-        for d in -half..=half {
-            let j = t as isize + d;
+        for (k, w) in kernel.iter().enumerate() {
+            let j = t as isize + k as isize - half;
             if (0..n as isize).contains(&j) {
-                let z = d as f64 * 32.0 / p;
-                acc += (-0.5 * z * z).exp() * onset[j as usize] as f64;
+                acc += w * onset[j as usize] as f64;
             }
         }
         local[t] = acc / sd;
     }
     let mut cum = vec![0.0f64; n];
     let mut back = vec![usize::MAX; n];
+    tab_p = f64::NAN;
+    let (mut d_min, mut d_max) = (1usize, 1usize);
     for t in 0..n {
         let p = period[t];
-        let lo = (t as f64 - 2.0 * p).round().max(0.0) as usize;
-        let hi_f = t as f64 - (p / 2.0).round();
+        if p != tab_p {
+            d_min = ((p / 2.0).round() as usize).max(1);
+            d_max = ((2.0 * p).round() as usize).max(d_min);
+            penalty = (0..=d_max)
+                .map(|d| {
+                    if d == 0 {
+                        f64::INFINITY
+                    } else {
+                        tightness * (d as f64 / p).ln().powi(2)
+                    }
+                })
+                .collect();
+            tab_p = p;
+        }
         let mut best = f64::NEG_INFINITY;
         let mut arg = usize::MAX;
-        if hi_f >= 0.0 {
-            for j in lo..=(hi_f as usize) {
-                let r = ((t - j) as f64 / p).ln();
-                let s = cum[j] - tightness * r * r;
-                if s > best {
-                    best = s;
-                    arg = j;
-                }
+        for d in d_min..=d_max.min(t) {
+            let s = cum[t - d] - penalty[d];
+            if s > best {
+                best = s;
+                arg = t - d;
             }
         }
         // A sequence may start at any frame within the first two periods.
@@ -442,7 +481,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if pcm.samples.is_empty() || pcm.sample_rate == 0 {
         return none;
     }
-    let on = onset_strength(pcm, p.frame_rate_hz);
+    let on = onset_strength(pcm, p);
     let (period, _clarity) = local_period(&on.all, on.frame_rate, p);
     let placed = weighted_sum(&on.all, &on.low, p.low_weight);
     let frames = dp_beats(&placed, &period, p.tightness);
@@ -586,7 +625,7 @@ mod tests {
 
     #[test]
     fn onset_strength_peaks_at_a_click() {
-        let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), 100.0);
+        let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), &TrackerParams::default());
         let peak = on
             .all
             .iter()
