@@ -78,6 +78,7 @@ fn main() -> anyhow::Result<()> {
         )];
     }
 
+    let mut process_rows = Vec::new();
     println!("beat_bench: one core, best of {repeat} runs; speed = seconds of audio per second");
     println!(
         "{:<18} {:>7} {:>9} | {:>6} {:>11} {:>9} {:>9} | {:>6} {:>11} {:>9} {:>9} {:>7} | {:>8}",
@@ -137,6 +138,27 @@ fn main() -> anyhow::Result<()> {
             cells[1],
             tempo,
             ref_tempo(&reference)
+        );
+        process_rows.push((name.clone(), audio.clone(), decode_s));
+    }
+    // The whole `danced beats` process against decoding alone.
+    let bin = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/release/danced");
+    if !bin.exists() {
+        println!("\n(build the binary with `cargo build --release` to time the whole `danced beats` process)");
+        return Ok(());
+    }
+    println!("\nwhole process `danced beats SONG --json` (default method) against decoding alone, best of {repeat}:");
+    for (name, audio, decode_s) in process_rows {
+        let (_, process_s) = best_of(repeat, || {
+            let out = std::process::Command::new(&bin).arg("beats").arg(&audio).arg("--json").output()?;
+            anyhow::ensure!(out.status.success(), "danced beats failed on {}", audio.display());
+            Ok(())
+        })?;
+        println!(
+            "{name:<18} decode {:>7.3} s, process {:>7.3} s, ratio {:.2}",
+            decode_s,
+            process_s,
+            process_s / decode_s
         );
     }
     Ok(())
