@@ -639,4 +639,50 @@ mod tests {
         );
         assert!(on.low[peak] > 0.0);
     }
+
+    #[test]
+    fn any_sample_rate_gives_the_same_beats() {
+        let reference = grid(0.5, 12.0, 120.0);
+        let at = |sr: u32| -> Vec<f64> {
+            track(&clicks(&reference, 12.0, sr), &TrackerParams::default()).times()
+        };
+        let base = at(44_100);
+        assert!(
+            crate::beats::eval::f_measure_with(&reference, &base, 0.02, 2.0) > 0.95,
+            "{base:?}"
+        );
+        for sr in [8_000, 11_025, 22_050, 48_000, 96_000, 192_000] {
+            let other = at(sr);
+            let f = crate::beats::eval::f_measure_with(&reference, &other, 0.02, 2.0);
+            assert!(f > 0.95, "{sr} Hz: F = {f} within 20 ms; beats {other:?}");
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+        /// Whatever the audio, the beats are in order, inside the song, with strengths in [0, 1].
+        #[test]
+        fn beats_are_ordered_inside_the_song_with_unit_strengths(
+            seed in 0u64..1_000_000,
+            secs in 0.0f64..6.0,
+            sr in proptest::sample::select(vec![8_000u32, 22_050, 44_100]),
+            clicks_per_s in 0.0f64..8.0,
+        ) {
+            let n = (secs * sr as f64) as usize;
+            let mut x = seed;
+            let period = if clicks_per_s > 0.1 { (sr as f64 / clicks_per_s) as usize } else { usize::MAX };
+            let samples: Vec<f32> = (0..n).map(|i| {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = ((x >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.05;
+                noise + if i % period < 200 { 0.8 } else { 0.0 }
+            }).collect();
+            let pcm = Pcm { samples, sample_rate: sr };
+            for t in [track(&pcm, &TrackerParams::default()), crate::beats::paper::find_beats(&pcm, &Default::default())] {
+                proptest::prop_assert!(t.beats.windows(2).all(|w| w[0].t < w[1].t));
+                proptest::prop_assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= pcm.duration_s() + 1e-9));
+                proptest::prop_assert!(t.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+                proptest::prop_assert!(t.tempo_bpm.is_finite() && t.tempo_bpm >= 0.0);
+            }
+        }
+    }
 }
