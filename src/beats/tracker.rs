@@ -36,7 +36,7 @@ pub struct TrackerParams {
     pub tempo_change_cost: f64,
     /// Ellis's tightness: how strongly beat intervals are held to the local period. Default 100.
     pub tightness: f64,
-    /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.2.
+    /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.1.
     pub gate_ratio: f64,
     /// Beats are removed where more than half of the beats within this many seconds are weak. Default 1.
     pub gate_radius_s: f64,
@@ -62,7 +62,7 @@ impl Default for TrackerParams {
             tempo_hop_s: 1.0,
             tempo_change_cost: 1.0,
             tightness: 100.0,
-            gate_ratio: 0.2,
+            gate_ratio: 0.1,
             gate_radius_s: 1.0,
             low_weight: 1.0,
             time_offset_s: 0.0,
