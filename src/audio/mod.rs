@@ -694,4 +694,94 @@ mod tests {
         assert_eq!(a, b);
         assert_eq!(a, c);
     }
+
+    /// A FLAC file with verbatim subframes (the simplest valid encoding), 16-bit, for the decoder.
+    fn flac_bytes(rate: u32, channels: u8, frames: &[Vec<i16>]) -> Vec<u8> {
+        fn crc8(data: &[u8]) -> u8 {
+            data.iter().fold(0u8, |mut c, &b| {
+                c ^= b;
+                for _ in 0..8 {
+                    c = if c & 0x80 != 0 {
+                        (c << 1) ^ 0x07
+                    } else {
+                        c << 1
+                    };
+                }
+                c
+            })
+        }
+        fn crc16(data: &[u8]) -> u16 {
+            data.iter().fold(0u16, |mut c, &b| {
+                c ^= (b as u16) << 8;
+                for _ in 0..8 {
+                    c = if c & 0x8000 != 0 {
+                        (c << 1) ^ 0x8005
+                    } else {
+                        c << 1
+                    };
+                }
+                c
+            })
+        }
+        let block = 1024usize;
+        let total = frames.len();
+        let mut out = b"fLaC".to_vec();
+        out.extend([0x80, 0, 0, 34]); // last metadata block, STREAMINFO, 34 bytes
+        out.extend((block as u16).to_be_bytes());
+        out.extend((block as u16).to_be_bytes());
+        out.extend([0u8; 6]); // frame sizes unknown
+                              // sample rate (20 bits), channels - 1 (3), bits - 1 (5), total samples (36)
+        let packed: u64 =
+            ((rate as u64) << 44) | (((channels - 1) as u64) << 41) | (15u64 << 36) | total as u64;
+        out.extend(packed.to_be_bytes());
+        out.extend([0u8; 16]); // MD5 not computed
+        for (n, chunk) in frames.chunks(block).enumerate() {
+            assert!(n < 128, "frame numbers above 127 need longer UTF-8 coding");
+            let mut f = vec![0xFF, 0xF8, 0x70, (((channels - 1) << 4) | 0b1000), n as u8];
+            f.extend(((chunk.len() - 1) as u16).to_be_bytes());
+            f.push(crc8(&f));
+            for c in 0..channels as usize {
+                f.push(0x02); // verbatim, no wasted bits
+                for frame in chunk {
+                    f.extend(frame[c].to_be_bytes());
+                }
+            }
+            let crc = crc16(&f);
+            f.extend(crc.to_be_bytes());
+            out.extend(f);
+        }
+        out
+    }
+
+    #[test]
+    fn flac_decodes_and_a_cut_flac_is_truncated() {
+        let frames: Vec<Vec<i16>> = (0..5000)
+            .map(|i| vec![(i * 6) as i16, -((i * 6) as i16)])
+            .collect();
+        let bytes = flac_bytes(44_100, 2, &frames);
+        let mono: Vec<Vec<i16>> = frames.iter().map(|f| vec![f[0]]).collect();
+        let pcm = decode_bytes(flac_bytes(44_100, 1, &mono), Some("flac"), "ramp.flac").unwrap();
+        assert_eq!(pcm.sample_rate, 44_100);
+        assert_eq!(pcm.samples.len(), 5000);
+        assert!(
+            (pcm.samples[4000] - 24_000.0 / 32_768.0).abs() < 1e-4,
+            "{}",
+            pcm.samples[4000]
+        );
+        // Left and right cancel in the mix.
+        let pcm = decode_bytes(bytes.clone(), Some("flac"), "stereo.flac").unwrap();
+        assert!(pcm.samples.iter().all(|s| s.abs() < 1e-6));
+        let cut = bytes[..bytes.len() / 2].to_vec();
+        let err = decode_bytes(cut, Some("flac"), "cut.flac").unwrap_err();
+        assert!(
+            matches!(
+                err,
+                DecodeError::Truncated {
+                    expected_frames: 5000,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
 }
