@@ -79,7 +79,9 @@ fn main() -> anyhow::Result<()> {
     }
 
     let mut process_rows = Vec::new();
-    println!("beat_bench: one core, best of {repeat} runs; speed = seconds of audio per second");
+    println!(
+        "beat_bench: one core, best of {repeat} runs; speed = seconds of audio per CPU second"
+    );
     println!(
         "{:<18} {:>7} {:>9} | {:>6} {:>11} {:>9} {:>9} | {:>6} {:>11} {:>9} {:>9} {:>7} | {:>8}",
         "song",
@@ -147,11 +149,19 @@ fn main() -> anyhow::Result<()> {
         println!("\n(build the binary with `cargo build --release` to time the whole `danced beats` process)");
         return Ok(());
     }
-    println!("\nwhole process `danced beats SONG --json` (default method) against decoding alone, best of {repeat}:");
+    println!("\nwhole process `danced beats SONG --json` (default method, CPU time) against decoding alone, best of {repeat}:");
     for (name, audio, decode_s) in process_rows {
         let (_, process_s) = best_of(repeat, || {
-            let out = std::process::Command::new(&bin).arg("beats").arg(&audio).arg("--json").output()?;
-            anyhow::ensure!(out.status.success(), "danced beats failed on {}", audio.display());
+            let out = std::process::Command::new(&bin)
+                .arg("beats")
+                .arg(&audio)
+                .arg("--json")
+                .output()?;
+            anyhow::ensure!(
+                out.status.success(),
+                "danced beats failed on {}",
+                audio.display()
+            );
             Ok(())
         })?;
         println!(
@@ -164,16 +174,36 @@ fn main() -> anyhow::Result<()> {
     Ok(())
 }
 
+/// Runs `f` `n` times; returns its value and the least CPU time (this process and its children,
+/// seconds) one run took. CPU time rather than wall time, because the machine is shared: on a loaded
+/// machine the wall time of a run mostly measures the other jobs. Best wall times go to stderr.
 fn best_of<T>(n: usize, mut f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
     let mut best = f64::INFINITY;
+    let mut best_wall = f64::INFINITY;
     let mut out = None;
     for _ in 0..n.max(1) {
-        let t0 = Instant::now();
+        let (c0, t0) = (cpu_s(), Instant::now());
         let v = f()?;
-        best = best.min(t0.elapsed().as_secs_f64());
+        best = best.min(cpu_s() - c0);
+        best_wall = best_wall.min(t0.elapsed().as_secs_f64());
         out = Some(v);
     }
+    eprintln!("  (best wall {best_wall:.4} s, best cpu {best:.4} s)");
     Ok((out.expect("ran at least once"), best))
+}
+
+/// CPU time used so far by this process and its waited-for children, seconds.
+fn cpu_s() -> f64 {
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    let mut total = 0.0;
+    for who in [libc::RUSAGE_SELF, libc::RUSAGE_CHILDREN] {
+        // SAFETY: getrusage writes into the zeroed struct we own.
+        let mut ru: libc::rusage = unsafe { std::mem::zeroed() };
+        if unsafe { libc::getrusage(who, &mut ru) } == 0 {
+            total += tv(ru.ru_utime) + tv(ru.ru_stime);
+        }
+    }
+    total
 }
 
 /// `base` with the fields present in the JSON object `over` replaced.
