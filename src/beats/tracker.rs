@@ -43,8 +43,9 @@ pub struct TrackerParams {
     /// Weight of the low bands (kick drum, bass) against all bands in the onset the beats are
     /// placed on: the kick marks the beat where a snare on the off-beat would mislead. Default 1.
     pub low_weight: f64,
-    /// Added to the tracked beat times (seconds) to move a beat from the onset-frame centre onto
-    /// the attack. Default −0.01, measured on click tracks.
+    /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
+    /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
+    /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
     pub time_offset_s: f64,
 }
 
