@@ -329,6 +329,14 @@ fn decode_source(
     if samples.is_empty() {
         return Err(DecodeError::NoSamples { file });
     }
+    // Float formats can carry NaN or values past full scale; `Pcm` promises finite samples in [-1, 1].
+    for x in &mut samples {
+        *x = if x.is_finite() {
+            x.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+    }
     Ok(Pcm {
         samples,
         sample_rate,
@@ -783,5 +791,14 @@ mod tests {
             ),
             "{err}"
         );
+    }
+
+    #[test]
+    fn float_wav_with_nan_and_overs_is_made_finite_and_clamped() {
+        let bytes = wav_bytes(spec(1, 8000, 32, true), 4, |i, _| {
+            [f64::NAN, 3.0, -7.0, 0.25][i]
+        });
+        let pcm = decode_bytes(bytes, None, "hot.wav").unwrap();
+        assert_eq!(pcm.samples, vec![0.0, 1.0, -1.0, 0.25]);
     }
 }
