@@ -17,6 +17,15 @@ fn peak_rss_mb() -> f64 {
         .map_or(f64::NAN, |kb| kb / 1024.0)
 }
 
+/// CPU seconds this process has used (user + system), to read through a loaded machine.
+fn cpu_s() -> f64 {
+    let mut u: libc::rusage = unsafe { std::mem::zeroed() };
+    // SAFETY: getrusage writes into the struct we own.
+    unsafe { libc::getrusage(libc::RUSAGE_SELF, &mut u) };
+    let tv = |t: libc::timeval| t.tv_sec as f64 + t.tv_usec as f64 * 1e-6;
+    tv(u.ru_utime) + tv(u.ru_stime)
+}
+
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
     let brute = args.iter().any(|a| a == "--brute");
@@ -40,18 +49,19 @@ fn main() -> anyhow::Result<()> {
         if n > files.len() {
             break;
         }
-        let t0 = Instant::now();
+        let (t0, c0) = (Instant::now(), cpu_s());
         let inputs = mocap::load_inputs(&files[..n])?;
         let parse_s = t0.elapsed().as_secs_f64();
         let (g, stats) = mocap::analyze_inputs(inputs, &opts)?;
         let total_s = t0.elapsed().as_secs_f64();
+        let cpu = cpu_s() - c0;
         let frames: usize = g.clips.iter().map(|c| c.poses.len()).sum();
         let dur: f64 = g.clips.iter().map(|c| (c.poses.len() - 1) as f64 * c.frame_time_s).sum();
         let figs = g.figures.len();
         let mean = (0..figs).map(|i| g.duration_s(i)).sum::<f64>() / figs as f64;
         let moves: usize = g.figures.iter().map(|f| f.moves.len()).sum();
         println!(
-            "{n:5} {frames:6} {parse_s:9.3} {total_s:8.3} {:10} {:7} {figs:8} {:12} {:10} {:4} {mean:11.3} {:8.2}",
+            "{n:5} {frames:6} {parse_s:9.3} {total_s:8.3} {cpu:8.3} {:10} {:7} {figs:8} {:12} {:10} {:4} {mean:11.3} {:8.2}",
             stats.similar_pairs,
             stats.local_minima,
             g.transition_count(),
@@ -65,23 +75,24 @@ fn main() -> anyhow::Result<()> {
         let inputs = mocap::load_inputs(&files)?;
         let (g, _) = mocap::analyze_inputs(inputs, &opts)?;
         let frames = graph::LibraryFrames::new(&g.clips, opts.min_figure_s);
-        let t = Instant::now();
+        let (t, c) = (Instant::now(), cpu_s());
         let (pruned, work) = graph::similar_pairs_with_work(&frames, opts.epsilon);
-        let tp = t.elapsed().as_secs_f64();
-        let t = Instant::now();
+        let (tp, cp) = (t.elapsed().as_secs_f64(), cpu_s() - c);
+        let (t, c) = (Instant::now(), cpu_s());
         let full = graph::similar_pairs_brute(&frames, opts.epsilon);
-        let tb = t.elapsed().as_secs_f64();
+        let (tb, cb) = (t.elapsed().as_secs_f64(), cpu_s() - c);
         println!(
-            "search over {} frames: pruned {tp:.3} s, brute force {tb:.3} s ({:.1}x); same result: {}",
+            "search over {} frames: pruned {tp:.3} s ({cp:.3} s CPU), brute force {tb:.3} s ({cb:.3} s CPU), {:.1}x CPU; same result: {}",
             frames.len(),
-            tb / tp,
+            cb / cp,
             pruned == full
         );
         let all = frames.len() as f64 * (frames.len() as f64 - 1.0) / 2.0;
         println!(
-            "pairs looked at: grid {} ({:.2}% of all {all:.0}), within eps on 3 axes {}, full bound passed {}, similar {}",
-            work.grid_pairs,
-            100.0 * work.grid_pairs as f64 / all,
+            "pairs looked at: {} ({:.1}% of all {all:.0}), within eps on {} axes {}, full bound passed {}, similar {}",
+            work.slab_pairs,
+            100.0 * work.slab_pairs as f64 / all,
+            graph::AXES,
             work.axis_pairs,
             work.exact_pairs,
             pruned.len()

@@ -142,12 +142,22 @@ impl LibraryFrames {
 /// How much work the pruned search did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SearchWork {
-    /// Pairs in neighbouring grid cells (looked at).
-    pub grid_pairs: u64,
-    /// Of those, pairs within ε on the principal axes.
+    /// Pairs within ε along the first principal axis (looked at).
+    pub slab_pairs: u64,
+    /// Of those, pairs within ε on all [`AXES`] principal axes.
     pub axis_pairs: u64,
     /// Of those, pairs whose full descriptor bound is below ε (closed-form distance computed).
     pub exact_pairs: u64,
+}
+
+impl SearchWork {
+    fn add(self, o: SearchWork) -> SearchWork {
+        SearchWork {
+            slab_pairs: self.slab_pairs + o.slab_pairs,
+            axis_pairs: self.axis_pairs + o.axis_pairs,
+            exact_pairs: self.exact_pairs + o.exact_pairs,
+        }
+    }
 }
 
 /// All similar pairs (distance < `eps`), pruned; sorted by `(a, b)`.
@@ -155,14 +165,16 @@ pub fn similar_pairs(frames: &LibraryFrames, eps: f32) -> Vec<SimilarPair> {
     similar_pairs_with_work(frames, eps).0
 }
 
-/// Number of principal axes used: the grid is over the first two, the third is checked next.
-const AXES: usize = 3;
+/// Number of principal axes the coarse stage checks.
+pub const AXES: usize = 8;
 
 /// [`similar_pairs`] and how many pairs each pruning stage let through.
 ///
-/// Frames are projected onto the first [`AXES`] principal axes of their descriptors (orthonormal,
-/// so a projected distance never exceeds the descriptor distance), put in a grid of ε-sized cells
-/// over the first two, and only pairs in the same or neighbouring cells are looked at.
+/// Coarse to fine: frames are projected onto the first [`AXES`] principal axes of their descriptors
+/// (orthonormal, so a projected distance never exceeds the descriptor distance) and sorted along the
+/// first; a sweep looks only at pairs within ε along it, then checks all axes, then the full
+/// descriptor, then the closed-form distance. Arrays are laid out in sweep order so the inner loop
+/// reads memory in sequence.
 pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<SimilarPair>, SearchWork) {
     let n = frames.len();
     if n < 2 {
@@ -170,72 +182,59 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
     }
     let axes = principal_axes(&frames.desc);
     let proj: Vec<[f32; AXES]> = frames.desc.iter().map(|d| axes.map(|ax| dot(d, &ax))).collect();
-    let cell = eps * 1.0002;
-    let cell_of = |p: &[f32; AXES]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-    let mut cells: std::collections::BTreeMap<(i64, i64), Vec<u32>> = std::collections::BTreeMap::new();
-    for (g, p) in proj.iter().enumerate() {
-        cells.entry(cell_of(p)).or_default().push(g as u32);
-    }
-    let keys: Vec<(i64, i64)> = cells.keys().copied().collect();
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_by(|&a, &b| proj[a as usize][0].total_cmp(&proj[b as usize][0]).then(a.cmp(&b)));
+    let sp: Vec<[f32; AXES]> = order.iter().map(|&g| proj[g as usize]).collect();
+    let sd: Vec<[f32; DESC]> = order.iter().map(|&g| frames.desc[g as usize]).collect();
     let eps2 = eps * eps;
     // Prune with a little slack against rounding; the closed-form distance alone decides.
+    let slack = eps * 1.0001;
     let slack2 = eps2 * 1.0002;
-    let check = |ga: usize, gb: usize, out: &mut Vec<SimilarPair>, work: &mut SearchWork| {
-        work.grid_pairs += 1;
-        let (pa, pb) = (&proj[ga], &proj[gb]);
-        let mut s = 0.0f32;
-        for k in 0..AXES {
-            let d = pa[k] - pb[k];
-            s += d * d;
-        }
-        if s >= slack2 || !frames.allowed(ga, gb) {
-            return;
-        }
-        work.axis_pairs += 1;
-        if !within(&frames.desc[ga], &frames.desc[gb], slack2) {
-            return;
-        }
-        work.exact_pairs += 1;
-        let d2 = frames.prep[ga].d2(&frames.prep[gb]);
-        if d2 < eps2 {
-            let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
-            out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
-        }
-    };
-    let (mut pairs, work) = keys
-        .par_iter()
-        .map(|&(cx, cy)| {
-            let (mut out, mut work) = (Vec::new(), SearchWork::default());
-            let here = &cells[&(cx, cy)];
-            for (i, &ga) in here.iter().enumerate() {
-                for &gb in &here[i + 1..] {
-                    check(ga as usize, gb as usize, &mut out, &mut work);
-                }
-            }
-            // Half of the neighbourhood, so each pair of cells is visited once.
-            for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
-                if let Some(there) = cells.get(&(cx + dx, cy + dy)) {
-                    for &ga in here {
-                        for &gb in there {
-                            check(ga as usize, gb as usize, &mut out, &mut work);
-                        }
+    let (mut pairs, work) = (0..n)
+        .into_par_iter()
+        .with_min_len(256)
+        .fold(
+            || (Vec::new(), SearchWork::default()),
+            |(mut out, mut work), s| {
+                let (ps, ds) = (&sp[s], &sd[s]);
+                let ga = order[s] as usize;
+                for t in s + 1..n {
+                    let pt = &sp[t];
+                    if pt[0] - ps[0] >= slack {
+                        break;
+                    }
+                    work.slab_pairs += 1;
+                    let mut acc = 0.0f32;
+                    for k in 0..AXES {
+                        let d = pt[k] - ps[k];
+                        acc += d * d;
+                    }
+                    if acc >= slack2 {
+                        continue;
+                    }
+                    let gb = order[t] as usize;
+                    if !frames.allowed(ga, gb) {
+                        continue;
+                    }
+                    work.axis_pairs += 1;
+                    if !within(ds, &sd[t], slack2) {
+                        continue;
+                    }
+                    work.exact_pairs += 1;
+                    let d2 = frames.prep[ga].d2(&frames.prep[gb]);
+                    if d2 < eps2 {
+                        let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
+                        out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
                     }
                 }
-            }
-            (out, work)
-        })
+                (out, work)
+            },
+        )
         .reduce(
             || (Vec::new(), SearchWork::default()),
             |(mut a, wa), (b, wb)| {
                 a.extend(b);
-                (
-                    a,
-                    SearchWork {
-                        grid_pairs: wa.grid_pairs + wb.grid_pairs,
-                        axis_pairs: wa.axis_pairs + wb.axis_pairs,
-                        exact_pairs: wa.exact_pairs + wb.exact_pairs,
-                    },
-                )
+                (a, wa.add(wb))
             },
         );
     pairs.sort_by_key(|p| (p.a, p.b));
@@ -617,7 +616,7 @@ mod tests {
             let (fast, work) = similar_pairs_with_work(&frames, eps);
             let slow = similar_pairs_brute(&frames, eps);
             assert_eq!(fast, slow, "eps {eps}");
-            assert!(eps > 0.1 || !slow.is_empty() || work.grid_pairs > 0, "eps {eps}: nothing looked at");
+            assert!(eps > 0.1 || !slow.is_empty() || work.slab_pairs > 0, "eps {eps}: nothing looked at");
         }
         // The test is only worth something if some pairs are similar.
         assert!(!similar_pairs_brute(&frames, 0.1).is_empty());
