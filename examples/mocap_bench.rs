@@ -43,7 +43,7 @@ fn main() -> anyhow::Result<()> {
     let opts = AnalyzeOptions { fps: Some(60.0), ..AnalyzeOptions::default() };
     println!("threads: {}", rayon::current_num_threads());
     println!(
-        "takes frames   parse_s  total_s  pairs<eps  minima  figures  transitions  dead_ends  scc  mean_fig_s  moves/s"
+        "takes frames   parse_s  total_s    cpu_s  pairs<eps  minima  figures  transitions  dead_ends  scc  mean_fig_s  moves/s"
     );
     for n in [1usize, 2, 4, 8] {
         if n > files.len() {
