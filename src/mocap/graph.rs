@@ -12,8 +12,10 @@
 //!    index), so a slow passage gives one transition, not a cluster.
 //! 3. Cuts: local minima are taken from the most similar up; a pair is used when neither of its
 //!    frames would cut a figure shorter than the minimum figure length (its frames are either already
-//!    cuts / clip ends, or at least that far from every cut and clip end). Every used pair cuts its
-//!    clips at its two frames; a figure runs from one cut (or clip start) to the next (or clip end).
+//!    cuts / clip ends, or at least that far from every cut and clip end). A frame that is too close
+//!    to an existing cut may move onto that cut, when the moved pair is still below ε (the closest
+//!    such pair is taken). Every used pair cuts its clips at its two frames; a figure runs from one
+//!    cut (or clip start) to the next (or clip end).
 //! 4. Edges: each figure leads to the next figure of its clip (distance 0, no alignment), and for every
 //!    used pair `(p, q)` the figure ending at `p` leads to the figure starting at `q` and vice versa,
 //!    with the alignment that puts frame `q` onto frame `p`.
@@ -81,6 +83,8 @@ pub struct LibraryFrames {
     frame_of: Vec<u32>,
     /// Per clip: the smallest time gap, in frames, of a pair within the clip.
     min_sep: Vec<u32>,
+    /// Per clip: the global index of its first frame.
+    first: Vec<u32>,
     prep: Vec<Prep>,
     desc: Vec<[f32; DESC]>,
 }
@@ -93,12 +97,14 @@ impl LibraryFrames {
             clip_of: Vec::with_capacity(total),
             frame_of: Vec::with_capacity(total),
             min_sep: Vec::with_capacity(clips.len()),
+            first: Vec::with_capacity(clips.len()),
             prep: Vec::with_capacity(total),
             desc: Vec::with_capacity(total),
         };
         let mut d = Vec::with_capacity(DESC);
         for (ci, c) in clips.iter().enumerate() {
             f.min_sep.push(((min_gap_s / c.frame_time_s).ceil() as u32).max(1));
+            f.first.push(f.prep.len() as u32);
             for (fi, p) in c.poses.iter().enumerate() {
                 f.clip_of.push(ci as u32);
                 f.frame_of.push(fi as u32);
@@ -125,6 +131,11 @@ impl LibraryFrames {
     /// `(clip, frame)` of a global frame index.
     pub fn locate(&self, g: u32) -> (usize, usize) {
         (self.clip_of[g as usize] as usize, self.frame_of[g as usize] as usize)
+    }
+
+    /// The global index of a clip's frame.
+    pub fn global(&self, clip: usize, frame: usize) -> u32 {
+        self.first[clip] + frame as u32
     }
 
     #[inline]
@@ -398,6 +409,7 @@ pub fn build(
     frames: &LibraryFrames,
     minima: &[SimilarPair],
     min_figure_s: f64,
+    eps: f32,
     moves: &[Vec<super::Move>],
 ) -> (MotionGraph, SearchStats) {
     let mut order: Vec<SimilarPair> = minima.to_vec();
@@ -414,14 +426,40 @@ pub fn build(
         let above = set.range(f..).next().map_or(usize::MAX, |&c| c - f);
         below >= gap[clip] && above >= gap[clip]
     };
-    let mut used = Vec::new();
+    // A frame that would cut too close to an existing cut may move onto that cut instead, if the pair
+    // stays similar there.
+    let options = |cuts: &[BTreeSet<usize>], clip: usize, f: usize| -> Vec<usize> {
+        if fits(cuts, clip, f) {
+            vec![f]
+        } else {
+            cuts[clip].range(f.saturating_sub(gap[clip] - 1)..f + gap[clip]).copied().collect()
+        }
+    };
+    let mut used: Vec<SimilarPair> = Vec::new();
+    let mut seen = BTreeSet::new();
     for p in &order {
         let (ca, fa) = frames.locate(p.a);
         let (cb, fb) = frames.locate(p.b);
-        if fits(&cuts, ca, fa) && fits(&cuts, cb, fb) {
-            cuts[ca].insert(fa);
-            cuts[cb].insert(fb);
-            used.push(*p);
+        let mut best: Option<SimilarPair> = None;
+        for x in options(&cuts, ca, fa) {
+            for y in options(&cuts, cb, fb) {
+                let (ga, gb) = (frames.global(ca, x), frames.global(cb, y));
+                if ga == gb || !frames.allowed(ga as usize, gb as usize) {
+                    continue;
+                }
+                let d = if (x, y) == (fa, fb) { p.distance } else { frames.distance(ga, gb) };
+                if d < eps && best.is_none_or(|b| (d, ga.min(gb), ga.max(gb)) < (b.distance, b.a, b.b)) {
+                    best = Some(SimilarPair { a: ga.min(gb), b: ga.max(gb), distance: d });
+                }
+            }
+        }
+        if let Some(q) = best {
+            if seen.insert((q.a, q.b)) {
+                let ((c1, f1), (c2, f2)) = (frames.locate(q.a), frames.locate(q.b));
+                cuts[c1].insert(f1);
+                cuts[c2].insert(f2);
+                used.push(q);
+            }
         }
     }
     // Figures, clip by clip.

@@ -385,7 +385,7 @@ pub fn analyze_inputs(
     let frames = graph::LibraryFrames::new(&clips, options.min_figure_s);
     let pairs = graph::similar_pairs(&frames, options.epsilon);
     let minima = graph::local_minima(&frames, &pairs);
-    let (mut g, mut stats) = graph::build(clips, &frames, &minima, options.min_figure_s, &clip_moves);
+    let (mut g, mut stats) = graph::build(clips, &frames, &minima, options.min_figure_s, options.epsilon, &clip_moves);
     stats.similar_pairs = pairs.len();
     if options.largest_scc_only {
         g = g.restricted_to(&g.largest_scc());
