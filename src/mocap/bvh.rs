@@ -259,7 +259,8 @@ pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
         ));
     }
     // Frame rows: one per non-empty line.
-    let mut motion = Vec::with_capacity(frames.saturating_mul(channel_count).min(1 << 26));
+    // Every value takes at least two bytes of text: never reserve more than the text can hold.
+    let mut motion = Vec::with_capacity(frames.saturating_mul(channel_count).min(text.len() / 2));
     let mut found = 0usize;
     for (i, l) in toks.lines {
         let line = i + 1;

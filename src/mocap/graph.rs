@@ -432,7 +432,7 @@ pub fn build(
         if fits(cuts, clip, f) {
             vec![f]
         } else {
-            cuts[clip].range(f.saturating_sub(gap[clip] - 1)..f + gap[clip]).copied().collect()
+            cuts[clip].range(f.saturating_sub(gap[clip] - 1)..f.saturating_add(gap[clip])).copied().collect()
         }
     };
     let mut used: Vec<SimilarPair> = Vec::new();

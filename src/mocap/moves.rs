@@ -69,7 +69,7 @@ impl BodyFrame {
 pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
     let n = poses.len();
     let k = ((params.lag_s / frame_time_s).round() as usize).max(1);
-    if n < 2 * k + 1 {
+    if n < k.saturating_mul(2).saturating_add(1) {
         return Vec::new();
     }
     let mut frames = Vec::with_capacity(n);
@@ -112,7 +112,7 @@ pub fn merge(mut cands: Vec<Move>, window: usize) -> Vec<Move> {
     let mut out = Vec::new();
     for m in cands {
         let lo = m.frame.saturating_sub(window - 1);
-        if taken.range(lo..m.frame + window).next().is_none() {
+        if taken.range(lo..m.frame.saturating_add(window)).next().is_none() {
             taken.insert(m.frame);
             out.push(m);
         }
