@@ -5,6 +5,20 @@
 //! - A figure covers clip frames `start_frame..=end_frame`; consecutive figures of one clip share their
 //!   boundary frame. Its duration is `(end_frame - start_frame) * frame_time_s`.
 //! - An edge `F_i -> F_j` means the last frame of `F_i` is similar to the first frame of `F_j`.
+//! - A figure's `moves` are those with `start_frame <= frame < end_frame` (the clip's last figure also
+//!   takes a move on the clip's last frame), so a boundary move is counted once.
+//!
+//! The pieces, each usable alone:
+//! - [`bvh::parse_str`] (or [`bvh::from_reader`]): text to [`bvh::Bvh`], errors with line numbers.
+//! - [`SkeletonProfile::detect`]`(&bvh, &overrides)`: which joint is which [`BodyPart`], and the rig's
+//!   height (see [`skeleton`] for the recognised naming conventions).
+//! - [`fk::pose_of_frame`]`(&bvh, &profile, bvh.frame(i))`: one frame's [`BodyPose`] (world space, Y up,
+//!   body height 1, rotations relative to the rest pose); [`fk::joint_transforms`] for every joint in
+//!   file units; [`fk::clip_poses`] for a whole clip.
+//! - [`frame_distance`] / [`align`]: the similarity metric on any two point sets (see [`distance`]).
+//! - [`moves::detect_moves`]: the moves of a sequence of poses.
+//! - [`analyze`] (parsed clips) and [`load_library`] (files and directories, with `library.toml`):
+//!   the whole analysis under [`AnalyzeOptions`]; [`graph`] says how figures and edges are made.
 
 use glam::{Quat, Vec3};
 use serde::{Deserialize, Serialize};
