@@ -199,7 +199,7 @@ fn bad_files_name_the_file_and_line() {
     for (name, text, check) in &cases {
         let p = dir.path().join(format!("{name}.bvh"));
         std::fs::write(&p, text).unwrap();
-        let e = mocap::load_library(&[p.clone()], &AnalyzeOptions::default()).unwrap_err();
+        let e = mocap::load_library(std::slice::from_ref(&p), &AnalyzeOptions::default()).unwrap_err();
         let MocapError::Bvh { path, source } = &e else { panic!("{name}: {e}") };
         assert_eq!(path, &p);
         assert!(source.line > 0);
