@@ -674,6 +674,43 @@ mod tests {
         assert_eq!((minima[0].a, minima[0].b), (0, 60));
     }
 
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+        #[test]
+        fn graph_invariants(seed in 0u64..1000, lens in proptest::collection::vec(20usize..200, 1..4), eps in 0.03f32..0.2) {
+            let clips: Vec<Clip> = lens.iter().enumerate().map(|(i, &n)| wander(seed * 10 + i as u64, n)).collect();
+            let min_s = 0.3;
+            let frames = LibraryFrames::new(&clips, min_s);
+            let pairs = similar_pairs(&frames, eps);
+            let minima = local_minima(&frames, &pairs);
+            let moves = vec![Vec::new(); clips.len()];
+            let (g, _) = build(clips, &frames, &minima, min_s, eps, &moves);
+            for (ci, c) in g.clips.iter().enumerate() {
+                // The figures of a clip tile it, each at least the minimum length.
+                let figs: Vec<&Figure> = g.figures.iter().filter(|f| f.clip == ci).collect();
+                proptest::prop_assert_eq!(figs[0].start_frame, 0);
+                proptest::prop_assert_eq!(figs.last().unwrap().end_frame, c.poses.len() - 1);
+                for w in figs.windows(2) {
+                    proptest::prop_assert_eq!(w[0].end_frame, w[1].start_frame);
+                }
+                let gap = (min_s / c.frame_time_s).ceil() as usize;
+                if figs.len() > 1 {
+                    proptest::prop_assert!(figs.iter().all(|f| f.end_frame - f.start_frame >= gap));
+                }
+            }
+            for (i, es) in g.next.iter().enumerate() {
+                for e in es {
+                    let (a, b) = (&g.figures[i], &g.figures[e.to]);
+                    let d = distance::frame_distance(&g.clips[a.clip].poses[a.end_frame].pos, &g.clips[b.clip].poses[b.start_frame].pos, &[]);
+                    proptest::prop_assert!(d < eps * 1.001, "edge {} -> {}: {}", i, e.to, d);
+                }
+            }
+            let mut all: Vec<usize> = g.strongly_connected_components().concat();
+            all.sort_unstable();
+            proptest::prop_assert_eq!(all, (0..g.figures.len()).collect::<Vec<_>>());
+        }
+    }
+
     #[test]
     fn scc_of_a_small_graph() {
         let fig = |id| Figure { id, clip: 0, start_frame: id, end_frame: id + 1, moves: vec![] };
