@@ -1,13 +1,21 @@
 //! Benchmark of the motion synthesizer (issue 4): Table I of the paper per algorithm × song.
 //!
-//! `cargo run --release --example synth_bench -- --synthetic` uses a generated salsa-like library
-//! and a steady 145 BPM song (no data needed).
+//! `cargo run --release --example synth_bench` plans every song × library × algorithm on one core:
+//! songs `freedoom/D_DDTBL2`, `D_MESSAG`, `D_RUNNIN` from `../shared/data/music` with the beats of
+//! the default tracker, and the demo song `config/songs/demo.wav`; libraries the CMU salsa takes
+//! (`../shared/data/motion/cmu-salsa`, 60 fps) and the shipped `config/library`. Anything missing is
+//! reported and skipped.
+//!
+//! `-- --synthetic` uses a generated salsa-like library and a steady 145 BPM song instead (no data
+//! needed). `-- --config FILE` takes the synthesizer's options from FILE.
 
 use danced::beats::{Beat, BeatTrack};
+use danced::cli::plan as plan_cli;
 use danced::mocap::{BodyPart, Clip, Edge, Figure, MotionGraph, Move};
 use danced::synth::{self, Algorithm, SynthOptions};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 fn synthetic_graph(seed: u64) -> MotionGraph {
@@ -51,7 +59,12 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
             e.push(Edge { to: i + 1, rot_y: 0.0, offset_xz: [0.0; 2], distance: 0.0 });
         }
         for _ in 0..rng.gen_range(2..10) {
-            e.push(Edge { to: rng.gen_range(0..n), rot_y: 0.0, offset_xz: [0.0; 2], distance: rng.gen_range(0.01..0.1) });
+            e.push(Edge {
+                to: rng.gen_range(0..n),
+                rot_y: 0.0,
+                offset_xz: [0.0; 2],
+                distance: rng.gen_range(0.01..0.1),
+            });
         }
         g.next.push(e);
     }
@@ -61,18 +74,34 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
 fn steady_song(bpm: f64, dur: f64, seed: u64) -> BeatTrack {
     let mut rng = ChaCha8Rng::seed_from_u64(seed);
     let p = 60.0 / bpm;
-    let beats = (0..).map(|k| 0.2 + k as f64 * p).take_while(|&t| t < dur).map(|t| Beat { t, strength: rng.gen_range(0.3..1.0) }).collect();
+    let beats = (0..)
+        .map(|k| 0.2 + k as f64 * p)
+        .take_while(|&t| t < dur)
+        .map(|t| Beat { t, strength: rng.gen_range(0.3..1.0) })
+        .collect();
     BeatTrack { duration_s: dur, tempo_bpm: bpm, beats }
 }
 
 fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions) {
-    println!("\n{name}: {} beats, {:.0} s; library {} figures", track.beats.len(), track.duration_s, graph.figures.len());
+    let runs = |alg: Algorithm| if alg == Algorithm::Genetic { 1 } else { 5 };
+    println!(
+        "\n{name}: {} beats, {:.0} s; library {} figures",
+        track.beats.len(),
+        track.duration_s,
+        graph.figures.len()
+    );
     println!("| algorithm | Time s | Score | Matched Beat | Missed Beat | Avg.Sp.Dv | Length (beats) | coverage | distinct | entropy bits | BAS |");
     println!("|---|---|---|---|---|---|---|---|---|---|---|");
     for alg in Algorithm::ALL {
-        let t0 = Instant::now();
-        let plan = synth::plan(track, graph, opts, alg, 1).expect("plan");
-        let el = t0.elapsed().as_secs_f64();
+        // The fastest of a few runs for the quick searches (the machine is shared).
+        let mut el = f64::INFINITY;
+        let mut plan = None;
+        for _ in 0..runs(alg) {
+            let t0 = Instant::now();
+            plan = Some(synth::plan(track, graph, opts, alg, 1).expect("plan"));
+            el = el.min(t0.elapsed().as_secs_f64());
+        }
+        let plan = plan.expect("at least one run");
         synth::validate(graph, &plan, opts).expect("valid plan");
         let m = synth::metrics(track, graph, &plan);
         let sb = m.song_beats.max(1) as f64;
@@ -96,7 +125,46 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
 fn main() {
     // One core, as the targets say.
     rayon::ThreadPoolBuilder::new().num_threads(1).build_global().expect("rayon pool");
-    let opts = SynthOptions::default();
-    let g = synthetic_graph(42);
-    table("synthetic 145 BPM", &steady_song(145.0, 223.0, 1), &g, &opts);
+    let args: Vec<String> = std::env::args().skip(1).collect();
+    let config = args.iter().position(|a| a == "--config").and_then(|i| args.get(i + 1)).map(PathBuf::from);
+    let opts = plan_cli::load_options(config.as_deref()).expect("synthesizer options");
+    if args.iter().any(|a| a == "--synthetic") {
+        let g = synthetic_graph(42);
+        table("synthetic 145 BPM", &steady_song(145.0, 223.0, 1), &g, &opts);
+        return;
+    }
+    let music = Path::new("../shared/data/music/freedoom");
+    let songs: Vec<PathBuf> = ["D_DDTBL2", "D_MESSAG", "D_RUNNIN"]
+        .iter()
+        .map(|s| music.join(format!("{s}_FluidR3.ogg")))
+        .chain(std::iter::once(PathBuf::from("config/songs/demo.wav")))
+        .collect();
+    let libraries: [(&str, PathBuf, Option<f64>); 2] = [
+        ("cmu-salsa (60 fps)", PathBuf::from("../shared/data/motion/cmu-salsa"), Some(60.0)),
+        ("config/library", PathBuf::from("config/library"), None),
+    ];
+    let tracks: Vec<(String, BeatTrack)> = songs
+        .iter()
+        .filter_map(|p| match plan_cli::song_beats(p, danced::beats::Method::Default, None) {
+            Ok(t) => Some((p.file_name().unwrap_or_default().to_string_lossy().into_owned(), t)),
+            Err(e) => {
+                println!("skipped {}: {e:#}", p.display());
+                None
+            }
+        })
+        .collect();
+    for (lib, dir, fps) in &libraries {
+        let t0 = Instant::now();
+        let graph = match plan_cli::library_graph(Some(dir), *fps) {
+            Ok(g) => g,
+            Err(e) => {
+                println!("\nskipped library {lib}: {e:#}");
+                continue;
+            }
+        };
+        println!("\nlibrary {lib}: {} figures, analysed in {:.2} s", graph.figures.len(), t0.elapsed().as_secs_f64());
+        for (name, track) in &tracks {
+            table(&format!("{name} × {lib}"), track, &graph, &opts);
+        }
+    }
 }

@@ -2,9 +2,10 @@
 //!
 //! Figure by figure from the start of the song, every successor of the current figure is laid out
 //! ([`Ctx::place`]) and ranked by its local objective (beats hit, beats missed, strength, speed
-//! costs). When even the best one misses a beat, the search backs up and looks `backtrack_depth`
-//! figures ahead over the `backtrack_width` best candidates at each level, and takes the first step
-//! of the best path (the paper's greedy with backtracking). The probabilistic variant walks down the
+//! costs). Before committing to one, the search looks `lookahead_s` seconds ahead with a beam of
+//! `beam_width` partial paths and takes the first step of the best (the paper's greedy with
+//! backtracking: a choice that leads into a passage where no move meets the beats is undone in the
+//! beam before it is made). The probabilistic variant walks down the
 //! ranking and rejects a candidate with a probability that grows with how often its figure was
 //! already used, among candidates within `reject_margin` of the best.
 
@@ -37,39 +38,63 @@ fn ranked(ctx: &Ctx, prev: Option<&Placement>) -> Vec<(f64, Placement)> {
     v
 }
 
-/// The best total key of `depth` more figures after `p`.
-fn future(ctx: &Ctx, p: &Placement, depth: usize) -> f64 {
-    if depth == 0 || p.is_final {
-        return 0.0;
+/// Looks `lookahead_s` seconds ahead with a beam of `beam_width` partial paths that start with the
+/// given candidates, ranked by their objective per song second; returns the order in which the
+/// candidates' best paths rank (indices into `cands`), with each path's objective over the horizon
+/// (its rate times the horizon).
+fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
+    let g = &ctx.opts.greedy;
+    let t0 = cands[0].1.t0;
+    let horizon = t0 + g.lookahead_s;
+    let rate = |sum: f64, p: &Placement| sum / (p.t_end - t0).max(1e-6);
+    let done = |p: &Placement| p.is_final || p.t_end >= horizon;
+    // (sum of keys, last placement, index of the first step)
+    let mut beam: Vec<(f64, Placement, usize)> =
+        cands.iter().enumerate().map(|(i, (k, p))| (*k, p.clone(), i)).collect();
+    let sort = |b: &mut Vec<(f64, Placement, usize)>| {
+        b.sort_by(|x, y| rate(y.0, &y.1).total_cmp(&rate(x.0, &x.1)).then(x.2.cmp(&y.2)))
+    };
+    sort(&mut beam);
+    beam.truncate(g.beam_width);
+    while !beam.iter().all(|e| done(&e.1)) {
+        let mut next = Vec::with_capacity(beam.len() * 4);
+        for (sum, p, first) in beam {
+            if done(&p) {
+                next.push((sum, p, first));
+            } else {
+                next.extend(ranked(ctx, Some(&p)).into_iter().map(|(k, q)| (sum + k, q, first)));
+            }
+        }
+        sort(&mut next);
+        next.truncate(g.beam_width);
+        beam = next;
     }
-    let w = ctx.opts.greedy.backtrack_width;
-    ranked(ctx, Some(p))
-        .into_iter()
-        .take(w)
-        .map(|(k, q)| k + future(ctx, &q, depth - 1))
-        .fold(f64::NEG_INFINITY, f64::max)
+    let mut order: Vec<(usize, f64)> = Vec::with_capacity(cands.len());
+    for e in &beam {
+        if !order.iter().any(|o| o.0 == e.2) {
+            order.push((e.2, rate(e.0, &e.1) * g.lookahead_s));
+        }
+    }
+    order
 }
 
 /// Chooses the next placement after `prev`.
 fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng: Option<&mut ChaCha8Rng>) -> Placement {
     let mut cands = ranked(ctx, prev);
     let g = &ctx.opts.greedy;
-    let beats_ahead = cands.first().is_some_and(|(_, p)| ctx.lower(p.t0) < ctx.beats.len());
-    let near_end = cands.first().is_some_and(|(_, p)| !p.is_final && ctx.end - p.t_end < 2.0 * ctx.max_dur);
-    if lookahead && g.backtrack_depth > 1 && ((beats_ahead && cands[0].1.misses > 0) || near_end) {
-        let w = g.backtrack_width.min(cands.len());
-        let mut top: Vec<(f64, Placement)> =
-            cands.drain(..w).map(|(k, p)| (k + future(ctx, &p, g.backtrack_depth - 1), p)).collect();
-        top.sort_by(|a, b| b.0.total_cmp(&a.0));
-        // Keep the rest behind the re-ranked top; only the order of the top matters from here.
-        top.extend(cands);
-        cands = top;
+    if lookahead && g.lookahead_s > 0.0 && cands.len() > 1 {
+        // Only candidates whose best path survived the beam stay, in its order, each with the
+        // objective of that path (so the probabilistic choice below compares whole paths).
+        let order = look_ahead(ctx, &cands);
+        let mut taken: Vec<Option<(f64, Placement)>> = cands.into_iter().map(Some).collect();
+        cands = order.iter().filter_map(|&(i, v)| taken[i].take().map(|(_, p)| (v, p))).collect();
     }
     match rng {
         None => cands.swap_remove(0).1,
         Some(rng) => {
+            // Among candidates about as good as the choice, reject often-used figures at random.
             let best = cands[0].0;
-            let eligible = cands.iter().take_while(|(k, _)| *k >= best - g.reject_margin).count().max(1);
+            let eligible = 1 + cands[1..].iter().take_while(|(k, _)| *k >= best - g.reject_margin).count();
             let mut pick = eligible - 1;
             for (i, (_, p)) in cands.iter().take(eligible).enumerate() {
                 let reject = 1.0 - (-g.reject_rate * uses[p.figure] as f64).exp();

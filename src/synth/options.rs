@@ -50,7 +50,7 @@ pub struct LocalWeights {
 
 impl Default for LocalWeights {
     fn default() -> Self {
-        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 2.0, speed_step: 0.5 }
+        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 0.7, speed_step: 0.5 }
     }
 }
 
@@ -58,10 +58,10 @@ impl Default for LocalWeights {
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default, deny_unknown_fields)]
 pub struct GreedyOptions {
-    /// When the best next figure misses a beat, search this many figures ahead...
-    pub backtrack_depth: usize,
-    /// ...over this many best candidates at each level.
-    pub backtrack_width: usize,
+    /// Before each choice, look this many seconds of song ahead (0: plain greedy)...
+    pub lookahead_s: f64,
+    /// ...keeping this many best partial paths.
+    pub beam_width: usize,
     /// Probabilistic greedy: a candidate is rejected with probability `1 − exp(−reject_rate · uses)`,
     /// `uses` being how often its figure is already in the dance.
     pub reject_rate: f64,
@@ -72,7 +72,7 @@ pub struct GreedyOptions {
 
 impl Default for GreedyOptions {
     fn default() -> Self {
-        GreedyOptions { backtrack_depth: 3, backtrack_width: 4, reject_rate: 0.7, reject_margin: 1.0 }
+        GreedyOptions { lookahead_s: 4.0, beam_width: 8, reject_rate: 0.7, reject_margin: 1.0 }
     }
 }
 
@@ -142,7 +142,7 @@ impl Default for SynthOptions {
         SynthOptions {
             min_speed: 0.75,
             max_speed: 1.33,
-            max_speed_step: 0.3,
+            max_speed_step: 0.5,
             match_window_s: 0.05,
             bas_sigma_s: 0.05,
             min_figure_s: 0.05,
@@ -216,11 +216,11 @@ impl SynthOptions {
             }
         }
         let g = &self.greedy;
-        if g.backtrack_width == 0 {
-            return bad("greedy.backtrack_width", "at least 1");
+        if g.beam_width == 0 || g.beam_width > 256 {
+            return bad("greedy.beam_width", "between 1 and 256");
         }
-        if g.backtrack_depth > 6 {
-            return bad("greedy.backtrack_depth", "at most 6 (the search grows as width^depth)");
+        if !g.lookahead_s.is_finite() || !(0.0..=60.0).contains(&g.lookahead_s) {
+            return bad("greedy.lookahead_s", "seconds in [0, 60]");
         }
         if !g.reject_rate.is_finite() || g.reject_rate < 0.0 {
             return bad("greedy.reject_rate", "a finite number ≥ 0");

@@ -66,7 +66,10 @@ pub fn plot_svg(
                     .draw_series(std::iter::once(Rectangle::new([(s0, 1.7), (s1, 1.95)], colour.filled())))
                     .map_err(|e| err(&e))?;
                 chart
-                    .draw_series(std::iter::once(PathElement::new(vec![(s0, 0.0), (s0, 1.95)], RGBColor(170, 170, 170))))
+                    .draw_series(std::iter::once(PathElement::new(
+                        vec![(s0, 0.0), (s0, 1.95)],
+                        RGBColor(170, 170, 170),
+                    )))
                     .map_err(|e| err(&e))?;
                 if s1 - s0 > 0.35 {
                     chart

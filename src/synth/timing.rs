@@ -34,8 +34,6 @@ pub(crate) struct Ctx<'a> {
     pub starts: Vec<usize>,
     /// The shortest duration among each figure's usable successors (infinite for none).
     pub succ_min_dur: Vec<f64>,
-    /// The longest usable figure, seconds.
-    pub max_dur: f64,
 }
 
 /// One figure laid out on the song.
@@ -199,8 +197,7 @@ impl<'a> Ctx<'a> {
             .collect();
         let succ_min_dur =
             succ.iter().map(|v: &Vec<usize>| v.iter().map(|&j| figs[j].dur).fold(f64::INFINITY, f64::min)).collect();
-        let max_dur = starts.iter().map(|&i| figs[i].dur).fold(0.0, f64::max);
-        Ok(Ctx { opts, end: track.duration_s, beats, strength, figs, succ, starts, succ_min_dur, max_dur })
+        Ok(Ctx { opts, end: track.duration_s, beats, strength, figs, succ, starts, succ_min_dur })
     }
 
     /// Index of the first beat at or after `t`.
