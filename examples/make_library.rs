@@ -1,5 +1,6 @@
 //! Generates the default motion library `config/library/` from its keyframe descriptions
-//! `config/library/figures.toml`: one BVH file per figure and the index `library.toml`.
+//! `config/library/figures.toml`: one BVH file per figure, the settings `library.toml` and the
+//! index `index.toml`.
 //!
 //! `cargo run --example make_library` writes the files; `-- --check` only compares them with what
 //! is committed and fails when they differ; `-- --dir D` uses another folder.

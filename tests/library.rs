@@ -159,7 +159,7 @@ fn every_file_has_the_agreed_skeleton_and_enough_motion() {
         "RightFoot",
         "RightToeBase",
     ];
-    let index: toml::Value = toml::from_str(&read("library.toml")).unwrap();
+    let index: toml::Value = toml::from_str(&read("index.toml")).unwrap();
     let fps = index["fps"].as_integer().unwrap() as f64;
     let mut total = 0.0;
     for f in &files {
@@ -186,7 +186,7 @@ fn every_file_has_the_agreed_skeleton_and_enough_motion() {
     let listed = index["total_s"].as_float().unwrap();
     assert!(
         (listed - total).abs() < 0.01,
-        "library.toml says {listed} s, the files hold {total} s"
+        "index.toml says {listed} s, the files hold {total} s"
     );
 }
 
@@ -208,7 +208,7 @@ fn pose_key(row: &[f64]) -> Vec<i64> {
 
 #[test]
 fn clips_start_end_and_pass_through_hub_poses_that_are_equal_everywhere() {
-    let index: toml::Value = toml::from_str(&read("library.toml")).unwrap();
+    let index: toml::Value = toml::from_str(&read("index.toml")).unwrap();
     let fps = index["fps"].as_integer().unwrap() as f64;
     let mut hubs: BTreeMap<String, Vec<i64>> = BTreeMap::new();
     let mut seen = 0;
@@ -471,4 +471,42 @@ fn hits_fall_on_the_beats_of_each_figure() {
             }
         }
     }
+}
+
+#[test]
+fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
+    let g = danced::mocap::load_library(&[dir()], &danced::mocap::AnalyzeOptions::default())
+        .expect("the library loads and analyses");
+    let n = g.figures.len();
+    let scc = g.largest_scc();
+    let secs: f64 = (0..n).map(|f| g.duration_s(f)).sum();
+    let moves: usize = g.figures.iter().map(|f| f.moves.len()).sum();
+    let mean = secs / n as f64;
+    eprintln!(
+        "clips {}, figures {n}, transitions {}, dead ends {}, largest SCC {}, moves {moves} ({:.2}/s), mean figure {mean:.2} s",
+        g.clips.len(),
+        g.transition_count(),
+        g.dead_ends().len(),
+        scc.len(),
+        moves as f64 / secs
+    );
+    let mut parts = std::collections::BTreeMap::new();
+    for f in &g.figures {
+        for m in &f.moves {
+            *parts.entry(format!("{:?}", m.part)).or_insert(0usize) += 1;
+        }
+    }
+    eprintln!("moves by part: {parts:?}");
+    assert!(n >= 36, "figures: {n}");
+    assert_eq!(
+        scc.len(),
+        n,
+        "every figure in one strongly connected component"
+    );
+    assert!(g.dead_ends().is_empty());
+    assert!(
+        moves as f64 / secs > 1.0,
+        "moves per second {}",
+        moves as f64 / secs
+    );
 }

@@ -177,6 +177,11 @@ fn part(q: DQuat, t: f64) -> DQuat {
     DQuat::IDENTITY.slerp(q, t)
 }
 
+/// The tangent of a `hit` key, in multiples of the secant of the segment on that side: the motion
+/// arrives and leaves at 2.5 times its mean speed, so the velocity flips sharply at the key (3 is the
+/// most a cubic segment allows without overshooting).
+pub const HIT_TANGENT: f64 = 2.5;
+
 /// The value of every control at every frame `0..=last key frame`, by cubic Hermite segments
 /// whose tangents follow each key's [`Ease`] and never overshoot the keys.
 pub fn sample(keys: &[Key]) -> Vec<Pose> {
@@ -191,7 +196,7 @@ pub fn sample(keys: &[Key]) -> Vec<Pose> {
             let s = secant(seg);
             let m = match keys[i].ease {
                 Ease::Stop => 0.0,
-                Ease::Hit => 2.0 * s,
+                Ease::Hit => HIT_TANGENT * s,
                 Ease::Smooth => {
                     if i == 0 || i + 1 == keys.len() {
                         s

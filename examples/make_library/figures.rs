@@ -370,6 +370,22 @@ fn expand(
             "expected a positive number of beats",
         ));
     }
+    let n_keys = keys.len();
+    let last_key = keys.last_mut().expect("the start key");
+    if n_keys > 1 && last_key.hub.as_deref() == Some(f.end.as_str()) {
+        // The figure already ends on its end hub: end there, at rest, rather than hold the pose
+        // for the outro (a held pose is a run of identical frames, which blurs the cut).
+        last_key.ease = Ease::Stop;
+        return Ok(Figure {
+            name: f.name.clone(),
+            bpm: f.bpm,
+            notes: f.notes.clone(),
+            start: f.start.clone(),
+            end: f.end.clone(),
+            beats: t0,
+            keys,
+        });
+    }
     let beats = t0 + f.outro;
     let mut last = end.pose;
     last.0[C::Turn as usize] = keys.last().expect("the start key").pose.get(C::Turn);
@@ -419,10 +435,14 @@ mod tests {
         ))
         .unwrap();
         let k = &lib.figures[0].keys;
-        assert_eq!(k.len(), 6, "start, 2 x 2 keys, end");
+        assert_eq!(
+            k.len(),
+            5,
+            "start and 2 x 2 keys; the last is the end hub already"
+        );
         assert_eq!(
             k.iter().map(|k| k.frame).collect::<Vec<_>>(),
-            [0, 15, 30, 45, 60, 75]
+            [0, 15, 30, 45, 60]
         );
         assert_eq!(k[1].pose.get(C::LRaise), 90.0);
         assert_eq!(k[1].pose.get(C::Sway), 4.0);
@@ -435,7 +455,18 @@ mod tests {
         assert_eq!(k[1].ease, Ease::Hit);
         assert_eq!(k[2].hub.as_deref(), Some("h"));
         assert_eq!(k[3].hub, None);
-        assert_eq!(lib.figures[0].beats, 5.0);
+        assert_eq!((k[4].hub.as_deref(), k[4].ease), (Some("h"), Ease::Stop));
+        assert_eq!(lib.figures[0].beats, 4.0);
+    }
+
+    #[test]
+    fn a_figure_not_ending_on_its_hub_gets_an_outro_into_it() {
+        let lib = load(&figure("beats = 2\nkeys = [{ at = 1, pose = \"x\" }]\n")).unwrap();
+        let k = &lib.figures[0].keys;
+        assert_eq!(k.iter().map(|k| k.frame).collect::<Vec<_>>(), [0, 15, 45]);
+        assert_eq!(k[2].hub.as_deref(), Some("h"));
+        assert_eq!(k[2].pose.get(C::LRaise), 0.0);
+        assert_eq!(lib.figures[0].beats, 3.0);
     }
 
     #[test]
