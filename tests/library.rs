@@ -505,8 +505,55 @@ fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
     );
     assert!(g.dead_ends().is_empty());
     assert!(
-        moves as f64 / secs > 1.0,
+        moves as f64 / secs > 1.5,
         "moves per second {}",
         moves as f64 / secs
     );
+
+    // The library serves its purpose: a plan on the shipped demo song puts moves on its beats, and
+    // the humanoid follows it within its limits.
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let text = std::fs::read_to_string(root.join("config/songs/demo.beats"))
+        .expect("the demo song's beats");
+    let beats: Vec<danced::beats::Beat> = danced::beats::load_beats_file(&text)
+        .unwrap()
+        .into_iter()
+        .map(|t| danced::beats::Beat { t, strength: 1.0 })
+        .collect();
+    let track = danced::beats::BeatTrack {
+        duration_s: beats.last().unwrap().t + 1.0,
+        tempo_bpm: danced::beats::tempo_of(&beats),
+        beats,
+    };
+    let opts = danced::synth::SynthOptions::default();
+    let plan = danced::synth::plan(&track, &g, &opts, danced::synth::Algorithm::Greedy, 1).unwrap();
+    let m = danced::synth::metrics(&track, &g, &plan);
+    eprintln!("demo song, greedy: {m:?}");
+    assert!(
+        m.coverage_fraction > 0.999,
+        "coverage {}",
+        m.coverage_fraction
+    );
+    assert!(
+        m.matched_beats as f64 >= 0.8 * m.song_beats as f64,
+        "matched {} of {} beats",
+        m.matched_beats,
+        m.song_beats
+    );
+    assert!(
+        m.avg_speed_deviation <= 0.15,
+        "speed deviation {}",
+        m.avg_speed_deviation
+    );
+    let robot = danced::robot::load(root.join("robots/humanoid.toml")).unwrap();
+    let tr = danced::retarget::trajectory(&robot, &g, &plan, robot.tick_hz);
+    for j in 0..tr.stats.joints.len() {
+        let share = tr.stats.clamped_share(j);
+        assert!(
+            share < 0.05,
+            "{} clamped in {:.1}% of the frames",
+            tr.stats.joints[j],
+            100.0 * share
+        );
+    }
 }
