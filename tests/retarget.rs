@@ -584,3 +584,179 @@ proptest! {
         }
     }
 }
+
+/// A click track: `seconds` of 120 BPM clicks at 22.05 kHz.
+fn click_song(path: &std::path::Path, seconds: f64) {
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: 22050,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
+    let mut w = hound::WavWriter::create(path, spec).unwrap();
+    let n = (seconds * 22050.0) as usize;
+    for i in 0..n {
+        let t = i as f64 / 22050.0;
+        let since = t % 0.5;
+        let v = if since < 0.03 {
+            (-since * 120.0).exp() * (t * 2.0 * PI * 880.0).sin() * 0.8
+        } else {
+            0.0
+        };
+        w.write_sample((v * 32767.0) as i16).unwrap();
+    }
+    w.finalize().unwrap();
+}
+
+fn export_fixture() -> (tempfile::TempDir, std::path::PathBuf, std::path::PathBuf) {
+    let dir = tempfile::tempdir().unwrap();
+    let song = dir.path().join("clicks.wav");
+    click_song(&song, 12.0);
+    let lib = dir.path().join("lib");
+    std::fs::create_dir(&lib).unwrap();
+    for f in [
+        "05_side_sway.bvh",
+        "14_arm_wave.bvh",
+        "29_overhead_sway.bvh",
+    ] {
+        std::fs::copy(
+            format!("{}/config/library/{f}", env!("CARGO_MANIFEST_DIR")),
+            lib.join(f),
+        )
+        .unwrap();
+    }
+    (dir, song, lib)
+}
+
+fn danced(args: &[&std::ffi::OsStr]) -> std::process::Output {
+    std::process::Command::new(env!("CARGO_BIN_EXE_danced"))
+        .args(args)
+        .output()
+        .unwrap()
+}
+
+#[test]
+fn export_writes_json_within_limits_and_csv_with_ticks() {
+    let (dir, song, lib) = export_fixture();
+    let robot_path = format!("{}/robots/humanoid.toml", env!("CARGO_MANIFEST_DIR"));
+    let r = load("humanoid");
+    for ext in ["json", "csv"] {
+        let out = dir.path().join(format!("dance.{ext}"));
+        let o = danced(&[
+            "export".as_ref(),
+            "--song".as_ref(),
+            song.as_os_str(),
+            "--robot".as_ref(),
+            robot_path.as_ref(),
+            "--library".as_ref(),
+            lib.as_os_str(),
+            "--algorithm".as_ref(),
+            "greedy".as_ref(),
+            "--out".as_ref(),
+            out.as_os_str(),
+        ]);
+        assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+        let text = std::fs::read_to_string(&out).unwrap();
+        if ext == "json" {
+            let v: serde_json::Value = serde_json::from_str(&text).unwrap();
+            assert_eq!(v["robot"], "op3-humanoid");
+            assert_eq!(v["tick_hz"], 100.0);
+            let joints = v["joints"].as_array().unwrap();
+            assert_eq!(joints.len(), 20);
+            assert_eq!(
+                (joints[0]["name"].as_str(), joints[0]["id"].as_u64()),
+                (Some("r_sho_pitch"), Some(1))
+            );
+            let frames = v["frames"].as_array().unwrap();
+            assert!(frames.len() >= 1100, "12 s at 100 Hz: {}", frames.len());
+            let mut prev: Option<Vec<f64>> = None;
+            for (k, f) in frames.iter().enumerate() {
+                let f: Vec<f64> = f
+                    .as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect();
+                assert!((f[0] - k as f64 / 100.0).abs() < 1e-9);
+                for (j, joint) in joints.iter().enumerate() {
+                    let (lo, hi, v) = (
+                        joint["min_rad"].as_f64().unwrap(),
+                        joint["max_rad"].as_f64().unwrap(),
+                        f[j + 1],
+                    );
+                    assert!(v >= lo && v <= hi, "frame {k} joint {j}: {v}");
+                    if let Some(p) = &prev {
+                        assert!(
+                            (v - p[j + 1]).abs()
+                                <= joint["max_speed_rad_s"].as_f64().unwrap() / 100.0 + 1e-9
+                        );
+                    }
+                }
+                prev = Some(f);
+            }
+        } else {
+            let mut lines = text.lines();
+            let head: Vec<&str> = lines.next().unwrap().split(',').collect();
+            assert_eq!(head.len(), 1 + 2 * 20);
+            assert_eq!(
+                (head[1], head[21]),
+                ("r_sho_pitch_rad", "r_sho_pitch_ticks")
+            );
+            let row: Vec<f64> = lines
+                .nth(100)
+                .unwrap()
+                .split(',')
+                .map(|x| x.parse().unwrap())
+                .collect();
+            assert_eq!(row[0], 1.0);
+            for j in 0..20 {
+                assert_eq!(
+                    row[21 + j] as i32,
+                    r.joints[j].to_ticks(row[1 + j]),
+                    "ticks of joint {j}"
+                );
+            }
+        }
+    }
+}
+
+#[test]
+fn export_refuses_bad_input_with_one_clear_line() {
+    let (dir, song, lib) = export_fixture();
+    let bad_robot = format!(
+        "{}/tests/fixtures/robots/unknown_bus.toml",
+        env!("CARGO_MANIFEST_DIR")
+    );
+    let out = dir.path().join("x.json");
+    let o = danced(&[
+        "export".as_ref(),
+        "--song".as_ref(),
+        song.as_os_str(),
+        "--robot".as_ref(),
+        bad_robot.as_ref(),
+        "--library".as_ref(),
+        lib.as_os_str(),
+        "--out".as_ref(),
+        out.as_os_str(),
+    ]);
+    assert!(!o.status.success());
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        err.contains("unknown_bus.toml:") && err.contains("unknown bus `legs`"),
+        "{err}"
+    );
+    assert!(!out.exists());
+    let robot_path = format!("{}/robots/arm.toml", env!("CARGO_MANIFEST_DIR"));
+    let txt = dir.path().join("x.txt");
+    let o = danced(&[
+        "export".as_ref(),
+        "--song".as_ref(),
+        song.as_os_str(),
+        "--robot".as_ref(),
+        robot_path.as_ref(),
+        "--out".as_ref(),
+        txt.as_os_str(),
+    ]);
+    assert!(!o.status.success());
+    assert!(String::from_utf8_lossy(&o.stderr).contains(".csv or .json"));
+}
