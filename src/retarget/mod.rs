@@ -341,6 +341,22 @@ pub struct RetargetStats {
     pub speed_limited: Vec<usize>,
 }
 
+impl std::fmt::Display for RetargetStats {
+    /// One line per joint: `name  clamped x.x%  speed-limited y.y%`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let w = self.joints.iter().map(|n| n.len()).max().unwrap_or(0);
+        for (j, name) in self.joints.iter().enumerate() {
+            writeln!(
+                f,
+                "{name:w$}  clamped {:5.1}%  speed-limited {:5.1}%",
+                100.0 * self.clamped_share(j),
+                100.0 * self.speed_limited_share(j)
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl RetargetStats {
     /// Share of frames clamped on joint `j`, in [0, 1].
     pub fn clamped_share(&self, j: usize) -> f64 {
@@ -414,6 +430,15 @@ impl Trajectory {
             (k as usize).min(self.len() - 1)
         };
         self.frame(k)
+    }
+    /// All frames one after the other, `joints()` angles each (the robot's joint order): the layout
+    /// of `scheduler::Frames::new(tick_hz, joints, angles)`.
+    pub fn angles(&self) -> &[f64] {
+        &self.frames
+    }
+    /// [`Trajectory::angles`], by value.
+    pub fn into_angles(self) -> Vec<f64> {
+        self.frames
     }
     /// Iterates over the frames in order.
     pub fn frames(&self) -> impl Iterator<Item = &[f64]> {

@@ -633,3 +633,35 @@ impl Validator<'_> {
         Ok(legs)
     }
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn lines_count_from_one() {
+        let t = "a = 1\nb = 2\nc = 3\n";
+        assert_eq!(line_of(t, 0), 1);
+        assert_eq!(line_of(t, 6), 2);
+        assert_eq!(line_of(t, 999), 4);
+    }
+
+    #[test]
+    fn every_part_name_round_trips_and_servo_models_are_known() {
+        for p in BodyPart::ALL {
+            let json = serde_json::to_value(p).unwrap();
+            assert_eq!(
+                json.as_str(),
+                Some(part_name(p)),
+                "the file names are the serde names"
+            );
+        }
+        let m = servo_model("xm430-w350").unwrap();
+        assert_eq!(
+            (m.model_number, m.ticks_per_rev, m.center_ticks),
+            (1020, 4096, 2048)
+        );
+        assert_eq!(servo_model("sts3215").unwrap().model_number, 777);
+        assert!(servo_model("nope").is_none());
+    }
+}
