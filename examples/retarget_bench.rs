@@ -5,6 +5,10 @@
 //! head and legs, in varied body frames) and a choreography of 2-second segments with time warps, so
 //! every tick crosses the real code paths (time warp, pose interpolation, measurement, cross-fades,
 //! limits, look-ahead speed limit). Target (issue 5): under 50 ms for the humanoid.
+//!
+//! When `../shared/data` is there (or `DANCED_SHARED_DATA`), it also times the real case: the CMU
+//! salsa library (60 fps, 14,762 frames) planned (greedy) on the annotated beats of
+//! `freedoom/D_DDTBL2` (223 s).
 
 use danced::mocap::{BodyPart as P, BodyPose, Clip, Edge, Figure, MotionGraph};
 use danced::retarget::{self, RetargetOptions};
@@ -126,16 +130,87 @@ fn song(g: &MotionGraph, seconds: f64) -> Choreography {
     }
 }
 
+/// CPU time of this thread, seconds (less sensitive than the wall clock to other processes on a
+/// loaded machine).
+fn cpu_s() -> f64 {
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: clock_gettime writes into the timespec we own.
+    unsafe { libc::clock_gettime(libc::CLOCK_THREAD_CPUTIME_ID, &mut ts) };
+    ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9
+}
+
+/// Median wall-clock milliseconds of `runs` runs (the median CPU milliseconds are printed too).
 fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
-    let mut v: Vec<f64> = (0..runs)
-        .map(|_| {
-            let t = Instant::now();
-            f();
-            t.elapsed().as_secs_f64() * 1e3
-        })
-        .collect();
-    v.sort_by(f64::total_cmp);
-    v[v.len() / 2]
+    let mut wall = Vec::new();
+    let mut cpu = Vec::new();
+    for _ in 0..runs {
+        let (t, c) = (Instant::now(), cpu_s());
+        f();
+        cpu.push((cpu_s() - c) * 1e3);
+        wall.push(t.elapsed().as_secs_f64() * 1e3);
+    }
+    wall.sort_by(f64::total_cmp);
+    cpu.sort_by(f64::total_cmp);
+    print!("[cpu {:.1} ms] ", cpu[cpu.len() / 2]);
+    wall[wall.len() / 2]
+}
+
+fn salsa(root: &str) {
+    let data =
+        std::env::var("DANCED_SHARED_DATA").unwrap_or_else(|_| format!("{root}/../shared/data"));
+    let data = std::path::PathBuf::from(data);
+    if !data.join("motion/cmu-salsa").exists() {
+        println!(
+            "(no shared data at {}: skipping the salsa case)",
+            data.display()
+        );
+        return;
+    }
+    let opts = danced::mocap::AnalyzeOptions {
+        fps: Some(60.0),
+        ..Default::default()
+    };
+    let graph = danced::mocap::load_library(&[data.join("motion/cmu-salsa")], &opts).unwrap();
+    let text = std::fs::read_to_string(data.join("music/freedoom/D_DDTBL2.beats")).unwrap();
+    let times = danced::beats::load_beats_file(&text).unwrap();
+    let track = danced::beats::BeatTrack {
+        duration_s: times[times.len() - 1] + 0.4,
+        tempo_bpm: 145.0,
+        beats: times
+            .iter()
+            .map(|&t| danced::beats::Beat { t, strength: 1.0 })
+            .collect(),
+    };
+    let plan = danced::synth::plan(
+        &track,
+        &graph,
+        &Default::default(),
+        danced::synth::Algorithm::Greedy,
+        1,
+    )
+    .unwrap();
+    let frames: usize = graph.clips.iter().map(|c| c.poses.len()).sum();
+    for name in ["humanoid", "arm"] {
+        let robot = danced::robot::load(format!("{root}/robots/{name}.toml")).unwrap();
+        let opts = RetargetOptions {
+            beats: times.clone(),
+            ..Default::default()
+        };
+        let mut n = 0;
+        let ms = median_ms(15, || {
+            let t = retarget::trajectory_with(&robot, &graph, &plan, &opts, 100.0);
+            n = t.len();
+            std::hint::black_box(t);
+        });
+        println!(
+            "{name:9} salsa ({frames} clip frames) on D_DDTBL2, {} segments: {} joints x {n} frames at 100 Hz: median {ms:.1} ms",
+            plan.segments.len(),
+            robot.joints.len()
+        );
+    }
 }
 
 fn main() {
@@ -189,4 +264,5 @@ fn main() {
             ms * 1e6 / lookups as f64
         );
     }
+    salsa(root);
 }

@@ -511,27 +511,32 @@ pub fn trajectory_with(
         .iter()
         .map(|j| j.max_speed_rad_s / tick_hz * (1.0 - 1e-9))
         .collect();
-    let before = raw.clone();
+    // The backward pass leaves every step within the limit, so the forward pass only guards against
+    // rounding; a frame counts once however many passes moved it.
+    let mut moved = vec![false; raw.len()];
     for k in (0..count.saturating_sub(1)).rev() {
         let (head, tail) = raw.split_at_mut((k + 1) * n);
         let (row, next) = (&mut head[k * n..], &tail[..n]);
+        let flags = &mut moved[k * n..(k + 1) * n];
         for j in 0..n {
-            row[j] = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
+            let v = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
+            flags[j] = (v - row[j]).abs() > 1e-9;
+            row[j] = v;
         }
     }
     for k in 1..count {
         let (head, tail) = raw.split_at_mut(k * n);
         let (prev, row) = (&head[(k - 1) * n..], &mut tail[..n]);
+        let flags = &mut moved[k * n..(k + 1) * n];
         for j in 0..n {
-            row[j] = row[j].max(prev[j] - step[j]).min(prev[j] + step[j]);
+            let v = row[j].max(prev[j] - step[j]).min(prev[j] + step[j]);
+            flags[j] |= (v - row[j]).abs() > 1e-9;
+            row[j] = v;
         }
     }
-    for (row, old) in raw
-        .chunks_exact(n.max(1))
-        .zip(before.chunks_exact(n.max(1)))
-    {
+    for row in moved.chunks_exact(n.max(1)) {
         for j in 0..n {
-            stats.speed_limited[j] += ((row[j] - old[j]).abs() > 1e-9) as usize;
+            stats.speed_limited[j] += row[j] as usize;
         }
     }
     Trajectory {
