@@ -7,7 +7,8 @@
 //! [`crate::protocol`] frame packets; [`DynamixelBus`](dynamixel::DynamixelBus) and
 //! [`FeetechBus`](feetech::FeetechBus) implement [`ServoBus`] and [`Discover`] over any transport;
 //! [`fake`] has servos that answer with the device side of the codecs; [`wire`] says how fast a
-//! baud can cycle. [`open`] opens the bus of a robot description on its serial port.
+//! baud can cycle; [`parallel`] runs the buses of a robot (one per port) at once. [`open`] opens
+//! the bus of a robot description on its serial port.
 
 use crate::robot::{BusSpec, Protocol};
 use thiserror::Error;
@@ -16,6 +17,7 @@ pub mod dynamixel;
 pub mod fake;
 pub mod feetech;
 mod link;
+pub mod parallel;
 pub mod transport;
 pub mod wire;
 
