@@ -82,14 +82,22 @@ impl<T: Transport> FeetechBus<T> {
         let sent = self.link.send()?;
         let deadline =
             sent + bytes_time(self.link.out.len() + status_bytes(expect), self.link.baud) + margin;
+        // A frame identical to our request is an adapter's echo, or a servo whose error byte
+        // happens to equal the instruction: keep waiting for another, and take it only if none comes.
+        let mut echo: Option<u8> = None;
         loop {
             while let Some(r) = self.link.decoder.next_frame() {
                 match r {
                     Ok(f) if f.id == id => {
-                        let st = Status::from_frame(f);
+                        let out = &self.link.out;
+                        let is_echo = f.instruction == out[4] && f.params == &out[5..out.len() - 1];
                         self.reply.clear();
-                        self.reply.extend_from_slice(st.params);
-                        return Ok(st.error);
+                        self.reply.extend_from_slice(f.params);
+                        if is_echo && echo.is_none() {
+                            echo = Some(f.instruction);
+                            continue;
+                        }
+                        return Ok(Status::from_frame(f).error);
                     }
                     Ok(_) => {}
                     Err(
@@ -105,10 +113,13 @@ impl<T: Transport> FeetechBus<T> {
                 }
             }
             if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                return Err(BusError::Timeout {
-                    id,
-                    waited_ms: sent.elapsed().as_millis() as u64,
-                });
+                return match echo {
+                    Some(error) => Ok(error),
+                    None => Err(BusError::Timeout {
+                        id,
+                        waited_ms: sent.elapsed().as_millis() as u64,
+                    }),
+                };
             }
         }
     }
@@ -380,5 +391,73 @@ mod tests {
             b.read(2, sts3215::GOAL_POSITION, 2).unwrap(),
             vec![0x00, 0x04]
         );
+    }
+}
+
+#[cfg(test)]
+mod echo_tests {
+    use super::*;
+    use crate::bus::fake::{FakeServoSet, Fault, Hazard};
+    use crate::bus::transport::MemoryTransport;
+    use crate::robot::Protocol;
+    use std::io;
+
+    /// A half-duplex adapter that echoes every byte sent, in front of a fake servo set.
+    struct Echo {
+        inner: MemoryTransport,
+        echo: Vec<u8>,
+    }
+
+    impl Transport for Echo {
+        fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+            self.echo.extend_from_slice(bytes);
+            self.inner.write_all(bytes)
+        }
+        fn read(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
+            if self.echo.is_empty() {
+                return self.inner.read(buf, deadline);
+            }
+            let n = buf.len().min(self.echo.len());
+            buf[..n].copy_from_slice(&self.echo[..n]);
+            self.echo.drain(..n);
+            Ok(n)
+        }
+        fn discard_input(&mut self) -> io::Result<()> {
+            self.echo.clear();
+            self.inner.discard_input()
+        }
+    }
+
+    #[test]
+    fn an_echoing_adapter_is_not_taken_for_the_servo() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [1]);
+        set.set_time_constant(Duration::ZERO);
+        let (t, _server) = set.connect();
+        let mut b = FeetechBus::new(
+            Echo {
+                inner: t,
+                echo: Vec::new(),
+            },
+            "echo",
+            1_000_000,
+            Endian::Little,
+        )
+        .with_margin(Duration::from_millis(200));
+        assert_eq!(b.ping(1).unwrap().model, 777);
+        b.write(1, sts3215::TORQUE_ENABLE, &[1]).unwrap();
+        b.write_goals(&[(1, 1500)]).unwrap();
+        let mut out = [Ok(0)];
+        b.read_positions(&[1], &mut out).unwrap();
+        assert_eq!(out[0], Ok(1500));
+    }
+
+    #[test]
+    fn a_voltage_error_reply_to_a_ping_looks_like_an_echo_and_is_still_taken() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [1]);
+        set.set_fault(1, Fault::Hardware(Hazard::Voltage));
+        let (t, _server) = set.connect();
+        let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
+            .with_margin(Duration::from_millis(30));
+        assert_eq!(b.ping(1).unwrap().model, 777);
     }
 }

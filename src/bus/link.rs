@@ -61,6 +61,10 @@ impl<T: Transport, F: Framing> Link<T, F> {
 
     /// Reads once into the decoder; `false` when the deadline passed with nothing read.
     pub fn fill(&mut self, deadline: Instant) -> Result<bool, BusError> {
+        // Checked first, so a stream that never stops cannot keep a request waiting.
+        if Instant::now() >= deadline {
+            return Ok(false);
+        }
         match self.transport.read(&mut self.rx, deadline) {
             Ok(0) => Ok(false),
             Ok(n) => {
