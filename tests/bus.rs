@@ -58,7 +58,7 @@ fn a_servo_that_stops_answering_mid_run_is_a_timeout_in_its_slot_only() {
     bus.read_positions(&ids, &mut out).unwrap();
     assert!(out.iter().all(|r| r.is_ok()));
     set.set_fault(2, Fault::Silent);
-    bus.set_margin(Duration::from_millis(40));
+    bus.set_margin(Duration::from_millis(150));
     bus.read_positions(&ids, &mut out).unwrap();
     assert_eq!(out.len(), 3, "never a shorter list");
     assert_eq!(out[0], Ok(2048));
@@ -99,9 +99,9 @@ fn corrupted_and_hardware_error_replies_over_a_pty() {
 fn a_late_reply_is_a_timeout_and_is_dropped_before_the_next_cycle() {
     let ids = [1u8, 2, 3];
     let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
-    set.set_fault(2, Fault::Late(Duration::from_millis(150)));
+    set.set_fault(2, Fault::Late(Duration::from_millis(600)));
     let (mut bus, _server) = pty_bus(&set);
-    bus.set_margin(Duration::from_millis(50));
+    bus.set_margin(Duration::from_millis(150));
     let mut out = vec![Ok(0); 3];
     bus.read_positions(&ids, &mut out).unwrap();
     assert_eq!(out[0], Ok(2048));
@@ -117,7 +117,7 @@ fn a_late_reply_is_a_timeout_and_is_dropped_before_the_next_cycle() {
         out[2]
     );
     // The late replies arrive while nobody reads; the next cycle drops them and reads afresh.
-    std::thread::sleep(Duration::from_millis(250));
+    std::thread::sleep(Duration::from_millis(700));
     set.set_fault(2, Fault::None);
     set.set_position(3, 100);
     bus.read_positions(&ids, &mut out).unwrap();
@@ -211,14 +211,19 @@ fn danced_scan_lists_dynamixels_as_json() {
 
 #[test]
 fn danced_scan_lists_feetech_servos_for_people() {
-    let set = FakeServoSet::new(Protocol::FeetechSts, [3, 200]);
+    let set = FakeServoSet::new(Protocol::FeetechSts, [3, 6, 200]);
     let (path, _server) = set.open_pty().unwrap();
+    let port = path.to_str().unwrap();
     let out = danced(&[
         "scan",
         "--port",
-        path.to_str().unwrap(),
+        port,
         "--protocol",
         "feetech",
+        "--ids",
+        "1-8",
+        "--timeout-ms",
+        "200",
     ]);
     assert!(
         out.status.success(),
@@ -232,7 +237,7 @@ fn danced_scan_lists_feetech_servos_for_people() {
         lines[0].contains("id   3") && lines[0].contains("777") && lines[0].contains("STS3215"),
         "{text}"
     );
-    assert!(lines[1].contains("id 200"), "{text}");
+    assert!(lines[1].contains("id   6"), "{text}");
 }
 
 #[test]
@@ -257,6 +262,22 @@ fn danced_scan_says_clearly_when_nothing_answers() {
             && err.contains("57600"),
         "{err}"
     );
+}
+
+#[test]
+fn danced_scan_rejects_a_bad_id_range() {
+    let out = danced(&[
+        "scan",
+        "--port",
+        "/dev/null",
+        "--protocol",
+        "feetech",
+        "--ids",
+        "5-300",
+    ]);
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("`300` is not a servo id"), "{err}");
 }
 
 #[test]

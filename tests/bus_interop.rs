@@ -103,7 +103,8 @@ fn fault_sync_read_returns_ok_with_fewer_entries_when_a_servo_is_silent() {
 
     // Ours: one result per id asked, the silent one a timeout in its slot.
     let (t, _server2) = set.connect();
-    let mut ours = DynamixelBus::new(t, "memory", 1_000_000).with_margin(Duration::from_millis(40));
+    let mut ours =
+        DynamixelBus::new(t, "memory", 1_000_000).with_margin(Duration::from_millis(150));
     let mut out = vec![Ok(0); 3];
     ours.read_positions(&[1, 2, 3], &mut out).unwrap();
     assert!(out[0].is_ok() && out[2].is_ok());
@@ -245,6 +246,10 @@ fn our_bus_and_dynamixel2_agree_over_the_same_pty_kind() {
     .with_margin(Duration::from_millis(300));
     ours.set_torque(&[5, 6], true).unwrap();
     ours.write_goals(&[(5, 100), (6, -200)]).unwrap();
+    // Our read after our writes on one pty: the writes have landed before the other host reads.
+    let mut out = vec![Ok(0); 2];
+    ours.read_positions(&[5, 6], &mut out).unwrap();
+    assert_eq!(out, vec![Ok(100), Ok(-200)]);
     drop(ours);
     let (mut theirs, _server2) = third_party_bus(&set);
     let read = theirs

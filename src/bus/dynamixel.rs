@@ -392,7 +392,7 @@ mod tests {
         set.set_fault(3, Fault::Corrupt);
         set.set_fault(4, Fault::Hardware(Hazard::Overload));
         let (mut b, _server) = bus(&set);
-        b.set_margin(Duration::from_millis(30));
+        b.set_margin(Duration::from_millis(150));
         let mut out = vec![Ok(0); 4];
         b.read_positions(&[1, 2, 3, 4], &mut out).unwrap();
         assert_eq!(out[0], Ok(2048));

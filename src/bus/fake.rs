@@ -265,6 +265,7 @@ struct Inner {
     tau: f64,
     goals: Vec<GoalRecord>,
     received: Vec<Received>,
+    /// Whether goals and instructions are recorded.
     record_instructions: bool,
     codec: Codec,
     scratch: Vec<u8>,
@@ -407,6 +408,9 @@ impl Inner {
         let (l, now, tau) = (self.layout, self.now(), self.tau);
         let mut goals = std::mem::take(&mut self.goals);
         let ok = self.servos[k].write(&l, address, data, now, tau, &mut goals);
+        if !self.record_instructions {
+            goals.clear();
+        }
         self.goals = goals;
         ok
     }
@@ -741,11 +745,13 @@ impl FakeServoSet {
         std::mem::take(&mut self.lock().received)
     }
 
-    /// Whether to record instruction packets (on by default; off for long benchmark runs).
+    /// Whether to record goals and instruction packets (on by default; off for long runs, where
+    /// the records would grow without bound). Turning it off forgets what was recorded.
     pub fn set_recording(&self, on: bool) {
         let mut g = self.lock();
         g.record_instructions = on;
         g.received.clear();
+        g.goals.clear();
     }
 
     /// Feeds bytes from the host (decoded by the set's own decoder, apart from any served
@@ -897,6 +903,17 @@ mod tests {
         dynamixel::read(&mut out, 1, 132, 4);
         let r = one_status(Protocol::Dynamixel2, &set.respond(&out));
         assert_eq!(r[0].2, 2680i32.to_le_bytes());
+    }
+
+    #[test]
+    fn recording_off_keeps_nothing_but_still_moves() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1]);
+        set.set_recording(false);
+        let mut out = Vec::new();
+        dynamixel::sync_write(&mut out, 116, [(1u8, 100i32.to_le_bytes())]).unwrap();
+        set.respond(&out);
+        assert!(set.goals().is_empty() && set.received().is_empty());
+        assert_eq!(set.goal(1), Some(100));
     }
 
     #[test]

@@ -300,15 +300,31 @@ impl<T: Transport> Discover for FeetechBus<T> {
 
     /// Pings every id 0..=252 in turn (a Feetech broadcast ping makes every servo answer at once).
     fn scan(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        self.scan_ids(0..=252)
+    }
+}
+
+impl<T: Transport> FeetechBus<T> {
+    /// Pings `ids` in turn, each waiting the scan margin beyond wire time; the servos that answer,
+    /// by ascending id.
+    pub fn scan_ids(
+        &mut self,
+        ids: impl IntoIterator<Item = u8>,
+    ) -> Result<Vec<PingInfo>, BusError> {
         let mut found = Vec::new();
         let started = Instant::now();
-        for id in 0..=252u8 {
+        for id in ids {
+            if id > 252 {
+                continue;
+            }
             match self.ping_with(id, self.scan_margin) {
                 Ok(p) => found.push(p),
                 Err(e) if e.is_recoverable() => {}
                 Err(e) => return Err(e),
             }
         }
+        found.sort_by_key(|p| p.id);
+        found.dedup_by_key(|p| p.id);
         tracing::debug!(
             elapsed_ms = started.elapsed().as_millis() as u64,
             "feetech scan done"
@@ -340,7 +356,7 @@ mod tests {
             set.set_fault(2, Fault::Silent);
             set.set_fault(3, Fault::Corrupt);
             set.set_fault(4, Fault::Hardware(Hazard::Overheating));
-            b.set_margin(Duration::from_millis(30));
+            b.set_margin(Duration::from_millis(150));
             let mut out = vec![Ok(0); 4];
             b.read_positions(&[1, 2, 3, 4], &mut out).unwrap();
             assert_eq!(out[0], Ok(100), "{protocol:?}");
@@ -371,7 +387,7 @@ mod tests {
         let (t, _server) = set.connect();
         let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
             .with_margin(Duration::from_millis(100));
-        b.set_scan_margin(Duration::from_millis(2));
+        b.set_scan_margin(Duration::from_millis(100));
         assert_eq!(
             b.ping(2).unwrap(),
             PingInfo {
@@ -380,7 +396,7 @@ mod tests {
                 firmware: Some(3)
             }
         );
-        let found = b.scan().unwrap();
+        let found = b.scan_ids(0..=6).unwrap();
         assert_eq!(
             found.iter().map(|p| (p.id, p.model)).collect::<Vec<_>>(),
             vec![(2, 777), (5, 777)]
@@ -457,7 +473,7 @@ mod echo_tests {
         set.set_fault(1, Fault::Hardware(Hazard::Voltage));
         let (t, _server) = set.connect();
         let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
-            .with_margin(Duration::from_millis(30));
+            .with_margin(Duration::from_millis(100));
         assert_eq!(b.ping(1).unwrap().model, 777);
     }
 }

@@ -54,12 +54,32 @@ pub struct Args {
     /// Baud rate [default: 57600 for dynamixel, 1000000 for feetech].
     #[arg(long)]
     pub baud: Option<u32>,
-    /// Milliseconds to wait for a reply beyond its time on the wire.
+    /// Milliseconds to wait for a reply beyond its time on the wire (Feetech: for each id).
     #[arg(long, default_value_t = 20)]
     pub timeout_ms: u64,
+    /// The ids to look for, FIRST-LAST (Feetech pings each in turn; Dynamixel pings all at once and
+    /// lists those in the range).
+    #[arg(long, default_value = "0-252", value_parser = parse_ids)]
+    pub ids: (u8, u8),
     /// Print one JSON document on stdout.
     #[arg(long)]
     pub json: bool,
+}
+
+/// `FIRST-LAST` (or one id) within 0..=252.
+fn parse_ids(s: &str) -> Result<(u8, u8), String> {
+    let (a, b) = s.split_once('-').unwrap_or((s, s));
+    let id = |t: &str| match t.trim().parse::<u8>() {
+        Ok(v) if v <= 252 => Ok(v),
+        _ => Err(format!(
+            "`{t}` is not a servo id: expected 0..=252, as FIRST-LAST (e.g. 1-20)"
+        )),
+    };
+    let (a, b) = (id(a)?, id(b)?);
+    if a > b {
+        return Err(format!("`{s}`: the first id is above the last"));
+    }
+    Ok((a, b))
 }
 
 /// A name for well-known model numbers.
@@ -85,13 +105,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         .with_context(|| format!("danced scan --port {}", args.port))?;
     let margin = Duration::from_millis(args.timeout_ms);
     bus.set_margin(margin);
-    if let bus::SerialBus::Feetech(b) = &mut bus {
-        b.set_scan_margin(margin.min(Duration::from_millis(10)));
+    let (first, last) = args.ids;
+    tracing::info!(port = %args.port, protocol = args.protocol.name(), baud, first, last, "scanning");
+    let servos = match &mut bus {
+        bus::SerialBus::Feetech(b) => {
+            b.set_scan_margin(margin);
+            b.scan_ids(first..=last)
+        }
+        other => other.scan().map(|v| {
+            v.into_iter()
+                .filter(|s| (first..=last).contains(&s.id))
+                .collect()
+        }),
     }
-    tracing::info!(port = %args.port, protocol = args.protocol.name(), baud, "scanning");
-    let servos = bus
-        .scan()
-        .with_context(|| format!("scanning {}", args.port))?;
+    .with_context(|| format!("scanning {}", args.port))?;
     if args.json {
         let doc = serde_json::json!({
             "port": args.port,
