@@ -49,7 +49,50 @@ fn allocs() -> u64 {
 
 const N: usize = 20;
 
-fn codec_dynamixel(iters: usize) -> (f64, u64) {
+/// Per-cycle cost over 20 batches: the mean, the median batch and the best batch (the machine
+/// is shared, so the best and median batches are the least disturbed), and allocations in all.
+struct Timing {
+    mean_us: f64,
+    median_us: f64,
+    best_us: f64,
+    allocs: u64,
+}
+
+fn timed(iters: usize, mut cycle: impl FnMut(usize)) -> Timing {
+    let batches = 20;
+    let per = iters / batches;
+    let mut batch_us = Vec::with_capacity(batches);
+    let a0 = allocs();
+    let t0 = Instant::now();
+    for b in 0..batches {
+        let tb = Instant::now();
+        for k in 0..per {
+            cycle(b * per + k);
+        }
+        batch_us.push(tb.elapsed().as_secs_f64() * 1e6 / per as f64);
+    }
+    let mean_us = t0.elapsed().as_secs_f64() * 1e6 / (per * batches) as f64;
+    let allocs = allocs() - a0;
+    batch_us.sort_by(|a, b| a.partial_cmp(b).unwrap());
+    Timing {
+        mean_us,
+        median_us: batch_us[batches / 2],
+        best_us: batch_us[0],
+        allocs,
+    }
+}
+
+impl std::fmt::Display for Timing {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "{:.2} µs per cycle (median batch {:.2} µs, best {:.2} µs), {} allocations",
+            self.mean_us, self.median_us, self.best_us, self.allocs
+        )
+    }
+}
+
+fn codec_dynamixel(iters: usize) -> Timing {
     let ids: Vec<u8> = (1..=N as u8).collect();
     let mut replies = Vec::new();
     let mut one = Vec::new();
@@ -86,16 +129,10 @@ fn codec_dynamixel(iters: usize) -> (f64, u64) {
     for k in 0..1000 {
         cycle(k);
     }
-    let a0 = allocs();
-    let t0 = Instant::now();
-    for k in 0..iters {
-        cycle(k);
-    }
-    let ns = t0.elapsed().as_nanos() as f64 / iters as f64;
-    (ns, allocs() - a0)
+    timed(iters, cycle)
 }
 
-fn codec_feetech(iters: usize) -> (f64, u64) {
+fn codec_feetech(iters: usize) -> Timing {
     let ids: Vec<u8> = (1..=N as u8).collect();
     let le = ft::Endian::Little;
     let mut replies = Vec::new();
@@ -130,12 +167,7 @@ fn codec_feetech(iters: usize) -> (f64, u64) {
     for k in 0..1000 {
         cycle(k);
     }
-    let a0 = allocs();
-    let t0 = Instant::now();
-    for k in 0..iters {
-        cycle(k);
-    }
-    (t0.elapsed().as_nanos() as f64 / iters as f64, allocs() - a0)
+    timed(iters, cycle)
 }
 
 /// Answers every Dynamixel sync read of 20 servos with canned replies, in process.
@@ -164,7 +196,7 @@ impl Transport for Replay {
     }
 }
 
-fn bus_cycle_in_process(iters: usize) -> (f64, u64) {
+fn bus_cycle_in_process(iters: usize) -> Timing {
     let ids: Vec<u8> = (1..=N as u8).collect();
     let mut replies = Vec::new();
     let mut one = Vec::new();
@@ -193,12 +225,7 @@ fn bus_cycle_in_process(iters: usize) -> (f64, u64) {
     for k in 0..1000 {
         cycle(k, &mut bus);
     }
-    let a0 = allocs();
-    let t0 = Instant::now();
-    for k in 0..iters {
-        cycle(k, &mut bus);
-    }
-    (t0.elapsed().as_nanos() as f64 / iters as f64, allocs() - a0)
+    timed(iters, |k| cycle(k, &mut bus))
 }
 
 struct Rate {
@@ -256,12 +283,12 @@ fn main() {
         .unwrap_or(3.0);
     let iters = 200_000;
 
-    let (ns, a) = codec_dynamixel(iters);
-    println!("codec Dynamixel 2.0: sync write of {N} goals + decode of {N} sync-read replies: {:.2} µs per cycle, {a} allocations in {iters} cycles (target < 5 µs, 0 allocations)", ns / 1000.0);
-    let (ns, a) = codec_feetech(iters);
-    println!("codec Feetech STS:   sync write of {N} goals + decode of {N} sync-read replies: {:.2} µs per cycle, {a} allocations in {iters} cycles", ns / 1000.0);
-    let (ns, a) = bus_cycle_in_process(iters / 4);
-    println!("DynamixelBus cycle over a replay transport (write_goals + read_positions, {N} servos): {:.2} µs per cycle, {a} allocations in {} cycles (target 0)", ns / 1000.0, iters / 4);
+    let t = codec_dynamixel(iters);
+    println!("codec Dynamixel 2.0: sync write of {N} goals + decode of {N} sync-read replies: {t} in {iters} cycles (target < 5 µs, 0 allocations)");
+    let t = codec_feetech(iters);
+    println!("codec Feetech STS:   sync write of {N} goals + decode of {N} sync-read replies: {t} in {iters} cycles");
+    let t = bus_cycle_in_process(iters / 4);
+    println!("DynamixelBus cycle over a replay transport (write_goals + read_positions, {N} servos): {t} in {} cycles (target 0 allocations)", iters / 4);
 
     let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=N as u8);
     set.set_recording(false);
