@@ -28,6 +28,7 @@ pub struct FeetechBus<T> {
     endian: Endian,
     reply: Vec<u8>,
     scan_margin: Duration,
+    sync_read: bool,
 }
 
 fn request_error(e: ProtocolError) -> BusError {
@@ -52,6 +53,36 @@ impl<T: Transport> FeetechBus<T> {
             endian,
             reply: Vec::with_capacity(256),
             scan_margin: SCAN_MARGIN,
+            // SCS servos have no sync read (the vendor's SCSCL library reads them one by one).
+            sync_read: endian == Endian::Little,
+        }
+    }
+
+    /// Whether present positions are read with one sync read (the default for STS) or one read
+    /// per servo (the default for SCS, which has no sync read).
+    pub fn set_sync_read(&mut self, on: bool) {
+        self.sync_read = on;
+    }
+
+    /// One read per servo, each with its own deadline.
+    fn read_positions_one_by_one(&mut self, ids: &[u8], out: &mut [Result<i32, BusError>]) {
+        let margin = self.link.margin;
+        for (k, &id) in ids.iter().enumerate() {
+            ft::read(&mut self.link.out, id, sts3215::PRESENT_POSITION, 2);
+            out[k] = match self.transact(id, 2, margin) {
+                Ok(0) if self.reply.len() == 2 => {
+                    Ok(self.endian.position([self.reply[0], self.reply[1]]))
+                }
+                Ok(0) => Err(BusError::Corrupt {
+                    id,
+                    detail: format!(
+                        "expected 2 bytes of present position, got {}",
+                        self.reply.len()
+                    ),
+                }),
+                Ok(bits) => Err(hardware(id, bits)),
+                Err(e) => Err(e),
+            };
         }
     }
 
@@ -215,6 +246,10 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
         }
         let mut slot = [u8::MAX; 256];
         index_ids(ids.iter().copied(), &mut slot)?;
+        if !self.sync_read {
+            self.read_positions_one_by_one(ids, out);
+            return Ok(());
+        }
         let mut done = [false; 253];
         ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
             .map_err(request_error)?;
@@ -376,6 +411,31 @@ mod tests {
                     id: 4,
                     detail: "overheating".into()
                 })
+            );
+        }
+    }
+
+    #[test]
+    fn scs_reads_one_servo_at_a_time_and_sts_syncs() {
+        for (protocol, endian, want) in [
+            (Protocol::FeetechScs, Endian::Big, ft::instruction::READ),
+            (
+                Protocol::FeetechSts,
+                Endian::Little,
+                ft::instruction::SYNC_READ,
+            ),
+        ] {
+            let set = FakeServoSet::new(protocol, [1, 2]);
+            let (t, _server) = set.connect();
+            let mut b = FeetechBus::new(t, "memory", 1_000_000, endian)
+                .with_margin(Duration::from_millis(150));
+            let mut out = vec![Ok(0); 2];
+            b.read_positions(&[1, 2], &mut out).unwrap();
+            assert_eq!(out, vec![Ok(2048), Ok(2048)]);
+            let got: Vec<u8> = set.received().iter().map(|r| r.instruction).collect();
+            assert!(
+                !got.is_empty() && got.iter().all(|&i| i == want),
+                "{protocol:?}: {got:?}"
             );
         }
     }

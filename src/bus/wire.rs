@@ -14,7 +14,7 @@ use thiserror::Error;
 /// The share of a tick the bus traffic may fill; the rest is left for turnaround and latency.
 pub const HEADROOM: f64 = 0.8;
 
-/// Bytes of one control cycle: (sync write, sync read request, all replies).
+/// Bytes of one control cycle: (sync write, read requests, all replies).
 pub fn cycle_bytes(protocol: Protocol, n_servos: usize) -> (usize, usize, usize) {
     let n = n_servos;
     match protocol {
@@ -23,7 +23,9 @@ pub fn cycle_bytes(protocol: Protocol, n_servos: usize) -> (usize, usize, usize)
         Protocol::Dynamixel2 => (14 + 5 * n, 14 + n, 15 * n),
         // header 2, id, length, instruction, params, checksum; params: address, length, then 3 bytes
         // per servo (write) or 1 (read); a reply: 6 + 2 data bytes.
-        Protocol::FeetechSts | Protocol::FeetechScs => (8 + 3 * n, 8 + n, 8 * n),
+        Protocol::FeetechSts => (8 + 3 * n, 8 + n, 8 * n),
+        // SCS has no sync read: one 8-byte read request per servo.
+        Protocol::FeetechScs => (8 + 3 * n, 8 * n, 8 * n),
     }
 }
 
@@ -134,6 +136,11 @@ mod tests {
         dynamixel::status(&mut out, 1, 0, &[0, 8, 0, 0]).unwrap();
         assert_eq!(out.len() * 20, replies);
 
+        assert_eq!(
+            cycle_bytes(Protocol::FeetechScs, 20),
+            (68, 160, 160),
+            "SCS reads one servo at a time"
+        );
         let (w, r, replies) = cycle_bytes(Protocol::FeetechSts, 20);
         feetech::sync_write(&mut out, 42, ids.iter().map(|&i| (i, [0, 8]))).unwrap();
         assert_eq!(out.len(), w);
