@@ -479,3 +479,54 @@ mod tests {
         );
     }
 }
+
+#[cfg(test)]
+mod props {
+    use super::*;
+    use crate::bus::fake::{FakeServoSet, Fault, Hazard};
+    use crate::robot::Protocol;
+    use proptest::prelude::*;
+
+    fn fault() -> impl Strategy<Value = Fault> {
+        prop_oneof![
+            4 => Just(Fault::None),
+            1 => Just(Fault::Silent),
+            1 => Just(Fault::Corrupt),
+            1 => Just(Fault::Hardware(Hazard::Overload)),
+        ]
+    }
+
+    proptest! {
+        #![proptest_config(ProptestConfig { cases: 24, ..ProptestConfig::default() })]
+
+        /// Whatever each servo does, every id asked gets its own slot, and the slot says what that
+        /// servo did: never a shorter list, never one servo's fault in another's slot.
+        #[test]
+        fn every_id_gets_its_own_result(faults in prop::collection::vec(fault(), 1..12), order in any::<prop::sample::Index>()) {
+            let n = faults.len() as u8;
+            let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=n);
+            for (k, f) in faults.iter().enumerate() {
+                set.set_position(k as u8 + 1, 1000 + k as i32);
+                set.set_fault(k as u8 + 1, *f);
+            }
+            let (t, _server) = set.connect();
+            let mut bus = DynamixelBus::new(t, "memory", 1_000_000).with_margin(Duration::from_millis(150));
+            let mut ids: Vec<u8> = (1..=n).collect();
+            let r = order.index(ids.len());
+            ids.rotate_left(r);
+            let mut out = vec![Ok(0); ids.len()];
+            bus.read_positions(&ids, &mut out).unwrap();
+            for (k, &id) in ids.iter().enumerate() {
+                let f = faults[id as usize - 1];
+                let ok = match (&out[k], f) {
+                    (Ok(p), Fault::None) => *p == 1000 + id as i32 - 1,
+                    (Err(BusError::Timeout { id: i, .. }), Fault::Silent) => *i == id,
+                    (Err(BusError::Corrupt { id: i, .. }), Fault::Corrupt) => *i == id,
+                    (Err(BusError::Hardware { id: i, detail }), Fault::Hardware(_)) => *i == id && detail == "overload",
+                    _ => false,
+                };
+                prop_assert!(ok, "servo {} with {:?} got {:?}", id, f, out[k]);
+            }
+        }
+    }
+}
