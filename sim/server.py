@@ -147,6 +147,17 @@ def serve(
                 stop["why"] = f"{duration} s simulated"
             elif idle_exit is not None and sim.frames and now - last_rx > idle_exit:
                 stop["why"] = f"host quiet for {idle_exit} s"
+        if stop["why"] in ("SIGTERM", "SIGINT"):
+            # the host may have written more before the stop: answer what is already in the pty
+            deadline = time.monotonic() + 1.0
+            while time.monotonic() < deadline:
+                data = link.read()
+                if not data:
+                    break
+                for rep in sim.bus.feed(data):
+                    rep = sim.faults.filter(rep)
+                    if rep is not None:
+                        lost += link.write(rep, timeout=0.05)
     finally:
         for s, h in old.items():
             signal.signal(s, h)
