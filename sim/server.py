@@ -12,7 +12,6 @@ import errno
 import os
 import select
 import signal
-import sys
 import time
 import tty
 from pathlib import Path
