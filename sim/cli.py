@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from .faults import FaultSpecError, Faults, parse_silent, parse_stall
+from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
 from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
 
 
@@ -34,6 +34,8 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--corrupt", type=float, default=0.0, help="share of replies with one byte corrupted (0..1)")
     p.add_argument("--stall", action="append", default=[], metavar="AT:SECONDS", help="at simulated time AT, answer nothing for SECONDS of wall time")
     p.add_argument("--silent", action="append", default=[], metavar="ID[:FROM[:UNTIL]]", help="servo ID does not answer (from/until simulated seconds)")
+    p.add_argument("--hw-error", action="append", default=[], metavar="ID:AT[:BITS]",
+                   help="at simulated time AT servo ID raises hardware error BITS (default 0x20, overload) and lets go")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
@@ -49,7 +51,8 @@ def run(argv) -> int:
 
     spec = ROBOTS[a.robot]
     try:
-        faults = Faults(a.drop, a.corrupt, [parse_stall(s) for s in a.stall], [parse_silent(s) for s in a.silent], a.seed)
+        faults = Faults(a.drop, a.corrupt, [parse_stall(s) for s in a.stall], [parse_silent(s) for s in a.silent], a.seed,
+                        hw_errors=[parse_hw_error(s) for s in a.hw_error])
         rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
         rfile = load_robot_file(rpath, spec) if rpath else None
     except (FaultSpecError, RobotFileError) as e:

@@ -28,12 +28,21 @@ class Stall:
 
 
 @dataclass
+class HardwareError:
+    servo_id: int
+    at: float  # simulation time, seconds
+    bits: int = 0x20  # overload, on both the XM430 and the STS3215
+    done: bool = False
+
+
+@dataclass
 class Faults:
     drop: float = 0.0
     corrupt: float = 0.0
     stalls: list[Stall] = field(default_factory=list)
     silences: list[Silence] = field(default_factory=list)
     seed: int = 0
+    hw_errors: list[HardwareError] = field(default_factory=list)
     dropped: int = 0
     corrupted: int = 0
     stalled: int = 0
@@ -46,7 +55,7 @@ class Faults:
 
     @property
     def any(self) -> bool:
-        return bool(self.drop or self.corrupt or self.stalls or self.silences)
+        return bool(self.drop or self.corrupt or self.stalls or self.silences or self.hw_errors)
 
     def is_silent(self, servo_id: int, t: float) -> bool:
         return any(s.servo_id == servo_id and s.start <= t < s.end for s in self.silences)
@@ -59,6 +68,12 @@ class Faults:
                 self.stalled += 1
                 return s.duration
         return 0.0
+
+    def due_hw_errors(self, t: float) -> list[HardwareError]:
+        due = [h for h in self.hw_errors if not h.done and t >= h.at]
+        for h in due:
+            h.done = True
+        return due
 
     def filter(self, reply: bytes) -> bytes | None:
         """One reply packet as it reaches the wire: None when dropped, maybe with one byte flipped."""
@@ -77,6 +92,7 @@ class Faults:
             "drop": self.drop,
             "corrupt": self.corrupt,
             "stalls": [{"at": s.at, "duration": s.duration} for s in self.stalls],
+            "hardware_errors": [{"id": h.servo_id, "at": h.at, "bits": h.bits, "done": h.done} for h in self.hw_errors],
             "silent": [{"id": s.servo_id, "from": s.start, "until": s.end if s.end != float("inf") else None} for s in self.silences],
             "seed": self.seed,
             "replies_dropped": self.dropped,
@@ -108,3 +124,17 @@ def parse_silent(text: str) -> Silence:
     if len(parts) > 3 or not 0 <= sid <= 252 or end <= start:
         raise FaultSpecError(f"--silent {text!r}: expected ID 0..252 and FROM < UNTIL")
     return Silence(sid, start, end)
+
+
+def parse_hw_error(text: str) -> HardwareError:
+    """`ID:AT[:BITS]`: at simulation time AT servo ID reports hardware error BITS (default 0x20,
+    overload) and turns its torque off, as its shutdown setting says."""
+    parts = text.split(":")
+    try:
+        sid, at = int(parts[0]), float(parts[1])
+        bits = int(parts[2], 0) if len(parts) > 2 else 0x20
+    except (ValueError, IndexError):
+        raise FaultSpecError(f"--hw-error {text!r}: expected ID:AT[:BITS], e.g. 5:2.0:0x20") from None
+    if len(parts) > 3 or not 0 <= sid <= 252 or at < 0 or not 0 < bits <= 0xFF:
+        raise FaultSpecError(f"--hw-error {text!r}: expected ID 0..252, AT >= 0 and BITS 1..255")
+    return HardwareError(sid, at, bits)

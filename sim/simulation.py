@@ -202,7 +202,19 @@ class Simulation:
                 self._sample()
                 self.next_sample += self.sample_s
 
+    def _hardware_faults(self) -> None:
+        for h in self.faults.due_hw_errors(self.time):
+            s = self.bus.servos.get(h.servo_id)
+            if s is None:
+                continue
+            reg = "hardware_error_status" if s.model.name == "xm430-w350" else "status"
+            s.table.set(reg, s.table.get(reg) | h.bits)
+            s.table.set(s.model.torque_enable, 0)  # shutdown: the servo lets go
+            self.on_torque(s, False)
+
     def _sample(self) -> None:
+        if self.faults.hw_errors:
+            self._hardware_faults()
         t = self.time
         q = self.body.q()
         self.samples_t.append(t)

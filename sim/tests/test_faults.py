@@ -63,3 +63,19 @@ def test_stall_answers_nothing_for_a_time(start_sim):
     assert dxl.COMM_RX_TIMEOUT in codes[19:25]  # the read after frame 20 found the bus mute
     assert codes[-1] == dxl.COMM_SUCCESS  # and it recovered
     assert sim.stop()["summary"]["faults"]["stalls_done"] == 1
+
+
+def test_hardware_error_raises_the_alert_bit_and_lets_go(start_sim):
+    sim = start_sim("humanoid", extra=["--hw-error", "5:0.2"])
+    host = DxlHost(sim.link, range(1, 21))
+    host.torque(True)
+    assert host.ph.ping(host.port, 5) == (1020, dxl.COMM_SUCCESS, 0)
+    for _ in range(30):
+        host.cycle(HUMANOID_STAND)
+    model, rc, err = host.ph.ping(host.port, 5)
+    assert rc == dxl.COMM_SUCCESS and err & 0x80  # the alert bit in every status
+    assert host.ph.read1ByteTxRx(host.port, 5, 70)[0] == 0x20  # overload
+    assert host.ph.read1ByteTxRx(host.port, 5, 64)[0] == 0  # torque off
+    assert host.ph.ping(host.port, 6)[2] == 0  # the others are fine
+    host.close()
+    assert sim.stop()["summary"]["faults"]["hardware_errors"][0]["done"]
