@@ -7,7 +7,8 @@
 #     first 60 s of freedoom/D_DDTBL2 with the salsa library, each checked by `python -m sim check`
 #     (every frame arrived, zero protocol errors, never fell, tracking p95 bound, no goal outside the
 #     robot file's limits); and one short wall-clock run that must produce timing statistics.
-# Environment: DANCED=path (a built danced; default: cargo build --release), SIM_P95_BOUND (rad).
+# Environment: DANCED=path (a built danced; default: cargo build --release), SIM_P95_BOUND (rad),
+# SIM_ALL_SONGS=1 (also the first 60 s of every other annotated song in ../shared/data/music).
 set -euo pipefail
 cd "$(dirname "$0")/.."
 
@@ -58,8 +59,8 @@ dry_run() {
     failed+=("$name")
     return
   fi
-  "$DANCED" --robot "robots/$robot.toml" --song "$song" --port "$link" --clock "$clock" "$@" \
-    > "$OUT/$name.stdout" 2> "$OUT/$name.stderr" || rc=$?
+  "$DANCED" --robot "robots/$robot.toml" --song "$song" --port "$link" --clock "$clock" --json \
+    --cache-dir "$OUT/cache" "$@" > "$OUT/$name.report.json" 2> "$OUT/$name.stderr" || rc=$?
   kill -TERM "$sim_pid" 2>/dev/null || true
   wait "$sim_pid" || true
   tail -1 "$OUT/$name.sim.stderr"
@@ -68,11 +69,35 @@ dry_run() {
     failed+=("$name")
     return
   fi
-  local hz min_frames extra=()
-  hz=$(python3 -c 'import json, sys; print(json.load(open(sys.argv[1]))["summary"]["tick_hz"])' "$log")
-  min_frames=$(python3 -c 'import sys; print(int(float(sys.argv[1]) * float(sys.argv[2])) - 1)' "$seconds" "$hz")
+  # the daemon's own report: what it sent, its bus errors, its timing statistics
+  local sent
+  if ! sent=$(python3 - "$OUT/$name.report.json" "$seconds" "$clock" <<'PY'
+import json, sys
+r = json.load(open(sys.argv[1]))
+st = r["stats"]
+bad = []
+if r.get("outcome") != "finished":
+    bad.append(f"outcome {r.get('outcome')!r}, expected 'finished'")
+if st["bus_errors"]:
+    bad.append(f"the daemon saw {st['bus_errors']} bus errors")
+if st["skipped_ticks"] or st["skipped_goals"]:
+    bad.append(f"the daemon skipped {st['skipped_ticks']} ticks and {st['skipped_goals']} goals")
+if st["last_s"] < float(sys.argv[2]) - 0.05:
+    bad.append(f"the dance ended at {st['last_s']} s, the song lasts {sys.argv[2]} s")
+if sys.argv[3] == "wall" and not all(k in st for k in ("jitter_p50_ms", "jitter_p99_ms", "jitter_max_ms", "late_ticks")):
+    bad.append("no timing statistics in the daemon's report")
+for b in bad:
+    print(f"sim: FAIL: {b}", file=sys.stderr)
+print(st["frames_sent"])
+sys.exit(1 if bad else 0)
+PY
+  ); then
+    failed+=("$name")
+    return
+  fi
+  local extra=()
   [ "$clock" = wall ] && extra+=(--require-timing)
-  if ! python3 -m sim check "$log" --min-frames "$min_frames" --max-p95-rad "$P95_BOUND" --require-limits "${extra[@]}"; then
+  if ! python3 -m sim check "$log" --expect-frames "$sent" --max-p95-rad "$P95_BOUND" --require-limits "${extra[@]}"; then
     failed+=("$name")
   fi
 }
@@ -99,6 +124,16 @@ if [ -d "$SHARED" ]; then
     dry_run "$robot-ddtbl2-salsa" "$robot" "$OUT/D_DDTBL2-60s.wav" "$salsa_s" lockstep \
       --library "$SHARED/motion/cmu-salsa" --fps 60
   done
+  if [ "${SIM_ALL_SONGS:-}" = 1 ]; then
+    # the target: the humanoid stays up for the first 60 s of every annotated song that has audio
+    for src in "$SHARED"/music/freedoom/D_MESSAG_FluidR3.ogg "$SHARED"/music/freedoom/D_RUNNIN_FluidR3.ogg \
+      "$SHARED"/music/planetblupi/music004_FluidR3_first60s.ogg "$SHARED"/music/planetblupi/music004_official_first60s.ogg; do
+      base=$(basename "$src" .ogg)
+      s=$(to_wav "$src" "$OUT/$base-60s.wav" 60)
+      dry_run "humanoid-$base-salsa" humanoid "$OUT/$base-60s.wav" "$s" lockstep \
+        --library "$SHARED/motion/cmu-salsa" --fps 60
+    done
+  fi
 elif [ "${CI:-}" = true ]; then
   echo "sim: FAIL: $SHARED is missing under CI: the salsa dry runs cannot run"
   failed+=("shared-data")

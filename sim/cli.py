@@ -106,6 +106,7 @@ def check(argv) -> int:
     p.add_argument("log")
     p.add_argument("--max-p95-rad", type=float, help="bound on the tracking error p95 of every joint")
     p.add_argument("--min-frames", type=int, default=1, help="fewest goal frames the run must have received")
+    p.add_argument("--expect-frames", type=int, help="exactly this many goal frames (what the host says it sent)")
     p.add_argument("--allow-fall", action="store_true")
     p.add_argument("--allow-protocol-errors", action="store_true")
     p.add_argument("--require-limits", action="store_true", help="fail when the limits were not checked (no robot file)")
@@ -119,6 +120,8 @@ def check(argv) -> int:
     bad = []
     if s["frames_received"] < a.min_frames:
         bad.append(f"{s['frames_received']} frames received, expected at least {a.min_frames}")
+    if a.expect_frames is not None and s["frames_received"] != a.expect_frames:
+        bad.append(f"{s['frames_received']} frames received, the host sent {a.expect_frames}")
     if s["frames_with_all_servos"] != s["frames_received"]:
         bad.append(f"{s['frames_received'] - s['frames_with_all_servos']} frames did not carry a goal for every servo")
     if s["protocol_errors"] and not a.allow_protocol_errors:
