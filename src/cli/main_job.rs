@@ -202,12 +202,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 }
 
 /// The robot file's torque-off-at-end setting.
-fn robot_torque_off(robot: &crate::robot::Robot) -> bool {
+pub(crate) fn robot_torque_off(robot: &crate::robot::Robot) -> bool {
     robot.torque_off_at_end
 }
 
 /// `--port PATH` replaces the first bus's port; `--port NAME=PATH` the named bus's.
-fn apply_ports(robot: &mut crate::robot::Robot, ports: &[String]) -> anyhow::Result<()> {
+pub(crate) fn apply_ports(robot: &mut crate::robot::Robot, ports: &[String]) -> anyhow::Result<()> {
     for (k, p) in ports.iter().enumerate() {
         let (bus, path) = match p.split_once('=') {
             Some((name, path)) => {
@@ -235,7 +235,7 @@ fn apply_ports(robot: &mut crate::robot::Robot, ports: &[String]) -> anyhow::Res
     Ok(())
 }
 
-fn spinner() -> ProgressBar {
+pub(crate) fn spinner() -> ProgressBar {
     let pb = ProgressBar::new_spinner();
     pb.set_style(
         ProgressStyle::with_template("{spinner} {elapsed:>3} {msg}")
@@ -246,14 +246,14 @@ fn spinner() -> ProgressBar {
 }
 
 /// What the dance needs, from the cache or made now.
-struct Prepared {
-    frames: Frames,
+pub(crate) struct Prepared {
+    pub(crate) frames: Frames,
     /// The decoded song, when it had to be decoded anyway.
-    pcm: Option<crate::audio::Pcm>,
-    from_cache: bool,
+    pub(crate) pcm: Option<crate::audio::Pcm>,
+    pub(crate) from_cache: bool,
 }
 
-fn decode(song: &Path) -> anyhow::Result<crate::audio::Pcm> {
+pub(crate) fn decode(song: &Path) -> anyhow::Result<crate::audio::Pcm> {
     crate::audio::decode_file(song).with_context(|| format!("song {}", song.display()))
 }
 
@@ -296,7 +296,7 @@ fn keys(
     })
 }
 
-fn prepare(
+pub(crate) fn prepare(
     args: &Args,
     robot: &crate::robot::Robot,
     robot_path: &Path,
@@ -455,7 +455,7 @@ struct ServoEnd {
 }
 
 /// What the dry run's fake servos ended at, for the report.
-struct ServoSummary(Vec<ServoEnd>);
+pub(crate) struct ServoSummary(Vec<ServoEnd>);
 
 impl std::fmt::Display for ServoSummary {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
@@ -471,7 +471,7 @@ impl std::fmt::Display for ServoSummary {
     }
 }
 
-fn open_buses(
+pub(crate) fn open_buses(
     robot: &crate::robot::Robot,
     dry_run: bool,
     lockstep: bool,
@@ -519,7 +519,7 @@ fn open_buses(
     Ok(out)
 }
 
-fn summarise(robot: &crate::robot::Robot, buses: &[AnyBus]) -> Option<ServoSummary> {
+pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &[AnyBus]) -> Option<ServoSummary> {
     let mut v = Vec::new();
     for (b, bus) in buses.iter().enumerate() {
         let (set, _, _) = bus.fake.as_ref()?;
@@ -609,7 +609,7 @@ fn dance(
     Ok((report, servos))
 }
 
-fn phase_name(p: Phase) -> &'static str {
+pub(crate) fn phase_name(p: Phase) -> &'static str {
     match p {
         Phase::Starting => "starting",
         Phase::RampIn => "ramp in",

@@ -1,10 +1,483 @@
-//! `danced serve`.
+//! `danced serve`: the daemon. It loads its robot, pre-plans every configured routine (through the
+//! main job's cached preparation), brings the robot to its rest pose and holds it (or turns the
+//! torque off, `idle = "torque-off"`), then dances one routine at a time on operators' orders from the
+//! control socket (see `docs/protocol.md`).
+//!
+//! Threads: the tokio runtime serves the socket; one runner thread owns the buses and runs each
+//! dance's scheduler (the real-time tick loop) in turn. Requests only touch atomics and channels:
+//! `stop` and `estop` go straight to the running scheduler's handle, so an e-stop reaches the
+//! servos at the next tick. A `play` while a dance runs is refused (`busy`) or, with
+//! `while_playing = "replace"`, stops the dance (ramp to rest) and starts the new one after it.
+
+use super::main_job::{self, AnyBus};
+use crate::clock::{AudioClock, AudioOptions, ClockKind, MusicClock, WallClock};
+use crate::control::config::{Config, Idle, Routine, WhilePlaying};
+use crate::control::protocol::{Command, CtlError, ErrorCode, Event};
+use crate::control::server::{self, Daemon};
+use crate::robot::Robot;
+use crate::scheduler::{self, EStopAction, Frames, Outcome, Scheduler, SchedulerHandle};
+use crate::synth::Algorithm;
+use anyhow::Context;
+use serde_json::{json, Value};
+use std::path::PathBuf;
+use std::sync::mpsc;
+use std::sync::{Arc, Mutex};
+use tokio::sync::{broadcast, watch};
 
 /// Arguments of `danced serve`.
 #[derive(Debug, clap::Args)]
-pub struct Args {}
+pub struct Args {
+    /// The daemon's configuration.
+    #[arg(long, value_name = "FILE", default_value = "config/danced.toml")]
+    pub config: PathBuf,
+    /// Robot description, overriding the configuration's.
+    #[arg(long, value_name = "FILE")]
+    pub robot: Option<PathBuf>,
+    /// Serial port of the robot's bus (`PATH` for the first bus, `NAME=PATH` for a named one).
+    #[arg(long, value_name = "PATH")]
+    pub port: Vec<String>,
+    /// The control socket [default: the configuration's, else $XDG_RUNTIME_DIR/danced.sock or /run/danced/danced.sock].
+    #[arg(long, value_name = "PATH")]
+    pub socket: Option<PathBuf>,
+    /// Drive in-memory fake servos instead of the robot's ports.
+    #[arg(long)]
+    pub dry_run: bool,
+    /// The music clock of each dance (`audio` falls back to `wall` without a sound device).
+    #[arg(long, value_enum, default_value = "audio")]
+    pub clock: ClockKind,
+    /// What an e-stop does.
+    #[arg(long, value_enum, default_value = "hold")]
+    pub estop: EStopAction,
+    /// Cache folder (default `$XDG_CACHE_HOME/danced` or `~/.cache/danced`).
+    #[arg(long, value_name = "DIR")]
+    pub cache_dir: Option<PathBuf>,
+}
 
-/// Runs `danced serve`.
-pub fn run(_args: Args) -> anyhow::Result<()> {
-    Err(super::not_yet("danced serve"))
+/// A routine and what was prepared for it.
+struct Prepared {
+    routine: Routine,
+    /// The trajectory at the robot's tick rate, or why it could not be planned.
+    frames: Result<Arc<Frames>, String>,
+    /// The decoded song, for the audio clock.
+    pcm: Option<Arc<crate::audio::Pcm>>,
+}
+
+enum Job {
+    Play(usize),
+    /// E-stop while no dance runs: torque off if so configured.
+    IdleEstop,
+    Shutdown,
+}
+
+#[derive(Default)]
+struct Current {
+    /// The routine dancing now (index into `routines`), and its scheduler's handle.
+    running: Option<(usize, SchedulerHandle)>,
+    /// A `play` waiting for the running dance to ramp out (`while_playing = "replace"`).
+    queued: Option<usize>,
+    /// How the last dance ended.
+    last: Option<Value>,
+    /// The daemon's state when no dance runs: `starting`, `idle`, `estopped`, `faulted`.
+    idle_state: &'static str,
+}
+
+struct State {
+    routines: Vec<Prepared>,
+    current: Mutex<Current>,
+    jobs: Mutex<mpsc::Sender<Job>>,
+    events: broadcast::Sender<Event>,
+    while_playing: WhilePlaying,
+}
+
+impl State {
+    fn lock(&self) -> std::sync::MutexGuard<'_, Current> {
+        self.current.lock().unwrap_or_else(|p| p.into_inner())
+    }
+    fn send(&self, job: Job) -> Result<(), CtlError> {
+        let tx = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
+        tx.send(job).map_err(|_| CtlError::new(ErrorCode::Unavailable, "the dance thread has stopped"))
+    }
+    fn event(&self, event: &str, routine: Option<&str>, music_s: f64, message: Option<String>) {
+        let _ = self.events.send(Event { event: event.into(), routine: routine.map(Into::into), music_s, message });
+    }
+}
+
+impl Daemon for State {
+    fn handle(&self, command: &Command) -> Result<Value, CtlError> {
+        match command {
+            Command::Play { routine } => {
+                let Some(i) = self.routines.iter().position(|p| &p.routine.name == routine) else {
+                    let names: Vec<&str> = self.routines.iter().map(|p| p.routine.name.as_str()).collect();
+                    return Err(CtlError::new(
+                        ErrorCode::UnknownRoutine,
+                        format!("no routine `{routine}` (configured: {})", names.join(", ")),
+                    ));
+                };
+                if let Err(e) = &self.routines[i].frames {
+                    return Err(CtlError::new(ErrorCode::Unavailable, format!("routine `{routine}` could not be planned: {e}")));
+                }
+                let mut cur = self.lock();
+                if let Some((r, h)) = &cur.running {
+                    let name = self.routines[*r].routine.name.clone();
+                    match self.while_playing {
+                        WhilePlaying::Refuse => {
+                            return Err(CtlError::new(ErrorCode::Busy, format!("`{name}` is dancing; stop it first")))
+                        }
+                        WhilePlaying::Replace => {
+                            h.stop();
+                            cur.queued = Some(i);
+                            return Ok(json!({"state": "queued", "routine": routine, "replacing": name}));
+                        }
+                    }
+                }
+                if cur.queued.is_some() {
+                    return Err(CtlError::new(ErrorCode::Busy, "a dance is already starting"));
+                }
+                cur.queued = Some(i);
+                drop(cur);
+                self.send(Job::Play(i))?;
+                Ok(json!({"state": "starting", "routine": routine}))
+            }
+            Command::Stop => {
+                let mut cur = self.lock();
+                cur.queued = None;
+                match &cur.running {
+                    Some((r, h)) => {
+                        h.stop();
+                        Ok(json!({"state": "stopping", "routine": self.routines[*r].routine.name}))
+                    }
+                    None => Ok(json!({"state": cur.idle_state})),
+                }
+            }
+            Command::Estop => {
+                let mut cur = self.lock();
+                cur.queued = None;
+                match &cur.running {
+                    Some((r, h)) => {
+                        h.estop();
+                        Ok(json!({"state": "estopped", "routine": self.routines[*r].routine.name}))
+                    }
+                    None => {
+                        cur.idle_state = "estopped";
+                        drop(cur);
+                        self.send(Job::IdleEstop)?;
+                        Ok(json!({"state": "estopped"}))
+                    }
+                }
+            }
+            Command::Status => {
+                let cur = self.lock();
+                let mut v = json!({"state": cur.idle_state, "last": cur.last.clone()});
+                if let Some((r, h)) = &cur.running {
+                    let st = h.status();
+                    v["state"] = json!(main_job::phase_name(st.phase));
+                    v["routine"] = json!(self.routines[*r].routine.name);
+                    v["music_s"] = json!(st.music_s);
+                    v["duration_s"] = json!(st.duration_s);
+                    v["stats"] = json!({
+                        "ticks": st.tick, "late_ticks": st.late_ticks,
+                        "bus_errors": st.bus_errors, "frames_sent": st.frames_sent,
+                    });
+                }
+                Ok(v)
+            }
+            Command::List => {
+                let cur = self.lock();
+                let list: Vec<Value> = self
+                    .routines
+                    .iter()
+                    .enumerate()
+                    .map(|(i, p)| {
+                        let state = match (&p.frames, &cur.running) {
+                            (Err(e), _) => format!("error: {e}"),
+                            (Ok(_), Some((r, _))) if *r == i => "dancing".into(),
+                            (Ok(_), _) => "ready".into(),
+                        };
+                        json!({
+                            "name": p.routine.name,
+                            "song": p.routine.song.file_name().map(|s| s.to_string_lossy().into_owned()),
+                            "algorithm": p.routine.algorithm,
+                            "seed": p.routine.seed,
+                            "duration_s": p.frames.as_ref().map(|f| f.duration_s()).ok(),
+                            "state": state,
+                        })
+                    })
+                    .collect();
+                Ok(json!({"routines": list}))
+            }
+            Command::Subscribe => Ok(json!({})),
+        }
+    }
+
+    fn events(&self) -> broadcast::Receiver<Event> {
+        self.events.subscribe()
+    }
+}
+
+/// Runs `danced serve` until SIGINT or SIGTERM.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let cfg = Config::load(&args.config).with_context(|| format!("config {}", args.config.display()))?;
+    let robot_path = args.robot.clone().unwrap_or_else(|| cfg.robot.clone());
+    let mut robot = crate::robot::load(&robot_path).with_context(|| format!("robot {}", robot_path.display()))?;
+    let ports: Vec<String> = if args.port.is_empty() { cfg.port.iter().cloned().collect() } else { args.port.clone() };
+    main_job::apply_ports(&mut robot, &ports)?;
+    let routines = cfg.routines()?;
+    if routines.is_empty() {
+        tracing::warn!("no routines in {}: nothing can be played", cfg.routines_dir.display());
+    }
+
+    // Pre-plan every routine (cached by content: a restart is quick).
+    let cache = args.cache_dir.clone().or_else(crate::cache::Cache::default_dir).map(crate::cache::Cache::at);
+    let progress = main_job::spinner();
+    let mut prepared = Vec::with_capacity(routines.len());
+    for r in routines {
+        progress.set_message(format!("planning routine `{}`", r.name));
+        let job_args = main_args(&args, &robot_path, &r)?;
+        let res = main_job::prepare(&job_args, &robot, &robot_path, &r.song, cache.as_ref(), &progress);
+        let (frames, pcm) = match res {
+            Ok(p) => {
+                tracing::info!("routine `{}`: {:.1} s of dance{}", r.name, p.frames.duration_s(), if p.from_cache { " (cached)" } else { "" });
+                let pcm = if args.clock == ClockKind::Audio {
+                    match p.pcm {
+                        Some(pcm) => Some(Arc::new(pcm)),
+                        None => main_job::decode(&r.song).ok().map(Arc::new),
+                    }
+                } else {
+                    None
+                };
+                (Ok(Arc::new(p.frames)), pcm)
+            }
+            Err(e) => {
+                tracing::error!("routine `{}` ({}): {e:#}", r.name, r.file.display());
+                (Err(format!("{e:#}")), None)
+            }
+        };
+        prepared.push(Prepared { routine: r, frames, pcm });
+    }
+    progress.finish_and_clear();
+
+    let buses = main_job::open_buses(&robot, args.dry_run, false)?;
+    let socket_path = args.socket.clone().or_else(|| cfg.socket.clone()).unwrap_or_else(server::default_socket_path);
+    let listener = server::bind(&socket_path, cfg.socket_group.as_deref())?;
+
+    let (tx, rx) = mpsc::channel();
+    let (events, _) = broadcast::channel(64);
+    let state = Arc::new(State {
+        routines: prepared,
+        current: Mutex::new(Current { idle_state: "starting", ..Current::default() }),
+        jobs: Mutex::new(tx),
+        events,
+        while_playing: cfg.while_playing,
+    });
+    let sched_cfg = scheduler::Config {
+        read_every: ((robot.tick_hz / 10.0).round() as u32).max(1),
+        torque_off_at_end: robot.torque_off_at_end || cfg.idle == Idle::TorqueOff,
+        estop: args.estop,
+        ..scheduler::Config::default()
+    };
+    let runner = {
+        let (state, robot, clock) = (state.clone(), robot.clone(), args.clock);
+        let idle = cfg.idle;
+        std::thread::Builder::new()
+            .name("danced-rt".into())
+            .spawn(move || runner(state, robot, buses, rx, sched_cfg, clock, idle))?
+    };
+    tracing::info!("listening on {}", socket_path.display());
+
+    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let result: anyhow::Result<()> = rt.block_on(async {
+        let listener = tokio::net::UnixListener::from_std(listener)?;
+        let (stop_tx, stop_rx) = watch::channel(false);
+        let serving = tokio::spawn(server::serve(listener, state.clone(), stop_rx));
+        let mut term = tokio::signal::unix::signal(tokio::signal::unix::SignalKind::terminate())?;
+        tokio::select! {
+            _ = tokio::signal::ctrl_c() => tracing::info!("interrupted: stopping"),
+            _ = term.recv() => tracing::info!("terminated: stopping"),
+        }
+        let _ = stop_tx.send(true);
+        let _ = serving.await;
+        Ok(())
+    });
+    // Stop the dance (ramp to rest), then the runner.
+    {
+        let mut cur = state.lock();
+        cur.queued = None;
+        if let Some((_, h)) = &cur.running {
+            h.stop();
+        }
+    }
+    let _ = state.send(Job::Shutdown);
+    let _ = runner.join();
+    let _ = std::fs::remove_file(&socket_path);
+    result
+}
+
+/// The main job's arguments for one routine (what `prepare` keys its cache on).
+fn main_args(args: &Args, robot: &std::path::Path, r: &Routine) -> anyhow::Result<main_job::Args> {
+    let algorithm: Algorithm = r
+        .algorithm
+        .parse()
+        .map_err(|e| anyhow::anyhow!("{}: `algorithm`: {e}", r.file.display()))?;
+    Ok(main_job::Args {
+        robot: Some(robot.to_path_buf()),
+        song: Some(r.song.clone()),
+        library: r.library.clone(),
+        fps: r.fps,
+        algorithm,
+        seed: r.seed,
+        port: vec![],
+        clock: args.clock,
+        dry_run: args.dry_run,
+        socket: None,
+        audio_device: None,
+        beats: crate::beats::Method::Default,
+        torque_off: false,
+        estop: args.estop,
+        cache_dir: args.cache_dir.clone(),
+        no_cache: false,
+        json: false,
+    })
+}
+
+/// The dance thread: owns the buses, brings the robot to rest, then runs one dance per `play`.
+fn runner(
+    state: Arc<State>,
+    robot: Robot,
+    mut buses: Vec<AnyBus>,
+    jobs: mpsc::Receiver<Job>,
+    cfg: scheduler::Config,
+    clock: ClockKind,
+    idle: Idle,
+) {
+    scheduler::realtime_priority();
+    // To rest: a dance of one frame, the rest pose, ramped into from wherever the robot is.
+    let rest = robot.rest_pose();
+    let rest_cfg = scheduler::Config { torque_off_at_end: idle == Idle::TorqueOff, ..cfg.clone() };
+    match Frames::new(robot.tick_hz, rest.len(), rest.clone()) {
+        Ok(frames) => {
+            let (report, b) = run_one(&state, &robot, frames, buses, Box::new(WallClock::new()), rest_cfg, None);
+            buses = b;
+            if let Some((report, _)) = report {
+                tracing::info!("at rest ({})", outcome_name(&report.outcome));
+            }
+        }
+        Err(e) => tracing::error!("cannot build the rest pose: {e}"),
+    }
+    state.lock().idle_state = "idle";
+    while let Ok(job) = jobs.recv() {
+        match job {
+            Job::Shutdown => break,
+            Job::IdleEstop => {
+                if cfg.estop == EStopAction::TorqueOff {
+                    torque_off(&robot, &mut buses);
+                }
+            }
+            Job::Play(i) => {
+                let mut next = Some(i);
+                while let Some(i) = next.take() {
+                    {
+                        let mut cur = state.lock();
+                        if cur.queued != Some(i) {
+                            break; // cancelled by a stop or an e-stop before it started
+                        }
+                        cur.queued = None;
+                    }
+                    let p = &state.routines[i];
+                    let Ok(frames) = &p.frames else { break };
+                    let music: Box<dyn MusicClock> = match (clock, &p.pcm) {
+                        (ClockKind::Audio, Some(pcm)) => match AudioClock::open(pcm, &AudioOptions::default()) {
+                            Ok(c) => Box::new(c),
+                            Err(e) => {
+                                tracing::warn!("no usable sound output ({e}): following the wall clock, without sound");
+                                Box::new(WallClock::new())
+                            }
+                        },
+                        _ => Box::new(WallClock::new()),
+                    };
+                    let (report, b) =
+                        run_one(&state, &robot, (**frames).clone(), buses, music, cfg.clone(), Some(i));
+                    buses = b;
+                    let name = p.routine.name.as_str();
+                    let mut cur = state.lock();
+                    if let Some((report, music_s)) = report {
+                        let (ev, idle_state, msg) = match &report.outcome {
+                            Outcome::Finished => ("finished", "idle", None),
+                            Outcome::Stopped => ("stopped", "idle", None),
+                            Outcome::EStopped { .. } => ("estop", "estopped", None),
+                            Outcome::Faulted { error, .. } => ("fault", "faulted", Some(error.to_string())),
+                            #[allow(unreachable_patterns)]
+                            _ => ("stopped", "idle", None),
+                        };
+                        cur.idle_state = idle_state;
+                        cur.last = serde_json::to_value(&report).ok().map(|mut v| {
+                            v["routine"] = json!(name);
+                            v
+                        });
+                        state.event(ev, Some(name), music_s, msg);
+                    } else {
+                        cur.idle_state = "faulted";
+                        state.event("fault", Some(name), 0.0, Some("the dance could not start".into()));
+                    }
+                    // A `play` that came in while this one ramped out (replace mode).
+                    next = cur.queued;
+                }
+            }
+        }
+    }
+    // Shutting down: at rest already (every dance ends there); torque off if idle says so.
+    if idle == Idle::TorqueOff {
+        torque_off(&robot, &mut buses);
+    }
+}
+
+/// Runs one dance on this thread; gives the buses back whatever happens.
+fn run_one(
+    state: &State,
+    robot: &Robot,
+    frames: Frames,
+    buses: Vec<AnyBus>,
+    clock: Box<dyn MusicClock>,
+    cfg: scheduler::Config,
+    routine: Option<usize>,
+) -> (Option<(scheduler::Report, f64)>, Vec<AnyBus>) {
+    let mut sched = match Scheduler::new(robot, frames, buses, clock, cfg) {
+        Ok(s) => s,
+        Err(e) => {
+            tracing::error!("cannot start the dance: {e}");
+            // Cannot happen for frames prepared for this robot; the buses are gone with it.
+            return (None, Vec::new());
+        }
+    };
+    if let Some(i) = routine {
+        let mut cur = state.lock();
+        cur.running = Some((i, sched.handle()));
+        drop(cur);
+        state.event("started", Some(&state.routines[i].routine.name), 0.0, None);
+    }
+    let report = sched.run();
+    let music_s = sched.handle().status().music_s;
+    state.lock().running = None;
+    let (_, buses) = sched.into_parts();
+    (Some((report, music_s)), buses)
+}
+
+fn torque_off(robot: &Robot, buses: &mut [AnyBus]) {
+    use crate::bus::ServoBus;
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let ids: Vec<u8> = robot.joints.iter().filter(|j| j.bus == b).map(|j| j.id).collect();
+        if let Err(e) = bus.set_torque(&ids, false) {
+            tracing::warn!("torque off on bus `{}`: {e}", robot.buses[b].name);
+        }
+    }
+}
+
+fn outcome_name(o: &Outcome) -> &'static str {
+    match o {
+        Outcome::Finished => "finished",
+        Outcome::Stopped => "stopped",
+        Outcome::EStopped { .. } => "e-stopped",
+        Outcome::Faulted { .. } => "faulted",
+        #[allow(unreachable_patterns)]
+        _ => "ended",
+    }
 }
