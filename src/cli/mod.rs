@@ -8,8 +8,3 @@ pub mod main_job;
 pub mod plan;
 pub mod scan;
 pub mod serve;
-
-/// An error for a part of the command line that a later issue builds.
-pub(crate) fn not_yet(what: &str) -> anyhow::Error {
-    anyhow::anyhow!("`{what}` is not built yet")
-}
