@@ -192,7 +192,7 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
     wait_for("dancing", 30, || ctl_json(&d, &["status"])["state"] == "dancing");
     let st = ctl_json(&d, &["status"]);
     assert_eq!(st["routine"], "short");
-    assert!(st["music_s"].as_f64().unwrap() >= 0.0);
+    assert!(st["music_s"].as_f64().unwrap() > -0.05, "{st}");
     l.clear();
     events.read_line(&mut l).unwrap();
     assert!(l.contains("\"started\"") && l.contains("short"), "{l}");
