@@ -217,14 +217,14 @@ pub fn sample(keys: &[Key]) -> Vec<Pose> {
             let (f0, f1) = (keys[seg].frame, keys[seg + 1].frame);
             let h = (f1 - f0) as f64;
             let (m0, m1) = (tangent(seg, seg) * h, tangent(seg + 1, seg) * h);
-            for fr in f0..=f1 {
+            for (fr, slot) in out.iter_mut().enumerate().take(f1 + 1).skip(f0) {
                 let t = (fr - f0) as f64 / h;
                 let (t2, t3) = (t * t, t * t * t);
                 let v = (2.0 * t3 - 3.0 * t2 + 1.0) * p[seg]
                     + (t3 - 2.0 * t2 + t) * m0
                     + (-2.0 * t3 + 3.0 * t2) * p[seg + 1]
                     + (t3 - t2) * m1;
-                out[fr].0[c] = v;
+                slot.0[c] = v;
             }
         }
         // Keys exactly: a hub frame must be the hub, not a rounding of it.
@@ -307,7 +307,7 @@ pub fn frame_of(pose: &Pose) -> Result<Frame, PoseError> {
         let foot_world = ry(v(C::Turn) + side * v(toe));
         let d = ankle - hip_joint;
         let dist = d.length();
-        if dist > THIGH + SHIN - 0.003 || dist < 0.2 {
+        if !(0.2..=THIGH + SHIN - 0.003).contains(&dist) {
             return Err(PoseError::Unreachable {
                 left,
                 distance_m: dist,

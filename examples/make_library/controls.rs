@@ -122,10 +122,10 @@ mod tests {
 
     #[test]
     fn mirroring_twice_is_the_identity() {
-        for i in 0..N {
+        for (i, c) in CONTROLS.iter().enumerate() {
             let (j, s) = mirrored(i);
             let (k, t) = mirrored(j);
-            assert_eq!((k, s * t), (i, 1.0), "{}", CONTROLS[i].name);
+            assert_eq!((k, s * t), (i, 1.0), "{}", c.name);
         }
     }
 

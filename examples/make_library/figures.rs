@@ -260,7 +260,7 @@ fn expand(
     let mut t0 = 0.0;
     for (si, s) in f.section.iter().enumerate() {
         let sat = format!("{at}.section[{si}]");
-        if !(s.beats > 0.0) {
+        if s.beats.is_nan() || s.beats <= 0.0 {
             return Err(bad(
                 format!("{sat}.beats"),
                 "expected a positive number of beats",
@@ -364,7 +364,7 @@ fn expand(
             t0 += s.beats;
         }
     }
-    if !(f.outro > 0.0) {
+    if f.outro.is_nan() || f.outro <= 0.0 {
         return Err(bad(
             format!("{at}.outro"),
             "expected a positive number of beats",
