@@ -91,7 +91,8 @@ fn default_method_tracks_the_demo_song() {
     let inside: Vec<f64> = times
         .iter()
         .copied()
-        .filter(|&t| t > BEATLESS.0 + 1.0 && t < BEATLESS.1)
+        // The kick that ends the passage may be found up to 70 ms early (the F-measure window).
+        .filter(|&t| t > BEATLESS.0 + 1.0 && t < BEATLESS.1 - 0.07)
         .collect();
     assert!(
         inside.is_empty(),

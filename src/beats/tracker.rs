@@ -43,6 +43,8 @@ pub struct TrackerParams {
     /// Weight of the low bands (kick drum, bass) against all bands in the onset the beats are
     /// placed on: the kick marks the beat where a snare on the off-beat would mislead. Default 1.
     pub low_weight: f64,
+    /// Move each beat onto the onset peak within two frames, to a fraction of a frame. Default true.
+    pub refine: bool,
     /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
     /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
     /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
@@ -66,6 +68,7 @@ impl Default for TrackerParams {
             gate_ratio: 0.1,
             gate_radius_s: 1.0,
             low_weight: 1.0,
+            refine: true,
             time_offset_s: 0.0,
         }
     }
@@ -452,6 +455,26 @@ fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
     a.iter().zip(b).map(|(&x, &y)| x * sa + y * sb).collect()
 }
 
+/// The beat frame `t` moved onto the onset peak within two frames of it, to a fraction of a frame
+/// by a parabola through the peak and its neighbours.
+fn refine_peak(onset: &[f32], t: usize) -> f64 {
+    let a = t.saturating_sub(2);
+    let b = (t + 3).min(onset.len());
+    let m = (a..b)
+        .max_by(|&i, &j| onset[i].total_cmp(&onset[j]))
+        .unwrap_or(t);
+    if m == 0 || m + 1 >= onset.len() {
+        return m as f64;
+    }
+    let (l, c, r) = (onset[m - 1] as f64, onset[m] as f64, onset[m + 1] as f64);
+    let den = l - 2.0 * c + r;
+    if den < 0.0 {
+        m as f64 + (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+    } else {
+        m as f64
+    }
+}
+
 /// Onset strength at a beat: the largest raw onset within two frames of it.
 fn onset_at(onset: &[f32], t: usize) -> f32 {
     let a = t.saturating_sub(2);
@@ -515,7 +538,12 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         if 2 * n_weak > hi - lo {
             continue;
         }
-        let time = (t as f64 / on.frame_rate + p.time_offset_s).max(0.0);
+        let frame = if p.refine {
+            refine_peak(&placed, t)
+        } else {
+            t as f64
+        };
+        let time = (frame / on.frame_rate + p.time_offset_s).clamp(0.0, duration_s);
         beats.push(Beat {
             t: time,
             strength: (strengths[i] / top).clamp(0.0, 1.0),
