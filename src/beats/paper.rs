@@ -10,6 +10,7 @@ use serde::{Deserialize, Serialize};
 
 /// The parameters of Find-Beats. [`PaperParams::default`] gives the documented defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct PaperParams {
     /// Cutoff of `lp1` in Hz: the bass range, where kick drum and bass carry the beat. Default 150.
     pub lp1_cutoff_hz: f64,

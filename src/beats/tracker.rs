@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 
 /// The parameters of the default tracker. [`TrackerParams::default`] gives the tuned defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrackerParams {
     /// Onset frames per second (the hop is rounded to whole samples). Default 100.
     pub frame_rate_hz: f64,
