@@ -801,4 +801,21 @@ mod tests {
         let pcm = decode_bytes(bytes, None, "hot.wav").unwrap();
         assert_eq!(pcm.samples, vec![0.0, 1.0, -1.0, 0.25]);
     }
+
+    #[test]
+    fn mp3_frames_decode() {
+        // MPEG-1 Layer III, 128 kbit/s, 44.1 kHz, joint stereo, no CRC: 417-byte frames. All-zero
+        // side information and main data is a valid frame of silence.
+        let mut frame = vec![0xFF, 0xFB, 0x90, 0x40];
+        frame.resize(417, 0);
+        let bytes: Vec<u8> = frame.iter().copied().cycle().take(417 * 40).collect();
+        let pcm = decode_bytes(bytes, Some("mp3"), "quiet.mp3").unwrap();
+        assert_eq!(pcm.sample_rate, 44_100);
+        let frames = pcm.samples.len();
+        assert!(
+            (1152 * 38..=1152 * 40).contains(&frames),
+            "{frames} samples"
+        );
+        assert!(pcm.samples.iter().all(|s| *s == 0.0));
+    }
 }

@@ -11,7 +11,8 @@ fn load_events(rel: &str) -> Vec<f64> {
 }
 
 fn golden_f(rel: &str) -> f64 {
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(shared(rel)).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(shared(rel)).unwrap()).unwrap();
     v["F-measure"].as_f64().unwrap()
 }
 
@@ -22,7 +23,10 @@ fn f_measure_matches_mir_eval_golden_vectors() {
         let e = load_events(&format!("music/mir-eval-vectors/est{i}.txt"));
         let want = golden_f(&format!("music/mir-eval-vectors/output{i}.json"));
         let got = f_measure(&r, &e);
-        assert!((got - want).abs() < 1e-6, "vector {i}: got {got}, mir_eval {want}");
+        assert!(
+            (got - want).abs() < 1e-6,
+            "vector {i}: got {got}, mir_eval {want}"
+        );
     }
 }
 
@@ -37,32 +41,56 @@ fn default_f(song: &str, beats_file: &str) -> (f64, f64) {
     let pcm = decode_file(&shared(song)).unwrap();
     assert_eq!(pcm.sample_rate, 44_100, "{song}");
     let track = beats::track(&pcm, Method::Default);
-    (f_measure(&reference(beats_file, pcm.duration_s()), &track.times()), track.tempo_bpm)
+    (
+        f_measure(&reference(beats_file, pcm.duration_s()), &track.times()),
+        track.tempo_bpm,
+    )
 }
 
 #[test]
 fn default_tracker_d_ddtbl2() {
-    let (f, bpm) = default_f("music/freedoom/D_DDTBL2_FluidR3.ogg", "music/freedoom/D_DDTBL2.beats");
+    let (f, bpm) = default_f(
+        "music/freedoom/D_DDTBL2_FluidR3.ogg",
+        "music/freedoom/D_DDTBL2.beats",
+    );
     assert!(f >= 0.90, "F = {f} at {bpm} BPM (target 0.90; 145 BPM)");
 }
 
 #[test]
 fn default_tracker_d_messag() {
-    let (f, bpm) = default_f("music/freedoom/D_MESSAG_FluidR3.ogg", "music/freedoom/D_MESSAG.beats");
-    assert!(f >= 0.95, "F = {f} at {bpm} BPM (target 0.95; 3/4, 135-140 BPM)");
+    let (f, bpm) = default_f(
+        "music/freedoom/D_MESSAG_FluidR3.ogg",
+        "music/freedoom/D_MESSAG.beats",
+    );
+    assert!(
+        f >= 0.95,
+        "F = {f} at {bpm} BPM (target 0.95; 3/4, 135-140 BPM)"
+    );
 }
 
 #[test]
 fn default_tracker_d_runnin_is_not_fooled_by_the_off_beat_snare() {
-    let (f, bpm) = default_f("music/freedoom/D_RUNNIN_FluidR3.ogg", "music/freedoom/D_RUNNIN.beats");
+    let (f, bpm) = default_f(
+        "music/freedoom/D_RUNNIN_FluidR3.ogg",
+        "music/freedoom/D_RUNNIN.beats",
+    );
     assert!(f >= 0.5, "F = {f} at {bpm} BPM (target 0.5; 115 BPM)");
 }
 
 #[test]
 fn default_tracker_music004_both_renders() {
-    for song in ["music004_FluidR3_first60s.ogg", "music004_official_first60s.ogg"] {
-        let (f, bpm) = default_f(&format!("music/planetblupi/{song}"), "music/planetblupi/music004.beats");
-        assert!(f >= 0.95, "{song}: F = {f} at {bpm} BPM (target 0.95; 104 BPM)");
+    for song in [
+        "music004_FluidR3_first60s.ogg",
+        "music004_official_first60s.ogg",
+    ] {
+        let (f, bpm) = default_f(
+            &format!("music/planetblupi/{song}"),
+            "music/planetblupi/music004.beats",
+        );
+        assert!(
+            f >= 0.95,
+            "{song}: F = {f} at {bpm} BPM (target 0.95; 104 BPM)"
+        );
     }
 }
 
@@ -72,14 +100,25 @@ fn paper_method_is_a_weaker_baseline() {
     let r = reference("music/freedoom/D_MESSAG.beats", pcm.duration_s());
     let paper = f_measure(&r, &beats::track(&pcm, Method::Paper).times());
     let default = f_measure(&r, &beats::track(&pcm, Method::Default).times());
-    assert!(paper > 0.0 && paper < default, "paper {paper}, default {default}");
+    assert!(
+        paper > 0.0 && paper < default,
+        "paper {paper}, default {default}"
+    );
 }
 
 #[test]
 fn real_recordings_decode_at_their_rate() {
     for (song, rate, secs) in [
-        ("music/librosa-data/Kevin_MacLeod_-_Vibe_Ace.ogg", 22_050, 61.0),
-        ("music/librosa-data/sorohanro_-_solo-trumpet-06.ogg", 22_050, 5.0),
+        (
+            "music/librosa-data/Kevin_MacLeod_-_Vibe_Ace.ogg",
+            22_050,
+            61.0,
+        ),
+        (
+            "music/librosa-data/sorohanro_-_solo-trumpet-06.ogg",
+            22_050,
+            5.0,
+        ),
     ] {
         let pcm = decode_file(&shared(song)).unwrap();
         assert_eq!(pcm.sample_rate, rate, "{song}");
