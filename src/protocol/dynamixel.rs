@@ -199,6 +199,14 @@ impl<'a> PacketWriter<'a> {
 
     /// Appends parameter bytes.
     pub fn bytes(&mut self, bytes: &[u8]) -> &mut Self {
+        if bytes.len() >= 2 && !bytes.contains(&0xFD) {
+            // No FD, so nothing to stuff; the state after is set by the last two bytes alone.
+            self.out.extend_from_slice(bytes);
+            self.stuffing = Stuffing::default();
+            self.stuffing.feed(bytes[bytes.len() - 2]);
+            self.stuffing.feed(bytes[bytes.len() - 1]);
+            return self;
+        }
         for &b in bytes {
             self.u8(b);
         }
@@ -292,6 +300,9 @@ pub type Decoder = super::Decoder<DynamixelFraming>;
 
 /// Where the first (possibly partial, at the end) header starts.
 fn find_header(input: &[u8]) -> usize {
+    if input.starts_with(&HEADER) {
+        return 0;
+    }
     let mut i = 0;
     while i < input.len() {
         let n = (input.len() - i).min(4);
@@ -348,8 +359,17 @@ impl Framing for DynamixelFraming {
             };
         }
         params.clear();
+        let body = &p[8..total - 2];
+        if !body.contains(&0xFD) {
+            params.extend_from_slice(body);
+            return Step::Frame {
+                consumed: i + total,
+                id,
+                instruction: p[7],
+            };
+        }
         let mut stuffing = Stuffing::default();
-        for &b in &p[8..total - 2] {
+        for &b in body {
             if stuffing.0 == 3 && b == 0xFD {
                 stuffing = Stuffing::default();
                 continue;
