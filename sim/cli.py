@@ -15,7 +15,7 @@ import sys
 import time
 from pathlib import Path
 
-from .faults import FaultSpecError, Faults, parse_silent, parse_stall
+from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
 from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
 
 
@@ -34,6 +34,8 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--corrupt", type=float, default=0.0, help="share of replies with one byte corrupted (0..1)")
     p.add_argument("--stall", action="append", default=[], metavar="AT:SECONDS", help="at simulated time AT, answer nothing for SECONDS of wall time")
     p.add_argument("--silent", action="append", default=[], metavar="ID[:FROM[:UNTIL]]", help="servo ID does not answer (from/until simulated seconds)")
+    p.add_argument("--hw-error", action="append", default=[], metavar="ID:AT[:BITS]",
+                   help="at simulated time AT servo ID raises hardware error BITS (default 0x20, overload) and lets go")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
@@ -49,7 +51,8 @@ def run(argv) -> int:
 
     spec = ROBOTS[a.robot]
     try:
-        faults = Faults(a.drop, a.corrupt, [parse_stall(s) for s in a.stall], [parse_silent(s) for s in a.silent], a.seed)
+        faults = Faults(a.drop, a.corrupt, [parse_stall(s) for s in a.stall], [parse_silent(s) for s in a.silent], a.seed,
+                        hw_errors=[parse_hw_error(s) for s in a.hw_error])
         rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
         rfile = load_robot_file(rpath, spec) if rpath else None
     except (FaultSpecError, RobotFileError) as e:
@@ -103,6 +106,7 @@ def check(argv) -> int:
     p.add_argument("log")
     p.add_argument("--max-p95-rad", type=float, help="bound on the tracking error p95 of every joint")
     p.add_argument("--min-frames", type=int, default=1, help="fewest goal frames the run must have received")
+    p.add_argument("--expect-frames", type=int, help="exactly this many goal frames (what the host says it sent)")
     p.add_argument("--allow-fall", action="store_true")
     p.add_argument("--allow-protocol-errors", action="store_true")
     p.add_argument("--require-limits", action="store_true", help="fail when the limits were not checked (no robot file)")
@@ -116,6 +120,8 @@ def check(argv) -> int:
     bad = []
     if s["frames_received"] < a.min_frames:
         bad.append(f"{s['frames_received']} frames received, expected at least {a.min_frames}")
+    if a.expect_frames is not None and s["frames_received"] != a.expect_frames:
+        bad.append(f"{s['frames_received']} frames received, the host sent {a.expect_frames}")
     if s["frames_with_all_servos"] != s["frames_received"]:
         bad.append(f"{s['frames_received'] - s['frames_with_all_servos']} frames did not carry a goal for every servo")
     if s["protocol_errors"] and not a.allow_protocol_errors:
