@@ -7,7 +7,7 @@
 #     first 60 s of freedoom/D_DDTBL2 with the salsa library, each checked by `python -m sim check`
 #     (every frame arrived, zero protocol errors, never fell, tracking p95 bound, no goal outside the
 #     robot file's limits); and one short wall-clock run that must produce timing statistics.
-# Environment: DANCED=path (a built danced; default: cargo build --release), SIM_P95_BOUND (rad),
+# Environment: DANCED=path (a built danced; default: the debug build), SIM_P95_BOUND (rad),
 # SIM_ALL_SONGS=1 (also the first 60 s of every other annotated song in ../shared/data/music).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,8 +20,10 @@ echo "== sim: the simulator's tests"
 python3 -m pytest -q -p no:cacheprovider sim/tests
 
 if [ -z "${DANCED:-}" ]; then
-  cargo build --locked --release --bin danced
-  DANCED=target/release/danced
+  # the debug build `cargo test` already made: the dry runs are bound by the simulator, and the
+  # motion analysis it does slower is cached across the runs (--cache-dir below)
+  cargo build --locked --bin danced
+  DANCED=target/debug/danced
 fi
 if ! "$DANCED" --help 2>&1 | grep -q lockstep; then
   echo "== sim: $DANCED has no --clock lockstep yet: the dry runs were not run"
