@@ -3,6 +3,7 @@
     python -m sim --robot humanoid|arm --link PATH --clock wall|lockstep --log run.json [options]
     python -m sim check run.json [--max-p95-rad X] [--min-frames N] [--allow-fall] [--quiet]
     python -m sim render run.json OUT.gif|OUT.mp4|OUT.png [--fps N] [--size WxH] [--at SECONDS]
+    python -m sim dance [--robot R] [--render OUT.mp4] -- DANCED_ARGS   # danced on the simulated robot
     python -m sim demo [--robot R] [--render OUT.gif]    # a built-in pose sequence, no daemon needed
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
 """
@@ -171,6 +172,10 @@ def main(argv=None) -> int:
         return check(argv[1:])
     if argv and argv[0] == "render":
         return render(argv[1:])
+    if argv and argv[0] == "dance":
+        from .dance import main as dance
+
+        return dance(argv[1:])
     if argv and argv[0] == "demo":
         from .demo import main as demo
 

@@ -10,8 +10,8 @@ import scservo_sdk as scs
 import scservo_sdk.port_handler
 
 # The SDKs wait 2 x 16 ms (a USB adapter's latency timer) + 2 ms for a reply. A test machine shared
-# with compilers can deschedule the simulator for longer than that, so the tests give replies 100 ms.
-TEST_LATENCY_TIMER_MS = 50
+# with compilers can deschedule the simulator for longer than that, so the tests allow ~240 ms.
+TEST_LATENCY_TIMER_MS = 120
 dynamixel_sdk.port_handler.LATENCY_TIMER = TEST_LATENCY_TIMER_MS
 scservo_sdk.port_handler.LATENCY_TIMER = TEST_LATENCY_TIMER_MS
 
