@@ -30,9 +30,11 @@ if ! "$DANCED" --help 2>&1 | grep -q lockstep; then
   exit 0
 fi
 
-# Tracking error bound, radians, for every joint's p95 (see README, "The simulator"): the servo
-# model lags a moving goal by about 50 ms, and the robot files cap joint speed at 4-5 rad/s.
-P95_BOUND="${SIM_P95_BOUND:-0.25}"
+# Tracking error bound, radians, for every joint's p95 (see README, "The simulator"): a simulated
+# servo moving at speed v trails its goal by v * (damping / kp + 1 tick), 0.22 rad for an XM430 at
+# the humanoid file's 4 rad/s, and half as much again through reversals: 0.35 rad. More means goals
+# the servo cannot follow (too fast for its motor, or blocked by the body).
+P95_BOUND="${SIM_P95_BOUND:-0.35}"
 FFMPEG="$(python3 -c 'import imageio_ffmpeg; print(imageio_ffmpeg.get_ffmpeg_exe())')"
 SHARED=../shared/data
 failed=()
