@@ -577,6 +577,65 @@ fn one_missed_answer_skips_that_servo_for_one_tick_and_is_counted() {
 }
 
 #[test]
+fn a_read_that_fails_for_every_servo_at_once_is_one_bus_error_and_skips_nobody() {
+    let r = robot(3, 0.0);
+    /// Loses the whole reply of the next reads it is told to.
+    struct AllSilent<B>(B, Arc<Mutex<u32>>);
+    impl<B: ServoBus> ServoBus for AllSilent<B> {
+        fn write_goals(&mut self, g: &[(u8, i32)]) -> Result<(), BusError> {
+            self.0.write_goals(g)
+        }
+        fn read_positions(
+            &mut self,
+            ids: &[u8],
+            out: &mut [Result<i32, BusError>],
+        ) -> Result<(), BusError> {
+            self.0.read_positions(ids, out)?;
+            let mut left = self.1.lock().unwrap();
+            if *left > 0 {
+                *left -= 1;
+                for (o, &id) in out.iter_mut().zip(ids) {
+                    *o = Err(BusError::Timeout { id, waited_ms: 5 });
+                }
+            }
+            Ok(())
+        }
+        fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+            self.0.set_torque(ids, on)
+        }
+    }
+    let (clock, time) = FakeClock::new();
+    let left = Arc::new(Mutex::new(0));
+    let l2 = left.clone();
+    let t2 = time.clone();
+    let arm: Hook = Box::new(move |ev, _| {
+        if let Ev::Goals { t, .. } = ev {
+            if (*t - 0.5).abs() < 1e-9 {
+                *l2.lock().unwrap() = 2;
+            }
+        }
+        let _ = t2.now();
+        None
+    });
+    let (bus, log) = FakeBus::new(&time, &centred(&r), arm);
+    let cfg = Config {
+        read_every: 1,
+        ..Config::default()
+    };
+    let mut s = Scheduler::new(&r, frames(3, 1.0), vec![AllSilent(bus, left)], clock, cfg).unwrap();
+    let rep = s.run();
+    assert_eq!(rep.outcome, Outcome::Finished);
+    assert_eq!(rep.stats.bus_errors, 2, "two lost replies, one error each");
+    assert_eq!(rep.stats.skipped_goals, 0);
+    assert!(
+        goals(&log.lock().unwrap())
+            .iter()
+            .all(|(_, g)| g.len() == 3),
+        "every write carries every servo"
+    );
+}
+
+#[test]
 fn a_servo_that_stops_answering_stops_the_run_holding() {
     let r = robot(3, 0.0);
     let hook: Hook = Box::new(move |ev, _| match ev {

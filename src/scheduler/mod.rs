@@ -752,6 +752,32 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 });
             }
         }
+        // Every servo failed at once: a hiccup of the bus (a late or lost reply), not of the servos.
+        // Count it once and keep writing to all of them (an empty write would leave the bus without a
+        // frame, and a lockstep simulator without its tick); a run of them still stops the run.
+        let hiccup = m > 1
+            && self.reads[..m]
+                .iter()
+                .all(|r| matches!(r, Err(e) if e.is_recoverable()));
+        if hiccup {
+            self.stats.bus_errors += 1;
+            for slot in 0..m {
+                let j = self.bus_joints[b][slot];
+                let e = match &self.reads[slot] {
+                    Err(e) => e.clone(),
+                    Ok(_) => continue,
+                };
+                self.fault_run[j] += 1;
+                if self.fault_run[j] >= self.cfg.max_fault_run {
+                    return Err(Outcome::Faulted {
+                        joint: None,
+                        bus: b,
+                        error: e,
+                    });
+                }
+            }
+            return Ok(());
+        }
         for slot in 0..m {
             let j = self.bus_joints[b][slot];
             match &self.reads[slot] {
