@@ -471,6 +471,9 @@ impl std::fmt::Display for ServoSummary {
     }
 }
 
+/// How long past the wire time a lockstep read may wait for the simulator's answer.
+const LOCKSTEP_MARGIN: Duration = Duration::from_millis(250);
+
 fn open_buses(
     robot: &crate::robot::Robot,
     dry_run: bool,
@@ -482,7 +485,12 @@ fn open_buses(
     }
     for (b, spec) in robot.buses.iter().enumerate() {
         if !dry_run {
-            let bus = crate::bus::open(spec).with_context(|| format!("bus `{}`", spec.name))?;
+            let mut bus = crate::bus::open(spec).with_context(|| format!("bus `{}`", spec.name))?;
+            if lockstep {
+                // The simulator answers a read only after its physics step: allow it the time
+                // (a loaded machine can take tens of milliseconds), rather than count it silent.
+                bus.set_margin(LOCKSTEP_MARGIN);
+            }
             out.push(AnyBus {
                 bus: Box::new(bus),
                 fake: None,
