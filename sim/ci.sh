@@ -7,7 +7,7 @@
 #     first 60 s of freedoom/D_DDTBL2 with the salsa library, each checked by `python -m sim check`
 #     (every frame arrived, zero protocol errors, never fell, tracking p95 bound, no goal outside the
 #     robot file's limits); and one short wall-clock run that must produce timing statistics.
-# Environment: DANCED=path (a built danced; default: cargo build --release), SIM_P95_BOUND (rad),
+# Environment: DANCED=path (a built danced; default: the debug build), SIM_P95_BOUND (rad),
 # SIM_ALL_SONGS=1 (also the first 60 s of every other annotated song in ../shared/data/music).
 set -euo pipefail
 cd "$(dirname "$0")/.."
@@ -20,17 +20,21 @@ echo "== sim: the simulator's tests"
 python3 -m pytest -q -p no:cacheprovider sim/tests
 
 if [ -z "${DANCED:-}" ]; then
-  cargo build --locked --release --bin danced
-  DANCED=target/release/danced
+  # the debug build `cargo test` already made: the dry runs are bound by the simulator, and the
+  # motion analysis it does slower is cached across the runs (--cache-dir below)
+  cargo build --locked --bin danced
+  DANCED=target/debug/danced
 fi
 if ! "$DANCED" --help 2>&1 | grep -q lockstep; then
   echo "== sim: $DANCED has no --clock lockstep yet: the dry runs were not run"
   exit 0
 fi
 
-# Tracking error bound, radians, for every joint's p95 (see README, "The simulator"): the servo
-# model lags a moving goal by about 50 ms, and the robot files cap joint speed at 4-5 rad/s.
-P95_BOUND="${SIM_P95_BOUND:-0.25}"
+# Tracking error bound, radians, for every joint's p95 (see README, "The simulator"): a simulated
+# servo moving at speed v trails its goal by v * (damping / kp + 1 tick), 0.22 rad for an XM430 at
+# the humanoid file's 4 rad/s, and half as much again through reversals: 0.35 rad. More means goals
+# the servo cannot follow (too fast for its motor, or blocked by the body).
+P95_BOUND="${SIM_P95_BOUND:-0.35}"
 FFMPEG="$(python3 -c 'import imageio_ffmpeg; print(imageio_ffmpeg.get_ffmpeg_exe())')"
 SHARED=../shared/data
 failed=()
