@@ -146,6 +146,37 @@ fn print_human(cmd: &Cmd, reply: &Value) {
                 }
             }
         }
+        Cmd::Status => {
+            let state = reply["state"].as_str().unwrap_or("?");
+            match reply["routine"].as_str() {
+                Some(r) => println!(
+                    "{state}: {r} at {:.1} s of {:.1} s",
+                    reply["music_s"].as_f64().unwrap_or(0.0),
+                    reply["duration_s"].as_f64().unwrap_or(0.0)
+                ),
+                None => println!("{state}"),
+            }
+            let s = &reply["stats"];
+            if s.is_object() {
+                println!(
+                    "ticks {}, late {}, frames sent {}, bus errors {}",
+                    s["ticks"], s["late_ticks"], s["frames_sent"], s["bus_errors"]
+                );
+            }
+            let last = &reply["last"];
+            if last.is_object() {
+                let st = &last["stats"];
+                println!(
+                    "last dance: {} {} (ticks {}, late {}, jitter p99 {} ms, bus errors {})",
+                    last["routine"].as_str().unwrap_or("?"),
+                    last["outcome"].as_str().unwrap_or("?"),
+                    st["ticks"],
+                    st["late_ticks"],
+                    st["jitter_p99_ms"].as_f64().map(|v| format!("{v:.3}")).unwrap_or_else(|| "?".into()),
+                    st["bus_errors"]
+                );
+            }
+        }
         _ => {
             if let Value::Object(m) = reply {
                 for (k, v) in m {
