@@ -265,6 +265,7 @@ struct Inner {
     tau: f64,
     goals: Vec<GoalRecord>,
     received: Vec<Received>,
+    /// Whether goals and instructions are recorded.
     record_instructions: bool,
     codec: Codec,
     scratch: Vec<u8>,
@@ -285,10 +286,17 @@ impl Inner {
         self.servos.iter_mut().find(|s| s.id == id)
     }
 
-    fn process(&mut self, bytes: &[u8]) -> Vec<Reply> {
+    fn new_codec(&self) -> Codec {
+        match self.layout.protocol {
+            Protocol::Dynamixel2 => Codec::Dynamixel(dynamixel::Decoder::new()),
+            _ => Codec::Feetech(feetech::Decoder::new()),
+        }
+    }
+
+    /// Decodes `bytes` with `codec` (each connection has its own) and runs the instructions.
+    fn process(&mut self, codec: &mut Codec, bytes: &[u8]) -> Vec<Reply> {
         let mut replies = Vec::new();
-        let mut codec = std::mem::replace(&mut self.codec, Codec::Feetech(feetech::Decoder::new()));
-        match &mut codec {
+        match codec {
             Codec::Dynamixel(d) => {
                 d.push(bytes);
                 while let Some(r) = d.next_frame() {
@@ -306,7 +314,6 @@ impl Inner {
                 }
             }
         }
-        self.codec = codec;
         // Merge replies that go out back to back, so a sync read's replies are one write.
         let mut merged: Vec<Reply> = Vec::with_capacity(replies.len());
         for (delay, bytes) in replies {
@@ -401,6 +408,9 @@ impl Inner {
         let (l, now, tau) = (self.layout, self.now(), self.tau);
         let mut goals = std::mem::take(&mut self.goals);
         let ok = self.servos[k].write(&l, address, data, now, tau, &mut goals);
+        if !self.record_instructions {
+            goals.clear();
+        }
         self.goals = goals;
         ok
     }
@@ -735,21 +745,24 @@ impl FakeServoSet {
         std::mem::take(&mut self.lock().received)
     }
 
-    /// Whether to record instruction packets (on by default; off for long benchmark runs).
+    /// Whether to record goals and instruction packets (on by default; off for long runs, where
+    /// the records would grow without bound). Turning it off forgets what was recorded.
     pub fn set_recording(&self, on: bool) {
         let mut g = self.lock();
         g.record_instructions = on;
         g.received.clear();
+        g.goals.clear();
     }
 
-    /// Feeds bytes from the host; returns the bytes the servos answer (late replies included,
+    /// Feeds bytes from the host (decoded by the set's own decoder, apart from any served
+    /// connection's); returns the bytes the servos answer (late replies included,
     /// without waiting).
     pub fn respond(&self, bytes: &[u8]) -> Vec<u8> {
-        self.lock()
-            .process(bytes)
-            .into_iter()
-            .flat_map(|(_, b)| b)
-            .collect()
+        let mut g = self.lock();
+        let mut codec = std::mem::replace(&mut g.codec, Codec::Feetech(feetech::Decoder::new()));
+        let replies = g.process(&mut codec, bytes);
+        g.codec = codec;
+        replies.into_iter().flat_map(|(_, b)| b).collect()
     }
 
     /// Serves the set on `transport` on a thread until the server is stopped or dropped, or the
@@ -761,12 +774,13 @@ impl FakeServoSet {
             .name("fake-servos".into())
             .spawn(move || -> io::Result<()> {
                 let mut buf = [0u8; 4096];
+                let mut codec = set.lock().new_codec();
                 while !flag.load(Ordering::Relaxed) {
                     let n = transport.read(&mut buf, Instant::now() + Duration::from_millis(20))?;
                     if n == 0 {
                         continue;
                     }
-                    let replies = set.lock().process(&buf[..n]);
+                    let replies = set.lock().process(&mut codec, &buf[..n]);
                     for (delay, bytes) in replies {
                         if !delay.is_zero() {
                             std::thread::sleep(delay);
@@ -892,6 +906,17 @@ mod tests {
     }
 
     #[test]
+    fn recording_off_keeps_nothing_but_still_moves() {
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1]);
+        set.set_recording(false);
+        let mut out = Vec::new();
+        dynamixel::sync_write(&mut out, 116, [(1u8, 100i32.to_le_bytes())]).unwrap();
+        set.respond(&out);
+        assert!(set.goals().is_empty() && set.received().is_empty());
+        assert_eq!(set.goal(1), Some(100));
+    }
+
+    #[test]
     fn torque_off_holds_still() {
         let set = FakeServoSet::new(Protocol::FeetechSts, [3]).manual_clock();
         let mut out = Vec::new();
@@ -933,7 +958,9 @@ mod tests {
         set.set_fault(2, Fault::Late(Duration::from_millis(30)));
         let mut out = Vec::new();
         feetech::sync_read(&mut out, 56, 2, &[1, 2]).unwrap();
-        let replies = set.lock().process(&out);
+        let mut g = set.lock();
+        let mut codec = g.new_codec();
+        let replies = g.process(&mut codec, &out);
         assert_eq!(replies.len(), 2);
         assert_eq!(replies[0].0, Duration::ZERO);
         assert_eq!(replies[1].0, Duration::from_millis(30));
