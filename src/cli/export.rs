@@ -1,7 +1,8 @@
 //! `danced export`: plan a dance for a song and write the robot's servo trajectory at its tick rate
 //! (CSV or JSON, by the output's extension) — for users who want to inspect or replay it.
 
-use crate::{audio, beats, mocap, retarget, robot, synth};
+use super::plan::{library_graph, load_options, song_beats};
+use crate::{beats, retarget, robot, synth};
 use anyhow::{bail, Context};
 use std::path::PathBuf;
 
@@ -14,18 +15,21 @@ pub struct Args {
     /// The robot description (`robots/*.toml`).
     #[arg(long)]
     pub robot: PathBuf,
-    /// The motion library: a folder of BVH clips (default: the shipped library).
-    #[arg(long, default_value = "config/library")]
-    pub library: PathBuf,
+    /// The motion library: a folder of BVH clips (default: the shipped `config/library`).
+    #[arg(long)]
+    pub library: Option<PathBuf>,
     /// Frames per second of the clips, overriding their files' frame time.
     #[arg(long)]
     pub fps: Option<f64>,
-    /// How the dance is searched for.
+    /// How the dance is searched for (as `danced plan`).
     #[arg(long, default_value = "genetic")]
     pub algorithm: synth::Algorithm,
-    /// Seed of the probabilistic and genetic searches.
-    #[arg(long, default_value_t = 1)]
+    /// Seed of the random choices (as `danced plan`: the same seed gives the same dance).
+    #[arg(long, default_value_t = 0)]
     pub seed: u64,
+    /// Use these beat times (a `*.beats` file) instead of tracking them.
+    #[arg(long)]
+    pub beats: Option<PathBuf>,
     /// Where to write the trajectory: `*.csv` or `*.json`.
     #[arg(long)]
     pub out: PathBuf,
@@ -44,10 +48,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.out.display()
         );
     }
+    if let Some(f) = args.fps {
+        anyhow::ensure!(
+            f.is_finite() && f > 0.0,
+            "--fps: expected frames per second above 0, got {f}"
+        );
+    }
     let robot = robot::load(&args.robot)?;
-    let pcm =
-        audio::decode_file(&args.song).with_context(|| format!("song {}", args.song.display()))?;
-    let track = beats::track(&pcm, beats::Method::Default);
+    let synth_opts = load_options(None)?;
+    let track = song_beats(&args.song, beats::Method::Default, args.beats.as_deref())?;
     tracing::info!(
         "{}: {} beats, {:.1} BPM, {:.1} s",
         args.song.display(),
@@ -55,19 +64,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         track.tempo_bpm,
         track.duration_s
     );
-    let options = mocap::AnalyzeOptions {
-        fps: args.fps,
-        ..Default::default()
-    };
-    let graph = mocap::load_library(&[args.library.clone()], &options)
-        .with_context(|| format!("motion library {}", args.library.display()))?;
-    let plan = synth::plan(
-        &track,
-        &graph,
-        &synth::SynthOptions::default(),
-        args.algorithm,
-        args.seed,
-    )?;
+    let graph = library_graph(args.library.as_deref(), args.fps)?;
+    let plan = synth::plan(&track, &graph, &synth_opts, args.algorithm, args.seed)?;
     let opts = retarget::RetargetOptions {
         beats: track.times(),
         ..Default::default()

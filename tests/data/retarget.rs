@@ -286,7 +286,13 @@ fn golden_poses_agree_across_both_rigs() {
 }
 
 fn beats_track(rel: &str) -> BeatTrack {
-    let text = std::fs::read_to_string(shared(rel)).unwrap();
+    beats_at(&shared(rel))
+}
+
+/// The annotated beats of a `*.beats` file as a beat track (strength 1), ending one beat after the
+/// last.
+fn beats_at(path: &std::path::Path) -> BeatTrack {
+    let text = std::fs::read_to_string(path).unwrap();
     let times = danced::beats::load_beats_file(&text).unwrap();
     let period = (times[times.len() - 1] - times[0]) / (times.len() - 1) as f64;
     BeatTrack {
@@ -374,6 +380,32 @@ fn salsa_library_on_d_ddtbl2_meets_the_targets() {
         "cmu-salsa",
         "D_DDTBL2",
         &beats_track("music/freedoom/D_DDTBL2.beats"),
+    );
+}
+
+fn repo_dir(rel: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join(rel)
+}
+
+#[test]
+fn salsa_library_on_the_demo_song_meets_the_targets() {
+    let graph = library(shared("motion/cmu-salsa"), Some(60.0));
+    targets_on(
+        &graph,
+        "cmu-salsa",
+        "demo",
+        &beats_at(&repo_dir("config/songs/demo.beats")),
+    );
+}
+
+#[test]
+fn default_library_on_the_demo_song_meets_the_targets() {
+    let graph = library(repo_dir("config/library"), None);
+    targets_on(
+        &graph,
+        "default",
+        "demo",
+        &beats_at(&repo_dir("config/songs/demo.beats")),
     );
 }
 
