@@ -294,3 +294,27 @@ fn parse_str_names_the_given_file() {
     let e = robot::parse_str(&text, "inline.toml").unwrap_err();
     assert!(e.to_string().starts_with("inline.toml:"), "{e}");
 }
+
+mod never_panics {
+    use super::*;
+    use proptest::prelude::*;
+
+    proptest! {
+        #![proptest_config(ProptestConfig::with_cases(200))]
+
+        /// Any edit of a real robot file gives a robot or an error naming the file, never a panic.
+        #[test]
+        fn parse_str_on_mutated_robot_files(cut in 0usize..6000, len in 0usize..40, junk in "[ -~\n]{0,20}") {
+            let text = std::fs::read_to_string(repo("robots/humanoid.toml")).unwrap();
+            let bytes = text.as_bytes();
+            let a = cut.min(bytes.len());
+            let b = (a + len).min(bytes.len());
+            let mut edited = String::from_utf8_lossy(&bytes[..a]).into_owned();
+            edited.push_str(&junk);
+            edited.push_str(&String::from_utf8_lossy(&bytes[b..]));
+            if let Err(e) = robot::parse_str(&edited, "edited.toml") {
+                prop_assert!(e.to_string().starts_with("edited.toml"), "{}", e);
+            }
+        }
+    }
+}
