@@ -2,7 +2,7 @@
 //! instruction, the stuffed parameters and the CRC), instruction, parameters, CRC-16 (poly 0x8005).
 //! Byte stuffing: inside the instruction's parameters, `FF FF FD` is followed by an extra `FD`.
 //!
-//! Host side: [`ping`], [`read`], [`write`], [`sync_read`], [`sync_write`], [`reboot`] encode
+//! Host side: [`ping`], [`read`], [`write()`], [`sync_read`], [`sync_write`], [`reboot`] encode
 //! instructions; [`Status::from_frame`] reads a status packet. Device side: [`Instruction::parse`]
 //! reads an instruction; [`status`] encodes the reply. [`Framing`](DynamixelFraming) finds packets.
 

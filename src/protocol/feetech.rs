@@ -3,7 +3,7 @@
 //! STS servos (e.g. STS3215) keep 16-bit registers little-endian, SCS servos big-endian: the codec
 //! moves bytes; [`Endian`] converts words.
 //!
-//! Host side: [`ping`], [`read`], [`write`], [`sync_read`], [`sync_write`] encode instructions;
+//! Host side: [`ping`], [`read`], [`write()`], [`sync_read`], [`sync_write`] encode instructions;
 //! [`Status::from_frame`] reads a status packet. Device side: [`Instruction::parse`] reads an
 //! instruction; [`status`] encodes the reply.
 
