@@ -202,9 +202,9 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
 }
 
 /// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
-/// the tempo prior, smoothed across windows by Viterbi. Also returns, per frame, the pulse clarity
-/// of its window (the normalized autocorrelation at the chosen period, 0 when there is no pulse).
-pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f64>, Vec<f32>) {
+/// the tempo prior (a metrical comb: the period, its bar and its half), smoothed across windows by
+/// Viterbi.
+pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> Vec<f64> {
     let n = onset.len();
     let lag_lo = ((60.0 / p.max_bpm) * frame_rate).floor().max(2.0) as usize;
     let lag_hi = ((60.0 / p.min_bpm) * frame_rate).ceil() as usize;
@@ -212,7 +212,7 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
     let win = ((p.tempo_window_s * frame_rate) as usize).max(2 * lag_hi + 1);
     let step = ((p.tempo_hop_s * frame_rate) as usize).max(1);
     if n == 0 || lag_hi <= lag_lo {
-        return (vec![prior_lag; n], vec![0.0; n]);
+        return vec![prior_lag; n];
     }
     let n_lags = lag_hi - lag_lo + 1;
     let prior: Vec<f64> = (lag_lo..=lag_hi)
@@ -238,7 +238,6 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
     let mut buf = fwd.make_input_vec();
     let mut spec = fwd.make_output_vec();
     let mut emissions: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
-    let mut clarity_w: Vec<Vec<f64>> = Vec::with_capacity(centres.len());
     let mut a = vec![0.0f64; max_lag + 2];
     for &c in &centres {
         let lo = c.saturating_sub(win / 2);
@@ -273,7 +272,6 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
                 a[l.saturating_sub(1)].max(a[l]).max(a[l + 1])
             }
         };
-        let raw: Vec<f64> = (lag_lo..=lag_hi).map(|l| a[l]).collect();
         let em: Vec<f64> = (lag_lo..=lag_hi)
             .zip(&prior)
             .map(|(l, pr)| {
@@ -286,7 +284,6 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
             })
             .collect();
         emissions.push(em);
-        clarity_w.push(raw);
     }
     // Viterbi over lags: maximise the sum of emissions minus the cost of tempo changes.
     let log_lag: Vec<f64> = (lag_lo..=lag_hi).map(|l| (l as f64).log2()).collect();
@@ -335,14 +332,9 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         }
         (lag_lo + i) as f64
     };
-    let mut period = vec![0.0; n];
-    let mut clarity = vec![0.0f32; n];
-    for (t, (per, cl)) in period.iter_mut().zip(clarity.iter_mut()).enumerate() {
-        let w = (t / step).min(centres.len() - 1);
-        *per = lag_of(w);
-        *cl = clarity_w[w][path[w]] as f32;
-    }
-    (period, clarity)
+    (0..n)
+        .map(|t| lag_of((t / step).min(centres.len() - 1)))
+        .collect()
 }
 
 /// Ellis's dynamic programme: the frames of the beat sequence that maximises the onset strength at
@@ -507,7 +499,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         return none;
     }
     let on = onset_strength(pcm, p);
-    let (period, _clarity) = local_period(&on.all, on.frame_rate, p);
+    let period = local_period(&on.all, on.frame_rate, p);
     let placed = weighted_sum(&on.all, &on.low, p.low_weight);
     let frames = dp_beats(&placed, &period, p.tightness);
     if frames.is_empty() {
