@@ -1,0 +1,130 @@
+//! Greedy search with backtracking, and the probabilistic greedy.
+//!
+//! Figure by figure from the start of the song, every successor of the current figure is laid out
+//! ([`Ctx::place`]) and ranked by its local objective (beats hit, beats missed, strength, speed
+//! costs). Before committing to one, the search looks `lookahead_s` seconds ahead with a beam of
+//! `beam_width` partial paths and takes the first step of the best (the paper's greedy with
+//! backtracking: a choice that leads into a passage where no move meets the beats is undone in the
+//! beam before it is made). The probabilistic variant walks down the
+//! ranking and rejects a candidate with a probability that grows with how often its figure was
+//! already used, among candidates within `reject_margin` of the best.
+
+use super::timing::{Ctx, Placement};
+use rand::Rng;
+use rand_chacha::ChaCha8Rng;
+
+/// The ranking key of a placement: its local objective, with a dance that runs past the song's end
+/// charged for the overrun.
+fn key(ctx: &Ctx, p: &Placement) -> f64 {
+    let over = (p.t_end - ctx.end).max(0.0);
+    p.net - 2.0 * ctx.opts.local.miss * over
+}
+
+/// All successors laid out from where `prev` ends, best first (ties keep the smoothest transition).
+fn ranked(ctx: &Ctx, prev: Option<&Placement>) -> Vec<(f64, Placement)> {
+    let (t, s, f) = match prev {
+        Some(p) => (p.t_end, p.s_out, Some(p.figure)),
+        None => (0.0, 1.0, None),
+    };
+    let mut v: Vec<(f64, Placement)> = ctx
+        .candidates(f)
+        .iter()
+        .map(|&c| {
+            let p = ctx.place(c, t, s);
+            (key(ctx, &p), p)
+        })
+        .collect();
+    v.sort_by(|a, b| b.0.total_cmp(&a.0));
+    v
+}
+
+/// Looks `lookahead_s` seconds ahead with a beam of `beam_width` partial paths that start with the
+/// given candidates, ranked by their objective per song second; returns the order in which the
+/// candidates' best paths rank (indices into `cands`), with each path's objective over the horizon
+/// (its rate times the horizon).
+fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
+    let g = &ctx.opts.greedy;
+    let t0 = cands[0].1.t0;
+    let horizon = t0 + g.lookahead_s;
+    let rate = |sum: f64, p: &Placement| sum / (p.t_end - t0).max(1e-6);
+    let done = |p: &Placement| p.is_final || p.t_end >= horizon;
+    // (sum of keys, last placement, index of the first step)
+    let mut beam: Vec<(f64, Placement, usize)> =
+        cands.iter().enumerate().map(|(i, (k, p))| (*k, p.clone(), i)).collect();
+    let sort = |b: &mut Vec<(f64, Placement, usize)>| {
+        b.sort_by(|x, y| rate(y.0, &y.1).total_cmp(&rate(x.0, &x.1)).then(x.2.cmp(&y.2)))
+    };
+    sort(&mut beam);
+    beam.truncate(g.beam_width);
+    while !beam.iter().all(|e| done(&e.1)) {
+        let mut next = Vec::with_capacity(beam.len() * 4);
+        for (sum, p, first) in beam {
+            if done(&p) {
+                next.push((sum, p, first));
+            } else {
+                next.extend(ranked(ctx, Some(&p)).into_iter().map(|(k, q)| (sum + k, q, first)));
+            }
+        }
+        sort(&mut next);
+        next.truncate(g.beam_width);
+        beam = next;
+    }
+    let mut order: Vec<(usize, f64)> = Vec::with_capacity(cands.len());
+    for e in &beam {
+        if !order.iter().any(|o| o.0 == e.2) {
+            order.push((e.2, rate(e.0, &e.1) * g.lookahead_s));
+        }
+    }
+    order
+}
+
+/// Chooses the next placement after `prev`.
+fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng: Option<&mut ChaCha8Rng>) -> Placement {
+    let mut cands = ranked(ctx, prev);
+    let g = &ctx.opts.greedy;
+    if lookahead && g.lookahead_s > 0.0 && cands.len() > 1 {
+        // Only candidates whose best path survived the beam stay, in its order, each with the
+        // objective of that path (so the probabilistic choice below compares whole paths).
+        let order = look_ahead(ctx, &cands);
+        let mut taken: Vec<Option<(f64, Placement)>> = cands.into_iter().map(Some).collect();
+        cands = order.iter().filter_map(|&(i, v)| taken[i].take().map(|(_, p)| (v, p))).collect();
+    }
+    match rng {
+        None => cands.swap_remove(0).1,
+        Some(rng) => {
+            // Among candidates about as good as the choice, reject often-used figures at random.
+            let best = cands[0].0;
+            let eligible = 1 + cands[1..].iter().take_while(|(k, _)| *k >= best - g.reject_margin).count();
+            let mut pick = eligible - 1;
+            for (i, (_, p)) in cands.iter().take(eligible).enumerate() {
+                let reject = 1.0 - (-g.reject_rate * uses[p.figure] as f64).exp();
+                if rng.gen::<f64>() >= reject {
+                    pick = i;
+                    break;
+                }
+            }
+            cands.swap_remove(pick).1
+        }
+    }
+}
+
+/// Continues a dance from its last placement to the end of the song.
+pub(crate) fn extend(ctx: &Ctx, out: &mut Vec<Placement>, lookahead: bool, mut rng: Option<&mut ChaCha8Rng>) {
+    let mut uses = vec![0u32; ctx.figs.len()];
+    for p in out.iter() {
+        uses[p.figure] += 1;
+    }
+    // Each figure advances the song by at least min_figure_s / max_speed, so this always ends.
+    while !out.last().is_some_and(|p| p.is_final) {
+        let p = step(ctx, out.last(), &uses, lookahead, rng.as_deref_mut());
+        uses[p.figure] += 1;
+        out.push(p);
+    }
+}
+
+/// Greedy with backtracking (`rng` None) or the probabilistic greedy (`rng` Some).
+pub(crate) fn run(ctx: &Ctx, rng: Option<&mut ChaCha8Rng>) -> Vec<Placement> {
+    let mut out = Vec::new();
+    extend(ctx, &mut out, true, rng);
+    out
+}
