@@ -27,7 +27,7 @@ pub struct ScoreWeights {
 
 impl Default for ScoreWeights {
     fn default() -> Self {
-        ScoreWeights { beat: 1.0, moves: 0.2, length: 1.0, speed_dev: 1.0, strength: 0.2, variety: 0.3 }
+        ScoreWeights { beat: 1.0, moves: 0.2, length: 1.0, speed_dev: 1.0, strength: 0.2, variety: 0.05 }
     }
 }
 

@@ -22,13 +22,17 @@ pub fn plot_svg(
     let err = |e: &dyn std::fmt::Display| SynthError::Plot { message: e.to_string() };
     let dur = plan.duration_s.max(track.duration_s).max(1e-3);
     let strips = (dur / STRIP_S).ceil().max(1.0) as usize;
-    let (w, strip_h, head) = (1600u32, 200u32, 40u32);
+    let (w, strip_h, head) = (1600u32, 200u32, 48u32);
     let mut svg = String::new();
     {
         let root = SVGBackend::with_string(&mut svg, (w, head + strip_h * strips as u32)).into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (top, body) = root.split_vertically(head);
-        top.titled(title, ("sans-serif", 20)).map_err(|e| err(&e))?;
+        let legend = "beats: blue ticks (taller = stronger) · moves: dots, green on a beat, red off it · \
+                      speed: black line, limits dashed · figures: bands with the figure number";
+        let top = top.titled(title, ("sans-serif", 18)).map_err(|e| err(&e))?;
+        top.draw(&Text::new(legend, (10, 0), ("sans-serif", 12).into_font().color(&BLACK.mix(0.7))))
+            .map_err(|e| err(&e))?;
         let moves = dance_moves(graph, plan);
         let beats: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         let on_beat = |t: f64| {
