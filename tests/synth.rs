@@ -56,10 +56,11 @@ fn every_algorithm_plans_a_valid_covering_dance_on_the_beats() {
         let m = synth::metrics(&track, &g, &plan);
         assert_eq!(m.coverage_fraction, 1.0, "{alg}");
         assert_eq!(m.coverage_beats, m.song_beats, "{alg}");
-        // Moves every 0.4 s against beats every 0.43 s: warping puts nearly all beats on moves.
-        assert!(m.matched_beats as f64 >= 0.8 * m.song_beats as f64, "{alg}: {m:?}");
+        // Moves every 0.4 s against beats every 0.43 s: warping puts most beats on moves (a figure
+        // boundary without a move costs a beat now and then).
+        assert!(m.matched_beats as f64 >= 0.7 * m.song_beats as f64, "{alg}: {m:?}");
         assert!(m.avg_speed_deviation <= 0.15, "{alg}: {m:?}");
-        assert!(synth::score(&m, &opts) > 1.5, "{alg}");
+        assert!(synth::score(&m, &opts) > 1.0, "{alg}");
         distinct.push(m.distinct_figures);
     }
     assert!(distinct.iter().all(|&d| d >= 2), "{distinct:?}");

@@ -41,6 +41,8 @@ pub struct PlanMetrics {
     pub strength_match: f64,
     /// Figures in the library (normalises the entropy in the score).
     pub library_figures: usize,
+    /// Share of the segments taken by the most used figure, in [0, 1].
+    pub top_figure_share: f64,
 }
 
 /// Song time at which a segment plays figure time `local` (inverse of the warp).
@@ -193,6 +195,7 @@ pub fn metrics_with(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography,
         beat_alignment_score: if mtimes.is_empty() || beats.is_empty() { 0.0 } else { bas / mtimes.len() as f64 },
         strength_match: if total_strength > 0.0 { strength_hit / total_strength } else { 0.0 },
         library_figures: graph.figures.len(),
+        top_figure_share: if nseg > 0.0 { counts.values().copied().max().unwrap_or(0) as f64 / nseg } else { 0.0 },
     }
 }
 
@@ -205,7 +208,9 @@ fn frac(a: usize, b: usize) -> f64 {
 }
 
 /// The plan score: `w1·beatpercent + w2·movepercent + w3·length − w4·avgspeeddev` (the paper's), plus
-/// `w5·strength_match + w6·entropy / log2(library figures)`, with the weights of `opts.score`.
+/// `w5·strength_match + w6·entropy / log2(library figures)`, minus the steep penalties for an average
+/// speed deviation above `speed_dev_limit` and for one figure taking more than `repeat_limit` of the
+/// segments; the weights are those of `opts.score`.
 pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
     let w = &opts.score;
     let variety = if m.library_figures > 1 { m.figure_entropy_bits / (m.library_figures as f64).log2() } else { 0.0 };
@@ -215,6 +220,8 @@ pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
         - w.speed_dev * m.avg_speed_deviation
         + w.strength * m.strength_match
         + w.variety * variety
+        - w.speed_dev_excess * (m.avg_speed_deviation - w.speed_dev_limit).max(0.0)
+        - w.repeat * (m.top_figure_share - w.repeat_limit).max(0.0)
 }
 
 #[cfg(test)]
@@ -266,8 +273,10 @@ mod tests {
         let w = &opts.score;
         let want = w.beat * 0.5 + w.moves * 0.75 + w.length * 1.0 - w.speed_dev * (0.2 / 3.0)
             + w.strength * 0.5
-            + w.variety * 1.0;
-        assert!((score(&m, &opts) - want).abs() < 1e-12);
+            + w.variety * 1.0
+            - w.repeat * (0.5 - w.repeat_limit);
+        assert_eq!(m.top_figure_share, 0.5);
+        assert!((score(&m, &opts) - want).abs() < 1e-12, "{} {want}", score(&m, &opts));
     }
 
     #[test]

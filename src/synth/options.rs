@@ -23,11 +23,31 @@ pub struct ScoreWeights {
     pub strength: f64,
     /// Weight of the entropy of figure use, normalised by log2 of the number of usable figures.
     pub variety: f64,
+    /// Average speed deviation allowed before the steep penalty below starts.
+    pub speed_dev_limit: f64,
+    /// Penalty per unit of average speed deviation above `speed_dev_limit`.
+    pub speed_dev_excess: f64,
+    /// Largest share of the segments that one figure may take before the penalty below starts (so
+    /// a search cannot win by looping one short figure that happens to fit the tempo).
+    pub repeat_limit: f64,
+    /// Penalty per unit of the most used figure's share above `repeat_limit`.
+    pub repeat: f64,
 }
 
 impl Default for ScoreWeights {
     fn default() -> Self {
-        ScoreWeights { beat: 1.0, moves: 0.2, length: 1.0, speed_dev: 1.0, strength: 0.2, variety: 0.05 }
+        ScoreWeights {
+            beat: 1.0,
+            moves: 0.2,
+            length: 1.0,
+            speed_dev: 1.0,
+            strength: 0.2,
+            variety: 0.05,
+            speed_dev_limit: 0.15,
+            speed_dev_excess: 10.0,
+            repeat_limit: 0.2,
+            repeat: 2.0,
+        }
     }
 }
 
@@ -198,6 +218,10 @@ impl SynthOptions {
             ("score.speed_dev", w.speed_dev),
             ("score.strength", w.strength),
             ("score.variety", w.variety),
+            ("score.speed_dev_limit", w.speed_dev_limit),
+            ("score.speed_dev_excess", w.speed_dev_excess),
+            ("score.repeat_limit", w.repeat_limit),
+            ("score.repeat", w.repeat),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return bad(name, "a finite weight ≥ 0");
