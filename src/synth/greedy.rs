@@ -14,10 +14,24 @@ use rand::Rng;
 use rand_chacha::ChaCha8Rng;
 
 /// The ranking key of a placement: its local objective, with a dance that runs past the song's end
-/// charged for the overrun.
+/// charged for the overrun, and speed deviation beyond the plan's limit (`score.speed_dev_limit`
+/// on average over the figure) charged steeply.
 fn key(ctx: &Ctx, p: &Placement) -> f64 {
     let over = (p.t_end - ctx.end).max(0.0);
-    p.net - 2.0 * ctx.opts.local.miss * over
+    let dev: f64 = p
+        .knots
+        .windows(2)
+        .map(|k| {
+            let dt = k[1].song_s - k[0].song_s;
+            if dt > 0.0 {
+                ((k[1].local_s - k[0].local_s) / dt - 1.0).abs() * dt
+            } else {
+                0.0
+            }
+        })
+        .sum();
+    let excess = (dev - ctx.opts.score.speed_dev_limit * (p.t_end - p.t0)).max(0.0);
+    p.net - 2.0 * ctx.opts.local.miss * over - ctx.opts.local.speed_dev_excess * excess
 }
 
 /// All successors laid out from where `prev` ends, best first (ties keep the smoothest transition).

@@ -66,11 +66,13 @@ pub struct LocalWeights {
     pub speed_dev: f64,
     /// Cost per unit of speed change between consecutive warp pieces.
     pub speed_step: f64,
+    /// Cost per song second of `|speed − 1|` beyond `score.speed_dev_limit` on average over a figure.
+    pub speed_dev_excess: f64,
 }
 
 impl Default for LocalWeights {
     fn default() -> Self {
-        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 0.7, speed_step: 0.5 }
+        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 0.7, speed_step: 0.5, speed_dev_excess: 20.0 }
     }
 }
 
@@ -234,6 +236,7 @@ impl SynthOptions {
             ("local.strength", l.strength),
             ("local.speed_dev", l.speed_dev),
             ("local.speed_step", l.speed_step),
+            ("local.speed_dev_excess", l.speed_dev_excess),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return bad(name, "a finite weight ≥ 0");
