@@ -179,7 +179,7 @@ pub(crate) fn run(
             Some(s) => {
                 let mut r = ChaCha8Rng::seed_from_u64(s);
                 let mut out = Vec::new();
-                greedy::extend(ctx, &mut out, false, Some(&mut r));
+                greedy::extend(ctx, &mut out, true, Some(&mut r));
                 world.individual(out)
             }
         })
