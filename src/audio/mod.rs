@@ -86,6 +86,9 @@ pub enum DecodeError {
         expected_frames: u64,
         decoded_frames: u64,
     },
+    /// An OGG stream that stops without its end-of-stream page: the file was cut short.
+    #[error("{file}: truncated: the OGG stream {detail}")]
+    TruncatedOgg { file: String, detail: &'static str },
     /// The stream decodes to zero samples.
     #[error("{file}: the file contains no audio samples (zero-length audio)")]
     NoSamples { file: String },
@@ -177,11 +180,19 @@ impl<R: Read + Seek + Send + Sync> MediaSource for SeekableReader<R> {
 const MAX_BAD_PACKETS_IN_A_ROW: usize = 8;
 
 fn decode_source(
-    source: Box<dyn MediaSource>,
+    mut source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
 ) -> Result<Pcm, DecodeError> {
     let file = file.to_string();
+    if source.is_seekable() {
+        if let Some(detail) = ogg_cut_short(&mut source).map_err(|cause| DecodeError::Io {
+            file: file.clone(),
+            cause,
+        })? {
+            return Err(DecodeError::TruncatedOgg { file, detail });
+        }
+    }
     let mss = MediaSourceStream::new(source, Default::default());
     let mut hint = Hint::new();
     if let Some(ext) = ext {
@@ -318,10 +329,83 @@ fn decode_source(
     if samples.is_empty() {
         return Err(DecodeError::NoSamples { file });
     }
+    // Float formats can carry NaN or values past full scale; `Pcm` promises finite samples in [-1, 1].
+    for x in &mut samples {
+        *x = if x.is_finite() {
+            x.clamp(-1.0, 1.0)
+        } else {
+            0.0
+        };
+    }
     Ok(Pcm {
         samples,
         sample_rate,
     })
+}
+
+/// For an OGG file (one starting with the `OggS` capture pattern), whether it ends cleanly: its
+/// last page must be complete and carry the end-of-stream flag. Decoders stop quietly at the cut,
+/// so this is how a truncated OGG file is told from a short song. Leaves `src` at its start.
+fn ogg_cut_short(src: &mut Box<dyn MediaSource>) -> std::io::Result<Option<&'static str>> {
+    use std::io::SeekFrom;
+    let mut magic = [0u8; 4];
+    let got = read_up_to(src, &mut magic)?;
+    if got < 4 || &magic != b"OggS" {
+        src.seek(SeekFrom::Start(0))?;
+        return Ok(None);
+    }
+    let len = src.seek(SeekFrom::End(0))?;
+    // A page is at most 27 + 255 + 255 * 255 bytes.
+    let tail_len = len.min(27 + 255 + 255 * 255);
+    src.seek(SeekFrom::Start(len - tail_len))?;
+    let mut tail = vec![0u8; tail_len as usize];
+    let got = read_up_to(src, &mut tail)?;
+    tail.truncate(got);
+    src.seek(SeekFrom::Start(0))?;
+    Ok(last_ogg_page_problem(&tail))
+}
+
+/// What is wrong with the end of an OGG stream whose last bytes are `tail`, if anything.
+fn last_ogg_page_problem(tail: &[u8]) -> Option<&'static str> {
+    // The last page is the one whose header, segment table and body end exactly at the end.
+    let mut saw_a_page = false;
+    for at in (0..tail.len().saturating_sub(26)).rev() {
+        let h = &tail[at..];
+        if &h[..4] != b"OggS" || h[4] != 0 {
+            continue;
+        }
+        saw_a_page = true;
+        let n_seg = h[26] as usize;
+        if h.len() < 27 + n_seg {
+            continue;
+        }
+        let body: usize = h[27..27 + n_seg].iter().map(|&b| b as usize).sum();
+        if 27 + n_seg + body == h.len() {
+            return if h[5] & 0x04 == 0 {
+                Some("ends without its end-of-stream page (the file is cut short)")
+            } else {
+                None
+            };
+        }
+    }
+    if saw_a_page {
+        Some("ends in the middle of a page (the file is cut short)")
+    } else {
+        None
+    }
+}
+
+fn read_up_to(src: &mut Box<dyn MediaSource>, buf: &mut [u8]) -> std::io::Result<usize> {
+    let mut n = 0;
+    while n < buf.len() {
+        match src.read(&mut buf[n..]) {
+            Ok(0) => break,
+            Ok(k) => n += k,
+            Err(e) if e.kind() == std::io::ErrorKind::Interrupted => {}
+            Err(e) => return Err(e),
+        }
+    }
+    Ok(n)
 }
 
 fn is_pcm_codec(codec: symphonia::core::codecs::CodecType) -> bool {
@@ -536,6 +620,43 @@ mod tests {
     }
 
     #[test]
+    fn ogg_ends_are_checked() {
+        // A last page: header (27 bytes, 2 segments), the segment table, 300 bytes of body.
+        let page = |flags: u8| {
+            let mut p = b"OggS".to_vec();
+            p.push(0);
+            p.push(flags);
+            p.extend([0u8; 20]);
+            p.push(2);
+            p.extend([255u8, 45]);
+            p.extend(vec![7u8; 300]);
+            p
+        };
+        let mut good = vec![1u8; 1000];
+        good.extend(page(0x04));
+        assert_eq!(last_ogg_page_problem(&good), None);
+        let mut no_eos = vec![1u8; 1000];
+        no_eos.extend(page(0x00));
+        assert!(last_ogg_page_problem(&no_eos)
+            .unwrap()
+            .contains("end-of-stream"));
+        let mut cut = good.clone();
+        cut.truncate(cut.len() - 10);
+        assert!(last_ogg_page_problem(&cut)
+            .unwrap()
+            .contains("middle of a page"));
+        let mut src: Box<dyn MediaSource> = Box::new(Cursor::new(cut));
+        assert!(
+            ogg_cut_short(&mut src).unwrap().is_none(),
+            "not an OGG file: it does not start with OggS"
+        );
+        let mut cut_ogg = page(0x02);
+        cut_ogg.extend(page(0x00));
+        let err = decode_bytes(cut_ogg, Some("ogg"), "cut.ogg").unwrap_err();
+        assert!(matches!(err, DecodeError::TruncatedOgg { .. }), "{err}");
+    }
+
+    #[test]
     fn zero_length_audio_is_an_error() {
         let bytes = wav_bytes(spec(1, 8000, 16, false), 0, |_, _| 0.0);
         let err = decode_bytes(bytes, Some("wav"), "nothing.wav").unwrap_err();
@@ -580,5 +701,121 @@ mod tests {
         let c = decode_stream(Cursor::new(bytes), None, "c").unwrap();
         assert_eq!(a, b);
         assert_eq!(a, c);
+    }
+
+    /// A FLAC file with verbatim subframes (the simplest valid encoding), 16-bit, for the decoder.
+    fn flac_bytes(rate: u32, channels: u8, frames: &[Vec<i16>]) -> Vec<u8> {
+        fn crc8(data: &[u8]) -> u8 {
+            data.iter().fold(0u8, |mut c, &b| {
+                c ^= b;
+                for _ in 0..8 {
+                    c = if c & 0x80 != 0 {
+                        (c << 1) ^ 0x07
+                    } else {
+                        c << 1
+                    };
+                }
+                c
+            })
+        }
+        fn crc16(data: &[u8]) -> u16 {
+            data.iter().fold(0u16, |mut c, &b| {
+                c ^= (b as u16) << 8;
+                for _ in 0..8 {
+                    c = if c & 0x8000 != 0 {
+                        (c << 1) ^ 0x8005
+                    } else {
+                        c << 1
+                    };
+                }
+                c
+            })
+        }
+        let block = 1024usize;
+        let total = frames.len();
+        let mut out = b"fLaC".to_vec();
+        out.extend([0x80, 0, 0, 34]); // last metadata block, STREAMINFO, 34 bytes
+        out.extend((block as u16).to_be_bytes());
+        out.extend((block as u16).to_be_bytes());
+        out.extend([0u8; 6]); // frame sizes unknown
+                              // sample rate (20 bits), channels - 1 (3), bits - 1 (5), total samples (36)
+        let packed: u64 =
+            ((rate as u64) << 44) | (((channels - 1) as u64) << 41) | (15u64 << 36) | total as u64;
+        out.extend(packed.to_be_bytes());
+        out.extend([0u8; 16]); // MD5 not computed
+        for (n, chunk) in frames.chunks(block).enumerate() {
+            assert!(n < 128, "frame numbers above 127 need longer UTF-8 coding");
+            let mut f = vec![0xFF, 0xF8, 0x70, (((channels - 1) << 4) | 0b1000), n as u8];
+            f.extend(((chunk.len() - 1) as u16).to_be_bytes());
+            f.push(crc8(&f));
+            for c in 0..channels as usize {
+                f.push(0x02); // verbatim, no wasted bits
+                for frame in chunk {
+                    f.extend(frame[c].to_be_bytes());
+                }
+            }
+            let crc = crc16(&f);
+            f.extend(crc.to_be_bytes());
+            out.extend(f);
+        }
+        out
+    }
+
+    #[test]
+    fn flac_decodes_and_a_cut_flac_is_truncated() {
+        let frames: Vec<Vec<i16>> = (0..5000)
+            .map(|i| vec![(i * 6) as i16, -((i * 6) as i16)])
+            .collect();
+        let bytes = flac_bytes(44_100, 2, &frames);
+        let mono: Vec<Vec<i16>> = frames.iter().map(|f| vec![f[0]]).collect();
+        let pcm = decode_bytes(flac_bytes(44_100, 1, &mono), Some("flac"), "ramp.flac").unwrap();
+        assert_eq!(pcm.sample_rate, 44_100);
+        assert_eq!(pcm.samples.len(), 5000);
+        assert!(
+            (pcm.samples[4000] - 24_000.0 / 32_768.0).abs() < 1e-4,
+            "{}",
+            pcm.samples[4000]
+        );
+        // Left and right cancel in the mix.
+        let pcm = decode_bytes(bytes.clone(), Some("flac"), "stereo.flac").unwrap();
+        assert!(pcm.samples.iter().all(|s| s.abs() < 1e-6));
+        let cut = bytes[..bytes.len() / 2].to_vec();
+        let err = decode_bytes(cut, Some("flac"), "cut.flac").unwrap_err();
+        assert!(
+            matches!(
+                err,
+                DecodeError::Truncated {
+                    expected_frames: 5000,
+                    ..
+                }
+            ),
+            "{err}"
+        );
+    }
+
+    #[test]
+    fn float_wav_with_nan_and_overs_is_made_finite_and_clamped() {
+        let bytes = wav_bytes(spec(1, 8000, 32, true), 4, |i, _| {
+            [f64::NAN, 3.0, -7.0, 0.25][i]
+        });
+        let pcm = decode_bytes(bytes, None, "hot.wav").unwrap();
+        assert_eq!(pcm.samples, vec![0.0, 1.0, -1.0, 0.25]);
+    }
+
+    #[test]
+    fn mp3_frames_decode() {
+        // MPEG-1 Layer III, 128 kbit/s, 44.1 kHz, joint stereo, no CRC: 417-byte frames. All-zero
+        // side information and main data is a valid frame of silence.
+        let mut frame = vec![0xFF, 0xFB, 0x90, 0x40];
+        frame.resize(417, 0);
+        let bytes: Vec<u8> = frame.iter().copied().cycle().take(417 * 40).collect();
+        let pcm = decode_bytes(bytes, Some("mp3"), "quiet.mp3").unwrap();
+        assert_eq!(pcm.sample_rate, 44_100);
+        let frames = pcm.samples.len();
+        assert!(
+            (1152 * 38..=1152 * 40).contains(&frames),
+            "{frames} samples"
+        );
+        assert!(pcm.samples.iter().all(|s| *s == 0.0));
     }
 }

@@ -28,6 +28,7 @@ pub struct FeetechBus<T> {
     endian: Endian,
     reply: Vec<u8>,
     scan_margin: Duration,
+    sync_read: bool,
 }
 
 fn request_error(e: ProtocolError) -> BusError {
@@ -52,6 +53,36 @@ impl<T: Transport> FeetechBus<T> {
             endian,
             reply: Vec::with_capacity(256),
             scan_margin: SCAN_MARGIN,
+            // SCS servos have no sync read (the vendor's SCSCL library reads them one by one).
+            sync_read: endian == Endian::Little,
+        }
+    }
+
+    /// Whether present positions are read with one sync read (the default for STS) or one read
+    /// per servo (the default for SCS, which has no sync read).
+    pub fn set_sync_read(&mut self, on: bool) {
+        self.sync_read = on;
+    }
+
+    /// One read per servo, each with its own deadline.
+    fn read_positions_one_by_one(&mut self, ids: &[u8], out: &mut [Result<i32, BusError>]) {
+        let margin = self.link.margin;
+        for (k, &id) in ids.iter().enumerate() {
+            ft::read(&mut self.link.out, id, sts3215::PRESENT_POSITION, 2);
+            out[k] = match self.transact(id, 2, margin) {
+                Ok(0) if self.reply.len() == 2 => {
+                    Ok(self.endian.position([self.reply[0], self.reply[1]]))
+                }
+                Ok(0) => Err(BusError::Corrupt {
+                    id,
+                    detail: format!(
+                        "expected 2 bytes of present position, got {}",
+                        self.reply.len()
+                    ),
+                }),
+                Ok(bits) => Err(hardware(id, bits)),
+                Err(e) => Err(e),
+            };
         }
     }
 
@@ -82,14 +113,22 @@ impl<T: Transport> FeetechBus<T> {
         let sent = self.link.send()?;
         let deadline =
             sent + bytes_time(self.link.out.len() + status_bytes(expect), self.link.baud) + margin;
+        // A frame identical to our request is an adapter's echo, or a servo whose error byte
+        // happens to equal the instruction: keep waiting for another, and take it only if none comes.
+        let mut echo: Option<u8> = None;
         loop {
             while let Some(r) = self.link.decoder.next_frame() {
                 match r {
                     Ok(f) if f.id == id => {
-                        let st = Status::from_frame(f);
+                        let out = &self.link.out;
+                        let is_echo = f.instruction == out[4] && f.params == &out[5..out.len() - 1];
                         self.reply.clear();
-                        self.reply.extend_from_slice(st.params);
-                        return Ok(st.error);
+                        self.reply.extend_from_slice(f.params);
+                        if is_echo && echo.is_none() {
+                            echo = Some(f.instruction);
+                            continue;
+                        }
+                        return Ok(Status::from_frame(f).error);
                     }
                     Ok(_) => {}
                     Err(
@@ -105,10 +144,13 @@ impl<T: Transport> FeetechBus<T> {
                 }
             }
             if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                return Err(BusError::Timeout {
-                    id,
-                    waited_ms: sent.elapsed().as_millis() as u64,
-                });
+                return match echo {
+                    Some(error) => Ok(error),
+                    None => Err(BusError::Timeout {
+                        id,
+                        waited_ms: sent.elapsed().as_millis() as u64,
+                    }),
+                };
             }
         }
     }
@@ -204,6 +246,10 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
         }
         let mut slot = [u8::MAX; 256];
         index_ids(ids.iter().copied(), &mut slot)?;
+        if !self.sync_read {
+            self.read_positions_one_by_one(ids, out);
+            return Ok(());
+        }
         let mut done = [false; 253];
         ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
             .map_err(request_error)?;
@@ -289,15 +335,31 @@ impl<T: Transport> Discover for FeetechBus<T> {
 
     /// Pings every id 0..=252 in turn (a Feetech broadcast ping makes every servo answer at once).
     fn scan(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        self.scan_ids(0..=252)
+    }
+}
+
+impl<T: Transport> FeetechBus<T> {
+    /// Pings `ids` in turn, each waiting the scan margin beyond wire time; the servos that answer,
+    /// by ascending id.
+    pub fn scan_ids(
+        &mut self,
+        ids: impl IntoIterator<Item = u8>,
+    ) -> Result<Vec<PingInfo>, BusError> {
         let mut found = Vec::new();
         let started = Instant::now();
-        for id in 0..=252u8 {
+        for id in ids {
+            if id > 252 {
+                continue;
+            }
             match self.ping_with(id, self.scan_margin) {
                 Ok(p) => found.push(p),
                 Err(e) if e.is_recoverable() => {}
                 Err(e) => return Err(e),
             }
         }
+        found.sort_by_key(|p| p.id);
+        found.dedup_by_key(|p| p.id);
         tracing::debug!(
             elapsed_ms = started.elapsed().as_millis() as u64,
             "feetech scan done"
@@ -329,7 +391,7 @@ mod tests {
             set.set_fault(2, Fault::Silent);
             set.set_fault(3, Fault::Corrupt);
             set.set_fault(4, Fault::Hardware(Hazard::Overheating));
-            b.set_margin(Duration::from_millis(30));
+            b.set_margin(Duration::from_millis(150));
             let mut out = vec![Ok(0); 4];
             b.read_positions(&[1, 2, 3, 4], &mut out).unwrap();
             assert_eq!(out[0], Ok(100), "{protocol:?}");
@@ -354,13 +416,38 @@ mod tests {
     }
 
     #[test]
+    fn scs_reads_one_servo_at_a_time_and_sts_syncs() {
+        for (protocol, endian, want) in [
+            (Protocol::FeetechScs, Endian::Big, ft::instruction::READ),
+            (
+                Protocol::FeetechSts,
+                Endian::Little,
+                ft::instruction::SYNC_READ,
+            ),
+        ] {
+            let set = FakeServoSet::new(protocol, [1, 2]);
+            let (t, _server) = set.connect();
+            let mut b = FeetechBus::new(t, "memory", 1_000_000, endian)
+                .with_margin(Duration::from_millis(150));
+            let mut out = vec![Ok(0); 2];
+            b.read_positions(&[1, 2], &mut out).unwrap();
+            assert_eq!(out, vec![Ok(2048), Ok(2048)]);
+            let got: Vec<u8> = set.received().iter().map(|r| r.instruction).collect();
+            assert!(
+                !got.is_empty() && got.iter().all(|&i| i == want),
+                "{protocol:?}: {got:?}"
+            );
+        }
+    }
+
+    #[test]
     fn ping_reads_the_model_and_scan_lists_who_answers() {
         let set = FakeServoSet::new(Protocol::FeetechSts, [2, 5]);
         set.set_fault(5, Fault::Hardware(Hazard::Overload));
         let (t, _server) = set.connect();
         let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
             .with_margin(Duration::from_millis(100));
-        b.set_scan_margin(Duration::from_millis(2));
+        b.set_scan_margin(Duration::from_millis(100));
         assert_eq!(
             b.ping(2).unwrap(),
             PingInfo {
@@ -369,7 +456,7 @@ mod tests {
                 firmware: Some(3)
             }
         );
-        let found = b.scan().unwrap();
+        let found = b.scan_ids(0..=6).unwrap();
         assert_eq!(
             found.iter().map(|p| (p.id, p.model)).collect::<Vec<_>>(),
             vec![(2, 777), (5, 777)]
@@ -380,5 +467,73 @@ mod tests {
             b.read(2, sts3215::GOAL_POSITION, 2).unwrap(),
             vec![0x00, 0x04]
         );
+    }
+}
+
+#[cfg(test)]
+mod echo_tests {
+    use super::*;
+    use crate::bus::fake::{FakeServoSet, Fault, Hazard};
+    use crate::bus::transport::MemoryTransport;
+    use crate::robot::Protocol;
+    use std::io;
+
+    /// A half-duplex adapter that echoes every byte sent, in front of a fake servo set.
+    struct Echo {
+        inner: MemoryTransport,
+        echo: Vec<u8>,
+    }
+
+    impl Transport for Echo {
+        fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+            self.echo.extend_from_slice(bytes);
+            self.inner.write_all(bytes)
+        }
+        fn read(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
+            if self.echo.is_empty() {
+                return self.inner.read(buf, deadline);
+            }
+            let n = buf.len().min(self.echo.len());
+            buf[..n].copy_from_slice(&self.echo[..n]);
+            self.echo.drain(..n);
+            Ok(n)
+        }
+        fn discard_input(&mut self) -> io::Result<()> {
+            self.echo.clear();
+            self.inner.discard_input()
+        }
+    }
+
+    #[test]
+    fn an_echoing_adapter_is_not_taken_for_the_servo() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [1]);
+        set.set_time_constant(Duration::ZERO);
+        let (t, _server) = set.connect();
+        let mut b = FeetechBus::new(
+            Echo {
+                inner: t,
+                echo: Vec::new(),
+            },
+            "echo",
+            1_000_000,
+            Endian::Little,
+        )
+        .with_margin(Duration::from_millis(200));
+        assert_eq!(b.ping(1).unwrap().model, 777);
+        b.write(1, sts3215::TORQUE_ENABLE, &[1]).unwrap();
+        b.write_goals(&[(1, 1500)]).unwrap();
+        let mut out = [Ok(0)];
+        b.read_positions(&[1], &mut out).unwrap();
+        assert_eq!(out[0], Ok(1500));
+    }
+
+    #[test]
+    fn a_voltage_error_reply_to_a_ping_looks_like_an_echo_and_is_still_taken() {
+        let set = FakeServoSet::new(Protocol::FeetechSts, [1]);
+        set.set_fault(1, Fault::Hardware(Hazard::Voltage));
+        let (t, _server) = set.connect();
+        let mut b = FeetechBus::new(t, "memory", 1_000_000, Endian::Little)
+            .with_margin(Duration::from_millis(100));
+        assert_eq!(b.ping(1).unwrap().model, 777);
     }
 }

@@ -752,6 +752,32 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 });
             }
         }
+        // Every servo failed at once: a hiccup of the bus (a late or lost reply), not of the servos.
+        // Count it once and keep writing to all of them (an empty write would leave the bus without a
+        // frame, and a lockstep simulator without its tick); a run of them still stops the run.
+        let hiccup = m > 1
+            && self.reads[..m]
+                .iter()
+                .all(|r| matches!(r, Err(e) if e.is_recoverable()));
+        if hiccup {
+            self.stats.bus_errors += 1;
+            for slot in 0..m {
+                let j = self.bus_joints[b][slot];
+                let e = match &self.reads[slot] {
+                    Err(e) => e.clone(),
+                    Ok(_) => continue,
+                };
+                self.fault_run[j] += 1;
+                if self.fault_run[j] >= self.cfg.max_fault_run {
+                    return Err(Outcome::Faulted {
+                        joint: None,
+                        bus: b,
+                        error: e,
+                    });
+                }
+            }
+            return Ok(());
+        }
         for slot in 0..m {
             let j = self.bus_joints[b][slot];
             match &self.reads[slot] {
@@ -872,8 +898,9 @@ impl<C: MusicClock + 'static, B: ServoBus + 'static> Scheduler<C, B> {
     }
 }
 
-/// Raises the calling thread to SCHED_FIFO where permitted (a no-op with a debug line otherwise).
-pub fn realtime_priority() {
+/// Raises the calling thread to SCHED_FIFO where permitted; returns whether it did (a debug line
+/// otherwise: the loop then runs at normal priority).
+pub fn realtime_priority() -> bool {
     #[cfg(target_os = "linux")]
     {
         // SAFETY: plain libc calls on the current thread with a valid sched_param.
@@ -886,7 +913,10 @@ pub fn realtime_priority() {
                 "no real-time priority for the tick thread (needs CAP_SYS_NICE): normal priority"
             );
         }
+        ok
     }
+    #[cfg(not(target_os = "linux"))]
+    false
 }
 
 /// A smooth 0 → 1 ramp (half a cosine) over x in [0, 1]; its speed is zero at both ends.
