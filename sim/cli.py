@@ -12,6 +12,7 @@ from __future__ import annotations
 
 import argparse
 import json
+import os
 import sys
 import time
 from pathlib import Path
@@ -41,6 +42,9 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
     p.add_argument("--render-size", default="480x360")
+    p.add_argument("--nice", type=int, default=-10,
+                   help="scheduling niceness to ask for (default -10, granted to root): real servos answer within "
+                        "a millisecond, and a host's reply deadline is short; 0 leaves it alone")
     p.add_argument("--quiet", action="store_true")
     return p
 
@@ -66,6 +70,12 @@ def run(argv) -> int:
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
         return 2
+
+    if a.nice:
+        try:  # best effort: without the right to, the simulator runs at the niceness it was given
+            os.setpriority(os.PRIO_PROCESS, 0, a.nice)
+        except OSError:
+            pass
 
     def ready(lk):
         if not a.quiet:
