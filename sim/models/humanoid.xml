@@ -26,13 +26,15 @@
   <visual>
     <headlight diffuse="0.6 0.6 0.6" ambient="0.35 0.35 0.35" specular="0 0 0"/>
     <global azimuth="150" elevation="-15" offwidth="1280" offheight="720"/>
+    <!-- offscreen rendering runs on the CPU: no shadows, no reflections, 2x multisampling -->
+    <quality offsamples="2"/>
   </visual>
 
   <asset>
     <texture type="skybox" builtin="gradient" rgb1="0.35 0.5 0.7" rgb2="0.05 0.05 0.1" width="256" height="1536"/>
     <texture type="2d" name="floor" builtin="checker" mark="edge" rgb1="0.25 0.3 0.35" rgb2="0.15 0.2 0.25"
       markrgb="0.7 0.7 0.7" width="256" height="256"/>
-    <material name="floor" texture="floor" texuniform="true" texrepeat="8 8" reflectance="0.1"/>
+    <material name="floor" texture="floor" texuniform="true" texrepeat="8 8"/>
     <material name="shell" rgba="0.85 0.85 0.88 1"/>
     <material name="servo" rgba="0.15 0.15 0.17 1"/>
     <material name="accent" rgba="0.9 0.45 0.1 1"/>
@@ -55,7 +57,7 @@
   </default>
 
   <worldbody>
-    <light pos="0.6 -0.6 1.5" dir="-0.4 0.4 -1" directional="true" diffuse="0.6 0.6 0.6"/>
+    <light pos="0.6 -0.6 1.5" dir="-0.4 0.4 -1" directional="true" diffuse="0.6 0.6 0.6" castshadow="false"/>
     <geom name="floor" type="plane" size="0 0 0.05" material="floor" contype="1" conaffinity="2"/>
 
     <body name="body_link" pos="0 0 0.28">
