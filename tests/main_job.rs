@@ -246,3 +246,82 @@ fn missing_or_bad_inputs_fail_with_one_clear_line() {
     );
     assert!(repo("robots/humanoid.toml").exists());
 }
+
+#[test]
+fn the_control_socket_reports_status_and_stops_the_dance() {
+    use std::io::Write;
+    use std::os::unix::net::UnixStream;
+    let tmp = tempfile::tempdir().unwrap();
+    let song = click_song(tmp.path(), 30.0, 120.0);
+    let sock = tmp.path().join("danced.sock");
+    let mut child = danced(&tmp.path().join("cache"))
+        .args([
+            "--robot",
+            "robots/humanoid.toml",
+            "--dry-run",
+            "--clock",
+            "wall",
+            "--json",
+            "--song",
+        ])
+        .arg(&song)
+        .arg("--socket")
+        .arg(&sock)
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    let stderr = child.stderr.take().unwrap();
+    let (tx, rx) = std::sync::mpsc::channel();
+    std::thread::spawn(move || {
+        let mut all = String::new();
+        for line in BufReader::new(stderr).lines().map_while(Result::ok) {
+            if line.contains("first frame") {
+                let _ = tx.send(None);
+            }
+            all.push_str(&line);
+            all.push('\n');
+        }
+        let _ = tx.send(Some(all));
+    });
+    if let Some(all) = rx.recv_timeout(Duration::from_secs(120)).unwrap() {
+        panic!("ended before its first frame:\n{all}");
+    }
+    let s = UnixStream::connect(&sock).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut w = s.try_clone().unwrap();
+    let mut r = BufReader::new(s);
+    let mut ask = |line: &str| -> serde_json::Value {
+        w.write_all(line.as_bytes()).unwrap();
+        w.write_all(b"\n").unwrap();
+        let mut reply = String::new();
+        r.read_line(&mut reply).unwrap();
+        serde_json::from_str(&reply).unwrap_or_else(|e| panic!("{e}: {reply}"))
+    };
+    let st = ask(r#"{"id": 1, "cmd": "status"}"#);
+    assert_eq!(st["id"], 1);
+    assert_eq!(st["ok"], true, "{st}");
+    assert!(
+        ["ramp-in", "dancing"].contains(&st["state"].as_str().unwrap()),
+        "{st}"
+    );
+    let play = ask(r#"{"id": 2, "cmd": "play", "routine": "demo"}"#);
+    assert_eq!(play["ok"], false);
+    assert_eq!(play["error"]["code"], "busy");
+    let stop = ask(r#"{"id": 3, "cmd": "stop"}"#);
+    assert_eq!(stop["ok"], true, "{stop}");
+    let out = child.wait_with_output().unwrap();
+    let log = loop {
+        if let Some(all) = rx.recv().unwrap() {
+            break all;
+        }
+    };
+    assert!(out.status.success(), "{log}");
+    let j = json_of(&std::process::Output {
+        status: out.status,
+        stdout: out.stdout,
+        stderr: log.into_bytes(),
+    });
+    assert_eq!(j["outcome"], "stopped");
+    assert!(!sock.exists(), "the socket file is removed at the end");
+}
