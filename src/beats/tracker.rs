@@ -12,9 +12,15 @@ use serde::{Deserialize, Serialize};
 
 /// The parameters of the default tracker. [`TrackerParams::default`] gives the tuned defaults.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
 pub struct TrackerParams {
     /// Onset frames per second (the hop is rounded to whole samples). Default 100.
     pub frame_rate_hz: f64,
+    /// The signal is box-filtered and decimated to about this rate before the STFT, Hz (a whole
+    /// decimation factor). Default 5512.5: the onsets of drums and bass are all below 2.7 kHz too.
+    pub analysis_rate_hz: f64,
+    /// STFT window length, seconds (rounded up to a power-of-two number of samples). Default 0.046.
+    pub window_s: f64,
     /// Slowest tempo considered, BPM. Default 60.
     pub min_bpm: f64,
     /// Fastest tempo considered, BPM. Default 200.
@@ -31,15 +37,18 @@ pub struct TrackerParams {
     pub tempo_change_cost: f64,
     /// Ellis's tightness: how strongly beat intervals are held to the local period. Default 100.
     pub tightness: f64,
-    /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.2.
+    /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.1.
     pub gate_ratio: f64,
     /// Beats are removed where more than half of the beats within this many seconds are weak. Default 1.
     pub gate_radius_s: f64,
     /// Weight of the low bands (kick drum, bass) against all bands in the onset the beats are
     /// placed on: the kick marks the beat where a snare on the off-beat would mislead. Default 1.
     pub low_weight: f64,
-    /// Added to the tracked beat times (seconds) to move a beat from the onset-frame centre onto
-    /// the attack. Default −0.01, measured on click tracks.
+    /// Move each beat onto the onset peak within two frames, to a fraction of a frame. Default true.
+    pub refine: bool,
+    /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
+    /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
+    /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
     pub time_offset_s: f64,
 }
 
@@ -47,6 +56,8 @@ impl Default for TrackerParams {
     fn default() -> Self {
         TrackerParams {
             frame_rate_hz: 100.0,
+            analysis_rate_hz: 5512.5,
+            window_s: 0.046,
             min_bpm: 60.0,
             max_bpm: 200.0,
             prior_bpm: 120.0,
@@ -55,9 +66,10 @@ impl Default for TrackerParams {
             tempo_hop_s: 1.0,
             tempo_change_cost: 1.0,
             tightness: 100.0,
-            gate_ratio: 0.2,
+            gate_ratio: 0.1,
             gate_radius_s: 1.0,
             low_weight: 1.0,
+            refine: true,
             time_offset_s: 0.0,
         }
     }
@@ -83,18 +95,24 @@ fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
         return samples.to_vec();
     }
     let inv = 1.0 / k as f32;
-    samples.chunks(k).map(|c| c.iter().sum::<f32>() * inv).collect()
+    samples
+        .chunks(k)
+        .map(|c| c.iter().sum::<f32>() * inv)
+        .collect()
 }
 
-/// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (about 46 ms
-/// windows on the signal decimated to about 11 kHz), half-wave rectified frame-to-frame increase.
-pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
+/// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (windows of about
+/// `p.window_s` on the signal box-decimated to about `p.analysis_rate_hz`), half-wave rectified
+/// frame-to-frame increase.
+pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let sr = pcm.sample_rate.max(1) as usize;
-    let k = (sr / 11_025).max(1);
+    let k = ((sr as f64 / p.analysis_rate_hz).floor() as usize).max(1);
     let fs = sr as f64 / k as f64;
     let x = decimate(&pcm.samples, k);
-    let n_fft = if fs < 16_000.0 { 512 } else { 1024 };
-    let hop = ((fs / frame_rate_hz).round() as usize).max(1);
+    let n_fft = ((fs * p.window_s).round() as usize)
+        .next_power_of_two()
+        .max(16);
+    let hop = ((fs / p.frame_rate_hz).round() as usize).max(1);
     let frame_rate = fs / hop as f64;
     let n_frames = x.len().div_ceil(hop);
 
@@ -114,10 +132,15 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
         }
     }
     let bands: Vec<(usize, usize)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
-    let n_low = bands.iter().filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ).count().max(1);
+    let n_low = bands
+        .iter()
+        .filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ)
+        .count()
+        .max(1);
 
-    let window: Vec<f32> =
-        (0..n_fft).map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32).collect();
+    let window: Vec<f32> = (0..n_fft)
+        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
+        .collect();
     let wsum: f32 = window.iter().sum();
     let norm = 4.0 / (wsum * wsum); // a full-scale sine gives about 1 in its bin
     let gamma = 1.0e4f32;
@@ -134,13 +157,26 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
         let start = (t * hop) as isize - half;
-        for (i, b) in buf.iter_mut().enumerate() {
-            let j = start + i as isize;
-            *b = if j >= 0 && (j as usize) < x.len() { x[j as usize] * window[i] } else { 0.0 };
+        if start >= 0 && start as usize + n_fft <= x.len() {
+            let seg = &x[start as usize..start as usize + n_fft];
+            buf.iter_mut()
+                .zip(seg.iter().zip(&window))
+                .for_each(|(b, (x, w))| *b = x * w);
+        } else {
+            for (i, b) in buf.iter_mut().enumerate() {
+                let j = start + i as isize;
+                *b = if j >= 0 && (j as usize) < x.len() {
+                    x[j as usize] * window[i]
+                } else {
+                    0.0
+                };
+            }
         }
-        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch).expect("planner lengths");
+        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
+            .expect("planner lengths");
         for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
-            let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
+            let e: f32 =
+                spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
             *c = (1.0 + gamma * e).ln();
         }
         if t > 0 {
@@ -158,7 +194,11 @@ pub fn onset_strength(pcm: &Pcm, frame_rate_hz: f64) -> Onsets {
         }
         std::mem::swap(&mut prev, &mut cur);
     }
-    Onsets { all, low, frame_rate }
+    Onsets {
+        all,
+        low,
+        frame_rate,
+    }
 }
 
 /// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
@@ -181,8 +221,15 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
             (-0.5 * oct * oct).exp()
         })
         .collect();
-    let centres: Vec<usize> = (0..n.div_ceil(step)).map(|i| i * step + step / 2).filter(|&c| c < n).collect();
-    let centres = if centres.is_empty() { vec![n / 2] } else { centres };
+    let centres: Vec<usize> = (0..n.div_ceil(step))
+        .map(|i| i * step + step / 2)
+        .filter(|&c| c < n)
+        .collect();
+    let centres = if centres.is_empty() {
+        vec![n / 2]
+    } else {
+        centres
+    };
     let max_lag = 4 * lag_hi + 1;
     let fft_len = (win.min(n) + max_lag + 1).next_power_of_two();
     let mut planner = RealFftPlanner::<f32>::new();
@@ -200,15 +247,21 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         let seg = &onset[lo..hi];
         let mean = seg.iter().sum::<f32>() / seg.len() as f32;
         buf.fill(0.0);
-        buf[..seg.len()].iter_mut().zip(seg).for_each(|(b, &v)| *b = v - mean);
+        buf[..seg.len()]
+            .iter_mut()
+            .zip(seg)
+            .for_each(|(b, &v)| *b = v - mean);
         fwd.process(&mut buf, &mut spec).expect("planner lengths");
-        spec.iter_mut().for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
+        spec.iter_mut()
+            .for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
         inv.process(&mut spec, &mut buf).expect("planner lengths");
         let e0 = buf[0] as f64;
         if e0 <= 1e-12 {
             a.fill(0.0);
         } else {
-            a.iter_mut().zip(&buf).for_each(|(a, &b)| *a = (b as f64 / e0).max(0.0));
+            a.iter_mut()
+                .zip(&buf)
+                .for_each(|(a, &b)| *a = (b as f64 / e0).max(0.0));
         }
         // The comb: a beat period is confirmed by its bar (two, three or four beats) and its
         // half-beat; a dotted or triplet period (a syncopation) is not.
@@ -225,7 +278,10 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
             .zip(&prior)
             .map(|(l, pr)| {
                 let t = l as f64;
-                let s = a[l] + 0.5 * peak(2.0 * t).max(peak(3.0 * t)) + 0.25 * peak(4.0 * t) + 0.5 * peak(t / 2.0);
+                let s = a[l]
+                    + 0.5 * peak(2.0 * t).max(peak(3.0 * t))
+                    + 0.25 * peak(4.0 * t)
+                    + 0.5 * peak(t / 2.0);
                 s * pr
             })
             .collect();
@@ -256,7 +312,12 @@ pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> (Vec<f
         back.push(bp);
     }
     let mut path = vec![0usize; centres.len()];
-    let mut cur = score.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).map(|x| x.0).unwrap_or(0);
+    let mut cur = score
+        .iter()
+        .enumerate()
+        .max_by(|a, b| a.1.total_cmp(b.1))
+        .map(|x| x.0)
+        .unwrap_or(0);
     for w in (0..centres.len()).rev() {
         path[w] = cur;
         cur = back[w][cur];
@@ -292,42 +353,68 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
         return Vec::new();
     }
     let mean = onset.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
-    let var = onset.iter().map(|&v| (v as f64 - mean).powi(2)).sum::<f64>() / n as f64;
+    let var = onset
+        .iter()
+        .map(|&v| (v as f64 - mean).powi(2))
+        .sum::<f64>()
+        / n as f64;
     let sd = var.sqrt();
     if sd <= 1e-12 {
         return Vec::new();
     }
     // Local score: onsets over their spread, smoothed by a narrow Gaussian (width period / 32).
+    // The period changes once per tempo window, so the kernel and the interval penalties are
+    // tabulated per period.
+    let mut kernel: Vec<f64> = Vec::new();
+    let mut penalty: Vec<f64> = Vec::new();
+    let mut tab_p = f64::NAN;
     let mut local = vec![0.0f64; n];
     for t in 0..n {
         let p = period[t];
-        let half = (p / 16.0).ceil() as isize;
+        if p != tab_p {
+            let half = (p / 16.0).ceil() as isize;
+            kernel = (-half..=half)
+                .map(|d| (-0.5 * (d as f64 * 32.0 / p).powi(2)).exp())
+                .collect();
+            tab_p = p;
+        }
+        let half = (kernel.len() / 2) as isize;
         let mut acc = 0.0;
-        for d in -half..=half {
-            let j = t as isize + d;
+        for (k, w) in kernel.iter().enumerate() {
+            let j = t as isize + k as isize - half;
             if (0..n as isize).contains(&j) {
-                let z = d as f64 * 32.0 / p;
-                acc += (-0.5 * z * z).exp() * onset[j as usize] as f64;
+                acc += w * onset[j as usize] as f64;
             }
         }
         local[t] = acc / sd;
     }
     let mut cum = vec![0.0f64; n];
     let mut back = vec![usize::MAX; n];
+    tab_p = f64::NAN;
+    let (mut d_min, mut d_max) = (1usize, 1usize);
     for t in 0..n {
         let p = period[t];
-        let lo = (t as f64 - 2.0 * p).round().max(0.0) as usize;
-        let hi_f = t as f64 - (p / 2.0).round();
+        if p != tab_p {
+            d_min = ((p / 2.0).round() as usize).max(1);
+            d_max = ((2.0 * p).round() as usize).max(d_min);
+            penalty = (0..=d_max)
+                .map(|d| {
+                    if d == 0 {
+                        f64::INFINITY
+                    } else {
+                        tightness * (d as f64 / p).ln().powi(2)
+                    }
+                })
+                .collect();
+            tab_p = p;
+        }
         let mut best = f64::NEG_INFINITY;
         let mut arg = usize::MAX;
-        if hi_f >= 0.0 {
-            for j in lo..=(hi_f as usize) {
-                let r = ((t - j) as f64 / p).ln();
-                let s = cum[j] - tightness * r * r;
-                if s > best {
-                    best = s;
-                    arg = j;
-                }
+        for d in d_min..=d_max.min(t) {
+            let s = cum[t - d] - penalty[d];
+            if s > best {
+                best = s;
+                arg = t - d;
             }
         }
         // A sequence may start at any frame within the first two periods.
@@ -341,7 +428,9 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
     // The last beat: the best cumulative score within the final period.
     let last_p = period[n - 1].round() as usize;
     let from = n.saturating_sub(last_p.max(1));
-    let mut t = (from..n).max_by(|&a, &b| cum[a].total_cmp(&cum[b])).unwrap_or(n - 1);
+    let mut t = (from..n)
+        .max_by(|&a, &b| cum[a].total_cmp(&cum[b]))
+        .unwrap_or(n - 1);
     let mut beats = vec![t];
     while back[t] != usize::MAX {
         t = back[t];
@@ -367,6 +456,26 @@ fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
     a.iter().zip(b).map(|(&x, &y)| x * sa + y * sb).collect()
 }
 
+/// The beat frame `t` moved onto the onset peak within two frames of it, to a fraction of a frame
+/// by a parabola through the peak and its neighbours.
+fn refine_peak(onset: &[f32], t: usize) -> f64 {
+    let a = t.saturating_sub(2);
+    let b = (t + 3).min(onset.len());
+    let m = (a..b)
+        .max_by(|&i, &j| onset[i].total_cmp(&onset[j]))
+        .unwrap_or(t);
+    if m == 0 || m + 1 >= onset.len() {
+        return m as f64;
+    }
+    let (l, c, r) = (onset[m - 1] as f64, onset[m] as f64, onset[m + 1] as f64);
+    let den = l - 2.0 * c + r;
+    if den < 0.0 {
+        m as f64 + (0.5 * (l - r) / den).clamp(-0.5, 0.5)
+    } else {
+        m as f64
+    }
+}
+
 /// Onset strength at a beat: the largest raw onset within two frames of it.
 fn onset_at(onset: &[f32], t: usize) -> f32 {
     let a = t.saturating_sub(2);
@@ -389,11 +498,15 @@ const SILENT_ONSET: f32 = 1e-3;
 /// The default tracker on `pcm` with `p`.
 pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     let duration_s = pcm.duration_s();
-    let none = BeatTrack { duration_s, tempo_bpm: 0.0, beats: Vec::new() };
+    let none = BeatTrack {
+        duration_s,
+        tempo_bpm: 0.0,
+        beats: Vec::new(),
+    };
     if pcm.samples.is_empty() || pcm.sample_rate == 0 {
         return none;
     }
-    let on = onset_strength(pcm, p.frame_rate_hz);
+    let on = onset_strength(pcm, p);
     let (period, _clarity) = local_period(&on.all, on.frame_rate, p);
     let placed = weighted_sum(&on.all, &on.low, p.low_weight);
     let frames = dp_beats(&placed, &period, p.tightness);
@@ -406,7 +519,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if typical < SILENT_ONSET {
         return none;
     }
-    let weak: Vec<bool> = strengths.iter().map(|&s| (s as f64) < p.gate_ratio * typical as f64).collect();
+    let weak: Vec<bool> = strengths
+        .iter()
+        .map(|&s| (s as f64) < p.gate_ratio * typical as f64)
+        .collect();
     let radius = p.gate_radius_s * on.frame_rate;
     let top = quantile(strengths.clone(), 0.95).max(SILENT_ONSET);
     let mut beats = Vec::with_capacity(frames.len());
@@ -423,10 +539,22 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         if 2 * n_weak > hi - lo {
             continue;
         }
-        let time = (t as f64 / on.frame_rate + p.time_offset_s).max(0.0);
-        beats.push(Beat { t: time, strength: (strengths[i] / top).clamp(0.0, 1.0) });
+        let frame = if p.refine {
+            refine_peak(&placed, t)
+        } else {
+            t as f64
+        };
+        let time = (frame / on.frame_rate + p.time_offset_s).clamp(0.0, duration_s);
+        beats.push(Beat {
+            t: time,
+            strength: (strengths[i] / top).clamp(0.0, 1.0),
+        });
     }
-    BeatTrack { duration_s, tempo_bpm: super::tempo_of(&beats), beats }
+    BeatTrack {
+        duration_s,
+        tempo_bpm: super::tempo_of(&beats),
+        beats,
+    }
 }
 
 #[cfg(test)]
@@ -444,14 +572,19 @@ mod tests {
                 if s0 + i >= n {
                     break;
                 }
-                seed = seed.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                seed = seed
+                    .wrapping_mul(6364136223846793005)
+                    .wrapping_add(1442695040888963407);
                 let noise = ((seed >> 33) as f64 / (1u64 << 31) as f64) - 1.0;
                 let t = i as f64 / sr as f64;
                 let thump = (2.0 * std::f64::consts::PI * 80.0 * t).sin();
                 samples[s0 + i] += (0.5 * (noise * 0.6 + thump) * (-t * 40.0).exp()) as f32;
             }
         }
-        Pcm { samples, sample_rate: sr }
+        Pcm {
+            samples,
+            sample_rate: sr,
+        }
     }
 
     fn grid(from: f64, to: f64, bpm: f64) -> Vec<f64> {
@@ -474,16 +607,31 @@ mod tests {
         // Every reference beat after the first two seconds has an estimate within 20 ms, and there
         // are no extra beats.
         for &r in reference.iter().filter(|&&r| r > 2.0 && r < 39.0) {
-            let d = est.iter().map(|e| (e - r).abs()).fold(f64::INFINITY, f64::min);
-            assert!(d <= 0.020, "beat {r:.3}: nearest estimate {d:.3} s away; estimates {est:?}");
+            let d = est
+                .iter()
+                .map(|e| (e - r).abs())
+                .fold(f64::INFINITY, f64::min);
+            assert!(
+                d <= 0.020,
+                "beat {r:.3}: nearest estimate {d:.3} s away; estimates {est:?}"
+            );
         }
         assert!(crate::beats::eval::f_measure_with(&reference, &est, 0.02, 2.0) > 0.98);
-        assert!(track.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+        assert!(track
+            .beats
+            .iter()
+            .all(|b| (0.0..=1.0).contains(&b.strength)));
     }
 
     #[test]
     fn silence_gives_no_beats_and_no_tempo() {
-        let track = track(&Pcm { samples: vec![0.0; 22_050 * 10], sample_rate: 22_050 }, &TrackerParams::default());
+        let track = track(
+            &Pcm {
+                samples: vec![0.0; 22_050 * 10],
+                sample_rate: 22_050,
+            },
+            &TrackerParams::default(),
+        );
         assert!(track.beats.is_empty());
         assert_eq!(track.tempo_bpm, 0.0);
         assert!((track.duration_s - 10.0).abs() < 1e-9);
@@ -494,7 +642,12 @@ mod tests {
         let mut reference = grid(0.5, 15.0, 120.0);
         reference.extend(grid(23.0, 35.0, 120.0));
         let track = track(&clicks(&reference, 35.0, 16_000), &TrackerParams::default());
-        let inside: Vec<f64> = track.beats.iter().map(|b| b.t).filter(|&t| t > 15.0 + 1.0 && t < 23.0 - 0.1).collect();
+        let inside: Vec<f64> = track
+            .beats
+            .iter()
+            .map(|b| b.t)
+            .filter(|&t| t > 15.0 + 1.0 && t < 23.0 - 0.1)
+            .collect();
         assert!(inside.is_empty(), "beats in the gap: {inside:?}");
         let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         assert!(crate::beats::eval::f_measure(&reference, &est) > 0.95);
@@ -502,9 +655,64 @@ mod tests {
 
     #[test]
     fn onset_strength_peaks_at_a_click() {
-        let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), 100.0);
-        let peak = on.all.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1)).unwrap().0;
-        assert!((peak as f64 / on.frame_rate - 1.0).abs() < 0.03, "peak at frame {peak}");
+        let on = onset_strength(&clicks(&[1.0], 2.0, 44_100), &TrackerParams::default());
+        let peak = on
+            .all
+            .iter()
+            .enumerate()
+            .max_by(|a, b| a.1.total_cmp(b.1))
+            .unwrap()
+            .0;
+        assert!(
+            (peak as f64 / on.frame_rate - 1.0).abs() < 0.03,
+            "peak at frame {peak}"
+        );
         assert!(on.low[peak] > 0.0);
+    }
+
+    #[test]
+    fn any_sample_rate_gives_the_same_beats() {
+        let reference = grid(0.5, 12.0, 120.0);
+        let at = |sr: u32| -> Vec<f64> {
+            track(&clicks(&reference, 12.0, sr), &TrackerParams::default()).times()
+        };
+        let base = at(44_100);
+        assert!(
+            crate::beats::eval::f_measure_with(&reference, &base, 0.02, 2.0) > 0.95,
+            "{base:?}"
+        );
+        for sr in [8_000, 11_025, 22_050, 48_000, 96_000, 192_000] {
+            let other = at(sr);
+            let f = crate::beats::eval::f_measure_with(&reference, &other, 0.02, 2.0);
+            assert!(f > 0.95, "{sr} Hz: F = {f} within 20 ms; beats {other:?}");
+        }
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(24))]
+        /// Whatever the audio, the beats are in order, inside the song, with strengths in [0, 1].
+        #[test]
+        fn beats_are_ordered_inside_the_song_with_unit_strengths(
+            seed in 0u64..1_000_000,
+            secs in 0.0f64..6.0,
+            sr in proptest::sample::select(vec![8_000u32, 22_050, 44_100]),
+            clicks_per_s in 0.0f64..8.0,
+        ) {
+            let n = (secs * sr as f64) as usize;
+            let mut x = seed;
+            let period = if clicks_per_s > 0.1 { (sr as f64 / clicks_per_s) as usize } else { usize::MAX };
+            let samples: Vec<f32> = (0..n).map(|i| {
+                x = x.wrapping_mul(6364136223846793005).wrapping_add(1442695040888963407);
+                let noise = ((x >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.05;
+                noise + if i % period < 200 { 0.8 } else { 0.0 }
+            }).collect();
+            let pcm = Pcm { samples, sample_rate: sr };
+            for t in [track(&pcm, &TrackerParams::default()), crate::beats::paper::find_beats(&pcm, &Default::default())] {
+                proptest::prop_assert!(t.beats.windows(2).all(|w| w[0].t < w[1].t));
+                proptest::prop_assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= pcm.duration_s() + 1e-9));
+                proptest::prop_assert!(t.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+                proptest::prop_assert!(t.tempo_bpm.is_finite() && t.tempo_bpm >= 0.0);
+            }
+        }
     }
 }

@@ -12,8 +12,10 @@
 //!    index), so a slow passage gives one transition, not a cluster.
 //! 3. Cuts: local minima are taken from the most similar up; a pair is used when neither of its
 //!    frames would cut a figure shorter than the minimum figure length (its frames are either already
-//!    cuts / clip ends, or at least that far from every cut and clip end). Every used pair cuts its
-//!    clips at its two frames; a figure runs from one cut (or clip start) to the next (or clip end).
+//!    cuts / clip ends, or at least that far from every cut and clip end). A frame that is too close
+//!    to an existing cut may move onto that cut, when the moved pair is still below ε (the closest
+//!    such pair is taken). Every used pair cuts its clips at its two frames; a figure runs from one
+//!    cut (or clip start) to the next (or clip end).
 //! 4. Edges: each figure leads to the next figure of its clip (distance 0, no alignment), and for every
 //!    used pair `(p, q)` the figure ending at `p` leads to the figure starting at `q` and vice versa,
 //!    with the alignment that puts frame `q` onto frame `p`.
@@ -81,6 +83,8 @@ pub struct LibraryFrames {
     frame_of: Vec<u32>,
     /// Per clip: the smallest time gap, in frames, of a pair within the clip.
     min_sep: Vec<u32>,
+    /// Per clip: the global index of its first frame.
+    first: Vec<u32>,
     prep: Vec<Prep>,
     desc: Vec<[f32; DESC]>,
 }
@@ -93,12 +97,14 @@ impl LibraryFrames {
             clip_of: Vec::with_capacity(total),
             frame_of: Vec::with_capacity(total),
             min_sep: Vec::with_capacity(clips.len()),
+            first: Vec::with_capacity(clips.len()),
             prep: Vec::with_capacity(total),
             desc: Vec::with_capacity(total),
         };
         let mut d = Vec::with_capacity(DESC);
         for (ci, c) in clips.iter().enumerate() {
             f.min_sep.push(((min_gap_s / c.frame_time_s).ceil() as u32).max(1));
+            f.first.push(f.prep.len() as u32);
             for (fi, p) in c.poses.iter().enumerate() {
                 f.clip_of.push(ci as u32);
                 f.frame_of.push(fi as u32);
@@ -127,6 +133,11 @@ impl LibraryFrames {
         (self.clip_of[g as usize] as usize, self.frame_of[g as usize] as usize)
     }
 
+    /// The global index of a clip's frame.
+    pub fn global(&self, clip: usize, frame: usize) -> u32 {
+        self.first[clip] + frame as u32
+    }
+
     #[inline]
     fn allowed(&self, a: usize, b: usize) -> bool {
         let c = self.clip_of[a];
@@ -142,12 +153,22 @@ impl LibraryFrames {
 /// How much work the pruned search did.
 #[derive(Clone, Copy, Debug, Default, PartialEq, serde::Serialize)]
 pub struct SearchWork {
-    /// Pairs in neighbouring grid cells (looked at).
-    pub grid_pairs: u64,
-    /// Of those, pairs within ε on the principal axes.
+    /// Pairs within ε along the first principal axis (looked at).
+    pub slab_pairs: u64,
+    /// Of those, pairs within ε on all [`AXES`] principal axes.
     pub axis_pairs: u64,
     /// Of those, pairs whose full descriptor bound is below ε (closed-form distance computed).
     pub exact_pairs: u64,
+}
+
+impl SearchWork {
+    fn add(self, o: SearchWork) -> SearchWork {
+        SearchWork {
+            slab_pairs: self.slab_pairs + o.slab_pairs,
+            axis_pairs: self.axis_pairs + o.axis_pairs,
+            exact_pairs: self.exact_pairs + o.exact_pairs,
+        }
+    }
 }
 
 /// All similar pairs (distance < `eps`), pruned; sorted by `(a, b)`.
@@ -155,14 +176,16 @@ pub fn similar_pairs(frames: &LibraryFrames, eps: f32) -> Vec<SimilarPair> {
     similar_pairs_with_work(frames, eps).0
 }
 
-/// Number of principal axes used: the grid is over the first two, the third is checked next.
-const AXES: usize = 3;
+/// Number of principal axes the coarse stage checks.
+pub const AXES: usize = 8;
 
 /// [`similar_pairs`] and how many pairs each pruning stage let through.
 ///
-/// Frames are projected onto the first [`AXES`] principal axes of their descriptors (orthonormal,
-/// so a projected distance never exceeds the descriptor distance), put in a grid of ε-sized cells
-/// over the first two, and only pairs in the same or neighbouring cells are looked at.
+/// Coarse to fine: frames are projected onto the first [`AXES`] principal axes of their descriptors
+/// (orthonormal, so a projected distance never exceeds the descriptor distance) and sorted along the
+/// first; a sweep looks only at pairs within ε along it, then checks all axes, then the full
+/// descriptor, then the closed-form distance. Arrays are laid out in sweep order so the inner loop
+/// reads memory in sequence.
 pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<SimilarPair>, SearchWork) {
     let n = frames.len();
     if n < 2 {
@@ -170,72 +193,59 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
     }
     let axes = principal_axes(&frames.desc);
     let proj: Vec<[f32; AXES]> = frames.desc.iter().map(|d| axes.map(|ax| dot(d, &ax))).collect();
-    let cell = eps * 1.0002;
-    let cell_of = |p: &[f32; AXES]| ((p[0] / cell).floor() as i64, (p[1] / cell).floor() as i64);
-    let mut cells: std::collections::BTreeMap<(i64, i64), Vec<u32>> = std::collections::BTreeMap::new();
-    for (g, p) in proj.iter().enumerate() {
-        cells.entry(cell_of(p)).or_default().push(g as u32);
-    }
-    let keys: Vec<(i64, i64)> = cells.keys().copied().collect();
+    let mut order: Vec<u32> = (0..n as u32).collect();
+    order.sort_by(|&a, &b| proj[a as usize][0].total_cmp(&proj[b as usize][0]).then(a.cmp(&b)));
+    let sp: Vec<[f32; AXES]> = order.iter().map(|&g| proj[g as usize]).collect();
+    let sd: Vec<[f32; DESC]> = order.iter().map(|&g| frames.desc[g as usize]).collect();
     let eps2 = eps * eps;
     // Prune with a little slack against rounding; the closed-form distance alone decides.
+    let slack = eps * 1.0001;
     let slack2 = eps2 * 1.0002;
-    let check = |ga: usize, gb: usize, out: &mut Vec<SimilarPair>, work: &mut SearchWork| {
-        work.grid_pairs += 1;
-        let (pa, pb) = (&proj[ga], &proj[gb]);
-        let mut s = 0.0f32;
-        for k in 0..AXES {
-            let d = pa[k] - pb[k];
-            s += d * d;
-        }
-        if s >= slack2 || !frames.allowed(ga, gb) {
-            return;
-        }
-        work.axis_pairs += 1;
-        if !within(&frames.desc[ga], &frames.desc[gb], slack2) {
-            return;
-        }
-        work.exact_pairs += 1;
-        let d2 = frames.prep[ga].d2(&frames.prep[gb]);
-        if d2 < eps2 {
-            let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
-            out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
-        }
-    };
-    let (mut pairs, work) = keys
-        .par_iter()
-        .map(|&(cx, cy)| {
-            let (mut out, mut work) = (Vec::new(), SearchWork::default());
-            let here = &cells[&(cx, cy)];
-            for (i, &ga) in here.iter().enumerate() {
-                for &gb in &here[i + 1..] {
-                    check(ga as usize, gb as usize, &mut out, &mut work);
-                }
-            }
-            // Half of the neighbourhood, so each pair of cells is visited once.
-            for (dx, dy) in [(1, -1), (1, 0), (1, 1), (0, 1)] {
-                if let Some(there) = cells.get(&(cx + dx, cy + dy)) {
-                    for &ga in here {
-                        for &gb in there {
-                            check(ga as usize, gb as usize, &mut out, &mut work);
-                        }
+    let (mut pairs, work) = (0..n)
+        .into_par_iter()
+        .with_min_len(256)
+        .fold(
+            || (Vec::new(), SearchWork::default()),
+            |(mut out, mut work), s| {
+                let (ps, ds) = (&sp[s], &sd[s]);
+                let ga = order[s] as usize;
+                for t in s + 1..n {
+                    let pt = &sp[t];
+                    if pt[0] - ps[0] >= slack {
+                        break;
+                    }
+                    work.slab_pairs += 1;
+                    let mut acc = 0.0f32;
+                    for k in 0..AXES {
+                        let d = pt[k] - ps[k];
+                        acc += d * d;
+                    }
+                    if acc >= slack2 {
+                        continue;
+                    }
+                    let gb = order[t] as usize;
+                    if !frames.allowed(ga, gb) {
+                        continue;
+                    }
+                    work.axis_pairs += 1;
+                    if !within(ds, &sd[t], slack2) {
+                        continue;
+                    }
+                    work.exact_pairs += 1;
+                    let d2 = frames.prep[ga].d2(&frames.prep[gb]);
+                    if d2 < eps2 {
+                        let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
+                        out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
                     }
                 }
-            }
-            (out, work)
-        })
+                (out, work)
+            },
+        )
         .reduce(
             || (Vec::new(), SearchWork::default()),
             |(mut a, wa), (b, wb)| {
                 a.extend(b);
-                (
-                    a,
-                    SearchWork {
-                        grid_pairs: wa.grid_pairs + wb.grid_pairs,
-                        axis_pairs: wa.axis_pairs + wb.axis_pairs,
-                        exact_pairs: wa.exact_pairs + wb.exact_pairs,
-                    },
-                )
+                (a, wa.add(wb))
             },
         );
     pairs.sort_by_key(|p| (p.a, p.b));
@@ -399,6 +409,7 @@ pub fn build(
     frames: &LibraryFrames,
     minima: &[SimilarPair],
     min_figure_s: f64,
+    eps: f32,
     moves: &[Vec<super::Move>],
 ) -> (MotionGraph, SearchStats) {
     let mut order: Vec<SimilarPair> = minima.to_vec();
@@ -415,14 +426,40 @@ pub fn build(
         let above = set.range(f..).next().map_or(usize::MAX, |&c| c - f);
         below >= gap[clip] && above >= gap[clip]
     };
-    let mut used = Vec::new();
+    // A frame that would cut too close to an existing cut may move onto that cut instead, if the pair
+    // stays similar there.
+    let options = |cuts: &[BTreeSet<usize>], clip: usize, f: usize| -> Vec<usize> {
+        if fits(cuts, clip, f) {
+            vec![f]
+        } else {
+            cuts[clip].range(f.saturating_sub(gap[clip] - 1)..f.saturating_add(gap[clip])).copied().collect()
+        }
+    };
+    let mut used: Vec<SimilarPair> = Vec::new();
+    let mut seen = BTreeSet::new();
     for p in &order {
         let (ca, fa) = frames.locate(p.a);
         let (cb, fb) = frames.locate(p.b);
-        if fits(&cuts, ca, fa) && fits(&cuts, cb, fb) {
-            cuts[ca].insert(fa);
-            cuts[cb].insert(fb);
-            used.push(*p);
+        let mut best: Option<SimilarPair> = None;
+        for x in options(&cuts, ca, fa) {
+            for y in options(&cuts, cb, fb) {
+                let (ga, gb) = (frames.global(ca, x), frames.global(cb, y));
+                if ga == gb || !frames.allowed(ga as usize, gb as usize) {
+                    continue;
+                }
+                let d = if (x, y) == (fa, fb) { p.distance } else { frames.distance(ga, gb) };
+                if d < eps && best.is_none_or(|b| (d, ga.min(gb), ga.max(gb)) < (b.distance, b.a, b.b)) {
+                    best = Some(SimilarPair { a: ga.min(gb), b: ga.max(gb), distance: d });
+                }
+            }
+        }
+        if let Some(q) = best {
+            if seen.insert((q.a, q.b)) {
+                let ((c1, f1), (c2, f2)) = (frames.locate(q.a), frames.locate(q.b));
+                cuts[c1].insert(f1);
+                cuts[c2].insert(f2);
+                used.push(q);
+            }
         }
     }
     // Figures, clip by clip.
@@ -617,7 +654,7 @@ mod tests {
             let (fast, work) = similar_pairs_with_work(&frames, eps);
             let slow = similar_pairs_brute(&frames, eps);
             assert_eq!(fast, slow, "eps {eps}");
-            assert!(eps > 0.1 || !slow.is_empty() || work.grid_pairs > 0, "eps {eps}: nothing looked at");
+            assert!(eps > 0.1 || !slow.is_empty() || work.slab_pairs > 0, "eps {eps}: nothing looked at");
         }
         // The test is only worth something if some pairs are similar.
         assert!(!similar_pairs_brute(&frames, 0.1).is_empty());
@@ -635,6 +672,43 @@ mod tests {
         let minima = local_minima(&frames, &pairs);
         assert_eq!(minima.len(), 1, "{minima:?}");
         assert_eq!((minima[0].a, minima[0].b), (0, 60));
+    }
+
+    proptest::proptest! {
+        #![proptest_config(proptest::prelude::ProptestConfig::with_cases(12))]
+        #[test]
+        fn graph_invariants(seed in 0u64..1000, lens in proptest::collection::vec(20usize..200, 1..4), eps in 0.03f32..0.2) {
+            let clips: Vec<Clip> = lens.iter().enumerate().map(|(i, &n)| wander(seed * 10 + i as u64, n)).collect();
+            let min_s = 0.3;
+            let frames = LibraryFrames::new(&clips, min_s);
+            let pairs = similar_pairs(&frames, eps);
+            let minima = local_minima(&frames, &pairs);
+            let moves = vec![Vec::new(); clips.len()];
+            let (g, _) = build(clips, &frames, &minima, min_s, eps, &moves);
+            for (ci, c) in g.clips.iter().enumerate() {
+                // The figures of a clip tile it, each at least the minimum length.
+                let figs: Vec<&Figure> = g.figures.iter().filter(|f| f.clip == ci).collect();
+                proptest::prop_assert_eq!(figs[0].start_frame, 0);
+                proptest::prop_assert_eq!(figs.last().unwrap().end_frame, c.poses.len() - 1);
+                for w in figs.windows(2) {
+                    proptest::prop_assert_eq!(w[0].end_frame, w[1].start_frame);
+                }
+                let gap = (min_s / c.frame_time_s).ceil() as usize;
+                if figs.len() > 1 {
+                    proptest::prop_assert!(figs.iter().all(|f| f.end_frame - f.start_frame >= gap));
+                }
+            }
+            for (i, es) in g.next.iter().enumerate() {
+                for e in es {
+                    let (a, b) = (&g.figures[i], &g.figures[e.to]);
+                    let d = distance::frame_distance(&g.clips[a.clip].poses[a.end_frame].pos, &g.clips[b.clip].poses[b.start_frame].pos, &[]);
+                    proptest::prop_assert!(d < eps * 1.001, "edge {} -> {}: {}", i, e.to, d);
+                }
+            }
+            let mut all: Vec<usize> = g.strongly_connected_components().concat();
+            all.sort_unstable();
+            proptest::prop_assert_eq!(all, (0..g.figures.len()).collect::<Vec<_>>());
+        }
     }
 
     #[test]

@@ -341,6 +341,22 @@ pub struct RetargetStats {
     pub speed_limited: Vec<usize>,
 }
 
+impl std::fmt::Display for RetargetStats {
+    /// One line per joint: `name  clamped x.x%  speed-limited y.y%`.
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let w = self.joints.iter().map(|n| n.len()).max().unwrap_or(0);
+        for (j, name) in self.joints.iter().enumerate() {
+            writeln!(
+                f,
+                "{name:w$}  clamped {:5.1}%  speed-limited {:5.1}%",
+                100.0 * self.clamped_share(j),
+                100.0 * self.speed_limited_share(j)
+            )?;
+        }
+        Ok(())
+    }
+}
+
 impl RetargetStats {
     /// Share of frames clamped on joint `j`, in [0, 1].
     pub fn clamped_share(&self, j: usize) -> f64 {
@@ -415,6 +431,15 @@ impl Trajectory {
         };
         self.frame(k)
     }
+    /// All frames one after the other, `joints()` angles each (the robot's joint order): the layout
+    /// of `scheduler::Frames::new(tick_hz, joints, angles)`.
+    pub fn angles(&self) -> &[f64] {
+        &self.frames
+    }
+    /// [`Trajectory::angles`], by value.
+    pub fn into_angles(self) -> Vec<f64> {
+        self.frames
+    }
     /// Iterates over the frames in order.
     pub fn frames(&self) -> impl Iterator<Item = &[f64]> {
         self.frames.chunks_exact(self.joints().max(1))
@@ -486,27 +511,32 @@ pub fn trajectory_with(
         .iter()
         .map(|j| j.max_speed_rad_s / tick_hz * (1.0 - 1e-9))
         .collect();
-    let before = raw.clone();
+    // The backward pass leaves every step within the limit, so the forward pass only guards against
+    // rounding; a frame counts once however many passes moved it.
+    let mut moved = vec![false; raw.len()];
     for k in (0..count.saturating_sub(1)).rev() {
         let (head, tail) = raw.split_at_mut((k + 1) * n);
         let (row, next) = (&mut head[k * n..], &tail[..n]);
+        let flags = &mut moved[k * n..(k + 1) * n];
         for j in 0..n {
-            row[j] = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
+            let v = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
+            flags[j] = (v - row[j]).abs() > 1e-9;
+            row[j] = v;
         }
     }
     for k in 1..count {
         let (head, tail) = raw.split_at_mut(k * n);
         let (prev, row) = (&head[(k - 1) * n..], &mut tail[..n]);
+        let flags = &mut moved[k * n..(k + 1) * n];
         for j in 0..n {
-            row[j] = row[j].max(prev[j] - step[j]).min(prev[j] + step[j]);
+            let v = row[j].max(prev[j] - step[j]).min(prev[j] + step[j]);
+            flags[j] |= (v - row[j]).abs() > 1e-9;
+            row[j] = v;
         }
     }
-    for (row, old) in raw
-        .chunks_exact(n.max(1))
-        .zip(before.chunks_exact(n.max(1)))
-    {
+    for row in moved.chunks_exact(n.max(1)) {
         for j in 0..n {
-            stats.speed_limited[j] += ((row[j] - old[j]).abs() > 1e-9) as usize;
+            stats.speed_limited[j] += row[j] as usize;
         }
     }
     Trajectory {
