@@ -1033,3 +1033,152 @@ proptest! {
         }
     }
 }
+
+// ---------------------------------------------------------------------------------------------
+// The same faults through the real Dynamixel bus and the protocol-speaking fake servos.
+
+mod over_fake_servos {
+    use super::*;
+    use danced::bus::dynamixel::DynamixelBus;
+    use danced::bus::fake::{FakeServoSet, Fault};
+    use danced::bus::transport::{MemoryCloser, MemoryTransport};
+
+    /// A Dynamixel bus to fake servos in memory; `at_write` runs before write number n.
+    struct Hooked {
+        bus: DynamixelBus<MemoryTransport>,
+        writes: usize,
+        at_write: Box<dyn FnMut(usize) + Send>,
+    }
+    impl ServoBus for Hooked {
+        fn write_goals(&mut self, g: &[(u8, i32)]) -> Result<(), BusError> {
+            self.writes += 1;
+            (self.at_write)(self.writes);
+            self.bus.write_goals(g)
+        }
+        fn read_positions(
+            &mut self,
+            ids: &[u8],
+            out: &mut [Result<i32, BusError>],
+        ) -> Result<(), BusError> {
+            self.bus.read_positions(ids, out)
+        }
+        fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
+            self.bus.set_torque(ids, on)
+        }
+    }
+
+    fn setup(
+        at_write: impl FnMut(usize, &FakeServoSet, &MemoryCloser) + Send + 'static,
+    ) -> (Robot, Hooked, FakeServoSet, impl Drop) {
+        let r = robot(3, 0.0);
+        let set = FakeServoSet::new(Protocol::Dynamixel2, [1, 2, 3]);
+        set.set_time_constant(std::time::Duration::ZERO);
+        set.set_recording(false);
+        let (host, server) = set.connect();
+        let closer = host.closer();
+        let (s2, mut f) = (set.clone(), at_write);
+        let bus = DynamixelBus::new(host, "memory", 1_000_000);
+        let hooked = Hooked {
+            bus,
+            writes: 0,
+            at_write: Box::new(move |n| f(n, &s2, &closer)),
+        };
+        (r, hooked, set, server)
+    }
+
+    #[test]
+    fn a_fake_servo_that_stops_answering_stops_the_run_holding() {
+        let (r, bus, set, _server) = setup(|n, set, _| {
+            if n == 150 {
+                set.set_fault(2, Fault::Silent);
+            }
+        });
+        let (clock, _) = FakeClock::new();
+        let cfg = Config {
+            read_every: 1,
+            max_fault_run: 3,
+            ..Config::default()
+        };
+        let mut s = Scheduler::new(&r, frames(3, 3.0), vec![bus], clock, cfg).unwrap();
+        let rep = s.run();
+        match &rep.outcome {
+            Outcome::Faulted {
+                joint: Some(j),
+                error: BusError::Timeout { id: 2, .. },
+                ..
+            } => assert_eq!(j, "j1"),
+            o => panic!("expected servo 2 to fault, got {o:?}"),
+        }
+        assert_eq!(rep.stats.bus_errors, 3);
+        assert!(
+            rep.stats.ticks < 160,
+            "stopped within a few ticks of the silence: {}",
+            rep.stats.ticks
+        );
+        assert_eq!(set.torque(1), Some(true), "holding: torque stays on");
+    }
+
+    #[test]
+    fn a_bus_that_disappears_stops_the_run() {
+        let (r, bus, _set, _server) = setup(|n, _, closer| {
+            if n == 120 {
+                closer.close();
+            }
+        });
+        let (clock, _) = FakeClock::new();
+        let mut s =
+            Scheduler::new(&r, frames(3, 3.0), vec![bus], clock, Config::default()).unwrap();
+        let rep = s.run();
+        assert!(
+            matches!(
+                &rep.outcome,
+                Outcome::Faulted {
+                    joint: None,
+                    error: BusError::Port { .. },
+                    ..
+                }
+            ),
+            "{:?}",
+            rep.outcome
+        );
+        assert_eq!(rep.stats.frames_sent, 119);
+    }
+
+    #[test]
+    fn a_whole_dance_reaches_the_fake_servos_and_ends_at_rest_with_torque_off() {
+        let (r, bus, set, _server) = setup(|_, _, _| {});
+        let (clock, _) = FakeClock::new();
+        let cfg = Config {
+            torque_off_at_end: true,
+            read_every: 1,
+            ..Config::default()
+        };
+        let mut s = Scheduler::new(&r, frames(3, 2.0), vec![bus], clock, cfg).unwrap();
+        let rep = s.run();
+        assert_eq!(rep.outcome, Outcome::Finished);
+        assert_eq!(rep.stats.bus_errors, 0);
+        // A round trip, so that the fake servos have applied the last (unanswered) writes.
+        let mut out: Vec<Result<i32, BusError>> = vec![Ok(0); 3];
+        s.buses_mut()[0]
+            .read_positions(&[1, 2, 3], &mut out)
+            .unwrap();
+        for j in &r.joints {
+            assert_eq!(
+                set.goal(j.id),
+                Some(j.to_ticks(j.rest_rad)),
+                "{} at rest",
+                j.name
+            );
+            assert_eq!(set.torque(j.id), Some(false), "{} torque off", j.name);
+        }
+        // With a zero time constant the servos follow exactly: no tracking error.
+        assert!(
+            rep.stats
+                .tracking
+                .iter()
+                .all(|t| t.max_rad < 2e-3 && t.samples > 100),
+            "{:?}",
+            rep.stats.tracking
+        );
+    }
+}

@@ -527,9 +527,18 @@ pub(crate) fn open_buses(
     Ok(out)
 }
 
-pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &[AnyBus]) -> Option<ServoSummary> {
+pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &mut [AnyBus]) -> Option<ServoSummary> {
     let mut v = Vec::new();
-    for (b, bus) in buses.iter().enumerate() {
+    for (b, bus) in buses.iter_mut().enumerate() {
+        // A round trip first, so that the fake servos have applied the last (unanswered) writes.
+        let ids: Vec<u8> = robot
+            .joints
+            .iter()
+            .filter(|j| j.bus == b)
+            .map(|j| j.id)
+            .collect();
+        let mut out: Vec<Result<i32, BusError>> = (0..ids.len()).map(|_| Ok(0)).collect();
+        let _ = bus.bus.read_positions(&ids, &mut out);
         let (set, _, _) = bus.fake.as_ref()?;
         for j in robot.joints.iter().filter(|j| j.bus == b) {
             v.push(ServoEnd {
