@@ -609,10 +609,10 @@ fn dance(
             Duration::from_millis(100)
         });
     }
-    let (report, sched) = join
+    let (report, mut sched) = join
         .join()
         .map_err(|_| anyhow!("the tick thread panicked"))?;
-    let servos = summarise(robot, sched.buses());
+    let servos = summarise(robot, sched.buses_mut());
     bar.finish_and_clear();
     if let Some(s) = &socket {
         let (event, message) = match &report.outcome {
