@@ -125,8 +125,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robot.tick_hz
     );
 
-    // Clock.
+    // Buses first (a port that does not open fails before the sound starts), then the clock.
     let clock_kind = args.clock;
+    let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
     let clock: Box<dyn MusicClock> = match clock_kind {
         ClockKind::Lockstep => Box::new(LockstepClock::new(robot.tick_hz)),
         ClockKind::Wall => Box::new(WallClock::new()),
@@ -166,7 +167,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         estop: args.estop,
         ..scheduler::Config::default()
     };
-    let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
     let report = dance(
         &robot,
         prep.frames,
