@@ -125,14 +125,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robot.tick_hz
     );
 
+    let Prepared { frames, pcm, .. } = prep;
     // Buses first (a port that does not open fails before the sound starts), then the clock.
     let clock_kind = args.clock;
     let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
+    // The decoded song (if it was decoded) is only kept for playing it.
+    let pcm = if clock_kind == ClockKind::Audio {
+        pcm
+    } else {
+        None
+    };
     let clock: Box<dyn MusicClock> = match clock_kind {
         ClockKind::Lockstep => Box::new(LockstepClock::new(robot.tick_hz)),
         ClockKind::Wall => Box::new(WallClock::new()),
         ClockKind::Audio => {
-            let pcm = match prep.pcm {
+            let pcm = match pcm {
                 Some(p) => p,
                 None => decode(&song_path)?,
             };
@@ -169,7 +176,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     let report = dance(
         &robot,
-        prep.frames,
+        frames,
         buses,
         clock,
         cfg,
