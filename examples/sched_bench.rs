@@ -21,6 +21,11 @@ use std::time::Instant;
 
 /// The fake servo side: serves `ids` on a new pty, prints its path, runs until stdin closes.
 fn servo_side(ids: Vec<u8>) -> anyhow::Result<()> {
+    // The fake servos stand in for hardware, which answers in hardware time: give their thread
+    // (created below, inheriting it) the same real-time priority as the tick thread, so that a
+    // loaded machine does not make them answer late.
+    let rt = danced::scheduler::realtime_priority();
+    eprintln!("sched_bench: fake servos at real-time priority: {}", if rt { "yes" } else { "no" });
     let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
     set.set_recording(false);
     let (path, server) = set.open_pty()?;
@@ -62,12 +67,17 @@ struct Timed<B> {
     tick_t: Arc<AtomicU64>,
     origin: Arc<OnceLock<(Instant, f64)>>,
     lags: Vec<f64>,
+    /// Longest sync write and sync read, seconds.
+    max_write_s: f64,
+    max_read_s: f64,
 }
 
 impl<B: ServoBus> ServoBus for Timed<B> {
     fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
+        let w0 = Instant::now();
         let r = self.bus.write_goals(goals);
         let left = Instant::now();
+        self.max_write_s = self.max_write_s.max((left - w0).as_secs_f64());
         if let Some(&(i0, p0)) = self.origin.get() {
             let music_at_left = p0 + left.duration_since(i0).as_secs_f64();
             let t = f64::from_bits(self.tick_t.load(Ordering::Relaxed));
@@ -173,6 +183,8 @@ fn main() -> anyhow::Result<()> {
         tick_t: tick_t.clone(),
         origin: origin.clone(),
         lags: Vec::with_capacity(capacity),
+        max_write_s: 0.0,
+        max_read_s: 0.0,
     };
     let clock = Published {
         inner: WallClock::new(),
@@ -196,7 +208,9 @@ fn main() -> anyhow::Result<()> {
     let _ = child.wait();
 
     let (_, buses) = sched.into_parts();
-    let mut lags = buses.into_iter().next().map(|b| b.lags).unwrap_or_default();
+    let bus = buses.into_iter().next().expect("one bus");
+    let (max_write_ms, max_read_ms) = (bus.max_write_s * 1e3, bus.max_read_s * 1e3);
+    let mut lags = bus.lags;
     let lag_n = lags.len();
     let (l50, l99, lmax) = (
         quantile(&mut lags, 0.5),
@@ -221,6 +235,7 @@ fn main() -> anyhow::Result<()> {
         lmax * 1e3
     );
     println!("CPU: {:.2}% of one core (this process: scheduler, bus, serial I/O; fake servos in a child)   (target <= 5%)", cpu / wall * 100.0);
+    println!("longest sync write {max_write_ms:.3} ms, longest sync read {max_read_ms:.3} ms (20 servos, 1 Mbaud)");
     println!(
         "peak resident memory: {:.1} MB   (target <= 50 MB)",
         peak_rss_mb()
