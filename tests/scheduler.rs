@@ -1182,3 +1182,50 @@ mod over_fake_servos {
         );
     }
 }
+
+#[test]
+fn each_bus_gets_one_sync_write_per_tick_with_its_own_servos() {
+    let mut r = robot(4, 0.0);
+    r.buses.push(BusSpec {
+        name: "b".into(),
+        protocol: Protocol::FeetechSts,
+        port: "/dev/null".into(),
+        baud: 1_000_000,
+    });
+    r.buses.push(BusSpec {
+        name: "empty".into(),
+        protocol: Protocol::FeetechSts,
+        port: "/dev/null".into(),
+        baud: 1_000_000,
+    });
+    r.joints[2].bus = 1;
+    r.joints[3].bus = 1;
+    let (clock, time) = FakeClock::new();
+    let (a, log_a) = FakeBus::new(&time, &centred(&r), no_hook());
+    let (b, log_b) = FakeBus::new(&time, &centred(&r), no_hook());
+    let (c, log_c) = FakeBus::new(&time, &[], no_hook());
+    let f = frames(4, 1.0);
+    let mut s = Scheduler::new(&r, f.clone(), vec![a, b, c], clock, Config::default()).unwrap();
+    let rep = s.run();
+    assert_eq!(rep.outcome, Outcome::Finished);
+    let (ga, gb) = (goals(&log_a.lock().unwrap()), goals(&log_b.lock().unwrap()));
+    assert_eq!(ga.len() as u64, rep.stats.ticks);
+    assert_eq!(gb.len() as u64, rep.stats.ticks);
+    assert_eq!(
+        rep.stats.frames_sent,
+        2 * rep.stats.ticks,
+        "one write per bus with servos per tick"
+    );
+    assert!(ga
+        .iter()
+        .all(|(_, g)| g.iter().map(|x| x.0).collect::<Vec<_>>() == vec![1, 2]));
+    assert!(gb
+        .iter()
+        .all(|(_, g)| g.iter().map(|x| x.0).collect::<Vec<_>>() == vec![3, 4]));
+    assert!(
+        log_c.lock().unwrap().is_empty(),
+        "nothing is sent to a bus without servos"
+    );
+    // Same music time on both buses at every tick.
+    assert!(ga.iter().zip(&gb).all(|(x, y)| x.0 == y.0));
+}

@@ -417,7 +417,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             return self.finish(outcome, 0.0);
         }
         for b in 0..self.buses.len() {
-            if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], true) {
+            if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], true) {
                 self.stats.bus_errors += 1;
                 return self.finish(
                     Outcome::Faulted {
@@ -568,7 +568,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 let stopped = shared.command.load(Ordering::Acquire) >= CMD_STOP;
                 if self.cfg.torque_off_at_end {
                     for b in 0..self.buses.len() {
-                        if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], false) {
+                        if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], false) {
                             self.stats.bus_errors += 1;
                             tracing::warn!("torque off at the end failed on bus {b}: {e}");
                         }
@@ -611,7 +611,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         let action = self.cfg.estop;
         if action == EStopAction::TorqueOff {
             for b in 0..self.buses.len() {
-                if let Err(e) = self.buses[b].set_torque(&self.bus_ids[b], false) {
+                if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], false) {
                     self.stats.bus_errors += 1;
                     tracing::error!("e-stop: torque off failed on bus {b}: {e}");
                 }
@@ -624,6 +624,9 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
     fn read_present_pose(&mut self) -> Result<(), Outcome> {
         for b in 0..self.buses.len() {
             let m = self.bus_ids[b].len();
+            if m == 0 {
+                continue;
+            }
             let mut got = vec![None; m];
             let mut last_err = None;
             for _try in 0..3 {
@@ -917,6 +920,14 @@ pub fn realtime_priority() -> bool {
     }
     #[cfg(not(target_os = "linux"))]
     false
+}
+
+/// Torque on or off for `ids` (nothing to send for a bus without servos).
+fn torque<B: ServoBus>(bus: &mut B, ids: &[u8], on: bool) -> Result<(), BusError> {
+    if ids.is_empty() {
+        return Ok(());
+    }
+    bus.set_torque(ids, on)
 }
 
 /// A smooth 0 → 1 ramp (half a cosine) over x in [0, 1]; its speed is zero at both ends.
