@@ -92,7 +92,10 @@ impl<B: ServoBus> ServoBus for Timed<B> {
         ids: &[u8],
         out: &mut [Result<i32, BusError>],
     ) -> Result<(), BusError> {
-        self.bus.read_positions(ids, out)
+        let r0 = Instant::now();
+        let r = self.bus.read_positions(ids, out);
+        self.max_read_s = self.max_read_s.max(r0.elapsed().as_secs_f64());
+        r
     }
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
         self.bus.set_torque(ids, on)
