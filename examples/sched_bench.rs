@@ -25,7 +25,10 @@ fn servo_side(ids: Vec<u8>) -> anyhow::Result<()> {
     // (created below, inheriting it) the same real-time priority as the tick thread, so that a
     // loaded machine does not make them answer late.
     let rt = danced::scheduler::realtime_priority();
-    eprintln!("sched_bench: fake servos at real-time priority: {}", if rt { "yes" } else { "no" });
+    eprintln!(
+        "sched_bench: fake servos at real-time priority: {}",
+        if rt { "yes" } else { "no" }
+    );
     let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
     set.set_recording(false);
     let (path, server) = set.open_pty()?;
