@@ -795,6 +795,12 @@ fn late_ticks_and_jitter_are_measured_on_the_clock() {
         rep.stats.jitter_max_ms
     );
     assert_eq!(rep.stats.jitter_p50_ms, 0.0);
+    let st = s.handle().status();
+    assert_eq!(
+        (st.late_ticks, st.jitter_max_ms, st.jitter_p99_ms),
+        (10, rep.stats.jitter_max_ms, rep.stats.jitter_p99_ms),
+        "the status has the same figures as the report"
+    );
     // The late ticks send the pose for the time they actually ran at.
     assert_eq!(rep.outcome, Outcome::Finished);
 }

@@ -71,6 +71,10 @@ pub(crate) struct Shared {
     pub(crate) late_ticks: AtomicU64,
     pub(crate) bus_errors: AtomicU64,
     pub(crate) frames_sent: AtomicU64,
+    /// Tick jitter so far, milliseconds (f64 bits), refreshed about once a second.
+    pub(crate) jitter_p50_ms: AtomicU64,
+    pub(crate) jitter_p99_ms: AtomicU64,
+    pub(crate) jitter_max_ms: AtomicU64,
 }
 
 impl Shared {
@@ -94,6 +98,10 @@ pub struct Status {
     pub late_ticks: u64,
     pub bus_errors: u64,
     pub frames_sent: u64,
+    /// Tick jitter so far, milliseconds (refreshed about once a second while running).
+    pub jitter_p50_ms: f64,
+    pub jitter_p99_ms: f64,
+    pub jitter_max_ms: f64,
     /// Whether a stop or an e-stop was requested.
     pub stop_requested: bool,
     pub estop_requested: bool,
@@ -134,6 +142,9 @@ impl SchedulerHandle {
             late_ticks: s.late_ticks.load(Ordering::Relaxed),
             bus_errors: s.bus_errors.load(Ordering::Relaxed),
             frames_sent: s.frames_sent.load(Ordering::Relaxed),
+            jitter_p50_ms: f64::from_bits(s.jitter_p50_ms.load(Ordering::Relaxed)),
+            jitter_p99_ms: f64::from_bits(s.jitter_p99_ms.load(Ordering::Relaxed)),
+            jitter_max_ms: f64::from_bits(s.jitter_max_ms.load(Ordering::Relaxed)),
             stop_requested: cmd >= CMD_STOP,
             estop_requested: cmd >= CMD_ESTOP,
         }

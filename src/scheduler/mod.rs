@@ -561,6 +561,9 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             shared
                 .frames_sent
                 .store(self.stats.frames_sent, Ordering::Relaxed);
+            if self.stats.ticks % (hz.ceil() as u64).max(1) == 0 {
+                self.publish_jitter();
+            }
             if let Some(o) = fault {
                 break o;
             }
@@ -831,6 +834,19 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             .map(|slot| self.bus_joints[b][slot])
     }
 
+    /// Jitter so far, for status requests (a walk over the fixed histogram: no allocation).
+    fn publish_jitter(&self) {
+        let s = &self.handle.shared;
+        s.jitter_p50_ms
+            .store((self.hist.quantile(0.5) * 1e3).to_bits(), Ordering::Relaxed);
+        s.jitter_p99_ms.store(
+            (self.hist.quantile(0.99) * 1e3).to_bits(),
+            Ordering::Relaxed,
+        );
+        s.jitter_max_ms
+            .store((self.hist.max_s() * 1e3).to_bits(), Ordering::Relaxed);
+    }
+
     fn finish(&mut self, outcome: Outcome, ramp_in_s: f64) -> Report {
         let phase = match &outcome {
             Outcome::Finished | Outcome::Stopped => Phase::Done,
@@ -874,6 +890,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             .shared
             .bus_errors
             .store(stats.bus_errors, Ordering::Relaxed);
+        self.publish_jitter();
         self.handle.shared.set_phase(phase);
         Report {
             outcome,
