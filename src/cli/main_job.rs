@@ -125,13 +125,21 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         robot.tick_hz
     );
 
-    // Clock.
+    let Prepared { frames, pcm, .. } = prep;
+    // Buses first (a port that does not open fails before the sound starts), then the clock.
     let clock_kind = args.clock;
+    let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
+    // The decoded song (if it was decoded) is only kept for playing it.
+    let pcm = if clock_kind == ClockKind::Audio {
+        pcm
+    } else {
+        None
+    };
     let clock: Box<dyn MusicClock> = match clock_kind {
         ClockKind::Lockstep => Box::new(LockstepClock::new(robot.tick_hz)),
         ClockKind::Wall => Box::new(WallClock::new()),
         ClockKind::Audio => {
-            let pcm = match prep.pcm {
+            let pcm = match pcm {
                 Some(p) => p,
                 None => decode(&song_path)?,
             };
@@ -166,10 +174,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         estop: args.estop,
         ..scheduler::Config::default()
     };
-    let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
     let report = dance(
         &robot,
-        prep.frames,
+        frames,
         buses,
         clock,
         cfg,
@@ -527,9 +534,18 @@ pub(crate) fn open_buses(
     Ok(out)
 }
 
-pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &[AnyBus]) -> Option<ServoSummary> {
+pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &mut [AnyBus]) -> Option<ServoSummary> {
     let mut v = Vec::new();
-    for (b, bus) in buses.iter().enumerate() {
+    for (b, bus) in buses.iter_mut().enumerate() {
+        // A round trip first, so that the fake servos have applied the last (unanswered) writes.
+        let ids: Vec<u8> = robot
+            .joints
+            .iter()
+            .filter(|j| j.bus == b)
+            .map(|j| j.id)
+            .collect();
+        let mut out: Vec<Result<i32, BusError>> = (0..ids.len()).map(|_| Ok(0)).collect();
+        let _ = bus.bus.read_positions(&ids, &mut out);
         let (set, _, _) = bus.fake.as_ref()?;
         for j in robot.joints.iter().filter(|j| j.bus == b) {
             v.push(ServoEnd {
@@ -600,10 +616,10 @@ fn dance(
             Duration::from_millis(100)
         });
     }
-    let (report, sched) = join
+    let (report, mut sched) = join
         .join()
         .map_err(|_| anyhow!("the tick thread panicked"))?;
-    let servos = summarise(robot, sched.buses());
+    let servos = summarise(robot, sched.buses_mut());
     bar.finish_and_clear();
     if let Some(s) = &socket {
         let (event, message) = match &report.outcome {
