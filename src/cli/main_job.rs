@@ -277,7 +277,7 @@ fn keys(
     robot_path: &Path,
     song: &[u8],
 ) -> anyhow::Result<Keys> {
-    let synth_opts = crate::synth::SynthOptions::default();
+    let synth_opts = super::plan::load_options(None)?;
     let beats = KeyBuilder::new("beats")
         .bytes("song", song)
         .str("method", args.beats.name())
@@ -379,7 +379,7 @@ pub(crate) fn prepare(
                 let p = crate::synth::plan(
                     &track,
                     &graph,
-                    &crate::synth::SynthOptions::default(),
+                    &super::plan::load_options(None)?,
                     args.algorithm,
                     args.seed,
                 )
@@ -516,14 +516,20 @@ pub(crate) fn open_buses(
         set.set_recording(false);
         let (transport, server) = set.connect();
         let name = format!("memory:{}", spec.name);
+        // The fakes answer from a thread of this process: on a loaded machine that thread may
+        // not run for tens of milliseconds, which is no fault of a servo's.
         let bus: Box<dyn ServoBus> = match spec.protocol {
-            Protocol::Dynamixel2 => Box::new(DynamixelBus::new(transport, name, spec.baud)),
-            Protocol::FeetechSts => {
-                Box::new(FeetechBus::new(transport, name, spec.baud, Endian::Little))
-            }
-            Protocol::FeetechScs => {
-                Box::new(FeetechBus::new(transport, name, spec.baud, Endian::Big))
-            }
+            Protocol::Dynamixel2 => Box::new(
+                DynamixelBus::new(transport, name, spec.baud).with_margin(LOCKSTEP_MARGIN),
+            ),
+            Protocol::FeetechSts => Box::new(
+                FeetechBus::new(transport, name, spec.baud, Endian::Little)
+                    .with_margin(LOCKSTEP_MARGIN),
+            ),
+            Protocol::FeetechScs => Box::new(
+                FeetechBus::new(transport, name, spec.baud, Endian::Big)
+                    .with_margin(LOCKSTEP_MARGIN),
+            ),
         };
         let step = lockstep.then(|| Duration::from_secs_f64(1.0 / robot.tick_hz));
         out.push(AnyBus {
