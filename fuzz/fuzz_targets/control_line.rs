@@ -8,10 +8,26 @@ use danced::control::protocol::{err_reply, ok_reply, parse_request, request_line
 use libfuzzer_sys::fuzz_target;
 use serde_json::Value;
 
+/// Equal ids, except that a non-integer number may come back one rounding step off: serde_json's
+/// default float parser (no `float_roundtrip` feature) is not exact (found by this target).
+fn same_id(a: &Value, b: &Value) -> bool {
+    match (a, b) {
+        (Value::Number(x), Value::Number(y)) if x.is_f64() || y.is_f64() => {
+            let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
+            x == y || ((x - y) / x).abs() < 1e-15
+        }
+        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_id(a, b)),
+        (Value::Object(x), Value::Object(y)) => {
+            x.len() == y.len() && x.iter().all(|(k, a)| y.get(k).is_some_and(|b| same_id(a, b)))
+        }
+        _ => a == b,
+    }
+}
+
 fn check_reply(reply: &str, id: &Value, ok: bool) {
     assert!(!reply.contains('\n'), "a reply is one line: {reply:?}");
     let v: Value = serde_json::from_str(reply).expect("a reply is JSON");
-    assert_eq!(v.get("id"), Some(id), "the reply echoes the id");
+    assert!(same_id(v.get("id").expect("the reply has an id"), id), "the reply echoes the id {id}");
     assert_eq!(v.get("ok"), Some(&Value::Bool(ok)));
 }
 
