@@ -192,6 +192,24 @@ fn decode_source(
         })? {
             return Err(DecodeError::TruncatedOgg { file, detail });
         }
+        // symphonia 0.5 panics on a WAV whose `fmt ` chunk says 0 Hz (found by fuzz/audio_decode).
+        let mut head = [0u8; 4096];
+        let got = read_up_to(&mut source, &mut head).map_err(|cause| DecodeError::Io {
+            file: file.clone(),
+            cause,
+        })?;
+        source
+            .seek(std::io::SeekFrom::Start(0))
+            .map_err(|cause| DecodeError::Io {
+                file: file.clone(),
+                cause,
+            })?;
+        if wav_fmt_sample_rate(&head[..got]) == Some(0) {
+            return Err(DecodeError::BadSampleRate {
+                file,
+                sample_rate: 0,
+            });
+        }
     }
     let mss = MediaSourceStream::new(source, Default::default());
     let mut hint = Hint::new();
@@ -365,6 +383,23 @@ fn ogg_cut_short(src: &mut Box<dyn MediaSource>) -> std::io::Result<Option<&'sta
     Ok(last_ogg_page_problem(&tail))
 }
 
+/// The sample rate in the `fmt ` chunk of a RIFF/WAVE file starting with `head`, when it is there.
+fn wav_fmt_sample_rate(head: &[u8]) -> Option<u32> {
+    if head.len() < 12 || &head[..4] != b"RIFF" || &head[8..12] != b"WAVE" {
+        return None;
+    }
+    let mut at = 12usize;
+    while at + 8 <= head.len() {
+        let size = u32::from_le_bytes(head[at + 4..at + 8].try_into().ok()?) as usize;
+        if &head[at..at + 4] == b"fmt " {
+            let rate = head.get(at + 12..at + 16)?;
+            return Some(u32::from_le_bytes(rate.try_into().ok()?));
+        }
+        at = at.checked_add(8 + size + (size & 1))?;
+    }
+    None
+}
+
 /// What is wrong with the end of an OGG stream whose last bytes are `tail`, if anything.
 fn last_ogg_page_problem(tail: &[u8]) -> Option<&'static str> {
     // The last page is the one whose header, segment table and body end exactly at the end.
@@ -530,6 +565,24 @@ mod tests {
         }
     }
 
+    #[test]
+    fn wav_with_zero_sample_rate_is_an_error_not_a_panic() {
+        // fuzz/audio_decode: symphonia panicked on this `fmt ` chunk (0 Hz), header then silence.
+        let mut bytes = vec![
+            0x52, 0x49, 0x46, 0x46, 0xd2, 0xa7, 0x22, 0x00, 0x57, 0x41, 0x56, 0x45, 0x66, 0x6d,
+            0x74, 0x20, 0x10, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00,
+            0x00, 0x00, 0x01, 0xdb, 0x02, 0x00, 0x10, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+            0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
+        ];
+        bytes.resize(542, 0);
+        for ext in [None, Some("wav")] {
+            let e = decode_bytes(bytes.clone(), ext, "zero.wav").unwrap_err();
+            assert!(
+                matches!(e, DecodeError::BadSampleRate { sample_rate: 0, .. }),
+                "{e}"
+            );
+        }
+    }
     #[test]
     fn every_wav_sample_format_decodes_to_the_same_ramp() {
         for (bits, float) in [
