@@ -16,9 +16,13 @@ fn same_id(a: &Value, b: &Value) -> bool {
             let (x, y) = (x.as_f64().unwrap(), y.as_f64().unwrap());
             x == y || ((x - y) / x).abs() < 1e-15
         }
-        (Value::Array(x), Value::Array(y)) => x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_id(a, b)),
+        (Value::Array(x), Value::Array(y)) => {
+            x.len() == y.len() && x.iter().zip(y).all(|(a, b)| same_id(a, b))
+        }
         (Value::Object(x), Value::Object(y)) => {
-            x.len() == y.len() && x.iter().all(|(k, a)| y.get(k).is_some_and(|b| same_id(a, b)))
+            x.len() == y.len()
+                && x.iter()
+                    .all(|(k, a)| y.get(k).is_some_and(|b| same_id(a, b)))
         }
         _ => a == b,
     }
@@ -27,23 +31,37 @@ fn same_id(a: &Value, b: &Value) -> bool {
 fn check_reply(reply: &str, id: &Value, ok: bool) {
     assert!(!reply.contains('\n'), "a reply is one line: {reply:?}");
     let v: Value = serde_json::from_str(reply).expect("a reply is JSON");
-    assert!(same_id(v.get("id").expect("the reply has an id"), id), "the reply echoes the id {id}");
+    assert!(
+        same_id(v.get("id").expect("the reply has an id"), id),
+        "the reply echoes the id {id}"
+    );
     assert_eq!(v.get("ok"), Some(&Value::Bool(ok)));
 }
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(line) = std::str::from_utf8(data) else { return };
+    let Ok(line) = std::str::from_utf8(data) else {
+        return;
+    };
     match parse_request(line) {
         Ok(req) => {
-            let again = parse_request(&request_line(7, &req.command)).expect("dancectl's line parses");
+            let again =
+                parse_request(&request_line(7, &req.command)).expect("dancectl's line parses");
             assert_eq!(again.command, req.command);
             assert_eq!(again.id, Value::from(7u64));
-            check_reply(&ok_reply(&req.id, serde_json::json!({"state": "idle"})), &req.id, true);
+            check_reply(
+                &ok_reply(&req.id, serde_json::json!({"state": "idle"})),
+                &req.id,
+                true,
+            );
         }
         Err((id, err)) => {
             assert!(!err.message.is_empty());
             // The message quotes at most a bounded piece of the input.
-            assert!(err.message.len() <= 256 + 64, "message of {} bytes", err.message.len());
+            assert!(
+                err.message.len() <= 256 + 64,
+                "message of {} bytes",
+                err.message.len()
+            );
             check_reply(&err_reply(&id, &err), &id, false);
         }
     }

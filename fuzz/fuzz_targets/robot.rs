@@ -5,10 +5,16 @@
 use libfuzzer_sys::fuzz_target;
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     match danced::robot::parse_str(text, "fuzz.toml") {
         Ok(r) => {
-            assert!(r.tick_hz.is_finite() && r.tick_hz > 0.0, "tick_hz {}", r.tick_hz);
+            assert!(
+                r.tick_hz.is_finite() && r.tick_hz > 0.0,
+                "tick_hz {}",
+                r.tick_hz
+            );
             assert!(r.latency_s.is_finite(), "latency_s {}", r.latency_s);
             assert!(!r.joints.is_empty());
             assert!(!r.buses.is_empty());

@@ -8,7 +8,9 @@ use libfuzzer_sys::fuzz_target;
 use std::path::{Path, PathBuf};
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     let root = PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/../config"));
     let cfg = Config {
         robot: root.join("robot.toml"),
@@ -24,10 +26,17 @@ fuzz_target!(|data: &[u8]| {
     let file = Path::new("fuzz.toml");
     match cfg.routine_from(file, text) {
         Ok(r) => {
-            assert!(r.song.starts_with(&cfg.songs_dir) && r.song.is_file(), "{}", r.song.display());
+            assert!(
+                r.song.starts_with(&cfg.songs_dir) && r.song.is_file(),
+                "{}",
+                r.song.display()
+            );
             assert!(r.library.starts_with(&cfg.libraries_dir) && r.library.is_dir());
             assert!(!r.name.is_empty() && !r.name.contains('/'));
-            assert!(matches!(r.algorithm.as_str(), "greedy" | "probabilistic" | "genetic"));
+            assert!(matches!(
+                r.algorithm.as_str(),
+                "greedy" | "probabilistic" | "genetic"
+            ));
             assert!(r.fps.map_or(true, |f| f.is_finite() && f > 0.0));
         }
         Err(e) => assert!(e.to_string().contains("fuzz.toml"), "{e}"),
