@@ -107,16 +107,7 @@ pub mod xm430 {
                 (ELECTRICAL_SHOCK, "electrical shock"),
                 (OVERLOAD, "overload"),
             ];
-            let v: Vec<&str> = names
-                .iter()
-                .filter(|(b, _)| bits & b != 0)
-                .map(|(_, n)| *n)
-                .collect();
-            if v.is_empty() {
-                format!("hardware error status {bits:#04x}")
-            } else {
-                v.join(", ")
-            }
+            crate::protocol::describe_bits(bits, &names, "hardware error status")
         }
     }
 }

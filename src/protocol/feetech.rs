@@ -43,16 +43,7 @@ pub mod error {
             (OVERCURRENT, "overcurrent"),
             (OVERLOAD, "overload"),
         ];
-        let v: Vec<&str> = names
-            .iter()
-            .filter(|(b, _)| bits & b != 0)
-            .map(|(_, n)| *n)
-            .collect();
-        if v.is_empty() {
-            format!("error byte {bits:#04x}")
-        } else {
-            v.join(", ")
-        }
+        crate::protocol::describe_bits(bits, &names, "error byte")
     }
 }
 

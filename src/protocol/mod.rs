@@ -340,3 +340,14 @@ mod props {
         }
     }
 }
+
+/// The names of the set bits of a status byte, comma-separated; `fallback` names a byte with none
+/// of the known bits set.
+pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> String {
+    let v: Vec<&str> = names.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+    if v.is_empty() {
+        format!("{fallback} {bits:#04x}")
+    } else {
+        v.join(", ")
+    }
+}
