@@ -933,6 +933,12 @@ pub fn realtime_priority() -> bool {
                 "no real-time priority for the tick thread (needs CAP_SYS_NICE): normal priority"
             );
         }
+        // Keep the pages the process has from being paged out under the tick loop (a page
+        // fault there is a late tick). Best effort: without the privilege it is a debug line.
+        // SAFETY: mlockall takes flags only.
+        if unsafe { libc::mlockall(libc::MCL_CURRENT) } != 0 {
+            tracing::debug!("mlockall: {}", std::io::Error::last_os_error());
+        }
         ok
     }
     #[cfg(not(target_os = "linux"))]
