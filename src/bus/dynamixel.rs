@@ -6,7 +6,7 @@
 //! [`BusError::Corrupt`], the alert bit a [`BusError::Hardware`] naming the bits of its Hardware
 //! Error Status register (read right after the sync read). No allocation in a cycle without errors.
 
-use super::link::{index_ids, Link};
+use super::link::{check_slots, index_ids, Link};
 use super::transport::Transport;
 use super::{BusError, Discover, PingInfo, ServoBus};
 use crate::protocol::dynamixel::{self as dxl, xm430, DynamixelFraming, Status};
@@ -176,12 +176,7 @@ impl<T: Transport> ServoBus for DynamixelBus<T> {
         ids: &[u8],
         out: &mut [Result<i32, BusError>],
     ) -> Result<(), BusError> {
-        if ids.len() != out.len() {
-            return Err(BusError::BadRequest {
-                detail: format!("{} ids but {} result slots", ids.len(), out.len()),
-            });
-        }
-        if ids.is_empty() {
+        if !check_slots(ids, out)? {
             return Ok(());
         }
         let mut slot = [u8::MAX; 256];

@@ -5,7 +5,7 @@
 //! servo is a [`BusError::Timeout`] in its slot, a bad checksum a [`BusError::Corrupt`], a non-zero
 //! error byte a [`BusError::Hardware`] naming its bits. No allocation in a cycle without errors.
 
-use super::link::{index_ids, Link};
+use super::link::{check_slots, index_ids, Link};
 use super::transport::Transport;
 use super::wire::bytes_time;
 use super::{BusError, Discover, PingInfo, ServoBus};
@@ -236,12 +236,7 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
         ids: &[u8],
         out: &mut [Result<i32, BusError>],
     ) -> Result<(), BusError> {
-        if ids.len() != out.len() {
-            return Err(BusError::BadRequest {
-                detail: format!("{} ids but {} result slots", ids.len(), out.len()),
-            });
-        }
-        if ids.is_empty() {
+        if !check_slots(ids, out)? {
             return Ok(());
         }
         let mut slot = [u8::MAX; 256];

@@ -76,6 +76,16 @@ impl<T: Transport, F: Framing> Link<T, F> {
     }
 }
 
+/// Checks that a read has one result slot per id; `Ok(false)` when there is nothing to read.
+pub(crate) fn check_slots<T>(ids: &[u8], out: &[T]) -> Result<bool, BusError> {
+    if ids.len() != out.len() {
+        return Err(BusError::BadRequest {
+            detail: format!("{} ids but {} result slots", ids.len(), out.len()),
+        });
+    }
+    Ok(!ids.is_empty())
+}
+
 /// Checks a request's id list: no more than 253 servos, valid and unique ids. Fills `slot` with
 /// id → index into `ids` (`u8::MAX` for ids not asked).
 pub(crate) fn index_ids(

@@ -458,12 +458,7 @@ pub enum Instruction<'a> {
 }
 
 fn bad(instruction: u8, params: usize, expected: &'static str) -> ProtocolError {
-    ProtocolError::BadParams {
-        protocol: NAME,
-        instruction,
-        params,
-        expected,
-    }
+    ProtocolError::bad_params(NAME, instruction, params, expected)
 }
 
 impl<'a> Instruction<'a> {

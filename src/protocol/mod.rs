@@ -351,3 +351,10 @@ pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> S
         v.join(", ")
     }
 }
+
+impl ProtocolError {
+    /// An instruction whose parameters do not have the shape it needs.
+    pub(crate) fn bad_params(protocol: &'static str, instruction: u8, params: usize, expected: &'static str) -> Self {
+        ProtocolError::BadParams { protocol, instruction, params, expected }
+    }
+}
