@@ -20,7 +20,11 @@ use std::time::{Duration, Instant};
 fn main() {
     let exe = std::env::current_exe().unwrap();
     let danced = exe.parent().unwrap().parent().unwrap().join("danced");
-    assert!(danced.exists(), "build it first: cargo build --release --bins ({} is missing)", danced.display());
+    assert!(
+        danced.exists(),
+        "build it first: cargo build --release --bins ({} is missing)",
+        danced.display()
+    );
     let repo = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
@@ -35,7 +39,11 @@ fn main() {
         ),
     )
     .unwrap();
-    std::fs::write(root.join("routines/demo.toml"), "song = \"demo.wav\"\nlibrary = \"library\"\nalgorithm = \"greedy\"\n").unwrap();
+    std::fs::write(
+        root.join("routines/demo.toml"),
+        "song = \"demo.wav\"\nlibrary = \"library\"\nalgorithm = \"greedy\"\n",
+    )
+    .unwrap();
 
     let robot = danced::robot::load(&repo.join("robots/humanoid.toml")).unwrap();
     let tick = 1.0 / robot.tick_hz;
@@ -57,7 +65,10 @@ fn main() {
         .unwrap();
     let t0 = Instant::now();
     while UnixStream::connect(&sock).is_err() {
-        assert!(t0.elapsed() < Duration::from_secs(300), "the daemon did not start");
+        assert!(
+            t0.elapsed() < Duration::from_secs(300),
+            "the daemon did not start"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
     let s = UnixStream::connect(&sock).unwrap();
@@ -90,7 +101,11 @@ fn main() {
         let last = set.goals().iter().map(|g| g.at).max().unwrap();
         let lat = last.saturating_sub(sent).as_secs_f64();
         lat_ticks.push(lat / tick);
-        println!("e-stop {k}: last goal {:.2} ms after the request was sent ({:.2} ticks)", lat * 1e3, lat / tick);
+        println!(
+            "e-stop {k}: last goal {:.2} ms after the request was sent ({:.2} ticks)",
+            lat * 1e3,
+            lat / tick
+        );
         while ask(r#"{"id":4,"cmd":"status"}"#)["state"] != "estopped" {
             std::thread::sleep(Duration::from_millis(5));
         }
@@ -109,7 +124,11 @@ fn main() {
         ask(r#"{"id":5,"cmd":"status"}"#);
     }
     let dt = t.elapsed().as_secs_f64();
-    println!("status round trip: {:.1} us mean over {n} requests ({:.0} requests/s)", dt / n as f64 * 1e6, n as f64 / dt);
+    println!(
+        "status round trip: {:.1} us mean over {n} requests ({:.0} requests/s)",
+        dt / n as f64 * 1e6,
+        n as f64 / dt
+    );
     unsafe { libc::kill(child.id() as i32, libc::SIGTERM) };
     let _ = child.wait();
 }

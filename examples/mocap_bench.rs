@@ -33,14 +33,19 @@ fn main() -> anyhow::Result<()> {
         .iter()
         .find(|a| !a.starts_with("--"))
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/motion/cmu-salsa"));
+        .unwrap_or_else(|| {
+            PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data/motion/cmu-salsa")
+        });
     let mut files: Vec<PathBuf> = std::fs::read_dir(&dir)?
         .filter_map(|e| e.ok().map(|e| e.path()))
         .filter(|p| p.extension().is_some_and(|x| x == "bvh"))
         .collect();
     files.sort();
     anyhow::ensure!(!files.is_empty(), "no *.bvh in {}", dir.display());
-    let opts = AnalyzeOptions { fps: Some(60.0), ..AnalyzeOptions::default() };
+    let opts = AnalyzeOptions {
+        fps: Some(60.0),
+        ..AnalyzeOptions::default()
+    };
     println!("threads: {}", rayon::current_num_threads());
     println!(
         "takes frames   parse_s  total_s    cpu_s  pairs<eps  minima  figures  transitions  dead_ends  scc  mean_fig_s  moves/s"
@@ -56,7 +61,11 @@ fn main() -> anyhow::Result<()> {
         let total_s = t0.elapsed().as_secs_f64();
         let cpu = cpu_s() - c0;
         let frames: usize = g.clips.iter().map(|c| c.poses.len()).sum();
-        let dur: f64 = g.clips.iter().map(|c| (c.poses.len() - 1) as f64 * c.frame_time_s).sum();
+        let dur: f64 = g
+            .clips
+            .iter()
+            .map(|c| (c.poses.len() - 1) as f64 * c.frame_time_s)
+            .sum();
         let figs = g.figures.len();
         let mean = (0..figs).map(|i| g.duration_s(i)).sum::<f64>() / figs as f64;
         let moves: usize = g.figures.iter().map(|f| f.moves.len()).sum();

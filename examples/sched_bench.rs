@@ -1,7 +1,7 @@
 //! Scheduler benchmark: the humanoid's 20 Dynamixel servos at 100 Hz over a pseudo-terminal to fake
 //! servos in another process, on the wall clock, for a 60 s dance.
 //!
-//! `cargo run --release --example sched_bench [-- --secs 60]`
+//! `cargo run --release --example sched_bench [-- --secs 60] [--no-qos]`
 //!
 //! Prints tick jitter p50/p99/max, late and skipped ticks, the lag between the music clock's time
 //! of a tick and the moment its sync write has left the process, the CPU used by this process
@@ -9,6 +9,7 @@
 //! resident memory — against the targets of issue 7.
 
 use danced::bus::fake::FakeServoSet;
+use danced::bus::transport::{Pty, Transport};
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{MusicClock, WallClock};
 use danced::robot::Protocol;
@@ -31,13 +32,125 @@ fn servo_side(ids: Vec<u8>) -> anyhow::Result<()> {
     );
     let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
     set.set_recording(false);
-    let (path, server) = set.open_pty()?;
+    let pty = Pty::open()?;
+    let path = pty.slave_path().to_path_buf();
+    let log = Arc::new(std::sync::Mutex::new(DeviceLog::default()));
+    let server = set.serve(Logged {
+        inner: pty.into_master(),
+        log: log.clone(),
+        last_read_ns: 0,
+    });
     println!("{}", path.display());
     std::io::stdout().flush()?;
     let mut sink = Vec::new();
     let _ = std::io::stdin().read_to_end(&mut sink);
     drop(server);
+    // The device side's slow moments, for the host to line up with its own (same monotonic clock).
+    let log = log.lock().expect("log");
+    for &(at, n) in &log.reads {
+        eprintln!("device read {at} {n}");
+    }
+    for &(at, d) in &log.slow_replies {
+        eprintln!("device slow-reply {at} {d}");
+    }
     Ok(())
+}
+
+/// A witness of the machine: a bare tick loop — a thread at the tick thread's priority and memory
+/// locked, sleeping to absolute 100 Hz deadlines and doing nothing else — that prints every
+/// wake-up more than 2 ms late (monotonic ns, lateness ns) when stdin closes. Its late wake-ups
+/// (over half a tick) are the machine's floor for late ticks in the same minute: the hypervisor
+/// or a non-preemptible kernel path, not the scheduler.
+fn probe() -> anyhow::Result<()> {
+    let stop = Arc::new(std::sync::atomic::AtomicBool::new(false));
+    let flag = stop.clone();
+    let t = std::thread::spawn(move || {
+        danced::scheduler::realtime_priority();
+        let mut stalls = Vec::with_capacity(100_000);
+        let mut next = mono_ns() + 10_000_000;
+        while !flag.load(Ordering::Relaxed) {
+            let ts = libc::timespec {
+                tv_sec: (next / 1_000_000_000) as libc::time_t,
+                tv_nsec: (next % 1_000_000_000) as libc::c_long,
+            };
+            // SAFETY: an absolute monotonic sleep on a valid timespec.
+            unsafe {
+                libc::clock_nanosleep(
+                    libc::CLOCK_MONOTONIC,
+                    libc::TIMER_ABSTIME,
+                    &ts,
+                    std::ptr::null_mut(),
+                )
+            };
+            let now = mono_ns();
+            if now > next + 2_000_000 && stalls.len() < stalls.capacity() {
+                stalls.push((next, now - next));
+            }
+            next += 10_000_000;
+            if next < now {
+                next = now + 10_000_000;
+            }
+        }
+        stalls
+    });
+    let mut sink = Vec::new();
+    let _ = std::io::stdin().read_to_end(&mut sink);
+    stop.store(true, Ordering::Relaxed);
+    for (at, late) in t.join().unwrap_or_default() {
+        println!("probe stall {at} {late}");
+    }
+    Ok(())
+}
+
+/// CLOCK_MONOTONIC in nanoseconds: the same clock in both processes.
+fn mono_ns() -> u64 {
+    // SAFETY: clock_gettime fills a zeroed timespec.
+    let mut ts: libc::timespec = unsafe { std::mem::zeroed() };
+    unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) };
+    ts.tv_sec as u64 * 1_000_000_000 + ts.tv_nsec as u64
+}
+
+#[derive(Default)]
+struct DeviceLog {
+    /// (when a read returned bytes, how many)
+    reads: Vec<(u64, usize)>,
+    /// (when a reply finished, ns since the read it answers returned) for replies over 1 ms
+    slow_replies: Vec<(u64, u64)>,
+}
+
+/// The fake servos' end of the pty, logging when requests arrive and how long replies take.
+struct Logged<T> {
+    inner: T,
+    log: Arc<std::sync::Mutex<DeviceLog>>,
+    last_read_ns: u64,
+}
+
+impl<T: Transport> Transport for Logged<T> {
+    fn write_all(&mut self, bytes: &[u8]) -> std::io::Result<()> {
+        let r = self.inner.write_all(bytes);
+        let now = mono_ns();
+        if now - self.last_read_ns > 1_000_000 {
+            if let Ok(mut l) = self.log.lock() {
+                l.slow_replies.push((now, now - self.last_read_ns));
+            }
+        }
+        r
+    }
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> std::io::Result<usize> {
+        let n = self.inner.read(buf, deadline)?;
+        if n > 0 {
+            self.last_read_ns = mono_ns();
+            if let Ok(mut l) = self.log.lock() {
+                if l.reads.len() < 200_000 {
+                    l.reads.push((self.last_read_ns, n));
+                }
+            }
+        }
+        Ok(n)
+    }
+    fn discard_input(&mut self) -> std::io::Result<()> {
+        self.inner.discard_input()
+    }
 }
 
 /// Wall clock that publishes its start (instant, music time) and the music time of its last
@@ -46,6 +159,9 @@ struct Published {
     inner: WallClock,
     last: Arc<AtomicU64>,
     origin: Arc<OnceLock<(Instant, f64)>>,
+    /// The deadline of the last wait, and the late ticks: (monotonic ns at the reading, lateness s).
+    target: f64,
+    late: Vec<(u64, f64)>,
 }
 
 impl MusicClock for Published {
@@ -56,9 +172,15 @@ impl MusicClock for Published {
     fn now(&mut self) -> f64 {
         let t = self.inner.now();
         self.last.store(t.to_bits(), Ordering::Relaxed);
+        // The first reading after a wait is the tick's: late by more than half a tick?
+        if t - self.target > 0.005 && self.late.len() < self.late.capacity() {
+            self.late.push((mono_ns(), t - self.target));
+        }
+        self.target = f64::INFINITY;
         t
     }
     fn wait_until(&mut self, t_s: f64) {
+        self.target = t_s;
         self.inner.wait_until(t_s)
     }
 }
@@ -73,12 +195,25 @@ struct Timed<B> {
     /// Longest sync write and sync read, seconds.
     max_write_s: f64,
     max_read_s: f64,
+    /// Bus operations over 2 ms: (kind, monotonic ns at the start, duration ns).
+    slow: Vec<(&'static str, u64, u64)>,
+}
+
+impl<B> Timed<B> {
+    fn note(&mut self, kind: &'static str, start_ns: u64) {
+        let d = mono_ns() - start_ns;
+        if d > 2_000_000 && self.slow.len() < self.slow.capacity() {
+            self.slow.push((kind, start_ns, d));
+        }
+    }
 }
 
 impl<B: ServoBus> ServoBus for Timed<B> {
     fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
         let w0 = Instant::now();
+        let m0 = mono_ns();
         let r = self.bus.write_goals(goals);
+        self.note("sync-write", m0);
         let left = Instant::now();
         self.max_write_s = self.max_write_s.max((left - w0).as_secs_f64());
         if let Some(&(i0, p0)) = self.origin.get() {
@@ -96,7 +231,9 @@ impl<B: ServoBus> ServoBus for Timed<B> {
         out: &mut [Result<i32, BusError>],
     ) -> Result<(), BusError> {
         let r0 = Instant::now();
+        let m0 = mono_ns();
         let r = self.bus.read_positions(ids, out);
+        self.note("sync-read", m0);
         self.max_read_s = self.max_read_s.max(r0.elapsed().as_secs_f64());
         r
     }
@@ -133,6 +270,9 @@ fn quantile(v: &mut [f64], q: f64) -> f64 {
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().collect();
+    if args.iter().any(|a| a == "--probe") {
+        return probe();
+    }
     if let Some(i) = args.iter().position(|a| a == "--servos") {
         let ids = args[i + 1..]
             .iter()
@@ -153,13 +293,34 @@ fn main() -> anyhow::Result<()> {
     robot.tick_hz = 100.0;
     let ids: Vec<u8> = robot.joints.iter().map(|j| j.id).collect();
 
+    // The witness, in its own process.
+    let mut witness = Command::new(std::env::current_exe()?)
+        .arg("--probe")
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .spawn()?;
+    let mut witness_out = witness.stdout.take().expect("piped");
+    let witness_log = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = witness_out.read_to_string(&mut s);
+        s
+    });
+
     // Fake servos in a child process, on a pty.
     let mut child = Command::new(std::env::current_exe()?)
         .arg("--servos")
         .args(ids.iter().map(|i| i.to_string()))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
         .spawn()?;
+    // The device side's log, read on a thread so the child never blocks on a full pipe.
+    let mut child_err = child.stderr.take().expect("piped");
+    let device_log = std::thread::spawn(move || {
+        let mut s = String::new();
+        let _ = child_err.read_to_string(&mut s);
+        s
+    });
     let mut path = String::new();
     BufReader::new(child.stdout.take().expect("piped")).read_line(&mut path)?;
     let path = path.trim().to_string();
@@ -191,13 +352,21 @@ fn main() -> anyhow::Result<()> {
         lags: Vec::with_capacity(capacity),
         max_write_s: 0.0,
         max_read_s: 0.0,
+        slow: Vec::with_capacity(10_000),
     };
     let clock = Published {
         inner: WallClock::new(),
         last: tick_t,
         origin,
+        target: f64::INFINITY,
+        late: Vec::with_capacity(10_000),
     };
-    let cfg = Config::default();
+    let qos = !args.iter().any(|a| a == "--no-qos");
+    let cfg = Config {
+        cpu_latency_qos: qos,
+        ..Config::default()
+    };
+    let qos_held = qos && danced::scheduler::CpuLatencyQos::hold().held();
     let mut sched = Scheduler::new(&robot, frames, vec![timed], clock, cfg)?;
 
     eprintln!(
@@ -212,10 +381,15 @@ fn main() -> anyhow::Result<()> {
     let cpu = rusage_cpu_s() - cpu0;
     drop(child.stdin.take());
     let _ = child.wait();
+    let device_log = device_log.join().unwrap_or_default();
+    drop(witness.stdin.take());
+    let _ = witness.wait();
+    let witness_log = witness_log.join().unwrap_or_default();
 
-    let (_, buses) = sched.into_parts();
+    let (clock, buses) = sched.into_parts();
     let bus = buses.into_iter().next().expect("one bus");
     let (max_write_ms, max_read_ms) = (bus.max_write_s * 1e3, bus.max_read_s * 1e3);
+    let slow = bus.slow.clone();
     let mut lags = bus.lags;
     let lag_n = lags.len();
     let (l50, l99, lmax) = (
@@ -228,6 +402,16 @@ fn main() -> anyhow::Result<()> {
         "outcome: {:?}; tick thread real-time priority (SCHED_FIFO 50): {}",
         rep.outcome,
         if rt { "yes" } else { "no (normal priority)" }
+    );
+    println!(
+        "CPU wake-up latency request (/dev/cpu_dma_latency = 0 while dancing): {}",
+        if qos_held {
+            "held"
+        } else if qos {
+            "refused (no permission)"
+        } else {
+            "off (--no-qos)"
+        }
     );
     println!(
         "ticks {} over {:.1} s wall; late {}; skipped {}; frames sent {}; reads {}; bus errors {}",
@@ -259,5 +443,89 @@ fn main() -> anyhow::Result<()> {
             w.samples
         );
     }
+    timeline(&clock.late, &slow, &device_log, &witness_log);
     Ok(())
+}
+
+/// Lines up each late tick with the host's slow bus operations and the device side's reads
+/// before it, so a stall can be placed: in the host's wait, its write, the pty's delivery to the
+/// device, the device's reply, or the delivery back.
+fn timeline(late: &[(u64, f64)], slow: &[(&str, u64, u64)], device_log: &str, witness_log: &str) {
+    let stalls: Vec<(u64, u64)> = witness_log
+        .lines()
+        .filter_map(|l| {
+            let f: Vec<&str> = l.split_whitespace().collect();
+            match f.as_slice() {
+                ["probe", "stall", at, d] => Some((at.parse().ok()?, d.parse().ok()?)),
+                _ => None,
+            }
+        })
+        .collect();
+    let worst = stalls.iter().map(|s| s.1).max().unwrap_or(0);
+    println!(
+        "witness (a bare 100 Hz real-time loop in another process, same minute): {} wake-ups over half a tick late (5 ms), {} over 2 ms, worst {:.3} ms",
+        stalls.iter().filter(|s| s.1 > 5_000_000).count(),
+        stalls.len(),
+        worst as f64 / 1e6
+    );
+    // A witness stall overlapping [from, to] (monotonic ns).
+    let stall_in = |from: u64, to: u64| {
+        stalls
+            .iter()
+            .filter(|&&(at, d)| at <= to && at + d >= from)
+            .map(|&(_, d)| d)
+            .max()
+    };
+    let mut reads = Vec::new();
+    let mut slow_replies = Vec::new();
+    for line in device_log.lines() {
+        let f: Vec<&str> = line.split_whitespace().collect();
+        match f.as_slice() {
+            ["device", "read", at, n] => {
+                if let (Ok(at), Ok(n)) = (at.parse::<u64>(), n.parse::<usize>()) {
+                    reads.push((at, n));
+                }
+            }
+            ["device", "slow-reply", at, d] => {
+                if let (Ok(at), Ok(d)) = (at.parse::<u64>(), d.parse::<u64>()) {
+                    slow_replies.push((at, d));
+                }
+            }
+            _ => eprintln!("{line}"),
+        }
+    }
+    println!(
+        "late ticks {}; host bus operations over 2 ms {}; device replies over 1 ms after their request {}",
+        late.len(),
+        slow.len(),
+        slow_replies.len()
+    );
+    for &(kind, start, d) in slow {
+        // The device's first read at or after the start of this operation.
+        let arrival = reads
+            .iter()
+            .find(|&&(at, _)| at >= start)
+            .map(|&(at, _)| at);
+        let replied = slow_replies
+            .iter()
+            .find(|&&(at, _)| at >= start && at <= start + d)
+            .map(|&(_, d)| d as f64 / 1e6);
+        println!(
+            "  {kind} at {:.3} s took {:.3} ms; request reached the device after {}; device reply took {}; witness stall {}",
+            start as f64 / 1e9,
+            d as f64 / 1e6,
+            arrival.map_or("-".into(), |a| format!("{:.3} ms", (a - start) as f64 / 1e6)),
+            replied.map_or("< 1 ms".into(), |r| format!("{r:.3} ms")),
+            stall_in(start, start + d).map_or("none".into(), |w| format!("{:.3} ms", w as f64 / 1e6)),
+        );
+    }
+    for &(at, lateness) in late {
+        let from = at.saturating_sub((lateness * 1e9) as u64 + 10_000_000);
+        println!(
+            "  late tick at {:.3} s: {:.3} ms late; witness stall in the 10 ms before its deadline and since: {}",
+            at as f64 / 1e9,
+            lateness * 1e3,
+            stall_in(from, at).map_or("none".into(), |w| format!("{:.3} ms", w as f64 / 1e6)),
+        );
+    }
 }

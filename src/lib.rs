@@ -11,8 +11,8 @@
 
 pub mod audio;
 pub mod beats;
-pub mod cache;
 pub mod bus;
+pub mod cache;
 pub mod cli;
 pub mod clock;
 pub mod control;

@@ -264,8 +264,16 @@ fn decode_errors_are_typed() {
 
 #[test]
 fn unknown_method_is_refused_with_the_choices() {
-    let out = danced(&["beats", repo("config/songs/demo.wav").to_str().unwrap(), "--method", "magic"]);
+    let out = danced(&[
+        "beats",
+        repo("config/songs/demo.wav").to_str().unwrap(),
+        "--method",
+        "magic",
+    ]);
     assert!(!out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    assert!(stderr.contains("paper") && stderr.contains("default"), "{stderr}");
+    assert!(
+        stderr.contains("paper") && stderr.contains("default"),
+        "{stderr}"
+    );
 }

@@ -20,10 +20,18 @@ impl Daemon for FakeDaemon {
         self.log.lock().unwrap().push(command.clone());
         match command {
             Command::Play { routine } if routine == "demo" => {
-                let _ = self.events.send(Event { event: "started".into(), routine: Some("demo".into()), music_s: 0.0, message: None });
+                let _ = self.events.send(Event {
+                    event: "started".into(),
+                    routine: Some("demo".into()),
+                    music_s: 0.0,
+                    message: None,
+                });
                 Ok(json!({"state": "dancing", "routine": "demo"}))
             }
-            Command::Play { routine } => Err(CtlError::new(ErrorCode::UnknownRoutine, format!("no routine `{routine}`"))),
+            Command::Play { routine } => Err(CtlError::new(
+                ErrorCode::UnknownRoutine,
+                format!("no routine `{routine}`"),
+            )),
             Command::Status => Ok(json!({"state": "idle"})),
             Command::List => Ok(json!({"routines": [{"name": "demo"}]})),
             _ => Ok(json!({})),
@@ -56,17 +64,30 @@ fn start() -> Server {
     let path = dir.path().join("run/danced.sock");
     let std_listener = bind(&path, None).unwrap();
     let (tx, _) = broadcast::channel(16);
-    let daemon = Arc::new(FakeDaemon { log: Mutex::new(vec![]), events: tx });
+    let daemon = Arc::new(FakeDaemon {
+        log: Mutex::new(vec![]),
+        events: tx,
+    });
     let (stop, rx) = watch::channel(false);
     let d = daemon.clone();
     let thread = std::thread::spawn(move || {
-        let rt = tokio::runtime::Builder::new_multi_thread().worker_threads(2).enable_all().build().unwrap();
+        let rt = tokio::runtime::Builder::new_multi_thread()
+            .worker_threads(2)
+            .enable_all()
+            .build()
+            .unwrap();
         rt.block_on(async move {
             let listener = tokio::net::UnixListener::from_std(std_listener).unwrap();
             serve(listener, d, rx).await;
         });
     });
-    Server { path, daemon, _dir: dir, stop, thread: Some(thread) }
+    Server {
+        path,
+        daemon,
+        _dir: dir,
+        stop,
+        thread: Some(thread),
+    }
 }
 
 struct Client {
@@ -78,7 +99,10 @@ impl Client {
     fn new(path: &Path) -> Client {
         let s = UnixStream::connect(path).unwrap();
         s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
-        Client { w: s.try_clone().unwrap(), r: BufReader::new(s) }
+        Client {
+            w: s.try_clone().unwrap(),
+            r: BufReader::new(s),
+        }
     }
     fn send(&mut self, raw: &[u8]) {
         self.w.write_all(raw).unwrap();
@@ -120,7 +144,10 @@ fn invalid_json_gets_an_error_and_the_connection_lives_on() {
     let r = c.ask("{this is not json");
     assert_eq!((r["ok"].as_bool(), code(&r)), (Some(false), "invalid_json"));
     let r = c.ask(r#"{"id": 2, "cmd": "status"}"#);
-    assert_eq!((r["id"].clone(), r["state"].clone()), (json!(2), json!("idle")));
+    assert_eq!(
+        (r["id"].clone(), r["state"].clone()),
+        (json!(2), json!("idle"))
+    );
 }
 
 #[test]
@@ -133,7 +160,11 @@ fn unknown_command_and_unknown_routine() {
     assert_eq!((r["id"].clone(), code(&r)), (json!("b"), "unknown_routine"));
     let r = c.ask(r#"{"id": "c", "cmd": "play", "routine": "demo"}"#);
     assert_eq!(r["ok"], json!(true));
-    assert_eq!(s.daemon.log.lock().unwrap().len(), 2, "the unknown command never reached the daemon");
+    assert_eq!(
+        s.daemon.log.lock().unwrap().len(),
+        2,
+        "the unknown command never reached the daemon"
+    );
 }
 
 #[test]
@@ -148,7 +179,10 @@ fn an_overlong_line_is_refused_without_dropping_the_client() {
     assert_eq!(code(&r), "line_too_long");
     let r = c.ask(r#"{"id": 5, "cmd": "status"}"#);
     assert_eq!(r["id"], json!(5));
-    assert!(s.daemon.log.lock().unwrap().len() == 1, "the overlong line was not handled");
+    assert!(
+        s.daemon.log.lock().unwrap().len() == 1,
+        "the overlong line was not handled"
+    );
 }
 
 #[test]
@@ -162,7 +196,13 @@ fn idle_and_vanishing_clients_do_not_disturb_others() {
     let mut c = Client::new(&s.path);
     let r = c.ask(r#"{"id": 9, "cmd": "status"}"#);
     assert_eq!(r["id"], json!(9));
-    assert!(!s.daemon.log.lock().unwrap().iter().any(|c| *c != Command::Status));
+    assert!(!s
+        .daemon
+        .log
+        .lock()
+        .unwrap()
+        .iter()
+        .any(|c| *c != Command::Status));
 }
 
 #[test]
@@ -187,9 +227,15 @@ fn subscribers_receive_events() {
     let r = watcher.ask(r#"{"id": 1, "cmd": "subscribe"}"#);
     assert_eq!(r["subscribed"], json!(true));
     let mut c = Client::new(&s.path);
-    assert_eq!(c.ask(r#"{"id": 2, "cmd": "play", "routine": "demo"}"#)["ok"], json!(true));
+    assert_eq!(
+        c.ask(r#"{"id": 2, "cmd": "play", "routine": "demo"}"#)["ok"],
+        json!(true)
+    );
     let ev = watcher.line();
-    assert_eq!((ev["event"].clone(), ev["routine"].clone()), (json!("started"), json!("demo")));
+    assert_eq!(
+        (ev["event"].clone(), ev["routine"].clone()),
+        (json!("started"), json!("demo"))
+    );
 }
 
 #[test]
@@ -199,6 +245,9 @@ fn several_requests_in_one_write_get_replies_in_order() {
     c.send(b"{\"id\":1,\"cmd\":\"status\"}\n\n{\"id\":2,\"cmd\":\"list\"}\r\n{\"id\":3,\"cmd\":\"stop\"}\n");
     assert_eq!(c.line()["id"], json!(1));
     let l = c.line();
-    assert_eq!((l["id"].clone(), l["routines"][0]["name"].clone()), (json!(2), json!("demo")));
+    assert_eq!(
+        (l["id"].clone(), l["routines"][0]["name"].clone()),
+        (json!(2), json!("demo"))
+    );
     assert_eq!(c.line()["id"], json!(3));
 }

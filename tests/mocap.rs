@@ -8,7 +8,9 @@ use std::path::{Path, PathBuf};
 use std::process::Command;
 
 fn fixture(name: &str) -> PathBuf {
-    Path::new(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/mocap").join(name)
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/mocap")
+        .join(name)
 }
 
 fn parse(name: &str) -> bvh::Bvh {
@@ -45,10 +47,22 @@ fn the_three_naming_conventions_parse_and_map() {
     let mix = parse("mixamo_swing.bvh");
     let p = SkeletonProfile::detect(&mix, &none).unwrap();
     // Mixamo's LeftShoulder is the collar: the upper arm is LeftArm.
-    assert_eq!(joint_of(&mix, &p, BodyPart::LeftUpperArm), "mixamorig:LeftArm");
-    assert_eq!(joint_of(&mix, &p, BodyPart::LeftForearm), "mixamorig:LeftForeArm");
-    assert_eq!(joint_of(&mix, &p, BodyPart::RightThigh), "mixamorig:RightUpLeg");
-    assert_eq!(joint_of(&mix, &p, BodyPart::RightShin), "mixamorig:RightLeg");
+    assert_eq!(
+        joint_of(&mix, &p, BodyPart::LeftUpperArm),
+        "mixamorig:LeftArm"
+    );
+    assert_eq!(
+        joint_of(&mix, &p, BodyPart::LeftForearm),
+        "mixamorig:LeftForeArm"
+    );
+    assert_eq!(
+        joint_of(&mix, &p, BodyPart::RightThigh),
+        "mixamorig:RightUpLeg"
+    );
+    assert_eq!(
+        joint_of(&mix, &p, BodyPart::RightShin),
+        "mixamorig:RightLeg"
+    );
     assert_eq!(joint_of(&mix, &p, BodyPart::Chest), "mixamorig:Spine2");
 }
 
@@ -60,18 +74,33 @@ fn rest_pose_is_one_body_height_tall_and_y_up() {
     // Head end site is the top, foot end site the bottom: head joint just under 1 above the foot.
     let head_top = pose.at(BodyPart::Head).y + 0.2 / p.height;
     let foot_bottom = pose.at(BodyPart::LeftFoot).y - 0.06 / p.height;
-    assert!((head_top - foot_bottom - 1.0).abs() < 1e-5, "{head_top} {foot_bottom}");
+    assert!(
+        (head_top - foot_bottom - 1.0).abs() < 1e-5,
+        "{head_top} {foot_bottom}"
+    );
     // Left is +X on this rig; the hand is the sum of the arm's offsets.
-    let hand = Vec3::new(0.02 + 0.069 + 0.22 + 0.176, 0.16 + 0.09 + 0.15 - 0.015 - 0.013 + 0.006, 0.0);
+    let hand = Vec3::new(
+        0.02 + 0.069 + 0.22 + 0.176,
+        0.16 + 0.09 + 0.15 - 0.015 - 0.013 + 0.006,
+        0.0,
+    );
     let got = pose.at(BodyPart::LeftHand) * p.height;
-    assert!((got.x - hand.x).abs() < 1e-5 && (got.y - hand.y).abs() < 1e-5, "{got}");
+    assert!(
+        (got.x - hand.x).abs() < 1e-5 && (got.y - hand.y).abs() < 1e-5,
+        "{got}"
+    );
     // In the rest pose every rotation is the identity.
-    assert!(pose.rot.iter().all(|q| q.abs_diff_eq(glam::Quat::IDENTITY, 1e-6)));
+    assert!(pose
+        .rot
+        .iter()
+        .all(|q| q.abs_diff_eq(glam::Quat::IDENTITY, 1e-6)));
 }
 
 #[test]
 fn an_unmappable_rig_lists_the_missing_parts_and_an_override_fixes_it() {
-    let text = std::fs::read_to_string(fixture("daz_rest.bvh")).unwrap().replace("lShin", "lKneeBone");
+    let text = std::fs::read_to_string(fixture("daz_rest.bvh"))
+        .unwrap()
+        .replace("lShin", "lKneeBone");
     let b = bvh::parse_str(&text).unwrap();
     let e = SkeletonProfile::detect(&b, &Default::default()).unwrap_err();
     let msg = e.to_string();
@@ -100,9 +129,17 @@ fn golden_counts_on_the_swing_fixture() {
     let g = swing_graph("mixamo_swing.bvh");
     assert_eq!(g.clips.len(), 1);
     assert_eq!(g.clips[0].poses.len(), 91);
-    let spans: Vec<(usize, usize)> = g.figures.iter().map(|f| (f.start_frame, f.end_frame)).collect();
+    let spans: Vec<(usize, usize)> = g
+        .figures
+        .iter()
+        .map(|f| (f.start_frame, f.end_frame))
+        .collect();
     assert_eq!(spans, vec![(0, 30), (30, 60), (60, 90)]);
-    let next: Vec<Vec<usize>> = g.next.iter().map(|es| es.iter().map(|e| e.to).collect()).collect();
+    let next: Vec<Vec<usize>> = g
+        .next
+        .iter()
+        .map(|es| es.iter().map(|e| e.to).collect())
+        .collect();
     assert_eq!(next, vec![vec![0, 1], vec![0, 2], vec![0]]);
     assert_eq!(g.transition_count(), 3);
     assert!(g.dead_ends().is_empty());
@@ -112,10 +149,17 @@ fn golden_counts_on_the_swing_fixture() {
     }
     // Each arm and leg turns twice a period; the turns come in four groups a period, each merged
     // into its strongest move: frames 6, 15, 21, 30, 36, ... (0 and 90 lack the velocity window).
-    let moves: Vec<usize> = g.figures.iter().flat_map(|f| f.moves.iter().map(|m| m.frame)).collect();
+    let moves: Vec<usize> = g
+        .figures
+        .iter()
+        .flat_map(|f| f.moves.iter().map(|m| m.frame))
+        .collect();
     assert_eq!(moves, vec![6, 15, 21, 30, 36, 45, 51, 60, 66, 75, 81]);
     for f in &g.figures {
-        assert!(f.moves.iter().all(|m| m.frame >= f.start_frame && m.frame <= f.end_frame));
+        assert!(f
+            .moves
+            .iter()
+            .all(|m| m.frame >= f.start_frame && m.frame <= f.end_frame));
         assert!(f.moves.iter().all(|m| (0.0..=1.0).contains(&m.strength)));
     }
 }
@@ -127,12 +171,24 @@ fn units_do_not_matter() {
     let key = |g: &danced::mocap::MotionGraph| -> Vec<_> {
         g.figures
             .iter()
-            .map(|f| (f.start_frame, f.end_frame, f.moves.iter().map(|m| (m.frame, m.part)).collect::<Vec<_>>()))
+            .map(|f| {
+                (
+                    f.start_frame,
+                    f.end_frame,
+                    f.moves
+                        .iter()
+                        .map(|m| (m.frame, m.part))
+                        .collect::<Vec<_>>(),
+                )
+            })
             .collect()
     };
     assert_eq!(key(&m), key(&i));
     let (ms, is) = (&m.figures[1].moves, &i.figures[1].moves);
-    assert!(ms.iter().zip(is).all(|(a, b)| (a.strength - b.strength).abs() < 1e-4));
+    assert!(ms
+        .iter()
+        .zip(is)
+        .all(|(a, b)| (a.strength - b.strength).abs() < 1e-4));
     let a = m.clips[0].poses[17].at(BodyPart::RightHand);
     let b = i.clips[0].poses[17].at(BodyPart::RightHand);
     assert!((a - b).length() < 1e-4, "{a} vs {b}");
@@ -144,13 +200,24 @@ fn a_clip_played_twice_has_a_transition_at_the_seam() {
     let text = std::fs::read_to_string(fixture("mixamo_swing.bvh")).unwrap();
     let (head, rows) = text.split_once("MOTION").unwrap();
     let rows: Vec<&str> = rows.lines().skip(3).take(30).collect();
-    let twice = format!("{head}MOTION\nFrames: 60\nFrame Time: 0.0333333\n{}\n{}\n", rows.join("\n"), rows.join("\n"));
+    let twice = format!(
+        "{head}MOTION\nFrames: 60\nFrame Time: 0.0333333\n{}\n{}\n",
+        rows.join("\n"),
+        rows.join("\n")
+    );
     let b = bvh::parse_str(&twice).unwrap();
     let g = mocap::analyze(vec![("twice".into(), b)], &AnalyzeOptions::default()).unwrap();
     // The seam is frame 30 (= frame 0): a cut there, and the figure ending there may start over.
-    let ending = g.figures.iter().position(|f| f.end_frame == 30).expect("a cut at the seam");
+    let ending = g
+        .figures
+        .iter()
+        .position(|f| f.end_frame == 30)
+        .expect("a cut at the seam");
     let starting = g.figures.iter().position(|f| f.start_frame == 0).unwrap();
-    let e = g.next[ending].iter().find(|e| e.to == starting).expect("a transition back to frame 0");
+    let e = g.next[ending]
+        .iter()
+        .find(|e| e.to == starting)
+        .expect("a transition back to frame 0");
     assert!(e.distance < 1e-4);
 }
 
@@ -168,12 +235,17 @@ fn frame_time_override_and_library_toml() {
     let g = mocap::load_library(&[dir.path().to_path_buf()], &AnalyzeOptions::default()).unwrap();
     assert_eq!(g.clips[1].frame_time_s, 1.0 / 60.0);
     // The options win over library.toml.
-    let opts = AnalyzeOptions { fps: Some(24.0), ..Default::default() };
+    let opts = AnalyzeOptions {
+        fps: Some(24.0),
+        ..Default::default()
+    };
     let g = mocap::load_library(&[dir.path().to_path_buf()], &opts).unwrap();
     assert_eq!(g.clips[1].frame_time_s, 1.0 / 24.0);
     // A bad library.toml names the file and the field.
     std::fs::write(dir.path().join("library.toml"), "fsp = 60\n").unwrap();
-    let e = mocap::load_library(&[dir.path().to_path_buf()], &opts).unwrap_err().to_string();
+    let e = mocap::load_library(&[dir.path().to_path_buf()], &opts)
+        .unwrap_err()
+        .to_string();
     assert!(e.contains("library.toml") && e.contains("fsp"), "{e}");
 }
 
@@ -184,43 +256,77 @@ fn bad_files_name_the_file_and_line() {
     type Check = fn(&BvhErrorKind) -> bool;
     let cases: Vec<(&str, String, Check)> = vec![
         ("truncated", good[..good.len() / 2].to_string(), |k| {
-            matches!(k, BvhErrorKind::FrameWidth { .. } | BvhErrorKind::FrameCount { declared: 91, .. })
+            matches!(
+                k,
+                BvhErrorKind::FrameWidth { .. } | BvhErrorKind::FrameCount { declared: 91, .. }
+            )
         }),
-        ("zero", good.replace("Frames: 91", "Frames: 0"), |k| *k == BvhErrorKind::ZeroFrames),
-        ("time", good.replace("Frame Time: 0.033333", "Frame Time: 0"), |k| {
-            *k == BvhErrorKind::BadFrameTime { value: 0.0 }
+        ("zero", good.replace("Frames: 91", "Frames: 0"), |k| {
+            *k == BvhErrorKind::ZeroFrames
         }),
-        ("nan", good.replacen("0.0000 1.0000", "0.0000 one", 1), |k| matches!(k, BvhErrorKind::NotANumber { .. })),
+        (
+            "time",
+            good.replace("Frame Time: 0.033333", "Frame Time: 0"),
+            |k| *k == BvhErrorKind::BadFrameTime { value: 0.0 },
+        ),
+        (
+            "nan",
+            good.replacen("0.0000 1.0000", "0.0000 one", 1),
+            |k| matches!(k, BvhErrorKind::NotANumber { .. }),
+        ),
         ("width", good.replacen("0.0000 1.0000", "1.0000", 1), |k| {
             matches!(k, BvhErrorKind::FrameWidth { frame: 0, .. })
         }),
-        ("nojoints", "HIERARCHY\nMOTION\nFrames: 1\nFrame Time: 0.1\n1\n".into(), |k| *k == BvhErrorKind::NoJoints),
+        (
+            "nojoints",
+            "HIERARCHY\nMOTION\nFrames: 1\nFrame Time: 0.1\n1\n".into(),
+            |k| *k == BvhErrorKind::NoJoints,
+        ),
     ];
     for (name, text, check) in &cases {
         let p = dir.path().join(format!("{name}.bvh"));
         std::fs::write(&p, text).unwrap();
-        let e = mocap::load_library(std::slice::from_ref(&p), &AnalyzeOptions::default()).unwrap_err();
-        let MocapError::Bvh { path, source } = &e else { panic!("{name}: {e}") };
+        let e =
+            mocap::load_library(std::slice::from_ref(&p), &AnalyzeOptions::default()).unwrap_err();
+        let MocapError::Bvh { path, source } = &e else {
+            panic!("{name}: {e}")
+        };
         assert_eq!(path, &p);
         assert!(source.line > 0);
         assert!(check(&source.kind), "{name}: {e}");
-        assert!(e.to_string().starts_with(&format!("{}:{}:", p.display(), source.line)), "{e}");
+        assert!(
+            e.to_string()
+                .starts_with(&format!("{}:{}:", p.display(), source.line)),
+            "{e}"
+        );
     }
 }
 
 fn danced(args: &[&str]) -> std::process::Output {
-    Command::new(env!("CARGO_BIN_EXE_danced")).args(args).output().unwrap()
+    Command::new(env!("CARGO_BIN_EXE_danced"))
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 #[test]
 fn analyze_prints_the_counts_and_json_has_the_figures() {
     let f = fixture("mixamo_swing.bvh");
     let out = danced(&["analyze", f.to_str().unwrap()]);
-    assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
     let text = String::from_utf8(out.stdout).unwrap();
-    for want in
-        ["clips        1", "frames       91", "figures      3", "transitions  3", "dead ends    0", "largest SCC  3"]
-    {
+    for want in [
+        "clips        1",
+        "frames       91",
+        "figures      3",
+        "transitions  3",
+        "dead ends    0",
+        "largest SCC  3",
+    ] {
         assert!(text.contains(want), "{want:?} not in\n{text}");
     }
     let out = danced(&["analyze", f.to_str().unwrap(), "--json", "--fps", "60"]);
@@ -231,7 +337,11 @@ fn analyze_prints_the_counts_and_json_has_the_figures() {
     assert_eq!(v["clips"][0]["frame_time_s"].as_f64().unwrap(), 1.0 / 60.0);
     assert_eq!(v["figures"][1]["start_frame"], 30);
     assert_eq!(v["figures"][1]["next"], serde_json::json!([0, 2]));
-    assert!(v["figures"][0]["moves"].as_array().unwrap().iter().all(|m| m.as_u64().unwrap() < 31));
+    assert!(v["figures"][0]["moves"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .all(|m| m.as_u64().unwrap() < 31));
     assert_eq!(v["dead_ends"], 0);
 }
 
@@ -242,13 +352,19 @@ fn analyze_fails_with_one_clear_line() {
     let good = std::fs::read_to_string(fixture("mixamo_swing.bvh")).unwrap();
     std::fs::write(
         &p,
-        good.replace("CHANNELS 3 Zrotation Xrotation Yrotation", "CHANNELS 3 Zrotation Xrotation Qrotation"),
+        good.replace(
+            "CHANNELS 3 Zrotation Xrotation Yrotation",
+            "CHANNELS 3 Zrotation Xrotation Qrotation",
+        ),
     )
     .unwrap();
     let out = danced(&["analyze", p.to_str().unwrap()]);
     assert!(!out.status.success());
     let err = String::from_utf8(out.stderr).unwrap();
-    assert!(err.contains("bad.bvh:9:") && err.contains("Qrotation"), "{err}");
+    assert!(
+        err.contains("bad.bvh:9:") && err.contains("Qrotation"),
+        "{err}"
+    );
     assert_eq!(err.trim().lines().count(), 1, "{err}");
     let out = danced(&["analyze"]);
     assert!(!out.status.success());

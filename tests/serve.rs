@@ -20,14 +20,21 @@ fn repo() -> PathBuf {
 /// A 120 BPM click track with a bass thump, `secs` long.
 fn click_song(path: &Path, secs: f64) {
     let sr = 22050u32;
-    let spec = hound::WavSpec { channels: 1, sample_rate: sr, bits_per_sample: 16, sample_format: hound::SampleFormat::Int };
+    let spec = hound::WavSpec {
+        channels: 1,
+        sample_rate: sr,
+        bits_per_sample: 16,
+        sample_format: hound::SampleFormat::Int,
+    };
     let mut w = hound::WavWriter::create(path, spec).unwrap();
     let n = (secs * sr as f64) as usize;
     for i in 0..n {
         let t = i as f64 / sr as f64;
         let since = t % 0.5;
         let env = (-since * 30.0).exp();
-        let s = env * ((2.0 * std::f64::consts::PI * 60.0 * since).sin() * 0.7 + (i as f64 * 0.9).sin() * 0.2 * (-since * 200.0).exp());
+        let s = env
+            * ((2.0 * std::f64::consts::PI * 60.0 * since).sin() * 0.7
+                + (i as f64 * 0.9).sin() * 0.2 * (-since * 200.0).exp());
         w.write_sample((s * 20000.0) as i16).unwrap();
     }
     w.finalize().unwrap();
@@ -65,7 +72,11 @@ fn start(port: &Path, extra_routine: Option<&str>) -> Daemon {
         std::fs::copy(p, root.join("libs/small").join(p.file_name().unwrap())).unwrap();
     }
     if lib.join("library.toml").exists() {
-        std::fs::copy(lib.join("library.toml"), root.join("libs/small/library.toml")).unwrap();
+        std::fs::copy(
+            lib.join("library.toml"),
+            root.join("libs/small/library.toml"),
+        )
+        .unwrap();
     }
     std::fs::write(
         root.join("danced.toml"),
@@ -75,7 +86,11 @@ fn start(port: &Path, extra_routine: Option<&str>) -> Daemon {
         ),
     )
     .unwrap();
-    std::fs::write(root.join("routines/short.toml"), "song = \"click.wav\"\nlibrary = \"small\"\nalgorithm = \"greedy\"\n").unwrap();
+    std::fs::write(
+        root.join("routines/short.toml"),
+        "song = \"click.wav\"\nlibrary = \"small\"\nalgorithm = \"greedy\"\n",
+    )
+    .unwrap();
     if let Some(text) = extra_routine {
         std::fs::write(root.join("routines/extra.toml"), text).unwrap();
     }
@@ -94,24 +109,37 @@ fn start(port: &Path, extra_routine: Option<&str>) -> Daemon {
         .stderr(std::fs::File::create(root.join("stderr.log")).unwrap())
         .spawn()
         .unwrap();
-    Daemon { child, socket, _dir: dir }
+    Daemon {
+        child,
+        socket,
+        _dir: dir,
+    }
 }
 
 fn ctl(d: &Daemon, args: &[&str]) -> Output {
-    Command::new(DANCECTL).arg("--socket").arg(&d.socket).args(args).output().unwrap()
+    Command::new(DANCECTL)
+        .arg("--socket")
+        .arg(&d.socket)
+        .args(args)
+        .output()
+        .unwrap()
 }
 
 fn ctl_json(d: &Daemon, args: &[&str]) -> Value {
     let mut a = vec!["--json"];
     a.extend_from_slice(args);
     let out = ctl(d, &a);
-    serde_json::from_slice(&out.stdout).unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
+    serde_json::from_slice(&out.stdout)
+        .unwrap_or_else(|e| panic!("{e}: {}", String::from_utf8_lossy(&out.stdout)))
 }
 
 fn wait_for(what: &str, secs: u64, mut f: impl FnMut() -> bool) {
     let t = Instant::now();
     while !f() {
-        assert!(t.elapsed() < Duration::from_secs(secs), "timed out waiting for {what}");
+        assert!(
+            t.elapsed() < Duration::from_secs(secs),
+            "timed out waiting for {what}"
+        );
         std::thread::sleep(Duration::from_millis(20));
     }
 }
@@ -124,7 +152,11 @@ fn goals_after(set: &FakeServoSet, t: Duration) -> usize {
 fn operators_drive_the_daemon_and_the_servos_obey() {
     let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
     let robot = danced::robot::load(&repo().join("robots/humanoid.toml")).unwrap();
-    let rest: Vec<(u8, i32)> = robot.joints.iter().map(|j| (j.id, j.to_ticks(j.rest_rad))).collect();
+    let rest: Vec<(u8, i32)> = robot
+        .joints
+        .iter()
+        .map(|j| (j.id, j.to_ticks(j.rest_rad)))
+        .collect();
     let tick = Duration::from_secs_f64(1.0 / robot.tick_hz);
     let (pty, _server) = set.open_pty().unwrap();
     let mut d = start(&pty, None);
@@ -133,7 +165,10 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
 
     // The socket is private to the daemon's user and group.
     use std::os::unix::fs::PermissionsExt;
-    assert_eq!(std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777, 0o660);
+    assert_eq!(
+        std::fs::metadata(&sock).unwrap().permissions().mode() & 0o777,
+        0o660
+    );
 
     // Idle: it brought the servos to rest and holds them.
     wait_for("idle", 60, || ctl_json(&d, &["status"])["state"] == "idle");
@@ -157,7 +192,8 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
         s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
         let mut w = s.try_clone().unwrap();
         let mut r = BufReader::new(s);
-        w.write_all(b"{{{ not json\n{\"id\": 7, \"cmd\": \"status\"}\n").unwrap();
+        w.write_all(b"{{{ not json\n{\"id\": 7, \"cmd\": \"status\"}\n")
+            .unwrap();
         let mut l = String::new();
         r.read_line(&mut l).unwrap();
         assert!(l.contains("invalid_json"), "{l}");
@@ -171,25 +207,38 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
     assert_eq!(ctl_json(&d, &["play", "short"])["ok"], true);
     wait_for("the ramp-in", 30, || set.goals().len() > before + 40);
     let busy = ctl(&d, &["play", "short"]);
-    assert!(String::from_utf8_lossy(&busy.stderr).contains("busy"), "a second play while dancing must be refused");
+    assert!(
+        String::from_utf8_lossy(&busy.stderr).contains("busy"),
+        "a second play while dancing must be refused"
+    );
     assert_eq!(ctl_json(&d, &["estop"])["ok"], true);
     let t_reply = set.now();
     std::thread::sleep(Duration::from_millis(300));
-    assert_eq!(goals_after(&set, t_reply + 2 * tick), 0, "goals after the e-stop");
+    assert_eq!(
+        goals_after(&set, t_reply + 2 * tick),
+        0,
+        "goals after the e-stop"
+    );
     let st = ctl_json(&d, &["status"]);
     assert_eq!(st["state"], "estopped");
     assert_eq!(st["last"]["outcome"], "e-stopped");
 
     // Play again, dance a little, stop: it ramps to rest and the servos end at rest.
     let mut watcher = UnixStream::connect(&sock).unwrap();
-    watcher.set_read_timeout(Some(Duration::from_secs(30))).unwrap();
-    watcher.write_all(b"{\"id\":1,\"cmd\":\"subscribe\"}\n").unwrap();
+    watcher
+        .set_read_timeout(Some(Duration::from_secs(30)))
+        .unwrap();
+    watcher
+        .write_all(b"{\"id\":1,\"cmd\":\"subscribe\"}\n")
+        .unwrap();
     let mut events = BufReader::new(watcher.try_clone().unwrap());
     let mut l = String::new();
     events.read_line(&mut l).unwrap();
     assert!(l.contains("subscribed"), "{l}");
     assert_eq!(ctl_json(&d, &["play", "short"])["ok"], true);
-    wait_for("dancing", 30, || ctl_json(&d, &["status"])["state"] == "dancing");
+    wait_for("dancing", 30, || {
+        ctl_json(&d, &["status"])["state"] == "dancing"
+    });
     let st = ctl_json(&d, &["status"]);
     assert_eq!(st["routine"], "short");
     assert!(st["music_s"].as_f64().unwrap() > -0.05, "{st}");
@@ -197,12 +246,18 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
     events.read_line(&mut l).unwrap();
     assert!(l.contains("\"started\"") && l.contains("short"), "{l}");
     assert_eq!(ctl_json(&d, &["stop"])["ok"], true);
-    wait_for("idle after the stop", 30, || ctl_json(&d, &["status"])["state"] == "idle");
+    wait_for("idle after the stop", 30, || {
+        ctl_json(&d, &["status"])["state"] == "idle"
+    });
     l.clear();
     events.read_line(&mut l).unwrap();
     assert!(l.contains("\"stopped\""), "{l}");
     for (id, ticks) in &rest {
-        assert_eq!(set.goal(*id), Some(*ticks), "servo {id} did not end at rest");
+        assert_eq!(
+            set.goal(*id),
+            Some(*ticks),
+            "servo {id} did not end at rest"
+        );
     }
 
     // SIGTERM: a clean exit, the socket removed.
@@ -212,7 +267,10 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
         if let Some(s) = d.child.try_wait().unwrap() {
             break s;
         }
-        assert!(t.elapsed() < Duration::from_secs(20), "the daemon did not exit on SIGTERM");
+        assert!(
+            t.elapsed() < Duration::from_secs(20),
+            "the daemon did not exit on SIGTERM"
+        );
         std::thread::sleep(Duration::from_millis(20));
     };
     assert!(status.success(), "{status}");
@@ -223,9 +281,15 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
 fn a_routine_that_escapes_its_folder_is_refused_at_start() {
     let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
     let (pty, _server) = set.open_pty().unwrap();
-    let mut d = start(&pty, Some("song = \"../danced.toml\"\nlibrary = \"small\"\n"));
+    let mut d = start(
+        &pty,
+        Some("song = \"../danced.toml\"\nlibrary = \"small\"\n"),
+    );
     let status = d.child.wait().unwrap();
     assert!(!status.success());
     let err = std::fs::read_to_string(d._dir.path().join("stderr.log")).unwrap();
-    assert!(err.contains("extra.toml") && err.contains("`song`") && err.contains(".."), "{err}");
+    assert!(
+        err.contains("extra.toml") && err.contains("`song`") && err.contains(".."),
+        "{err}"
+    );
 }

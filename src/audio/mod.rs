@@ -179,18 +179,28 @@ impl<R: Read + Seek + Send + Sync> MediaSource for SeekableReader<R> {
 /// before calling the stream malformed.
 const MAX_BAD_PACKETS_IN_A_ROW: usize = 8;
 
-fn decode_source(source: Box<dyn MediaSource>, ext: Option<&str>, file: &str) -> Result<Pcm, DecodeError> {
+fn decode_source(
+    source: Box<dyn MediaSource>,
+    ext: Option<&str>,
+    file: &str,
+) -> Result<Pcm, DecodeError> {
     // The third-party decoders are meant never to panic, but symphonia 0.5 has been seen to on
     // damaged headers (see below): a panic there is a malformed file, not the end of the daemon.
-    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| decode_source_unguarded(source, ext, file)))
-        .unwrap_or_else(|panic| {
-            let detail = panic
-                .downcast_ref::<&str>()
-                .map(|s| s.to_string())
-                .or_else(|| panic.downcast_ref::<String>().cloned())
-                .unwrap_or_else(|| "the decoder failed".into());
-            Err(DecodeError::Malformed { file: file.to_string(), at_s: 0.0, detail })
+    std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        decode_source_unguarded(source, ext, file)
+    }))
+    .unwrap_or_else(|panic| {
+        let detail = panic
+            .downcast_ref::<&str>()
+            .map(|s| s.to_string())
+            .or_else(|| panic.downcast_ref::<String>().cloned())
+            .unwrap_or_else(|| "the decoder failed".into());
+        Err(DecodeError::Malformed {
+            file: file.to_string(),
+            at_s: 0.0,
+            detail,
         })
+    })
 }
 
 fn decode_source_unguarded(
@@ -599,7 +609,13 @@ mod tests {
         // From a pipe (no seeking, so no header check first): the decoder's panic is caught and
         // reported as a malformed file.
         let e = decode_stream(std::io::Cursor::new(bytes), Some("wav"), "pipe.wav").unwrap_err();
-        assert!(matches!(e, DecodeError::Malformed { .. } | DecodeError::BadSampleRate { .. }), "{e}");
+        assert!(
+            matches!(
+                e,
+                DecodeError::Malformed { .. } | DecodeError::BadSampleRate { .. }
+            ),
+            "{e}"
+        );
         assert!(e.to_string().starts_with("pipe.wav: "), "{e}");
     }
     #[test]

@@ -15,7 +15,11 @@ use std::process::ExitCode;
 use std::time::Duration;
 
 #[derive(Debug, Parser)]
-#[command(name = "dancectl", version, about = "Controls a running `danced serve` over its local socket")]
+#[command(
+    name = "dancectl",
+    version,
+    about = "Controls a running `danced serve` over its local socket"
+)]
 struct Cli {
     /// The daemon's socket [default: $DANCED_SOCKET, $XDG_RUNTIME_DIR/danced.sock or /run/danced/danced.sock]
     #[arg(long, global = true)]
@@ -59,14 +63,23 @@ fn main() -> ExitCode {
 
 fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     let path = cli.socket.clone().unwrap_or_else(default_socket_path);
-    let stream = UnixStream::connect(&path)
-        .with_context(|| format!("cannot connect to {} (is `danced serve` running?)", path.display()))?;
+    let stream = UnixStream::connect(&path).with_context(|| {
+        format!(
+            "cannot connect to {} (is `danced serve` running?)",
+            path.display()
+        )
+    })?;
     if !(cli.timeout.is_finite() && cli.timeout > 0.0) {
         bail!("--timeout must be a positive number of seconds");
     }
     stream.set_read_timeout(Some(Duration::from_secs_f64(cli.timeout)))?;
     let (command, watch) = match &cli.command {
-        Cmd::Play { routine } => (Command::Play { routine: routine.clone() }, false),
+        Cmd::Play { routine } => (
+            Command::Play {
+                routine: routine.clone(),
+            },
+            false,
+        ),
         Cmd::Stop => (Command::Stop, false),
         Cmd::Estop => (Command::Estop, false),
         Cmd::Status => (Command::Status, false),
@@ -102,7 +115,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
             if cli.json {
                 println!("{line}");
             } else if let Ok(ev) = serde_json::from_str::<Value>(&line) {
-                let mut s = format!("{:>9.3} s  {}", ev["music_s"].as_f64().unwrap_or(0.0), ev["event"].as_str().unwrap_or("?"));
+                let mut s = format!(
+                    "{:>9.3} s  {}",
+                    ev["music_s"].as_f64().unwrap_or(0.0),
+                    ev["event"].as_str().unwrap_or("?")
+                );
                 if let Some(r) = ev["routine"].as_str() {
                     s += &format!("  {r}");
                 }
@@ -117,13 +134,17 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     Ok(ExitCode::SUCCESS)
 }
 
-fn next_reply(lines: &mut impl Iterator<Item = std::io::Result<String>>, path: &std::path::Path) -> anyhow::Result<Value> {
+fn next_reply(
+    lines: &mut impl Iterator<Item = std::io::Result<String>>,
+    path: &std::path::Path,
+) -> anyhow::Result<Value> {
     loop {
         let line = match lines.next() {
             Some(l) => l.with_context(|| format!("no reply from {}", path.display()))?,
             None => bail!("{} closed the connection without replying", path.display()),
         };
-        let v: Value = serde_json::from_str(&line).with_context(|| format!("the daemon sent something that is not JSON: {line}"))?;
+        let v: Value = serde_json::from_str(&line)
+            .with_context(|| format!("the daemon sent something that is not JSON: {line}"))?;
         // Skip events that may precede the reply.
         if v.get("ok").is_some() {
             return Ok(v);
@@ -172,7 +193,10 @@ fn print_human(cmd: &Cmd, reply: &Value) {
                     last["outcome"].as_str().unwrap_or("?"),
                     st["ticks"],
                     st["late_ticks"],
-                    st["jitter_p99_ms"].as_f64().map(|v| format!("{v:.3}")).unwrap_or_else(|| "?".into()),
+                    st["jitter_p99_ms"]
+                        .as_f64()
+                        .map(|v| format!("{v:.3}"))
+                        .unwrap_or_else(|| "?".into()),
                     st["bus_errors"]
                 );
             }

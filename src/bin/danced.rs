@@ -5,7 +5,12 @@ use danced::cli;
 use std::process::ExitCode;
 
 #[derive(Debug, Parser)]
-#[command(name = "danced", version, about = "Makes a servo robot dance to any song", args_conflicts_with_subcommands = true)]
+#[command(
+    name = "danced",
+    version,
+    about = "Makes a servo robot dance to any song",
+    args_conflicts_with_subcommands = true
+)]
 struct Cli {
     #[command(subcommand)]
     command: Option<Command>,

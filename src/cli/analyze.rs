@@ -80,12 +80,20 @@ fn report<'a>(g: &'a MotionGraph, stats: &mocap::graph::SearchStats, time_s: f64
         frames: clips.iter().map(|c| c.frames).sum(),
         duration_s,
         figure_count: n,
-        mean_figure_s: if n == 0 { 0.0 } else { (0..n).map(|i| g.duration_s(i)).sum::<f64>() / n as f64 },
+        mean_figure_s: if n == 0 {
+            0.0
+        } else {
+            (0..n).map(|i| g.duration_s(i)).sum::<f64>() / n as f64
+        },
         transitions: g.transition_count(),
         dead_ends: g.dead_ends().len(),
         largest_scc: g.largest_scc().len(),
         moves,
-        moves_per_s: if duration_s > 0.0 { moves as f64 / duration_s } else { 0.0 },
+        moves_per_s: if duration_s > 0.0 {
+            moves as f64 / duration_s
+        } else {
+            0.0
+        },
         similar_pairs: stats.similar_pairs,
         local_minima: stats.local_minima,
         time_s,
@@ -110,7 +118,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let mut options = match &args.options {
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
+            let text =
+                std::fs::read_to_string(p).with_context(|| format!("reading {}", p.display()))?;
             toml::from_str::<AnalyzeOptions>(&text).with_context(|| format!("{}", p.display()))?
         }
         None => AnalyzeOptions::default(),
@@ -121,7 +130,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     let mut paths = args.files.clone();
     paths.extend(args.library.iter().cloned());
-    anyhow::ensure!(!paths.is_empty(), "nothing to analyse: give BVH files or --library DIR");
+    anyhow::ensure!(
+        !paths.is_empty(),
+        "nothing to analyse: give BVH files or --library DIR"
+    );
     let inputs = mocap::load_inputs(&paths)?;
     let (g, stats) = mocap::analyze_inputs(inputs, &options)?;
     let r = report(&g, &stats, started.elapsed().as_secs_f64());
@@ -131,17 +143,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     }
     println!("clips        {}", r.clips.len());
     for c in &r.clips {
-        println!("  {:<24} {:>6} frames  {:>7.2} s  ({:.1} fps)", c.name, c.frames, c.duration_s, 1.0 / c.frame_time_s);
+        println!(
+            "  {:<24} {:>6} frames  {:>7.2} s  ({:.1} fps)",
+            c.name,
+            c.frames,
+            c.duration_s,
+            1.0 / c.frame_time_s
+        );
     }
     println!("frames       {}", r.frames);
     println!("duration     {:.2} s", r.duration_s);
-    println!("figures      {} (mean {:.2} s)", r.figure_count, r.mean_figure_s);
+    println!(
+        "figures      {} (mean {:.2} s)",
+        r.figure_count, r.mean_figure_s
+    );
     println!(
         "transitions  {} (from {} local minima of {} similar frame pairs)",
         r.transitions, r.local_minima, r.similar_pairs
     );
     println!("dead ends    {}", r.dead_ends);
-    let pct = if r.figure_count == 0 { 0.0 } else { 100.0 * r.largest_scc as f64 / r.figure_count as f64 };
+    let pct = if r.figure_count == 0 {
+        0.0
+    } else {
+        100.0 * r.largest_scc as f64 / r.figure_count as f64
+    };
     println!("largest SCC  {} figures ({pct:.0}%)", r.largest_scc);
     println!("moves        {} ({:.2} per second)", r.moves, r.moves_per_s);
     println!("time         {:.3} s", r.time_s);

@@ -519,9 +519,9 @@ pub(crate) fn open_buses(
         // The fakes answer from a thread of this process: on a loaded machine that thread may
         // not run for tens of milliseconds, which is no fault of a servo's.
         let bus: Box<dyn ServoBus> = match spec.protocol {
-            Protocol::Dynamixel2 => Box::new(
-                DynamixelBus::new(transport, name, spec.baud).with_margin(LOCKSTEP_MARGIN),
-            ),
+            Protocol::Dynamixel2 => {
+                Box::new(DynamixelBus::new(transport, name, spec.baud).with_margin(LOCKSTEP_MARGIN))
+            }
             Protocol::FeetechSts => Box::new(
                 FeetechBus::new(transport, name, spec.baud, Endian::Little)
                     .with_margin(LOCKSTEP_MARGIN),

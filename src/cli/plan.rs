@@ -78,29 +78,51 @@ pub fn load_options(path: Option<&Path>) -> anyhow::Result<SynthOptions> {
             p
         }
     };
-    let text = std::fs::read_to_string(&path).with_context(|| format!("{}: cannot read", path.display()))?;
-    Ok(SynthOptions::from_toml_str(&text, &path.display().to_string())?)
+    let text = std::fs::read_to_string(&path)
+        .with_context(|| format!("{}: cannot read", path.display()))?;
+    Ok(SynthOptions::from_toml_str(
+        &text,
+        &path.display().to_string(),
+    )?)
 }
 
 /// The song's beats: tracked from the audio, or read from a `*.beats` file (strength 1).
-pub fn song_beats(song: &Path, method: Method, beats_file: Option<&Path>) -> anyhow::Result<BeatTrack> {
+pub fn song_beats(
+    song: &Path,
+    method: Method,
+    beats_file: Option<&Path>,
+) -> anyhow::Result<BeatTrack> {
     let pcm = crate::audio::decode_file(song)?;
     match beats_file {
         None => Ok(crate::beats::track(&pcm, method)),
         Some(p) => {
-            let text = std::fs::read_to_string(p).with_context(|| format!("{}: cannot read", p.display()))?;
-            let times = crate::beats::load_beats_file(&text).with_context(|| format!("{}", p.display()))?;
-            let beats: Vec<Beat> = times.into_iter().map(|t| Beat { t, strength: 1.0 }).collect();
+            let text = std::fs::read_to_string(p)
+                .with_context(|| format!("{}: cannot read", p.display()))?;
+            let times =
+                crate::beats::load_beats_file(&text).with_context(|| format!("{}", p.display()))?;
+            let beats: Vec<Beat> = times
+                .into_iter()
+                .map(|t| Beat { t, strength: 1.0 })
+                .collect();
             let tempo_bpm = crate::beats::tempo_of(&beats);
-            Ok(BeatTrack { duration_s: pcm.duration_s(), tempo_bpm, beats })
+            Ok(BeatTrack {
+                duration_s: pcm.duration_s(),
+                tempo_bpm,
+                beats,
+            })
         }
     }
 }
 
 /// The motion graph of a library directory (default: the shipped one).
 pub fn library_graph(library: Option<&Path>, fps: Option<f64>) -> anyhow::Result<MotionGraph> {
-    let dir = library.map(Path::to_path_buf).unwrap_or_else(|| repo_path("config/library"));
-    let opts = AnalyzeOptions { fps, ..AnalyzeOptions::default() };
+    let dir = library
+        .map(Path::to_path_buf)
+        .unwrap_or_else(|| repo_path("config/library"));
+    let opts = AnalyzeOptions {
+        fps,
+        ..AnalyzeOptions::default()
+    };
     Ok(crate::mocap::load_library(&[dir], &opts)?)
 }
 
@@ -125,7 +147,11 @@ pub struct JointReport {
 }
 
 /// The retargeting statistics of `plan` on the robot described in `path`.
-pub fn robot_report(path: &Path, graph: &MotionGraph, plan: &Choreography) -> anyhow::Result<RobotReport> {
+pub fn robot_report(
+    path: &Path,
+    graph: &MotionGraph,
+    plan: &Choreography,
+) -> anyhow::Result<RobotReport> {
     let robot = crate::robot::load(path)?;
     let traj = crate::retarget::trajectory(&robot, graph, plan, robot.tick_hz);
     let s = &traj.stats;
@@ -172,7 +198,10 @@ struct Report<'a> {
 /// Runs `danced plan`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     if let Some(f) = args.fps {
-        anyhow::ensure!(f.is_finite() && f > 0.0, "--fps: expected frames per second above 0, got {f}");
+        anyhow::ensure!(
+            f.is_finite() && f > 0.0,
+            "--fps: expected frames per second above 0, got {f}"
+        );
     }
     let opts = load_options(args.config.as_deref())?;
     let t = Instant::now();
@@ -206,17 +235,25 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bar.set_position(done as u64);
     };
     let t = Instant::now();
-    let plan = synth::plan_with_progress(&track, &graph, &opts, args.algorithm, args.seed, &progress)?;
+    let plan =
+        synth::plan_with_progress(&track, &graph, &opts, args.algorithm, args.seed, &progress)?;
     let elapsed_s = t.elapsed().as_secs_f64();
     bar.finish_and_clear();
     let m = synth::metrics_with(&track, &graph, &plan, &opts);
     let score = synth::score(&m, &opts);
 
-    let robot = args.robot.as_deref().map(|p| robot_report(p, &graph, &plan)).transpose()?;
+    let robot = args
+        .robot
+        .as_deref()
+        .map(|p| robot_report(p, &graph, &plan))
+        .transpose()?;
     if let Some(out) = &args.plot {
         let title = format!(
             "{} — {} (seed {}): {}/{} beats matched, speed dev {:.3}",
-            args.song.file_name().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default(),
+            args.song
+                .file_name()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default(),
             args.algorithm,
             args.seed,
             m.matched_beats,
@@ -224,7 +261,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             m.avg_speed_deviation
         );
         let svg = synth::plot::plot_svg(&track, &graph, &plan, &opts, &title)?;
-        std::fs::write(out, svg).with_context(|| format!("{}: cannot write the plot", out.display()))?;
+        std::fs::write(out, svg)
+            .with_context(|| format!("{}: cannot write the plot", out.display()))?;
     }
     if args.json {
         let report = Report {
@@ -239,14 +277,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             segments: plan
                 .segments
                 .iter()
-                .map(|s| SegmentOut { figure: s.figure, start_s: s.start_s, end_s: s.end_s, speed: s.speed() })
+                .map(|s| SegmentOut {
+                    figure: s.figure,
+                    start_s: s.start_s,
+                    end_s: s.end_s,
+                    speed: s.speed(),
+                })
                 .collect(),
             robot,
         };
         println!("{}", serde_json::to_string_pretty(&report)?);
     } else {
-        let pct = |a: usize, b: usize| if b == 0 { 0.0 } else { 100.0 * a as f64 / b as f64 };
-        println!("{} — {} (seed {}), planned in {elapsed_s:.3} s", args.song.display(), args.algorithm, args.seed);
+        let pct = |a: usize, b: usize| {
+            if b == 0 {
+                0.0
+            } else {
+                100.0 * a as f64 / b as f64
+            }
+        };
+        println!(
+            "{} — {} (seed {}), planned in {elapsed_s:.3} s",
+            args.song.display(),
+            args.algorithm,
+            args.seed
+        );
         println!("  score                 {score:.3}");
         println!(
             "  beats matched         {} of {} ({:.1}%), missed {}",
@@ -255,8 +309,17 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             pct(m.matched_beats, m.song_beats),
             m.missed_beats
         );
-        println!("  moves on a beat       {} of {} ({:.1}%)", m.matched_moves, m.moves, pct(m.matched_moves, m.moves));
-        println!("  coverage              {:.1}% of the song, {} beats", 100.0 * m.coverage_fraction, m.coverage_beats);
+        println!(
+            "  moves on a beat       {} of {} ({:.1}%)",
+            m.matched_moves,
+            m.moves,
+            pct(m.matched_moves, m.moves)
+        );
+        println!(
+            "  coverage              {:.1}% of the song, {} beats",
+            100.0 * m.coverage_fraction,
+            m.coverage_beats
+        );
         println!("  avg speed deviation   {:.3}", m.avg_speed_deviation);
         println!(
             "  figures               {} segments, {} distinct, entropy {:.2} bits",
@@ -266,10 +329,20 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         );
         println!("  beat alignment score  {:.3}", m.beat_alignment_score);
         if let Some(r) = &robot {
-            let worst = r.joints.iter().max_by(|a, b| a.clamped_share.total_cmp(&b.clamped_share));
-            println!("  robot {}: {} frames at {} Hz", r.robot, r.frames, r.tick_hz);
+            let worst = r
+                .joints
+                .iter()
+                .max_by(|a, b| a.clamped_share.total_cmp(&b.clamped_share));
+            println!(
+                "  robot {}: {} frames at {} Hz",
+                r.robot, r.frames, r.tick_hz
+            );
             if let Some(w) = worst {
-                println!("    most clamped joint  {} ({:.1}% of frames)", w.name, 100.0 * w.clamped_share);
+                println!(
+                    "    most clamped joint  {} ({:.1}% of frames)",
+                    w.name,
+                    100.0 * w.clamped_share
+                );
             }
         }
     }

@@ -95,10 +95,16 @@ impl State {
     }
     fn send(&self, job: Job) -> Result<(), CtlError> {
         let tx = self.jobs.lock().unwrap_or_else(|p| p.into_inner());
-        tx.send(job).map_err(|_| CtlError::new(ErrorCode::Unavailable, "the dance thread has stopped"))
+        tx.send(job)
+            .map_err(|_| CtlError::new(ErrorCode::Unavailable, "the dance thread has stopped"))
     }
     fn event(&self, event: &str, routine: Option<&str>, music_s: f64, message: Option<String>) {
-        let _ = self.events.send(Event { event: event.into(), routine: routine.map(Into::into), music_s, message });
+        let _ = self.events.send(Event {
+            event: event.into(),
+            routine: routine.map(Into::into),
+            music_s,
+            message,
+        });
     }
 }
 
@@ -106,32 +112,51 @@ impl Daemon for State {
     fn handle(&self, command: &Command) -> Result<Value, CtlError> {
         match command {
             Command::Play { routine } => {
-                let Some(i) = self.routines.iter().position(|p| &p.routine.name == routine) else {
-                    let names: Vec<&str> = self.routines.iter().map(|p| p.routine.name.as_str()).collect();
+                let Some(i) = self
+                    .routines
+                    .iter()
+                    .position(|p| &p.routine.name == routine)
+                else {
+                    let names: Vec<&str> = self
+                        .routines
+                        .iter()
+                        .map(|p| p.routine.name.as_str())
+                        .collect();
                     return Err(CtlError::new(
                         ErrorCode::UnknownRoutine,
                         format!("no routine `{routine}` (configured: {})", names.join(", ")),
                     ));
                 };
                 if let Err(e) = &self.routines[i].frames {
-                    return Err(CtlError::new(ErrorCode::Unavailable, format!("routine `{routine}` could not be planned: {e}")));
+                    return Err(CtlError::new(
+                        ErrorCode::Unavailable,
+                        format!("routine `{routine}` could not be planned: {e}"),
+                    ));
                 }
                 let mut cur = self.lock();
                 if let Some((r, h)) = &cur.running {
                     let name = self.routines[*r].routine.name.clone();
                     match self.while_playing {
                         WhilePlaying::Refuse => {
-                            return Err(CtlError::new(ErrorCode::Busy, format!("`{name}` is dancing; stop it first")))
+                            return Err(CtlError::new(
+                                ErrorCode::Busy,
+                                format!("`{name}` is dancing; stop it first"),
+                            ))
                         }
                         WhilePlaying::Replace => {
                             h.stop();
                             cur.queued = Some(i);
-                            return Ok(json!({"state": "queued", "routine": routine, "replacing": name}));
+                            return Ok(
+                                json!({"state": "queued", "routine": routine, "replacing": name}),
+                            );
                         }
                     }
                 }
                 if cur.queued.is_some() {
-                    return Err(CtlError::new(ErrorCode::Busy, "a dance is already starting"));
+                    return Err(CtlError::new(
+                        ErrorCode::Busy,
+                        "a dance is already starting",
+                    ));
                 }
                 cur.queued = Some(i);
                 drop(cur);
@@ -216,27 +241,52 @@ impl Daemon for State {
 
 /// Runs `danced serve` until SIGINT or SIGTERM.
 pub fn run(args: Args) -> anyhow::Result<()> {
-    let cfg = Config::load(&args.config).with_context(|| format!("config {}", args.config.display()))?;
+    let cfg =
+        Config::load(&args.config).with_context(|| format!("config {}", args.config.display()))?;
     let robot_path = args.robot.clone().unwrap_or_else(|| cfg.robot.clone());
-    let mut robot = crate::robot::load(&robot_path).with_context(|| format!("robot {}", robot_path.display()))?;
-    let ports: Vec<String> = if args.port.is_empty() { cfg.port.iter().cloned().collect() } else { args.port.clone() };
+    let mut robot = crate::robot::load(&robot_path)
+        .with_context(|| format!("robot {}", robot_path.display()))?;
+    let ports: Vec<String> = if args.port.is_empty() {
+        cfg.port.iter().cloned().collect()
+    } else {
+        args.port.clone()
+    };
     main_job::apply_ports(&mut robot, &ports)?;
     let routines = cfg.routines()?;
     if routines.is_empty() {
-        tracing::warn!("no routines in {}: nothing can be played", cfg.routines_dir.display());
+        tracing::warn!(
+            "no routines in {}: nothing can be played",
+            cfg.routines_dir.display()
+        );
     }
 
     // Pre-plan every routine (cached by content: a restart is quick).
-    let cache = args.cache_dir.clone().or_else(crate::cache::Cache::default_dir).map(crate::cache::Cache::at);
+    let cache = args
+        .cache_dir
+        .clone()
+        .or_else(crate::cache::Cache::default_dir)
+        .map(crate::cache::Cache::at);
     let progress = main_job::spinner();
     let mut prepared = Vec::with_capacity(routines.len());
     for r in routines {
         progress.set_message(format!("planning routine `{}`", r.name));
         let job_args = main_args(&args, &robot_path, &r)?;
-        let res = main_job::prepare(&job_args, &robot, &robot_path, &r.song, cache.as_ref(), &progress);
+        let res = main_job::prepare(
+            &job_args,
+            &robot,
+            &robot_path,
+            &r.song,
+            cache.as_ref(),
+            &progress,
+        );
         let (frames, pcm) = match res {
             Ok(p) => {
-                tracing::info!("routine `{}`: {:.1} s of dance{}", r.name, p.frames.duration_s(), if p.from_cache { " (cached)" } else { "" });
+                tracing::info!(
+                    "routine `{}`: {:.1} s of dance{}",
+                    r.name,
+                    p.frames.duration_s(),
+                    if p.from_cache { " (cached)" } else { "" }
+                );
                 let pcm = if args.clock == ClockKind::Audio {
                     match p.pcm {
                         Some(pcm) => Some(Arc::new(pcm)),
@@ -252,19 +302,30 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 (Err(format!("{e:#}")), None)
             }
         };
-        prepared.push(Prepared { routine: r, frames, pcm });
+        prepared.push(Prepared {
+            routine: r,
+            frames,
+            pcm,
+        });
     }
     progress.finish_and_clear();
 
     let buses = main_job::open_buses(&robot, args.dry_run, false)?;
-    let socket_path = args.socket.clone().or_else(|| cfg.socket.clone()).unwrap_or_else(server::default_socket_path);
+    let socket_path = args
+        .socket
+        .clone()
+        .or_else(|| cfg.socket.clone())
+        .unwrap_or_else(server::default_socket_path);
     let listener = server::bind(&socket_path, cfg.socket_group.as_deref())?;
 
     let (tx, rx) = mpsc::channel();
     let (events, _) = broadcast::channel(64);
     let state = Arc::new(State {
         routines: prepared,
-        current: Mutex::new(Current { idle_state: "starting", ..Current::default() }),
+        current: Mutex::new(Current {
+            idle_state: "starting",
+            ..Current::default()
+        }),
         jobs: Mutex::new(tx),
         events,
         while_playing: cfg.while_playing,
@@ -284,7 +345,9 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     tracing::info!("listening on {}", socket_path.display());
 
-    let rt = tokio::runtime::Builder::new_current_thread().enable_all().build()?;
+    let rt = tokio::runtime::Builder::new_current_thread()
+        .enable_all()
+        .build()?;
     let result: anyhow::Result<()> = rt.block_on(async {
         let listener = tokio::net::UnixListener::from_std(listener)?;
         let (stop_tx, stop_rx) = watch::channel(false);
@@ -352,10 +415,21 @@ fn runner(
     scheduler::realtime_priority();
     // To rest: a dance of one frame, the rest pose, ramped into from wherever the robot is.
     let rest = robot.rest_pose();
-    let rest_cfg = scheduler::Config { torque_off_at_end: idle == Idle::TorqueOff, ..cfg.clone() };
+    let rest_cfg = scheduler::Config {
+        torque_off_at_end: idle == Idle::TorqueOff,
+        ..cfg.clone()
+    };
     match Frames::new(robot.tick_hz, rest.len(), rest.clone()) {
         Ok(frames) => {
-            let (report, b) = run_one(&state, &robot, frames, buses, Box::new(WallClock::new()), rest_cfg, None);
+            let (report, b) = run_one(
+                &state,
+                &robot,
+                frames,
+                buses,
+                Box::new(WallClock::new()),
+                rest_cfg,
+                None,
+            );
             buses = b;
             if let Some((report, _)) = report {
                 tracing::info!("at rest ({})", outcome_name(&report.outcome));
@@ -385,17 +459,26 @@ fn runner(
                     let p = &state.routines[i];
                     let Ok(frames) = &p.frames else { break };
                     let music: Box<dyn MusicClock> = match (clock, &p.pcm) {
-                        (ClockKind::Audio, Some(pcm)) => match AudioClock::open(pcm, &AudioOptions::default()) {
-                            Ok(c) => Box::new(c),
-                            Err(e) => {
-                                tracing::warn!("no usable sound output ({e}): following the wall clock, without sound");
-                                Box::new(WallClock::new())
+                        (ClockKind::Audio, Some(pcm)) => {
+                            match AudioClock::open(pcm, &AudioOptions::default()) {
+                                Ok(c) => Box::new(c),
+                                Err(e) => {
+                                    tracing::warn!("no usable sound output ({e}): following the wall clock, without sound");
+                                    Box::new(WallClock::new())
+                                }
                             }
-                        },
+                        }
                         _ => Box::new(WallClock::new()),
                     };
-                    let (report, b) =
-                        run_one(&state, &robot, (**frames).clone(), buses, music, cfg.clone(), Some(i));
+                    let (report, b) = run_one(
+                        &state,
+                        &robot,
+                        (**frames).clone(),
+                        buses,
+                        music,
+                        cfg.clone(),
+                        Some(i),
+                    );
                     buses = b;
                     let name = p.routine.name.as_str();
                     let mut cur = state.lock();
@@ -404,7 +487,9 @@ fn runner(
                             Outcome::Finished => ("finished", "idle", None),
                             Outcome::Stopped => ("stopped", "idle", None),
                             Outcome::EStopped { .. } => ("estop", "estopped", None),
-                            Outcome::Faulted { error, .. } => ("fault", "faulted", Some(error.to_string())),
+                            Outcome::Faulted { error, .. } => {
+                                ("fault", "faulted", Some(error.to_string()))
+                            }
                             #[allow(unreachable_patterns)]
                             _ => ("stopped", "idle", None),
                         };
@@ -416,7 +501,12 @@ fn runner(
                         state.event(ev, Some(name), music_s, msg);
                     } else {
                         cur.idle_state = "faulted";
-                        state.event("fault", Some(name), 0.0, Some("the dance could not start".into()));
+                        state.event(
+                            "fault",
+                            Some(name),
+                            0.0,
+                            Some("the dance could not start".into()),
+                        );
                     }
                     // A `play` that came in while this one ramped out (replace mode).
                     next = cur.queued;
@@ -464,7 +554,12 @@ fn run_one(
 fn torque_off(robot: &Robot, buses: &mut [AnyBus]) {
     use crate::bus::ServoBus;
     for (b, bus) in buses.iter_mut().enumerate() {
-        let ids: Vec<u8> = robot.joints.iter().filter(|j| j.bus == b).map(|j| j.id).collect();
+        let ids: Vec<u8> = robot
+            .joints
+            .iter()
+            .filter(|j| j.bus == b)
+            .map(|j| j.id)
+            .collect();
         if let Err(e) = bus.set_torque(&ids, false) {
             tracing::warn!("torque off on bus `{}`: {e}", robot.buses[b].name);
         }

@@ -13,11 +13,18 @@ use std::path::{Component, Path, PathBuf};
 #[non_exhaustive]
 pub enum ConfigError {
     #[error("{file}: {source}")]
-    Read { file: PathBuf, source: std::io::Error },
+    Read {
+        file: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{file}: {message}")]
     Parse { file: PathBuf, message: String },
     #[error("{file}: `{key}`: {message}")]
-    Invalid { file: PathBuf, key: String, message: String },
+    Invalid {
+        file: PathBuf,
+        key: String,
+        message: String,
+    },
 }
 
 /// What the servos do when no dance runs.
@@ -132,11 +139,17 @@ fn default_algorithm() -> String {
 }
 
 fn read(file: &Path) -> Result<String, ConfigError> {
-    std::fs::read_to_string(file).map_err(|source| ConfigError::Read { file: file.into(), source })
+    std::fs::read_to_string(file).map_err(|source| ConfigError::Read {
+        file: file.into(),
+        source,
+    })
 }
 
 fn parse_toml<T: serde::de::DeserializeOwned>(file: &Path, text: &str) -> Result<T, ConfigError> {
-    toml::from_str(text).map_err(|e| ConfigError::Parse { file: file.into(), message: e.to_string().trim().replace('\n', " ") })
+    toml::from_str(text).map_err(|e| ConfigError::Parse {
+        file: file.into(),
+        message: e.to_string().trim().replace('\n', " "),
+    })
 }
 
 impl Config {
@@ -156,9 +169,17 @@ impl Config {
             while_playing: raw.while_playing,
             port: raw.port.filter(|p| !p.is_empty()),
         };
-        for (key, dir) in [("songs_dir", &cfg.songs_dir), ("libraries_dir", &cfg.libraries_dir), ("routines_dir", &cfg.routines_dir)] {
+        for (key, dir) in [
+            ("songs_dir", &cfg.songs_dir),
+            ("libraries_dir", &cfg.libraries_dir),
+            ("routines_dir", &cfg.routines_dir),
+        ] {
             if !dir.is_dir() {
-                return Err(ConfigError::Invalid { file: file.into(), key: key.into(), message: format!("{} is not a folder", dir.display()) });
+                return Err(ConfigError::Invalid {
+                    file: file.into(),
+                    key: key.into(),
+                    message: format!("{} is not a folder", dir.display()),
+                });
             }
         }
         Ok(cfg)
@@ -167,7 +188,10 @@ impl Config {
     /// Reads every `*.toml` in `routines_dir`, sorted by file name. Names must be unique.
     pub fn routines(&self) -> Result<Vec<Routine>, ConfigError> {
         let dir = &self.routines_dir;
-        let entries = std::fs::read_dir(dir).map_err(|source| ConfigError::Read { file: dir.clone(), source })?;
+        let entries = std::fs::read_dir(dir).map_err(|source| ConfigError::Read {
+            file: dir.clone(),
+            source,
+        })?;
         let mut files: Vec<PathBuf> = entries
             .filter_map(|e| e.ok().map(|e| e.path()))
             .filter(|p| p.extension().is_some_and(|x| x == "toml"))
@@ -180,7 +204,11 @@ impl Config {
                 return Err(ConfigError::Invalid {
                     file: f.clone(),
                     key: "name".into(),
-                    message: format!("routine `{}` is already defined in {}", r.name, prev.file.display()),
+                    message: format!(
+                        "routine `{}` is already defined in {}",
+                        r.name,
+                        prev.file.display()
+                    ),
                 });
             }
             out.push(r);
@@ -191,30 +219,60 @@ impl Config {
     /// Validates one routine file's text.
     pub fn routine_from(&self, file: &Path, text: &str) -> Result<Routine, ConfigError> {
         let raw: RawRoutine = parse_toml(file, text)?;
-        let invalid = |key: &str, message: String| ConfigError::Invalid { file: file.into(), key: key.into(), message };
-        let name = raw
-            .name
-            .unwrap_or_else(|| file.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_default());
+        let invalid = |key: &str, message: String| ConfigError::Invalid {
+            file: file.into(),
+            key: key.into(),
+            message,
+        };
+        let name = raw.name.unwrap_or_else(|| {
+            file.file_stem()
+                .map(|s| s.to_string_lossy().into_owned())
+                .unwrap_or_default()
+        });
         if name.is_empty() || name.chars().any(|c| c.is_control() || c == '/') {
-            return Err(invalid("name", "expected a non-empty name without `/`".into()));
+            return Err(invalid(
+                "name",
+                "expected a non-empty name without `/`".into(),
+            ));
         }
         let song = inside(&self.songs_dir, &raw.song).map_err(|m| invalid("song", m))?;
         if !song.is_file() {
             return Err(invalid("song", format!("{} is not a file", song.display())));
         }
-        let library = inside(&self.libraries_dir, &raw.library).map_err(|m| invalid("library", m))?;
+        let library =
+            inside(&self.libraries_dir, &raw.library).map_err(|m| invalid("library", m))?;
         if !library.is_dir() {
-            return Err(invalid("library", format!("{} is not a folder", library.display())));
+            return Err(invalid(
+                "library",
+                format!("{} is not a folder", library.display()),
+            ));
         }
-        if !matches!(raw.algorithm.as_str(), "greedy" | "probabilistic" | "genetic") {
-            return Err(invalid("algorithm", format!("`{}`: expected greedy, probabilistic or genetic", raw.algorithm)));
+        if !matches!(
+            raw.algorithm.as_str(),
+            "greedy" | "probabilistic" | "genetic"
+        ) {
+            return Err(invalid(
+                "algorithm",
+                format!(
+                    "`{}`: expected greedy, probabilistic or genetic",
+                    raw.algorithm
+                ),
+            ));
         }
         if let Some(f) = raw.fps {
             if !(f.is_finite() && f > 0.0) {
                 return Err(invalid("fps", format!("{f}: expected a positive number")));
             }
         }
-        Ok(Routine { name, song, library, algorithm: raw.algorithm, seed: raw.seed, fps: raw.fps, file: file.into() })
+        Ok(Routine {
+            name,
+            song,
+            library,
+            algorithm: raw.algorithm,
+            seed: raw.seed,
+            fps: raw.fps,
+            file: file.into(),
+        })
     }
 }
 
@@ -225,7 +283,10 @@ pub fn inside(dir: &Path, name: &str) -> Result<PathBuf, String> {
         return Err("expected a name, got an empty string".into());
     }
     if !rel.components().all(|c| matches!(c, Component::Normal(_))) {
-        return Err(format!("`{name}` must be a name inside {} (no `..`, no absolute path)", dir.display()));
+        return Err(format!(
+            "`{name}` must be a name inside {} (no `..`, no absolute path)",
+            dir.display()
+        ));
     }
     let joined = dir.join(rel);
     // A symlink inside the folder must not lead outside it either.
@@ -249,7 +310,11 @@ mod tests {
         std::fs::create_dir_all(root.join("routines")).unwrap();
         std::fs::write(root.join("songs/a.wav"), b"x").unwrap();
         std::fs::write(root.join("secret.wav"), b"x").unwrap();
-        std::fs::write(root.join("danced.toml"), "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n").unwrap();
+        std::fs::write(
+            root.join("danced.toml"),
+            "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n",
+        )
+        .unwrap();
         let cfg = Config::load(&root.join("danced.toml")).unwrap();
         (d, cfg)
     }
@@ -267,23 +332,32 @@ mod tests {
     fn routine_names_stay_inside_their_folders() {
         let (d, cfg) = setup();
         let f = d.path().join("routines/x.toml");
-        let ok = cfg.routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nseed = 3\n").unwrap();
+        let ok = cfg
+            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nseed = 3\n")
+            .unwrap();
         assert_eq!(ok.name, "x");
         assert_eq!(ok.seed, 3);
         for bad in ["../secret.wav", "/etc/passwd", "./a.wav", ""] {
-            let e = cfg.routine_from(&f, &format!("song = \"{bad}\"\nlibrary = \"dance\"\n")).unwrap_err();
+            let e = cfg
+                .routine_from(&f, &format!("song = \"{bad}\"\nlibrary = \"dance\"\n"))
+                .unwrap_err();
             assert!(e.to_string().contains("`song`"), "{bad}: {e}");
         }
-        let e = cfg.routine_from(&f, "song = \"a.wav\"\nlibrary = \"../lib\"\n").unwrap_err();
+        let e = cfg
+            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"../lib\"\n")
+            .unwrap_err();
         assert!(e.to_string().contains("`library`"), "{e}");
     }
 
     #[test]
     fn a_symlink_out_of_the_folder_is_refused() {
         let (d, cfg) = setup();
-        std::os::unix::fs::symlink(d.path().join("secret.wav"), d.path().join("songs/link.wav")).unwrap();
+        std::os::unix::fs::symlink(d.path().join("secret.wav"), d.path().join("songs/link.wav"))
+            .unwrap();
         let f = d.path().join("routines/x.toml");
-        let e = cfg.routine_from(&f, "song = \"link.wav\"\nlibrary = \"dance\"\n").unwrap_err();
+        let e = cfg
+            .routine_from(&f, "song = \"link.wav\"\nlibrary = \"dance\"\n")
+            .unwrap_err();
         assert!(e.to_string().contains("outside"), "{e}");
     }
 
@@ -291,12 +365,22 @@ mod tests {
     fn bad_fields_name_file_and_key() {
         let (d, cfg) = setup();
         let f = d.path().join("routines/x.toml");
-        let e = cfg.routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nalgorithm = \"best\"\n").unwrap_err();
+        let e = cfg
+            .routine_from(
+                &f,
+                "song = \"a.wav\"\nlibrary = \"dance\"\nalgorithm = \"best\"\n",
+            )
+            .unwrap_err();
         let m = e.to_string();
-        assert!(m.contains("x.toml") && m.contains("`algorithm`") && m.contains("greedy"), "{m}");
+        assert!(
+            m.contains("x.toml") && m.contains("`algorithm`") && m.contains("greedy"),
+            "{m}"
+        );
         let e = cfg.routine_from(&f, "library = \"dance\"\n").unwrap_err();
         assert!(e.to_string().contains("song"), "{e}");
-        let e = cfg.routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\ntempo = 3\n").unwrap_err();
+        let e = cfg
+            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\ntempo = 3\n")
+            .unwrap_err();
         assert!(e.to_string().contains("tempo"), "{e}");
     }
 
@@ -304,7 +388,11 @@ mod tests {
     fn duplicate_routine_names_are_refused() {
         let (d, cfg) = setup();
         for f in ["a.toml", "b.toml"] {
-            std::fs::write(d.path().join("routines").join(f), "name = \"same\"\nsong = \"a.wav\"\nlibrary = \"dance\"\n").unwrap();
+            std::fs::write(
+                d.path().join("routines").join(f),
+                "name = \"same\"\nsong = \"a.wav\"\nlibrary = \"dance\"\n",
+            )
+            .unwrap();
         }
         let e = cfg.routines().unwrap_err();
         assert!(e.to_string().contains("already defined"), "{e}");

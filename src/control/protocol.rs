@@ -86,7 +86,10 @@ pub struct CtlError {
 
 impl CtlError {
     pub fn new(code: ErrorCode, message: impl Into<String>) -> Self {
-        CtlError { code, message: message.into() }
+        CtlError {
+            code,
+            message: message.into(),
+        }
     }
 }
 
@@ -94,10 +97,16 @@ impl CtlError {
 /// reply can still echo it.
 pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
     let value: Value = serde_json::from_str(line).map_err(|e| {
-        (Value::Null, CtlError::new(ErrorCode::InvalidJson, format!("not JSON: {e}")))
+        (
+            Value::Null,
+            CtlError::new(ErrorCode::InvalidJson, format!("not JSON: {e}")),
+        )
     })?;
     let Value::Object(obj) = value else {
-        return Err((Value::Null, CtlError::new(ErrorCode::InvalidJson, "expected a JSON object")));
+        return Err((
+            Value::Null,
+            CtlError::new(ErrorCode::InvalidJson, "expected a JSON object"),
+        ));
     };
     let id = obj.get("id").cloned().unwrap_or(Value::Null);
     let fail = |code, msg: String| Err((id.clone(), CtlError::new(code, msg)));
@@ -106,24 +115,36 @@ pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
         Some(_) => return fail(ErrorCode::BadRequest, "field `cmd` must be a string".into()),
         None => return fail(ErrorCode::UnknownCommand, "missing field `cmd`".into()),
     };
-    let command = match cmd {
-        "play" => match obj.get("routine") {
-            Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
-            Some(_) => return fail(ErrorCode::BadRequest, "field `routine` must be a non-empty string".into()),
-            None => return fail(ErrorCode::BadRequest, "`play` needs a field `routine`".into()),
-        },
-        "stop" => Command::Stop,
-        "estop" => Command::Estop,
-        "status" => Command::Status,
-        "list" => Command::List,
-        "subscribe" => Command::Subscribe,
-        other => {
-            return fail(
+    let command =
+        match cmd {
+            "play" => match obj.get("routine") {
+                Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
+                Some(_) => {
+                    return fail(
+                        ErrorCode::BadRequest,
+                        "field `routine` must be a non-empty string".into(),
+                    )
+                }
+                None => {
+                    return fail(
+                        ErrorCode::BadRequest,
+                        "`play` needs a field `routine`".into(),
+                    )
+                }
+            },
+            "stop" => Command::Stop,
+            "estop" => Command::Estop,
+            "status" => Command::Status,
+            "list" => Command::List,
+            "subscribe" => Command::Subscribe,
+            other => return fail(
                 ErrorCode::UnknownCommand,
-                format!("unknown command `{}` (expected play, stop, estop, status, list or subscribe)", truncate(other, 64)),
-            )
-        }
-    };
+                format!(
+                    "unknown command `{}` (expected play, stop, estop, status, list or subscribe)",
+                    truncate(other, 64)
+                ),
+            ),
+        };
     Ok(Request { id, command })
 }
 
@@ -206,7 +227,12 @@ mod tests {
     fn parses_every_command() {
         let r = parse_request(r#"{"id": 7, "cmd": "play", "routine": "salsa"}"#).unwrap();
         assert_eq!(r.id, Value::from(7));
-        assert_eq!(r.command, Command::Play { routine: "salsa".into() });
+        assert_eq!(
+            r.command,
+            Command::Play {
+                routine: "salsa".into()
+            }
+        );
         for (name, c) in [
             ("stop", Command::Stop),
             ("estop", Command::Estop),
@@ -239,16 +265,38 @@ mod tests {
 
     #[test]
     fn replies_echo_the_id() {
-        let ok: Value = serde_json::from_str(&ok_reply(&Value::from("x"), serde_json::json!({"state": "idle"}))).unwrap();
-        assert_eq!(ok, serde_json::json!({"id": "x", "ok": true, "state": "idle"}));
-        let err: Value =
-            serde_json::from_str(&err_reply(&Value::from(1), &CtlError::new(ErrorCode::Busy, "dancing"))).unwrap();
-        assert_eq!(err, serde_json::json!({"id": 1, "ok": false, "error": {"code": "busy", "message": "dancing"}}));
+        let ok: Value = serde_json::from_str(&ok_reply(
+            &Value::from("x"),
+            serde_json::json!({"state": "idle"}),
+        ))
+        .unwrap();
+        assert_eq!(
+            ok,
+            serde_json::json!({"id": "x", "ok": true, "state": "idle"})
+        );
+        let err: Value = serde_json::from_str(&err_reply(
+            &Value::from(1),
+            &CtlError::new(ErrorCode::Busy, "dancing"),
+        ))
+        .unwrap();
+        assert_eq!(
+            err,
+            serde_json::json!({"id": 1, "ok": false, "error": {"code": "busy", "message": "dancing"}})
+        );
     }
 
     #[test]
     fn request_lines_round_trip() {
-        for c in [Command::Play { routine: "a b".into() }, Command::Stop, Command::Estop, Command::Status, Command::List, Command::Subscribe] {
+        for c in [
+            Command::Play {
+                routine: "a b".into(),
+            },
+            Command::Stop,
+            Command::Estop,
+            Command::Status,
+            Command::List,
+            Command::Subscribe,
+        ] {
             let r = parse_request(&request_line(42, &c)).unwrap();
             assert_eq!(r.command, c);
             assert_eq!(r.id, Value::from(42));

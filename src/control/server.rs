@@ -7,7 +7,9 @@
 //! parked task and nothing else; a client that goes away mid-line is dropped; past
 //! [`MAX_CLIENTS`] connections a newcomer gets one `unavailable` reply and is closed.
 
-use super::protocol::{err_reply, ok_reply, parse_request, Command, CtlError, ErrorCode, Event, MAX_LINE};
+use super::protocol::{
+    err_reply, ok_reply, parse_request, Command, CtlError, ErrorCode, Event, MAX_LINE,
+};
 use serde_json::Value;
 use std::io;
 use std::os::unix::fs::PermissionsExt;
@@ -56,8 +58,14 @@ pub fn default_socket_path() -> PathBuf {
 
 /// Binds the socket at `path`, mode 0660, owned by `group` if given. A stale socket file (nobody
 /// listening) is replaced; a live one is an error. Creates the parent directory if needed.
-pub fn bind(path: &Path, group: Option<&str>) -> Result<std::os::unix::net::UnixListener, SocketError> {
-    let io_err = |source| SocketError::Io { path: path.to_path_buf(), source };
+pub fn bind(
+    path: &Path,
+    group: Option<&str>,
+) -> Result<std::os::unix::net::UnixListener, SocketError> {
+    let io_err = |source| SocketError::Io {
+        path: path.to_path_buf(),
+        source,
+    };
     if let Some(dir) = path.parent() {
         if !dir.as_os_str().is_empty() {
             std::fs::create_dir_all(dir).map_err(io_err)?;
@@ -65,15 +73,21 @@ pub fn bind(path: &Path, group: Option<&str>) -> Result<std::os::unix::net::Unix
     }
     if path.exists() {
         if std::os::unix::net::UnixStream::connect(path).is_ok() {
-            return Err(SocketError::InUse { path: path.to_path_buf() });
+            return Err(SocketError::InUse {
+                path: path.to_path_buf(),
+            });
         }
         std::fs::remove_file(path).map_err(io_err)?;
     }
     let listener = std::os::unix::net::UnixListener::bind(path).map_err(io_err)?;
     std::fs::set_permissions(path, std::fs::Permissions::from_mode(0o660)).map_err(io_err)?;
     if let Some(g) = group {
-        let gid = group_id(g).ok_or_else(|| SocketError::NoSuchGroup { path: path.to_path_buf(), group: g.into() })?;
-        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes()).map_err(|e| io_err(io::Error::other(e)))?;
+        let gid = group_id(g).ok_or_else(|| SocketError::NoSuchGroup {
+            path: path.to_path_buf(),
+            group: g.into(),
+        })?;
+        let c = std::ffi::CString::new(path.as_os_str().as_encoded_bytes())
+            .map_err(|e| io_err(io::Error::other(e)))?;
         // SAFETY: `c` is a valid NUL-terminated path; uid -1 leaves the owner unchanged.
         if unsafe { libc::chown(c.as_ptr(), u32::MAX, gid) } != 0 {
             return Err(io_err(io::Error::last_os_error()));
@@ -95,7 +109,11 @@ fn group_id(name: &str) -> Option<libc::gid_t> {
 }
 
 /// Serves connections until `shutdown` turns true. Each connection runs on its own task.
-pub async fn serve<D: Daemon>(listener: UnixListener, daemon: Arc<D>, mut shutdown: watch::Receiver<bool>) {
+pub async fn serve<D: Daemon>(
+    listener: UnixListener,
+    daemon: Arc<D>,
+    mut shutdown: watch::Receiver<bool>,
+) {
     let clients = Arc::new(AtomicUsize::new(0));
     loop {
         tokio::select! {
@@ -120,8 +138,13 @@ pub async fn serve<D: Daemon>(listener: UnixListener, daemon: Arc<D>, mut shutdo
 }
 
 async fn refuse(mut stream: UnixStream) {
-    let e = CtlError::new(ErrorCode::Unavailable, format!("too many clients (at most {MAX_CLIENTS})"));
-    let _ = stream.write_all(format!("{}\n", err_reply(&Value::Null, &e)).as_bytes()).await;
+    let e = CtlError::new(
+        ErrorCode::Unavailable,
+        format!("too many clients (at most {MAX_CLIENTS})"),
+    );
+    let _ = stream
+        .write_all(format!("{}\n", err_reply(&Value::Null, &e)).as_bytes())
+        .await;
 }
 
 /// One client: a reader loop here, a writer task fed by replies and (after `subscribe`) events.
@@ -163,7 +186,13 @@ async fn connection<D: Daemon>(stream: UnixStream, daemon: Arc<D>) {
             rest = &rest[skip..];
             let reply = if overlong {
                 overlong = false;
-                err_reply(&Value::Null, &CtlError::new(ErrorCode::LineTooLong, format!("a request line may be at most {MAX_LINE} bytes")))
+                err_reply(
+                    &Value::Null,
+                    &CtlError::new(
+                        ErrorCode::LineTooLong,
+                        format!("a request line may be at most {MAX_LINE} bytes"),
+                    ),
+                )
             } else {
                 let text = String::from_utf8_lossy(&line);
                 let text = text.trim();
@@ -199,12 +228,17 @@ async fn connection<D: Daemon>(stream: UnixStream, daemon: Arc<D>) {
     let _ = writer.await;
 }
 
-fn spawn_events(mut events: broadcast::Receiver<Event>, tx: mpsc::Sender<String>) -> tokio::task::JoinHandle<()> {
+fn spawn_events(
+    mut events: broadcast::Receiver<Event>,
+    tx: mpsc::Sender<String>,
+) -> tokio::task::JoinHandle<()> {
     tokio::spawn(async move {
         loop {
             match events.recv().await {
                 Ok(ev) => {
-                    let Ok(line) = serde_json::to_string(&ev) else { continue };
+                    let Ok(line) = serde_json::to_string(&ev) else {
+                        continue;
+                    };
                     if tx.send(line).await.is_err() {
                         break;
                     }

@@ -37,7 +37,10 @@ impl Channel {
 
     /// True for the three rotation channels.
     pub fn is_rotation(self) -> bool {
-        matches!(self, Channel::Xrotation | Channel::Yrotation | Channel::Zrotation)
+        matches!(
+            self,
+            Channel::Xrotation | Channel::Yrotation | Channel::Zrotation
+        )
     }
 
     /// The unit axis of the channel.
@@ -85,7 +88,10 @@ pub struct Bvh {
 impl Bvh {
     /// Number of frames.
     pub fn frames(&self) -> usize {
-        self.motion.len().checked_div(self.channel_count).unwrap_or(0)
+        self.motion
+            .len()
+            .checked_div(self.channel_count)
+            .unwrap_or(0)
     }
 
     /// The channel values of one frame.
@@ -125,7 +131,10 @@ pub struct BvhError {
 #[non_exhaustive]
 pub enum BvhErrorKind {
     #[error("expected {expected}, found `{found}`")]
-    Expected { expected: &'static str, found: String },
+    Expected {
+        expected: &'static str,
+        found: String,
+    },
     #[error("the file ends early: expected {expected}")]
     UnexpectedEnd { expected: &'static str },
     #[error("`{found}` is not a number (expected {what})")]
@@ -143,7 +152,11 @@ pub enum BvhErrorKind {
     #[error("`Frame Time:` is {value}: it must be a positive number of seconds")]
     BadFrameTime { value: f64 },
     #[error("frame {frame} has {found} values, expected {expected} (one per channel)")]
-    FrameWidth { frame: usize, expected: usize, found: usize },
+    FrameWidth {
+        frame: usize,
+        expected: usize,
+        found: usize,
+    },
     #[error("`Frames:` declares {declared} frames but the file has {found}")]
     FrameCount { declared: usize, found: usize },
     #[error("`{value}` in frame {frame} is not a finite number")]
@@ -169,7 +182,11 @@ struct Tokens<'a> {
 
 impl<'a> Tokens<'a> {
     fn new(text: &'a str) -> Self {
-        Tokens { lines: text.lines().enumerate().peekable(), current: Vec::new().into_iter(), last_line: 1 }
+        Tokens {
+            lines: text.lines().enumerate().peekable(),
+            current: Vec::new().into_iter(),
+            last_line: 1,
+        }
     }
 
     fn next(&mut self) -> Option<Tok<'a>> {
@@ -179,8 +196,11 @@ impl<'a> Tokens<'a> {
             }
             let (i, l) = self.lines.next()?;
             self.last_line = i + 1;
-            self.current =
-                l.split_ascii_whitespace().map(|text| Tok { text, line: i + 1 }).collect::<Vec<_>>().into_iter();
+            self.current = l
+                .split_ascii_whitespace()
+                .map(|text| Tok { text, line: i + 1 })
+                .collect::<Vec<_>>()
+                .into_iter();
         }
     }
 
@@ -190,7 +210,10 @@ impl<'a> Tokens<'a> {
     }
 
     fn expect(&mut self, expected: &'static str) -> Result<Tok<'a>, BvhError> {
-        self.next().ok_or(err(self.last_line, BvhErrorKind::UnexpectedEnd { expected }))
+        self.next().ok_or(err(
+            self.last_line,
+            BvhErrorKind::UnexpectedEnd { expected },
+        ))
     }
 
     fn keyword(&mut self, kw: &'static str, expected: &'static str) -> Result<Tok<'a>, BvhError> {
@@ -198,17 +221,35 @@ impl<'a> Tokens<'a> {
         if t.text.eq_ignore_ascii_case(kw) {
             Ok(t)
         } else {
-            Err(err(t.line, BvhErrorKind::Expected { expected, found: t.text.to_string() }))
+            Err(err(
+                t.line,
+                BvhErrorKind::Expected {
+                    expected,
+                    found: t.text.to_string(),
+                },
+            ))
         }
     }
 
     fn number<T: std::str::FromStr>(&mut self, what: &'static str) -> Result<T, BvhError> {
         let t = self.expect(what)?;
-        t.text.parse().map_err(|_| err(t.line, BvhErrorKind::NotANumber { what, found: t.text.to_string() }))
+        t.text.parse().map_err(|_| {
+            err(
+                t.line,
+                BvhErrorKind::NotANumber {
+                    what,
+                    found: t.text.to_string(),
+                },
+            )
+        })
     }
 
     fn vec3(&mut self, what: &'static str) -> Result<Vec3, BvhError> {
-        let (x, y, z) = (self.number::<f32>(what)?, self.number::<f32>(what)?, self.number::<f32>(what)?);
+        let (x, y, z) = (
+            self.number::<f32>(what)?,
+            self.number::<f32>(what)?,
+            self.number::<f32>(what)?,
+        );
         Ok(Vec3::new(x, y, z))
     }
 }
@@ -230,7 +271,13 @@ pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
             break;
         }
         if !t.text.eq_ignore_ascii_case("ROOT") {
-            return Err(err(t.line, BvhErrorKind::Expected { expected: "`ROOT` or `MOTION`", found: t.text.into() }));
+            return Err(err(
+                t.line,
+                BvhErrorKind::Expected {
+                    expected: "`ROOT` or `MOTION`",
+                    found: t.text.into(),
+                },
+            ));
         }
         parse_joint(&mut toks, t.line, None, &mut joints, &mut channel_count)?;
     }
@@ -249,13 +296,21 @@ pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
     let ft_line = toks.last_line;
     let frame_time_s: f64 = toks.number("the seconds per frame after `Frame Time:`")?;
     if !(frame_time_s.is_finite() && frame_time_s > 0.0) {
-        return Err(err(ft_line, BvhErrorKind::BadFrameTime { value: frame_time_s }));
+        return Err(err(
+            ft_line,
+            BvhErrorKind::BadFrameTime {
+                value: frame_time_s,
+            },
+        ));
     }
     let leftover = toks.rest_of_line();
     if let Some(t) = leftover.first() {
         return Err(err(
             t.line,
-            BvhErrorKind::Expected { expected: "the end of the line after `Frame Time:`", found: t.text.into() },
+            BvhErrorKind::Expected {
+                expected: "the end of the line after `Frame Time:`",
+                found: t.text.into(),
+            },
         ));
     }
     // Frame rows: one per non-empty line.
@@ -266,11 +321,23 @@ pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
         let line = i + 1;
         let start = motion.len();
         for v in l.split_ascii_whitespace() {
-            let x: f32 = v
-                .parse()
-                .map_err(|_| err(line, BvhErrorKind::NotANumber { what: "a channel value", found: v.to_string() }))?;
+            let x: f32 = v.parse().map_err(|_| {
+                err(
+                    line,
+                    BvhErrorKind::NotANumber {
+                        what: "a channel value",
+                        found: v.to_string(),
+                    },
+                )
+            })?;
             if !x.is_finite() {
-                return Err(err(line, BvhErrorKind::BadValue { frame: found, value: v.to_string() }));
+                return Err(err(
+                    line,
+                    BvhErrorKind::BadValue {
+                        frame: found,
+                        value: v.to_string(),
+                    },
+                ));
             }
             motion.push(x);
         }
@@ -279,20 +346,41 @@ pub fn parse_str(text: &str) -> Result<Bvh, BvhError> {
             continue;
         }
         if found == frames {
-            return Err(err(line, BvhErrorKind::FrameCount { declared: frames, found: found + 1 }));
+            return Err(err(
+                line,
+                BvhErrorKind::FrameCount {
+                    declared: frames,
+                    found: found + 1,
+                },
+            ));
         }
         if width != channel_count {
-            return Err(err(line, BvhErrorKind::FrameWidth { frame: found, expected: channel_count, found: width }));
+            return Err(err(
+                line,
+                BvhErrorKind::FrameWidth {
+                    frame: found,
+                    expected: channel_count,
+                    found: width,
+                },
+            ));
         }
         found += 1;
     }
     if found != frames {
         return Err(err(
             toks.last_line.max(text.lines().count()),
-            BvhErrorKind::FrameCount { declared: frames, found },
+            BvhErrorKind::FrameCount {
+                declared: frames,
+                found,
+            },
         ));
     }
-    Ok(Bvh { joints, channel_count, frame_time_s, motion })
+    Ok(Bvh {
+        joints,
+        channel_count,
+        frame_time_s,
+        motion,
+    })
 }
 
 /// Parses from a reader (reads it whole, then [`parse_str`]).
@@ -341,7 +429,10 @@ fn parse_joint(
             if names.is_empty() {
                 return Err(err(
                     line,
-                    BvhErrorKind::Expected { expected: "a joint name", found: "end of line".into() },
+                    BvhErrorKind::Expected {
+                        expected: "a joint name",
+                        found: "end of line".into(),
+                    },
                 ));
             }
             if !brace_on_line {
@@ -353,12 +444,23 @@ fn parse_joint(
             let n: usize = toks.number("the number of channels after `CHANNELS`")?;
             let listed = toks.rest_of_line();
             if listed.len() != n {
-                return Err(err(t.line, BvhErrorKind::ChannelCount { declared: n, found: listed.len() }));
+                return Err(err(
+                    t.line,
+                    BvhErrorKind::ChannelCount {
+                        declared: n,
+                        found: listed.len(),
+                    },
+                ));
             }
             let channels = listed
                 .iter()
                 .map(|c| {
-                    Channel::parse(c.text).ok_or(err(c.line, BvhErrorKind::UnknownChannel { found: c.text.into() }))
+                    Channel::parse(c.text).ok_or(err(
+                        c.line,
+                        BvhErrorKind::UnknownChannel {
+                            found: c.text.into(),
+                        },
+                    ))
                 })
                 .collect::<Result<Vec<_>, _>>()?;
             joints.push(BvhJoint {
@@ -393,7 +495,10 @@ fn parse_joint(
         } else {
             return Err(err(
                 t.line,
-                BvhErrorKind::Expected { expected: "`JOINT`, `End Site` or `}`", found: t.text.into() },
+                BvhErrorKind::Expected {
+                    expected: "`JOINT`, `End Site` or `}`",
+                    found: t.text.into(),
+                },
             ));
         }
     }
@@ -421,7 +526,9 @@ mod tests {
 
     #[test]
     fn tolerates_crlf_tabs_trailing_spaces_and_brace_on_the_name_line() {
-        let t = SMALL.replace('\n', "  \r\n").replace("ROOT Hips\r\n{", "ROOT Hips {");
+        let t = SMALL
+            .replace('\n', "  \r\n")
+            .replace("ROOT Hips\r\n{", "ROOT Hips {");
         let b = parse_str(&t).unwrap();
         assert_eq!(b.joints[0].name, "Hips");
         assert_eq!(b.frames(), 2);
@@ -436,11 +543,27 @@ mod tests {
     fn bad_input_names_the_line() {
         // Truncated: fewer rows than declared.
         let (l, k) = kind_of(&SMALL.replace("1 1 0 0 0 0 20 0 0\n", ""));
-        assert_eq!(k, BvhErrorKind::FrameCount { declared: 2, found: 1 });
+        assert_eq!(
+            k,
+            BvhErrorKind::FrameCount {
+                declared: 2,
+                found: 1
+            }
+        );
         assert_eq!(l, 19);
         // Wrong width.
         let (l, k) = kind_of(&SMALL.replace("1 1 0 0 0 0 20 0 0", "1 1 0 0 0 0 20 0"));
-        assert_eq!((l, k), (20, BvhErrorKind::FrameWidth { frame: 1, expected: 9, found: 8 }));
+        assert_eq!(
+            (l, k),
+            (
+                20,
+                BvhErrorKind::FrameWidth {
+                    frame: 1,
+                    expected: 9,
+                    found: 8
+                }
+            )
+        );
         // Not a number.
         let (l, k) = kind_of(&SMALL.replace("20 0 0", "2x 0 0"));
         assert_eq!(l, 20);
@@ -453,7 +576,15 @@ mod tests {
         assert_eq!((l, k), (18, BvhErrorKind::BadFrameTime { value: -0.1 }));
         // Unknown channel.
         let (l, k) = kind_of(&SMALL.replace("3 Zrotation Xrotation", "3 Zrotation Wrotation"));
-        assert_eq!((l, k), (9, BvhErrorKind::UnknownChannel { found: "Wrotation".into() }));
+        assert_eq!(
+            (l, k),
+            (
+                9,
+                BvhErrorKind::UnknownChannel {
+                    found: "Wrotation".into()
+                }
+            )
+        );
         // No joints.
         let (l, k) = kind_of("HIERARCHY\nMOTION\nFrames: 1\nFrame Time: 0.1\n\n");
         assert_eq!((l, k), (2, BvhErrorKind::NoJoints));
@@ -463,10 +594,28 @@ mod tests {
         assert!(matches!(k, BvhErrorKind::UnexpectedEnd { .. }), "{k:?}");
         // Channel count mismatch.
         let (l, k) = kind_of(&SMALL.replace("CHANNELS 3", "CHANNELS 4"));
-        assert_eq!((l, k), (9, BvhErrorKind::ChannelCount { declared: 4, found: 3 }));
+        assert_eq!(
+            (l, k),
+            (
+                9,
+                BvhErrorKind::ChannelCount {
+                    declared: 4,
+                    found: 3
+                }
+            )
+        );
         // More rows than declared.
         let (l, k) = kind_of(&format!("{SMALL}1 1 0 0 0 0 20 0 0\n"));
-        assert_eq!((l, k), (21, BvhErrorKind::FrameCount { declared: 2, found: 3 }));
+        assert_eq!(
+            (l, k),
+            (
+                21,
+                BvhErrorKind::FrameCount {
+                    declared: 2,
+                    found: 3
+                }
+            )
+        );
         // Non-finite value.
         let (_, k) = kind_of(&SMALL.replace("20 0 0", "inf 0 0"));
         assert!(matches!(k, BvhErrorKind::BadValue { frame: 1, .. }));
@@ -474,7 +623,9 @@ mod tests {
 
     #[test]
     fn error_message_names_line_and_expectation() {
-        let e = parse_str(&SMALL.replace("OFFSET 0 1 0\n\t\tCHANNELS", "OFFSET 0 one 0\n\t\tCHANNELS")).unwrap_err();
+        let e =
+            parse_str(&SMALL.replace("OFFSET 0 1 0\n\t\tCHANNELS", "OFFSET 0 one 0\n\t\tCHANNELS"))
+                .unwrap_err();
         let msg = e.to_string();
         assert!(msg.starts_with("line 8:"), "{msg}");
         assert!(msg.contains("`one` is not a number"), "{msg}");

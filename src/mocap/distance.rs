@@ -46,12 +46,23 @@ pub fn frame_distance(a: &[Vec3], b: &[Vec3], w: &[f32]) -> f32 {
 /// # Panics
 /// If the slices differ in length, or `w` is neither empty nor as long as the sets.
 pub fn align(a: &[Vec3], b: &[Vec3], w: &[f32]) -> Alignment {
-    assert_eq!(a.len(), b.len(), "frame_distance: point sets of different sizes");
-    assert!(w.is_empty() || w.len() == a.len(), "frame_distance: one weight per point");
+    assert_eq!(
+        a.len(),
+        b.len(),
+        "frame_distance: point sets of different sizes"
+    );
+    assert!(
+        w.is_empty() || w.len() == a.len(),
+        "frame_distance: one weight per point"
+    );
     let wt = |i: usize| if w.is_empty() { 1.0f64 } else { w[i] as f64 };
     let total: f64 = (0..a.len()).map(wt).sum();
     if a.is_empty() || total <= 0.0 {
-        return Alignment { distance: 0.0, rot_y: 0.0, offset_xz: [0.0, 0.0] };
+        return Alignment {
+            distance: 0.0,
+            rot_y: 0.0,
+            offset_xz: [0.0, 0.0],
+        };
     }
     let (mut ax, mut az, mut bx, mut bz) = (0.0f64, 0.0, 0.0, 0.0);
     for i in 0..a.len() {
@@ -79,7 +90,11 @@ pub fn align(a: &[Vec3], b: &[Vec3], w: &[f32]) -> Alignment {
     let (s, c) = theta.sin_cos();
     let rbx = bx * c + bz * s;
     let rbz = -bx * s + bz * c;
-    Alignment { distance: d2.sqrt() as f32, rot_y: theta as f32, offset_xz: [(ax - rbx) as f32, (az - rbz) as f32] }
+    Alignment {
+        distance: d2.sqrt() as f32,
+        rot_y: theta as f32,
+        offset_xz: [(ax - rbx) as f32, (az - rbz) as f32],
+    }
 }
 
 /// A vector per pose, invariant to floor translation and rotation about Y, whose Euclidean distance
@@ -112,7 +127,10 @@ mod tests {
     use proptest::prelude::*;
 
     fn cloud() -> impl Strategy<Value = Vec<Vec3>> {
-        prop::collection::vec((-1.0f32..1.0, 0.0f32..2.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z)), 3..20)
+        prop::collection::vec(
+            (-1.0f32..1.0, 0.0f32..2.0, -1.0f32..1.0).prop_map(|(x, y, z)| Vec3::new(x, y, z)),
+            3..20,
+        )
     }
 
     proptest! {
@@ -164,7 +182,11 @@ mod tests {
     #[test]
     fn a_known_distance() {
         // Same XZ shape, one point lifted by 0.3 of 3: RMS is sqrt(0.09 / 3).
-        let a = [Vec3::new(0.0, 0.0, 0.0), Vec3::new(1.0, 0.0, 0.0), Vec3::new(0.0, 1.0, 1.0)];
+        let a = [
+            Vec3::new(0.0, 0.0, 0.0),
+            Vec3::new(1.0, 0.0, 0.0),
+            Vec3::new(0.0, 1.0, 1.0),
+        ];
         let mut b = a;
         b[2].y += 0.3;
         assert!((frame_distance(&a, &b, &[]) - (0.09f32 / 3.0).sqrt()).abs() < 1e-6);

@@ -36,7 +36,10 @@ pub fn joint_transforms(bvh: &Bvh, values: &[f32], out: &mut Vec<JointWorld>) {
         let w = match j.parent {
             Some(p) => {
                 let pw = out[p];
-                JointWorld { pos: pw.pos + pw.rot * t, rot: (pw.rot * r).normalize() }
+                JointWorld {
+                    pos: pw.pos + pw.rot * t,
+                    rot: (pw.rot * r).normalize(),
+                }
             }
             None => JointWorld { pos: t, rot: r },
         };
@@ -50,10 +53,18 @@ pub fn pose_of_frame(bvh: &Bvh, profile: &SkeletonProfile, values: &[f32]) -> Bo
     pose_with(bvh, profile, values, &mut scratch)
 }
 
-fn pose_with(bvh: &Bvh, profile: &SkeletonProfile, values: &[f32], scratch: &mut Vec<JointWorld>) -> BodyPose {
+fn pose_with(
+    bvh: &Bvh,
+    profile: &SkeletonProfile,
+    values: &[f32],
+    scratch: &mut Vec<JointWorld>,
+) -> BodyPose {
     joint_transforms(bvh, values, scratch);
     let s = 1.0 / profile.height;
-    let mut pose = BodyPose { pos: [Vec3::ZERO; BodyPart::COUNT], rot: [Quat::IDENTITY; BodyPart::COUNT] };
+    let mut pose = BodyPose {
+        pos: [Vec3::ZERO; BodyPart::COUNT],
+        rot: [Quat::IDENTITY; BodyPart::COUNT],
+    };
     for (k, &j) in profile.joints.iter().enumerate() {
         pose.pos[k] = scratch[j].pos * s;
         pose.rot[k] = scratch[j].rot;
@@ -64,7 +75,9 @@ fn pose_with(bvh: &Bvh, profile: &SkeletonProfile, values: &[f32], scratch: &mut
 /// The body pose of every frame of a clip, computed once.
 pub fn clip_poses(bvh: &Bvh, profile: &SkeletonProfile) -> Vec<BodyPose> {
     let mut scratch = Vec::with_capacity(bvh.joints.len());
-    bvh.frame_rows().map(|row| pose_with(bvh, profile, row, &mut scratch)).collect()
+    bvh.frame_rows()
+        .map(|row| pose_with(bvh, profile, row, &mut scratch))
+        .collect()
 }
 
 #[cfg(test)]
@@ -82,7 +95,11 @@ mod tests {
         let mut out = Vec::new();
         joint_transforms(&b, b.frame(0), &mut out);
         assert!((out[0].pos - Vec3::new(1.0, 0.0, 0.0)).length() < 1e-6);
-        assert!((out[1].pos - Vec3::new(0.0, 0.0, 0.0)).length() < 1e-6, "{:?}", out[1].pos);
+        assert!(
+            (out[1].pos - Vec3::new(0.0, 0.0, 0.0)).length() < 1e-6,
+            "{:?}",
+            out[1].pos
+        );
         // Z then X: a Z·X rotation differs from X·Z; check the order is the file's.
         let b2 = parse_str(
             "HIERARCHY\nROOT a\n{\nOFFSET 0 0 0\nCHANNELS 2 Zrotation Xrotation\nJOINT b\n{\nOFFSET 0 1 0\nCHANNELS 0\n}\n}\nMOTION\nFrames: 1\nFrame Time: 0.1\n90 90\n",

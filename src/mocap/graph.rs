@@ -53,7 +53,12 @@ impl Prep {
             mz += q.z;
         }
         let (mx, mz) = (mx / N as f32, mz / N as f32);
-        let mut out = Prep { cx: [0.0; N], cz: [0.0; N], y: [0.0; N], ss: 0.0 };
+        let mut out = Prep {
+            cx: [0.0; N],
+            cz: [0.0; N],
+            y: [0.0; N],
+            ss: 0.0,
+        };
         for (k, q) in p.pos.iter().enumerate() {
             out.cx[k] = q.x - mx;
             out.cz[k] = q.z - mz;
@@ -103,7 +108,8 @@ impl LibraryFrames {
         };
         let mut d = Vec::with_capacity(DESC);
         for (ci, c) in clips.iter().enumerate() {
-            f.min_sep.push(((min_gap_s / c.frame_time_s).ceil() as u32).max(1));
+            f.min_sep
+                .push(((min_gap_s / c.frame_time_s).ceil() as u32).max(1));
             f.first.push(f.prep.len() as u32);
             for (fi, p) in c.poses.iter().enumerate() {
                 f.clip_of.push(ci as u32);
@@ -130,7 +136,10 @@ impl LibraryFrames {
 
     /// `(clip, frame)` of a global frame index.
     pub fn locate(&self, g: u32) -> (usize, usize) {
-        (self.clip_of[g as usize] as usize, self.frame_of[g as usize] as usize)
+        (
+            self.clip_of[g as usize] as usize,
+            self.frame_of[g as usize] as usize,
+        )
     }
 
     /// The global index of a clip's frame.
@@ -141,7 +150,8 @@ impl LibraryFrames {
     #[inline]
     fn allowed(&self, a: usize, b: usize) -> bool {
         let c = self.clip_of[a];
-        c != self.clip_of[b] || self.frame_of[a].abs_diff(self.frame_of[b]) >= self.min_sep[c as usize]
+        c != self.clip_of[b]
+            || self.frame_of[a].abs_diff(self.frame_of[b]) >= self.min_sep[c as usize]
     }
 
     /// Frame distance between two global frames.
@@ -192,9 +202,17 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
         return (Vec::new(), SearchWork::default());
     }
     let axes = principal_axes(&frames.desc);
-    let proj: Vec<[f32; AXES]> = frames.desc.iter().map(|d| axes.map(|ax| dot(d, &ax))).collect();
+    let proj: Vec<[f32; AXES]> = frames
+        .desc
+        .iter()
+        .map(|d| axes.map(|ax| dot(d, &ax)))
+        .collect();
     let mut order: Vec<u32> = (0..n as u32).collect();
-    order.sort_by(|&a, &b| proj[a as usize][0].total_cmp(&proj[b as usize][0]).then(a.cmp(&b)));
+    order.sort_by(|&a, &b| {
+        proj[a as usize][0]
+            .total_cmp(&proj[b as usize][0])
+            .then(a.cmp(&b))
+    });
     let sp: Vec<[f32; AXES]> = order.iter().map(|&g| proj[g as usize]).collect();
     let sd: Vec<[f32; DESC]> = order.iter().map(|&g| frames.desc[g as usize]).collect();
     let eps2 = eps * eps;
@@ -235,7 +253,11 @@ pub fn similar_pairs_with_work(frames: &LibraryFrames, eps: f32) -> (Vec<Similar
                     let d2 = frames.prep[ga].d2(&frames.prep[gb]);
                     if d2 < eps2 {
                         let (a, b) = if ga < gb { (ga, gb) } else { (gb, ga) };
-                        out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
+                        out.push(SimilarPair {
+                            a: a as u32,
+                            b: b as u32,
+                            distance: d2.sqrt(),
+                        });
                     }
                 }
                 (out, work)
@@ -264,7 +286,11 @@ pub fn similar_pairs_brute(frames: &LibraryFrames, eps: f32) -> Vec<SimilarPair>
             }
             let d2 = frames.prep[a].d2(&frames.prep[b]);
             if d2 < eps2 {
-                out.push(SimilarPair { a: a as u32, b: b as u32, distance: d2.sqrt() });
+                out.push(SimilarPair {
+                    a: a as u32,
+                    b: b as u32,
+                    distance: d2.sqrt(),
+                });
             }
         }
     }
@@ -361,7 +387,12 @@ fn principal_axes(desc: &[[f32; DESC]]) -> [[f32; DESC]; AXES] {
 /// The similar pairs that are local minima of the distance in their clips' distance matrix.
 pub fn local_minima(frames: &LibraryFrames, pairs: &[SimilarPair]) -> Vec<SimilarPair> {
     let key = |p: &SimilarPair| (p.a, p.b);
-    let lookup = |a: u32, b: u32| pairs.binary_search_by_key(&(a, b), key).ok().map(|i| pairs[i].distance);
+    let lookup = |a: u32, b: u32| {
+        pairs
+            .binary_search_by_key(&(a, b), key)
+            .ok()
+            .map(|i| pairs[i].distance)
+    };
     pairs
         .iter()
         .filter(|p| {
@@ -372,11 +403,18 @@ pub fn local_minima(frames: &LibraryFrames, pairs: &[SimilarPair]) -> Vec<Simila
                         continue;
                     }
                     let (na, nb) = (p.a as i64 + di, p.b as i64 + dj);
-                    if na < 0 || nb < 0 || na as usize >= frames.len() || nb as usize >= frames.len() {
+                    if na < 0
+                        || nb < 0
+                        || na as usize >= frames.len()
+                        || nb as usize >= frames.len()
+                    {
                         continue;
                     }
                     let (na, nb) = (na as u32, nb as u32);
-                    if frames.clip_of[na as usize] != ca || frames.clip_of[nb as usize] != cb || na >= nb {
+                    if frames.clip_of[na as usize] != ca
+                        || frames.clip_of[nb as usize] != cb
+                        || na >= nb
+                    {
                         continue;
                     }
                     if let Some(d) = lookup(na, nb) {
@@ -413,10 +451,19 @@ pub fn build(
     moves: &[Vec<super::Move>],
 ) -> (MotionGraph, SearchStats) {
     let mut order: Vec<SimilarPair> = minima.to_vec();
-    order.sort_by(|x, y| x.distance.total_cmp(&y.distance).then((x.a, x.b).cmp(&(y.a, y.b))));
-    let mut cuts: Vec<BTreeSet<usize>> =
-        clips.iter().map(|c| [0, c.poses.len().saturating_sub(1)].into_iter().collect()).collect();
-    let gap: Vec<usize> = clips.iter().map(|c| ((min_figure_s / c.frame_time_s).ceil() as usize).max(1)).collect();
+    order.sort_by(|x, y| {
+        x.distance
+            .total_cmp(&y.distance)
+            .then((x.a, x.b).cmp(&(y.a, y.b)))
+    });
+    let mut cuts: Vec<BTreeSet<usize>> = clips
+        .iter()
+        .map(|c| [0, c.poses.len().saturating_sub(1)].into_iter().collect())
+        .collect();
+    let gap: Vec<usize> = clips
+        .iter()
+        .map(|c| ((min_figure_s / c.frame_time_s).ceil() as usize).max(1))
+        .collect();
     let fits = |cuts: &[BTreeSet<usize>], clip: usize, f: usize| {
         let set = &cuts[clip];
         if set.contains(&f) {
@@ -432,7 +479,10 @@ pub fn build(
         if fits(cuts, clip, f) {
             vec![f]
         } else {
-            cuts[clip].range(f.saturating_sub(gap[clip] - 1)..f.saturating_add(gap[clip])).copied().collect()
+            cuts[clip]
+                .range(f.saturating_sub(gap[clip] - 1)..f.saturating_add(gap[clip]))
+                .copied()
+                .collect()
         }
     };
     let mut used: Vec<SimilarPair> = Vec::new();
@@ -447,9 +497,19 @@ pub fn build(
                 if ga == gb || !frames.allowed(ga as usize, gb as usize) {
                     continue;
                 }
-                let d = if (x, y) == (fa, fb) { p.distance } else { frames.distance(ga, gb) };
-                if d < eps && best.is_none_or(|b| (d, ga.min(gb), ga.max(gb)) < (b.distance, b.a, b.b)) {
-                    best = Some(SimilarPair { a: ga.min(gb), b: ga.max(gb), distance: d });
+                let d = if (x, y) == (fa, fb) {
+                    p.distance
+                } else {
+                    frames.distance(ga, gb)
+                };
+                if d < eps
+                    && best.is_none_or(|b| (d, ga.min(gb), ga.max(gb)) < (b.distance, b.a, b.b))
+                {
+                    best = Some(SimilarPair {
+                        a: ga.min(gb),
+                        b: ga.max(gb),
+                        distance: d,
+                    });
                 }
             }
         }
@@ -477,7 +537,13 @@ pub fn build(
                 .filter(|m| m.frame >= start && (m.frame < end || (end == last && m.frame == last)))
                 .copied()
                 .collect();
-            figures.push(Figure { id: figures.len(), clip: ci, start_frame: start, end_frame: end, moves: moves_in });
+            figures.push(Figure {
+                id: figures.len(),
+                clip: ci,
+                start_frame: start,
+                end_frame: end,
+                moves: moves_in,
+            });
         }
     }
     let ending_at = |clip: usize, f: usize| -> Option<usize> {
@@ -497,7 +563,12 @@ pub fn build(
     let mut next: Vec<Vec<Edge>> = vec![Vec::new(); figures.len()];
     for f in &figures {
         if let Some(to) = starting_at(f.clip, f.end_frame) {
-            next[f.id].push(Edge { to, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.0 });
+            next[f.id].push(Edge {
+                to,
+                rot_y: 0.0,
+                offset_xz: [0.0, 0.0],
+                distance: 0.0,
+            });
         }
     }
     for p in &used {
@@ -506,7 +577,12 @@ pub fn build(
         for ((c1, f1), (c2, f2)) in [((ca, fa), (cb, fb)), ((cb, fb), (ca, fa))] {
             if let (Some(from), Some(to)) = (ending_at(c1, f1), starting_at(c2, f2)) {
                 let al = distance::align(&clips[c1].poses[f1].pos, &clips[c2].poses[f2].pos, &[]);
-                next[from].push(Edge { to, rot_y: al.rot_y, offset_xz: al.offset_xz, distance: al.distance });
+                next[from].push(Edge {
+                    to,
+                    rot_y: al.rot_y,
+                    offset_xz: al.offset_xz,
+                    distance: al.distance,
+                });
             }
         }
     }
@@ -515,19 +591,36 @@ pub fn build(
         let mut seen = BTreeSet::new();
         edges.retain(|e| seen.insert(e.to));
     }
-    let stats = SearchStats { similar_pairs: 0, local_minima: minima.len(), used_pairs: used.len() };
-    (MotionGraph { clips, figures, next }, stats)
+    let stats = SearchStats {
+        similar_pairs: 0,
+        local_minima: minima.len(),
+        used_pairs: used.len(),
+    };
+    (
+        MotionGraph {
+            clips,
+            figures,
+            next,
+        },
+        stats,
+    )
 }
 
 impl MotionGraph {
     /// Figures with no outgoing edge.
     pub fn dead_ends(&self) -> Vec<usize> {
-        (0..self.figures.len()).filter(|&i| self.next[i].is_empty()).collect()
+        (0..self.figures.len())
+            .filter(|&i| self.next[i].is_empty())
+            .collect()
     }
 
     /// Number of edges that jump (all edges but each figure's continuation in its clip).
     pub fn transition_count(&self) -> usize {
-        self.next.iter().enumerate().map(|(i, es)| es.iter().filter(|e| !self.is_continuation(i, e.to)).count()).sum()
+        self.next
+            .iter()
+            .enumerate()
+            .map(|(i, es)| es.iter().filter(|e| !self.is_continuation(i, e.to)).count())
+            .sum()
     }
 
     /// True when `to` is the figure that follows `from` in its own clip.
@@ -593,7 +686,10 @@ impl MotionGraph {
 
     /// The figures of the largest strongly connected component, sorted.
     pub fn largest_scc(&self) -> Vec<usize> {
-        self.strongly_connected_components().into_iter().next().unwrap_or_default()
+        self.strongly_connected_components()
+            .into_iter()
+            .next()
+            .unwrap_or_default()
     }
 
     /// The graph restricted to some figures (renumbered in the given order, edges to figures outside
@@ -604,18 +700,32 @@ impl MotionGraph {
         for (i, &f) in keep.iter().enumerate() {
             new_id[f] = i;
         }
-        let figures = keep.iter().enumerate().map(|(i, &f)| Figure { id: i, ..self.figures[f].clone() }).collect();
+        let figures = keep
+            .iter()
+            .enumerate()
+            .map(|(i, &f)| Figure {
+                id: i,
+                ..self.figures[f].clone()
+            })
+            .collect();
         let next = keep
             .iter()
             .map(|&f| {
                 self.next[f]
                     .iter()
                     .filter(|e| new_id[e.to] != usize::MAX)
-                    .map(|e| Edge { to: new_id[e.to], ..*e })
+                    .map(|e| Edge {
+                        to: new_id[e.to],
+                        ..*e
+                    })
                     .collect()
             })
             .collect();
-        MotionGraph { clips: self.clips.clone(), figures, next }
+        MotionGraph {
+            clips: self.clips.clone(),
+            figures,
+            next,
+        }
     }
 }
 
@@ -630,20 +740,37 @@ mod tests {
         let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(seed);
         let mut p = [Vec3::ZERO; BodyPart::COUNT];
         for (k, q) in p.iter_mut().enumerate() {
-            *q = Vec3::new(rng.gen_range(-0.2..0.2), k as f32 / 17.0, rng.gen_range(-0.2..0.2));
+            *q = Vec3::new(
+                rng.gen_range(-0.2..0.2),
+                k as f32 / 17.0,
+                rng.gen_range(-0.2..0.2),
+            );
         }
         let mut poses = Vec::new();
         for _ in 0..frames {
             for q in p.iter_mut() {
-                *q += Vec3::new(rng.gen_range(-0.01..0.01), rng.gen_range(-0.005..0.005), rng.gen_range(-0.01..0.01));
+                *q += Vec3::new(
+                    rng.gen_range(-0.01..0.01),
+                    rng.gen_range(-0.005..0.005),
+                    rng.gen_range(-0.01..0.01),
+                );
                 *q = q.clamp(Vec3::new(-0.3, 0.0, -0.3), Vec3::new(0.3, 1.0, 0.3));
             }
             let spin = Quat::from_rotation_y(rng.gen_range(-3.0..3.0));
-            let mut pose = BodyPose { pos: p, rot: [Quat::IDENTITY; BodyPart::COUNT] };
-            pose.pos.iter_mut().for_each(|q| *q = spin * *q + Vec3::new(1.0, 0.0, -2.0));
+            let mut pose = BodyPose {
+                pos: p,
+                rot: [Quat::IDENTITY; BodyPart::COUNT],
+            };
+            pose.pos
+                .iter_mut()
+                .for_each(|q| *q = spin * *q + Vec3::new(1.0, 0.0, -2.0));
             poses.push(pose);
         }
-        Clip { name: format!("w{seed}"), frame_time_s: 1.0 / 30.0, poses }
+        Clip {
+            name: format!("w{seed}"),
+            frame_time_s: 1.0 / 30.0,
+            poses,
+        }
     }
 
     #[test]
@@ -654,7 +781,10 @@ mod tests {
             let (fast, work) = similar_pairs_with_work(&frames, eps);
             let slow = similar_pairs_brute(&frames, eps);
             assert_eq!(fast, slow, "eps {eps}");
-            assert!(eps > 0.1 || !slow.is_empty() || work.slab_pairs > 0, "eps {eps}: nothing looked at");
+            assert!(
+                eps > 0.1 || !slow.is_empty() || work.slab_pairs > 0,
+                "eps {eps}: nothing looked at"
+            );
         }
         // The test is only worth something if some pairs are similar.
         assert!(!similar_pairs_brute(&frames, 0.1).is_empty());
@@ -713,15 +843,29 @@ mod tests {
 
     #[test]
     fn scc_of_a_small_graph() {
-        let fig = |id| Figure { id, clip: 0, start_frame: id, end_frame: id + 1, moves: vec![] };
-        let e = |to| Edge { to, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.0 };
+        let fig = |id| Figure {
+            id,
+            clip: 0,
+            start_frame: id,
+            end_frame: id + 1,
+            moves: vec![],
+        };
+        let e = |to| Edge {
+            to,
+            rot_y: 0.0,
+            offset_xz: [0.0, 0.0],
+            distance: 0.0,
+        };
         // 0 -> 1 -> 2 -> 0, 2 -> 3, 3 dead end, 4 -> 4.
         let g = MotionGraph {
             clips: vec![],
             figures: (0..5).map(fig).collect(),
             next: vec![vec![e(1)], vec![e(2)], vec![e(0), e(3)], vec![], vec![e(4)]],
         };
-        assert_eq!(g.strongly_connected_components(), vec![vec![0, 1, 2], vec![3], vec![4]]);
+        assert_eq!(
+            g.strongly_connected_components(),
+            vec![vec![0, 1, 2], vec![3], vec![4]]
+        );
         assert_eq!(g.dead_ends(), vec![3]);
         let sub = g.restricted_to(&g.largest_scc());
         assert_eq!(sub.figures.len(), 3);

@@ -191,7 +191,9 @@ impl MotionGraph {
     pub fn move_times_s(&self, figure: usize) -> impl Iterator<Item = (f64, &Move)> + '_ {
         let f = &self.figures[figure];
         let dt = self.clips[f.clip].frame_time_s;
-        f.moves.iter().map(move |m| ((m.frame - f.start_frame) as f64 * dt, m))
+        f.moves
+            .iter()
+            .map(move |m| ((m.frame - f.start_frame) as f64 * dt, m))
     }
 
     /// The pose `local_s` seconds into a figure at normal speed (clamped to the figure).
@@ -303,7 +305,10 @@ impl AnalyzeOptions {
             return Err(bad("move_merge_s", "zero or a positive number of seconds"));
         }
         if !pos(self.move_strength_scale as f64) {
-            return Err(bad("move_strength_scale", "a positive speed in body heights per second"));
+            return Err(bad(
+                "move_strength_scale",
+                "a positive speed in body heights per second",
+            ));
         }
         Ok(())
     }
@@ -318,19 +323,31 @@ fn bad(field: &'static str, expected: &'static str) -> MocapError {
 #[non_exhaustive]
 pub enum MocapError {
     #[error("{}: {source}", path.display())]
-    Io { path: PathBuf, source: std::io::Error },
+    Io {
+        path: PathBuf,
+        source: std::io::Error,
+    },
     #[error("{}:{}: {}", path.display(), source.line, source.kind)]
-    Bvh { path: PathBuf, source: bvh::BvhError },
+    Bvh {
+        path: PathBuf,
+        source: bvh::BvhError,
+    },
     #[error("{}: {message}", path.display())]
     Config { path: PathBuf, message: String },
     #[error("clip `{clip}`: {source}")]
-    Skeleton { clip: String, source: skeleton::ProfileError },
+    Skeleton {
+        clip: String,
+        source: skeleton::ProfileError,
+    },
     #[error("clip `{clip}` has {frames} frame(s): a clip needs at least 2")]
     TooShort { clip: String, frames: usize },
     #[error("no clips to analyse{}", if what.is_empty() { String::new() } else { format!(" ({what})") })]
     NoClips { what: String },
     #[error("option `{field}`: expected {expected}")]
-    BadOption { field: &'static str, expected: &'static str },
+    BadOption {
+        field: &'static str,
+        expected: &'static str,
+    },
 }
 
 /// The per-library settings file `library.toml` in a motion directory.
@@ -352,9 +369,19 @@ pub struct ClipInput {
 }
 
 /// Analyses parsed clips into a motion graph (see [`graph`] for how).
-pub fn analyze(clips: Vec<(String, bvh::Bvh)>, options: &AnalyzeOptions) -> Result<MotionGraph, MocapError> {
+pub fn analyze(
+    clips: Vec<(String, bvh::Bvh)>,
+    options: &AnalyzeOptions,
+) -> Result<MotionGraph, MocapError> {
     analyze_inputs(
-        clips.into_iter().map(|(name, bvh)| ClipInput { name, bvh, skeleton: SkeletonOverrides::new() }).collect(),
+        clips
+            .into_iter()
+            .map(|(name, bvh)| ClipInput {
+                name,
+                bvh,
+                skeleton: SkeletonOverrides::new(),
+            })
+            .collect(),
         options,
     )
     .map(|(g, _)| g)
@@ -367,7 +394,9 @@ pub fn analyze_inputs(
 ) -> Result<(MotionGraph, graph::SearchStats), MocapError> {
     options.validate()?;
     if inputs.is_empty() {
-        return Err(MocapError::NoClips { what: String::new() });
+        return Err(MocapError::NoClips {
+            what: String::new(),
+        });
     }
     let ft = options.frame_time_override()?;
     let params = options.move_params();
@@ -378,15 +407,30 @@ pub fn analyze_inputs(
             .map(|input| {
                 let mut overrides = input.skeleton;
                 overrides.extend(options.skeleton.clone());
-                let profile = SkeletonProfile::detect(&input.bvh, &overrides)
-                    .map_err(|source| MocapError::Skeleton { clip: input.name.clone(), source })?;
+                let profile =
+                    SkeletonProfile::detect(&input.bvh, &overrides).map_err(|source| {
+                        MocapError::Skeleton {
+                            clip: input.name.clone(),
+                            source,
+                        }
+                    })?;
                 if input.bvh.frames() < 2 {
-                    return Err(MocapError::TooShort { clip: input.name, frames: input.bvh.frames() });
+                    return Err(MocapError::TooShort {
+                        clip: input.name,
+                        frames: input.bvh.frames(),
+                    });
                 }
                 let frame_time_s = ft.unwrap_or(input.bvh.frame_time_s);
                 let poses = fk::clip_poses(&input.bvh, &profile);
                 let moves = moves::detect_moves(&poses, frame_time_s, &params);
-                Ok((Clip { name: input.name, frame_time_s, poses }, moves))
+                Ok((
+                    Clip {
+                        name: input.name,
+                        frame_time_s,
+                        poses,
+                    },
+                    moves,
+                ))
             })
             .collect()
     };
@@ -399,7 +443,14 @@ pub fn analyze_inputs(
     let frames = graph::LibraryFrames::new(&clips, options.min_figure_s);
     let pairs = graph::similar_pairs(&frames, options.epsilon);
     let minima = graph::local_minima(&frames, &pairs);
-    let (mut g, mut stats) = graph::build(clips, &frames, &minima, options.min_figure_s, options.epsilon, &clip_moves);
+    let (mut g, mut stats) = graph::build(
+        clips,
+        &frames,
+        &minima,
+        options.min_figure_s,
+        options.epsilon,
+        &clip_moves,
+    );
     stats.similar_pairs = pairs.len();
     if options.largest_scc_only {
         g = g.restricted_to(&g.largest_scc());
@@ -409,8 +460,14 @@ pub fn analyze_inputs(
 
 /// Reads and parses one BVH file.
 pub fn read_bvh(path: &Path) -> Result<bvh::Bvh, MocapError> {
-    let text = std::fs::read_to_string(path).map_err(|source| MocapError::Io { path: path.into(), source })?;
-    bvh::parse_str(&text).map_err(|source| MocapError::Bvh { path: path.into(), source })
+    let text = std::fs::read_to_string(path).map_err(|source| MocapError::Io {
+        path: path.into(),
+        source,
+    })?;
+    bvh::parse_str(&text).map_err(|source| MocapError::Bvh {
+        path: path.into(),
+        source,
+    })
 }
 
 /// The clips named by files and directories: a directory means all its `*.bvh` (sorted by name)
@@ -418,14 +475,21 @@ pub fn read_bvh(path: &Path) -> Result<bvh::Bvh, MocapError> {
 pub fn load_inputs(paths: &[PathBuf]) -> Result<Vec<ClipInput>, MocapError> {
     let mut out = Vec::new();
     for path in paths {
-        let meta = std::fs::metadata(path).map_err(|source| MocapError::Io { path: path.clone(), source })?;
+        let meta = std::fs::metadata(path).map_err(|source| MocapError::Io {
+            path: path.clone(),
+            source,
+        })?;
         if meta.is_dir() {
             let cfg_path = path.join("library.toml");
             let cfg: LibraryConfig = if cfg_path.exists() {
-                let text = std::fs::read_to_string(&cfg_path)
-                    .map_err(|source| MocapError::Io { path: cfg_path.clone(), source })?;
-                toml::from_str(&text)
-                    .map_err(|e| MocapError::Config { path: cfg_path.clone(), message: e.to_string() })?
+                let text = std::fs::read_to_string(&cfg_path).map_err(|source| MocapError::Io {
+                    path: cfg_path.clone(),
+                    source,
+                })?;
+                toml::from_str(&text).map_err(|e| MocapError::Config {
+                    path: cfg_path.clone(),
+                    message: e.to_string(),
+                })?
             } else {
                 LibraryConfig::default()
             };
@@ -433,41 +497,65 @@ pub fn load_inputs(paths: &[PathBuf]) -> Result<Vec<ClipInput>, MocapError> {
                 if !(fps.is_finite() && fps > 0.0) {
                     return Err(MocapError::Config {
                         path: cfg_path,
-                        message: format!("fps = {fps}: expected a positive number of frames per second"),
+                        message: format!(
+                            "fps = {fps}: expected a positive number of frames per second"
+                        ),
                     });
                 }
             }
             let mut files: Vec<PathBuf> = std::fs::read_dir(path)
-                .map_err(|source| MocapError::Io { path: path.clone(), source })?
+                .map_err(|source| MocapError::Io {
+                    path: path.clone(),
+                    source,
+                })?
                 .filter_map(|e| e.ok().map(|e| e.path()))
-                .filter(|p| p.is_file() && p.extension().is_some_and(|x| x.eq_ignore_ascii_case("bvh")))
+                .filter(|p| {
+                    p.is_file() && p.extension().is_some_and(|x| x.eq_ignore_ascii_case("bvh"))
+                })
                 .collect();
             files.sort();
             if files.is_empty() {
-                return Err(MocapError::NoClips { what: format!("no *.bvh in {}", path.display()) });
+                return Err(MocapError::NoClips {
+                    what: format!("no *.bvh in {}", path.display()),
+                });
             }
             for f in files {
                 let mut bvh = read_bvh(&f)?;
                 if let Some(fps) = cfg.fps {
                     bvh = bvh.with_frame_time(1.0 / fps);
                 }
-                out.push(ClipInput { name: clip_name(&f), bvh, skeleton: cfg.skeleton.clone() });
+                out.push(ClipInput {
+                    name: clip_name(&f),
+                    bvh,
+                    skeleton: cfg.skeleton.clone(),
+                });
             }
         } else {
-            out.push(ClipInput { name: clip_name(path), bvh: read_bvh(path)?, skeleton: SkeletonOverrides::new() });
+            out.push(ClipInput {
+                name: clip_name(path),
+                bvh: read_bvh(path)?,
+                skeleton: SkeletonOverrides::new(),
+            });
         }
     }
     Ok(out)
 }
 
 fn clip_name(p: &Path) -> String {
-    p.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| p.display().to_string())
+    p.file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
 }
 
 /// Loads BVH files and directories (see [`load_inputs`]) and analyses them.
-pub fn load_library(paths: &[PathBuf], options: &AnalyzeOptions) -> Result<MotionGraph, MocapError> {
+pub fn load_library(
+    paths: &[PathBuf],
+    options: &AnalyzeOptions,
+) -> Result<MotionGraph, MocapError> {
     if paths.is_empty() {
-        return Err(MocapError::NoClips { what: "no files or directories given".into() });
+        return Err(MocapError::NoClips {
+            what: "no files or directories given".into(),
+        });
     }
     analyze_inputs(load_inputs(paths)?, options).map(|(g, _)| g)
 }

@@ -54,8 +54,16 @@ impl BodyFrame {
         let pelvis = p.at(BodyPart::Pelvis);
         let line = p.at(BodyPart::RightThigh) - p.at(BodyPart::LeftThigh);
         let flat = Vec3::new(line.x, 0.0, line.z);
-        let x = if flat.length_squared() > 1e-8 { flat.normalize() } else { previous.unwrap_or(Vec3::X) };
-        BodyFrame { origin: Vec3::new(pelvis.x, 0.0, pelvis.z), x, z: x.cross(Vec3::Y) }
+        let x = if flat.length_squared() > 1e-8 {
+            flat.normalize()
+        } else {
+            previous.unwrap_or(Vec3::X)
+        };
+        BodyFrame {
+            origin: Vec3::new(pelvis.x, 0.0, pelvis.z),
+            x,
+            z: x.cross(Vec3::Y),
+        }
     }
     fn dir(&self, v: Vec3) -> Vec3 {
         Vec3::new(v.dot(self.x), v.y, v.dot(self.z))
@@ -98,21 +106,37 @@ pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) 
             };
             if v_in.dot(v_out) < params.tau {
                 let strength = 1.0 - (-(v_out - v_in).length() / params.strength_scale).exp();
-                cands.push(Move { frame: i, part, strength });
+                cands.push(Move {
+                    frame: i,
+                    part,
+                    strength,
+                });
             }
         }
     }
-    merge(cands, ((params.merge_s / frame_time_s).round() as usize).max(1))
+    merge(
+        cands,
+        ((params.merge_s / frame_time_s).round() as usize).max(1),
+    )
 }
 
 /// Keeps the strongest move of every cluster closer than `window` frames; result in frame order.
 pub fn merge(mut cands: Vec<Move>, window: usize) -> Vec<Move> {
-    cands.sort_by(|a, b| b.strength.total_cmp(&a.strength).then(a.frame.cmp(&b.frame)).then(a.part.cmp(&b.part)));
+    cands.sort_by(|a, b| {
+        b.strength
+            .total_cmp(&a.strength)
+            .then(a.frame.cmp(&b.frame))
+            .then(a.part.cmp(&b.part))
+    });
     let mut taken: BTreeSet<usize> = BTreeSet::new();
     let mut out = Vec::new();
     for m in cands {
         let lo = m.frame.saturating_sub(window - 1);
-        if taken.range(lo..m.frame.saturating_add(window)).next().is_none() {
+        if taken
+            .range(lo..m.frame.saturating_add(window))
+            .next()
+            .is_none()
+        {
             taken.insert(m.frame);
             out.push(m);
         }
@@ -127,7 +151,10 @@ mod tests {
     use glam::Quat;
 
     fn still(n: usize) -> Vec<BodyPose> {
-        let mut p = BodyPose { pos: [Vec3::ZERO; BodyPart::COUNT], rot: [Quat::IDENTITY; BodyPart::COUNT] };
+        let mut p = BodyPose {
+            pos: [Vec3::ZERO; BodyPart::COUNT],
+            rot: [Quat::IDENTITY; BodyPart::COUNT],
+        };
         for (k, part) in BodyPart::ALL.iter().enumerate() {
             p.pos[k] = Vec3::new(k as f32 * 0.01, 0.5 + k as f32 * 0.02, 0.0);
             let _ = part;
@@ -137,7 +164,12 @@ mod tests {
         vec![p; n]
     }
 
-    const P: MoveParams = MoveParams { tau: -0.02, lag_s: 0.05, merge_s: 0.15, strength_scale: 1.0 };
+    const P: MoveParams = MoveParams {
+        tau: -0.02,
+        lag_s: 0.05,
+        merge_s: 0.15,
+        strength_scale: 1.0,
+    };
 
     #[test]
     fn a_hand_that_hits_and_returns_is_one_move_at_the_turn() {
@@ -177,7 +209,11 @@ mod tests {
 
     #[test]
     fn merge_keeps_the_strongest_of_a_cluster() {
-        let mv = |frame, strength| Move { frame, part: BodyPart::LeftFoot, strength };
+        let mv = |frame, strength| Move {
+            frame,
+            part: BodyPart::LeftFoot,
+            strength,
+        };
         let out = merge(vec![mv(10, 0.2), mv(12, 0.9), mv(14, 0.5), mv(40, 0.1)], 9);
         assert_eq!(out, vec![mv(12, 0.9), mv(40, 0.1)]);
     }

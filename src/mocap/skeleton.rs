@@ -45,7 +45,10 @@ pub struct SkeletonProfile {
 #[non_exhaustive]
 pub enum ProfileError {
     #[error("no joint found for body part(s) {}: name them in a [skeleton] override table (e.g. `{} = \"JointName\"`); joints in the file: {}", list(missing), snake(missing[0]), joints.join(", "))]
-    Missing { missing: Vec<BodyPart>, joints: Vec<String> },
+    Missing {
+        missing: Vec<BodyPart>,
+        joints: Vec<String>,
+    },
     #[error("the skeleton override maps `{}` to joint `{joint}`, which the file does not have", snake(*part))]
     OverrideNotFound { part: BodyPart, joint: String },
     #[error("the rest pose has no height (all joints at the same height): cannot normalise units")]
@@ -53,18 +56,28 @@ pub enum ProfileError {
 }
 
 fn snake(p: BodyPart) -> String {
-    serde_json::to_value(p).ok().and_then(|v| v.as_str().map(str::to_string)).unwrap_or_default()
+    serde_json::to_value(p)
+        .ok()
+        .and_then(|v| v.as_str().map(str::to_string))
+        .unwrap_or_default()
 }
 
 fn list(parts: &[BodyPart]) -> String {
-    parts.iter().map(|p| snake(*p)).collect::<Vec<_>>().join(", ")
+    parts
+        .iter()
+        .map(|p| snake(*p))
+        .collect::<Vec<_>>()
+        .join(", ")
 }
 
 /// The normalised form of a joint name used for matching.
 pub fn normalise(name: &str) -> String {
     let base = name.rsplit(':').next().unwrap_or(name);
-    let mut s: String =
-        base.chars().filter(|c| !matches!(c, '_' | '-' | '.' | ' ')).flat_map(char::to_lowercase).collect();
+    let mut s: String = base
+        .chars()
+        .filter(|c| !matches!(c, '_' | '-' | '.' | ' '))
+        .flat_map(char::to_lowercase)
+        .collect();
     for prefix in ["mixamorig", "bip001", "bip01", "def"] {
         if let Some(rest) = s.strip_prefix(prefix) {
             if !rest.is_empty() {
@@ -83,12 +96,30 @@ pub fn candidates(part: BodyPart) -> Vec<String> {
     // `{s}` is the short side letter (l/r), `{side}` the word (left/right).
     let sided = |left: bool, v: &[&str]| {
         let (s, side) = if left { ("l", "left") } else { ("r", "right") };
-        v.iter().map(|t| t.replace("{side}", side).replace("{s}", s)).collect::<Vec<_>>()
+        v.iter()
+            .map(|t| t.replace("{side}", side).replace("{s}", s))
+            .collect::<Vec<_>>()
     };
     match part {
         Pelvis => fixed(&["hips", "hip", "pelvis"]),
-        Spine => fixed(&["spine", "abdomen", "abdomenlower", "lowerback", "spine01", "spine1"]),
-        Chest => fixed(&["chest", "spine2", "spine1", "chestlower", "upperchest", "chestupper", "spine03", "spine3"]),
+        Spine => fixed(&[
+            "spine",
+            "abdomen",
+            "abdomenlower",
+            "lowerback",
+            "spine01",
+            "spine1",
+        ]),
+        Chest => fixed(&[
+            "chest",
+            "spine2",
+            "spine1",
+            "chestlower",
+            "upperchest",
+            "chestupper",
+            "spine03",
+            "spine3",
+        ]),
         Neck => fixed(&["neck", "neck1", "neck01", "lowerneck", "necklower"]),
         Head => fixed(&["head"]),
         LeftUpperArm | RightUpperArm => sided(
@@ -116,9 +147,16 @@ pub fn candidates(part: BodyPart) -> Vec<String> {
                 "{s}forearmbend",
             ],
         ),
-        LeftHand | RightHand => {
-            sided(part == LeftHand, &["{s}hand", "{side}hand", "{side}wrist", "{s}wrist", "hand{s}"])
-        }
+        LeftHand | RightHand => sided(
+            part == LeftHand,
+            &[
+                "{s}hand",
+                "{side}hand",
+                "{side}wrist",
+                "{s}wrist",
+                "hand{s}",
+            ],
+        ),
         LeftThigh | RightThigh => sided(
             part == LeftThigh,
             &[
@@ -134,17 +172,36 @@ pub fn candidates(part: BodyPart) -> Vec<String> {
         ),
         LeftShin | RightShin => sided(
             part == LeftShin,
-            &["{s}shin", "{side}leg", "{side}knee", "{s}knee", "{side}shin", "{s}calf", "calf{s}", "{side}lowerleg"],
+            &[
+                "{s}shin",
+                "{side}leg",
+                "{side}knee",
+                "{s}knee",
+                "{side}shin",
+                "{s}calf",
+                "calf{s}",
+                "{side}lowerleg",
+            ],
         ),
-        LeftFoot | RightFoot => {
-            sided(part == LeftFoot, &["{s}foot", "{side}foot", "{side}ankle", "{s}ankle", "foot{s}"])
-        }
+        LeftFoot | RightFoot => sided(
+            part == LeftFoot,
+            &[
+                "{s}foot",
+                "{side}foot",
+                "{side}ankle",
+                "{s}ankle",
+                "foot{s}",
+            ],
+        ),
     }
 }
 
 impl SkeletonProfile {
     /// Maps a rig's joints onto the body parts, overrides first, then by name.
-    pub fn detect(bvh: &Bvh, overrides: &SkeletonOverrides) -> Result<SkeletonProfile, ProfileError> {
+    pub fn detect(
+        bvh: &Bvh,
+        overrides: &SkeletonOverrides,
+    ) -> Result<SkeletonProfile, ProfileError> {
         let norm: Vec<String> = bvh.joints.iter().map(|j| normalise(&j.name)).collect();
         let mut joints = [0usize; BodyPart::COUNT];
         let mut missing = Vec::new();
@@ -154,9 +211,14 @@ impl SkeletonProfile {
                     let n = normalise(name);
                     norm.iter().position(|x| *x == n)
                 });
-                Some(hit.ok_or(ProfileError::OverrideNotFound { part, joint: name.clone() })?)
+                Some(hit.ok_or(ProfileError::OverrideNotFound {
+                    part,
+                    joint: name.clone(),
+                })?)
             } else {
-                candidates(part).iter().find_map(|c| norm.iter().position(|x| x == c))
+                candidates(part)
+                    .iter()
+                    .find_map(|c| norm.iter().position(|x| x == c))
             };
             match found {
                 Some(j) => joints[part.index()] = j,
@@ -164,7 +226,10 @@ impl SkeletonProfile {
             }
         }
         if !missing.is_empty() {
-            return Err(ProfileError::Missing { missing, joints: bvh.joints.iter().map(|j| j.name.clone()).collect() });
+            return Err(ProfileError::Missing {
+                missing,
+                joints: bvh.joints.iter().map(|j| j.name.clone()).collect(),
+            });
         }
         let height = rest_height(bvh);
         if !(height.is_finite() && height > 1e-9) {

@@ -344,7 +344,11 @@ mod props {
 /// The names of the set bits of a status byte, comma-separated; `fallback` names a byte with none
 /// of the known bits set.
 pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> String {
-    let v: Vec<&str> = names.iter().filter(|(b, _)| bits & b != 0).map(|(_, n)| *n).collect();
+    let v: Vec<&str> = names
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
     if v.is_empty() {
         format!("{fallback} {bits:#04x}")
     } else {
@@ -354,7 +358,17 @@ pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> S
 
 impl ProtocolError {
     /// An instruction whose parameters do not have the shape it needs.
-    pub(crate) fn bad_params(protocol: &'static str, instruction: u8, params: usize, expected: &'static str) -> Self {
-        ProtocolError::BadParams { protocol, instruction, params, expected }
+    pub(crate) fn bad_params(
+        protocol: &'static str,
+        instruction: u8,
+        params: usize,
+        expected: &'static str,
+    ) -> Self {
+        ProtocolError::BadParams {
+            protocol,
+            instruction,
+            params,
+            expected,
+        }
     }
 }

@@ -184,6 +184,11 @@ pub struct Config {
     /// A goal may move a joint at most this many times its speed limit over the elapsed time
     /// (a guard against clock jumps; the trajectory itself is within the limits).
     pub speed_guard: f64,
+    /// While the dance runs, ask the kernel to keep the CPUs out of idle states that are slow to
+    /// leave (PM QoS: 0 µs written to `/dev/cpu_dma_latency`, as real-time tools such as
+    /// cyclictest do). Costs power while dancing; without it a tick can wake milliseconds late
+    /// (on the development VM: 5–60 ms, a few times a minute). Best effort.
+    pub cpu_latency_qos: bool,
 }
 
 impl Default for Config {
@@ -196,6 +201,7 @@ impl Default for Config {
             estop: EStopAction::Hold,
             max_fault_run: 5,
             speed_guard: 1.5,
+            cpu_latency_qos: true,
         }
     }
 }
@@ -411,6 +417,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         let dt = 1.0 / hz;
         let latency = self.robot.latency_s;
         let n = self.robot.joints.len();
+        let _qos = self.cfg.cpu_latency_qos.then(CpuLatencyQos::hold);
 
         // The present pose, and torque on.
         if let Err(outcome) = self.read_present_pose() {
@@ -943,6 +950,35 @@ pub fn realtime_priority() -> bool {
     }
     #[cfg(not(target_os = "linux"))]
     false
+}
+
+/// A held PM QoS request for zero CPU wake-up latency (`/dev/cpu_dma_latency`); the kernel drops
+/// it when the file closes, on drop. Without permission it is a debug line and holds nothing.
+#[derive(Debug)]
+pub struct CpuLatencyQos(#[allow(dead_code)] Option<std::fs::File>);
+
+impl CpuLatencyQos {
+    pub fn hold() -> CpuLatencyQos {
+        use std::io::Write;
+        let held = std::fs::OpenOptions::new()
+            .write(true)
+            .open("/dev/cpu_dma_latency")
+            .and_then(|mut f| f.write_all(&0i32.to_ne_bytes()).map(|()| f));
+        match held {
+            Ok(f) => CpuLatencyQos(Some(f)),
+            Err(e) => {
+                tracing::debug!(
+                    "no CPU latency request (/dev/cpu_dma_latency: {e}): idle CPUs may wake late"
+                );
+                CpuLatencyQos(None)
+            }
+        }
+    }
+
+    /// Whether the request is in force.
+    pub fn held(&self) -> bool {
+        self.0.is_some()
+    }
 }
 
 /// Torque on or off for `ids` (nothing to send for a bus without servos).

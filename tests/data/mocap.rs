@@ -16,14 +16,22 @@ fn salsa_files() -> Vec<std::path::PathBuf> {
 }
 
 fn salsa_options() -> AnalyzeOptions {
-    AnalyzeOptions { fps: Some(60.0), ..Default::default() }
+    AnalyzeOptions {
+        fps: Some(60.0),
+        ..Default::default()
+    }
 }
 
 #[test]
 fn both_shared_rigs_parse_map_and_stand_about_one_body_height_tall() {
     for (rel, pelvis, hand, knee) in [
         ("motion/cmu-salsa/60_01_scaled.bvh", "hip", "lHand", "rShin"),
-        ("motion/cmu-131/131_03.bvh", "Hips", "LeftWrist", "RightKnee"),
+        (
+            "motion/cmu-131/131_03.bvh",
+            "Hips",
+            "LeftWrist",
+            "RightKnee",
+        ),
     ] {
         let b = mocap::read_bvh(&shared(rel)).unwrap();
         let p = SkeletonProfile::detect(&b, &Default::default()).unwrap();
@@ -33,15 +41,26 @@ fn both_shared_rigs_parse_map_and_stand_about_one_body_height_tall() {
         if rel.contains("salsa") {
             assert_eq!(name(BodyPart::LeftHand), hand);
         } else {
-            assert!(["lhand", "LeftWrist"].contains(&name(BodyPart::LeftHand)), "{}", name(BodyPart::LeftHand));
+            assert!(
+                ["lhand", "LeftWrist"].contains(&name(BodyPart::LeftHand)),
+                "{}",
+                name(BodyPart::LeftHand)
+            );
         }
         assert_eq!(name(BodyPart::RightShin), knee, "{rel}");
         for i in [0, b.frames() / 2] {
             let pose = fk::pose_of_frame(&b, &p, b.frame(i));
             let head = pose.at(BodyPart::Head).y;
-            let feet = pose.at(BodyPart::LeftFoot).y.min(pose.at(BodyPart::RightFoot).y);
+            let feet = pose
+                .at(BodyPart::LeftFoot)
+                .y
+                .min(pose.at(BodyPart::RightFoot).y);
             // Standing: the head is 0.75–1 body heights above the lower ankle.
-            assert!((0.75..1.0).contains(&(head - feet)), "{rel} frame {i}: {}", head - feet);
+            assert!(
+                (0.75..1.0).contains(&(head - feet)),
+                "{rel} frame {i}: {}",
+                head - feet
+            );
         }
     }
 }
@@ -80,8 +99,16 @@ fn the_salsa_library_makes_a_useful_graph() {
     assert!(across.count() > 10);
     // Moves: about one to four a second on salsa at ~160 BPM.
     let moves: usize = g.figures.iter().map(|f| f.moves.len()).sum();
-    let dur: f64 = g.clips.iter().map(|c| (c.poses.len() - 1) as f64 * c.frame_time_s).sum();
-    assert!((1.0..4.0).contains(&(moves as f64 / dur)), "{} moves/s", moves as f64 / dur);
+    let dur: f64 = g
+        .clips
+        .iter()
+        .map(|c| (c.poses.len() - 1) as f64 * c.frame_time_s)
+        .sum();
+    assert!(
+        (1.0..4.0).contains(&(moves as f64 / dur)),
+        "{} moves/s",
+        moves as f64 / dur
+    );
     // The largest SCC alone has no dead ends.
     let sub = g.restricted_to(&g.largest_scc());
     assert!(sub.dead_ends().is_empty());
@@ -91,8 +118,17 @@ fn the_salsa_library_makes_a_useful_graph() {
         let last = &g.clips[g.figures[i].clip].poses[g.figures[i].end_frame];
         for e in es {
             let first = &g.clips[g.figures[e.to].clip].poses[g.figures[e.to].start_frame];
-            let al = mocap::Alignment { distance: e.distance, rot_y: e.rot_y, offset_xz: e.offset_xz };
-            let rms = (last.pos.iter().zip(&first.pos).map(|(a, b)| (*a - al.apply(*b)).length_squared()).sum::<f32>()
+            let al = mocap::Alignment {
+                distance: e.distance,
+                rot_y: e.rot_y,
+                offset_xz: e.offset_xz,
+            };
+            let rms = (last
+                .pos
+                .iter()
+                .zip(&first.pos)
+                .map(|(a, b)| (*a - al.apply(*b)).length_squared())
+                .sum::<f32>()
                 / BodyPart::COUNT as f32)
                 .sqrt();
             assert!(rms < eps * 1.01, "edge {i}->{}: {rms}", e.to);
@@ -102,7 +138,11 @@ fn the_salsa_library_makes_a_useful_graph() {
 
 #[test]
 fn cmu_131_analyses_at_its_own_frame_rate() {
-    let g = mocap::load_library(&[shared("motion/cmu-131/131_03.bvh")], &AnalyzeOptions::default()).unwrap();
+    let g = mocap::load_library(
+        &[shared("motion/cmu-131/131_03.bvh")],
+        &AnalyzeOptions::default(),
+    )
+    .unwrap();
     assert_eq!(g.clips[0].poses.len(), 1102);
     assert!((g.clips[0].frame_time_s - 1.0 / 120.0).abs() < 1e-6);
     assert!(!g.figures.is_empty());
