@@ -113,12 +113,96 @@ impl Shared {
     }
 }
 
+/// The music position from the callbacks' anchors, without their scheduling noise.
+///
+/// Each callback says: at instant `T` (seconds), the position heard is `p`, so the offset of the
+/// music against the monotonic clock is `p − T`. A callback that runs late (the audio thread
+/// woken late, a sound server that hands out buffers in bursts) makes the offset look smaller,
+/// never larger, so the estimate is the largest offset of the last [`WINDOW_S`](Self::WINDOW_S)
+/// of anchors: it follows the earliest, least delayed callbacks. The device's drift against the
+/// monotonic clock (tens of ppm) moves the offset by microseconds over the window; an underrun
+/// that delays the music for good is followed once its anchors leave the window.
+///
+/// The position given out moves to a new estimate by slewing — running at most
+/// [`SLEW`](Self::SLEW) faster or slower than real time — so that a correction is never a jump
+/// (a jump forward is a late tick; one backward, a held pose); only a correction larger than
+/// [`STEP_S`](Self::STEP_S) (the first anchor, a long underrun) is made at once.
+#[derive(Debug, Clone)]
+pub struct AnchorFilter {
+    /// (instant, offset) of recent anchors, oldest first, in a ring.
+    ring: [(f64, f64); Self::CAP],
+    head: usize,
+    len: usize,
+    estimate: Option<f64>,
+    /// The offset given out, and the instant it was given out at.
+    applied: Option<(f64, f64)>,
+}
+
+impl Default for AnchorFilter {
+    fn default() -> Self {
+        AnchorFilter {
+            ring: [(0.0, 0.0); Self::CAP],
+            head: 0,
+            len: 0,
+            estimate: None,
+            applied: None,
+        }
+    }
+}
+
+impl AnchorFilter {
+    /// Anchors older than this (seconds) no longer count.
+    pub const WINDOW_S: f64 = 2.0;
+    /// Anchors kept at most (a callback every 4 ms fills two seconds).
+    const CAP: usize = 512;
+    /// Largest rate of a correction: the position runs at 1 ± this.
+    pub const SLEW: f64 = 0.05;
+    /// A correction larger than this (seconds) is made at once.
+    pub const STEP_S: f64 = 0.25;
+
+    /// A new anchor: the position heard at instant `t` is `pos` (seconds).
+    pub fn push(&mut self, t: f64, pos: f64) {
+        let k = (self.head + self.len) % Self::CAP;
+        self.ring[k] = (t, pos - t);
+        if self.len < Self::CAP {
+            self.len += 1;
+        } else {
+            self.head = (self.head + 1) % Self::CAP;
+        }
+        while self.len > 1 && self.ring[self.head].0 < t - Self::WINDOW_S {
+            self.head = (self.head + 1) % Self::CAP;
+            self.len -= 1;
+        }
+        let best = (0..self.len)
+            .map(|i| self.ring[(self.head + i) % Self::CAP].1)
+            .fold(f64::NEG_INFINITY, f64::max);
+        self.estimate = Some(best);
+    }
+
+    /// The position at instant `t` (not earlier than the last call's), once there is an anchor.
+    pub fn position(&mut self, t: f64) -> Option<f64> {
+        let target = self.estimate?;
+        let off = match self.applied {
+            Some((at, off)) if (target - off).abs() <= Self::STEP_S => {
+                let most = Self::SLEW * (t - at).max(0.0);
+                off + (target - off).clamp(-most, most)
+            }
+            _ => target,
+        };
+        self.applied = Some((t, off));
+        Some(t + off)
+    }
+}
+
 /// Plays a song on the sound device and reports its playback position.
 pub struct AudioClock {
     shared: Arc<Shared>,
     device: String,
     started: Option<f64>,
     last: f64,
+    filter: AnchorFilter,
+    /// The anchor last fed to the filter (its instant, nanoseconds since `base`).
+    seen_ns: u64,
     stop: Option<mpsc::Sender<()>>,
     thread: Option<std::thread::JoinHandle<()>>,
 }
@@ -228,6 +312,8 @@ impl AudioClock {
             device: name.clone(),
             started: None,
             last: f64::NEG_INFINITY,
+            filter: AnchorFilter::default(),
+            seen_ns: 0,
             stop: Some(stop_tx),
             thread: Some(thread),
         };
@@ -282,17 +368,26 @@ impl MusicClock for AudioClock {
         self.shared.playing.store(true, Ordering::Release);
         self.started = Some(at_s);
         self.last = at_s;
+        self.filter = AnchorFilter::default();
+        self.seen_ns = 0;
     }
 
     fn now(&mut self) -> f64 {
         let Some(start) = self.started else {
             return 0.0;
         };
-        let pos = match self.shared.anchor() {
-            // No buffer since start yet: the music has not begun.
-            None => start,
-            Some((at, pos)) => pos + (self.shared.base.elapsed().saturating_sub(at)).as_secs_f64(),
-        };
+        if let Some((at, pos)) = self.shared.anchor() {
+            let ns = at.as_nanos() as u64;
+            if ns != self.seen_ns {
+                self.seen_ns = ns;
+                self.filter.push(at.as_secs_f64(), pos);
+            }
+        }
+        // No buffer since start yet: the music has not begun.
+        let pos = self
+            .filter
+            .position(self.shared.base.elapsed().as_secs_f64())
+            .unwrap_or(start);
         if pos > self.last {
             self.last = pos;
         }
@@ -525,6 +620,55 @@ mod tests {
             .unwrap_err()
             .into_error("null".into());
         assert!(e.to_string().contains("`null` is not a clock"), "{e}");
+    }
+
+    #[test]
+    fn the_anchor_filter_follows_the_earliest_callbacks() {
+        // Callbacks every 25 ms, each late by 0–20 ms (pseudo-random), one very late; the music
+        // runs 0.1 s behind the monotonic clock.
+        let mut f = AnchorFilter::default();
+        assert_eq!(f.position(1.0), None);
+        let mut x = 7u32;
+        for k in 0..400 {
+            let t_true = k as f64 * 0.025;
+            x = x.wrapping_mul(1_103_515_245).wrapping_add(12_345);
+            let late = if k == 200 {
+                0.080
+            } else {
+                (x >> 16) as f64 / 65_536.0 * 0.020
+            };
+            // Heard at t_true: position t_true − 0.1; the callback runs at t_true + late.
+            f.push(t_true + late, t_true - 0.1);
+            if k > 100 {
+                let p = f.position(t_true + late).unwrap();
+                let truth = t_true + late - 0.1;
+                assert!((p - truth).abs() < 0.002, "k {k}: {p} vs {truth}");
+            }
+        }
+    }
+
+    #[test]
+    fn the_anchor_filter_follows_a_lasting_delay_within_its_window() {
+        let mut f = AnchorFilter::default();
+        for k in 0..200 {
+            let t = k as f64 * 0.01;
+            // At 1 s the music is held back 50 ms for good (an underrun).
+            let pos = if t < 1.0 { t } else { t - 0.05 };
+            f.push(t, pos);
+        }
+        // Within the window the earlier, larger offset still counts.
+        assert!((f.position(2.0).unwrap() - 2.0).abs() < 1e-9);
+        let (mut last_t, mut last) = (2.0, 2.0);
+        for k in 200..400 {
+            let t = k as f64 * 0.01;
+            f.push(t, t - 0.05);
+            // The correction is slewed: the position runs at 0.95..1.05 of real time.
+            let p = f.position(t + 0.005).unwrap();
+            let speed = (p - last) / (t + 0.005 - last_t);
+            assert!(speed > 0.949 && speed < 1.051, "{speed} at {t}");
+            (last_t, last) = (t + 0.005, p);
+        }
+        assert!((f.position(4.0).unwrap() - 3.95).abs() < 1e-9);
     }
 
     #[test]

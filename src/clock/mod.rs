@@ -12,7 +12,7 @@
 
 mod audio;
 
-pub use audio::{AudioClock, AudioOptions};
+pub use audio::{AnchorFilter, AudioClock, AudioOptions};
 
 use std::sync::atomic::{AtomicU64, Ordering};
 use std::sync::Arc;

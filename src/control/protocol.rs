@@ -115,36 +115,37 @@ pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
         Some(_) => return fail(ErrorCode::BadRequest, "field `cmd` must be a string".into()),
         None => return fail(ErrorCode::UnknownCommand, "missing field `cmd`".into()),
     };
-    let command =
-        match cmd {
-            "play" => match obj.get("routine") {
-                Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
-                Some(_) => {
-                    return fail(
-                        ErrorCode::BadRequest,
-                        "field `routine` must be a non-empty string".into(),
-                    )
-                }
-                None => {
-                    return fail(
-                        ErrorCode::BadRequest,
-                        "`play` needs a field `routine`".into(),
-                    )
-                }
-            },
-            "stop" => Command::Stop,
-            "estop" => Command::Estop,
-            "status" => Command::Status,
-            "list" => Command::List,
-            "subscribe" => Command::Subscribe,
-            other => return fail(
+    let command = match cmd {
+        "play" => match obj.get("routine") {
+            Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
+            Some(_) => {
+                return fail(
+                    ErrorCode::BadRequest,
+                    "field `routine` must be a non-empty string".into(),
+                )
+            }
+            None => {
+                return fail(
+                    ErrorCode::BadRequest,
+                    "`play` needs a field `routine`".into(),
+                )
+            }
+        },
+        "stop" => Command::Stop,
+        "estop" => Command::Estop,
+        "status" => Command::Status,
+        "list" => Command::List,
+        "subscribe" => Command::Subscribe,
+        other => {
+            return fail(
                 ErrorCode::UnknownCommand,
                 format!(
                     "unknown command `{}` (expected play, stop, estop, status, list or subscribe)",
                     truncate(other, 64)
                 ),
-            ),
-        };
+            )
+        }
+    };
     Ok(Request { id, command })
 }
 
