@@ -24,7 +24,11 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
     let dt = 1.0 / 60.0;
     for c in 0..8 {
         let frames = rng.gen_range(1200..2200);
-        g.clips.push(Clip { name: format!("clip{c}"), frame_time_s: dt, poses: Vec::new() });
+        g.clips.push(Clip {
+            name: format!("clip{c}"),
+            frame_time_s: dt,
+            poses: Vec::new(),
+        });
         let step = 0.375 * rng.gen_range(0.9..1.1);
         let mut moves = Vec::new();
         let mut t = rng.gen_range(0.0..step);
@@ -46,7 +50,11 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
                 moves: moves
                     .iter()
                     .filter(|&&m| m >= f0 && m <= f1)
-                    .map(|&m| Move { frame: m, part: BodyPart::LeftFoot, strength: rng.gen_range(0.2..1.0) })
+                    .map(|&m| Move {
+                        frame: m,
+                        part: BodyPart::LeftFoot,
+                        strength: rng.gen_range(0.2..1.0),
+                    })
                     .collect(),
             });
             f0 = f1;
@@ -56,7 +64,12 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
     for i in 0..n {
         let mut e = Vec::new();
         if i + 1 < n && g.figures[i + 1].clip == g.figures[i].clip {
-            e.push(Edge { to: i + 1, rot_y: 0.0, offset_xz: [0.0; 2], distance: 0.0 });
+            e.push(Edge {
+                to: i + 1,
+                rot_y: 0.0,
+                offset_xz: [0.0; 2],
+                distance: 0.0,
+            });
         }
         for _ in 0..rng.gen_range(2..10) {
             e.push(Edge {
@@ -77,9 +90,16 @@ fn steady_song(bpm: f64, dur: f64, seed: u64) -> BeatTrack {
     let beats = (0..)
         .map(|k| 0.2 + k as f64 * p)
         .take_while(|&t| t < dur)
-        .map(|t| Beat { t, strength: rng.gen_range(0.3..1.0) })
+        .map(|t| Beat {
+            t,
+            strength: rng.gen_range(0.3..1.0),
+        })
         .collect();
-    BeatTrack { duration_s: dur, tempo_bpm: bpm, beats }
+    BeatTrack {
+        duration_s: dur,
+        tempo_bpm: bpm,
+        beats,
+    }
 }
 
 fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions) {
@@ -124,13 +144,25 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
 
 fn main() {
     // One core, as the targets say.
-    rayon::ThreadPoolBuilder::new().num_threads(1).build_global().expect("rayon pool");
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(1)
+        .build_global()
+        .expect("rayon pool");
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let config = args.iter().position(|a| a == "--config").and_then(|i| args.get(i + 1)).map(PathBuf::from);
+    let config = args
+        .iter()
+        .position(|a| a == "--config")
+        .and_then(|i| args.get(i + 1))
+        .map(PathBuf::from);
     let opts = plan_cli::load_options(config.as_deref()).expect("synthesizer options");
     if args.iter().any(|a| a == "--synthetic") {
         let g = synthetic_graph(42);
-        table("synthetic 145 BPM", &steady_song(145.0, 223.0, 1), &g, &opts);
+        table(
+            "synthetic 145 BPM",
+            &steady_song(145.0, 223.0, 1),
+            &g,
+            &opts,
+        );
         return;
     }
     let music = Path::new("../shared/data/music/freedoom");
@@ -140,18 +172,30 @@ fn main() {
         .chain(std::iter::once(PathBuf::from("config/songs/demo.wav")))
         .collect();
     let libraries: [(&str, PathBuf, Option<f64>); 2] = [
-        ("cmu-salsa (60 fps)", PathBuf::from("../shared/data/motion/cmu-salsa"), Some(60.0)),
+        (
+            "cmu-salsa (60 fps)",
+            PathBuf::from("../shared/data/motion/cmu-salsa"),
+            Some(60.0),
+        ),
         ("config/library", PathBuf::from("config/library"), None),
     ];
     let tracks: Vec<(String, BeatTrack)> = songs
         .iter()
-        .filter_map(|p| match plan_cli::song_beats(p, danced::beats::Method::Default, None) {
-            Ok(t) => Some((p.file_name().unwrap_or_default().to_string_lossy().into_owned(), t)),
-            Err(e) => {
-                println!("skipped {}: {e:#}", p.display());
-                None
-            }
-        })
+        .filter_map(
+            |p| match plan_cli::song_beats(p, danced::beats::Method::Default, None) {
+                Ok(t) => Some((
+                    p.file_name()
+                        .unwrap_or_default()
+                        .to_string_lossy()
+                        .into_owned(),
+                    t,
+                )),
+                Err(e) => {
+                    println!("skipped {}: {e:#}", p.display());
+                    None
+                }
+            },
+        )
         .collect();
     for (lib, dir, fps) in &libraries {
         let t0 = Instant::now();
@@ -162,7 +206,11 @@ fn main() {
                 continue;
             }
         };
-        println!("\nlibrary {lib}: {} figures, analysed in {:.2} s", graph.figures.len(), t0.elapsed().as_secs_f64());
+        println!(
+            "\nlibrary {lib}: {} figures, analysed in {:.2} s",
+            graph.figures.len(),
+            t0.elapsed().as_secs_f64()
+        );
         for (name, track) in &tracks {
             table(&format!("{name} × {lib}"), track, &graph, &opts);
         }

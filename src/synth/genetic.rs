@@ -43,7 +43,10 @@ impl World<'_, '_> {
 
     fn individual(&self, placements: Vec<Placement>) -> Individual {
         let fitness = self.fitness(&placements);
-        Individual { placements, fitness }
+        Individual {
+            placements,
+            fitness,
+        }
     }
 
     /// Keeps `prefix`, lays out `rest` after it, and completes the walk greedily if it ends early.
@@ -66,7 +69,10 @@ impl World<'_, '_> {
 
     fn tournament<'p>(&self, pop: &'p [Individual], rng: &mut ChaCha8Rng) -> &'p Individual {
         let k = self.ctx.opts.genetic.tournament;
-        (0..k).map(|_| &pop[rng.gen_range(0..pop.len())]).max_by(|a, b| a.fitness.total_cmp(&b.fitness)).expect("k ≥ 1")
+        (0..k)
+            .map(|_| &pop[rng.gen_range(0..pop.len())])
+            .max_by(|a, b| a.fitness.total_cmp(&b.fitness))
+            .expect("k ≥ 1")
     }
 
     fn succ_has(&self, a: Option<usize>, b: usize) -> bool {
@@ -81,8 +87,13 @@ impl World<'_, '_> {
         let fits_next = |g: usize| next.is_none_or(|n| self.ctx.succ[g].contains(&n));
         let r: f64 = rng.gen();
         if r < 0.5 {
-            let alts: Vec<usize> =
-                self.ctx.candidates(prev).iter().copied().filter(|&g| g != walk[i] && fits_next(g)).collect();
+            let alts: Vec<usize> = self
+                .ctx
+                .candidates(prev)
+                .iter()
+                .copied()
+                .filter(|&g| g != walk[i] && fits_next(g))
+                .collect();
             if let Some(&g) = alts.choose(rng) {
                 walk[i] = g;
                 return i;
@@ -93,7 +104,11 @@ impl World<'_, '_> {
             let firsts = self.ctx.candidates(prev);
             for _ in 0..8 {
                 let Some(&a) = firsts.choose(rng) else { break };
-                let seconds: Vec<usize> = self.ctx.succ[a].iter().copied().filter(|&b| fits_next(b)).collect();
+                let seconds: Vec<usize> = self.ctx.succ[a]
+                    .iter()
+                    .copied()
+                    .filter(|&b| fits_next(b))
+                    .collect();
                 if let Some(&b) = seconds.choose(rng) {
                     walk.splice(i..=i, [a, b]);
                     return i;
@@ -134,7 +149,9 @@ impl World<'_, '_> {
                 .flat_map(|(i, p)| {
                     at_b[p.figure]
                         .iter()
-                        .filter(move |&&j| (b.placements[j].t0 - p.t0).abs() <= ga.crossover_window_s)
+                        .filter(move |&&j| {
+                            (b.placements[j].t0 - p.t0).abs() <= ga.crossover_window_s
+                        })
                         .map(move |&j| (i, j))
                 })
                 .collect();

@@ -63,10 +63,17 @@ fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
     let rate = |sum: f64, p: &Placement| sum / (p.t_end - t0).max(1e-6);
     let done = |p: &Placement| p.is_final || p.t_end >= horizon;
     // (sum of keys, last placement, index of the first step)
-    let mut beam: Vec<(f64, Placement, usize)> =
-        cands.iter().enumerate().map(|(i, (k, p))| (*k, p.clone(), i)).collect();
+    let mut beam: Vec<(f64, Placement, usize)> = cands
+        .iter()
+        .enumerate()
+        .map(|(i, (k, p))| (*k, p.clone(), i))
+        .collect();
     let sort = |b: &mut Vec<(f64, Placement, usize)>| {
-        b.sort_by(|x, y| rate(y.0, &y.1).total_cmp(&rate(x.0, &x.1)).then(x.2.cmp(&y.2)))
+        b.sort_by(|x, y| {
+            rate(y.0, &y.1)
+                .total_cmp(&rate(x.0, &x.1))
+                .then(x.2.cmp(&y.2))
+        })
     };
     sort(&mut beam);
     beam.truncate(g.beam_width);
@@ -76,7 +83,11 @@ fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
             if done(&p) {
                 next.push((sum, p, first));
             } else {
-                next.extend(ranked(ctx, Some(&p)).into_iter().map(|(k, q)| (sum + k, q, first)));
+                next.extend(
+                    ranked(ctx, Some(&p))
+                        .into_iter()
+                        .map(|(k, q)| (sum + k, q, first)),
+                );
             }
         }
         sort(&mut next);
@@ -93,7 +104,13 @@ fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
 }
 
 /// Chooses the next placement after `prev`.
-fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng: Option<&mut ChaCha8Rng>) -> Placement {
+fn step(
+    ctx: &Ctx,
+    prev: Option<&Placement>,
+    uses: &[u32],
+    lookahead: bool,
+    rng: Option<&mut ChaCha8Rng>,
+) -> Placement {
     let mut cands = ranked(ctx, prev);
     let g = &ctx.opts.greedy;
     if lookahead && g.lookahead_s > 0.0 && cands.len() > 1 {
@@ -101,14 +118,20 @@ fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng:
         // objective of that path (so the probabilistic choice below compares whole paths).
         let order = look_ahead(ctx, &cands);
         let mut taken: Vec<Option<(f64, Placement)>> = cands.into_iter().map(Some).collect();
-        cands = order.iter().filter_map(|&(i, v)| taken[i].take().map(|(_, p)| (v, p))).collect();
+        cands = order
+            .iter()
+            .filter_map(|&(i, v)| taken[i].take().map(|(_, p)| (v, p)))
+            .collect();
     }
     match rng {
         None => cands.swap_remove(0).1,
         Some(rng) => {
             // Among candidates about as good as the choice, reject often-used figures at random.
             let best = cands[0].0;
-            let eligible = 1 + cands[1..].iter().take_while(|(k, _)| *k >= best - g.reject_margin).count();
+            let eligible = 1 + cands[1..]
+                .iter()
+                .take_while(|(k, _)| *k >= best - g.reject_margin)
+                .count();
             let mut pick = eligible - 1;
             for (i, (_, p)) in cands.iter().take(eligible).enumerate() {
                 let reject = 1.0 - (-g.reject_rate * uses[p.figure] as f64).exp();
@@ -123,7 +146,12 @@ fn step(ctx: &Ctx, prev: Option<&Placement>, uses: &[u32], lookahead: bool, rng:
 }
 
 /// Continues a dance from its last placement to the end of the song.
-pub(crate) fn extend(ctx: &Ctx, out: &mut Vec<Placement>, lookahead: bool, mut rng: Option<&mut ChaCha8Rng>) {
+pub(crate) fn extend(
+    ctx: &Ctx,
+    out: &mut Vec<Placement>,
+    lookahead: bool,
+    mut rng: Option<&mut ChaCha8Rng>,
+) {
     let mut uses = vec![0u32; ctx.figs.len()];
     for p in out.iter() {
         uses[p.figure] += 1;

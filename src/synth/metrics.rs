@@ -83,7 +83,8 @@ pub fn dance_moves(graph: &MotionGraph, plan: &Choreography) -> Vec<(f64, f32)> 
             .moves
             .iter()
             .filter(|m| {
-                m.frame >= fig.start_frame && (m.frame < fig.end_frame || (k + 1 == n && m.frame == fig.end_frame))
+                m.frame >= fig.start_frame
+                    && (m.frame < fig.end_frame || (k + 1 == n && m.frame == fig.end_frame))
             })
             .map(|m| (m.frame, m.strength))
             .collect();
@@ -122,10 +123,29 @@ pub fn metrics(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography) -> P
 }
 
 /// Measures a plan with the match window and σ of `opts`.
-pub fn metrics_with(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -> PlanMetrics {
-    let song = if plan.duration_s > 0.0 { plan.duration_s } else { track.duration_s };
-    let beats: Vec<f64> = track.beats.iter().map(|b| b.t).filter(|&t| t <= song).collect();
-    let bstr: Vec<f32> = track.beats.iter().filter(|b| b.t <= song).map(|b| b.strength.clamp(0.0, 1.0)).collect();
+pub fn metrics_with(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    plan: &Choreography,
+    opts: &SynthOptions,
+) -> PlanMetrics {
+    let song = if plan.duration_s > 0.0 {
+        plan.duration_s
+    } else {
+        track.duration_s
+    };
+    let beats: Vec<f64> = track
+        .beats
+        .iter()
+        .map(|b| b.t)
+        .filter(|&t| t <= song)
+        .collect();
+    let bstr: Vec<f32> = track
+        .beats
+        .iter()
+        .filter(|b| b.t <= song)
+        .map(|b| b.strength.clamp(0.0, 1.0))
+        .collect();
     let moves = dance_moves(graph, plan);
     let mtimes: Vec<f64> = moves.iter().map(|m| m.0).collect();
     let win = opts.match_window_s + 1e-9;
@@ -163,7 +183,10 @@ pub fn metrics_with(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography,
         if b > a {
             covered += b - a;
             let from = a.max(counted_to);
-            coverage_beats += beats.iter().filter(|&&t| t >= from && t <= b && t > counted_to).count();
+            coverage_beats += beats
+                .iter()
+                .filter(|&&t| t >= from && t <= b && t > counted_to)
+                .count();
             counted_to = counted_to.max(b);
         }
         for k in seg.warp.windows(2) {
@@ -180,7 +203,11 @@ pub fn metrics_with(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography,
         *counts.entry(seg.figure).or_insert(0usize) += 1;
     }
     let nseg = plan.segments.len() as f64;
-    let entropy = counts.values().map(|&c| c as f64 / nseg).map(|p| -p * p.log2()).sum::<f64>();
+    let entropy = counts
+        .values()
+        .map(|&c| c as f64 / nseg)
+        .map(|p| -p * p.log2())
+        .sum::<f64>();
     PlanMetrics {
         song_beats: beats.len(),
         matched_beats,
@@ -188,14 +215,30 @@ pub fn metrics_with(track: &BeatTrack, graph: &MotionGraph, plan: &Choreography,
         moves: mtimes.len(),
         matched_moves,
         coverage_beats,
-        coverage_fraction: if song > 0.0 { (covered / song).min(1.0) } else { 0.0 },
+        coverage_fraction: if song > 0.0 {
+            (covered / song).min(1.0)
+        } else {
+            0.0
+        },
         avg_speed_deviation: if covered > 0.0 { dev / covered } else { 0.0 },
         distinct_figures: counts.len(),
         figure_entropy_bits: entropy.max(0.0),
-        beat_alignment_score: if mtimes.is_empty() || beats.is_empty() { 0.0 } else { bas / mtimes.len() as f64 },
-        strength_match: if total_strength > 0.0 { strength_hit / total_strength } else { 0.0 },
+        beat_alignment_score: if mtimes.is_empty() || beats.is_empty() {
+            0.0
+        } else {
+            bas / mtimes.len() as f64
+        },
+        strength_match: if total_strength > 0.0 {
+            strength_hit / total_strength
+        } else {
+            0.0
+        },
         library_figures: graph.figures.len(),
-        top_figure_share: if nseg > 0.0 { counts.values().copied().max().unwrap_or(0) as f64 / nseg } else { 0.0 },
+        top_figure_share: if nseg > 0.0 {
+            counts.values().copied().max().unwrap_or(0) as f64 / nseg
+        } else {
+            0.0
+        },
     }
 }
 
@@ -213,7 +256,11 @@ fn frac(a: usize, b: usize) -> f64 {
 /// segments; the weights are those of `opts.score`.
 pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
     let w = &opts.score;
-    let variety = if m.library_figures > 1 { m.figure_entropy_bits / (m.library_figures as f64).log2() } else { 0.0 };
+    let variety = if m.library_figures > 1 {
+        m.figure_entropy_bits / (m.library_figures as f64).log2()
+    } else {
+        0.0
+    };
     w.beat * frac(m.matched_beats, m.song_beats)
         + w.moves * frac(m.matched_moves, m.moves)
         + w.length * m.coverage_fraction
@@ -235,21 +282,33 @@ mod tests {
             figure,
             start_s: knots[0].0,
             end_s: knots[knots.len() - 1].0,
-            warp: knots.iter().map(|&(s, l)| WarpKnot { song_s: s, local_s: l }).collect(),
+            warp: knots
+                .iter()
+                .map(|&(s, l)| WarpKnot {
+                    song_s: s,
+                    local_s: l,
+                })
+                .collect(),
         }
     }
 
     #[test]
     fn known_answer_on_a_hand_built_plan() {
         // Figure 0: 2 s, moves at 0.5, 1.0, 1.5. Figure 1: 1 s, a move at 0.25.
-        let g = graph(&[(2.0, &[0.5, 1.0, 1.5]), (1.0, &[0.25])], &[(0, 1), (1, 0)]);
+        let g = graph(
+            &[(2.0, &[0.5, 1.0, 1.5]), (1.0, &[0.25])],
+            &[(0, 1), (1, 0)],
+        );
         // Beats at 0.5 s steps up to 3.0 (6 beats: 0.5 … 3.0) in a 3 s song.
         let track = steady(0.5, 3.0, 0.5);
         assert_eq!(track.beats.len(), 6);
         // Figure 0 at normal speed on [0, 2]; figure 1 slowed to 0.8 on [2, 3.25] but the song ends at 3.
         let plan = Choreography {
             duration_s: 3.0,
-            segments: vec![seg(0, &[(0.0, 0.0), (2.0, 2.0)]), seg(1, &[(2.0, 0.0), (3.25, 1.0)])],
+            segments: vec![
+                seg(0, &[(0.0, 0.0), (2.0, 2.0)]),
+                seg(1, &[(2.0, 0.0), (3.25, 1.0)]),
+            ],
         };
         let m = metrics(&track, &g, &plan);
         // Moves at 0.5, 1.0, 1.5 and 2.0 + 0.25/0.8 = 2.3125.
@@ -276,7 +335,11 @@ mod tests {
             + w.variety * 1.0
             - w.repeat * (0.5 - w.repeat_limit);
         assert_eq!(m.top_figure_share, 0.5);
-        assert!((score(&m, &opts) - want).abs() < 1e-12, "{} {want}", score(&m, &opts));
+        assert!(
+            (score(&m, &opts) - want).abs() < 1e-12,
+            "{} {want}",
+            score(&m, &opts)
+        );
     }
 
     #[test]
@@ -285,7 +348,10 @@ mod tests {
         let track = beats_at(&[0.551, 1.451], 2.0);
         let plan = Choreography {
             duration_s: 2.0,
-            segments: vec![seg(0, &[(0.0, 0.0), (1.0, 1.0)]), seg(0, &[(1.0, 0.0), (2.0, 1.0)])],
+            segments: vec![
+                seg(0, &[(0.0, 0.0), (1.0, 1.0)]),
+                seg(0, &[(1.0, 0.0), (2.0, 1.0)]),
+            ],
         };
         let m = metrics(&track, &g, &plan);
         assert_eq!(m.moves, 2);
@@ -297,7 +363,10 @@ mod tests {
     fn a_dance_that_stops_early_covers_part_of_the_song() {
         let g = graph(&[(1.0, &[])], &[(0, 0)]);
         let track = steady(0.5, 4.0, 0.5);
-        let plan = Choreography { duration_s: 4.0, segments: vec![seg(0, &[(0.0, 0.0), (1.0, 1.0)])] };
+        let plan = Choreography {
+            duration_s: 4.0,
+            segments: vec![seg(0, &[(0.0, 0.0), (1.0, 1.0)])],
+        };
         let m = metrics(&track, &g, &plan);
         assert!((m.coverage_fraction - 0.25).abs() < 1e-12);
         assert_eq!(m.coverage_beats, 2);

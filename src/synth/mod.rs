@@ -52,7 +52,9 @@ impl Segment {
     pub fn speed(&self) -> f64 {
         let (a, b) = (self.warp.first(), self.warp.last());
         match (a, b) {
-            (Some(a), Some(b)) if b.song_s > a.song_s => (b.local_s - a.local_s) / (b.song_s - a.song_s),
+            (Some(a), Some(b)) if b.song_s > a.song_s => {
+                (b.local_s - a.local_s) / (b.song_s - a.song_s)
+            }
             _ => 1.0,
         }
     }
@@ -69,7 +71,11 @@ impl Segment {
         for k in w.windows(2) {
             if t <= k[1].song_s {
                 let span = k[1].song_s - k[0].song_s;
-                let a = if span > 0.0 { (t - k[0].song_s) / span } else { 1.0 };
+                let a = if span > 0.0 {
+                    (t - k[0].song_s) / span
+                } else {
+                    1.0
+                };
                 return k[0].local_s + a * (k[1].local_s - k[0].local_s);
             }
         }
@@ -94,7 +100,10 @@ impl Choreography {
         if self.segments.is_empty() {
             return None;
         }
-        let i = self.segments.partition_point(|s| s.end_s < t).min(self.segments.len() - 1);
+        let i = self
+            .segments
+            .partition_point(|s| s.end_s < t)
+            .min(self.segments.len() - 1);
         Some((i, self.segments[i].local_at(t)))
     }
 }
@@ -108,13 +117,25 @@ pub enum SynthError {
     Config { file: String, message: String },
     /// An option is out of range.
     #[error("{file}: `{field}` must be {expected}")]
-    BadOption { file: String, field: String, expected: String },
+    BadOption {
+        file: String,
+        field: String,
+        expected: String,
+    },
     /// The song's beat track is unusable.
     #[error("beat track: `{field}` is {got}, expected {expected}")]
-    BadSong { field: String, got: f64, expected: String },
+    BadSong {
+        field: String,
+        got: f64,
+        expected: String,
+    },
     /// A beat is out of order or not a time.
     #[error("beat track: beat {index} is at {t} s, expected {expected}")]
-    BadBeat { index: usize, t: f64, expected: String },
+    BadBeat {
+        index: usize,
+        t: f64,
+        expected: String,
+    },
     /// The motion graph has no figures.
     #[error("motion graph: no figures to dance")]
     EmptyGraph,
@@ -146,7 +167,11 @@ pub enum Algorithm {
 
 impl Algorithm {
     /// Every algorithm, in the order of the paper's table.
-    pub const ALL: [Algorithm; 3] = [Algorithm::Greedy, Algorithm::Probabilistic, Algorithm::Genetic];
+    pub const ALL: [Algorithm; 3] = [
+        Algorithm::Greedy,
+        Algorithm::Probabilistic,
+        Algorithm::Genetic,
+    ];
 
     /// The name on the command line.
     pub fn name(self) -> &'static str {
@@ -171,7 +196,9 @@ impl std::str::FromStr for Algorithm {
             "greedy" => Ok(Algorithm::Greedy),
             "probabilistic" => Ok(Algorithm::Probabilistic),
             "genetic" => Ok(Algorithm::Genetic),
-            _ => Err(format!("unknown algorithm `{s}`, expected greedy, probabilistic or genetic")),
+            _ => Err(format!(
+                "unknown algorithm `{s}`, expected greedy, probabilistic or genetic"
+            )),
         }
     }
 }
@@ -212,7 +239,11 @@ pub fn plan_with_progress(
 /// runs from `(start_s, 0)` to `(end_s, figure duration)` with each piece's speed in
 /// `[min_speed, max_speed]` and changes between pieces of at most `max_speed_step`, and the last
 /// segment reaches the end of the song.
-pub fn validate(graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -> Result<(), SynthError> {
+pub fn validate(
+    graph: &MotionGraph,
+    plan: &Choreography,
+    opts: &SynthOptions,
+) -> Result<(), SynthError> {
     const TOL: f64 = 1e-6;
     let bad = |segment: usize, expected: String| Err(SynthError::InvalidPlan { segment, expected });
     if plan.segments.is_empty() {
@@ -221,16 +252,29 @@ pub fn validate(graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -
     let mut prev_speed: Option<f64> = None;
     for (i, seg) in plan.segments.iter().enumerate() {
         if seg.figure >= graph.figures.len() {
-            return bad(i, format!("a figure below {}, got {}", graph.figures.len(), seg.figure));
+            return bad(
+                i,
+                format!("a figure below {}, got {}", graph.figures.len(), seg.figure),
+            );
         }
-        let want_start = if i == 0 { 0.0 } else { plan.segments[i - 1].end_s };
+        let want_start = if i == 0 {
+            0.0
+        } else {
+            plan.segments[i - 1].end_s
+        };
         if (seg.start_s - want_start).abs() > TOL {
             return bad(i, format!("a start at {want_start} s, got {}", seg.start_s));
         }
         if i > 0 {
             let from = plan.segments[i - 1].figure;
             if !graph.next[from].iter().any(|e| e.to == seg.figure) {
-                return bad(i, format!("figure {} to follow figure {from} (no such transition)", seg.figure));
+                return bad(
+                    i,
+                    format!(
+                        "figure {} to follow figure {from} (no such transition)",
+                        seg.figure
+                    ),
+                );
             }
         }
         let w = &seg.warp;
@@ -240,25 +284,49 @@ pub fn validate(graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -
         }
         let (a, b) = (w[0], w[w.len() - 1]);
         if (a.song_s - seg.start_s).abs() > TOL || a.local_s.abs() > TOL {
-            return bad(i, format!("a first warp knot at ({}, 0), got ({}, {})", seg.start_s, a.song_s, a.local_s));
+            return bad(
+                i,
+                format!(
+                    "a first warp knot at ({}, 0), got ({}, {})",
+                    seg.start_s, a.song_s, a.local_s
+                ),
+            );
         }
         if (b.song_s - seg.end_s).abs() > TOL || (b.local_s - dur).abs() > TOL {
-            return bad(i, format!("a last warp knot at ({}, {dur}), got ({}, {})", seg.end_s, b.song_s, b.local_s));
+            return bad(
+                i,
+                format!(
+                    "a last warp knot at ({}, {dur}), got ({}, {})",
+                    seg.end_s, b.song_s, b.local_s
+                ),
+            );
         }
         for (k, p) in w.windows(2).enumerate() {
             let dt = p[1].song_s - p[0].song_s;
             if dt <= 0.0 {
-                return bad(i, format!("warp knot {} after knot {k} in song time", k + 1));
+                return bad(
+                    i,
+                    format!("warp knot {} after knot {k} in song time", k + 1),
+                );
             }
             let s = (p[1].local_s - p[0].local_s) / dt;
             if s < opts.min_speed - TOL || s > opts.max_speed + TOL {
-                return bad(i, format!("speeds in [{}, {}], piece {k} plays at {s}", opts.min_speed, opts.max_speed));
+                return bad(
+                    i,
+                    format!(
+                        "speeds in [{}, {}], piece {k} plays at {s}",
+                        opts.min_speed, opts.max_speed
+                    ),
+                );
             }
             if let Some(q) = prev_speed {
                 if (s - q).abs() > opts.max_speed_step + TOL {
                     return bad(
                         i,
-                        format!("speed changes of at most {}, piece {k} goes from {q} to {s}", opts.max_speed_step),
+                        format!(
+                            "speed changes of at most {}, piece {k} goes from {q} to {s}",
+                            opts.max_speed_step
+                        ),
                     );
                 }
             }
@@ -269,7 +337,10 @@ pub fn validate(graph: &MotionGraph, plan: &Choreography, opts: &SynthOptions) -
     if last.end_s < plan.duration_s - TOL {
         return bad(
             plan.segments.len() - 1,
-            format!("the dance to reach the end of the song at {} s, it stops at {}", plan.duration_s, last.end_s),
+            format!(
+                "the dance to reach the end of the song at {} s, it stops at {}",
+                plan.duration_s, last.end_s
+            ),
         );
     }
     Ok(())
@@ -288,7 +359,11 @@ pub(crate) mod testutil {
     pub fn graph(figs: &[(f64, &[f64])], edges: &[(usize, usize)]) -> MotionGraph {
         let mut g = MotionGraph::default();
         for (i, (dur, moves)) in figs.iter().enumerate() {
-            g.clips.push(Clip { name: format!("clip{i}"), frame_time_s: 1.0 / FPS, poses: Vec::new() });
+            g.clips.push(Clip {
+                name: format!("clip{i}"),
+                frame_time_s: 1.0 / FPS,
+                poses: Vec::new(),
+            });
             g.figures.push(Figure {
                 id: i,
                 clip: i,
@@ -296,13 +371,22 @@ pub(crate) mod testutil {
                 end_frame: (dur * FPS).round() as usize,
                 moves: moves
                     .iter()
-                    .map(|t| Move { frame: (t * FPS).round() as usize, part: BodyPart::LeftHand, strength: 1.0 })
+                    .map(|t| Move {
+                        frame: (t * FPS).round() as usize,
+                        part: BodyPart::LeftHand,
+                        strength: 1.0,
+                    })
                     .collect(),
             });
             g.next.push(Vec::new());
         }
         for &(a, b) in edges {
-            g.next[a].push(Edge { to: b, rot_y: 0.0, offset_xz: [0.0, 0.0], distance: 0.1 });
+            g.next[a].push(Edge {
+                to: b,
+                rot_y: 0.0,
+                offset_xz: [0.0, 0.0],
+                distance: 0.1,
+            });
         }
         g
     }
@@ -339,7 +423,10 @@ mod tests {
 
     /// Figure 0 has moves every 0.5 s, figure 1 none; both may follow either.
     fn two_figures() -> MotionGraph {
-        graph(&[(2.0, &[0.5, 1.0, 1.5]), (2.0, &[])], &[(0, 0), (0, 1), (1, 0), (1, 1)])
+        graph(
+            &[(2.0, &[0.5, 1.0, 1.5]), (2.0, &[])],
+            &[(0, 0), (0, 1), (1, 0), (1, 1)],
+        )
     }
 
     #[test]
@@ -368,7 +455,10 @@ mod tests {
         let m = metrics(&track, &g, &plan);
         assert_eq!(m.matched_moves, m.moves, "{m:?}");
         assert!(m.matched_beats as f64 >= 0.7 * m.song_beats as f64, "{m:?}");
-        assert!(m.avg_speed_deviation > 0.05 && m.avg_speed_deviation <= 0.15, "{m:?}");
+        assert!(
+            m.avg_speed_deviation > 0.05 && m.avg_speed_deviation <= 0.15,
+            "{m:?}"
+        );
     }
 
     #[test]
@@ -387,7 +477,11 @@ mod tests {
             let end = plan.segments.last().unwrap().end_s;
             assert!((40.0..40.0 + 2.0 / 0.75).contains(&end), "{alg}: {end}");
             // In the gap the dance goes on at normal speed.
-            let gap: Vec<&Segment> = plan.segments.iter().filter(|s| s.start_s > 11.0 && s.end_s < 29.0).collect();
+            let gap: Vec<&Segment> = plan
+                .segments
+                .iter()
+                .filter(|s| s.start_s > 11.0 && s.end_s < 29.0)
+                .collect();
             assert!(gap.len() >= 6, "{alg}: {gap:?}");
             assert!(gap.iter().all(|s| (s.speed() - 1.0).abs() < 1e-9), "{alg}");
         }
@@ -407,7 +501,10 @@ mod tests {
     #[test]
     fn dead_ends_are_never_entered() {
         // 0 ↔ 1 is a cycle; 2 is a dead end full of perfectly placed moves.
-        let g = graph(&[(2.0, &[]), (2.0, &[]), (2.0, &[0.5, 1.0, 1.5])], &[(0, 1), (1, 0), (0, 2), (1, 2)]);
+        let g = graph(
+            &[(2.0, &[]), (2.0, &[]), (2.0, &[0.5, 1.0, 1.5])],
+            &[(0, 1), (1, 0), (0, 2), (1, 2)],
+        );
         let track = steady(0.5, 20.0, 0.5);
         for alg in Algorithm::ALL {
             let plan = plan(&track, &g, &small_ga(), alg, 3).unwrap();
@@ -426,7 +523,14 @@ mod tests {
         assert!(matches!(e, SynthError::BadBeat { index: 0, .. }), "{e}");
         let e = plan(&beats_at(&[], 0.0), &g, &o, Algorithm::Greedy, 0).unwrap_err();
         assert!(e.to_string().contains("duration_s"), "{e}");
-        let e = plan(&beats_at(&[], 3.0), &MotionGraph::default(), &o, Algorithm::Greedy, 0).unwrap_err();
+        let e = plan(
+            &beats_at(&[], 3.0),
+            &MotionGraph::default(),
+            &o,
+            Algorithm::Greedy,
+            0,
+        )
+        .unwrap_err();
         assert!(matches!(e, SynthError::EmptyGraph));
         let acyclic = graph(&[(1.0, &[]), (1.0, &[])], &[(0, 1)]);
         let e = plan(&beats_at(&[], 3.0), &acyclic, &o, Algorithm::Greedy, 0).unwrap_err();
@@ -434,7 +538,10 @@ mod tests {
         let mut broken = two_figures();
         broken.next[1][0].to = 9;
         let e = plan(&beats_at(&[], 3.0), &broken, &o, Algorithm::Greedy, 0).unwrap_err();
-        assert!(e.to_string().contains("figure 1") && e.to_string().contains("9"), "{e}");
+        assert!(
+            e.to_string().contains("figure 1") && e.to_string().contains("9"),
+            "{e}"
+        );
         let mut slow = o.clone();
         slow.min_speed = 1.5;
         let e = plan(&beats_at(&[], 3.0), &g, &slow, Algorithm::Greedy, 0).unwrap_err();
@@ -443,12 +550,17 @@ mod tests {
 
     #[test]
     fn options_parse_and_reject_unknown_or_bad_fields() {
-        let o = SynthOptions::from_toml_str("max_speed = 1.25\n[genetic]\npopulation = 20\n", "t.toml").unwrap();
+        let o =
+            SynthOptions::from_toml_str("max_speed = 1.25\n[genetic]\npopulation = 20\n", "t.toml")
+                .unwrap();
         assert_eq!(o.max_speed, 1.25);
         assert_eq!(o.genetic.population, 20);
         assert_eq!(o.min_speed, SynthOptions::default().min_speed);
         let e = SynthOptions::from_toml_str("max_sped = 1.2\n", "t.toml").unwrap_err();
-        assert!(e.to_string().contains("t.toml") && e.to_string().contains("max_sped"), "{e}");
+        assert!(
+            e.to_string().contains("t.toml") && e.to_string().contains("max_sped"),
+            "{e}"
+        );
         let e = SynthOptions::from_toml_str("[genetic]\nelite = 100\n", "t.toml").unwrap_err();
         assert!(e.to_string().contains("genetic.elite"), "{e}");
     }
@@ -457,7 +569,10 @@ mod tests {
     fn the_shipped_config_holds_the_defaults() {
         let path = concat!(env!("CARGO_MANIFEST_DIR"), "/config/synth.toml");
         let text = std::fs::read_to_string(path).unwrap();
-        assert_eq!(SynthOptions::from_toml_str(&text, path).unwrap(), SynthOptions::default());
+        assert_eq!(
+            SynthOptions::from_toml_str(&text, path).unwrap(),
+            SynthOptions::default()
+        );
     }
 
     #[test]
@@ -467,12 +582,27 @@ mod tests {
             figure: f,
             start_s: a,
             end_s: a + 1.0,
-            warp: vec![WarpKnot { song_s: a, local_s: 0.0 }, WarpKnot { song_s: a + 1.0, local_s: 1.0 }],
+            warp: vec![
+                WarpKnot {
+                    song_s: a,
+                    local_s: 0.0,
+                },
+                WarpKnot {
+                    song_s: a + 1.0,
+                    local_s: 1.0,
+                },
+            ],
         };
-        let plan = Choreography { duration_s: 2.0, segments: vec![seg(0, 0.0), seg(1, 1.0)] };
+        let plan = Choreography {
+            duration_s: 2.0,
+            segments: vec![seg(0, 0.0), seg(1, 1.0)],
+        };
         let e = validate(&g, &plan, &SynthOptions::default()).unwrap_err();
         assert!(e.to_string().contains("no such transition"), "{e}");
-        let ok = Choreography { duration_s: 2.0, segments: vec![seg(0, 0.0), seg(0, 1.0)] };
+        let ok = Choreography {
+            duration_s: 2.0,
+            segments: vec![seg(0, 0.0), seg(0, 1.0)],
+        };
         validate(&g, &ok, &SynthOptions::default()).unwrap();
     }
 
@@ -481,15 +611,21 @@ mod tests {
         (2usize..7)
             .prop_flat_map(|n| {
                 (
-                    proptest::collection::vec((0.3f64..3.0, proptest::collection::vec(0.0f64..1.0, 0..6)), n),
+                    proptest::collection::vec(
+                        (0.3f64..3.0, proptest::collection::vec(0.0f64..1.0, 0..6)),
+                        n,
+                    ),
                     proptest::collection::vec((0..n, 0..n), 0..2 * n),
                 )
             })
             .prop_map(|(figs, extra)| {
                 let n = figs.len();
-                let figs: Vec<(f64, Vec<f64>)> =
-                    figs.into_iter().map(|(d, ms)| (d, ms.into_iter().map(|u| u * d).collect())).collect();
-                let refs: Vec<(f64, &[f64])> = figs.iter().map(|(d, m)| (*d, m.as_slice())).collect();
+                let figs: Vec<(f64, Vec<f64>)> = figs
+                    .into_iter()
+                    .map(|(d, ms)| (d, ms.into_iter().map(|u| u * d).collect()))
+                    .collect();
+                let refs: Vec<(f64, &[f64])> =
+                    figs.iter().map(|(d, m)| (*d, m.as_slice())).collect();
                 let mut edges: Vec<(usize, usize)> = (0..n).map(|i| (i, (i + 1) % n)).collect();
                 edges.extend(extra);
                 graph(&refs, &edges)
@@ -498,8 +634,14 @@ mod tests {
 
     /// Beats at a random tempo with a random gap, in a song of random length.
     fn arb_track() -> impl Strategy<Value = BeatTrack> {
-        (60.0f64..200.0, 5.0f64..60.0, 0.0f64..1.0, 0.0f64..25.0, proptest::collection::vec(0.0f32..1.0, 8)).prop_map(
-            |(bpm, dur, gap_at, gap, strengths)| {
+        (
+            60.0f64..200.0,
+            5.0f64..60.0,
+            0.0f64..1.0,
+            0.0f64..25.0,
+            proptest::collection::vec(0.0f32..1.0, 8),
+        )
+            .prop_map(|(bpm, dur, gap_at, gap, strengths)| {
                 let period = 60.0 / bpm;
                 let (g0, g1) = (gap_at * dur, gap_at * dur + gap);
                 let mut t = 0.3;
@@ -507,14 +649,20 @@ mod tests {
                 let mut k = 0;
                 while t <= dur {
                     if t < g0 || t > g1 {
-                        beats.push(crate::beats::Beat { t, strength: strengths[k % 8] });
+                        beats.push(crate::beats::Beat {
+                            t,
+                            strength: strengths[k % 8],
+                        });
                         k += 1;
                     }
                     t += period;
                 }
-                BeatTrack { duration_s: dur, tempo_bpm: bpm, beats }
-            },
-        )
+                BeatTrack {
+                    duration_s: dur,
+                    tempo_bpm: bpm,
+                    beats,
+                }
+            })
     }
 
     proptest! {

@@ -72,7 +72,14 @@ pub struct LocalWeights {
 
 impl Default for LocalWeights {
     fn default() -> Self {
-        LocalWeights { hit: 1.0, miss: 1.0, strength: 0.5, speed_dev: 0.7, speed_step: 0.5, speed_dev_excess: 20.0 }
+        LocalWeights {
+            hit: 1.0,
+            miss: 1.0,
+            strength: 0.5,
+            speed_dev: 0.7,
+            speed_step: 0.5,
+            speed_dev_excess: 20.0,
+        }
     }
 }
 
@@ -94,7 +101,12 @@ pub struct GreedyOptions {
 
 impl Default for GreedyOptions {
     fn default() -> Self {
-        GreedyOptions { lookahead_s: 4.0, beam_width: 8, reject_rate: 0.7, reject_margin: 1.0 }
+        GreedyOptions {
+            lookahead_s: 4.0,
+            beam_width: 8,
+            reject_rate: 0.7,
+            reject_margin: 1.0,
+        }
     }
 }
 
@@ -180,13 +192,16 @@ impl SynthOptions {
     /// Parses `config/synth.toml`-style text (any subset of the fields) and validates it. `file`
     /// names the source in errors.
     pub fn from_toml_str(text: &str, file: &str) -> Result<Self, SynthError> {
-        let opts: SynthOptions = toml::from_str(text)
-            .map_err(|e| SynthError::Config { file: file.to_string(), message: e.message().to_string() })?;
-        opts.validate().map_err(|(field, expected)| SynthError::BadOption {
+        let opts: SynthOptions = toml::from_str(text).map_err(|e| SynthError::Config {
             file: file.to_string(),
-            field,
-            expected,
+            message: e.message().to_string(),
         })?;
+        opts.validate()
+            .map_err(|(field, expected)| SynthError::BadOption {
+                file: file.to_string(),
+                field,
+                expected,
+            })?;
         Ok(opts)
     }
 
@@ -265,7 +280,10 @@ impl SynthOptions {
         if ga.tournament == 0 {
             return bad("genetic.tournament", "at least 1");
         }
-        for (name, v) in [("genetic.crossover_rate", ga.crossover_rate), ("genetic.mutation_rate", ga.mutation_rate)] {
+        for (name, v) in [
+            ("genetic.crossover_rate", ga.crossover_rate),
+            ("genetic.mutation_rate", ga.mutation_rate),
+        ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(name, "a probability in [0, 1]");
             }

@@ -19,20 +19,28 @@ pub fn plot_svg(
     opts: &SynthOptions,
     title: &str,
 ) -> Result<String, SynthError> {
-    let err = |e: &dyn std::fmt::Display| SynthError::Plot { message: e.to_string() };
+    let err = |e: &dyn std::fmt::Display| SynthError::Plot {
+        message: e.to_string(),
+    };
     let dur = plan.duration_s.max(track.duration_s).max(1e-3);
     let strips = (dur / STRIP_S).ceil().max(1.0) as usize;
     let (w, strip_h, head) = (1600u32, 200u32, 48u32);
     let mut svg = String::new();
     {
-        let root = SVGBackend::with_string(&mut svg, (w, head + strip_h * strips as u32)).into_drawing_area();
+        let root = SVGBackend::with_string(&mut svg, (w, head + strip_h * strips as u32))
+            .into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (top, body) = root.split_vertically(head);
-        let legend = "beats: blue ticks (taller = stronger) · moves: dots, green on a beat, red off it · \
+        let legend =
+            "beats: blue ticks (taller = stronger) · moves: dots, green on a beat, red off it · \
                       speed: black line, limits dashed · figures: bands with the figure number";
         let top = top.titled(title, ("sans-serif", 18)).map_err(|e| err(&e))?;
-        top.draw(&Text::new(legend, (10, 0), ("sans-serif", 12).into_font().color(&BLACK.mix(0.7))))
-            .map_err(|e| err(&e))?;
+        top.draw(&Text::new(
+            legend,
+            (10, 0),
+            ("sans-serif", 12).into_font().color(&BLACK.mix(0.7)),
+        ))
+        .map_err(|e| err(&e))?;
         let moves = dance_moves(graph, plan);
         let beats: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         let on_beat = |t: f64| {
@@ -44,7 +52,10 @@ pub fn plot_svg(
                 .any(|b| (b - t).abs() <= opts.match_window_s + 1e-9)
         };
         for (k, area) in body.split_evenly((strips, 1)).into_iter().enumerate() {
-            let (a, b) = (k as f64 * STRIP_S, ((k + 1) as f64 * STRIP_S).min(dur.max(k as f64 * STRIP_S + 1.0)));
+            let (a, b) = (
+                k as f64 * STRIP_S,
+                ((k + 1) as f64 * STRIP_S).min(dur.max(k as f64 * STRIP_S + 1.0)),
+            );
             let mut chart = ChartBuilder::on(&area)
                 .margin(6)
                 .x_label_area_size(22)
@@ -65,9 +76,16 @@ pub fn plot_svg(
                 if s1 <= s0 {
                     continue;
                 }
-                let colour = if i % 2 == 0 { RGBColor(200, 210, 235) } else { RGBColor(235, 215, 190) };
+                let colour = if i % 2 == 0 {
+                    RGBColor(200, 210, 235)
+                } else {
+                    RGBColor(235, 215, 190)
+                };
                 chart
-                    .draw_series(std::iter::once(Rectangle::new([(s0, 1.7), (s1, 1.95)], colour.filled())))
+                    .draw_series(std::iter::once(Rectangle::new(
+                        [(s0, 1.7), (s1, 1.95)],
+                        colour.filled(),
+                    )))
                     .map_err(|e| err(&e))?;
                 chart
                     .draw_series(std::iter::once(PathElement::new(
@@ -86,23 +104,50 @@ pub fn plot_svg(
                 }
             }
             // Speed limits and normal speed.
-            for (y, c) in [(opts.min_speed, RED.mix(0.4)), (1.0, BLACK.mix(0.3)), (opts.max_speed, RED.mix(0.4))] {
+            for (y, c) in [
+                (opts.min_speed, RED.mix(0.4)),
+                (1.0, BLACK.mix(0.3)),
+                (opts.max_speed, RED.mix(0.4)),
+            ] {
                 chart
-                    .draw_series(DashedLineSeries::new(vec![(a, y), (b, y)], 4, 4, c.stroke_width(1)))
+                    .draw_series(DashedLineSeries::new(
+                        vec![(a, y), (b, y)],
+                        4,
+                        4,
+                        c.stroke_width(1),
+                    ))
                     .map_err(|e| err(&e))?;
             }
             // Beats: ticks at the bottom, height by strength.
             chart
-                .draw_series(track.beats.iter().filter(|x| x.t >= a && x.t <= b).map(|x| {
-                    PathElement::new(vec![(x.t, 0.0), (x.t, 0.1 + 0.35 * x.strength as f64)], BLUE.stroke_width(2))
-                }))
+                .draw_series(
+                    track
+                        .beats
+                        .iter()
+                        .filter(|x| x.t >= a && x.t <= b)
+                        .map(|x| {
+                            PathElement::new(
+                                vec![(x.t, 0.0), (x.t, 0.1 + 0.35 * x.strength as f64)],
+                                BLUE.stroke_width(2),
+                            )
+                        }),
+                )
                 .map_err(|e| err(&e))?;
             // Moves after warping.
             chart
-                .draw_series(moves.iter().filter(|m| m.0 >= a && m.0 <= b).map(|&(t, _)| {
-                    let c = if on_beat(t) { RGBColor(20, 150, 40) } else { RGBColor(210, 40, 40) };
-                    Circle::new((t, 0.55), 3, c.filled())
-                }))
+                .draw_series(
+                    moves
+                        .iter()
+                        .filter(|m| m.0 >= a && m.0 <= b)
+                        .map(|&(t, _)| {
+                            let c = if on_beat(t) {
+                                RGBColor(20, 150, 40)
+                            } else {
+                                RGBColor(210, 40, 40)
+                            };
+                            Circle::new((t, 0.55), 3, c.filled())
+                        }),
+                )
                 .map_err(|e| err(&e))?;
             // Speed along the warp.
             for seg in &plan.segments {
@@ -115,7 +160,9 @@ pub fn plot_svg(
                         [(p[0].song_s.max(a), s), (p[1].song_s.min(b), s)]
                     })
                     .collect();
-                chart.draw_series(LineSeries::new(pts, BLACK.stroke_width(2))).map_err(|e| err(&e))?;
+                chart
+                    .draw_series(LineSeries::new(pts, BLACK.stroke_width(2)))
+                    .map_err(|e| err(&e))?;
             }
         }
         root.present().map_err(|e| err(&e))?;
@@ -131,7 +178,10 @@ mod tests {
 
     #[test]
     fn the_timeline_shows_every_beat_move_and_figure() {
-        let g = graph(&[(2.0, &[0.5, 1.0, 1.5]), (1.5, &[0.7])], &[(0, 0), (0, 1), (1, 0)]);
+        let g = graph(
+            &[(2.0, &[0.5, 1.0, 1.5]), (1.5, &[0.7])],
+            &[(0, 0), (0, 1), (1, 0)],
+        );
         let track = steady(0.5, 40.0, 0.5);
         let opts = SynthOptions::default();
         let p = plan(&track, &g, &opts, Algorithm::Greedy, 0).unwrap();

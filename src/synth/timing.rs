@@ -71,12 +71,17 @@ const EPS: f64 = 1e-9;
 
 impl<'a> Ctx<'a> {
     /// Checks the inputs and precomputes what the searches reuse.
-    pub fn new(track: &BeatTrack, graph: &'a MotionGraph, opts: &'a SynthOptions) -> Result<Ctx<'a>, SynthError> {
-        opts.validate().map_err(|(field, expected)| SynthError::BadOption {
-            file: "SynthOptions".into(),
-            field,
-            expected,
-        })?;
+    pub fn new(
+        track: &BeatTrack,
+        graph: &'a MotionGraph,
+        opts: &'a SynthOptions,
+    ) -> Result<Ctx<'a>, SynthError> {
+        opts.validate()
+            .map_err(|(field, expected)| SynthError::BadOption {
+                file: "SynthOptions".into(),
+                field,
+                expected,
+            })?;
         if !(track.duration_s.is_finite() && track.duration_s > 0.0) {
             return Err(SynthError::BadSong {
                 field: "duration_s".into(),
@@ -89,7 +94,11 @@ impl<'a> Ctx<'a> {
         let mut last = f64::NEG_INFINITY;
         for (i, b) in track.beats.iter().enumerate() {
             if !b.t.is_finite() || b.t < 0.0 {
-                return Err(SynthError::BadBeat { index: i, t: b.t, expected: "a finite time ≥ 0".into() });
+                return Err(SynthError::BadBeat {
+                    index: i,
+                    t: b.t,
+                    expected: "a finite time ≥ 0".into(),
+                });
             }
             if b.t <= last {
                 return Err(SynthError::BadBeat {
@@ -103,7 +112,11 @@ impl<'a> Ctx<'a> {
                 continue; // a tracker may put the last beat at the very end; nothing can dance after it
             }
             beats.push(b.t);
-            strength.push(if b.strength.is_finite() { b.strength.clamp(0.0, 1.0) } else { 0.0 });
+            strength.push(if b.strength.is_finite() {
+                b.strength.clamp(0.0, 1.0)
+            } else {
+                0.0
+            });
         }
         let n = graph.figures.len();
         if n == 0 {
@@ -112,15 +125,21 @@ impl<'a> Ctx<'a> {
         if graph.next.len() != n {
             return Err(SynthError::BadGraph {
                 figure: n.min(graph.next.len()),
-                expected: format!("`next` with one list per figure ({n}), got {}", graph.next.len()),
+                expected: format!(
+                    "`next` with one list per figure ({n}), got {}",
+                    graph.next.len()
+                ),
             });
         }
         let mut figs = Vec::with_capacity(n);
         for (i, f) in graph.figures.iter().enumerate() {
-            let clip = graph.clips.get(f.clip).ok_or_else(|| SynthError::BadGraph {
-                figure: i,
-                expected: format!("a clip index below {}, got {}", graph.clips.len(), f.clip),
-            })?;
+            let clip = graph
+                .clips
+                .get(f.clip)
+                .ok_or_else(|| SynthError::BadGraph {
+                    figure: i,
+                    expected: format!("a clip index below {}, got {}", graph.clips.len(), f.clip),
+                })?;
             let past_clip = !clip.poses.is_empty() && f.end_frame >= clip.poses.len();
             if f.end_frame < f.start_frame || past_clip {
                 return Err(SynthError::BadGraph {
@@ -136,7 +155,10 @@ impl<'a> Ctx<'a> {
             if !(clip.frame_time_s.is_finite() && clip.frame_time_s > 0.0) {
                 return Err(SynthError::BadGraph {
                     figure: i,
-                    expected: format!("clip `{}` with a frame time above 0, got {}", clip.name, clip.frame_time_s),
+                    expected: format!(
+                        "clip `{}` with a frame time above 0, got {}",
+                        clip.name, clip.frame_time_s
+                    ),
                 });
             }
             let dur = graph.duration_s(i);
@@ -146,7 +168,11 @@ impl<'a> Ctx<'a> {
                     continue; // the start is fixed by the figure before; the end belongs to the next
                 }
                 let t = (m.frame - f.start_frame) as f64 * clip.frame_time_s;
-                let s = if m.strength.is_finite() { m.strength.clamp(0.0, 1.0) } else { 0.0 };
+                let s = if m.strength.is_finite() {
+                    m.strength.clamp(0.0, 1.0)
+                } else {
+                    0.0
+                };
                 match moves.iter_mut().find(|(u, _)| (*u - t).abs() < EPS) {
                     Some(e) => e.1 = e.1.max(s),
                     None => moves.push((t, s)),
@@ -188,16 +214,30 @@ impl<'a> Ctx<'a> {
             .next
             .iter()
             .map(|edges| {
-                let mut v: Vec<(f32, usize)> =
-                    edges.iter().filter(|e| live[e.to]).map(|e| (e.distance, e.to)).collect();
+                let mut v: Vec<(f32, usize)> = edges
+                    .iter()
+                    .filter(|e| live[e.to])
+                    .map(|e| (e.distance, e.to))
+                    .collect();
                 v.sort_by(|a, b| a.0.total_cmp(&b.0).then(a.1.cmp(&b.1)));
                 v.dedup_by_key(|x| x.1);
                 v.into_iter().map(|x| x.1).collect()
             })
             .collect();
-        let succ_min_dur =
-            succ.iter().map(|v: &Vec<usize>| v.iter().map(|&j| figs[j].dur).fold(f64::INFINITY, f64::min)).collect();
-        Ok(Ctx { opts, end: track.duration_s, beats, strength, figs, succ, starts, succ_min_dur })
+        let succ_min_dur = succ
+            .iter()
+            .map(|v: &Vec<usize>| v.iter().map(|&j| figs[j].dur).fold(f64::INFINITY, f64::min))
+            .collect();
+        Ok(Ctx {
+            opts,
+            end: track.duration_s,
+            beats,
+            strength,
+            figs,
+            succ,
+            starts,
+            succ_min_dur,
+        })
     }
 
     /// Index of the first beat at or after `t`.
@@ -297,7 +337,8 @@ impl<'a> Ctx<'a> {
                 best_nat = Some((v, i, s, t_end, missed));
             }
         }
-        let (mut v, mut at, mut s_out, mut t_end, mut missed) = best_nat.expect("the start node always closes");
+        let (mut v, mut at, mut s_out, mut t_end, mut missed) =
+            best_nat.expect("the start node always closes");
         let mut is_final = t_end >= self.end - EPS;
         // The shortest gap another figure can fill after this one, starting at speed s_out.
         let fill = self.succ_min_dur[figure] / smax.min(s_out + step);
@@ -328,11 +369,29 @@ impl<'a> Ctx<'a> {
             k = nodes[k].prev;
         }
         chain.reverse();
-        let mut knots: Vec<WarpKnot> =
-            chain.iter().map(|&k| WarpKnot { song_s: nodes[k].song, local_s: nodes[k].local }).collect();
-        knots.push(WarpKnot { song_s: t_end, local_s: fig.dur });
+        let mut knots: Vec<WarpKnot> = chain
+            .iter()
+            .map(|&k| WarpKnot {
+                song_s: nodes[k].song,
+                local_s: nodes[k].local,
+            })
+            .collect();
+        knots.push(WarpKnot {
+            song_s: t_end,
+            local_s: fig.dur,
+        });
         let last = &nodes[at];
-        Placement { figure, t0, t_end, s_out, knots, net: v, hits: last.hits, misses: last.misses + missed, is_final }
+        Placement {
+            figure,
+            t0,
+            t_end,
+            s_out,
+            knots,
+            net: v,
+            hits: last.hits,
+            misses: last.misses + missed,
+            is_final,
+        }
     }
 
     /// The successors a walk may take after `prev` (`None`: the first figure).
@@ -368,7 +427,12 @@ pub(crate) fn to_choreography(end: f64, placements: &[Placement]) -> Choreograph
         duration_s: end,
         segments: placements
             .iter()
-            .map(|p| Segment { figure: p.figure, start_s: p.t0, end_s: p.t_end, warp: p.knots.clone() })
+            .map(|p| Segment {
+                figure: p.figure,
+                start_s: p.t0,
+                end_s: p.t_end,
+                warp: p.knots.clone(),
+            })
             .collect(),
     }
 }

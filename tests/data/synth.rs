@@ -9,8 +9,18 @@ use danced::synth::{self, Algorithm, SynthOptions};
 
 /// Two salsa takes (the whole library takes long to analyse in a debug build).
 fn salsa() -> MotionGraph {
-    let files = vec![shared("motion/cmu-salsa/60_01_scaled.bvh"), shared("motion/cmu-salsa/60_02_scaled.bvh")];
-    load_library(&files, &AnalyzeOptions { fps: Some(60.0), ..AnalyzeOptions::default() }).expect("salsa takes")
+    let files = vec![
+        shared("motion/cmu-salsa/60_01_scaled.bvh"),
+        shared("motion/cmu-salsa/60_02_scaled.bvh"),
+    ];
+    load_library(
+        &files,
+        &AnalyzeOptions {
+            fps: Some(60.0),
+            ..AnalyzeOptions::default()
+        },
+    )
+    .expect("salsa takes")
 }
 
 /// A song's annotated beats (strength 1), up to `duration_s`.
@@ -22,7 +32,11 @@ fn annotated(song: &str, duration_s: f64) -> BeatTrack {
         .filter(|&t| t <= duration_s)
         .map(|t| Beat { t, strength: 1.0 })
         .collect();
-    BeatTrack { duration_s, tempo_bpm: danced::beats::tempo_of(&beats), beats }
+    BeatTrack {
+        duration_s,
+        tempo_bpm: danced::beats::tempo_of(&beats),
+        beats,
+    }
 }
 
 #[test]
@@ -37,7 +51,10 @@ fn salsa_plans_cover_d_runnin_and_put_most_beats_on_moves() {
         synth::validate(&g, &plan, &opts).unwrap();
         let m = synth::metrics(&track, &g, &plan);
         assert_eq!(m.coverage_fraction, 1.0, "{alg}");
-        assert!(m.matched_beats as f64 >= 0.5 * m.song_beats as f64, "{alg}: {m:?}");
+        assert!(
+            m.matched_beats as f64 >= 0.5 * m.song_beats as f64,
+            "{alg}: {m:?}"
+        );
         assert!(m.avg_speed_deviation <= 0.15, "{alg}: {m:?}");
         assert!(m.beat_alignment_score > 0.4, "{alg}: {m:?}");
         scores.push(synth::score(&m, &opts));
@@ -56,8 +73,15 @@ fn a_long_beatless_passage_in_a_real_song_is_still_danced() {
         let plan = synth::plan(&track, &g, &SynthOptions::default(), alg, 2).unwrap();
         let m = synth::metrics(&track, &g, &plan);
         assert_eq!(m.coverage_fraction, 1.0, "{alg}");
-        let in_gap: f64 =
-            plan.segments.iter().filter(|s| s.start_s > 31.0 && s.end_s < 49.0).map(|s| s.end_s - s.start_s).sum();
-        assert!(in_gap > 12.0, "{alg}: only {in_gap} s of whole figures inside the gap");
+        let in_gap: f64 = plan
+            .segments
+            .iter()
+            .filter(|s| s.start_s > 31.0 && s.end_s < 49.0)
+            .map(|s| s.end_s - s.start_s)
+            .sum();
+        assert!(
+            in_gap > 12.0,
+            "{alg}: only {in_gap} s of whole figures inside the gap"
+        );
     }
 }
