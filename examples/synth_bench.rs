@@ -7,7 +7,8 @@
 //! reported and skipped.
 //!
 //! `-- --synthetic` uses a generated salsa-like library and a steady 145 BPM song instead (no data
-//! needed). `-- --config FILE` takes the synthesizer's options from FILE.
+//! needed). `-- --config FILE` takes the synthesizer's options from FILE; `-- --song TEXT` and
+//! `-- --library TEXT` keep only the songs and libraries whose names contain TEXT.
 
 use danced::beats::{Beat, BeatTrack};
 use danced::cli::plan as plan_cli;
@@ -102,6 +103,77 @@ fn steady_song(bpm: f64, dur: f64, seed: u64) -> BeatTrack {
     }
 }
 
+/// The graph facts that bound variety: out-degree (distinct successors) of each figure, figure
+/// durations, and how many figures one step, two steps and any number of steps can reach.
+fn graph_stats(graph: &MotionGraph, opts: &SynthOptions) -> String {
+    let n = graph.figures.len();
+    let usable: Vec<bool> = (0..n)
+        .map(|i| graph.duration_s(i) >= opts.min_figure_s)
+        .collect();
+    let succ: Vec<Vec<usize>> = graph
+        .next
+        .iter()
+        .map(|es| {
+            let mut v: Vec<usize> = es.iter().map(|e| e.to).filter(|&t| usable[t]).collect();
+            v.sort_unstable();
+            v.dedup();
+            v
+        })
+        .collect();
+    let mut deg: Vec<usize> = (0..n)
+        .filter(|&i| usable[i])
+        .map(|i| succ[i].len())
+        .collect();
+    deg.sort_unstable();
+    let mut dur: Vec<f64> = (0..n)
+        .filter(|&i| usable[i])
+        .map(|i| graph.duration_s(i))
+        .collect();
+    dur.sort_by(f64::total_cmp);
+    let q = |v: &[usize], f: f64| v[((v.len() - 1) as f64 * f).round() as usize];
+    let qd = |f: f64| dur[((dur.len() - 1) as f64 * f).round() as usize];
+    let mean = deg.iter().sum::<usize>() as f64 / deg.len().max(1) as f64;
+    let two: Vec<usize> = (0..n)
+        .filter(|&i| usable[i])
+        .map(|i| {
+            let mut r: Vec<usize> = succ[i]
+                .iter()
+                .flat_map(|&j| succ[j].iter().copied())
+                .collect();
+            r.sort_unstable();
+            r.dedup();
+            r.len()
+        })
+        .collect();
+    let mean2 = two.iter().sum::<usize>() as f64 / two.len().max(1) as f64;
+    let mut seen = vec![false; n];
+    let mut stack: Vec<usize> = (0..n).filter(|&i| usable[i]).take(1).collect();
+    let mut reach = 0;
+    while let Some(i) = stack.pop() {
+        if !std::mem::replace(&mut seen[i], true) {
+            reach += 1;
+            stack.extend(succ[i].iter().copied().filter(|&j| !seen[j]));
+        }
+    }
+    format!(
+        "{} usable figures, duration median {:.2} s (10%–90% {:.2}–{:.2} s); out-degree (distinct \
+         successors) min {} / median {} / mean {:.1} / 90% {} / max {}, {} with 1; mean figures \
+         reachable in 2 steps {:.1}; reachable from the first figure {}",
+        deg.len(),
+        qd(0.5),
+        qd(0.1),
+        qd(0.9),
+        deg[0],
+        q(&deg, 0.5),
+        mean,
+        q(&deg, 0.9),
+        deg[deg.len() - 1],
+        deg.iter().filter(|&&d| d == 1).count(),
+        mean2,
+        reach
+    )
+}
+
 fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions) {
     let runs = |alg: Algorithm| if alg == Algorithm::Genetic { 1 } else { 5 };
     println!(
@@ -110,8 +182,8 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
         track.duration_s,
         graph.figures.len()
     );
-    println!("| algorithm | Time s | Score | Matched Beat | Missed Beat | Avg.Sp.Dv | Length (beats) | coverage | distinct | entropy bits | BAS |");
-    println!("|---|---|---|---|---|---|---|---|---|---|---|");
+    println!("| algorithm | Time s | Score | Matched Beat | Missed Beat | Avg.Sp.Dv | Length (beats) | coverage | segments | distinct | entropy bits | BAS |");
+    println!("|---|---|---|---|---|---|---|---|---|---|---|---|");
     for alg in Algorithm::ALL {
         // The fastest of a few runs for the quick searches (the machine is shared).
         let mut el = f64::INFINITY;
@@ -126,7 +198,7 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
         let m = synth::metrics(track, graph, &plan);
         let sb = m.song_beats.max(1) as f64;
         println!(
-            "| {alg} | {el:.3} | {:.3} | {} ({:.0}%) | {} ({:.0}%) | {:.3} | {} | {:.1}% | {} | {:.2} | {:.3} |",
+            "| {alg} | {el:.3} | {:.3} | {} ({:.0}%) | {} ({:.0}%) | {:.3} | {} | {:.1}% | {} | {} | {:.2} | {:.3} |",
             synth::score(&m, opts),
             m.matched_beats,
             100.0 * m.matched_beats as f64 / sb,
@@ -135,6 +207,7 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
             m.avg_speed_deviation,
             m.coverage_beats,
             100.0 * m.coverage_fraction,
+            plan.segments.len(),
             m.distinct_figures,
             m.figure_entropy_bits,
             m.beat_alignment_score
@@ -155,8 +228,19 @@ fn main() {
         .and_then(|i| args.get(i + 1))
         .map(PathBuf::from);
     let opts = plan_cli::load_options(config.as_deref()).expect("synthesizer options");
+    // `--song TEXT`, `--library TEXT`: only the songs (libraries) whose names contain TEXT.
+    let filter = |flag: &str| {
+        args.iter()
+            .position(|a| a == flag)
+            .and_then(|i| args.get(i + 1))
+            .cloned()
+    };
+    let (song_filter, lib_filter) = (filter("--song"), filter("--library"));
+    let wanted =
+        |f: &Option<String>, name: &str| f.as_ref().is_none_or(|x| name.contains(x.as_str()));
     if args.iter().any(|a| a == "--synthetic") {
         let g = synthetic_graph(42);
+        println!("synthetic library: {}", graph_stats(&g, &opts));
         table(
             "synthetic 145 BPM",
             &steady_song(145.0, 223.0, 1),
@@ -170,6 +254,7 @@ fn main() {
         .iter()
         .map(|s| music.join(format!("{s}_FluidR3.ogg")))
         .chain(std::iter::once(PathBuf::from("config/songs/demo.wav")))
+        .filter(|p| wanted(&song_filter, &p.to_string_lossy()))
         .collect();
     let libraries: [(&str, PathBuf, Option<f64>); 2] = [
         (
@@ -197,7 +282,7 @@ fn main() {
             },
         )
         .collect();
-    for (lib, dir, fps) in &libraries {
+    for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();
         let graph = match plan_cli::library_graph(Some(dir), *fps) {
             Ok(g) => g,
@@ -211,6 +296,7 @@ fn main() {
             graph.figures.len(),
             t0.elapsed().as_secs_f64()
         );
+        println!("{}", graph_stats(&graph, &opts));
         for (name, track) in &tracks {
             table(&format!("{name} × {lib}"), track, &graph, &opts);
         }
