@@ -34,8 +34,31 @@ fn key(ctx: &Ctx, p: &Placement) -> f64 {
     p.net - 2.0 * ctx.opts.local.miss * over - ctx.opts.local.speed_dev_excess * excess
 }
 
-/// All successors laid out from where `prev` ends, best first (ties keep the smoothest transition).
-fn ranked(ctx: &Ctx, prev: Option<&Placement>) -> Vec<(f64, Placement)> {
+/// What the probabilistic greedy charges a figure for being used again: `reuse_cost · (1 −
+/// exp(−reject_rate · uses))`, `uses` counting the dance so far and the look-ahead path. The plain
+/// greedy has none.
+#[derive(Clone, Copy)]
+struct Reuse<'u> {
+    uses: &'u [u32],
+    cost: f64,
+    rate: f64,
+}
+
+impl Reuse<'_> {
+    fn charge(&self, figure: usize, path: &[usize]) -> f64 {
+        let n = self.uses[figure] + path.iter().filter(|&&f| f == figure).count() as u32;
+        self.cost * (1.0 - (-self.rate * n as f64).exp())
+    }
+}
+
+/// All successors laid out from where `prev` ends, best first (ties keep the smoothest transition),
+/// each ranked by its key less the reuse charge (`path`: the figures of the look-ahead path so far).
+fn ranked(
+    ctx: &Ctx,
+    prev: Option<&Placement>,
+    reuse: Option<Reuse>,
+    path: &[usize],
+) -> Vec<(f64, Placement)> {
     let (t, s, f) = match prev {
         Some(p) => (p.t_end, p.s_out, Some(p.figure)),
         None => (0.0, 1.0, None),
@@ -45,59 +68,103 @@ fn ranked(ctx: &Ctx, prev: Option<&Placement>) -> Vec<(f64, Placement)> {
         .iter()
         .map(|&c| {
             let p = ctx.place(c, t, s);
-            (key(ctx, &p), p)
+            let charge = reuse.map_or(0.0, |r| r.charge(c, path));
+            (key(ctx, &p) - charge, p)
         })
         .collect();
     v.sort_by(|a, b| b.0.total_cmp(&a.0));
     v
 }
 
+/// One partial path of the look-ahead beam.
+struct Path {
+    /// Sum of the keys of its placements.
+    sum: f64,
+    last: Placement,
+    /// Index of its first step in the candidates.
+    first: usize,
+    /// Its figures, when reuse is charged (empty otherwise).
+    figs: Vec<usize>,
+}
+
 /// Looks `lookahead_s` seconds ahead with a beam of `beam_width` partial paths that start with the
 /// given candidates, ranked by their objective per song second; returns the order in which the
 /// candidates' best paths rank (indices into `cands`), with each path's objective over the horizon
-/// (its rate times the horizon).
-fn look_ahead(ctx: &Ctx, cands: &[(f64, Placement)]) -> Vec<(usize, f64)> {
+/// (its rate times the horizon). Besides the `beam_width` best paths, the best path of each of the
+/// first `keep_firsts` candidates stays in the beam, so that many first steps come back valued.
+fn look_ahead(
+    ctx: &Ctx,
+    cands: &[(f64, Placement)],
+    reuse: Option<Reuse>,
+    keep_firsts: usize,
+) -> Vec<(usize, f64)> {
     let g = &ctx.opts.greedy;
     let t0 = cands[0].1.t0;
     let horizon = t0 + g.lookahead_s;
     let rate = |sum: f64, p: &Placement| sum / (p.t_end - t0).max(1e-6);
     let done = |p: &Placement| p.is_final || p.t_end >= horizon;
-    // (sum of keys, last placement, index of the first step)
-    let mut beam: Vec<(f64, Placement, usize)> = cands
+    let mut beam: Vec<Path> = cands
         .iter()
         .enumerate()
-        .map(|(i, (k, p))| (*k, p.clone(), i))
-        .collect();
-    let sort = |b: &mut Vec<(f64, Placement, usize)>| {
-        b.sort_by(|x, y| {
-            rate(y.0, &y.1)
-                .total_cmp(&rate(x.0, &x.1))
-                .then(x.2.cmp(&y.2))
-        })
-    };
-    sort(&mut beam);
-    beam.truncate(g.beam_width);
-    while !beam.iter().all(|e| done(&e.1)) {
-        let mut next = Vec::with_capacity(beam.len() * 4);
-        for (sum, p, first) in beam {
-            if done(&p) {
-                next.push((sum, p, first));
+        .map(|(i, (k, p))| Path {
+            sum: *k,
+            last: p.clone(),
+            first: i,
+            figs: if reuse.is_some() {
+                vec![p.figure]
             } else {
-                next.extend(
-                    ranked(ctx, Some(&p))
-                        .into_iter()
-                        .map(|(k, q)| (sum + k, q, first)),
-                );
+                Vec::new()
+            },
+        })
+        .collect();
+    let prune = |b: &mut Vec<Path>| {
+        b.sort_by(|x, y| {
+            rate(y.sum, &y.last)
+                .total_cmp(&rate(x.sum, &x.last))
+                .then(x.first.cmp(&y.first))
+        });
+        if keep_firsts == 0 {
+            b.truncate(g.beam_width);
+        } else {
+            let mut seen = vec![false; keep_firsts];
+            let mut kept = 0;
+            b.retain(|e| {
+                let new_first =
+                    e.first < keep_firsts && !std::mem::replace(&mut seen[e.first], true);
+                let keep = kept < g.beam_width || new_first;
+                kept += keep as usize;
+                keep
+            });
+        }
+    };
+    prune(&mut beam);
+    while !beam.iter().all(|e| done(&e.last)) {
+        let mut next = Vec::with_capacity(beam.len() * 4);
+        for e in beam {
+            if done(&e.last) {
+                next.push(e);
+            } else {
+                for (k, q) in ranked(ctx, Some(&e.last), reuse, &e.figs) {
+                    let mut figs = e.figs.clone();
+                    if reuse.is_some() {
+                        figs.push(q.figure);
+                    }
+                    next.push(Path {
+                        sum: e.sum + k,
+                        last: q,
+                        first: e.first,
+                        figs,
+                    });
+                }
             }
         }
-        sort(&mut next);
-        next.truncate(g.beam_width);
+        prune(&mut next);
         beam = next;
     }
     let mut order: Vec<(usize, f64)> = Vec::with_capacity(cands.len());
     for e in &beam {
-        if !order.iter().any(|o| o.0 == e.2) {
-            order.push((e.2, rate(e.0, &e.1) * g.lookahead_s));
+        if !order.iter().any(|o| o.0 == e.first) {
+            order.push((e.first, rate(e.sum, &e.last) * g.lookahead_s));
         }
     }
     order
@@ -111,12 +178,22 @@ fn step(
     lookahead: bool,
     rng: Option<&mut ChaCha8Rng>,
 ) -> Placement {
-    let mut cands = ranked(ctx, prev);
     let g = &ctx.opts.greedy;
+    let reuse = rng.is_some().then_some(Reuse {
+        uses,
+        cost: g.reuse_cost,
+        rate: g.reject_rate,
+    });
+    let mut cands = ranked(ctx, prev, reuse, &[]);
     if lookahead && g.lookahead_s > 0.0 && cands.len() > 1 {
         // Only candidates whose best path survived the beam stay, in its order, each with the
         // objective of that path (so the probabilistic choice below compares whole paths).
-        let order = look_ahead(ctx, &cands);
+        let keep_firsts = if reuse.is_some() {
+            g.candidates.min(cands.len())
+        } else {
+            0
+        };
+        let order = look_ahead(ctx, &cands, reuse, keep_firsts);
         let mut taken: Vec<Option<(f64, Placement)>> = cands.into_iter().map(Some).collect();
         cands = order
             .iter()

@@ -97,6 +97,13 @@ pub struct GreedyOptions {
     /// Probabilistic greedy: only candidates whose local objective is within this margin of the best
     /// may replace it (so variety does not cost beats).
     pub reject_margin: f64,
+    /// Probabilistic greedy: a figure already used costs up to this much in the local objective of
+    /// the choice and of the look-ahead paths, `reuse_cost · (1 − exp(−reject_rate · uses))` (so the
+    /// search looks for paths through figures not danced yet; a beat hit is worth `local.hit`).
+    pub reuse_cost: f64,
+    /// Probabilistic greedy: the best look-ahead path of each of this many best next figures stays
+    /// in the beam, so the rejection chooses among that many valued candidates.
+    pub candidates: usize,
 }
 
 impl Default for GreedyOptions {
@@ -106,6 +113,8 @@ impl Default for GreedyOptions {
             beam_width: 8,
             reject_rate: 0.7,
             reject_margin: 1.0,
+            reuse_cost: 1.0,
+            candidates: 6,
         }
     }
 }
@@ -269,6 +278,12 @@ impl SynthOptions {
         }
         if !g.reject_margin.is_finite() || g.reject_margin < 0.0 {
             return bad("greedy.reject_margin", "a finite number ≥ 0");
+        }
+        if !g.reuse_cost.is_finite() || g.reuse_cost < 0.0 {
+            return bad("greedy.reuse_cost", "a finite number ≥ 0");
+        }
+        if g.candidates > 256 {
+            return bad("greedy.candidates", "at most 256");
         }
         let ga = &self.genetic;
         if ga.population < 2 {
