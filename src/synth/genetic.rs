@@ -1,13 +1,21 @@
 //! The genetic algorithm: a population of valid walks of the motion graph.
 //!
 //! An individual is a walk laid out on the song by [`Ctx::place`] (so its timing is a function of
-//! the walk), its fitness the plan [`score`](super::score) measured on the resulting choreography.
-//! The first generation is the greedy plan and probabilistic-greedy plans. Children come from
-//! tournament selection, crossover at a figure both parents share at nearly the same song time
-//! (the child keeps the first parent's walk up to it and the second's after it), and mutation that
-//! replaces one figure by another figure or a two-figure sequence with the same predecessor and
-//! successor (similar start and end frames), or regrows the walk's tail. A walk that runs out before
-//! the song ends is completed greedily. The best `elite` individuals survive unchanged.
+//! the walk). Its fitness is the plan [`score`](super::score) measured on the resulting
+//! choreography, less a charge when it uses fewer distinct figures than `variety_floor` times the
+//! greedy plan does (the variety asked of this search; the reported score is the plain one). The
+//! first generation is the greedy plan and `seeds` probabilistic-greedy plans whose reuse charge
+//! runs from 0 to twice `greedy.reuse_cost`, so it spans the trade between beats and variety; with
+//! elitism the result is never worse than the best of them. Children come from tournament
+//! selection, crossover at a figure both parents share at nearly the same song time (the child
+//! keeps the first parent's walk up to it and the second's after it), mutation that replaces one
+//! figure by another figure or a two-figure sequence with the same predecessor and successor
+//! (similar start and end frames), or regrows the walk's tail — drawing, with probability
+//! `novelty`, from figures the walk does not use yet — and, with probability `redance_rate`, a
+//! re-dance: `window_s` seconds danced anew by the probabilistic greedy with look-ahead, charging
+//! the figures the rest of the plan uses, rejoining the plan where it falls back into step. A walk
+//! that runs out before the song ends is completed by the probabilistic greedy without look-ahead.
+//! The best `elite` individuals survive unchanged.
 //!
 //! Every random choice of a child is drawn from its own `ChaCha8Rng`, seeded in order from the run's
 //! generator, and children are evaluated in parallel with rayon: the result does not depend on the
@@ -22,6 +30,9 @@ use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 use rayon::prelude::*;
 
+/// Multiples of `greedy.reuse_cost` that the first generation and the re-dances charge.
+const SPREAD: [f64; 6] = [0.0, 0.25, 0.5, 1.0, 1.5, 2.0];
+
 #[derive(Clone)]
 pub(crate) struct Individual {
     pub placements: Vec<Placement>,
@@ -32,13 +43,22 @@ struct World<'c, 'a> {
     ctx: &'c Ctx<'a>,
     track: &'c BeatTrack,
     graph: &'c MotionGraph,
+    /// Distinct figures a plan should use (`variety_floor` × the greedy plan's); 0 for none.
+    floor: f64,
 }
 
 impl World<'_, '_> {
+    /// The plan score, less `variety_shortfall` per unit of the share of `floor` that the plan's
+    /// distinct figures fall short of.
     fn fitness(&self, ps: &[Placement]) -> f64 {
         let plan = super::timing::to_choreography(self.ctx.end, ps);
         let m = super::metrics_with(self.track, self.graph, &plan, self.ctx.opts);
-        super::score(&m, self.ctx.opts)
+        let short = if self.floor > 0.0 {
+            (1.0 - m.distinct_figures as f64 / self.floor).max(0.0)
+        } else {
+            0.0
+        };
+        super::score(&m, self.ctx.opts) - self.ctx.opts.genetic.variety_shortfall * short
     }
 
     fn individual(&self, placements: Vec<Placement>) -> Individual {
@@ -49,13 +69,30 @@ impl World<'_, '_> {
         }
     }
 
-    /// Keeps `prefix`, lays out `rest` after it, and completes the walk greedily if it ends early.
-    fn realize(&self, prefix: &[Placement], rest: &[usize]) -> Vec<Placement> {
+    /// Keeps `prefix`, lays out `rest` after it, and completes the walk with the probabilistic
+    /// greedy (without look-ahead, charging reused figures) if it ends early. A figure that one of
+    /// the `parents` played from the same time and speed is copied, not laid out again (the layout
+    /// is a function of figure, start and speed, and a changed walk often falls back into step).
+    fn realize(
+        &self,
+        prefix: &[Placement],
+        rest: &[usize],
+        parents: &[&[Placement]],
+        rng: &mut ChaCha8Rng,
+    ) -> Vec<Placement> {
         let mut out: Vec<Placement> = prefix.to_vec();
         if !out.last().is_some_and(|p| p.is_final) {
             for &f in rest {
                 let (t, s) = out.last().map_or((0.0, 1.0), |p| (p.t_end, p.s_out));
-                let p = self.ctx.place(f, t, s);
+                let p = parents
+                    .iter()
+                    .find_map(|ps| {
+                        let k = ps.partition_point(|q| q.t0 < t);
+                        let q = ps.get(k)?;
+                        let s_in = if k == 0 { 1.0 } else { ps[k - 1].s_out };
+                        (q.figure == f && q.t0 == t && s_in == s).then(|| q.clone())
+                    })
+                    .unwrap_or_else(|| self.ctx.place(f, t, s));
                 let fin = p.is_final;
                 out.push(p);
                 if fin {
@@ -63,7 +100,8 @@ impl World<'_, '_> {
                 }
             }
         }
-        greedy::extend(self.ctx, &mut out, false, None);
+        let reuse = self.ctx.opts.greedy.reuse_cost;
+        greedy::extend(self.ctx, &mut out, false, Some(rng), reuse);
         out
     }
 
@@ -79,8 +117,24 @@ impl World<'_, '_> {
         self.ctx.candidates(a).contains(&b)
     }
 
-    /// Mutates `walk` at a random position; returns the first position that changed.
+    /// Mutates `walk` at a random position; returns the first position that changed. With
+    /// probability `genetic.novelty` a replacement is drawn from the figures the walk does not
+    /// use yet, when there are any that fit.
     fn mutate(&self, walk: &mut Vec<usize>, rng: &mut ChaCha8Rng) -> usize {
+        let mut used = vec![false; self.ctx.figs.len()];
+        for &f in walk.iter() {
+            used[f] = true;
+        }
+        let novel = rng.gen::<f64>() < self.ctx.opts.genetic.novelty;
+        // A random element of `v`, preferring figures the walk does not use when `novel`.
+        let pick = |v: &[usize], rng: &mut ChaCha8Rng| -> Option<usize> {
+            let fresh: Vec<usize> = v.iter().copied().filter(|&g| !used[g]).collect();
+            if novel && !fresh.is_empty() {
+                fresh.choose(rng).copied()
+            } else {
+                v.choose(rng).copied()
+            }
+        };
         let i = rng.gen_range(0..walk.len());
         let prev = if i == 0 { None } else { Some(walk[i - 1]) };
         let next = walk.get(i + 1).copied();
@@ -94,7 +148,7 @@ impl World<'_, '_> {
                 .copied()
                 .filter(|&g| g != walk[i] && fits_next(g))
                 .collect();
-            if let Some(&g) = alts.choose(rng) {
+            if let Some(g) = pick(&alts, rng) {
                 walk[i] = g;
                 return i;
             }
@@ -103,24 +157,24 @@ impl World<'_, '_> {
             // A two-figure detour between the same neighbours.
             let firsts = self.ctx.candidates(prev);
             for _ in 0..8 {
-                let Some(&a) = firsts.choose(rng) else { break };
+                let Some(a) = pick(firsts, rng) else { break };
                 let seconds: Vec<usize> = self.ctx.succ[a]
                     .iter()
                     .copied()
                     .filter(|&b| fits_next(b))
                     .collect();
-                if let Some(&b) = seconds.choose(rng) {
+                if let Some(b) = pick(&seconds, rng) {
                     walk.splice(i..=i, [a, b]);
                     return i;
                 }
             }
         }
-        // Regrow the tail from position i with a random walk (the greedy completion takes over
-        // after a few figures).
+        // Regrow the tail from position i with a random walk (the completion takes over after a
+        // few figures).
         walk.truncate(i);
         let mut cur = prev;
         for _ in 0..rng.gen_range(1..=4) {
-            let Some(&g) = self.ctx.candidates(cur).choose(rng) else {
+            let Some(g) = pick(self.ctx.candidates(cur), rng) else {
                 break;
             };
             walk.push(g);
@@ -135,8 +189,10 @@ impl World<'_, '_> {
         let a = self.tournament(pop, &mut rng);
         let mut walk: Vec<usize> = a.placements.iter().map(|p| p.figure).collect();
         let mut keep = walk.len();
+        let mut second: Option<&Individual> = None;
         if rng.gen::<f64>() < ga.crossover_rate {
             let b = self.tournament(pop, &mut rng);
+            second = Some(b);
             // Cut points: a figure both parents play at nearly the same time.
             let mut at_b: Vec<Vec<usize>> = vec![Vec::new(); self.ctx.figs.len()];
             for (j, p) in b.placements.iter().enumerate() {
@@ -171,8 +227,67 @@ impl World<'_, '_> {
         }
         debug_assert!(walk.windows(2).all(|w| self.succ_has(Some(w[0]), w[1])));
         let keep = keep.min(a.placements.len()).min(walk.len());
-        let ps = self.realize(&a.placements[..keep], &walk[keep..]);
+        let parents = [
+            a.placements.as_slice(),
+            second.map_or(&[][..], |b| b.placements.as_slice()),
+        ];
+        let mut ps = self.realize(&a.placements[..keep], &walk[keep..], &parents, &mut rng);
+        if rng.gen::<f64>() < ga.redance_rate {
+            ps = self.redance(&ps, &mut rng);
+        }
         self.individual(ps)
+    }
+
+    /// Dances `window_s` seconds of a plan anew from a random figure on: the probabilistic greedy
+    /// with look-ahead, charging the figures the rest of the plan uses (so it brings in figures not
+    /// danced yet where they cost few beats); then the plan's own walk again from its first figure
+    /// that may follow and was due within `crossover_window_s` of where the new part ends.
+    fn redance(&self, plan: &[Placement], rng: &mut ChaCha8Rng) -> Vec<Placement> {
+        let ga = &self.ctx.opts.genetic;
+        let i = rng.gen_range(0..plan.len());
+        let until = plan[i].t0 + ga.window_s;
+        let mut uses = vec![0u32; self.ctx.figs.len()];
+        for p in plan.iter().filter(|p| p.t0 < plan[i].t0 || p.t0 >= until) {
+            uses[p.figure] += 1;
+        }
+        let mut out = plan[..i].to_vec();
+        // Charging reuse more or less than the probabilistic greedy does, so a re-dance may trade
+        // variety for beats as well as beats for variety.
+        let reuse = self.ctx.opts.greedy.reuse_cost * SPREAD.choose(rng).expect("not empty");
+        let mut memo = greedy::Memo::default();
+        greedy::extend_until(self.ctx, &mut out, &mut uses, rng, reuse, until, &mut memo);
+        // Rejoin where the plan's figure may follow and was due (nearly) when the new part ends,
+        // so the rest plays as it did; dance on, one figure at a time, until such a point comes.
+        let rejoin = loop {
+            let last = out.last().expect("at least one figure");
+            if last.is_final {
+                return out;
+            }
+            let near = plan
+                .iter()
+                .enumerate()
+                .skip(i)
+                .filter(|(_, p)| {
+                    (p.t0 - last.t_end).abs() <= ga.rejoin_s
+                        && self.ctx.succ[last.figure].contains(&p.figure)
+                })
+                .min_by(|a, b| {
+                    (a.1.t0 - last.t_end)
+                        .abs()
+                        .total_cmp(&(b.1.t0 - last.t_end).abs())
+                })
+                .map(|(j, _)| j);
+            if let Some(j) = near {
+                break j;
+            }
+            if last.t_end > until + ga.window_s {
+                break plan.len();
+            }
+            let t = last.t_end + 1e-9;
+            greedy::extend_until(self.ctx, &mut out, &mut uses, rng, reuse, t, &mut memo);
+        };
+        let rest: Vec<usize> = plan[rejoin..].iter().map(|p| p.figure).collect();
+        self.realize(&out, &rest, &[plan], rng)
     }
 }
 
@@ -185,22 +300,47 @@ pub(crate) fn run(
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Placement> {
     let ga = &ctx.opts.genetic;
-    let world = World { ctx, track, graph };
-    let seeds: Vec<u64> = (1..ga.population).map(|_| rng.gen()).collect();
+    let greedy_plan = greedy::run(ctx, None);
+    let mut used = vec![false; ctx.figs.len()];
+    for p in &greedy_plan {
+        used[p.figure] = true;
+    }
+    let greedy_distinct = used.iter().filter(|&&u| u).count() as f64;
+    let floor = (ga.variety_floor * greedy_distinct).min(ctx.starts.len() as f64);
+    let world = World {
+        ctx,
+        track,
+        graph,
+        floor,
+    };
+    // The greedy plan, then probabilistic-greedy plans whose reuse charge runs over SPREAD times
+    // `greedy.reuse_cost`, so the first generation spans the trade between beats and variety.
+    let seeds: Vec<(u64, f64)> = (1..=ga.seeds.min(ga.population - 1))
+        .map(|k| {
+            (
+                rng.gen(),
+                SPREAD[(k - 1) % SPREAD.len()] * ctx.opts.greedy.reuse_cost,
+            )
+        })
+        .collect();
     let mut pop: Vec<Individual> = std::iter::once(None)
         .chain(seeds.into_iter().map(Some))
         .collect::<Vec<_>>()
         .into_par_iter()
         .map(|seed| match seed {
-            None => world.individual(greedy::run(ctx, None)),
-            Some(s) => {
+            None => world.individual(greedy_plan.clone()),
+            Some((s, reuse)) => {
                 let mut r = ChaCha8Rng::seed_from_u64(s);
                 let mut out = Vec::new();
-                greedy::extend(ctx, &mut out, true, Some(&mut r));
+                greedy::extend(ctx, &mut out, true, Some(&mut r), reuse);
                 world.individual(out)
             }
         })
         .collect();
+    // The rest of the first generation: children of those.
+    let fill: Vec<u64> = (pop.len()..ga.population).map(|_| rng.gen()).collect();
+    let children: Vec<Individual> = fill.par_iter().map(|&s| world.child(&pop, s)).collect();
+    pop.extend(children);
     let by_fitness = |a: &Individual, b: &Individual| b.fitness.total_cmp(&a.fitness);
     pop.sort_by(by_fitness);
     let mut best = pop[0].fitness;

@@ -5,13 +5,39 @@
 //! costs). Before committing to one, the search looks `lookahead_s` seconds ahead with a beam of
 //! `beam_width` partial paths and takes the first step of the best (the paper's greedy with
 //! backtracking: a choice that leads into a passage where no move meets the beats is undone in the
-//! beam before it is made). The probabilistic variant walks down the
-//! ranking and rejects a candidate with a probability that grows with how often its figure was
-//! already used, among candidates within `reject_margin` of the best.
+//! beam before it is made).
+//!
+//! The probabilistic variant charges a figure for each use already in the dance or earlier in the
+//! look-ahead path (`reuse_cost · (1 − exp(−reject_rate · uses))`), so its beam looks for paths
+//! through figures not danced yet; the best path of each of the `candidates` best next figures is
+//! kept, and it walks down their ranking rejecting a candidate with probability
+//! `1 − exp(−reject_rate · uses)`, among candidates within `reject_margin` of the best. The greedy
+//! charges nothing and keeps only the `beam_width` best paths.
 
 use super::timing::{Ctx, Placement};
 use rand::Rng;
 use rand_chacha::ChaCha8Rng;
+use std::collections::HashMap;
+use std::rc::Rc;
+
+/// Placements already laid out in one search, by figure, start time and arriving speed: the
+/// look-ahead of consecutive choices explores mostly the same placements, and [`Ctx::place`] is a
+/// function of those three, so each is laid out once.
+#[derive(Default)]
+pub(crate) struct Memo(HashMap<(usize, u64, u64), Rc<Placement>>);
+
+impl Memo {
+    fn place(&mut self, ctx: &Ctx, figure: usize, t0: f64, s_in: f64) -> Rc<Placement> {
+        if self.0.len() > 1 << 16 {
+            // Nothing before the earliest start still asked for is needed again.
+            self.0.retain(|_, p| p.t0 >= t0);
+        }
+        self.0
+            .entry((figure, t0.to_bits(), s_in.to_bits()))
+            .or_insert_with(|| Rc::new(ctx.place(figure, t0, s_in)))
+            .clone()
+    }
+}
 
 /// The ranking key of a placement: its local objective, with a dance that runs past the song's end
 /// charged for the overrun, and speed deviation beyond the plan's limit (`score.speed_dev_limit`
@@ -58,16 +84,17 @@ fn ranked(
     prev: Option<&Placement>,
     reuse: Option<Reuse>,
     path: &[usize],
-) -> Vec<(f64, Placement)> {
+    memo: &mut Memo,
+) -> Vec<(f64, Rc<Placement>)> {
     let (t, s, f) = match prev {
         Some(p) => (p.t_end, p.s_out, Some(p.figure)),
         None => (0.0, 1.0, None),
     };
-    let mut v: Vec<(f64, Placement)> = ctx
+    let mut v: Vec<(f64, Rc<Placement>)> = ctx
         .candidates(f)
         .iter()
         .map(|&c| {
-            let p = ctx.place(c, t, s);
+            let p = memo.place(ctx, c, t, s);
             let charge = reuse.map_or(0.0, |r| r.charge(c, path));
             (key(ctx, &p) - charge, p)
         })
@@ -80,11 +107,21 @@ fn ranked(
 struct Path {
     /// Sum of the keys of its placements.
     sum: f64,
-    last: Placement,
+    last: Rc<Placement>,
     /// Index of its first step in the candidates.
     first: usize,
     /// Its figures, when reuse is charged (empty otherwise).
     figs: Vec<usize>,
+}
+
+/// A path the beam may keep: `last` after path `from` of the beam before (`usize::MAX`: none),
+/// or that path itself when it is not `grown`.
+struct Next {
+    sum: f64,
+    last: Rc<Placement>,
+    first: usize,
+    from: usize,
+    grown: bool,
 }
 
 /// Looks `lookahead_s` seconds ahead with a beam of `beam_width` partial paths that start with the
@@ -94,41 +131,30 @@ struct Path {
 /// first `keep_firsts` candidates stays in the beam, so that many first steps come back valued.
 fn look_ahead(
     ctx: &Ctx,
-    cands: &[(f64, Placement)],
+    cands: &[(f64, Rc<Placement>)],
     reuse: Option<Reuse>,
     keep_firsts: usize,
+    memo: &mut Memo,
 ) -> Vec<(usize, f64)> {
     let g = &ctx.opts.greedy;
     let t0 = cands[0].1.t0;
     let horizon = t0 + g.lookahead_s;
     let rate = |sum: f64, p: &Placement| sum / (p.t_end - t0).max(1e-6);
     let done = |p: &Placement| p.is_final || p.t_end >= horizon;
-    let mut beam: Vec<Path> = cands
-        .iter()
-        .enumerate()
-        .map(|(i, (k, p))| Path {
-            sum: *k,
-            last: p.clone(),
-            first: i,
-            figs: if reuse.is_some() {
-                vec![p.figure]
-            } else {
-                Vec::new()
-            },
-        })
-        .collect();
-    let prune = |b: &mut Vec<Path>| {
-        b.sort_by(|x, y| {
+    // Keeps the best paths of `next` (the `beam_width` best, and the best of each of the first
+    // `keep_firsts` first steps) and makes them the beam after `old`.
+    let prune = |mut next: Vec<Next>, old: &[Path]| -> Vec<Path> {
+        next.sort_by(|x, y| {
             rate(y.sum, &y.last)
                 .total_cmp(&rate(x.sum, &x.last))
                 .then(x.first.cmp(&y.first))
         });
         if keep_firsts == 0 {
-            b.truncate(g.beam_width);
+            next.truncate(g.beam_width);
         } else {
             let mut seen = vec![false; keep_firsts];
             let mut kept = 0;
-            b.retain(|e| {
+            next.retain(|e| {
                 let new_first =
                     e.first < keep_firsts && !std::mem::replace(&mut seen[e.first], true);
                 let keep = kept < g.beam_width || new_first;
@@ -136,30 +162,57 @@ fn look_ahead(
                 keep
             });
         }
+        next.into_iter()
+            .map(|n| {
+                let mut figs = old.get(n.from).map_or_else(Vec::new, |p| p.figs.clone());
+                if n.grown && reuse.is_some() {
+                    figs.push(n.last.figure);
+                }
+                Path {
+                    sum: n.sum,
+                    last: n.last,
+                    first: n.first,
+                    figs,
+                }
+            })
+            .collect()
     };
-    prune(&mut beam);
+    let start: Vec<Next> = cands
+        .iter()
+        .enumerate()
+        .map(|(i, (k, p))| Next {
+            sum: *k,
+            last: p.clone(),
+            first: i,
+            from: usize::MAX,
+            grown: true,
+        })
+        .collect();
+    let mut beam = prune(start, &[]);
     while !beam.iter().all(|e| done(&e.last)) {
         let mut next = Vec::with_capacity(beam.len() * 4);
-        for e in beam {
+        for (from, e) in beam.iter().enumerate() {
             if done(&e.last) {
-                next.push(e);
+                next.push(Next {
+                    sum: e.sum,
+                    last: e.last.clone(),
+                    first: e.first,
+                    from,
+                    grown: false,
+                });
             } else {
-                for (k, q) in ranked(ctx, Some(&e.last), reuse, &e.figs) {
-                    let mut figs = e.figs.clone();
-                    if reuse.is_some() {
-                        figs.push(q.figure);
-                    }
-                    next.push(Path {
+                for (k, q) in ranked(ctx, Some(&e.last), reuse, &e.figs, memo) {
+                    next.push(Next {
                         sum: e.sum + k,
                         last: q,
                         first: e.first,
-                        figs,
+                        from,
+                        grown: true,
                     });
                 }
             }
         }
-        prune(&mut next);
-        beam = next;
+        beam = prune(next, &beam);
     }
     let mut order: Vec<(usize, f64)> = Vec::with_capacity(cands.len());
     for e in &beam {
@@ -177,14 +230,16 @@ fn step(
     uses: &[u32],
     lookahead: bool,
     rng: Option<&mut ChaCha8Rng>,
+    reuse_cost: f64,
+    memo: &mut Memo,
 ) -> Placement {
     let g = &ctx.opts.greedy;
     let reuse = rng.is_some().then_some(Reuse {
         uses,
-        cost: g.reuse_cost,
+        cost: reuse_cost,
         rate: g.reject_rate,
     });
-    let mut cands = ranked(ctx, prev, reuse, &[]);
+    let mut cands = ranked(ctx, prev, reuse, &[], memo);
     if lookahead && g.lookahead_s > 0.0 && cands.len() > 1 {
         // Only candidates whose best path survived the beam stay, in its order, each with the
         // objective of that path (so the probabilistic choice below compares whole paths).
@@ -193,15 +248,15 @@ fn step(
         } else {
             0
         };
-        let order = look_ahead(ctx, &cands, reuse, keep_firsts);
-        let mut taken: Vec<Option<(f64, Placement)>> = cands.into_iter().map(Some).collect();
+        let order = look_ahead(ctx, &cands, reuse, keep_firsts, memo);
+        let mut taken: Vec<Option<(f64, Rc<Placement>)>> = cands.into_iter().map(Some).collect();
         cands = order
             .iter()
             .filter_map(|&(i, v)| taken[i].take().map(|(_, p)| (v, p)))
             .collect();
     }
     match rng {
-        None => cands.swap_remove(0).1,
+        None => Rc::unwrap_or_clone(cands.swap_remove(0).1),
         Some(rng) => {
             // Among candidates about as good as the choice, reject often-used figures at random.
             let best = cands[0].0;
@@ -217,25 +272,54 @@ fn step(
                     break;
                 }
             }
-            cands.swap_remove(pick).1
+            Rc::unwrap_or_clone(cands.swap_remove(pick).1)
         }
     }
 }
 
-/// Continues a dance from its last placement to the end of the song.
+/// Continues a dance from its last placement to the end of the song: the greedy (`rng` None) or
+/// the probabilistic greedy charging reused figures `reuse_cost` (`rng` Some).
 pub(crate) fn extend(
     ctx: &Ctx,
     out: &mut Vec<Placement>,
     lookahead: bool,
     mut rng: Option<&mut ChaCha8Rng>,
+    reuse_cost: f64,
 ) {
     let mut uses = vec![0u32; ctx.figs.len()];
     for p in out.iter() {
         uses[p.figure] += 1;
     }
+    let mut memo = Memo::default();
     // Each figure advances the song by at least min_figure_s / max_speed, so this always ends.
     while !out.last().is_some_and(|p| p.is_final) {
-        let p = step(ctx, out.last(), &uses, lookahead, rng.as_deref_mut());
+        let p = step(
+            ctx,
+            out.last(),
+            &uses,
+            lookahead,
+            rng.as_deref_mut(),
+            reuse_cost,
+            &mut memo,
+        );
+        uses[p.figure] += 1;
+        out.push(p);
+    }
+}
+
+/// Continues a dance with the probabilistic greedy (with look-ahead) until it reaches song time
+/// `until` or the song's end, charging reused figures by `uses` (which counts what it adds).
+pub(crate) fn extend_until(
+    ctx: &Ctx,
+    out: &mut Vec<Placement>,
+    uses: &mut [u32],
+    rng: &mut ChaCha8Rng,
+    reuse_cost: f64,
+    until: f64,
+    memo: &mut Memo,
+) {
+    while !out.last().is_some_and(|p| p.is_final || p.t_end >= until) {
+        let p = step(ctx, out.last(), uses, true, Some(rng), reuse_cost, memo);
         uses[p.figure] += 1;
         out.push(p);
     }
@@ -244,6 +328,6 @@ pub(crate) fn extend(
 /// Greedy with backtracking (`rng` None) or the probabilistic greedy (`rng` Some).
 pub(crate) fn run(ctx: &Ctx, rng: Option<&mut ChaCha8Rng>) -> Vec<Placement> {
     let mut out = Vec::new();
-    extend(ctx, &mut out, true, rng);
+    extend(ctx, &mut out, true, rng, ctx.opts.greedy.reuse_cost);
     out
 }

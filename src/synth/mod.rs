@@ -488,6 +488,32 @@ mod tests {
     }
 
     #[test]
+    fn the_variety_searches_use_figures_the_greedy_leaves_alone() {
+        // Ten interchangeable figures, every one with moves on the beats, each may follow any: the
+        // greedy keeps taking the first (ties go to the smoothest transition, then the lowest
+        // index); the probabilistic greedy and the genetic algorithm spread over the others at no
+        // cost in beats.
+        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
+        let edges: Vec<(usize, usize)> = (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
+        let g = graph(&figs, &edges);
+        let track = steady(0.5, 40.0, 0.5);
+        let opts = small_ga();
+        let m: Vec<PlanMetrics> = Algorithm::ALL
+            .iter()
+            .map(|&alg| {
+                let plan = plan(&track, &g, &opts, alg, 3).unwrap();
+                validate(&g, &plan, &opts).unwrap();
+                metrics(&track, &g, &plan)
+            })
+            .collect();
+        assert_eq!(m[0].distinct_figures, 1, "{:?}", m[0]);
+        for (alg, v) in Algorithm::ALL.iter().zip(&m).skip(1) {
+            assert!(v.distinct_figures >= 8, "{alg}: {v:?}");
+            assert!(v.matched_beats >= m[0].matched_beats, "{alg}: {v:?} against {:?}", m[0]);
+        }
+    }
+
+    #[test]
     fn a_song_without_beats_is_danced_end_to_end() {
         let g = two_figures();
         let track = beats_at(&[], 9.0);

@@ -125,6 +125,9 @@ impl Default for GreedyOptions {
 pub struct GeneticOptions {
     /// Individuals per generation.
     pub population: usize,
+    /// Probabilistic-greedy plans in the first generation, besides the greedy plan (their reuse
+    /// charges spread from 0 to twice `greedy.reuse_cost`); children of these fill the rest.
+    pub seeds: usize,
     /// Generations at most.
     pub generations: usize,
     /// Stop early after this many generations without a better plan.
@@ -140,12 +143,30 @@ pub struct GeneticOptions {
     /// Crossover only at a shared figure whose start times in the two parents are at most this far
     /// apart, seconds (so the child keeps both parents' timing).
     pub crossover_window_s: f64,
+    /// Probability that a mutation draws its new figures from those the walk does not use yet
+    /// (when any fit), rather than from all that fit.
+    pub novelty: f64,
+    /// Probability that a child also has `window_s` seconds danced anew by the probabilistic
+    /// greedy with look-ahead (charging the figures the rest of the plan uses).
+    pub redance_rate: f64,
+    /// Length of the passage a re-dance replaces, seconds.
+    pub window_s: f64,
+    /// A re-danced passage rejoins the plan at a figure that was due at most this far from where
+    /// the passage ends, seconds (it dances on until one is; the rest is then laid out again from there).
+    pub rejoin_s: f64,
+    /// Variety asked of the genetic plan: at least this many times the distinct figures of the
+    /// greedy plan (at most every usable figure; 0: no floor)...
+    pub variety_floor: f64,
+    /// ...with the fitness (not the reported score) charged this much per unit of the share of
+    /// that floor the plan falls short of.
+    pub variety_shortfall: f64,
 }
 
 impl Default for GeneticOptions {
     fn default() -> Self {
         GeneticOptions {
             population: 48,
+            seeds: 47,
             generations: 80,
             stall_generations: 25,
             elite: 4,
@@ -153,6 +174,12 @@ impl Default for GeneticOptions {
             crossover_rate: 0.8,
             mutation_rate: 0.6,
             crossover_window_s: 2.0,
+            novelty: 0.8,
+            redance_rate: 0.5,
+            window_s: 8.0,
+            rejoin_s: 0.1,
+            variety_floor: 2.0,
+            variety_shortfall: 2.0,
         }
     }
 }
@@ -298,10 +325,24 @@ impl SynthOptions {
         for (name, v) in [
             ("genetic.crossover_rate", ga.crossover_rate),
             ("genetic.mutation_rate", ga.mutation_rate),
+            ("genetic.novelty", ga.novelty),
+            ("genetic.redance_rate", ga.redance_rate),
         ] {
             if !(0.0..=1.0).contains(&v) {
                 return bad(name, "a probability in [0, 1]");
             }
+        }
+        if !ga.variety_floor.is_finite() || !(0.0..=100.0).contains(&ga.variety_floor) {
+            return bad("genetic.variety_floor", "a number in [0, 100]");
+        }
+        if !ga.variety_shortfall.is_finite() || ga.variety_shortfall < 0.0 {
+            return bad("genetic.variety_shortfall", "a finite weight ≥ 0");
+        }
+        if !ga.rejoin_s.is_finite() || ga.rejoin_s < 0.0 {
+            return bad("genetic.rejoin_s", "seconds ≥ 0");
+        }
+        if !ga.window_s.is_finite() || !(0.0..=600.0).contains(&ga.window_s) {
+            return bad("genetic.window_s", "seconds in [0, 600]");
         }
         if !ga.crossover_window_s.is_finite() || ga.crossover_window_s < 0.0 {
             return bad("genetic.crossover_window_s", "seconds ≥ 0");
