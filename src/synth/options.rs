@@ -175,7 +175,7 @@ impl Default for GeneticOptions {
             mutation_rate: 0.6,
             crossover_window_s: 2.0,
             novelty: 0.8,
-            redance_rate: 0.5,
+            redance_rate: 0.25,
             window_s: 8.0,
             rejoin_s: 0.1,
             variety_floor: 2.0,
