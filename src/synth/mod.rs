@@ -494,7 +494,8 @@ mod tests {
         // index); the probabilistic greedy and the genetic algorithm spread over the others at no
         // cost in beats.
         let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
-        let edges: Vec<(usize, usize)> = (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
+        let edges: Vec<(usize, usize)> =
+            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
         let g = graph(&figs, &edges);
         let track = steady(0.5, 40.0, 0.5);
         let opts = small_ga();
@@ -509,7 +510,11 @@ mod tests {
         assert_eq!(m[0].distinct_figures, 1, "{:?}", m[0]);
         for (alg, v) in Algorithm::ALL.iter().zip(&m).skip(1) {
             assert!(v.distinct_figures >= 8, "{alg}: {v:?}");
-            assert!(v.matched_beats >= m[0].matched_beats, "{alg}: {v:?} against {:?}", m[0]);
+            assert!(
+                v.matched_beats >= m[0].matched_beats,
+                "{alg}: {v:?} against {:?}",
+                m[0]
+            );
         }
     }
 
