@@ -7,7 +7,7 @@
 //! reported and skipped.
 //!
 //! `-- --synthetic` uses a generated salsa-like library and a steady 145 BPM song instead (no data
-//! needed). `-- --config FILE` takes the synthesizer's options from FILE; `-- --song TEXT` and
+//! needed). `-- --config FILE` takes the synthesizer's options from FILE; `-- --seed N` seeds every search (default 1); `-- --song TEXT` and
 //! `-- --library TEXT` keep only the songs and libraries whose names contain TEXT.
 
 use danced::beats::{Beat, BeatTrack};
@@ -174,7 +174,11 @@ fn graph_stats(graph: &MotionGraph, opts: &SynthOptions) -> String {
     )
 }
 
+/// `--seed N` (default 1): the seed of every search.
+static SEED: std::sync::OnceLock<u64> = std::sync::OnceLock::new();
+
 fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions) {
+    let seed = *SEED.get_or_init(|| 1);
     let runs = |alg: Algorithm| if alg == Algorithm::Genetic { 1 } else { 5 };
     println!(
         "\n{name}: {} beats, {:.0} s; library {} figures",
@@ -190,7 +194,7 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
         let mut plan = None;
         for _ in 0..runs(alg) {
             let t0 = Instant::now();
-            plan = Some(synth::plan(track, graph, opts, alg, 1).expect("plan"));
+            plan = Some(synth::plan(track, graph, opts, alg, seed).expect("plan"));
             el = el.min(t0.elapsed().as_secs_f64());
         }
         let plan = plan.expect("at least one run");
@@ -236,6 +240,9 @@ fn main() {
             .cloned()
     };
     let (song_filter, lib_filter) = (filter("--song"), filter("--library"));
+    if let Some(seed) = filter("--seed") {
+        let _ = SEED.set(seed.parse().expect("--seed N"));
+    }
     let wanted =
         |f: &Option<String>, name: &str| f.as_ref().is_none_or(|x| name.contains(x.as_str()));
     if args.iter().any(|a| a == "--synthetic") {
