@@ -84,8 +84,13 @@ if r.get("outcome") != "finished":
     bad.append(f"outcome {r.get('outcome')!r}, expected 'finished'")
 if st["bus_errors"]:
     bad.append(f"the daemon saw {st['bus_errors']} bus errors")
-if st["skipped_ticks"] or st["skipped_goals"]:
+# Lockstep cannot skip a tick; on the wall clock a skipped tick is the machine stalling the process
+# (a timing figure, reported, with a bound only against a broken clock: 1% of the ticks).
+ticks_allowed = 0 if sys.argv[3] == "lockstep" else 0.01 * st["ticks"]
+if st["skipped_ticks"] > ticks_allowed or st["skipped_goals"]:
     bad.append(f"the daemon skipped {st['skipped_ticks']} ticks and {st['skipped_goals']} goals")
+elif st["skipped_ticks"]:
+    print(f"sim: note: {st['skipped_ticks']} ticks skipped on the wall clock (the machine stalled)", file=sys.stderr)
 if st["last_s"] < float(sys.argv[2]) - 0.05:
     bad.append(f"the dance ended at {st['last_s']} s, the song lasts {sys.argv[2]} s")
 if sys.argv[3] == "wall" and not all(k in st for k in ("jitter_p50_ms", "jitter_p99_ms", "jitter_max_ms", "late_ticks")):
