@@ -325,9 +325,50 @@ pub(crate) fn extend_until(
     }
 }
 
+fn distinct(ctx: &Ctx, ps: &[Placement]) -> usize {
+    let mut used = vec![false; ctx.figs.len()];
+    for p in ps {
+        used[p.figure] = true;
+    }
+    used.iter().filter(|&&u| u).count()
+}
+
 /// Greedy with backtracking (`rng` None) or the probabilistic greedy (`rng` Some).
+///
+/// The probabilistic greedy is asked for `greedy.variety_floor` times the distinct figures of
+/// the greedy plan (at most every usable figure): while its plan falls short, it dances again with
+/// the reuse charge doubled, at most `greedy.escalations` times, and keeps the first plan that
+/// reaches the floor (or, if none does, the one with the most distinct figures). How much reuse
+/// must cost depends on how many figures the song needs against how many the library has and how
+/// they connect: a short song danced with a large library can avoid nearly every repeat, a long one
+/// cannot, and one fixed charge does not fit both.
 pub(crate) fn run(ctx: &Ctx, rng: Option<&mut ChaCha8Rng>) -> Vec<Placement> {
+    let g = &ctx.opts.greedy;
     let mut out = Vec::new();
-    extend(ctx, &mut out, true, rng, ctx.opts.greedy.reuse_cost);
+    let Some(rng) = rng else {
+        extend(ctx, &mut out, true, None, g.reuse_cost);
+        return out;
+    };
+    extend(ctx, &mut out, true, Some(&mut *rng), g.reuse_cost);
+    if g.variety_floor <= 0.0 || g.escalations == 0 {
+        return out;
+    }
+    let greedy_plan = run(ctx, None);
+    let floor = (g.variety_floor * distinct(ctx, &greedy_plan) as f64).min(ctx.starts.len() as f64);
+    let mut best_n = distinct(ctx, &out);
+    let mut cost = g.reuse_cost;
+    for _ in 0..g.escalations {
+        if best_n as f64 >= floor {
+            break;
+        }
+        cost *= 2.0;
+        let mut again = Vec::new();
+        extend(ctx, &mut again, true, Some(&mut *rng), cost);
+        let n = distinct(ctx, &again);
+        if n > best_n {
+            best_n = n;
+            out = again;
+        }
+    }
     out
 }

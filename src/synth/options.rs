@@ -104,6 +104,12 @@ pub struct GreedyOptions {
     /// Probabilistic greedy: the best look-ahead path of each of this many best next figures stays
     /// in the beam, so the rejection chooses among that many valued candidates.
     pub candidates: usize,
+    /// Probabilistic greedy: the variety asked of its plan, this many times the distinct figures of
+    /// the greedy plan (at most every usable figure; 0: no floor)...
+    pub variety_floor: f64,
+    /// ...which, while the plan falls short of it, dances again with the reuse charge doubled, at
+    /// most this many times (keeping the first plan that reaches the floor, or the most varied).
+    pub escalations: usize,
 }
 
 impl Default for GreedyOptions {
@@ -115,6 +121,8 @@ impl Default for GreedyOptions {
             reject_margin: 1.0,
             reuse_cost: 1.0,
             candidates: 6,
+            variety_floor: 2.1,
+            escalations: 4,
         }
     }
 }
@@ -171,8 +179,8 @@ impl Default for GeneticOptions {
             stall_generations: 25,
             elite: 4,
             tournament: 3,
-            crossover_rate: 0.8,
-            mutation_rate: 0.6,
+            crossover_rate: 0.9,
+            mutation_rate: 0.4,
             crossover_window_s: 2.0,
             novelty: 0.8,
             redance_rate: 0.25,
@@ -308,6 +316,12 @@ impl SynthOptions {
         }
         if !g.reuse_cost.is_finite() || g.reuse_cost < 0.0 {
             return bad("greedy.reuse_cost", "a finite number ≥ 0");
+        }
+        if !g.variety_floor.is_finite() || !(0.0..=100.0).contains(&g.variety_floor) {
+            return bad("greedy.variety_floor", "a number in [0, 100]");
+        }
+        if g.escalations > 16 {
+            return bad("greedy.escalations", "at most 16");
         }
         if g.candidates > 256 {
             return bad("greedy.candidates", "at most 256");
