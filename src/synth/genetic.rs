@@ -11,7 +11,8 @@
 //! keeps the first parent's walk up to it and the second's after it), mutation that replaces one
 //! figure by another figure or a two-figure sequence with the same predecessor and successor
 //! (similar start and end frames), or regrows the walk's tail — drawing, with probability
-//! `novelty`, from figures the walk does not use yet — and, with probability `redance_rate`, a
+//! `novelty`, from figures the walk does not use yet — and, with probability `redance_rate` (less on
+//! a graph whose figures have more than `redance_degree` successors on average), a
 //! re-dance: `window_s` seconds danced anew by the probabilistic greedy with look-ahead, charging
 //! the figures the rest of the plan uses, rejoining the plan where it falls back into step. A walk
 //! that runs out before the song ends is completed by the probabilistic greedy without look-ahead.
@@ -45,6 +46,24 @@ struct World<'c, 'a> {
     graph: &'c MotionGraph,
     /// Distinct figures a plan should use (`variety_floor` × the greedy plan's); 0 for none.
     floor: f64,
+    /// `redance_rate` scaled to the graph (see [`redance_rate`]).
+    redance_rate: f64,
+}
+
+/// The re-dance rate for a graph: `redance_rate` where figures have at most `redance_degree`
+/// successors on average, less in proportion where they have more. A re-dance looks ahead through
+/// every successor, so on a dense graph it costs that much more, and there it is needed less:
+/// mutations and crossover alone find figures not danced yet (on the shipped library, mean 42
+/// successors, the search without re-dances was 3.4× faster with as many distinct figures).
+fn redance_rate(ctx: &Ctx) -> f64 {
+    let ga = &ctx.opts.genetic;
+    let n = ctx.succ.len().max(1);
+    let mean = ctx.succ.iter().map(Vec::len).sum::<usize>() as f64 / n as f64;
+    if mean <= ga.redance_degree {
+        ga.redance_rate
+    } else {
+        ga.redance_rate * ga.redance_degree / mean
+    }
 }
 
 impl World<'_, '_> {
@@ -232,7 +251,7 @@ impl World<'_, '_> {
             second.map_or(&[][..], |b| b.placements.as_slice()),
         ];
         let mut ps = self.realize(&a.placements[..keep], &walk[keep..], &parents, &mut rng);
-        if rng.gen::<f64>() < ga.redance_rate {
+        if rng.gen::<f64>() < self.redance_rate {
             ps = self.redance(&ps, &mut rng);
         }
         self.individual(ps)
@@ -312,6 +331,7 @@ pub(crate) fn run(
         track,
         graph,
         floor,
+        redance_rate: redance_rate(ctx),
     };
     // The greedy plan, then probabilistic-greedy plans whose reuse charge runs over SPREAD times
     // `greedy.reuse_cost`, so the first generation spans the trade between beats and variety.

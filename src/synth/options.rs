@@ -157,6 +157,9 @@ pub struct GeneticOptions {
     /// Probability that a child also has `window_s` seconds danced anew by the probabilistic
     /// greedy with look-ahead (charging the figures the rest of the plan uses).
     pub redance_rate: f64,
+    /// ...on a graph whose figures have at most this many successors on average; on a denser one
+    /// the rate falls in proportion (a re-dance costs more there, and is needed less).
+    pub redance_degree: f64,
     /// Length of the passage a re-dance replaces, seconds.
     pub window_s: f64,
     /// A re-danced passage rejoins the plan at a figure that was due at most this far from where
@@ -184,6 +187,7 @@ impl Default for GeneticOptions {
             crossover_window_s: 2.0,
             novelty: 0.8,
             redance_rate: 0.25,
+            redance_degree: 8.0,
             window_s: 8.0,
             rejoin_s: 0.1,
             variety_floor: 2.0,
@@ -351,6 +355,9 @@ impl SynthOptions {
         }
         if !ga.variety_shortfall.is_finite() || ga.variety_shortfall < 0.0 {
             return bad("genetic.variety_shortfall", "a finite weight ≥ 0");
+        }
+        if !ga.redance_degree.is_finite() || ga.redance_degree < 1.0 {
+            return bad("genetic.redance_degree", "a mean number of successors ≥ 1");
         }
         if !ga.rejoin_s.is_finite() || ga.rejoin_s < 0.0 {
             return bad("genetic.rejoin_s", "seconds ≥ 0");
