@@ -1235,3 +1235,76 @@ fn each_bus_gets_one_sync_write_per_tick_with_its_own_servos() {
     // Same music time on both buses at every tick.
     assert!(ga.iter().zip(&gb).all(|(x, y)| x.0 == y.0));
 }
+
+/// A clock that stands still for its first `stand` waits (an audio device that has not begun to
+/// play: its waits return early), then follows the mock time; an e-stop at wait `estop_at`.
+struct StillClock {
+    inner: FakeClock,
+    stand: usize,
+    waits: Arc<AtomicU64>,
+    estop_at: usize,
+    handle: Arc<Mutex<Option<SchedulerHandle>>>,
+}
+
+impl MusicClock for StillClock {
+    fn start(&mut self, at_s: f64) {
+        self.inner.start(at_s)
+    }
+    fn now(&mut self) -> f64 {
+        self.inner.now()
+    }
+    fn wait_until(&mut self, t_s: f64) {
+        let n = self.waits.fetch_add(1, Ordering::SeqCst) as usize + 1;
+        if n == self.estop_at {
+            self.handle.lock().unwrap().as_ref().unwrap().estop();
+        }
+        if n > self.stand {
+            self.inner.wait_until(t_s);
+        }
+    }
+}
+
+fn still_run(stand: usize, estop_at: usize) -> (Outcome, u64, Vec<Ev>) {
+    let r = robot(3, 0.0);
+    let (inner, time) = FakeClock::new();
+    let (bus, log) = FakeBus::new(&time, &centred(&r), no_hook());
+    let waits = Arc::new(AtomicU64::new(0));
+    let handle: Arc<Mutex<Option<SchedulerHandle>>> = Arc::default();
+    let clock = StillClock {
+        inner,
+        stand,
+        waits: waits.clone(),
+        estop_at,
+        handle: handle.clone(),
+    };
+    let mut s = Scheduler::new(&r, frames(3, 2.0), vec![bus], clock, Config::default()).unwrap();
+    *handle.lock().unwrap() = Some(s.handle());
+    let rep = s.run();
+    let log = log.lock().unwrap().clone();
+    (rep.outcome, waits.load(Ordering::SeqCst), log)
+}
+
+#[test]
+fn an_estop_is_seen_within_one_wait_while_the_clock_stands_still() {
+    // The clock stands still for 50 waits (half a second of an audio device's 10 ms waits); the
+    // e-stop comes at the 20th: the run ends there, with no goal after the first tick's.
+    let (outcome, waits, log) = still_run(50, 20);
+    assert_eq!(
+        outcome,
+        Outcome::EStopped {
+            action: EStopAction::Hold
+        }
+    );
+    assert_eq!(waits, 20, "waited on after the e-stop");
+    let goals = log.iter().filter(|e| matches!(e, Ev::Goals { .. })).count();
+    assert_eq!(goals, 1, "only the first tick's goals: {log:?}");
+}
+
+#[test]
+fn a_clock_that_stands_still_does_not_hang_the_run() {
+    // 250 waits without moving: after 100 the tick goes anyway; then the clock moves and the
+    // dance finishes.
+    let (outcome, _, log) = still_run(250, usize::MAX);
+    assert_eq!(outcome, Outcome::Finished);
+    assert!(log.iter().filter(|e| matches!(e, Ev::Goals { .. })).count() > 300);
+}

@@ -179,6 +179,11 @@ impl AnchorFilter {
         self.estimate = Some(best);
     }
 
+    /// Whether an anchor has come (the device has begun to play).
+    pub fn has_anchor(&self) -> bool {
+        self.estimate.is_some()
+    }
+
     /// The position at instant `t` (not earlier than the last call's), once there is an anchor.
     pub fn position(&mut self, t: f64) -> Option<f64> {
         let target = self.estimate?;
@@ -396,12 +401,20 @@ impl MusicClock for AudioClock {
 
     fn wait_until(&mut self, t_s: f64) {
         // Sleep on the monotonic clock for the remaining music time; re-check (the anchor moves).
-        for _ in 0..100 {
+        // Before the device has begun to play the position stands still: return after 10 ms of
+        // waiting, so the caller can look at its commands (the scheduler waits again).
+        let give_up = Instant::now() + Duration::from_millis(10);
+        loop {
             let left = t_s - self.now();
             if left <= 0.0 {
                 return;
             }
-            sleep_until(Instant::now() + Duration::from_secs_f64(left.min(1.0)));
+            let wake = Instant::now() + Duration::from_secs_f64(left.min(1.0));
+            if wake > give_up && !self.filter.has_anchor() {
+                sleep_until(give_up);
+                return;
+            }
+            sleep_until(wake);
         }
     }
 }

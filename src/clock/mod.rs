@@ -45,6 +45,9 @@ pub trait MusicClock: Send {
     /// The current music position, seconds; never decreases.
     fn now(&mut self) -> f64;
     /// Blocks until the music position is at least `t_s` (or returns at once if it already is).
+    /// A clock whose position stands still (an audio device that has not begun to play) may
+    /// return before, after a few milliseconds, so the caller can look at its commands; the
+    /// scheduler then waits again.
     fn wait_until(&mut self, t_s: f64);
     /// One control cycle (goal write, then read) is complete. Only the lockstep clock cares.
     fn cycle_done(&mut self) {}

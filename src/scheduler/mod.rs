@@ -467,14 +467,28 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 break self.estop();
             }
             let deadline = t0 + k as f64 * dt;
-            self.clock.wait_until(deadline);
+            // A clock may return before the deadline (an audio device that has not begun to
+            // play): wait again, so that an e-stop or a stop is seen within a wait; after 100
+            // waits the tick goes anyway, at the position the clock has.
+            let mut t = f64::NEG_INFINITY;
+            for _ in 0..100 {
+                self.clock.wait_until(deadline);
+                t = self.clock.now();
+                if t >= deadline || shared.command.load(Ordering::Acquire) >= CMD_STOP {
+                    break;
+                }
+            }
             let cmd = shared.command.load(Ordering::Acquire);
             if cmd >= CMD_ESTOP {
                 break self.estop();
             }
-            let t = self.clock.now();
+            let t = if t.is_finite() { t } else { self.clock.now() };
             let lateness = t - deadline;
-            self.hist.record(lateness);
+            // Jitter is how late a tick starts; one that starts before its deadline did not
+            // wait for the clock (it stood still), and is not a scheduling delay.
+            if lateness >= 0.0 {
+                self.hist.record(lateness);
+            }
             if lateness > 0.5 * dt {
                 self.stats.late_ticks += 1;
                 shared
