@@ -544,12 +544,7 @@ pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &mut [AnyBus]) -> Op
     let mut v = Vec::new();
     for (b, bus) in buses.iter_mut().enumerate() {
         // A round trip first, so that the fake servos have applied the last (unanswered) writes.
-        let ids: Vec<u8> = robot
-            .joints
-            .iter()
-            .filter(|j| j.bus == b)
-            .map(|j| j.id)
-            .collect();
+        let ids = robot.bus_ids(b);
         let mut out: Vec<Result<i32, BusError>> = (0..ids.len()).map(|_| Ok(0)).collect();
         let _ = bus.bus.read_positions(&ids, &mut out);
         let (set, _, _) = bus.fake.as_ref()?;

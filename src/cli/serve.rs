@@ -554,12 +554,7 @@ fn run_one(
 fn torque_off(robot: &Robot, buses: &mut [AnyBus]) {
     use crate::bus::ServoBus;
     for (b, bus) in buses.iter_mut().enumerate() {
-        let ids: Vec<u8> = robot
-            .joints
-            .iter()
-            .filter(|j| j.bus == b)
-            .map(|j| j.id)
-            .collect();
+        let ids = robot.bus_ids(b);
         if let Err(e) = bus.set_torque(&ids, false) {
             tracing::warn!("torque off on bus `{}`: {e}", robot.buses[b].name);
         }

@@ -138,6 +138,15 @@ impl Robot {
         self.joints.iter().map(|j| j.rest_rad).collect()
     }
 
+    /// The servo ids on bus `b`, in joint order.
+    pub fn bus_ids(&self, b: usize) -> Vec<u8> {
+        self.joints
+            .iter()
+            .filter(|j| j.bus == b)
+            .map(|j| j.id)
+            .collect()
+    }
+
     /// The index of the joint with this name.
     pub fn joint_index(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
