@@ -366,7 +366,6 @@ fn main() -> anyhow::Result<()> {
         cpu_latency_qos: qos,
         ..Config::default()
     };
-    let qos_held = qos && danced::scheduler::CpuLatencyQos::hold().held();
     let mut sched = Scheduler::new(&robot, frames, vec![timed], clock, cfg)?;
 
     eprintln!(
@@ -405,7 +404,7 @@ fn main() -> anyhow::Result<()> {
     );
     println!(
         "CPU wake-up latency request (/dev/cpu_dma_latency = 0 while dancing): {}",
-        if qos_held {
+        if rep.stats.cpu_latency_qos {
             "held"
         } else if qos {
             "refused (no permission)"

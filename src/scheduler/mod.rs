@@ -417,7 +417,8 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         let dt = 1.0 / hz;
         let latency = self.robot.latency_s;
         let n = self.robot.joints.len();
-        let _qos = self.cfg.cpu_latency_qos.then(CpuLatencyQos::hold);
+        let qos = self.cfg.cpu_latency_qos.then(CpuLatencyQos::hold);
+        self.stats.cpu_latency_qos = qos.as_ref().is_some_and(CpuLatencyQos::held);
 
         // The present pose, and torque on.
         if let Err(outcome) = self.read_present_pose() {
@@ -470,19 +471,22 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             // A clock may return before the deadline (an audio device that has not begun to
             // play): wait again, so that an e-stop or a stop is seen within a wait; after 100
             // waits the tick goes anyway, at the position the clock has.
-            let mut t = f64::NEG_INFINITY;
-            for _ in 0..100 {
+            let mut waits = 0;
+            let t = loop {
                 self.clock.wait_until(deadline);
-                t = self.clock.now();
-                if t >= deadline || shared.command.load(Ordering::Acquire) >= CMD_STOP {
-                    break;
+                let t = self.clock.now();
+                waits += 1;
+                if t >= deadline
+                    || waits == 100
+                    || shared.command.load(Ordering::Acquire) >= CMD_STOP
+                {
+                    break t;
                 }
-            }
+            };
             let cmd = shared.command.load(Ordering::Acquire);
             if cmd >= CMD_ESTOP {
                 break self.estop();
             }
-            let t = if t.is_finite() { t } else { self.clock.now() };
             let lateness = t - deadline;
             // Jitter is how late a tick starts; one that starts before its deadline did not
             // wait for the clock (it stood still), and is not a scheduling delay.

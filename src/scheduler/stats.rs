@@ -82,11 +82,14 @@ pub struct JointTracking {
 pub struct Stats {
     /// Control ticks run.
     pub ticks: u64,
+    /// Whether the zero CPU wake-up latency request was in force during the run
+    /// ([`Config::cpu_latency_qos`](super::Config::cpu_latency_qos) and the permission for it).
+    pub cpu_latency_qos: bool,
     /// Ticks that started more than half a tick after their deadline.
     pub late_ticks: u64,
     /// Deadlines passed over because the clock was more than a tick ahead (counted, not run).
     pub skipped_ticks: u64,
-    /// Tick jitter (|start − deadline|), milliseconds.
+    /// Tick jitter (how late a tick started), milliseconds.
     pub jitter_p50_ms: f64,
     pub jitter_p99_ms: f64,
     pub jitter_max_ms: f64,
