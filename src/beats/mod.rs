@@ -77,9 +77,85 @@ impl std::fmt::Display for Method {
 /// The beats of `pcm` by `method`, with that method's default parameters.
 /// `BeatTrack::duration_s` is the PCM's duration.
 pub fn track(pcm: &Pcm, method: Method) -> BeatTrack {
+    track_in(pcm, method, None)
+}
+
+/// The beats of `pcm` by `method`, with the tempo held inside `range` when one is given (a user
+/// who knows the song is 80–100 BPM). The paper's method has no tempo to hold and ignores it.
+pub fn track_in(pcm: &Pcm, method: Method, range: Option<BpmRange>) -> BeatTrack {
     match method {
         Method::Paper => paper::find_beats(pcm, &PaperParams::default()),
-        Method::Default => tracker::track(pcm, &TrackerParams::default()),
+        Method::Default => {
+            let mut p = TrackerParams::default();
+            if let Some(r) = range {
+                r.apply(&mut p);
+            }
+            tracker::track(pcm, &p)
+        }
+    }
+}
+
+/// A tempo range a user gives, `LO-HI` in BPM (`80-100`); `LO` ≤ `HI`, both in 20–400.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct BpmRange {
+    /// Slowest tempo, BPM.
+    pub lo: f64,
+    /// Fastest tempo, BPM.
+    pub hi: f64,
+}
+
+/// A `--bpm-range` that does not parse.
+#[derive(Debug, thiserror::Error, PartialEq)]
+#[error(
+    "expected a tempo range LO-HI in BPM with 20 <= LO <= HI <= 400 (e.g. 80-100), found {found:?}"
+)]
+pub struct BpmRangeError {
+    /// The text given.
+    pub found: String,
+}
+
+impl BpmRange {
+    /// A validated range.
+    pub fn new(lo: f64, hi: f64) -> Result<BpmRange, BpmRangeError> {
+        if lo.is_finite()
+            && hi.is_finite()
+            && (20.0..=400.0).contains(&lo)
+            && lo <= hi
+            && hi <= 400.0
+        {
+            Ok(BpmRange { lo, hi })
+        } else {
+            Err(BpmRangeError {
+                found: format!("{lo}-{hi}"),
+            })
+        }
+    }
+
+    /// Holds the default tracker's tempo search inside the range, its prior at the range's
+    /// geometric centre.
+    pub fn apply(&self, p: &mut TrackerParams) {
+        p.min_bpm = self.lo;
+        p.max_bpm = self.hi;
+        p.prior_bpm = (self.lo * self.hi).sqrt();
+    }
+}
+
+impl std::str::FromStr for BpmRange {
+    type Err = BpmRangeError;
+    fn from_str(s: &str) -> Result<BpmRange, BpmRangeError> {
+        let bad = || BpmRangeError {
+            found: s.to_string(),
+        };
+        let (lo, hi) = s.trim().split_once('-').ok_or_else(bad)?;
+        let lo: f64 = lo.trim().parse().map_err(|_| bad())?;
+        let hi: f64 = hi.trim().parse().map_err(|_| bad())?;
+        BpmRange::new(lo, hi).map_err(|_| bad())
+    }
+}
+
+impl std::fmt::Display for BpmRange {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "{}-{}", self.lo, self.hi)
     }
 }
 
@@ -180,6 +256,16 @@ pub fn load_beats_file(text: &str) -> Result<Vec<f64>, BeatsFileError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn bpm_range_parses_and_rejects() {
+        let r: BpmRange = "80-100".parse().unwrap();
+        assert_eq!((r.lo, r.hi), (80.0, 100.0));
+        assert_eq!(r.to_string(), "80-100");
+        for bad in ["", "80", "100-80", "0-100", "80-900", "a-b", "80-100-120"] {
+            assert!(bad.parse::<BpmRange>().is_err(), "{bad:?} parsed");
+        }
+    }
 
     #[test]
     fn beats_file_parses_times_bars_and_comments() {
