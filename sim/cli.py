@@ -17,7 +17,9 @@ import sys
 import time
 from pathlib import Path
 
+from . import balance_metrics
 from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
+from .perturb import PerturbSpecError, add_flags, from_args
 from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
 
 
@@ -39,6 +41,7 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--hw-error", action="append", default=[], metavar="ID:AT[:BITS]",
                    help="at simulated time AT servo ID raises hardware error BITS (default 0x20, overload) and lets go")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+    add_flags(p)
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
     p.add_argument("--render-size", default="480x360")
@@ -60,12 +63,13 @@ def run(argv) -> int:
                         hw_errors=[parse_hw_error(s) for s in a.hw_error])
         rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
         rfile = load_robot_file(rpath, spec) if rpath else None
-    except (FaultSpecError, RobotFileError) as e:
+        perturbation = from_args(a.perturb, a.gain, a.mass, a.friction, a.latency_ticks)
+    except (FaultSpecError, RobotFileError, PerturbSpecError) as e:
         print(f"sim: {e}", file=sys.stderr)
         return 2
     hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
     try:
-        sim = Simulation(spec, a.clock, hz, rfile, faults)
+        sim = Simulation(spec, a.clock, hz, rfile, faults, perturbation=perturbation)
         link = PtyLink(a.link)
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
@@ -122,6 +126,7 @@ def check(argv) -> int:
     p.add_argument("--allow-protocol-errors", action="store_true")
     p.add_argument("--require-limits", action="store_true", help="fail when the limits were not checked (no robot file)")
     p.add_argument("--require-timing", action="store_true", help="fail unless timing statistics were produced")
+    balance_metrics.add_check_flags(p)
     a = p.parse_args(argv)
     try:
         s = json.loads(Path(a.log).read_text())["summary"]
@@ -149,6 +154,7 @@ def check(argv) -> int:
                 bad.append(f"{n}: tracking error p95 {v['p95_rad']:.4f} rad over {a.max_p95_rad}")
     if a.require_timing and not s.get("timing"):
         bad.append("no timing statistics in the log")
+    bad += balance_metrics.check(s, a)
     name = Path(a.log).name
     if bad:
         for b in bad:
@@ -158,6 +164,8 @@ def check(argv) -> int:
     print(f"sim check {name}: ok: {s['frames_received']} frames, {s['sim_seconds']:.1f} s, 0 protocol errors, "
           f"tracking p95 {p95 if p95 is None else round(p95, 4)} rad (worst joint {s['tracking']['worst_joint_p95']}), "
           f"fell: {s['fell']}, min base height {s['min_base_height']}", file=sys.stderr)
+    if d := balance_metrics.describe(s):
+        print(f"sim check {name}: {d}", file=sys.stderr)
     return 0
 
 

@@ -18,6 +18,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .perturb import add_flags, flags_of
 from .robots import ROBOTS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -35,6 +36,7 @@ def main(argv=None) -> int:
     p.add_argument("--danced", default=None, help="the danced binary (default target/release/danced, else target/debug/danced)")
     p.add_argument("--log", default="sim/out/dance.json")
     p.add_argument("--render", help="OUT.mp4 or OUT.gif")
+    add_flags(p)
     a = p.parse_args(argv)
     danced = a.danced
     if danced is None:
@@ -49,7 +51,7 @@ def main(argv=None) -> int:
     log = Path(a.log)
     robot_file = REPO / "robots" / f"{a.robot}.toml"
     sim = subprocess.Popen([sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", a.clock,
-                            "--log", str(log), "--robot-file", str(robot_file)], cwd=REPO)
+                            "--log", str(log), "--robot-file", str(robot_file), *flags_of(a)], cwd=REPO)
     try:
         deadline = time.monotonic() + 60
         while not link.is_symlink():

@@ -17,8 +17,10 @@ import numpy as np
 from .body import Body
 from .bus import Servo
 from .dynamixel import DynamixelBus
+from .balance_metrics import BalanceMetrics
 from .faults import Faults
 from .feetech import FeetechBus
+from .perturb import Delay, Perturbation
 from .robots import RobotFile, RobotSpec
 from .servo import TICKS_PER_RAD, rad_to_ticks, ticks_to_rad
 
@@ -47,6 +49,7 @@ class Simulation:
         robot_file: RobotFile | None = None,
         faults: Faults | None = None,
         sample_hz: float | None = None,
+        perturbation: Perturbation | None = None,
     ):
         if clock not in ("lockstep", "wall"):
             raise ValueError(f"clock {clock!r}: expected lockstep or wall")
@@ -62,6 +65,10 @@ class Simulation:
         self.faults = faults or Faults()
         self.names = [n for n, _ in spec.joints]
         self.body = Body(spec.xml, self.names)
+        self.perturbation = perturbation or Perturbation()
+        self.perturbation.apply(self.body)
+        self.delay = Delay(self.perturbation.latency_ticks)
+        self.balance = BalanceMetrics(self.body.model, self.body.data) if spec.floating else None
         self.servos = [Servo(i, n, spec.servo) for n, i in spec.joints]
         for s in self.servos:
             self.body.set_torque(s.joint, False)  # servos power up limp; physics waits for the host
@@ -162,13 +169,14 @@ class Simulation:
             s = by_id.get(i)
             if s is None:
                 continue
+            goals[s.joint] = ticks
+            self._check_limit(s.joint, ticks_to_rad(ticks))
+        for joint, ticks in (self.delay.push(goals) or {}).items():  # extra latency: an older frame
             rad = ticks_to_rad(ticks)
-            self.body.set_goal(s.joint, rad)
-            k = self.body.index[s.joint]
+            self.body.set_goal(joint, rad)
+            k = self.body.index[joint]
             if self.body.torque[k]:
                 self.goal[k] = rad
-            goals[s.joint] = ticks
-            self._check_limit(s.joint, rad)
         self.pending.clear()
         self.frames.append(Frame(round(self.time, 6), kind, goals))
         if self.wall_now is not None:
@@ -223,6 +231,8 @@ class Simulation:
         tilt = self.body.tilt_deg()
         self.samples_tilt.append(tilt)
         self.track_err.append(q - self.goal)
+        if self.balance is not None:
+            self.balance.sample(t)
         if self.spec.floating and self.fell_at is None:
             z = self.body.base_height()
             if z < self.fall_height:
@@ -285,6 +295,8 @@ class Simulation:
                 "goals_outside_by_joint": dict(self.out_of_limits_count),
             },
             "faults": self.faults.describe() if self.faults.any else None,
+            "perturbation": self.perturbation.describe() if self.perturbation.any else None,
+            "balance": self.balance.summary(self.fell_at) if self.balance is not None else None,
         }
         if len(self.frame_wall) >= 2:
             iv = np.diff(np.array(self.frame_wall))
@@ -317,5 +329,6 @@ class Simulation:
                 "base_pos": [np.round(b[:3], 5).tolist() for b in self.samples_base] if self.spec.floating else None,
                 "base_quat": [np.round(b[3:7], 5).tolist() for b in self.samples_base] if self.spec.floating else None,
                 "tilt_deg": [round(x, 3) for x in self.samples_tilt] if self.spec.floating else None,
+                "balance": self.balance.series() if self.balance is not None else None,
             },
         }

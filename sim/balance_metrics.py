@@ -1,0 +1,188 @@
+"""How a standing robot moves over its feet: centre-of-mass sway, foot lifts and stance-foot slip.
+
+Sampled every tick from the physics state (no I/O). A foot is the collision boxes of its ankle-roll
+link (`l_ank_roll_link`, `r_ank_roll_link`, on the project's humanoid and on the reference OP3 alike);
+its height is the lowest corner of those boxes above the floor.
+
+- sway: the whole-body centre of mass minus the midpoint of the two feet, along the line from the
+  right foot to the left (sideways) and across it (forward); rms about its mean and range.
+- lifts: a foot counts as lifted when its lowest corner rises to LIFT_M and as down again under
+  DOWN_M (hysteresis); each lift's start time and peak height.
+- slip: while a foot is down, how far its centre slides on the floor from where it came down;
+  the largest such distance of each foot, millimetres.
+"""
+
+from __future__ import annotations
+
+import math
+
+import mujoco
+import numpy as np
+
+FEET = (("left", "l_ank_roll_link"), ("right", "r_ank_roll_link"))
+LIFT_M = 0.01
+DOWN_M = 0.003
+SETTLE_S = 1.0  # samples before this are left out of the sway (the robot settling into its stance)
+MAX_LISTED = 200
+
+
+def _boxes(model, body_name: str):
+    try:
+        b = model.body(body_name).id
+    except KeyError:
+        return []
+    return [g for g in range(model.ngeom)
+            if model.geom_bodyid[g] == b and model.geom_type[g] == mujoco.mjtGeom.mjGEOM_BOX
+            and (model.geom_contype[g] or model.geom_conaffinity[g])]
+
+
+_CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
+
+
+class BalanceMetrics:
+    """Collects the samples; `summary()` is the log's `balance` section."""
+
+    def __init__(self, model, data):
+        self.model, self.data = model, data
+        self.feet = [(n, _boxes(model, b)) for n, b in FEET]
+        self.ok = all(g for _, g in self.feet) and model.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
+        self.root = int(model.jnt_bodyid[0]) if self.ok else 0
+        self.t: list[float] = []
+        self.side: list[float] = []
+        self.fwd: list[float] = []
+        self.height = {n: [] for n, _ in FEET}
+        self.up = {n: False for n, _ in FEET}
+        self.lifts = {n: [] for n, _ in FEET}  # [start_t, peak_m]
+        self.down_at = {n: None for n, _ in FEET}  # foot centre where it came down
+        self.slip = {n: 0.0 for n, _ in FEET}
+        self.slip_at = {n: None for n, _ in FEET}
+
+    def _foot(self, geoms):
+        d = self.data
+        low, centre = math.inf, np.zeros(2)
+        for g in geoms:
+            half = self.model.geom_size[g]
+            pts = d.geom_xpos[g] + (_CORNERS * half) @ d.geom_xmat[g].reshape(3, 3).T
+            low = min(low, float(pts[:, 2].min()))
+            centre += d.geom_xpos[g][:2]
+        return low, centre / len(geoms)
+
+    def sample(self, t: float) -> None:
+        if not self.ok:
+            return
+        feet = {n: self._foot(g) for n, g in self.feet}
+        (_, cl), (_, cr) = feet["left"], feet["right"]
+        lat = cl - cr
+        n = float(np.hypot(*lat))
+        if n < 1e-6:
+            return
+        lat /= n
+        fwd = np.array([lat[1], -lat[0]])
+        com = self.data.subtree_com[self.root][:2]
+        rel = com - 0.5 * (cl + cr)
+        self.t.append(t)
+        self.side.append(float(rel @ lat))
+        self.fwd.append(float(rel @ fwd))
+        for name, (low, centre) in feet.items():
+            self.height[name].append(low)
+            if self.up[name]:
+                self.lifts[name][-1][1] = max(self.lifts[name][-1][1], low)
+                if low < DOWN_M:
+                    self.up[name] = False
+            elif low >= LIFT_M:
+                self.up[name] = True
+                self.lifts[name].append([t, low])
+            down = low < DOWN_M and not self.up[name]
+            if not down:
+                self.down_at[name] = None
+            elif self.down_at[name] is None:
+                self.down_at[name] = centre.copy()
+            else:
+                s = float(np.hypot(*(centre - self.down_at[name])))
+                if s > self.slip[name]:
+                    self.slip[name], self.slip_at[name] = s, t
+
+    def summary(self, until: float | None = None) -> dict | None:
+        """The balance section; samples after `until` (a fall) are left out of the sway."""
+        if not self.ok or not self.t:
+            return None
+        t = np.array(self.t)
+        keep = t >= min(SETTLE_S, float(t[-1]) / 2)
+        if until is not None:
+            keep &= t <= until
+        side, fwd = np.array(self.side)[keep], np.array(self.fwd)[keep]
+
+        def stats(x):
+            if not len(x):
+                return {"rms_mm": None, "range_mm": None}
+            return {"rms_mm": round(float(np.sqrt(np.mean((x - x.mean()) ** 2))) * 1000, 3),
+                    "range_mm": round(float(x.max() - x.min()) * 1000, 3)}
+
+        feet = {}
+        end = float(t[-1])
+        for name, _ in FEET:
+            starts = [s for s, _ in self.lifts[name]]
+            gaps = np.diff([float(t[0]), *starts, end]) if len(t) else []
+            feet[name] = {
+                "lifts": len(starts),
+                "lift_times_s": [round(s, 3) for s in starts[:MAX_LISTED]],
+                "max_lift_m": round(max((p for _, p in self.lifts[name]), default=max(self.height[name])), 4),
+                "longest_without_lift_s": round(float(max(gaps)), 3) if len(gaps) else None,
+                "max_slip_mm": round(self.slip[name] * 1000, 2),
+                "max_slip_at_s": None if self.slip_at[name] is None else round(self.slip_at[name], 3),
+            }
+        return {
+            "what": (f"centre of mass minus the feet's midpoint, sideways (right foot to left) and forward, after "
+                     f"the first {SETTLE_S:g} s; a foot is lifted from {LIFT_M * 100:g} cm until under "
+                     f"{DOWN_M * 1000:g} mm; slip: a down foot's slide from where it came down"),
+            "com_sway_side": stats(side),
+            "com_sway_forward": stats(fwd),
+            "feet": feet,
+            "lift_threshold_m": LIFT_M,
+            "max_stance_slip_mm": max(f["max_slip_mm"] for f in feet.values()),
+        }
+
+    def series(self) -> dict | None:
+        if not self.ok or not self.t:
+            return None
+        return {"com_side_m": [round(x, 5) for x in self.side],
+                "foot_height_m": {n: [round(x, 4) for x in v] for n, v in self.height.items()}}
+
+
+def add_check_flags(p) -> None:
+    p.add_argument("--min-sway-rms-mm", type=float, help="fewest millimetres rms of sideways centre-of-mass sway")
+    p.add_argument("--min-sway-range-mm", type=float, help="smallest range of sideways centre-of-mass sway, mm")
+    p.add_argument("--max-slip-mm", type=float, help="most a standing foot may slide, mm")
+    p.add_argument("--max-seconds-without-lift", type=float, help="longest either foot may stay down, seconds")
+
+
+def check(s: dict, a) -> list[str]:
+    """The balance bounds of `sim check` that `s` (a log's summary) breaks."""
+    want = [a.min_sway_rms_mm, a.min_sway_range_mm, a.max_slip_mm, a.max_seconds_without_lift]
+    if all(w is None for w in want):
+        return []
+    b = s.get("balance")
+    if not b:
+        return ["no balance statistics in the log (not a free-standing humanoid)"]
+    bad = []
+    side = b["com_sway_side"]
+    if a.min_sway_rms_mm is not None and (side["rms_mm"] or 0) < a.min_sway_rms_mm:
+        bad.append(f"sideways sway {side['rms_mm']} mm rms under {a.min_sway_rms_mm}")
+    if a.min_sway_range_mm is not None and (side["range_mm"] or 0) < a.min_sway_range_mm:
+        bad.append(f"sideways sway range {side['range_mm']} mm under {a.min_sway_range_mm}")
+    for n, f in b["feet"].items():
+        if a.max_slip_mm is not None and f["max_slip_mm"] > a.max_slip_mm:
+            bad.append(f"{n} foot slid {f['max_slip_mm']} mm while down (at {f['max_slip_at_s']} s), over {a.max_slip_mm}")
+        if a.max_seconds_without_lift is not None and (f["longest_without_lift_s"] or 0) > a.max_seconds_without_lift:
+            bad.append(f"{n} foot stayed down {f['longest_without_lift_s']} s, over {a.max_seconds_without_lift}")
+    return bad
+
+
+def describe(s: dict) -> str | None:
+    b = s.get("balance")
+    if not b:
+        return None
+    side, f = b["com_sway_side"], b["feet"]
+    return (f"sway sideways {side['rms_mm']} mm rms, {side['range_mm']} mm range; lifts left {f['left']['lifts']} "
+            f"right {f['right']['lifts']} (max {max(f['left']['max_lift_m'], f['right']['max_lift_m']) * 1000:.1f} mm); "
+            f"stance slip max {b['max_stance_slip_mm']} mm")
