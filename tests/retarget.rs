@@ -760,3 +760,38 @@ fn export_refuses_bad_input_with_one_clear_line() {
     assert!(!o.status.success());
     assert!(String::from_utf8_lossy(&o.stderr).contains(".csv or .json"));
 }
+
+#[test]
+fn dance_legs_step_on_the_beat_within_limits_from_the_stance() {
+    let r = load("humanoid");
+    let g = graph_of(vec![vec![arms_down().pose(); 201]], 0.05);
+    let c = dance(&g, &[0]);
+    let beats: Vec<f64> = (0..16).map(|k| 0.5 + 0.6 * k as f64).collect();
+    let opts = RetargetOptions {
+        beats: beats.clone(),
+        legs: Some(LegsMode::Dance),
+        ..Default::default()
+    };
+    let rt = Retargeter::new(&r, &g, &c, &opts);
+    let plan = rt.leg_plan().expect("a leg plan in dance mode");
+    assert!(plan.touchdowns.iter().filter(|t| t.stepped).count() >= 10);
+    // Before the first transfer the legs are the stance, which is the rest pose.
+    let p0 = rt.pose_at(0.2);
+    for n in ["l_hip_pitch", "r_knee", "l_ank_pitch", "r_hip_roll", "l_ank_roll"] {
+        let rest = r.joints[r.joint_index(n).unwrap()].rest_rad;
+        assert_near(angle(&r, &p0, n), rest, 2e-3, n);
+    }
+    // The hips roll both ways (weight shifts) and each knee bends more than the stance (steps).
+    let traj = retarget::trajectory_with(&r, &g, &c, &opts, 100.0);
+    assert_within_limits(&r, &traj);
+    let col = |n: &str| -> Vec<f64> {
+        let j = r.joint_index(n).unwrap();
+        traj.frames().map(|f| f[j]).collect()
+    };
+    let roll = col("l_hip_roll");
+    let (lo, hi) = roll.iter().fold((0.0f64, 0.0f64), |(a, b), x| (a.min(*x), b.max(*x)));
+    assert!(lo < -0.05 && hi > 0.05, "hip roll {lo}..{hi}");
+    let lk = col("l_knee").iter().cloned().fold(0.0, f64::max);
+    let rk = col("r_knee").iter().cloned().fold(0.0, f64::min);
+    assert!(lk > 0.75 && rk < -0.75, "knees {lk} {rk}");
+}

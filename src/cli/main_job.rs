@@ -295,6 +295,7 @@ fn keys(
         .key("plan", &plan)
         .file("robot", robot_path)?
         .f64("tick_hz", robot.tick_hz)
+        .str("legs", crate::legs::VERSION)
         .finish();
     Ok(Keys {
         beats,

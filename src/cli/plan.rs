@@ -136,6 +136,8 @@ pub struct RobotReport {
     /// Per joint: share of frames clamped into the joint's limits, and share changed by its speed
     /// limit.
     pub joints: Vec<JointReport>,
+    /// What the legs did (mode, steps, weight shifts).
+    pub legs: crate::retarget::LegsReport,
 }
 
 /// One joint of a [`RobotReport`].
@@ -166,6 +168,7 @@ pub fn robot_report(
                 speed_limited_share: s.speed_limited_share(j),
             })
             .collect(),
+        legs: s.legs.clone(),
     })
 }
 

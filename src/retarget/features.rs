@@ -218,6 +218,20 @@ pub(crate) fn stance_legs(knee: f64, out: &mut Channels) {
     }
 }
 
+/// The legs of a plan: per leg (left, then right) hip yaw, hip roll, hip pitch, knee, ankle pitch,
+/// ankle roll, in the channels' conventions.
+pub(crate) fn planned_legs(legs: &[f64; 12], out: &mut Channels) {
+    for (k, side) in [Side::Left, Side::Right].into_iter().enumerate() {
+        let l = &legs[k * 6..k * 6 + 6];
+        out[Channel::HipYaw(side).index()] = l[0];
+        out[Channel::HipRoll(side).index()] = l[1];
+        out[Channel::HipPitch(side).index()] = l[2];
+        out[Channel::Knee(side).index()] = l[3];
+        out[Channel::AnklePitch(side).index()] = l[4];
+        out[Channel::AnkleRoll(side).index()] = l[5];
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;

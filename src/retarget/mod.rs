@@ -7,7 +7,8 @@
 //!    (`offset + Σ scale · channel`). Near a figure boundary the two figures cross-fade over
 //!    [`RetargetOptions::blend_s`]; the edge's alignment (a turn about the vertical and a shift on the
 //!    floor) leaves body-frame angles unchanged by construction, so the fade is all that remains.
-//!    The legs follow the robot's legs policy (`stance` or `mocap`).
+//!    The legs follow the robot's legs policy (`stance`, `mocap`, or `dance`: the steps and weight
+//!    shifts of [`crate::legs::plan`], planned once for the whole song).
 //! 2. Limits: every goal is eased into `[min_rad, max_rad]` with the robot's soft margin.
 //! 3. Speed: each joint's goal sequence is limited to `max_speed_rad_s / tick_hz` per tick with
 //!    look-ahead (a backward pass, so a joint leaves early and arrives on the beat, then a forward
@@ -20,6 +21,7 @@ mod features;
 mod output;
 
 pub use features::Channels;
+
 
 use crate::mocap::MotionGraph;
 use crate::robot::{Channel, LegsMode, Robot};
@@ -56,6 +58,7 @@ pub struct Retargeter<'a> {
     choreo: &'a Choreography,
     opts: RetargetOptions,
     mocap_legs: bool,
+    dance_legs: Option<crate::legs::plan::LegPlan>,
 }
 
 impl<'a> Retargeter<'a> {
@@ -70,13 +73,35 @@ impl<'a> Retargeter<'a> {
         opts.beats.retain(|b| b.is_finite());
         opts.beats.sort_by(f64::total_cmp);
         let mode = opts.legs.unwrap_or(robot.mapping.legs.mode);
+        let dance_legs = (mode == LegsMode::Dance).then(|| {
+            let legs = &robot.mapping.legs;
+            let end = choreo.segments.last().map_or(0.0, |s| s.end_s);
+            let o = crate::legs::plan::DanceOptions {
+                step_height_m: legs.step_height_m,
+                ..Default::default()
+            };
+            crate::legs::plan::LegPlan::new(
+                &legs.geometry,
+                legs.knee_bend_rad,
+                &opts.beats,
+                end,
+                1.0 / robot.tick_hz.max(1.0),
+                &o,
+            )
+        });
         Retargeter {
             robot,
             graph,
             choreo,
             opts,
             mocap_legs: mode == LegsMode::Mocap,
+            dance_legs,
         }
+    }
+
+    /// The legs' plan of the dance mode (None in the other modes).
+    pub fn leg_plan(&self) -> Option<&crate::legs::plan::LegPlan> {
+        self.dance_legs.as_ref()
     }
 
     /// The human angles at song time `t`, cross-faded across figure boundaries.
@@ -121,7 +146,9 @@ impl<'a> Retargeter<'a> {
             }
             _ => self.segment_channels(i, t, out, cache),
         }
-        if !self.mocap_legs {
+        if let Some(plan) = &self.dance_legs {
+            features::planned_legs(&plan.at(t), out);
+        } else if !self.mocap_legs {
             features::stance_legs(self.robot.mapping.legs.knee_bend_rad + self.bounce(t), out);
         }
     }
@@ -339,6 +366,20 @@ pub struct RetargetStats {
     pub clamped: Vec<usize>,
     /// Frames the speed limit changed, per joint.
     pub speed_limited: Vec<usize>,
+    /// What the legs did.
+    pub legs: LegsReport,
+}
+
+/// What the legs did in a trajectory: their mode, and in `dance` mode the steps and weight shifts.
+#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+pub struct LegsReport {
+    pub mode: String,
+    /// Touchdowns of a foot that was in the air.
+    pub steps: usize,
+    /// Weight transfers onto a foot already down (the first of each run of steps).
+    pub weight_shifts: usize,
+    /// Plan samples where a leg target was out of reach and clamped.
+    pub out_of_reach: usize,
 }
 
 impl std::fmt::Display for RetargetStats {
@@ -491,6 +532,14 @@ pub fn trajectory_with(
         frames: count,
         clamped: vec![0; n],
         speed_limited: vec![0; n],
+        legs: LegsReport {
+            mode: opts.legs.unwrap_or(robot.mapping.legs.mode).name().into(),
+            steps: rt.leg_plan().map_or(0, |p| p.touchdowns.iter().filter(|t| t.stepped).count()),
+            weight_shifts: rt
+                .leg_plan()
+                .map_or(0, |p| p.touchdowns.iter().filter(|t| !t.stepped).count()),
+            out_of_reach: rt.leg_plan().map_or(0, |p| p.clamped),
+        },
     };
     // Limits, then speed, row by row over all joints at once (the joints are independent chains,
     // so the passes vectorise instead of waiting on one joint's previous frame).

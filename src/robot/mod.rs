@@ -194,6 +194,11 @@ pub struct Legs {
     /// Thigh and shin lengths of the robot, metres (leg inverse kinematics in mocap mode).
     pub thigh_m: f64,
     pub shin_m: f64,
+    /// The leg geometry the dance mode's inverse kinematics is for (`model = "op3"`, or declared
+    /// lengths).
+    pub geometry: crate::legs::ik::LegGeometry,
+    /// Highest point of a stepping foot above the floor in dance mode, metres.
+    pub step_height_m: f64,
 }
 
 impl Default for Legs {
@@ -204,6 +209,8 @@ impl Default for Legs {
             bounce_rad: 0.0,
             thigh_m: 0.11,
             shin_m: 0.11,
+            geometry: crate::legs::ik::LegGeometry::OP3,
+            step_height_m: 0.02,
         }
     }
 }
@@ -216,6 +223,9 @@ pub enum LegsMode {
     Stance,
     /// Leg motion from the capture, with the pelvis kept over the feet.
     Mocap,
+    /// Weight shifts and steps on the beat, balanced offline (ZMP preview control), the legs by
+    /// inverse kinematics of the robot's leg geometry (`danced::legs`).
+    Dance,
 }
 
 impl LegsMode {
@@ -223,6 +233,7 @@ impl LegsMode {
         match self {
             LegsMode::Stance => "stance",
             LegsMode::Mocap => "mocap",
+            LegsMode::Dance => "dance",
         }
     }
 }

@@ -223,6 +223,16 @@ struct RawLegs {
     thigh_m: Option<Spanned<f64>>,
     #[serde(default)]
     shin_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    model: Option<Spanned<String>>,
+    #[serde(default)]
+    hip_half_width_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    hip_drop_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    ankle_to_sole_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    step_height_m: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -605,7 +615,14 @@ impl Validator<'_> {
             legs.mode = match m.get_ref().as_str() {
                 "stance" => LegsMode::Stance,
                 "mocap" => LegsMode::Mocap,
-                _ => return Err(self.bad(m, "legs.mode".into(), "\"stance\" or \"mocap\"")),
+                "dance" => LegsMode::Dance,
+                _ => {
+                    return Err(self.bad(
+                        m,
+                        "legs.mode".into(),
+                        "\"stance\", \"mocap\" or \"dance\"",
+                    ))
+                }
             };
         }
         if let Some(k) = &l.knee_bend_rad {
@@ -629,6 +646,33 @@ impl Validator<'_> {
         }
         if let Some(s) = &l.shin_m {
             legs.shin_m = self.positive(s, "legs.shin_m")?;
+        }
+        // The leg geometry of the dance mode: a known model, or the robot's own lengths.
+        if let Some(m) = &l.model {
+            legs.geometry = match m.get_ref().as_str() {
+                "op3" => crate::legs::ik::LegGeometry::OP3,
+                _ => return Err(self.bad(m, "legs.model".into(), "\"op3\" (or declare the lengths)")),
+            };
+        }
+        let g = &mut legs.geometry;
+        if l.model.is_none() {
+            g.thigh_m = legs.thigh_m;
+            g.shin_m = legs.shin_m;
+        }
+        for (v, key, dst) in [
+            (&l.hip_half_width_m, "legs.hip_half_width_m", &mut g.hip_half_width_m),
+            (&l.hip_drop_m, "legs.hip_drop_m", &mut g.hip_drop_m),
+            (&l.ankle_to_sole_m, "legs.ankle_to_sole_m", &mut g.ankle_to_sole_m),
+        ] {
+            if let Some(v) = v {
+                *dst = self.positive(v, key)?;
+            }
+        }
+        if let Some(h) = &l.step_height_m {
+            legs.step_height_m = *h.get_ref();
+            if !(0.0..=0.08).contains(&legs.step_height_m) {
+                return Err(self.bad(h, "legs.step_height_m".into(), "a foot lift in [0, 0.08] m"));
+            }
         }
         Ok(legs)
     }

@@ -1,0 +1,304 @@
+//! The legs' dance for a whole song, planned offline: weight shifts and steps in place on the beat,
+//! a ZMP reference that moves between the feet, the CoM path that realizes it (preview control), and
+//! the leg angles that carry the waist along that path with the feet where they should be.
+//!
+//! Timing. Weight transfers fall on beats at least [`DanceOptions::min_step_s`] apart (every beat of a
+//! slow song, every other of a fast one). Between two transfers `T_k` and `T_{k+1}`, the first
+//! [`DanceOptions::double_support`] share is double support, the ZMP ramping from the last support foot
+//! to the new one; the rest is single support on it while the other foot swings up and comes down on
+//! `T_{k+1}`, the next beat. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
+//! music) end a run of steps: the weight goes back to both feet and the robot stands until the beats
+//! start again.
+//!
+//! Geometry. The waist stays level at the stance height (knees bent by the stance's knee bend); the
+//! ankles stay under the hips; only the waist's sideways position and the swing foot's height change.
+
+use super::ik::{leg_channels, LegGeometry};
+use super::zmp::Preview;
+use glam::DVec3;
+
+/// Knobs of the legs' dance.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct DanceOptions {
+    /// Highest point of a swing foot above the floor, metres.
+    pub step_height_m: f64,
+    /// Share of each step that is double support (the weight transfer), 0.2..0.8.
+    pub double_support: f64,
+    /// Shortest time between two weight transfers, seconds (faster beats are taken every other).
+    pub min_step_s: f64,
+    /// Longest time between two transfers of one run of steps, seconds.
+    pub max_step_s: f64,
+    /// Sideways ZMP of a single support, from the feet's midline, as a share of half the hip width.
+    pub zmp_share: f64,
+    /// Share of the body's mass that moves with the waist when the feet stay (the waist is moved by the
+    /// CoM displacement divided by this).
+    pub waist_share: f64,
+    /// Height of the CoM above the floor in the stance, metres (the cart-table's `z_c`).
+    pub com_height_m: f64,
+    /// Nothing moves before this song time, seconds (the ramp from the rest pose).
+    pub start_s: f64,
+}
+
+impl Default for DanceOptions {
+    fn default() -> Self {
+        DanceOptions {
+            step_height_m: 0.02,
+            double_support: 0.35,
+            min_step_s: 0.55,
+            max_step_s: 1.3,
+            zmp_share: 0.85,
+            waist_share: 1.0,
+            com_height_m: 0.245,
+            start_s: 1.0,
+        }
+    }
+}
+
+/// A side of the body.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
+#[serde(rename_all = "snake_case")]
+pub enum Foot {
+    Left,
+    Right,
+}
+
+impl Foot {
+    fn other(self) -> Foot {
+        match self {
+            Foot::Left => Foot::Right,
+            Foot::Right => Foot::Left,
+        }
+    }
+    fn sign(self) -> f64 {
+        match self {
+            Foot::Left => 1.0,
+            Foot::Right => -1.0,
+        }
+    }
+}
+
+/// A foot coming down (or, for the first of a run, the weight going onto it) at a song time.
+#[derive(Clone, Copy, Debug, PartialEq, serde::Serialize)]
+pub struct Touchdown {
+    pub t: f64,
+    pub foot: Foot,
+    /// Whether the foot was in the air before (false: a weight shift onto a foot already down).
+    pub stepped: bool,
+}
+
+/// The legs of a whole song, one sample every `dt` from time 0.
+#[derive(Clone, Debug)]
+pub struct LegPlan {
+    pub dt: f64,
+    /// Per sample, the leg channels of the left then the right leg: hip yaw, hip roll, hip pitch,
+    /// knee, ankle pitch, ankle roll (the robot's mirror-symmetric channel convention).
+    pub channels: Vec<[f64; 12]>,
+    /// Per sample: ZMP reference, CoM of the cart-table model and its ZMP, sideways, metres.
+    pub zmp_ref: Vec<f64>,
+    pub com: Vec<f64>,
+    pub zmp: Vec<f64>,
+    /// Per sample: the height of each foot's sole above the floor (left, right), metres.
+    pub lift: Vec<[f64; 2]>,
+    pub touchdowns: Vec<Touchdown>,
+    /// Samples where a leg target was out of reach (clamped).
+    pub clamped: usize,
+}
+
+/// The weight-transfer times: beats at least `min_step_s` apart, grouped into runs of steps.
+fn runs(beats: &[f64], o: &DanceOptions, end_s: f64) -> Vec<Vec<f64>> {
+    let mut out: Vec<Vec<f64>> = Vec::new();
+    let mut last = f64::NEG_INFINITY;
+    for &b in beats {
+        if !b.is_finite() || b < o.start_s || b > end_s - o.min_step_s {
+            continue;
+        }
+        if b - last < o.min_step_s * 0.95 {
+            continue;
+        }
+        if b - last > o.max_step_s || out.is_empty() {
+            out.push(Vec::new());
+        }
+        out.last_mut().unwrap().push(b);
+        last = b;
+    }
+    out.retain(|r| r.len() >= 2);
+    out
+}
+
+fn smooth(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * (3.0 - 2.0 * x)
+}
+
+impl LegPlan {
+    /// The plan for a song of `end_s` seconds with these beats, sampled at `dt`, for a robot with
+    /// this leg geometry standing with its knees bent by `knee_bend` radians.
+    pub fn new(
+        g: &LegGeometry,
+        knee_bend: f64,
+        beats: &[f64],
+        end_s: f64,
+        dt: f64,
+        o: &DanceOptions,
+    ) -> LegPlan {
+        let n = ((end_s.max(0.0) / dt).ceil() as usize + 1).min(10_000_000);
+        let ds = o.double_support.clamp(0.2, 0.8);
+        let zy = o.zmp_share * g.hip_half_width_m;
+        let mut zmp_ref = vec![0.0; n];
+        let mut lift = vec![[0.0; 2]; n];
+        let mut touchdowns = Vec::new();
+        let idx = |t: f64| ((t / dt).round().max(0.0) as usize).min(n.saturating_sub(1));
+        let mut first = Foot::Left;
+        for run in runs(beats, o, end_s) {
+            let m = run.len();
+            let mut prev_y = 0.0;
+            for k in 0..m {
+                let t0 = run[k];
+                let p = if k + 1 < m { run[k + 1] - t0 } else { run[k] - run[k - 1] };
+                let support = if k % 2 == 0 { first } else { first.other() };
+                let last = k + 1 == m;
+                let to_y = if last { 0.0 } else { support.sign() * zy };
+                touchdowns.push(Touchdown {
+                    t: t0,
+                    foot: support,
+                    stepped: k > 0,
+                });
+                // The transfer ramp, then (but for the last) single support to the next transfer.
+                let (a, b) = (idx(t0), idx(t0 + ds * p));
+                for (j, z) in zmp_ref.iter_mut().enumerate().take(b.max(a) + 1).skip(a) {
+                    let s = if b > a { (j - a) as f64 / (b - a) as f64 } else { 1.0 };
+                    *z = prev_y + (to_y - prev_y) * smooth(s);
+                }
+                let hold_end = if last { n - 1 } else { idx(run[k + 1]) };
+                for z in zmp_ref.iter_mut().take(hold_end + 1).skip(b + 1) {
+                    *z = to_y;
+                }
+                if !last {
+                    // The other foot swings from the end of the transfer to the next beat.
+                    let swing = support.other();
+                    let (sa, sb) = (b, idx(run[k + 1]));
+                    let col = if swing == Foot::Left { 0 } else { 1 };
+                    for (j, l) in lift.iter_mut().enumerate().take(sb).skip(sa) {
+                        let s = (j - sa) as f64 / (sb - sa).max(1) as f64;
+                        l[col] = o.step_height_m * 0.5 * (1.0 - (std::f64::consts::TAU * s).cos());
+                    }
+                }
+                prev_y = to_y;
+            }
+            first = if m % 2 == 0 { first } else { first.other() };
+        }
+        let preview = Preview::new(dt, o.com_height_m, 1.6, 1e-6);
+        let (com, zmp) = preview.com_path(&zmp_ref);
+        let drop = g.hip_drop_m + g.hip_to_ankle(knee_bend);
+        let mut channels = Vec::with_capacity(n);
+        let mut clamped = 0;
+        for k in 0..n {
+            let wy = com[k] / o.waist_share.clamp(0.3, 1.0);
+            let mut row = [0.0; 12];
+            for (col, foot) in [(0, Foot::Left), (1, Foot::Right)] {
+                // The ankle in the waist frame, mirrored to the left side.
+                let ankle = DVec3::new(0.0, foot.sign() * g.hip_half_width_m - wy, -drop + lift[k][col]);
+                let mirrored = DVec3::new(ankle.x, ankle.y * foot.sign(), ankle.z);
+                let (ch, ok) = leg_channels(g, mirrored, 0.0);
+                clamped += usize::from(!ok);
+                row[col * 6..col * 6 + 6].copy_from_slice(&ch);
+            }
+            channels.push(row);
+        }
+        LegPlan {
+            dt,
+            channels,
+            zmp_ref,
+            com,
+            zmp,
+            lift,
+            touchdowns,
+            clamped,
+        }
+    }
+
+    /// The leg channels at song time `t`, interpolated between samples (held outside the plan).
+    pub fn at(&self, t: f64) -> [f64; 12] {
+        let Some(last) = self.channels.len().checked_sub(1) else {
+            return [0.0; 12];
+        };
+        let f = (t / self.dt).clamp(0.0, last as f64);
+        let i = (f.floor() as usize).min(last);
+        let a = f - i as f64;
+        let mut out = self.channels[i];
+        if i < last && a > 0.0 {
+            for (o, n) in out.iter_mut().zip(&self.channels[i + 1]) {
+                *o += a * (n - *o);
+            }
+        }
+        out
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    const G: LegGeometry = LegGeometry::OP3;
+
+    fn beats(bpm: f64, from: f64, to: f64) -> Vec<f64> {
+        let p = 60.0 / bpm;
+        (0..).map(|k| from + k as f64 * p).take_while(|&t| t < to).collect()
+    }
+
+    #[test]
+    fn without_beats_the_legs_hold_the_stance() {
+        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default());
+        assert!(plan.touchdowns.is_empty());
+        let a = plan.at(2.0);
+        assert!((a[3] - 0.6).abs() < 1e-9 && a[1].abs() < 1e-9 && (a[9] - 0.6).abs() < 1e-9);
+    }
+
+    #[test]
+    fn steps_land_on_the_beats_with_the_zmp_over_the_support_foot() {
+        let o = DanceOptions::default();
+        let b = beats(100.0, 0.5, 20.0);
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        assert!(plan.touchdowns.len() > 25, "{}", plan.touchdowns.len());
+        for td in &plan.touchdowns {
+            assert!(b.iter().any(|x| (x - td.t).abs() < 1e-9), "{td:?} is not on a beat");
+        }
+        // Feet alternate, both lift, and a lifted foot's side never carries the ZMP reference.
+        let mut lifted = [false; 2];
+        for k in 0..plan.lift.len() {
+            for s in 0..2 {
+                if plan.lift[k][s] > 0.01 {
+                    lifted[s] = true;
+                    let sign = if s == 0 { 1.0 } else { -1.0 };
+                    assert!(plan.zmp_ref[k] * sign < 0.0, "sample {k}: ZMP on the swing side");
+                }
+            }
+            assert!(plan.lift[k][0] == 0.0 || plan.lift[k][1] == 0.0, "both feet up at {k}");
+        }
+        assert!(lifted[0] && lifted[1]);
+        // The CoM sways side to side by centimetres, within the feet.
+        let (lo, hi) = plan.com.iter().fold((0.0f64, 0.0f64), |(a, b), c| (a.min(*c), b.max(*c)));
+        assert!(hi > 0.012 && lo < -0.012 && hi < 0.04 && lo > -0.04, "{lo} {hi}");
+        assert_eq!(plan.clamped, 0);
+        // Double support is at least a fifth of each step: no lift in the first fifth after a beat.
+        for td in &plan.touchdowns {
+            let k = (td.t / 0.01).round() as usize;
+            for j in k..k + 12 {
+                assert!(plan.lift[j][0] < 1e-3 && plan.lift[j][1] < 1e-3, "lift right after {td:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn fast_beats_are_stepped_every_other_and_a_pause_stands_still() {
+        let o = DanceOptions::default();
+        let mut b = beats(160.0, 0.5, 10.0);
+        b.extend(beats(160.0, 14.0, 20.0));
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        let gaps: Vec<f64> = plan.touchdowns.windows(2).map(|w| w[1].t - w[0].t).collect();
+        assert!(gaps.iter().all(|g| *g > 0.7 || (g - 0.75).abs() < 1e-6), "{gaps:?}");
+        // In the pause (10-14 s) both feet are down and the weight comes back to the middle.
+        let k = (12.5 / 0.01) as usize;
+        assert!(plan.lift[k] == [0.0, 0.0] && plan.zmp_ref[k] == 0.0 && plan.com[k].abs() < 2e-3);
+    }
+}
