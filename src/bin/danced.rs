@@ -32,6 +32,12 @@ enum Command {
     Scan(cli::scan::Args),
     /// Run as a daemon that takes orders over a local socket.
     Serve(cli::serve::Args),
+    /// Give a new servo its joint's id, the bus's baud rate and no return delay.
+    Setup(cli::setup::Args),
+    /// Check everything a first dance needs, with the fix for what is wrong.
+    Doctor(cli::doctor::Args),
+    /// Zero offsets from a held pose (or the servo and sound latencies).
+    Calibrate(cli::calibrate::Args),
 }
 
 fn main() -> ExitCode {
@@ -52,6 +58,9 @@ fn main() -> ExitCode {
         Some(Command::Export(a)) => cli::export::run(a),
         Some(Command::Scan(a)) => cli::scan::run(a),
         Some(Command::Serve(a)) => cli::serve::run(a),
+        Some(Command::Setup(a)) => cli::setup::run(a),
+        Some(Command::Doctor(a)) => cli::doctor::run(a),
+        Some(Command::Calibrate(a)) => cli::calibrate::run(a),
         None => cli::main_job::run(args.main),
     };
     match result {

@@ -11,11 +11,23 @@
 //!
 //! Time is the wall clock since creation, or a manual clock ([`FakeServoSet::manual_clock`],
 //! [`FakeServoSet::advance`]) for deterministic tests.
+//!
+//! The device model covers what setting a servo up needs: the ID and baud-rate registers (a change
+//! takes effect after the status reply to the write that made it; with
+//! [`FakeServoSet::set_strict_baud`] a servo hears only the line speed its register says — known on
+//! a pseudo-terminal from the host's settings, or given to [`FakeServoSet::connect_at`]), the
+//! return delay (each reply waits `2 µs × register`), the EEPROM (Dynamixel: refused with an access
+//! error while torque is on; Feetech: written, but kept across [`FakeServoSet::power_cycle`] only
+//! when the lock register 55 was 0), model numbers, position limits, operating mode, input
+//! voltage, temperature and hardware error status. [`ServoConfig::factory`] is a servo as it comes
+//! out of the box. [`HeldReplies`] holds every reply for a time, as a USB adapter's latency timer
+//! does.
 
-use super::transport::{MemoryTransport, Pty, Transport};
+use super::transport::{LineWatch, MemoryTransport, Pty, Transport};
 use crate::protocol::{dynamixel, feetech, Frame};
 use crate::robot::Protocol;
 use std::io;
+use std::collections::VecDeque;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -83,6 +95,20 @@ struct Layout {
     width: usize,
     moving: usize,
     hardware: Option<usize>,
+    id: usize,
+    baud: usize,
+    return_delay: usize,
+    mode: usize,
+    min_limit: usize,
+    max_limit: usize,
+    voltage: usize,
+    temperature: usize,
+    /// Feetech's EEPROM lock register.
+    lock: Option<usize>,
+    /// End of the EEPROM area; below `read_only`, writes are refused.
+    eeprom_end: usize,
+    read_only: usize,
+    bauds: [u32; 8],
 }
 
 impl Layout {
@@ -101,6 +127,18 @@ impl Layout {
                 width: 4,
                 moving: x::MOVING as usize,
                 hardware: Some(x::HARDWARE_ERROR as usize),
+                id: x::ID as usize,
+                baud: x::BAUD_RATE as usize,
+                return_delay: x::RETURN_DELAY as usize,
+                mode: x::OPERATING_MODE as usize,
+                min_limit: x::MIN_POSITION_LIMIT as usize,
+                max_limit: x::MAX_POSITION_LIMIT as usize,
+                voltage: x::PRESENT_INPUT_VOLTAGE as usize,
+                temperature: x::PRESENT_TEMPERATURE as usize,
+                lock: None,
+                eeprom_end: x::EEPROM_END as usize,
+                read_only: x::ID as usize,
+                bauds: x::BAUDS,
             },
             Protocol::FeetechSts | Protocol::FeetechScs => Layout {
                 protocol,
@@ -112,7 +150,19 @@ impl Layout {
                 present: s::PRESENT_POSITION as usize,
                 width: 2,
                 moving: s::MOVING as usize,
-                hardware: None,
+                hardware: Some(s::STATUS as usize),
+                id: s::ID as usize,
+                baud: s::BAUD_RATE as usize,
+                return_delay: s::RETURN_DELAY as usize,
+                mode: s::OPERATING_MODE as usize,
+                min_limit: s::MIN_ANGLE as usize,
+                max_limit: s::MAX_ANGLE as usize,
+                voltage: s::PRESENT_VOLTAGE as usize,
+                temperature: s::PRESENT_TEMPERATURE as usize,
+                lock: Some(s::LOCK as usize),
+                eeprom_end: s::EEPROM_END as usize,
+                read_only: s::ID as usize,
+                bauds: s::BAUDS,
             },
         }
     }
@@ -144,6 +194,82 @@ impl Layout {
             _ => v.to_le_bytes(),
         }
     }
+
+    /// Writes a position-limit register (4 bytes on Dynamixel, a 2-byte word on Feetech).
+    fn encode_limit(&self, ticks: i32, out: &mut [u8]) {
+        match self.protocol {
+            Protocol::Dynamixel2 => out[..4].copy_from_slice(&ticks.to_le_bytes()),
+            _ => out[..2].copy_from_slice(&self.word(ticks.clamp(0, 0xFFFF) as u16)),
+        }
+    }
+
+    /// The baud-rate register value for `baud`, if the protocol has one.
+    fn baud_code(&self, baud: u32) -> Option<u8> {
+        self.bauds.iter().position(|&b| b == baud).map(|k| k as u8)
+    }
+}
+
+/// How a fake servo is set up before it is served: its id, model and the registers a host sets up.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct ServoConfig {
+    pub id: u8,
+    pub model: u16,
+    pub firmware: u8,
+    /// The baud rate its register says (one of the protocol's standard rates).
+    pub baud: u32,
+    /// Return delay in microseconds (a multiple of 2 µs; the register holds `us / 2`).
+    pub return_delay_us: u32,
+    /// Its own position limits, in ticks.
+    pub min_ticks: i32,
+    pub max_ticks: i32,
+    pub operating_mode: u8,
+    /// Input voltage in units of 0.1 V.
+    pub voltage_dv: u16,
+    pub temperature_c: u8,
+}
+
+impl ServoConfig {
+    /// A servo set up for a dance: `id`, the protocol's standard model, 1 Mbaud, no return delay,
+    /// position control, limits 0..=4095, 12.0 V (Dynamixel) or 7.4 V (Feetech), 35 °C.
+    pub fn standard(protocol: Protocol, id: u8) -> Self {
+        let (model, firmware, voltage_dv, operating_mode) = match protocol {
+            Protocol::Dynamixel2 => (
+                dynamixel::xm430::MODEL_NUMBER,
+                52,
+                120,
+                dynamixel::xm430::OPERATING_MODE_POSITION,
+            ),
+            Protocol::FeetechSts => (
+                feetech::sts3215::MODEL_NUMBER,
+                3,
+                74,
+                feetech::sts3215::OPERATING_MODE_POSITION,
+            ),
+            Protocol::FeetechScs => (FAKE_SCS_MODEL, 1, 74, 0),
+        };
+        ServoConfig {
+            id,
+            model,
+            firmware,
+            baud: 1_000_000,
+            return_delay_us: 0,
+            min_ticks: 0,
+            max_ticks: 4095,
+            operating_mode,
+            voltage_dv,
+            temperature_c: 35,
+        }
+    }
+
+    /// A servo as it comes out of the box: id 1, 57600 baud, a 500 µs return delay (Dynamixel X
+    /// series; Feetech STS servos ship at 1 Mbaud, but one that was used elsewhere may be anywhere).
+    pub fn factory(protocol: Protocol) -> Self {
+        ServoConfig {
+            baud: 57_600,
+            return_delay_us: 500,
+            ..ServoConfig::standard(protocol, 1)
+        }
+    }
 }
 
 /// One fake servo: a control table, a position that follows the goal, a fault switch.
@@ -154,37 +280,61 @@ pub struct FakeServo {
     pub firmware: u8,
     pub fault: Fault,
     table: Vec<u8>,
+    /// The EEPROM as it comes back after a power cycle.
+    saved: Vec<u8>,
     position: f64,
     goal: f64,
     last: Duration,
 }
 
 impl FakeServo {
-    fn new(layout: &Layout, id: u8, model: u16, firmware: u8) -> Self {
-        let mut table = vec![0u8; layout.table];
-        table[layout.model..layout.model + 2].copy_from_slice(&layout.word(model));
-        table[layout.firmware] = firmware;
-        let id_addr = match layout.protocol {
-            Protocol::Dynamixel2 => dynamixel::xm430::ID as usize,
-            _ => feetech::sts3215::ID as usize,
-        };
-        table[id_addr] = id;
+    fn new(l: &Layout, c: &ServoConfig) -> Self {
+        let mut table = vec![0u8; l.table];
+        table[l.model..l.model + 2].copy_from_slice(&l.word(c.model));
+        table[l.firmware] = c.firmware;
+        table[l.id] = c.id;
+        table[l.baud] = l.baud_code(c.baud).unwrap_or(0);
+        table[l.return_delay] = (c.return_delay_us / 2).min(254) as u8;
+        table[l.mode] = c.operating_mode;
+        l.encode_limit(c.min_ticks, &mut table[l.min_limit..]);
+        l.encode_limit(c.max_ticks, &mut table[l.max_limit..]);
+        match l.protocol {
+            Protocol::Dynamixel2 => {
+                table[l.voltage..l.voltage + 2].copy_from_slice(&c.voltage_dv.to_le_bytes())
+            }
+            _ => table[l.voltage] = c.voltage_dv.min(255) as u8,
+        }
+        table[l.temperature] = c.temperature_c;
+        if let Some(lock) = l.lock {
+            table[lock] = 1;
+        }
+        let saved = table[..l.eeprom_end].to_vec();
         let mut s = FakeServo {
-            id,
-            model,
-            firmware,
+            id: c.id,
+            model: c.model,
+            firmware: c.firmware,
             fault: Fault::None,
             table,
+            saved,
             position: 2048.0,
             goal: 2048.0,
             last: Duration::ZERO,
         };
-        layout.encode_position(2048, &mut s.table[layout.goal..]);
+        l.encode_position(2048, &mut s.table[l.goal..]);
         s
     }
 
     fn torque(&self, l: &Layout) -> bool {
         self.table[l.torque] != 0
+    }
+
+    /// The baud rate its register says (`None` for a value outside the protocol's table).
+    fn baud(&self, l: &Layout) -> Option<u32> {
+        l.bauds.get(self.table[l.baud] as usize).copied()
+    }
+
+    fn return_delay(&self, l: &Layout) -> Duration {
+        Duration::from_micros(2 * self.table[l.return_delay] as u64)
     }
 
     /// Advances the first-order response to `now`.
@@ -212,8 +362,25 @@ impl FakeServo {
         if address + data.len() > self.table.len() || data.is_empty() {
             return false;
         }
+        let end = address + data.len();
+        if address < l.read_only {
+            return false;
+        }
+        let eeprom = address < l.eeprom_end;
+        if eeprom && l.protocol == Protocol::Dynamixel2 && self.torque(l) {
+            // The EEPROM is locked while torque is on.
+            return false;
+        }
         self.update(l, now, tau);
-        self.table[address..address + data.len()].copy_from_slice(data);
+        self.table[address..end].copy_from_slice(data);
+        let saves = match l.lock {
+            None => true,
+            Some(lock) => self.table[lock] == 0,
+        };
+        if eeprom && saves {
+            let e = end.min(l.eeprom_end);
+            self.saved[address..e].copy_from_slice(&self.table[address..e]);
+        }
         let covers = |a: usize, w: usize| address <= a && a + w <= address + data.len();
         if covers(l.torque, 1) && matches!(self.fault, Fault::Hardware(_)) {
             self.table[l.torque] = 0;
@@ -228,6 +395,22 @@ impl FakeServo {
             });
         }
         true
+    }
+
+    /// Takes up what a write changed that acts only after the status reply: the id.
+    fn settle(&mut self, l: &Layout) {
+        self.id = self.table[l.id];
+    }
+
+    /// Power off and on: the EEPROM as saved, torque off, the EEPROM lock (Feetech) back on.
+    fn power_cycle(&mut self, l: &Layout) {
+        self.table[..l.eeprom_end].copy_from_slice(&self.saved);
+        self.table[l.torque] = 0;
+        if let Some(lock) = l.lock {
+            self.table[lock] = 1;
+        }
+        self.goal = self.position;
+        self.settle(l);
     }
 
     fn hazard_bits(&self, l: &Layout) -> u8 {
@@ -269,6 +452,10 @@ struct Inner {
     record_instructions: bool,
     codec: Codec,
     scratch: Vec<u8>,
+    /// Whether a servo hears only the line speed its baud register says.
+    strict_baud: bool,
+    /// The line speed of the connection being served, when known.
+    line: Option<u32>,
 }
 
 /// A reply to send, after a delay.
@@ -286,6 +473,18 @@ impl Inner {
         self.servos.iter_mut().find(|s| s.id == id)
     }
 
+    /// Whether servo `k` hears the host now (not silent, and at its baud rate).
+    fn hears(&self, k: usize) -> bool {
+        let s = &self.servos[k];
+        if s.fault == Fault::Silent {
+            return false;
+        }
+        match (self.strict_baud, self.line) {
+            (true, Some(line)) => s.baud(&self.layout) == Some(line),
+            _ => true,
+        }
+    }
+
     fn new_codec(&self) -> Codec {
         match self.layout.protocol {
             Protocol::Dynamixel2 => Codec::Dynamixel(dynamixel::Decoder::new()),
@@ -294,7 +493,8 @@ impl Inner {
     }
 
     /// Decodes `bytes` with `codec` (each connection has its own) and runs the instructions.
-    fn process(&mut self, codec: &mut Codec, bytes: &[u8]) -> Vec<Reply> {
+    fn process(&mut self, codec: &mut Codec, bytes: &[u8], line: Option<u32>) -> Vec<Reply> {
+        self.line = line;
         let mut replies = Vec::new();
         match codec {
             Codec::Dynamixel(d) => {
@@ -357,23 +557,22 @@ impl Inner {
         if encoded.is_err() {
             return;
         }
-        let delay = match s.fault {
-            Fault::Silent => return,
-            Fault::Corrupt => {
-                let last = out.len() - 1;
-                out[last] ^= 0x5A;
-                Duration::ZERO
-            }
-            Fault::Late(d) => d,
-            _ => Duration::ZERO,
-        };
+        let delay = s.return_delay(&l)
+            + match s.fault {
+                Fault::Silent => return,
+                Fault::Corrupt => {
+                    let last = out.len() - 1;
+                    out[last] ^= 0x5A;
+                    Duration::ZERO
+                }
+                Fault::Late(d) => d,
+                _ => Duration::ZERO,
+            };
         replies.push((delay, out));
     }
 
     fn index(&self, id: u8) -> Option<usize> {
-        self.servos
-            .iter()
-            .position(|s| s.id == id && s.fault != Fault::Silent)
+        (0..self.servos.len()).find(|&k| self.servos[k].id == id && self.hears(k))
     }
 
     /// Reads `len` bytes at `address` of servo `k` into `scratch`; false when out of the table.
@@ -404,7 +603,8 @@ impl Inner {
         }
     }
 
-    fn apply_write(&mut self, k: usize, address: usize, data: &[u8]) -> bool {
+    /// Applies a write to servo `k`; an id change waits for [`Inner::settle`] (after the reply).
+    fn write_unsettled(&mut self, k: usize, address: usize, data: &[u8]) -> bool {
         let (l, now, tau) = (self.layout, self.now(), self.tau);
         let mut goals = std::mem::take(&mut self.goals);
         let ok = self.servos[k].write(&l, address, data, now, tau, &mut goals);
@@ -413,6 +613,18 @@ impl Inner {
         }
         self.goals = goals;
         ok
+    }
+
+    /// Applies a write that nobody answers (broadcast, sync write): the id changes at once.
+    fn apply_write(&mut self, k: usize, address: usize, data: &[u8]) -> bool {
+        let ok = self.write_unsettled(k, address, data);
+        self.settle(k);
+        ok
+    }
+
+    fn settle(&mut self, k: usize) {
+        let l = self.layout;
+        self.servos[k].settle(&l);
     }
 
     fn dynamixel(&mut self, frame: Frame<'_>, replies: &mut Vec<Reply>) {
@@ -434,7 +646,7 @@ impl Inner {
         match instr {
             I::Ping if frame.id == dynamixel::BROADCAST => {
                 for k in 0..self.servos.len() {
-                    if self.servos[k].fault != Fault::Silent {
+                    if self.hears(k) {
                         let s = &self.servos[k];
                         let m = s.model.to_le_bytes();
                         let p = [m[0], m[1], s.firmware];
@@ -458,14 +670,15 @@ impl Inner {
             I::Write { address, data } => {
                 if frame.id == dynamixel::BROADCAST {
                     for k in 0..self.servos.len() {
-                        if self.servos[k].fault != Fault::Silent {
+                        if self.hears(k) {
                             self.apply_write(k, address as usize, data);
                         }
                     }
                 } else if let Some(k) = unicast {
-                    let ok = self.apply_write(k, address as usize, data);
+                    let ok = self.write_unsettled(k, address as usize, data);
                     let number = if ok { 0 } else { dynamixel::error::ACCESS };
                     self.reply(k, &[], number, replies);
+                    self.settle(k);
                 }
             }
             I::Reboot => {
@@ -526,6 +739,13 @@ impl Inner {
             return;
         };
         match instr {
+            I::Ping if frame.id == feetech::BROADCAST => {
+                for k in 0..self.servos.len() {
+                    if self.hears(k) {
+                        self.reply(k, &[], 0, replies);
+                    }
+                }
+            }
             I::Ping => {
                 if let Some(k) = unicast {
                     self.reply(k, &[], 0, replies);
@@ -539,14 +759,15 @@ impl Inner {
             I::Write { address, data } => {
                 if frame.id == feetech::BROADCAST {
                     for k in 0..self.servos.len() {
-                        if self.servos[k].fault != Fault::Silent {
+                        if self.hears(k) {
                             self.apply_write(k, address as usize, data);
                         }
                     }
                 } else if let Some(k) = unicast {
-                    if self.apply_write(k, address as usize, data) {
+                    if self.write_unsettled(k, address as usize, data) {
                         self.reply(k, &[], 0, replies);
                     }
+                    self.settle(k);
                 }
             }
             I::SyncRead {
@@ -586,16 +807,22 @@ impl FakeServoSet {
     /// Servos `ids` of the standard model of `protocol`: XM430-W350 (model 1020, firmware 52) for
     /// Dynamixel 2.0, STS3215 (model 777, firmware 3) for Feetech STS, [`FAKE_SCS_MODEL`] for SCS.
     /// All start at 2048 ticks with torque off and no fault; time constant 50 ms.
+    /// Their registers are [`ServoConfig::standard`]; they answer at any line speed unless
+    /// [`set_strict_baud`](Self::set_strict_baud) says otherwise.
     pub fn new(protocol: Protocol, ids: impl IntoIterator<Item = u8>) -> Self {
+        Self::with_servos(
+            protocol,
+            ids.into_iter()
+                .map(|id| ServoConfig::standard(protocol, id)),
+        )
+    }
+
+    /// Servos set up as `configs` say (one per id; a repeated id keeps the first).
+    pub fn with_servos(protocol: Protocol, configs: impl IntoIterator<Item = ServoConfig>) -> Self {
         let layout = Layout::of(protocol);
-        let (model, firmware) = match protocol {
-            Protocol::Dynamixel2 => (dynamixel::xm430::MODEL_NUMBER, 52),
-            Protocol::FeetechSts => (feetech::sts3215::MODEL_NUMBER, 3),
-            Protocol::FeetechScs => (FAKE_SCS_MODEL, 1),
-        };
-        let mut servos: Vec<FakeServo> = ids
+        let mut servos: Vec<FakeServo> = configs
             .into_iter()
-            .map(|id| FakeServo::new(&layout, id, model, firmware))
+            .map(|c| FakeServo::new(&layout, &c))
             .collect();
         servos.sort_by_key(|s| s.id);
         servos.dedup_by_key(|s| s.id);
@@ -613,6 +840,8 @@ impl FakeServoSet {
             record_instructions: true,
             codec,
             scratch: Vec::with_capacity(256),
+            strict_baud: false,
+            line: None,
         };
         FakeServoSet {
             inner: Arc::new(Mutex::new(inner)),
@@ -626,6 +855,60 @@ impl FakeServoSet {
     /// The protocol the set speaks.
     pub fn protocol(&self) -> Protocol {
         self.lock().layout.protocol
+    }
+
+    /// Whether each servo hears only the line speed its baud-rate register says (as real servos
+    /// do), where the connection's speed is known: a pseudo-terminal ([`open_pty`](Self::open_pty))
+    /// or [`connect_at`](Self::connect_at). Off by default.
+    pub fn set_strict_baud(&self, on: bool) {
+        self.lock().strict_baud = on;
+    }
+
+    /// Powers every servo off and on: EEPROM values not saved are lost (a Feetech servo's writes
+    /// made while its lock register was 1), torque is off, the Feetech lock is on again.
+    pub fn power_cycle(&self) {
+        let mut g = self.lock();
+        let l = g.layout;
+        for s in g.servos.iter_mut() {
+            s.power_cycle(&l);
+        }
+    }
+
+    /// Writes control-table bytes of servo `id` directly (as if set up elsewhere), EEPROM saved;
+    /// an id change takes effect at once. False for an unknown id or an address outside the table.
+    pub fn set_register(&self, id: u8, address: usize, bytes: &[u8]) -> bool {
+        let mut g = self.lock();
+        let l = g.layout;
+        let Some(s) = g.servo(id) else {
+            return false;
+        };
+        let end = address + bytes.len();
+        if end > s.table.len() {
+            return false;
+        }
+        s.table[address..end].copy_from_slice(bytes);
+        if address < l.eeprom_end {
+            let e = end.min(l.eeprom_end);
+            s.saved[address..e].copy_from_slice(&s.table[address..e]);
+        }
+        s.settle(&l);
+        true
+    }
+
+    /// Control-table bytes of servo `id`.
+    pub fn registers(&self, id: u8, address: usize, len: usize) -> Option<Vec<u8>> {
+        self.lock()
+            .servos
+            .iter()
+            .find(|s| s.id == id)
+            .and_then(|s| s.table.get(address..address + len).map(<[u8]>::to_vec))
+    }
+
+    /// The baud rate servo `id`'s register says.
+    pub fn baud(&self, id: u8) -> Option<u32> {
+        let g = self.lock();
+        let l = g.layout;
+        g.servos.iter().find(|s| s.id == id).and_then(|s| s.baud(&l))
     }
 
     /// The ids of the servos, ascending.
@@ -760,14 +1043,18 @@ impl FakeServoSet {
     pub fn respond(&self, bytes: &[u8]) -> Vec<u8> {
         let mut g = self.lock();
         let mut codec = std::mem::replace(&mut g.codec, Codec::Feetech(feetech::Decoder::new()));
-        let replies = g.process(&mut codec, bytes);
+        let replies = g.process(&mut codec, bytes, None);
         g.codec = codec;
         replies.into_iter().flat_map(|(_, b)| b).collect()
     }
 
     /// Serves the set on `transport` on a thread until the server is stopped or dropped, or the
     /// transport fails.
-    pub fn serve<T: Transport + 'static>(&self, mut transport: T) -> FakeServer {
+    pub fn serve<T: Transport + 'static>(&self, transport: T) -> FakeServer {
+        self.serve_on(transport, Line::Unknown)
+    }
+
+    fn serve_on<T: Transport + 'static>(&self, mut transport: T, line: Line) -> FakeServer {
         let stop = Arc::new(AtomicBool::new(false));
         let (set, flag) = (self.clone(), stop.clone());
         let handle = std::thread::Builder::new()
@@ -780,7 +1067,12 @@ impl FakeServoSet {
                     if n == 0 {
                         continue;
                     }
-                    let replies = set.lock().process(&mut codec, &buf[..n]);
+                    let baud = match &line {
+                        Line::Unknown => None,
+                        Line::Fixed(b) => Some(*b),
+                        Line::Pty(w) => w.baud(),
+                    };
+                    let replies = set.lock().process(&mut codec, &buf[..n], baud);
                     for (delay, bytes) in replies {
                         if !delay.is_zero() {
                             std::thread::sleep(delay);
@@ -803,11 +1095,101 @@ impl FakeServoSet {
         (host, self.serve(device))
     }
 
-    /// Serves the set on a new pseudo-terminal; returns the path the host opens.
+    /// The same, with the line at `baud` (what a strict-baud servo hears).
+    pub fn connect_at(&self, baud: u32) -> (MemoryTransport, FakeServer) {
+        let (host, device) = MemoryTransport::pair();
+        (host, self.serve_on(device, Line::Fixed(baud)))
+    }
+
+    /// Serves the set on a new pseudo-terminal; returns the path the host opens. The line speed
+    /// is the one the host set on its end.
     pub fn open_pty(&self) -> io::Result<(PathBuf, FakeServer)> {
+        self.open_pty_held(Duration::ZERO)
+    }
+
+    /// The same, every reply held `hold` before it reaches the host ([`HeldReplies`]).
+    pub fn open_pty_held(&self, hold: Duration) -> io::Result<(PathBuf, FakeServer)> {
         let pty = Pty::open()?;
         let path = pty.slave_path().to_path_buf();
-        Ok((path, self.serve(pty.into_master())))
+        let line = match pty.line_watch() {
+            Ok(w) => Line::Pty(w),
+            Err(_) => Line::Unknown,
+        };
+        let master = pty.into_master();
+        let server = if hold.is_zero() {
+            self.serve_on(master, line)
+        } else {
+            self.serve_on(HeldReplies::new(master, hold), line)
+        };
+        Ok((path, server))
+    }
+}
+
+/// The line speed of a served connection.
+enum Line {
+    Unknown,
+    Fixed(u32),
+    Pty(LineWatch),
+}
+
+/// A device-side transport that holds every reply for a fixed time before it reaches the host, as
+/// a USB serial adapter holds received bytes for its latency timer (16 ms by default on FTDI
+/// chips). Requests are read and answered meanwhile: the bus itself is free.
+#[derive(Debug)]
+pub struct HeldReplies<T> {
+    inner: T,
+    hold: Duration,
+    queue: VecDeque<(Instant, Vec<u8>)>,
+}
+
+impl<T: Transport> HeldReplies<T> {
+    /// Holds every write to `inner` for `hold`.
+    pub fn new(inner: T, hold: Duration) -> Self {
+        HeldReplies {
+            inner,
+            hold,
+            queue: VecDeque::new(),
+        }
+    }
+
+    /// Writes out every reply whose time has come.
+    fn release(&mut self) -> io::Result<()> {
+        let now = Instant::now();
+        while self.queue.front().is_some_and(|(due, _)| *due <= now) {
+            let (_, bytes) = self.queue.pop_front().expect("a queued reply");
+            self.inner.write_all(&bytes)?;
+        }
+        Ok(())
+    }
+}
+
+impl<T: Transport> Transport for HeldReplies<T> {
+    fn write_all(&mut self, bytes: &[u8]) -> io::Result<()> {
+        self.queue
+            .push_back((Instant::now() + self.hold, bytes.to_vec()));
+        self.release()
+    }
+
+    fn read(&mut self, buf: &mut [u8], deadline: Instant) -> io::Result<usize> {
+        loop {
+            self.release()?;
+            let wake = match self.queue.front() {
+                Some((due, _)) => (*due).min(deadline),
+                None => deadline,
+            };
+            let n = self.inner.read(buf, wake)?;
+            if n > 0 {
+                return Ok(n);
+            }
+            if Instant::now() >= deadline {
+                self.release()?;
+                return Ok(0);
+            }
+        }
+    }
+
+    fn discard_input(&mut self) -> io::Result<()> {
+        self.inner.discard_input()
     }
 }
 
@@ -960,7 +1342,7 @@ mod tests {
         feetech::sync_read(&mut out, 56, 2, &[1, 2]).unwrap();
         let mut g = set.lock();
         let mut codec = g.new_codec();
-        let replies = g.process(&mut codec, &out);
+        let replies = g.process(&mut codec, &out, None);
         assert_eq!(replies.len(), 2);
         assert_eq!(replies[0].0, Duration::ZERO);
         assert_eq!(replies[1].0, Duration::from_millis(30));

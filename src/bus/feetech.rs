@@ -361,6 +361,38 @@ impl<T: Transport> FeetechBus<T> {
         );
         Ok(found)
     }
+
+    /// One broadcast ping (every servo answers; meant for a bus with one servo, or few), then the
+    /// model number and firmware of each servo that answered; by ascending id.
+    pub fn ping_broadcast(&mut self) -> Result<Vec<PingInfo>, BusError> {
+        ft::ping(&mut self.link.out, ft::BROADCAST);
+        let sent = self.link.send()?;
+        let deadline = self.link.deadline(sent, 253 * status_bytes(0)) + self.scan_margin;
+        let mut ids: Vec<u8> = Vec::new();
+        loop {
+            while let Some(r) = self.link.decoder.next_frame() {
+                if let Ok(f) = r {
+                    if f.id <= 252 && !ids.contains(&f.id) {
+                        ids.push(f.id);
+                    }
+                }
+            }
+            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
+                break;
+            }
+        }
+        ids.sort_unstable();
+        let margin = self.scan_margin;
+        let mut found = Vec::with_capacity(ids.len());
+        for id in ids {
+            match self.ping_with(id, margin) {
+                Ok(p) => found.push(p),
+                Err(e) if e.is_recoverable() => {}
+                Err(e) => return Err(e),
+            }
+        }
+        Ok(found)
+    }
 }
 
 #[cfg(test)]

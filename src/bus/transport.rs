@@ -281,12 +281,56 @@ impl Pty {
         &self.path
     }
 
+    /// A watch on the line speed the host sets on its end (a duplicate of the slave fd).
+    pub fn line_watch(&self) -> io::Result<LineWatch> {
+        Ok(LineWatch {
+            fd: self.slave.try_clone()?,
+        })
+    }
+
     /// The device side as a transport. The slave fd stays open inside it.
     pub fn into_master(self) -> PtyMaster {
         PtyMaster {
             file: File::from(self.master),
             _slave: self.slave,
         }
+    }
+}
+
+/// The line speed of a pseudo-terminal, as its host set it ([`Pty::line_watch`]).
+#[derive(Debug)]
+pub struct LineWatch {
+    fd: OwnedFd,
+}
+
+impl LineWatch {
+    /// The output speed of the line in baud, `None` where the system cannot say.
+    pub fn baud(&self) -> Option<u32> {
+        line_baud(self.fd.as_raw_fd())
+    }
+}
+
+#[cfg(any(target_os = "linux", target_os = "android"))]
+fn line_baud(fd: libc::c_int) -> Option<u32> {
+    // SAFETY: `termios2` is plain data; TCGETS2 fills it for a terminal fd we own.
+    unsafe {
+        let mut t: libc::termios2 = std::mem::zeroed();
+        if libc::ioctl(fd, libc::TCGETS2, &mut t) != 0 {
+            return None;
+        }
+        Some(t.c_ospeed)
+    }
+}
+
+#[cfg(not(any(target_os = "linux", target_os = "android")))]
+fn line_baud(fd: libc::c_int) -> Option<u32> {
+    // SAFETY: `termios` is plain data; tcgetattr fills it for a terminal fd we own.
+    unsafe {
+        let mut t: libc::termios = std::mem::zeroed();
+        if libc::tcgetattr(fd, &mut t) != 0 {
+            return None;
+        }
+        u32::try_from(libc::cfgetospeed(&t)).ok()
     }
 }
 

@@ -3,8 +3,11 @@
 
 pub mod analyze;
 pub mod beats;
+pub mod calibrate;
+pub mod doctor;
 pub mod export;
 pub mod main_job;
 pub mod plan;
 pub mod scan;
 pub mod serve;
+pub mod setup;

@@ -72,7 +72,26 @@ pub mod xm430 {
     pub const FIRMWARE: u16 = 6;
     pub const ID: u16 = 7;
     pub const BAUD_RATE: u16 = 8;
+    /// Return Delay Time (1 byte, 2 µs units; factory 250 = 500 µs).
     pub const RETURN_DELAY: u16 = 9;
+    /// Operating Mode (1 byte; 3 = position control, 4 = extended position, 16 = PWM).
+    pub const OPERATING_MODE: u16 = 11;
+    pub const OPERATING_MODE_POSITION: u8 = 3;
+    pub const TEMPERATURE_LIMIT: u16 = 31;
+    /// Max/Min Voltage Limit (2 bytes each, 0.1 V units).
+    pub const MAX_VOLTAGE_LIMIT: u16 = 32;
+    pub const MIN_VOLTAGE_LIMIT: u16 = 34;
+    /// Max/Min Position Limit (4 bytes each, ticks).
+    pub const MAX_POSITION_LIMIT: u16 = 48;
+    pub const MIN_POSITION_LIMIT: u16 = 52;
+    /// The EEPROM area ends here: writes below it are refused (access error) while torque is on.
+    pub const EEPROM_END: u16 = 64;
+    /// Profile Velocity (4 bytes, 0.229 rev/min units; 0 = as fast as it can).
+    pub const PROFILE_VELOCITY: u16 = 112;
+    /// Baud Rate register values, index = register value.
+    pub const BAUDS: [u32; 8] = [
+        9_600, 57_600, 115_200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000,
+    ];
     pub const TORQUE_ENABLE: u16 = 64;
     pub const LED: u16 = 65;
     pub const STATUS_RETURN_LEVEL: u16 = 68;
@@ -85,6 +104,7 @@ pub mod xm430 {
     pub const PRESENT_VELOCITY: u16 = 128;
     /// Present Position (4 bytes, signed).
     pub const PRESENT_POSITION: u16 = 132;
+    /// Present Input Voltage (2 bytes, 0.1 V units).
     pub const PRESENT_INPUT_VOLTAGE: u16 = 144;
     pub const PRESENT_TEMPERATURE: u16 = 146;
     /// Bytes of control table the fakes model.

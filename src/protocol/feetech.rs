@@ -57,20 +57,37 @@ pub mod sts3215 {
     pub const MODEL: u8 = 3;
     pub const ID: u8 = 5;
     pub const BAUD_RATE: u8 = 6;
+    /// Return delay (1 byte, 2 µs units).
     pub const RETURN_DELAY: u8 = 7;
+    /// Min/max angle limit (2 bytes each, ticks).
     pub const MIN_ANGLE: u8 = 9;
     pub const MAX_ANGLE: u8 = 11;
+    pub const MAX_TEMPERATURE: u8 = 13;
+    /// Max/min input voltage (1 byte each, 0.1 V units).
+    pub const MAX_VOLTAGE: u8 = 14;
+    pub const MIN_VOLTAGE: u8 = 15;
+    /// Operating mode (1 byte; 0 = position servo).
+    pub const OPERATING_MODE: u8 = 33;
+    pub const OPERATING_MODE_POSITION: u8 = 0;
+    /// The EEPROM area ends here; EEPROM writes are saved across power-off only while [`LOCK`] is 0.
+    pub const EEPROM_END: u8 = 40;
+    /// Baud rate register values, index = register value.
+    pub const BAUDS: [u32; 8] = [
+        1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400,
+    ];
     pub const TORQUE_ENABLE: u8 = 40;
     pub const ACCELERATION: u8 = 41;
     /// Goal position (2 bytes).
     pub const GOAL_POSITION: u8 = 42;
     pub const GOAL_TIME: u8 = 44;
     pub const GOAL_SPEED: u8 = 46;
+    /// EEPROM lock (1 byte): 1 (at power-up) = EEPROM writes are lost at power-off, 0 = saved.
     pub const LOCK: u8 = 55;
     /// Present position (2 bytes).
     pub const PRESENT_POSITION: u8 = 56;
     pub const PRESENT_SPEED: u8 = 58;
     pub const PRESENT_LOAD: u8 = 60;
+    /// Present voltage (1 byte, 0.1 V units).
     pub const PRESENT_VOLTAGE: u8 = 62;
     pub const PRESENT_TEMPERATURE: u8 = 63;
     pub const STATUS: u8 = 65;

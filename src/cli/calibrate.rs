@@ -1,0 +1,287 @@
+//! `danced calibrate`: the joints' zero offsets from a held pose, written into a copy of the robot
+//! file (`--pose rest|zero --out FILE`, optionally `--guided` to confirm each joint's direction),
+//! or the servo and sound latencies a show needs (`--latency`).
+
+use super::setup::{confirm, wait_enter};
+use crate::bus::{self, ServoBus};
+use crate::robot::Robot;
+use crate::setup::calibrate::{self as cal, Pose};
+use crate::setup::edit::{self, JointEdit};
+use crate::setup::regs::{RegisterMap, Registers};
+use anyhow::{bail, Context};
+use std::path::PathBuf;
+use std::time::{Duration, Instant};
+
+/// Arguments of `danced calibrate`.
+#[derive(Debug, clap::Args)]
+pub struct Args {
+    /// The robot description.
+    #[arg(long)]
+    pub robot: PathBuf,
+    /// Serial port of every bus [default: each bus's port in the robot file].
+    #[arg(long)]
+    pub port: Option<String>,
+    /// The pose the robot is held in.
+    #[arg(long, value_enum, required_unless_present = "latency")]
+    pub pose: Option<Pose>,
+    /// Where to write the calibrated copy of the robot file.
+    #[arg(long, required_unless_present = "latency")]
+    pub out: Option<PathBuf>,
+    /// Move each joint a little (torque on, slowly, inside its limits) and ask whether it turned
+    /// the right way; a joint that did not gets its `direction` flipped.
+    #[arg(long, conflicts_with = "latency")]
+    pub guided: bool,
+    /// Measure the servos' round trip and the sound output's latency instead.
+    #[arg(long, conflicts_with = "pose")]
+    pub latency: bool,
+    /// No questions: torque goes off without asking and the pose is read at once (a jig).
+    #[arg(long)]
+    pub yes: bool,
+    /// Print the result as one JSON document on stdout.
+    #[arg(long)]
+    pub json: bool,
+    /// Milliseconds to wait for a reply beyond its time on the wire.
+    #[arg(long, default_value_t = 20)]
+    pub timeout_ms: u64,
+}
+
+fn open_buses(robot: &Robot, args: &Args) -> anyhow::Result<Vec<bus::SerialBus>> {
+    robot
+        .buses
+        .iter()
+        .map(|spec| {
+            let port = args.port.clone().unwrap_or_else(|| spec.port.clone());
+            let mut b = bus::open_port(spec.protocol, &port, spec.baud)
+                .with_context(|| format!("bus `{}`", spec.name))?;
+            b.set_margin(Duration::from_millis(args.timeout_ms));
+            Ok(b)
+        })
+        .collect()
+}
+
+/// Runs `danced calibrate`.
+pub fn run(args: Args) -> anyhow::Result<()> {
+    let robot = crate::robot::load(&args.robot)?;
+    let mut buses = open_buses(&robot, &args)?;
+    if args.latency {
+        return latency(&robot, &mut buses, &args);
+    }
+    let (Some(pose), Some(out)) = (args.pose, args.out.clone()) else {
+        bail!("--pose and --out are needed (or --latency)");
+    };
+    if args.guided && args.yes {
+        bail!("--guided asks about every joint: it cannot run with --yes");
+    }
+    // Everyone must answer before anything is written.
+    for j in &robot.joints {
+        Registers::ping(&mut buses[j.bus], j.id).with_context(|| {
+            format!(
+                "joint `{}` (id {}) does not answer: run `danced doctor --robot {}`",
+                j.name,
+                j.id,
+                args.robot.display()
+            )
+        })?;
+    }
+    let n = robot.joints.len();
+    if !args.yes
+        && !confirm(&format!(
+            "torque goes OFF on all {n} joints: hold the robot (or put it in its stand). Continue?"
+        ))?
+    {
+        bail!("nothing written (confirm, or pass --yes)");
+    }
+    for (b, bus) in buses.iter_mut().enumerate() {
+        bus.set_torque(&robot.bus_ids(b), false)
+            .context("turning the torque off")?;
+    }
+    let what = match pose {
+        Pose::Rest => "its rest pose (every joint at rest_rad)",
+        Pose::Zero => "its zero pose (every joint at 0 rad)",
+    };
+    if !args.yes && wait_enter(&format!("hold the robot in {what} and press enter:"))?.is_none() {
+        bail!("no pose confirmed: nothing written");
+    }
+    let mut present = Vec::with_capacity(n);
+    for j in &robot.joints {
+        let map = RegisterMap::of(robot.buses[j.bus].protocol);
+        let b = buses[j.bus]
+            .read(j.id, map.present_position)
+            .with_context(|| format!("reading joint `{}`", j.name))?;
+        present.push(map.ticks(&b));
+    }
+    let offsets = cal::offsets(&robot, pose, &present);
+    let mut directions: Vec<Option<i8>> = vec![None; n];
+    let mut offsets = offsets;
+    if args.guided {
+        for (k, j) in robot.joints.iter().enumerate() {
+            let mut jj = j.clone();
+            jj.zero_offset_ticks = offsets[k].new_offset;
+            let protocol = robot.buses[j.bus].protocol;
+            if let Some(flip) = guide(&mut buses[j.bus], protocol, &jj, present[k])? {
+                if flip {
+                    jj.direction = -jj.direction;
+                    directions[k] = Some(jj.direction);
+                    offsets[k].new_offset = cal::offset_for(&jj, pose.angle(&jj), present[k]);
+                    offsets[k].suspicious =
+                        offsets[k].new_offset.unsigned_abs() > jj.model.ticks_per_rev / 8;
+                }
+            }
+        }
+    }
+    let mut warnings = Vec::new();
+    for (o, j) in offsets.iter().zip(&robot.joints) {
+        if let Some(w) = o.warning(j.model.ticks_per_rev) {
+            eprintln!("warning: {w}");
+            warnings.push(w);
+        }
+    }
+    let text = std::fs::read_to_string(&args.robot)
+        .with_context(|| format!("reading {}", args.robot.display()))?;
+    let edits: Vec<JointEdit> = offsets
+        .iter()
+        .zip(&directions)
+        .map(|(o, d)| JointEdit {
+            joint: o.joint.clone(),
+            zero_offset_ticks: o.new_offset,
+            direction: *d,
+        })
+        .collect();
+    let new = edit::set_joints(&text, &edits).with_context(|| format!("{}", args.robot.display()))?;
+    let name = out.display().to_string();
+    crate::robot::parse_str(&new, &name)
+        .context("the calibrated robot file does not validate (a rest angle outside the limits with the new offsets?)")?;
+    std::fs::write(&out, &new).with_context(|| format!("writing {name}"))?;
+    if args.json {
+        println!(
+            "{}",
+            serde_json::json!({"out": name, "pose": pose, "joints": offsets, "warnings": warnings})
+        );
+    } else {
+        for o in &offsets {
+            println!(
+                "{:<14} id {:3}  read {:5}  offset {:+5} (was {:+})",
+                o.joint, o.id, o.present_ticks, o.new_offset, o.old_offset
+            );
+        }
+    }
+    eprintln!("wrote {name}: the held pose now reads as the {pose:?} pose");
+    Ok(())
+}
+
+/// Moves one joint a little and back, asking whether it turned its positive way. `Some(true)`
+/// when it turned the other way, `None` when it has no room to move or was skipped.
+fn guide(
+    bus: &mut bus::SerialBus,
+    protocol: crate::robot::Protocol,
+    joint: &crate::robot::Joint,
+    present: i32,
+) -> anyhow::Result<Option<bool>> {
+    let map = RegisterMap::of(protocol);
+    let Some((goal, step)) = cal::nudge(joint, present, 0.15) else {
+        eprintln!("`{}`: no room to move inside its limits, skipped", joint.name);
+        return Ok(None);
+    };
+    let slow = match map.protocol {
+        crate::robot::Protocol::Dynamixel2 => 15, // 0.229 rev/min units: about 0.36 rad/s
+        _ => 60,                                  // ticks/s: about 0.09 rad/s
+    };
+    bus.write(joint.id, map.speed, &map.encode(map.speed, slow))?;
+    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, present))?;
+    bus.set_torque(&[joint.id], true)?;
+    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, goal))?;
+    let way = if step > 0.0 { "positive" } else { "negative" };
+    let answer = wait_enter(&format!(
+        "`{}` is turning {:.2} rad its {way} way (as the robot file's axis says): right way? [Y/n/s]",
+        joint.name,
+        step.abs()
+    ))?;
+    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, present))?;
+    std::thread::sleep(Duration::from_millis(800));
+    bus.set_torque(&[joint.id], false)?;
+    bus.write(joint.id, map.speed, &map.encode(map.speed, 0))?;
+    Ok(match answer.as_deref().map(str::to_ascii_lowercase).as_deref() {
+        Some("n") | Some("no") => Some(true),
+        Some("s") | None => None,
+        _ => Some(false),
+    })
+}
+
+fn quantile(v: &mut [f64], q: f64) -> f64 {
+    if v.is_empty() {
+        return f64::NAN;
+    }
+    v.sort_by(|a, b| a.total_cmp(b));
+    v[((v.len() - 1) as f64 * q).round() as usize]
+}
+
+/// Servo round trips (one ping, one sync read of the bus) and the sound output's latency.
+fn latency(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Result<()> {
+    const ROUNDS: usize = 50;
+    let mut report = Vec::new();
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let ids = robot.bus_ids(b);
+        let mut pings = Vec::with_capacity(ROUNDS * ids.len());
+        let mut reads = Vec::with_capacity(ROUNDS);
+        let mut out = vec![Ok(0); ids.len()];
+        let mut errors = 0;
+        for _ in 0..ROUNDS {
+            for &id in &ids {
+                let t = Instant::now();
+                match Registers::ping(bus, id) {
+                    Ok(_) => pings.push(t.elapsed().as_secs_f64() * 1e3),
+                    Err(_) => errors += 1,
+                }
+            }
+            let t = Instant::now();
+            if bus.read_positions(&ids, &mut out).is_ok() && out.iter().all(Result::is_ok) {
+                reads.push(t.elapsed().as_secs_f64() * 1e3);
+            } else {
+                errors += 1;
+            }
+        }
+        let spec = &robot.buses[b];
+        let row = serde_json::json!({
+            "bus": spec.name, "baud": spec.baud, "servos": ids.len(),
+            "ping_ms": {"p50": quantile(&mut pings, 0.5), "p99": quantile(&mut pings, 0.99)},
+            "sync_read_ms": {"p50": quantile(&mut reads, 0.5), "p99": quantile(&mut reads, 0.99)},
+            "errors": errors,
+        });
+        if !args.json {
+            println!(
+                "bus `{}` ({} servos at {} baud): ping p50 {:.2} ms p99 {:.2} ms; sync read of all p50 {:.2} ms p99 {:.2} ms; {errors} errors",
+                spec.name, ids.len(), spec.baud,
+                row["ping_ms"]["p50"].as_f64().unwrap_or(f64::NAN), row["ping_ms"]["p99"].as_f64().unwrap_or(f64::NAN),
+                row["sync_read_ms"]["p50"].as_f64().unwrap_or(f64::NAN), row["sync_read_ms"]["p99"].as_f64().unwrap_or(f64::NAN),
+            );
+        }
+        report.push(row);
+    }
+    let pcm = crate::audio::Pcm {
+        samples: vec![0.0; 48_000],
+        sample_rate: 48_000,
+    };
+    let audio = match crate::clock::AudioClock::open(&pcm, &crate::clock::AudioOptions::default()) {
+        Ok(clock) => {
+            std::thread::sleep(Duration::from_millis(300));
+            serde_json::json!({"device": clock.device(), "output_latency_ms": clock.latency_s() * 1e3})
+        }
+        Err(e) => serde_json::json!({"error": e.to_string()}),
+    };
+    if args.json {
+        println!("{}", serde_json::json!({"buses": report, "audio": audio}));
+    } else {
+        match audio.get("output_latency_ms").and_then(|v| v.as_f64()) {
+            Some(ms) => println!(
+                "sound output `{}`: latency {ms:.1} ms as the device reports it (0: not reported; PulseAudio/PipeWire: add the server's latency)",
+                audio["device"].as_str().unwrap_or("?")
+            ),
+            None => println!("no sound output: {}", audio["error"].as_str().unwrap_or("")),
+        }
+        println!(
+            "the robot file's latency_s ({:.3} s) is the servos' lag plus the sound output's latency",
+            robot.latency_s
+        );
+    }
+    Ok(())
+}

@@ -1,0 +1,200 @@
+//! `danced setup`, `doctor` and `calibrate` as a user runs them: the built binary on a
+//! pseudo-terminal to fake servos that hear only the line speed their baud register says.
+
+use danced::bus::fake::{FakeServoSet, ServoConfig};
+use danced::protocol::dynamixel::xm430;
+use danced::robot::Protocol;
+use std::io::Write;
+use std::path::{Path, PathBuf};
+use std::process::{Command, Output, Stdio};
+
+fn root() -> &'static Path {
+    Path::new(env!("CARGO_MANIFEST_DIR"))
+}
+
+fn danced(args: &[&str], stdin: &str) -> Output {
+    let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
+        .args(args)
+        .env("DANCED_CACHE_DIR", std::env::temp_dir().join("danced-setup-test-cache"))
+        .stdin(Stdio::piped())
+        .stdout(Stdio::piped())
+        .stderr(Stdio::piped())
+        .spawn()
+        .unwrap();
+    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child.wait_with_output().unwrap()
+}
+
+fn text(o: &Output) -> String {
+    format!(
+        "status {:?}\nstdout:\n{}\nstderr:\n{}",
+        o.status,
+        String::from_utf8_lossy(&o.stdout),
+        String::from_utf8_lossy(&o.stderr)
+    )
+}
+
+fn strict_pty(set: &FakeServoSet) -> (String, danced::bus::fake::FakeServer) {
+    set.set_strict_baud(true);
+    let (path, server) = set.open_pty().unwrap();
+    (path.to_str().unwrap().to_owned(), server)
+}
+
+fn humanoid() -> PathBuf {
+    root().join("robots/humanoid.toml")
+}
+
+#[test]
+fn setup_makes_a_factory_fresh_servo_the_named_joint() {
+    for (protocol, robot, joint, id) in [
+        (Protocol::Dynamixel2, humanoid(), "r_el", 5u8),
+        (Protocol::FeetechSts, root().join("robots/arm.toml"), "elbow_flex", 3),
+    ] {
+        let set = FakeServoSet::with_servos(protocol, [ServoConfig::factory(protocol)]);
+        let (port, _server) = strict_pty(&set);
+        let robot = robot.to_str().unwrap();
+        // Without --yes and without a "y", nothing is written.
+        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint], "n\n");
+        assert!(!o.status.success(), "{}", text(&o));
+        assert!(text(&o).contains("nothing written"), "{}", text(&o));
+        assert_eq!((set.ids(), set.baud(1)), (vec![1], Some(57_600)));
+        // Confirmed on stdin.
+        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint], "y\n");
+        assert!(o.status.success(), "{}", text(&o));
+        set.power_cycle();
+        assert_eq!(set.ids(), vec![id], "{protocol:?}");
+        assert_eq!(set.baud(id), Some(1_000_000));
+        let rd = match protocol {
+            Protocol::Dynamixel2 => xm430::RETURN_DELAY as usize,
+            _ => danced::protocol::feetech::sts3215::RETURN_DELAY as usize,
+        };
+        assert_eq!(set.register(id, rd), Some(0));
+        // Run again: already set up.
+        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint, "--yes"], "");
+        assert!(o.status.success() && text(&o).contains("already set up"), "{}", text(&o));
+    }
+}
+
+#[test]
+fn setup_refuses_two_servos_on_the_bus() {
+    let p = Protocol::Dynamixel2;
+    let set = FakeServoSet::with_servos(p, [ServoConfig::factory(p), ServoConfig::standard(p, 9)]);
+    let (port, _server) = strict_pty(&set);
+    let o = danced(
+        &["setup", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--joint", "r_el", "--yes"],
+        "",
+    );
+    assert!(!o.status.success(), "{}", text(&o));
+    assert!(text(&o).contains("2 servos answered"), "{}", text(&o));
+    assert_eq!(set.ids(), vec![1, 9]);
+}
+
+#[test]
+fn doctor_names_exactly_the_servos_that_are_wrong() {
+    let p = Protocol::Dynamixel2;
+    let mut configs: Vec<ServoConfig> = (1..=20)
+        .filter(|&id| id != 7)
+        .map(|id| ServoConfig::standard(p, id))
+        .collect();
+    configs[2].return_delay_us = 500; // id 3
+    configs[10].model = 1060; // id 12 (id 7 is missing)
+    let set = FakeServoSet::with_servos(p, configs);
+    let (port, _server) = strict_pty(&set);
+    let sysfs = tempfile::tempdir().unwrap();
+    let o = danced(
+        &[
+            "doctor", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--json", "--no-audio",
+            "--sysfs", sysfs.path().to_str().unwrap(),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let findings = doc["findings"].as_array().unwrap();
+    for f in findings {
+        for key in ["check", "joint", "id", "status", "detail", "fix"] {
+            assert!(f.get(key).is_some(), "{key} missing in {f}");
+        }
+        if !f["joint"].is_null() {
+            assert!(f["id"].is_u64(), "a per-servo finding without its id: {f}");
+        }
+    }
+    let mut wrong: Vec<u64> = findings
+        .iter()
+        .filter(|f| f["status"] != "ok" && f["id"].is_u64())
+        .map(|f| f["id"].as_u64().unwrap())
+        .collect();
+    wrong.sort_unstable();
+    wrong.dedup();
+    assert_eq!(wrong, vec![3, 7, 12], "{}", text(&o));
+    let status_of = |id: u64, check: &str| {
+        findings
+            .iter()
+            .find(|f| f["id"] == id && f["check"] == check)
+            .map(|f| f["status"].as_str().unwrap().to_owned())
+    };
+    assert_eq!(status_of(3, "return_delay").as_deref(), Some("warn"));
+    assert_eq!(status_of(7, "present").as_deref(), Some("fail"));
+    assert_eq!(status_of(12, "model").as_deref(), Some("fail"));
+    assert_eq!(status_of(4, "position_limits").as_deref(), Some("ok"));
+}
+
+#[test]
+fn calibrate_recovers_each_horns_offset_and_keeps_the_file() {
+    let robot = danced::robot::load(humanoid()).unwrap();
+    let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
+    // Offsets up to ±600 ticks, each within what keeps the joint's limits inside the servo's ticks.
+    let truth: Vec<i32> = robot
+        .joints
+        .iter()
+        .enumerate()
+        .map(|(k, j)| {
+            let per_rad = 4096.0 / std::f64::consts::TAU;
+            let a = 2048.0 + j.direction as f64 * j.min_rad * per_rad;
+            let b = 2048.0 + j.direction as f64 * j.max_rad * per_rad;
+            let (lo, hi) = (-(a.min(b).floor() as i32), 4095 - b.max(a).ceil() as i32);
+            (63 * k as i32 - 600).clamp(lo, hi)
+        })
+        .collect();
+    let odd: Vec<&str> = robot
+        .joints
+        .iter()
+        .zip(&truth)
+        .filter(|(_, t)| t.abs() > 512)
+        .map(|(j, _)| j.name.as_str())
+        .collect();
+    assert!(!odd.is_empty());
+    for (j, &off) in robot.joints.iter().zip(&truth) {
+        let mut j = j.clone();
+        j.zero_offset_ticks = off;
+        set.set_position(j.id, j.to_ticks(j.rest_rad));
+    }
+    let (port, _server) = strict_pty(&set);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("my.toml");
+    let o = danced(
+        &[
+            "calibrate", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--pose", "rest",
+            "--out", out.to_str().unwrap(), "--yes",
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let cal = danced::robot::load(&out).unwrap();
+    for ((j, &want), name) in cal.joints.iter().zip(&truth).zip(robot.joints.iter().map(|j| &j.name)) {
+        assert!((j.zero_offset_ticks - want).abs() <= 1, "{name}: {} vs {want}", j.zero_offset_ticks);
+    }
+    // Each offset beyond an eighth of a turn (512 ticks) is warned about, by name.
+    let err = String::from_utf8_lossy(&o.stderr);
+    for name in &odd {
+        assert!(err.contains(&format!("`{name}`")), "{name}: {err}");
+    }
+    assert_eq!(err.matches("beyond ±1/8 turn").count(), odd.len(), "{err}");
+    // Comments and the rest of the file are kept.
+    let before = std::fs::read_to_string(humanoid()).unwrap();
+    let after = std::fs::read_to_string(&out).unwrap();
+    for line in before.lines().filter(|l| l.trim_start().starts_with('#')) {
+        assert!(after.contains(line), "lost {line:?}");
+    }
+    assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
+}
