@@ -12,9 +12,11 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
+/// Runs the built `danced` with a reply margin a loaded test machine keeps.
 fn danced(args: &[&str], stdin: &str) -> Output {
     let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
         .args(args)
+        .args(["--timeout-ms", "100"])
         .env("DANCED_CACHE_DIR", std::env::temp_dir().join("danced-setup-test-cache"))
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())

@@ -72,7 +72,13 @@ fn bus_findings(robot: &Robot, b: usize, port: &str, args: &Args, out: &mut Vec<
     };
     let mut reports = Vec::with_capacity(joints.len());
     for j in &joints {
-        match dr::inspect(bus.as_mut(), &map, j.id) {
+        // One retry: a reply lost to a busy machine is not a missing servo.
+        let first = dr::inspect(bus.as_mut(), &map, j.id);
+        let result = match first {
+            Err(e) if e.is_recoverable() => dr::inspect(bus.as_mut(), &map, j.id),
+            r => r,
+        };
+        match result {
             Ok(r) => reports.push(Some(r)),
             Err(e @ BusError::Port { .. }) => {
                 not_checked(out, e.to_string());
