@@ -22,4 +22,5 @@ pub mod protocol;
 pub mod retarget;
 pub mod robot;
 pub mod scheduler;
+pub mod setup;
 pub mod synth;
