@@ -57,7 +57,7 @@ fn humanoid_is_an_op3_with_its_ids_and_zero_pose() {
     let rest = r.rest_pose();
     assert_eq!(rest[r.joint_index("l_sho_roll").unwrap()], 1.3);
     assert_eq!(rest[r.joint_index("r_sho_roll").unwrap()], -1.3);
-    assert_eq!(r.mapping.legs.mode, LegsMode::Stance);
+    assert_eq!(r.mapping.legs.mode, LegsMode::Dance);
     assert!(
         !r.torque_off_at_end,
         "a humanoid keeps holding its pose after a dance"

@@ -26,7 +26,7 @@ pub struct DanceOptions {
     pub double_support: f64,
     /// Shortest time between two weight transfers, seconds (faster beats are taken every other).
     pub min_step_s: f64,
-    /// Longest time between two transfers of one run of steps, seconds.
+    /// Longest time between two beats of one run of steps, seconds (a longer gap is a pause).
     pub max_step_s: f64,
     /// Sideways ZMP of a single support, from the feet's midline, as a share of half the hip width.
     pub zmp_share: f64,
@@ -42,12 +42,12 @@ pub struct DanceOptions {
 impl Default for DanceOptions {
     fn default() -> Self {
         DanceOptions {
-            step_height_m: 0.02,
+            step_height_m: 0.04,
             double_support: 0.35,
-            min_step_s: 0.55,
+            min_step_s: 0.8,
             max_step_s: 1.3,
-            zmp_share: 0.85,
-            waist_share: 1.0,
+            zmp_share: 0.9,
+            waist_share: 0.9,
             com_height_m: 0.245,
             start_s: 1.0,
         }
@@ -107,15 +107,18 @@ pub struct LegPlan {
 /// The weight-transfer times: beats at least `min_step_s` apart, grouped into runs of steps.
 fn runs(beats: &[f64], o: &DanceOptions, end_s: f64) -> Vec<Vec<f64>> {
     let mut out: Vec<Vec<f64>> = Vec::new();
-    let mut last = f64::NEG_INFINITY;
+    let (mut last, mut prev) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     for &b in beats {
         if !b.is_finite() || b < o.start_s || b > end_s - o.min_step_s {
             continue;
         }
-        if b - last < o.min_step_s * 0.95 {
+        // A pause in the beats themselves ends a run of steps.
+        let pause = b - prev > o.max_step_s;
+        prev = b;
+        if !pause && b - last < o.min_step_s * 0.95 {
             continue;
         }
-        if b - last > o.max_step_s || out.is_empty() {
+        if pause || out.is_empty() {
             out.push(Vec::new());
         }
         out.last_mut().unwrap().push(b);
@@ -259,7 +262,7 @@ mod tests {
         let o = DanceOptions::default();
         let b = beats(100.0, 0.5, 20.0);
         let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
-        assert!(plan.touchdowns.len() > 25, "{}", plan.touchdowns.len());
+        assert!(plan.touchdowns.len() > 12, "{}", plan.touchdowns.len());
         for td in &plan.touchdowns {
             assert!(b.iter().any(|x| (x - td.t).abs() < 1e-9), "{td:?} is not on a beat");
         }
@@ -300,5 +303,17 @@ mod tests {
         // In the pause (10-14 s) both feet are down and the weight comes back to the middle.
         let k = (12.5 / 0.01) as usize;
         assert!(plan.lift[k] == [0.0, 0.0] && plan.zmp_ref[k] == 0.0 && plan.com[k].abs() < 2e-3);
+    }
+
+    #[test]
+    fn slow_steps_taken_every_other_beat_stay_one_run() {
+        let o = DanceOptions {
+            min_step_s: 0.9,
+            ..Default::default()
+        };
+        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o);
+        let gaps: Vec<f64> = plan.touchdowns.windows(2).map(|w| w[1].t - w[0].t).collect();
+        assert!(gaps.iter().all(|g| (g - 1.5).abs() < 1e-6), "{gaps:?}");
+        assert_eq!(plan.touchdowns.iter().filter(|t| !t.stepped).count(), 1);
     }
 }

@@ -78,6 +78,10 @@ impl<'a> Retargeter<'a> {
             let end = choreo.segments.last().map_or(0.0, |s| s.end_s);
             let o = crate::legs::plan::DanceOptions {
                 step_height_m: legs.step_height_m,
+                zmp_share: legs.sway,
+                waist_share: legs.waist_share,
+                double_support: legs.double_support,
+                min_step_s: legs.min_step_s,
                 ..Default::default()
             };
             crate::legs::plan::LegPlan::new(

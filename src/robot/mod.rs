@@ -199,6 +199,15 @@ pub struct Legs {
     pub geometry: crate::legs::ik::LegGeometry,
     /// Highest point of a stepping foot above the floor in dance mode, metres.
     pub step_height_m: f64,
+    /// Sideways ZMP of a single support in dance mode, as a share of half the hip width.
+    pub sway: f64,
+    /// Share of the body's mass that moves with the waist (the waist moves by the CoM path over it).
+    pub waist_share: f64,
+    /// Share of each step in double support in dance mode.
+    pub double_support: f64,
+    /// Shortest time between two weight transfers in dance mode, seconds (faster beats are taken
+    /// every other, or every third...).
+    pub min_step_s: f64,
 }
 
 impl Default for Legs {
@@ -210,7 +219,11 @@ impl Default for Legs {
             thigh_m: 0.11,
             shin_m: 0.11,
             geometry: crate::legs::ik::LegGeometry::OP3,
-            step_height_m: 0.02,
+            step_height_m: 0.04,
+            sway: 0.9,
+            waist_share: 0.9,
+            double_support: 0.35,
+            min_step_s: 0.8,
         }
     }
 }

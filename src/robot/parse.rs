@@ -233,6 +233,14 @@ struct RawLegs {
     ankle_to_sole_m: Option<Spanned<f64>>,
     #[serde(default)]
     step_height_m: Option<Spanned<f64>>,
+    #[serde(default)]
+    sway: Option<Spanned<f64>>,
+    #[serde(default)]
+    waist_share: Option<Spanned<f64>>,
+    #[serde(default)]
+    double_support: Option<Spanned<f64>>,
+    #[serde(default)]
+    min_step_s: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -672,6 +680,20 @@ impl Validator<'_> {
             legs.step_height_m = *h.get_ref();
             if !(0.0..=0.08).contains(&legs.step_height_m) {
                 return Err(self.bad(h, "legs.step_height_m".into(), "a foot lift in [0, 0.08] m"));
+            }
+        }
+        for (v, key, range, dst) in [
+            (&l.sway, "legs.sway", (0.0, 1.5), &mut legs.sway),
+            (&l.waist_share, "legs.waist_share", (0.3, 1.0), &mut legs.waist_share),
+            (&l.double_support, "legs.double_support", (0.2, 0.8), &mut legs.double_support),
+            (&l.min_step_s, "legs.min_step_s", (0.3, 1.2), &mut legs.min_step_s),
+        ] {
+            if let Some(v) = v {
+                if !(range.0..=range.1).contains(v.get_ref()) {
+                    let want = format!("a share in [{}, {}]", range.0, range.1);
+                    return Err(self.bad(v, key.into(), &want));
+                }
+                *dst = *v.get_ref();
             }
         }
         Ok(legs)
