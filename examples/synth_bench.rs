@@ -11,7 +11,6 @@
 //! `-- --library TEXT` keep only the songs and libraries whose names contain TEXT.
 
 use danced::beats::{Beat, BeatTrack};
-use danced::cli::plan as plan_cli;
 use danced::mocap::{BodyPart, Clip, Edge, Figure, MotionGraph, Move};
 use danced::synth::{self, Algorithm, SynthOptions};
 use rand::{Rng, SeedableRng};
@@ -231,7 +230,10 @@ fn main() {
         .position(|a| a == "--config")
         .and_then(|i| args.get(i + 1))
         .map(PathBuf::from);
-    let opts = plan_cli::load_options(config.as_deref()).expect("synthesizer options");
+    let opts = match &config {
+        Some(p) => danced::dance::load_synth(p).expect("synthesizer options"),
+        None => danced::synth::SynthOptions::default(),
+    };
     // `--song TEXT`, `--library TEXT`: only the songs (libraries) whose names contain TEXT.
     let filter = |flag: &str| {
         args.iter()
@@ -274,7 +276,9 @@ fn main() {
     let tracks: Vec<(String, BeatTrack)> = songs
         .iter()
         .filter_map(
-            |p| match plan_cli::song_beats(p, danced::beats::Method::Default, None) {
+            |p| match danced::audio::decode_file(p)
+                .map(|pcm| danced::beats::track(&pcm, danced::beats::Method::Default))
+            {
                 Ok(t) => Some((
                     p.file_name()
                         .unwrap_or_default()
@@ -291,7 +295,7 @@ fn main() {
         .collect();
     for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();
-        let graph = match plan_cli::library_graph(Some(dir), *fps) {
+        let graph = match danced::dance::library_graph(dir, *fps) {
             Ok(g) => g,
             Err(e) => {
                 println!("\nskipped library {lib}: {e:#}");

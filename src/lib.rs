@@ -16,6 +16,7 @@ pub mod cache;
 pub mod cli;
 pub mod clock;
 pub mod control;
+pub mod dance;
 pub mod mocap;
 pub mod protocol;
 pub mod retarget;

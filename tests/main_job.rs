@@ -144,6 +144,9 @@ fn sigterm_in_the_middle_of_a_song_ends_at_rest_with_torque_off() {
             "wall",
             "--torque-off",
             "--json",
+            // The quickest search: this is about the signal, not the plan.
+            "--algorithm",
+            "greedy",
             "--song",
         ])
         .arg(&song)
@@ -262,6 +265,8 @@ fn the_control_socket_reports_status_and_stops_the_dance() {
             "--clock",
             "wall",
             "--json",
+            "--algorithm",
+            "greedy",
             "--song",
         ])
         .arg(&song)
@@ -324,4 +329,88 @@ fn the_control_socket_reports_status_and_stops_the_dance() {
     });
     assert_eq!(j["outcome"], "stopped");
     assert!(!sock.exists(), "the socket file is removed at the end");
+}
+
+#[test]
+fn the_dance_planned_is_the_dance_performed_with_default_flags() {
+    let tmp = tempfile::tempdir().unwrap();
+    let song = click_song(tmp.path(), 6.0, 120.0);
+    // Separate caches: the main job plans for itself rather than reading the plan's entry.
+    let plan = danced(&tmp.path().join("cache-plan"))
+        .args(["plan", "--robot", "robots/humanoid.toml", "--json", "--song"])
+        .arg(&song)
+        .output()
+        .unwrap();
+    assert!(plan.status.success(), "{}", String::from_utf8_lossy(&plan.stderr));
+    let plan = json_of(&plan);
+    let job = danced(&tmp.path().join("cache-job"))
+        .args([
+            "--robot",
+            "robots/humanoid.toml",
+            "--dry-run",
+            "--clock",
+            "lockstep",
+            "--json",
+            "--song",
+        ])
+        .arg(&song)
+        .output()
+        .unwrap();
+    assert!(job.status.success(), "{}", String::from_utf8_lossy(&job.stderr));
+    let job = json_of(&job);
+    let segments = |v: &serde_json::Value| -> Vec<(u64, f64, f64)> {
+        v["segments"]
+            .as_array()
+            .unwrap_or_else(|| panic!("no segments in {v}"))
+            .iter()
+            .map(|s| {
+                (
+                    s["figure"].as_u64().unwrap(),
+                    s["start_s"].as_f64().unwrap(),
+                    s["speed"].as_f64().unwrap(),
+                )
+            })
+            .collect()
+    };
+    let planned = segments(&plan);
+    assert!(planned.len() > 2, "{plan}");
+    assert_eq!(planned, segments(&job["plan"]), "the main job danced another plan");
+    for key in ["algorithm", "seed", "score", "matched_beats", "robot"] {
+        assert_eq!(plan[key], job["plan"][key], "`{key}`");
+    }
+}
+
+#[test]
+fn beats_from_a_file_and_a_tempo_range_are_taken_by_the_main_job() {
+    let tmp = tempfile::tempdir().unwrap();
+    let song = click_song(tmp.path(), 4.0, 120.0);
+    let beats = tmp.path().join("clicks.beats");
+    std::fs::write(&beats, "0.25\n0.75\n1.25\n1.75\n2.25\n2.75\n3.25\n").unwrap();
+    let run = |extra: &[&std::ffi::OsStr]| {
+        let out = danced(&tmp.path().join("cache"))
+            .args(["--robot", "robots/humanoid.toml", "--dry-run", "--clock", "lockstep"])
+            .args(["--json", "--algorithm", "greedy", "--song"])
+            .arg(&song)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        json_of(&out)
+    };
+    let j = run(&["--beats".as_ref(), beats.as_os_str()]);
+    assert_eq!(j["plan"]["song_beats"], 7, "{}", j["plan"]);
+    assert_eq!(j["plan"]["beats"], beats.display().to_string());
+    let j = run(&["--bpm-range".as_ref(), "100-140".as_ref()]);
+    assert_eq!(j["plan"]["beats"], "tracked (default, 100-140 BPM)");
+    let t = j["plan"]["tempo_bpm"].as_f64().unwrap();
+    assert!((100.0..=140.0).contains(&t), "tempo {t}");
+
+    let out = danced(&tmp.path().join("cache"))
+        .args(["--robot", "robots/humanoid.toml", "--dry-run", "--bpm-range", "90", "--song"])
+        .arg(&song)
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let e = String::from_utf8_lossy(&out.stderr);
+    assert!(e.contains("--bpm-range") && e.contains("LO-HI"), "{e}");
 }

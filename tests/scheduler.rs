@@ -1308,3 +1308,63 @@ fn a_clock_that_stands_still_does_not_hang_the_run() {
     assert_eq!(outcome, Outcome::Finished);
     assert!(log.iter().filter(|e| matches!(e, Ev::Goals { .. })).count() > 300);
 }
+
+#[test]
+fn the_frames_exported_are_the_frames_streamed() {
+    // One dance, default flags: `danced export` writes it, the scheduler streams the dance that
+    // `danced::dance::prepare` makes for the same spec.
+    let tmp = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let beats = tmp.path().join("song.beats");
+    let text: String = (0..8).map(|k| format!("{}\n", 0.5 + 0.5 * k as f64)).collect();
+    std::fs::write(&beats, text).unwrap();
+    let robot_path = format!("{root}/robots/humanoid.toml");
+    let library = format!("{root}/config/library");
+    let out = tmp.path().join("dance.json");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_danced"))
+        .current_dir(root)
+        .env("DANCED_CACHE_DIR", tmp.path().join("cache"))
+        .args(["export", "--robot", &robot_path, "--beats"])
+        .arg(&beats)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let exported: Vec<f64> = v["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|f| f.as_array().unwrap()[1..].iter().map(|x| x.as_f64().unwrap()))
+        .collect();
+    let r = danced::robot::load(&robot_path).unwrap();
+    let n = r.joints.len();
+    let exported = Frames::new(r.tick_hz, n, exported).unwrap();
+
+    let spec = danced::dance::RawDanceSpec {
+        beats: Some(beats.clone()),
+        robot: Some(robot_path.clone().into()),
+        library: Some(library.into()),
+        ..Default::default()
+    }
+    .validate()
+    .unwrap();
+    let d = danced::dance::prepare(&spec, None).unwrap();
+    let t = d.trajectory.unwrap();
+    let f = Frames::new(t.tick_hz, t.joints(), t.angles().to_vec()).unwrap();
+    let rest = at_rest(&r);
+    let (rep, log) = run_fake(&r, f, Config::default(), &rest, no_hook());
+    assert_eq!(rep.outcome, Outcome::Finished);
+    let mut pose = vec![0.0; n];
+    let mut dance = 0;
+    for (t, g) in goals(&log) {
+        let p = t + r.latency_s;
+        if (-1e-9..=exported.duration_s() + 1e-9).contains(&p) {
+            exported.pose_at(p, &mut pose);
+            assert_eq!(g, ticks_of(&r, &pose), "the goal at music {t:.3} s is not the exported frame");
+            dance += 1;
+        }
+    }
+    assert_eq!(dance, exported.len(), "every exported frame went out once");
+}

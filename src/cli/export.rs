@@ -1,37 +1,18 @@
 //! `danced export`: plan a dance for a song and write the robot's servo trajectory at its tick rate
-//! (CSV or JSON, by the output's extension) — for users who want to inspect or replay it.
+//! (CSV or JSON, by the output's extension) — for users who want to inspect or replay it. The
+//! trajectory is [`crate::dance::prepare`]'s: the frames the main job streams for the same flags.
 
-use super::plan::{library_graph, load_options, song_beats};
-use crate::{beats, retarget, robot, synth};
+use super::dance_args::{flag_error, DanceArgs};
 use anyhow::{bail, Context};
 use std::path::PathBuf;
 
 /// Arguments of `danced export`.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// The song (WAV, FLAC, OGG/Vorbis, MP3).
-    #[arg(long)]
-    pub song: PathBuf,
-    /// The robot description (`robots/*.toml`).
-    #[arg(long)]
-    pub robot: PathBuf,
-    /// The motion library: a folder of BVH clips (default: the shipped `config/library`).
-    #[arg(long)]
-    pub library: Option<PathBuf>,
-    /// Frames per second of the clips, overriding their files' frame time.
-    #[arg(long)]
-    pub fps: Option<f64>,
-    /// How the dance is searched for (as `danced plan`).
-    #[arg(long, default_value = "genetic")]
-    pub algorithm: synth::Algorithm,
-    /// Seed of the random choices (as `danced plan`: the same seed gives the same dance).
-    #[arg(long, default_value_t = 0)]
-    pub seed: u64,
-    /// Use these beat times (a `*.beats` file) instead of tracking them.
-    #[arg(long)]
-    pub beats: Option<PathBuf>,
+    #[command(flatten)]
+    pub dance: DanceArgs,
     /// Where to write the trajectory: `*.csv` or `*.json`.
-    #[arg(long)]
+    #[arg(long, value_name = "FILE")]
     pub out: PathBuf,
 }
 
@@ -48,31 +29,16 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             args.out.display()
         );
     }
-    if let Some(f) = args.fps {
-        anyhow::ensure!(
-            f.is_finite() && f > 0.0,
-            "--fps: expected frames per second above 0, got {f}"
-        );
+    if args.dance.robot.is_none() {
+        bail!("--robot FILE is required (e.g. --robot robots/humanoid.toml); see --help");
     }
-    let robot = robot::load(&args.robot)?;
-    let synth_opts = load_options(None)?;
-    let track = song_beats(&args.song, beats::Method::Default, args.beats.as_deref())?;
-    tracing::info!(
-        "{}: {} beats, {:.1} BPM, {:.1} s",
-        args.song.display(),
-        track.beats.len(),
-        track.tempo_bpm,
-        track.duration_s
-    );
-    let graph = library_graph(args.library.as_deref(), args.fps)?;
-    let plan = synth::plan(&track, &graph, &synth_opts, args.algorithm, args.seed)?;
-    let opts = retarget::RetargetOptions {
-        beats: track.times(),
-        ..Default::default()
+    let spec = args.dance.spec()?;
+    let d = crate::dance::prepare(&spec, args.dance.cache().as_ref()).map_err(flag_error)?;
+    let (Some(robot), Some(traj)) = (&d.robot, &d.trajectory) else {
+        bail!("no robot to export for");
     };
-    let traj = retarget::trajectory_with(&robot, &graph, &plan, &opts, robot.tick_hz);
     let text = match ext.as_deref() {
-        Some("csv") => traj.to_csv(&robot),
+        Some("csv") => traj.to_csv(robot),
         _ => serde_json::to_string(&traj.to_json())?,
     };
     std::fs::write(&args.out, text)

@@ -1,6 +1,6 @@
-//! The main job: `danced --robot R --song S ...`: plan, then dance with the music (owner: issue 7).
+//! The main job: `danced --robot R --song S ...`: plan, then dance with the music.
 //!
-//! Prepare (decode, beats, library, plan, retarget — each result cached on disk by content), open
+//! Prepare the dance ([`crate::dance::prepare`], each stage cached on disk by content), open
 //! the buses (the robot's ports, or in-memory fake servos with `--dry-run`) and the clock, then
 //! run the scheduler on its own thread until the song ends, a signal or an operator stops it.
 
@@ -8,7 +8,7 @@ use crate::bus::dynamixel::DynamixelBus;
 use crate::bus::fake::{FakeServer, FakeServoSet};
 use crate::bus::feetech::FeetechBus;
 use crate::bus::{BusError, ServoBus};
-use crate::cache::{Cache, Key, KeyBuilder};
+use super::dance_args::{flag_error, DanceArgs};
 use crate::clock::{AudioClock, AudioOptions, ClockKind, LockstepClock, MusicClock, WallClock};
 use crate::protocol::feetech::Endian;
 use crate::robot::Protocol;
@@ -23,24 +23,8 @@ use std::time::{Duration, Instant};
 /// Arguments of the main job.
 #[derive(Debug, clap::Args)]
 pub struct Args {
-    /// Robot description (`robots/*.toml`).
-    #[arg(long, value_name = "FILE")]
-    pub robot: Option<PathBuf>,
-    /// The song to dance to (WAV, FLAC, OGG/Vorbis, MP3).
-    #[arg(long, value_name = "FILE")]
-    pub song: Option<PathBuf>,
-    /// Motion library: a folder of BVH clips.
-    #[arg(long, value_name = "DIR", default_value = "config/library")]
-    pub library: PathBuf,
-    /// Frames per second of the clips, overriding their `Frame Time`.
-    #[arg(long, value_name = "N")]
-    pub fps: Option<f64>,
-    /// The search that builds the dance: greedy, probabilistic or genetic.
-    #[arg(long, value_name = "A", default_value = "greedy")]
-    pub algorithm: crate::synth::Algorithm,
-    /// Seed of the probabilistic and genetic searches.
-    #[arg(long, value_name = "N", default_value_t = 1)]
-    pub seed: u64,
+    #[command(flatten)]
+    pub dance: DanceArgs,
     /// Serial port of the robot's bus (`PATH` for the first bus, `NAME=PATH` for a named one; repeat for more).
     #[arg(long, value_name = "PATH")]
     pub port: Vec<String>,
@@ -56,76 +40,74 @@ pub struct Args {
     /// Audio output device (default: the system's default device).
     #[arg(long, value_name = "NAME")]
     pub audio_device: Option<String>,
-    /// Beat tracker.
-    #[arg(long, value_enum, default_value = "default")]
-    pub beats: crate::beats::Method,
     /// Turn the torque off once at rest (overrides the robot file).
     #[arg(long)]
     pub torque_off: bool,
     /// What an e-stop does.
     #[arg(long, value_enum, default_value = "hold")]
     pub estop: EStopAction,
-    /// Cache folder (default `$XDG_CACHE_HOME/danced` or `~/.cache/danced`).
-    #[arg(long, value_name = "DIR")]
-    pub cache_dir: Option<PathBuf>,
-    /// Neither read nor write the cache.
-    #[arg(long)]
-    pub no_cache: bool,
     /// Print the report as one JSON document on stdout.
     #[arg(long)]
     pub json: bool,
 }
 
+/// Stages of the preparation on a spinner.
+struct Spinner(ProgressBar);
+
+impl crate::dance::Progress for Spinner {
+    fn stage(&self, what: &str) {
+        self.0.set_message(what.to_string());
+    }
+}
+
 /// Runs the main job.
-pub fn run(args: Args) -> anyhow::Result<()> {
+pub fn run(mut args: Args) -> anyhow::Result<()> {
     let t_start = Instant::now();
-    let robot_path = args.robot.clone().ok_or_else(|| {
-        anyhow!("--robot FILE is required (e.g. --robot robots/humanoid.toml); see --help")
-    })?;
-    let song_path = args.song.clone().ok_or_else(|| {
-        anyhow!("--song FILE is required (e.g. --song config/songs/demo.wav); see --help")
-    })?;
-    if let Some(fps) = args.fps {
-        if !(fps.is_finite() && fps > 0.0 && fps <= 1000.0) {
-            bail!("--fps {fps}: expected a frame rate in (0, 1000]");
+    if args.dance.robot.is_none() {
+        bail!("--robot FILE is required (e.g. --robot robots/humanoid.toml); see --help");
+    }
+    if args.dance.song.is_none() {
+        bail!("--song FILE is required (e.g. --song config/songs/demo.wav); see --help");
+    }
+    // `--beats` named the tracker before it named a beats file.
+    if let Some(m) = args.dance.beats.as_ref().and_then(|b| b.to_str()) {
+        if matches!(m, "default" | "paper") && !Path::new(m).exists() {
+            tracing::warn!("--beats {m}: a beats file is meant; taking it as --beat-method {m}");
+            args.dance.beat_method = Some(m.to_string());
+            args.dance.beats = None;
         }
     }
+    let spec = args.dance.spec()?;
+    // The robot and its ports first: a port that names no bus fails before the planning.
+    let robot_path = spec.robot.clone().unwrap_or_default();
     let mut robot = crate::robot::load(&robot_path)
         .with_context(|| format!("robot {}", robot_path.display()))?;
     apply_ports(&mut robot, &args.port)?;
-
-    let progress = spinner();
-    let cache = if args.no_cache {
-        None
-    } else {
-        args.cache_dir
-            .clone()
-            .or_else(Cache::default_dir)
-            .map(Cache::at)
+    let progress = Spinner(spinner());
+    let cache = args.dance.cache();
+    let prepared = crate::dance::prepare_with(&spec, cache.as_ref(), &progress).map_err(flag_error)?;
+    progress.0.finish_and_clear();
+    let plan = prepared.report(&spec);
+    let Some(traj) = prepared.trajectory else {
+        bail!("no robot to dance");
     };
-    let prep = prepare(
-        &args,
-        &robot,
-        &robot_path,
-        &song_path,
-        cache.as_ref(),
-        &progress,
-    )?;
-    progress.finish_and_clear();
+    let frames = Frames::new(traj.tick_hz, traj.joints(), traj.angles().to_vec())
+        .context("the retargeted trajectory")?;
     tracing::info!(
         "ready in {:.2} s{}: {:.1} s of dance, {} joints at {} Hz",
         t_start.elapsed().as_secs_f64(),
-        if prep.from_cache {
+        if prepared.from_cache {
             " (from the cache)"
         } else {
             ""
         },
-        prep.frames.duration_s(),
-        prep.frames.joints(),
+        frames.duration_s(),
+        frames.joints(),
         robot.tick_hz
     );
+    let song_path = spec.song.clone().unwrap_or_default();
+    let pcm = prepared.pcm;
 
-    let Prepared { frames, pcm, .. } = prep;
     // Buses first (a port that does not open fails before the sound starts), then the clock.
     let clock_kind = args.clock;
     let buses = open_buses(&robot, args.dry_run, clock_kind == ClockKind::Lockstep)?;
@@ -186,8 +168,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     if args.json {
         let mut j = serde_json::to_value(&report.0)?;
-        if let (Some(servos), Some(obj)) = (&report.1, j.as_object_mut()) {
-            obj.insert("servos".into(), serde_json::to_value(&servos.0)?);
+        if let Some(obj) = j.as_object_mut() {
+            if let Some(servos) = &report.1 {
+                obj.insert("servos".into(), serde_json::to_value(&servos.0)?);
+            }
+            obj.insert("plan".into(), serde_json::to_value(&plan)?);
         }
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
@@ -252,173 +237,8 @@ pub(crate) fn spinner() -> ProgressBar {
     pb
 }
 
-/// What the dance needs, from the cache or made now.
-pub(crate) struct Prepared {
-    pub(crate) frames: Frames,
-    /// The decoded song, when it had to be decoded anyway.
-    pub(crate) pcm: Option<crate::audio::Pcm>,
-    pub(crate) from_cache: bool,
-}
-
 pub(crate) fn decode(song: &Path) -> anyhow::Result<crate::audio::Pcm> {
     crate::audio::decode_file(song).with_context(|| format!("song {}", song.display()))
-}
-
-/// The keys of the three cached results: beats of the song, the plan, the trajectory.
-struct Keys {
-    beats: Key,
-    plan: Key,
-    frames: Key,
-}
-
-fn keys(
-    args: &Args,
-    robot: &crate::robot::Robot,
-    robot_path: &Path,
-    song: &[u8],
-) -> anyhow::Result<Keys> {
-    let synth_opts = super::plan::load_options(None)?;
-    let beats = KeyBuilder::new("beats")
-        .bytes("song", song)
-        .str("method", args.beats.name())
-        .finish();
-    let plan = KeyBuilder::new("plan")
-        .key("beats", &beats)
-        .dir("library", &args.library)
-        .with_context(|| format!("library {}", args.library.display()))?
-        .f64("fps", args.fps.unwrap_or(0.0))
-        .str("algorithm", args.algorithm.name())
-        .u64("seed", args.seed)
-        .str("synth", &format!("{synth_opts:?}"))
-        .finish();
-    let frames = KeyBuilder::new("frames")
-        .key("plan", &plan)
-        .file("robot", robot_path)?
-        .f64("tick_hz", robot.tick_hz)
-        .finish();
-    Ok(Keys {
-        beats,
-        plan,
-        frames,
-    })
-}
-
-pub(crate) fn prepare(
-    args: &Args,
-    robot: &crate::robot::Robot,
-    robot_path: &Path,
-    song_path: &Path,
-    cache: Option<&Cache>,
-    pb: &ProgressBar,
-) -> anyhow::Result<Prepared> {
-    pb.set_message(format!("reading {}", song_path.display()));
-    let song = std::fs::read(song_path).with_context(|| format!("song {}", song_path.display()))?;
-    let keys = keys(args, robot, robot_path, &song)?;
-    let store = |what: &str, r: Result<PathBuf, crate::cache::CacheError>| {
-        if let Err(e) = r {
-            tracing::warn!("could not cache the {what}: {e}");
-        }
-    };
-    if let Some(f) = cache.and_then(|c| c.get_frames("frames", &keys.frames)) {
-        if f.joints() == robot.joints.len() {
-            tracing::debug!("trajectory {} from the cache", keys.frames);
-            return Ok(Prepared {
-                frames: f,
-                pcm: None,
-                from_cache: true,
-            });
-        }
-    }
-
-    pb.set_message(format!("decoding {}", song_path.display()));
-    let ext = song_path.extension().and_then(|e| e.to_str());
-    let label = song_path.display().to_string();
-    let pcm =
-        crate::audio::decode_bytes(song, ext, &label).with_context(|| format!("song {label}"))?;
-
-    let track =
-        match cache.and_then(|c| c.get_json::<crate::beats::BeatTrack>("beats", &keys.beats)) {
-            Some(t) => t,
-            None => {
-                pb.set_message("finding the beats");
-                let t = crate::beats::track(&pcm, args.beats);
-                if let Some(c) = cache {
-                    store("beats", c.put_json("beats", &keys.beats, &t));
-                }
-                t
-            }
-        };
-    tracing::info!(
-        "{} beats, {:.1} BPM, {:.1} s",
-        track.beats.len(),
-        track.tempo_bpm,
-        track.duration_s
-    );
-
-    pb.set_message(format!("analysing the library {}", args.library.display()));
-    let aopts = crate::mocap::AnalyzeOptions {
-        fps: args.fps,
-        ..crate::mocap::AnalyzeOptions::default()
-    };
-    let t = Instant::now();
-    let graph = crate::mocap::load_library(&[args.library.clone()], &aopts)
-        .with_context(|| format!("library {}", args.library.display()))?;
-    tracing::info!(
-        "library: {} clips, {} figures, analysed in {:.2} s",
-        graph.clips.len(),
-        graph.figures.len(),
-        t.elapsed().as_secs_f64()
-    );
-
-    let plan =
-        match cache.and_then(|c| c.get_json::<crate::synth::Choreography>("plan", &keys.plan)) {
-            Some(p) if p.segments.iter().all(|s| s.figure < graph.figures.len()) => p,
-            _ => {
-                pb.set_message(format!("planning the dance ({})", args.algorithm.name()));
-                let t = Instant::now();
-                let p = crate::synth::plan(
-                    &track,
-                    &graph,
-                    &super::plan::load_options(None)?,
-                    args.algorithm,
-                    args.seed,
-                )
-                .context("planning the dance")?;
-                tracing::info!(
-                    "planned {} figures in {:.2} s",
-                    p.segments.len(),
-                    t.elapsed().as_secs_f64()
-                );
-                if let Some(c) = cache {
-                    store("plan", c.put_json("plan", &keys.plan, &p));
-                }
-                p
-            }
-        };
-
-    pb.set_message(format!("retargeting onto {}", robot.name));
-    let t = Instant::now();
-    let ropts = crate::retarget::RetargetOptions {
-        beats: track.beats.iter().map(|b| b.t).collect(),
-        ..crate::retarget::RetargetOptions::default()
-    };
-    let traj = crate::retarget::trajectory_with(robot, &graph, &plan, &ropts, robot.tick_hz);
-    let angles: Vec<f64> = traj.frames().flatten().copied().collect();
-    let frames =
-        Frames::new(traj.tick_hz, traj.joints(), angles).context("the retargeted trajectory")?;
-    tracing::info!(
-        "retargeted {} frames in {:.2} s",
-        frames.len(),
-        t.elapsed().as_secs_f64()
-    );
-    if let Some(c) = cache {
-        store("trajectory", c.put_frames("frames", &keys.frames, &frames));
-    }
-    Ok(Prepared {
-        frames,
-        pcm: Some(pcm),
-        from_cache: false,
-    })
 }
 
 /// A bus of any kind: the robot's serial ports, or in-memory fake servos for a dry run.

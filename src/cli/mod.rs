@@ -3,6 +3,7 @@
 
 pub mod analyze;
 pub mod beats;
+pub mod dance_args;
 pub mod export;
 pub mod main_job;
 pub mod plan;

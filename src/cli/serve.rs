@@ -1,5 +1,5 @@
-//! `danced serve`: the daemon. It loads its robot, pre-plans every configured routine (through the
-//! main job's cached preparation), brings the robot to its rest pose and holds it (or turns the
+//! `danced serve`: the daemon. It loads its robot, pre-plans every configured routine (each a
+//! [`crate::dance::DanceSpec`], prepared as the main job prepares its dance), brings the robot to its rest pose and holds it (or turns the
 //! torque off, `idle = "torque-off"`), then dances one routine at a time on operators' orders from the
 //! control socket (see `docs/protocol.md`).
 //!
@@ -16,7 +16,6 @@ use crate::control::protocol::{Command, CtlError, ErrorCode, Event};
 use crate::control::server::{self, Daemon};
 use crate::robot::Robot;
 use crate::scheduler::{self, EStopAction, Frames, Outcome, Scheduler, SchedulerHandle};
-use crate::synth::Algorithm;
 use anyhow::Context;
 use serde_json::{json, Value};
 use std::path::PathBuf;
@@ -220,9 +219,9 @@ impl Daemon for State {
                         };
                         json!({
                             "name": p.routine.name,
-                            "song": p.routine.song.file_name().map(|s| s.to_string_lossy().into_owned()),
-                            "algorithm": p.routine.algorithm,
-                            "seed": p.routine.seed,
+                            "song": p.routine.spec.song.as_ref().and_then(|s| s.file_name()).map(|s| s.to_string_lossy().into_owned()),
+                            "algorithm": p.routine.spec.algorithm,
+                            "seed": p.routine.spec.seed,
                             "duration_s": p.frames.as_ref().map(|f| f.duration_s()).ok(),
                             "state": state,
                         })
@@ -270,32 +269,37 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut prepared = Vec::with_capacity(routines.len());
     for r in routines {
         progress.set_message(format!("planning routine `{}`", r.name));
-        let job_args = main_args(&args, &robot_path, &r)?;
-        let res = main_job::prepare(
-            &job_args,
-            &robot,
-            &robot_path,
-            &r.song,
-            cache.as_ref(),
-            &progress,
-        );
+        let spec = crate::dance::DanceSpec {
+            robot: Some(robot_path.clone()),
+            ..r.spec.clone()
+        };
+        let res = crate::dance::prepare(&spec, cache.as_ref());
         let (frames, pcm) = match res {
-            Ok(p) => {
-                tracing::info!(
-                    "routine `{}`: {:.1} s of dance{}",
-                    r.name,
-                    p.frames.duration_s(),
-                    if p.from_cache { " (cached)" } else { "" }
-                );
+            Ok(d) => {
+                let frames = d
+                    .trajectory
+                    .as_deref()
+                    .map(|t| Frames::new(t.tick_hz, t.joints(), t.angles().to_vec()))
+                    .expect("a trajectory for the robot")
+                    .map_err(|e| e.to_string());
+                if let Ok(f) = &frames {
+                    tracing::info!(
+                        "routine `{}`: {:.1} s of dance{}",
+                        r.name,
+                        f.duration_s(),
+                        if d.from_cache { " (cached)" } else { "" }
+                    );
+                }
                 let pcm = if args.clock == ClockKind::Audio {
-                    match p.pcm {
-                        Some(pcm) => Some(Arc::new(pcm)),
-                        None => main_job::decode(&r.song).ok().map(Arc::new),
+                    match (d.pcm, &spec.song) {
+                        (Some(pcm), _) => Some(Arc::new(pcm)),
+                        (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
+                        (None, None) => None,
                     }
                 } else {
                     None
                 };
-                (Ok(Arc::new(p.frames)), pcm)
+                (frames.map(Arc::new), pcm)
             }
             Err(e) => {
                 tracing::error!("routine `{}` ({}): {e:#}", r.name, r.file.display());
@@ -373,33 +377,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let _ = runner.join();
     let _ = std::fs::remove_file(&socket_path);
     result
-}
-
-/// The main job's arguments for one routine (what `prepare` keys its cache on).
-fn main_args(args: &Args, robot: &std::path::Path, r: &Routine) -> anyhow::Result<main_job::Args> {
-    let algorithm: Algorithm = r
-        .algorithm
-        .parse()
-        .map_err(|e| anyhow::anyhow!("{}: `algorithm`: {e}", r.file.display()))?;
-    Ok(main_job::Args {
-        robot: Some(robot.to_path_buf()),
-        song: Some(r.song.clone()),
-        library: r.library.clone(),
-        fps: r.fps,
-        algorithm,
-        seed: r.seed,
-        port: vec![],
-        clock: args.clock,
-        dry_run: args.dry_run,
-        socket: None,
-        audio_device: None,
-        beats: crate::beats::Method::Default,
-        torque_off: false,
-        estop: args.estop,
-        cache_dir: args.cache_dir.clone(),
-        no_cache: false,
-        json: false,
-    })
 }
 
 /// The dance thread: owns the buses, brings the robot to rest, then runs one dance per `play`.

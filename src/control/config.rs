@@ -5,6 +5,8 @@
 //! and motion library by a name inside the configured `songs_dir` and `libraries_dir`; a name that
 //! would leave those folders (`..`, an absolute path, a symlink pointing outside) is refused.
 
+use crate::dance::{DanceError, DanceSpec, RawDanceSpec};
+use crate::synth::SynthOptions;
 use serde::Deserialize;
 use std::path::{Component, Path, PathBuf};
 
@@ -67,6 +69,9 @@ struct RawConfig {
     while_playing: WhilePlaying,
     #[serde(default)]
     port: Option<String>,
+    /// The synthesizer's options for every routine (any subset of `config/synth.toml`'s keys).
+    #[serde(default)]
+    synth: Option<toml::Table>,
 }
 
 fn default_songs() -> PathBuf {
@@ -101,41 +106,44 @@ pub struct Config {
     pub while_playing: WhilePlaying,
     /// Serial port override for the robot's (first) bus.
     pub port: Option<String>,
+    /// The synthesizer's options (`[synth]`; the built-in defaults when absent).
+    pub synth: SynthOptions,
 }
 
-/// A routine an operator can `play`.
+/// A routine an operator can `play`: a named dance.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Routine {
     pub name: String,
-    /// The song file (resolved, inside `songs_dir`).
-    pub song: PathBuf,
-    /// The motion library folder (resolved, inside `libraries_dir`).
-    pub library: PathBuf,
-    /// `greedy`, `probabilistic` or `genetic`.
-    pub algorithm: String,
-    pub seed: u64,
-    /// Frame-rate override for the library's BVH files.
-    pub fps: Option<f64>,
+    /// The dance (song and library resolved inside `songs_dir` and `libraries_dir`; no robot: the
+    /// daemon's).
+    pub spec: DanceSpec,
     /// The routine's file, for messages.
     pub file: PathBuf,
 }
 
+/// A routine file: a name and the fields of a [`RawDanceSpec`] (`song`, `library`, `beats`,
+/// `bpm_range`, `beat_method`, `algorithm`, `seed`, `fps`, `legs`), songs, beats files and
+/// libraries named inside the configured folders.
 #[derive(Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 struct RawRoutine {
     name: Option<String>,
     song: String,
     library: String,
-    #[serde(default = "default_algorithm")]
-    algorithm: String,
     #[serde(default)]
-    seed: u64,
+    beats: Option<String>,
+    #[serde(default)]
+    bpm_range: Option<String>,
+    #[serde(default)]
+    beat_method: Option<String>,
+    #[serde(default)]
+    algorithm: Option<String>,
+    #[serde(default)]
+    seed: Option<u64>,
     #[serde(default)]
     fps: Option<f64>,
-}
-
-fn default_algorithm() -> String {
-    "genetic".into()
+    #[serde(default)]
+    legs: Option<String>,
 }
 
 fn read(file: &Path) -> Result<String, ConfigError> {
@@ -168,6 +176,21 @@ impl Config {
             idle: raw.idle,
             while_playing: raw.while_playing,
             port: raw.port.filter(|p| !p.is_empty()),
+            synth: match &raw.synth {
+                None => SynthOptions::default(),
+                Some(t) => {
+                    let text = toml::to_string(t).map_err(|e| ConfigError::Parse {
+                        file: file.into(),
+                        message: e.to_string(),
+                    })?;
+                    SynthOptions::from_toml_str(&text, &format!("{} [synth]", file.display()))
+                        .map_err(|e| ConfigError::Invalid {
+                            file: file.into(),
+                            key: "synth".into(),
+                            message: e.to_string(),
+                        })?
+                }
+            },
         };
         for (key, dir) in [
             ("songs_dir", &cfg.songs_dir),
@@ -247,30 +270,35 @@ impl Config {
                 format!("{} is not a folder", library.display()),
             ));
         }
-        if !matches!(
-            raw.algorithm.as_str(),
-            "greedy" | "probabilistic" | "genetic"
-        ) {
-            return Err(invalid(
-                "algorithm",
-                format!(
-                    "`{}`: expected greedy, probabilistic or genetic",
-                    raw.algorithm
-                ),
-            ));
-        }
-        if let Some(f) = raw.fps {
-            if !(f.is_finite() && f > 0.0) {
-                return Err(invalid("fps", format!("{f}: expected a positive number")));
-            }
-        }
-        Ok(Routine {
-            name,
-            song,
-            library,
+        let beats = raw
+            .beats
+            .as_deref()
+            .map(|b| inside(&self.songs_dir, b).map_err(|m| invalid("beats", m)))
+            .transpose()?;
+        let spec = RawDanceSpec {
+            song: Some(song),
+            beats,
+            beat_method: raw.beat_method,
+            bpm_range: raw.bpm_range,
+            robot: None,
+            library: Some(library),
+            fps: raw.fps,
             algorithm: raw.algorithm,
             seed: raw.seed,
-            fps: raw.fps,
+            legs: raw.legs,
+            synth: None,
+        }
+        .validate()
+        .map_err(|e| match e {
+            DanceError::Spec { field, message } => invalid(field, message),
+            e => invalid("song", e.to_string()),
+        })?;
+        Ok(Routine {
+            name,
+            spec: DanceSpec {
+                synth: self.synth.clone(),
+                ..spec
+            },
             file: file.into(),
         })
     }
@@ -336,7 +364,7 @@ mod tests {
             .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nseed = 3\n")
             .unwrap();
         assert_eq!(ok.name, "x");
-        assert_eq!(ok.seed, 3);
+        assert_eq!(ok.spec.seed, 3);
         for bad in ["../secret.wav", "/etc/passwd", "./a.wav", ""] {
             let e = cfg
                 .routine_from(&f, &format!("song = \"{bad}\"\nlibrary = \"dance\"\n"))
@@ -382,6 +410,32 @@ mod tests {
             .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\ntempo = 3\n")
             .unwrap_err();
         assert!(e.to_string().contains("tempo"), "{e}");
+    }
+
+    #[test]
+    fn the_synth_table_reaches_every_routine_and_a_bad_one_is_named() {
+        let (d, _) = setup();
+        let file = d.path().join("danced.toml");
+        std::fs::write(
+            &file,
+            "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n[synth]\nmax_speed = 1.25\n",
+        )
+        .unwrap();
+        let cfg = Config::load(&file).unwrap();
+        assert_eq!(cfg.synth.max_speed, 1.25);
+        let f = d.path().join("routines/x.toml");
+        let r = cfg
+            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"80-100\"\n")
+            .unwrap();
+        assert_eq!(r.spec.synth.max_speed, 1.25);
+        let e = cfg
+            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"fast\"\n")
+            .unwrap_err();
+        assert!(e.to_string().contains("`bpm_range`"), "{e}");
+        std::fs::write(&file, "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n[synth]\nmax_sped = 1\n")
+            .unwrap();
+        let e = Config::load(&file).unwrap_err().to_string();
+        assert!(e.contains("`synth`") && e.contains("max_sped"), "{e}");
     }
 
     #[test]

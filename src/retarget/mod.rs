@@ -329,7 +329,7 @@ pub fn limit_speed(goals: &mut [f64], step: f64) -> usize {
 }
 
 /// How often the limits bit, per joint.
-#[derive(Clone, Debug, Default, PartialEq, Serialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, serde::Deserialize)]
 pub struct RetargetStats {
     /// Joint names, in joint order.
     pub joints: Vec<String>,
@@ -379,7 +379,7 @@ impl RetargetStats {
 /// Frame `k` is the goal for pose time `k / tick_hz` (seconds of song; the scheduler adds the
 /// robot's latency to the music position before looking up). Frames are stored flat, one row of
 /// `joints()` angles per tick, so a lookup is an index and a slice: no allocation, no search.
-#[derive(Clone, Debug, PartialEq)]
+#[derive(Clone, Debug, PartialEq, Serialize, serde::Deserialize)]
 pub struct Trajectory {
     /// Robot name.
     pub robot: String,
@@ -392,6 +392,8 @@ pub struct Trajectory {
     pub max_speed_rad_s: Vec<f64>,
     /// The robot's rest pose: where the scheduler ramps in from and out to.
     pub rest: Vec<f64>,
+    /// Not in the serialized header: [`Trajectory::to_bytes`] stores the angles as binary.
+    #[serde(skip)]
     frames: Vec<f64>,
     pub stats: RetargetStats,
 }

@@ -60,4 +60,69 @@ impl Trajectory {
             "stats": self.stats,
         })
     }
+
+    /// The trajectory as bytes, for the cache: the length of a JSON header (u32), the header (every
+    /// field but the angles), then the angles (f64), little-endian.
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let head = serde_json::to_vec(self).unwrap_or_default();
+        let mut v = Vec::with_capacity(4 + head.len() + 8 * self.frames.len());
+        v.extend_from_slice(&(head.len() as u32).to_le_bytes());
+        v.extend_from_slice(&head);
+        for a in &self.frames {
+            v.extend_from_slice(&a.to_le_bytes());
+        }
+        v
+    }
+
+    /// The inverse of [`Trajectory::to_bytes`]; `None` for bytes that are not a whole trajectory
+    /// (a header that does not parse, angles that do not fill whole frames or are not finite).
+    pub fn from_bytes(b: &[u8]) -> Option<Trajectory> {
+        let n = u32::from_le_bytes(b.get(..4)?.try_into().ok()?) as usize;
+        let head = b.get(4..4 + n)?;
+        let body = b.get(4 + n..)?;
+        let mut t: Trajectory = serde_json::from_slice(head).ok()?;
+        if body.len() % 8 != 0 || t.joints() == 0 || (body.len() / 8) % t.joints() != 0 {
+            return None;
+        }
+        t.frames = body
+            .chunks_exact(8)
+            .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
+            .collect();
+        let n = t.joints();
+        let whole = [t.ids.len(), t.min_rad.len(), t.max_rad.len(), t.max_speed_rad_s.len(), t.rest.len()]
+            .iter()
+            .all(|&l| l == n);
+        (whole && t.tick_hz.is_finite() && t.tick_hz > 0.0 && t.frames.iter().all(|a| a.is_finite()))
+            .then_some(t)
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::retarget::RetargetStats;
+
+    #[test]
+    fn bytes_round_trip_and_damage_is_refused() {
+        let t = Trajectory {
+            robot: "r".into(),
+            tick_hz: 100.0,
+            names: vec!["a".into(), "b".into()],
+            ids: vec![1, 2],
+            min_rad: vec![-1.0; 2],
+            max_rad: vec![1.0; 2],
+            max_speed_rad_s: vec![5.0; 2],
+            rest: vec![0.0; 2],
+            frames: vec![0.1, 0.2, 0.3, 0.4, 0.5, 0.6],
+            stats: RetargetStats::default(),
+        };
+        let b = t.to_bytes();
+        assert_eq!(Trajectory::from_bytes(&b), Some(t.clone()));
+        assert_eq!(Trajectory::from_bytes(&b[..b.len() - 8]), None, "half a frame");
+        assert_eq!(Trajectory::from_bytes(&b[..3]), None);
+        let mut nan = b.clone();
+        let k = nan.len() - 8;
+        nan[k..].copy_from_slice(&f64::NAN.to_le_bytes());
+        assert_eq!(Trajectory::from_bytes(&nan), None);
+    }
 }

@@ -1,0 +1,821 @@
+//! One dance, from a song to the robot's trajectory: the pipeline every command shares.
+//!
+//! A [`DanceSpec`] says which dance: the song (or a beats file), how its beats are found, the
+//! motion library, the search and its seed, the robot and its legs policy, the synthesizer's
+//! options. It is built in two stages, as ripgrep builds its settings: a [`RawDanceSpec`] of
+//! optional values (from command-line flags, a routine file or a socket request) is validated by
+//! [`RawDanceSpec::validate`], the one place where the defaults live — so the dance `danced plan`
+//! previews and `danced export` writes is the dance the main job and `danced serve` perform.
+//!
+//! [`prepare`] runs the pipeline: decode the song, find its beats (or read them), analyse the
+//! library into a motion graph, plan the choreography, retarget it onto the robot. Each stage's
+//! result is cached on disk by the content of its inputs ([`crate::cache`]), so a second start of
+//! the same dance reads three small entries and skips the rest.
+
+use crate::audio::{DecodeError, Pcm};
+use crate::beats::{Beat, BeatTrack, BpmRange, Method};
+use crate::cache::{Cache, CacheError, Key, KeyBuilder};
+use crate::mocap::{AnalyzeOptions, MocapError, MotionGraph};
+use crate::retarget::{RetargetOptions, Trajectory};
+use crate::robot::{LegsMode, Robot, RobotError};
+use crate::synth::{Algorithm, Choreography, PlanMetrics, SynthError, SynthOptions};
+use serde::{Deserialize, Serialize};
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+use std::time::Instant;
+
+/// The search used when none is named.
+pub const DEFAULT_ALGORITHM: Algorithm = Algorithm::Genetic;
+/// The seed used when none is given.
+pub const DEFAULT_SEED: u64 = 0;
+/// The motion library used when none is named, relative to the working directory (the shipped
+/// library of a checkout; an installed service names its own).
+pub const DEFAULT_LIBRARY: &str = "config/library";
+
+/// What went wrong specifying or preparing a dance. Every variant names the file or the field.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum DanceError {
+    /// A field of the spec is missing or out of range (`field` as a routine file spells it:
+    /// `bpm_range`; the command line spells it `--bpm-range`).
+    #[error("`{field}`: {message}")]
+    Spec { field: &'static str, message: String },
+    #[error("song {path}: {source}")]
+    SongRead {
+        path: PathBuf,
+        source: std::io::Error,
+    },
+    #[error("song {path}: {source}")]
+    Song { path: PathBuf, source: DecodeError },
+    #[error("beats {path}: {message}")]
+    Beats { path: PathBuf, message: String },
+    #[error("robot {path}: {source}")]
+    Robot { path: PathBuf, source: RobotError },
+    #[error("library {path}: {source}")]
+    Library { path: PathBuf, source: MocapError },
+    #[error("synthesizer options {path}: {message}")]
+    Synth { path: PathBuf, message: String },
+    #[error("planning the dance: {0}")]
+    Plan(#[from] SynthError),
+    #[error("cache key: {0}")]
+    Cache(#[from] CacheError),
+}
+
+impl DanceError {
+    /// The field of the spec this error is about, if it is one.
+    pub fn field(&self) -> Option<&'static str> {
+        match self {
+            DanceError::Spec { field, .. } => Some(field),
+            _ => None,
+        }
+    }
+}
+
+fn spec_err(field: &'static str, message: impl Into<String>) -> DanceError {
+    DanceError::Spec {
+        field,
+        message: message.into(),
+    }
+}
+
+/// A dance as given, every field optional (the first stage). Field names are a routine file's keys.
+#[derive(Clone, Debug, Default, PartialEq, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct RawDanceSpec {
+    /// The song file (WAV, FLAC, OGG/Vorbis, MP3).
+    pub song: Option<PathBuf>,
+    /// Beat times to use instead of tracking them: a `*.beats` file, or the JSON that
+    /// `danced beats --json` prints.
+    pub beats: Option<PathBuf>,
+    /// The beat tracker (`default` or `paper`).
+    pub beat_method: Option<String>,
+    /// The tempo range the tracker keeps to, `LO-HI` in BPM.
+    pub bpm_range: Option<String>,
+    /// The robot description.
+    pub robot: Option<PathBuf>,
+    /// The motion library folder.
+    pub library: Option<PathBuf>,
+    /// Frame rate of the library's clips, overriding their files.
+    pub fps: Option<f64>,
+    /// `greedy`, `probabilistic` or `genetic`.
+    pub algorithm: Option<String>,
+    pub seed: Option<u64>,
+    /// The legs policy, overriding the robot file's (`stance`, `mocap`, ...).
+    pub legs: Option<String>,
+    /// A TOML file of synthesizer options (see `config/synth.toml`).
+    pub synth: Option<PathBuf>,
+}
+
+/// Where the beats come from.
+#[derive(Clone, Debug, PartialEq)]
+pub enum BeatSource {
+    /// Tracked from the song by `method`, its tempo within `range` when one is given.
+    Track {
+        method: Method,
+        range: Option<BpmRange>,
+    },
+    /// Read from a file (`*.beats` or `danced beats --json`).
+    File(PathBuf),
+}
+
+/// A validated dance (the second stage): what [`prepare`] makes.
+#[derive(Clone, Debug, PartialEq)]
+pub struct DanceSpec {
+    /// The song; `None` only when the beats come from a file (a plan or an export without audio).
+    pub song: Option<PathBuf>,
+    pub beats: BeatSource,
+    /// The robot the dance is retargeted onto; `None` for a plan alone.
+    pub robot: Option<PathBuf>,
+    pub library: PathBuf,
+    pub fps: Option<f64>,
+    pub algorithm: Algorithm,
+    pub seed: u64,
+    pub legs: Option<LegsMode>,
+    pub synth: SynthOptions,
+}
+
+impl RawDanceSpec {
+    /// Fills in the defaults and checks every field.
+    pub fn validate(self) -> Result<DanceSpec, DanceError> {
+        let method = match self.beat_method.as_deref() {
+            None => Method::default(),
+            Some("default") => Method::Default,
+            Some("paper") => Method::Paper,
+            Some(m) => {
+                return Err(spec_err(
+                    "beat_method",
+                    format!("`{m}`: expected default or paper"),
+                ))
+            }
+        };
+        let range = self
+            .bpm_range
+            .as_deref()
+            .map(str::parse::<BpmRange>)
+            .transpose()
+            .map_err(|e| spec_err("bpm_range", e.to_string()))?;
+        let beats = match self.beats {
+            Some(p) => {
+                if range.is_some() {
+                    return Err(spec_err(
+                        "bpm_range",
+                        "a tempo range is for tracking the beats; the beats come from a file",
+                    ));
+                }
+                if !p.is_file() {
+                    return Err(spec_err("beats", format!("{}: no such file", p.display())));
+                }
+                BeatSource::File(p)
+            }
+            None => BeatSource::Track { method, range },
+        };
+        match (&self.song, &beats) {
+            (Some(s), _) if !s.is_file() => {
+                return Err(spec_err("song", format!("{}: no such file", s.display())))
+            }
+            (None, BeatSource::Track { .. }) => {
+                return Err(spec_err(
+                    "song",
+                    "expected a song file (or a beats file to plan from)",
+                ))
+            }
+            _ => {}
+        }
+        if let Some(r) = &self.robot {
+            if !r.is_file() {
+                return Err(spec_err("robot", format!("{}: no such file", r.display())));
+            }
+        }
+        let library = self
+            .library
+            .unwrap_or_else(|| PathBuf::from(DEFAULT_LIBRARY));
+        if !library.is_dir() {
+            return Err(spec_err(
+                "library",
+                format!("{}: not a folder of BVH clips", library.display()),
+            ));
+        }
+        if let Some(f) = self.fps {
+            if !(f.is_finite() && f > 0.0 && f <= 1000.0) {
+                return Err(spec_err(
+                    "fps",
+                    format!("{f}: expected a frame rate in (0, 1000]"),
+                ));
+            }
+        }
+        let algorithm = match self.algorithm.as_deref() {
+            None => DEFAULT_ALGORITHM,
+            Some(a) => a.parse().map_err(|e: String| spec_err("algorithm", e))?,
+        };
+        let legs = self.legs.as_deref().map(parse_legs).transpose()?;
+        let synth = match &self.synth {
+            None => SynthOptions::default(),
+            Some(p) => load_synth(p)?,
+        };
+        Ok(DanceSpec {
+            song: self.song,
+            beats,
+            robot: self.robot,
+            library,
+            fps: self.fps,
+            algorithm,
+            seed: self.seed.unwrap_or(DEFAULT_SEED),
+            legs,
+            synth,
+        })
+    }
+}
+
+/// A legs mode by its name in robot files.
+fn parse_legs(s: &str) -> Result<LegsMode, DanceError> {
+    serde_json::from_value(serde_json::Value::String(s.to_string()))
+        .map_err(|_| spec_err("legs", format!("`{s}`: expected a legs mode such as stance or mocap")))
+}
+
+/// Synthesizer options from a TOML file (any subset of `config/synth.toml`).
+pub fn load_synth(path: &Path) -> Result<SynthOptions, DanceError> {
+    let text = std::fs::read_to_string(path).map_err(|e| DanceError::Synth {
+        path: path.into(),
+        message: e.to_string(),
+    })?;
+    Ok(SynthOptions::from_toml_str(
+        &text,
+        &path.display().to_string(),
+    )?)
+}
+
+impl DanceSpec {
+    /// A name for the dance in reports: the song's path, else the beats file's.
+    pub fn title(&self) -> String {
+        match (&self.song, &self.beats) {
+            (Some(s), _) => s.display().to_string(),
+            (None, BeatSource::File(b)) => b.display().to_string(),
+            (None, _) => String::new(),
+        }
+    }
+}
+
+/// A prepared dance: everything the commands report and the scheduler streams.
+#[derive(Clone, Debug)]
+pub struct Dance {
+    pub beats: BeatTrack,
+    pub plan: Choreography,
+    pub metrics: PlanMetrics,
+    /// The plan's score ([`crate::synth::score`]).
+    pub score: f64,
+    /// Seconds the search took when the plan was made (also on a cache hit).
+    pub plan_s: f64,
+    /// The robot, when the spec names one.
+    pub robot: Option<Robot>,
+    /// The robot's trajectory at its tick rate (shared, never copied, by whoever streams it).
+    pub trajectory: Option<Arc<Trajectory>>,
+    /// The decoded song, when it had to be decoded.
+    pub pcm: Option<Pcm>,
+    /// The motion graph, when the library had to be analysed.
+    pub graph: Option<MotionGraph>,
+    /// Every stage came from the cache.
+    pub from_cache: bool,
+}
+
+/// Hooks for a progress display; every method has a default that does nothing.
+pub trait Progress: Sync {
+    /// A stage begins (`"finding the beats"`).
+    fn stage(&self, _what: &str) {}
+    /// The genetic search finished generation `done` of `total`.
+    fn generation(&self, _done: usize, _total: usize) {}
+}
+
+/// No progress display.
+impl Progress for () {}
+
+/// [`prepare_with`] without a progress display.
+pub fn prepare(spec: &DanceSpec, cache: Option<&Cache>) -> Result<Dance, DanceError> {
+    prepare_with(spec, cache, &())
+}
+
+/// The keys of the cached stages.
+struct Keys {
+    beats: Key,
+    plan: Key,
+    trajectory: Option<Key>,
+}
+
+/// What the cache keeps of a plan: the plan and its measures.
+#[derive(Serialize, Deserialize)]
+struct PlanEntry {
+    plan: Choreography,
+    metrics: PlanMetrics,
+    score: f64,
+    plan_s: f64,
+}
+
+fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<Keys, DanceError> {
+    let mut beats = KeyBuilder::new("beats").bytes("song", song.unwrap_or_default());
+    beats = match &spec.beats {
+        BeatSource::Track { method, range } => beats
+            .str("method", method.name())
+            .str("range", &range.map(|r| r.to_string()).unwrap_or_default()),
+        BeatSource::File(p) => beats
+            .file("beats file", p)
+            .map_err(|e| beats_err(p, e.to_string()))?,
+    };
+    let beats = beats.finish();
+    // The synthesizer's options by a stable serialization of their values.
+    let synth = serde_json::to_string(&spec.synth).unwrap_or_default();
+    let plan = KeyBuilder::new("plan")
+        .key("beats", &beats)
+        .dir("library", &spec.library)
+        .map_err(|e| DanceError::Library {
+            path: spec.library.clone(),
+            source: MocapError::NoClips {
+                what: e.to_string(),
+            },
+        })?
+        .f64("fps", spec.fps.unwrap_or(0.0))
+        .str("algorithm", spec.algorithm.name())
+        .u64("seed", spec.seed)
+        .str("synth", &synth)
+        .finish();
+    let trajectory = match (&spec.robot, robot) {
+        (Some(path), Some(r)) => Some(
+            KeyBuilder::new("trajectory")
+                .key("plan", &plan)
+                .file("robot", path)?
+                .f64("tick_hz", r.tick_hz)
+                .str("legs", spec.legs.map(LegsMode::name).unwrap_or(""))
+                .finish(),
+        ),
+        _ => None,
+    };
+    Ok(Keys {
+        beats,
+        plan,
+        trajectory,
+    })
+}
+
+fn beats_err(path: &Path, message: String) -> DanceError {
+    DanceError::Beats {
+        path: path.into(),
+        message,
+    }
+}
+
+fn store(what: &str, r: Result<PathBuf, CacheError>) {
+    if let Err(e) = r {
+        tracing::warn!("could not cache the {what}: {e}");
+    }
+}
+
+/// Prepares the dance of `spec`: each stage from `cache` when it holds it, else made now (and
+/// stored). Reports stages to `progress`.
+pub fn prepare_with(
+    spec: &DanceSpec,
+    cache: Option<&Cache>,
+    progress: &dyn Progress,
+) -> Result<Dance, DanceError> {
+    let robot = spec
+        .robot
+        .as_ref()
+        .map(|p| {
+            crate::robot::load(p).map_err(|source| DanceError::Robot {
+                path: p.clone(),
+                source,
+            })
+        })
+        .transpose()?;
+    let song = match &spec.song {
+        Some(p) => {
+            progress.stage(&format!("reading {}", p.display()));
+            Some(std::fs::read(p).map_err(|source| DanceError::SongRead {
+                path: p.clone(),
+                source,
+            })?)
+        }
+        None => None,
+    };
+    let keys = keys(spec, song.as_deref(), robot.as_ref())?;
+    if let Some(d) = cache.and_then(|c| from_cache(c, &keys, robot.as_ref())) {
+        tracing::debug!("dance {} from the cache", keys.plan);
+        return Ok(d);
+    }
+
+    let pcm = match (&spec.song, song) {
+        (Some(p), Some(bytes)) => {
+            progress.stage(&format!("decoding {}", p.display()));
+            let ext = p.extension().and_then(|e| e.to_str());
+            let label = p.display().to_string();
+            Some(
+                crate::audio::decode_bytes(bytes, ext, &label).map_err(|source| {
+                    DanceError::Song {
+                        path: p.clone(),
+                        source,
+                    }
+                })?,
+            )
+        }
+        _ => None,
+    };
+    let track = match cache.and_then(|c| c.get_json::<BeatTrack>("beats", &keys.beats)) {
+        Some(t) => t,
+        None => {
+            progress.stage("finding the beats");
+            let t = song_beats(spec, pcm.as_ref())?;
+            if let Some(c) = cache {
+                store("beats", c.put_json("beats", &keys.beats, &t));
+            }
+            t
+        }
+    };
+    tracing::info!(
+        "{} beats, {:.1} BPM, {:.1} s",
+        track.beats.len(),
+        track.tempo_bpm,
+        track.duration_s
+    );
+
+    progress.stage(&format!("analysing the library {}", spec.library.display()));
+    let graph = library_graph(&spec.library, spec.fps)?;
+    let entry = match cache.and_then(|c| c.get_json::<PlanEntry>("plan", &keys.plan)) {
+        Some(e) if e.plan.segments.iter().all(|s| s.figure < graph.figures.len()) => e,
+        _ => {
+            progress.stage(&format!("planning the dance ({})", spec.algorithm));
+            let t = Instant::now();
+            let plan = crate::synth::plan_with_progress(
+                &track,
+                &graph,
+                &spec.synth,
+                spec.algorithm,
+                spec.seed,
+                &|done, total| progress.generation(done, total),
+            )?;
+            let plan_s = t.elapsed().as_secs_f64();
+            let metrics = crate::synth::metrics_with(&track, &graph, &plan, &spec.synth);
+            let score = crate::synth::score(&metrics, &spec.synth);
+            tracing::info!("planned {} figures in {plan_s:.2} s", plan.segments.len());
+            let e = PlanEntry {
+                plan,
+                metrics,
+                score,
+                plan_s,
+            };
+            if let Some(c) = cache {
+                store("plan", c.put_json("plan", &keys.plan, &e));
+            }
+            e
+        }
+    };
+
+    let trajectory = match &robot {
+        Some(r) => {
+            progress.stage(&format!("retargeting onto {}", r.name));
+            let t = Instant::now();
+            let traj = retarget(spec, r, &graph, &entry.plan, &track);
+            tracing::info!(
+                "retargeted {} frames in {:.2} s",
+                traj.len(),
+                t.elapsed().as_secs_f64()
+            );
+            if let (Some(c), Some(k)) = (cache, &keys.trajectory) {
+                store("trajectory", c.put("trajectory", k, &traj.to_bytes()));
+            }
+            Some(Arc::new(traj))
+        }
+        None => None,
+    };
+    Ok(Dance {
+        beats: track,
+        plan: entry.plan,
+        metrics: entry.metrics,
+        score: entry.score,
+        plan_s: entry.plan_s,
+        robot,
+        trajectory,
+        pcm,
+        graph: Some(graph),
+        from_cache: false,
+    })
+}
+
+/// The whole dance from the cache, when it holds every stage.
+fn from_cache(cache: &Cache, keys: &Keys, robot: Option<&Robot>) -> Option<Dance> {
+    let beats: BeatTrack = cache.get_json("beats", &keys.beats)?;
+    let entry: PlanEntry = cache.get_json("plan", &keys.plan)?;
+    let trajectory = match (robot, &keys.trajectory) {
+        (Some(r), Some(k)) => {
+            let t = Trajectory::from_bytes(&cache.get("trajectory", k)?)?;
+            if t.joints() != r.joints.len() {
+                return None;
+            }
+            Some(Arc::new(t))
+        }
+        _ => None,
+    };
+    Some(Dance {
+        beats,
+        plan: entry.plan,
+        metrics: entry.metrics,
+        score: entry.score,
+        plan_s: entry.plan_s,
+        robot: robot.cloned(),
+        trajectory,
+        pcm: None,
+        graph: None,
+        from_cache: true,
+    })
+}
+
+/// The plan retargeted onto the robot at its tick rate, the stance bouncing on the song's beats.
+pub fn retarget(
+    spec: &DanceSpec,
+    robot: &Robot,
+    graph: &MotionGraph,
+    plan: &Choreography,
+    track: &BeatTrack,
+) -> Trajectory {
+    let opts = RetargetOptions {
+        beats: track.times(),
+        legs: spec.legs,
+        ..RetargetOptions::default()
+    };
+    crate::retarget::trajectory_with(robot, graph, plan, &opts, robot.tick_hz)
+}
+
+/// The motion graph of a library folder.
+pub fn library_graph(library: &Path, fps: Option<f64>) -> Result<MotionGraph, DanceError> {
+    let t = Instant::now();
+    let opts = AnalyzeOptions {
+        fps,
+        ..AnalyzeOptions::default()
+    };
+    let g = crate::mocap::load_library(&[library.to_path_buf()], &opts).map_err(|source| {
+        DanceError::Library {
+            path: library.into(),
+            source,
+        }
+    })?;
+    tracing::info!(
+        "library: {} clips, {} figures, analysed in {:.2} s",
+        g.clips.len(),
+        g.figures.len(),
+        t.elapsed().as_secs_f64()
+    );
+    Ok(g)
+}
+
+/// The song's beats: tracked from `pcm`, or read from the spec's beats file.
+pub fn song_beats(spec: &DanceSpec, pcm: Option<&Pcm>) -> Result<BeatTrack, DanceError> {
+    match (&spec.beats, pcm) {
+        (BeatSource::Track { method, range }, Some(pcm)) => {
+            Ok(crate::beats::track_in(pcm, *method, *range))
+        }
+        (BeatSource::Track { .. }, None) => Err(spec_err("song", "expected a song to track")),
+        (BeatSource::File(p), pcm) => {
+            let text = std::fs::read_to_string(p).map_err(|e| beats_err(p, e.to_string()))?;
+            read_beats(&text, pcm.map(Pcm::duration_s)).map_err(|m| beats_err(p, m))
+        }
+    }
+}
+
+/// The JSON that `danced beats --json` prints (the fields a dance needs).
+#[derive(Deserialize)]
+struct BeatsJson {
+    beats: Vec<Beat>,
+    #[serde(default)]
+    duration_s: Option<f64>,
+}
+
+/// Beats from the text of a `*.beats` file (strength 1) or of `danced beats --json`. The track
+/// lasts `song_s` when the song is known, else the JSON's `duration_s`, else one beat period past
+/// the last beat.
+pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> {
+    let (beats, file_s) = if text.trim_start().starts_with('{') {
+        let j: BeatsJson =
+            serde_json::from_str(text).map_err(|e| format!("not the JSON of `danced beats --json`: {e}"))?;
+        for (i, w) in j.beats.windows(2).enumerate() {
+            if !(w[1].t > w[0].t) {
+                return Err(format!(
+                    "beat {}: time {} is not after the previous beat {}",
+                    i + 1,
+                    w[1].t,
+                    w[0].t
+                ));
+            }
+        }
+        if let Some((i, b)) = j
+            .beats
+            .iter()
+            .enumerate()
+            .find(|(_, b)| !(b.t.is_finite() && b.t >= 0.0 && (0.0..=1.0).contains(&b.strength)))
+        {
+            return Err(format!(
+                "beat {i}: expected a time >= 0 s and a strength in [0, 1], found t = {}, strength = {}",
+                b.t, b.strength
+            ));
+        }
+        (j.beats, j.duration_s.filter(|d| d.is_finite() && *d > 0.0))
+    } else {
+        let times = crate::beats::load_beats_file(text).map_err(|e| e.to_string())?;
+        let beats = times
+            .into_iter()
+            .map(|t| Beat { t, strength: 1.0 })
+            .collect();
+        (beats, None)
+    };
+    let tempo_bpm = crate::beats::tempo_of(&beats);
+    let duration_s = match (song_s, file_s) {
+        (Some(s), _) | (None, Some(s)) => s,
+        (None, None) => {
+            let last = beats.last().map_or(0.0, |b| b.t);
+            last + if tempo_bpm > 0.0 { 60.0 / tempo_bpm } else { 1.0 }
+        }
+    };
+    Ok(BeatTrack {
+        duration_s,
+        tempo_bpm,
+        beats,
+    })
+}
+
+/// How the robot fares with the plan: how often its joint and speed limits bite.
+#[derive(Clone, Debug, Serialize)]
+pub struct RobotReport {
+    pub robot: String,
+    pub tick_hz: f64,
+    pub frames: usize,
+    /// Per joint: share of frames clamped into the joint's limits, and share changed by its speed
+    /// limit.
+    pub joints: Vec<JointReport>,
+}
+
+/// One joint of a [`RobotReport`].
+#[derive(Clone, Debug, Serialize)]
+pub struct JointReport {
+    pub name: String,
+    pub clamped_share: f64,
+    pub speed_limited_share: f64,
+}
+
+impl RobotReport {
+    /// The limits' statistics of a trajectory.
+    pub fn of(traj: &Trajectory) -> RobotReport {
+        let s = &traj.stats;
+        RobotReport {
+            robot: traj.robot.clone(),
+            tick_hz: traj.tick_hz,
+            frames: s.frames,
+            joints: (0..s.joints.len())
+                .map(|j| JointReport {
+                    name: s.joints[j].clone(),
+                    clamped_share: s.clamped_share(j),
+                    speed_limited_share: s.speed_limited_share(j),
+                })
+                .collect(),
+        }
+    }
+}
+
+/// One segment of a [`PlanReport`].
+#[derive(Clone, Debug, PartialEq, Serialize)]
+pub struct SegmentReport {
+    pub figure: usize,
+    pub start_s: f64,
+    pub end_s: f64,
+    pub speed: f64,
+}
+
+/// The plan of a dance as `danced plan --json` prints it (and the main job's report carries).
+#[derive(Clone, Debug, Serialize)]
+pub struct PlanReport {
+    pub song: String,
+    pub algorithm: &'static str,
+    pub seed: u64,
+    /// Seconds the search took.
+    pub elapsed_s: f64,
+    pub score: f64,
+    #[serde(flatten)]
+    pub metrics: PlanMetrics,
+    pub tempo_bpm: f64,
+    pub duration_s: f64,
+    /// `tracked` (with the method) or the beats file the dance used.
+    pub beats: String,
+    pub segments: Vec<SegmentReport>,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub robot: Option<RobotReport>,
+}
+
+impl Dance {
+    /// The plan report of this dance of `spec`.
+    pub fn report(&self, spec: &DanceSpec) -> PlanReport {
+        PlanReport {
+            song: spec.title(),
+            algorithm: spec.algorithm.name(),
+            seed: spec.seed,
+            elapsed_s: self.plan_s,
+            score: self.score,
+            metrics: self.metrics.clone(),
+            tempo_bpm: self.beats.tempo_bpm,
+            duration_s: self.beats.duration_s,
+            beats: match &spec.beats {
+                BeatSource::Track { method, range: None } => format!("tracked ({method})"),
+                BeatSource::Track {
+                    method,
+                    range: Some(r),
+                } => format!("tracked ({method}, {r} BPM)"),
+                BeatSource::File(p) => p.display().to_string(),
+            },
+            segments: self
+                .plan
+                .segments
+                .iter()
+                .map(|s| SegmentReport {
+                    figure: s.figure,
+                    start_s: s.start_s,
+                    end_s: s.end_s,
+                    speed: s.speed(),
+                })
+                .collect(),
+            robot: self.trajectory.as_deref().map(RobotReport::of),
+        }
+    }
+
+    /// The motion graph: the one analysed for this dance, else the library analysed now.
+    pub fn graph_or_load(&self, spec: &DanceSpec) -> Result<std::borrow::Cow<'_, MotionGraph>, DanceError> {
+        match &self.graph {
+            Some(g) => Ok(std::borrow::Cow::Borrowed(g)),
+            None => Ok(std::borrow::Cow::Owned(library_graph(&spec.library, spec.fps)?)),
+        }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn raw() -> RawDanceSpec {
+        RawDanceSpec {
+            song: Some(PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/config/songs/demo.wav"))),
+            library: Some(PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/config/library"))),
+            ..RawDanceSpec::default()
+        }
+    }
+
+    #[test]
+    fn one_set_of_defaults() {
+        let s = raw().validate().unwrap();
+        assert_eq!(s.algorithm, DEFAULT_ALGORITHM);
+        assert_eq!(s.seed, DEFAULT_SEED);
+        assert_eq!(
+            s.beats,
+            BeatSource::Track {
+                method: Method::Default,
+                range: None
+            }
+        );
+        assert_eq!(s.synth, SynthOptions::default());
+        assert_eq!(s.legs, None);
+    }
+
+    #[test]
+    fn bad_fields_are_named() {
+        let cases: [(&str, RawDanceSpec); 6] = [
+            ("fps", RawDanceSpec { fps: Some(0.0), ..raw() }),
+            ("algorithm", RawDanceSpec { algorithm: Some("best".into()), ..raw() }),
+            ("bpm_range", RawDanceSpec { bpm_range: Some("100-80".into()), ..raw() }),
+            ("beat_method", RawDanceSpec { beat_method: Some("x".into()), ..raw() }),
+            ("legs", RawDanceSpec { legs: Some("hop".into()), ..raw() }),
+            ("song", RawDanceSpec { song: None, ..raw() }),
+        ];
+        for (field, r) in cases {
+            let e = r.validate().unwrap_err();
+            assert_eq!(e.field(), Some(field), "{e}");
+        }
+        let r = RawDanceSpec {
+            legs: Some("mocap".into()),
+            bpm_range: Some("80-100".into()),
+            ..raw()
+        };
+        let s = r.validate().unwrap();
+        assert_eq!(s.legs, Some(LegsMode::Mocap));
+        assert!(matches!(s.beats, BeatSource::Track { range: Some(r), .. } if r.lo == 80.0));
+    }
+
+    #[test]
+    fn beats_files_of_both_formats() {
+        let t = read_beats("# x\n0.5\t1\n1.0\t2\n1.5\n", None).unwrap();
+        assert_eq!(t.times(), vec![0.5, 1.0, 1.5]);
+        assert!((t.tempo_bpm - 120.0).abs() < 1e-9);
+        assert!((t.duration_s - 2.0).abs() < 1e-9, "one period past the last beat");
+        let j = r#"{"song":"x","duration_s":3.0,"tempo_bpm":120,"beats":[{"t":0.5,"strength":0.5},{"t":1.0,"strength":1.0}]}"#;
+        let t = read_beats(j, None).unwrap();
+        assert_eq!(t.beats[0].strength, 0.5);
+        assert_eq!(t.duration_s, 3.0);
+        assert_eq!(read_beats(j, Some(10.0)).unwrap().duration_s, 10.0);
+        let e = read_beats("0.5\n0.4\n", None).unwrap_err();
+        assert!(e.contains("line 2"), "{e}");
+        let e = read_beats(r#"{"beats":[{"t":1.0,"strength":1},{"t":0.5,"strength":1}]}"#, None)
+            .unwrap_err();
+        assert!(e.contains("beat 1"), "{e}");
+        assert!(read_beats("{", None).is_err());
+    }
+}
