@@ -13,7 +13,8 @@ use danced::bus::transport::{Pty, Transport};
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{MusicClock, WallClock};
 use danced::robot::Protocol;
-use danced::scheduler::{Config, Frames, Scheduler};
+use danced::retarget::Trajectory;
+use danced::scheduler::{Config, Scheduler};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Command, Stdio};
 use std::sync::atomic::{AtomicU64, Ordering};
@@ -340,7 +341,7 @@ fn main() -> anyhow::Result<()> {
             angles.push(mid + amp * (w * t + j as f64).sin() * (t / 2.0).min(1.0));
         }
     }
-    let frames = Frames::new(robot.tick_hz, n, angles)?;
+    let frames = Trajectory::from_angles(robot.tick_hz, n, angles)?;
 
     let tick_t = Arc::new(AtomicU64::new(0));
     let origin = Arc::new(OnceLock::new());
@@ -366,7 +367,7 @@ fn main() -> anyhow::Result<()> {
         cpu_latency_qos: qos,
         ..Config::default()
     };
-    let mut sched = Scheduler::new(&robot, frames, vec![timed], clock, cfg)?;
+    let mut sched = Scheduler::new(&robot, frames, vec![timed], clock, cfg).map_err(|e| e.error)?;
 
     eprintln!(
         "sched_bench: {n} servos at {} Hz over {path}, {secs} s dance (plus ramps)...",

@@ -1,6 +1,9 @@
 //! A content-addressed on-disk cache of song analyses, plans and trajectories, so that a second
 //! start of the same dance skips the slow work.
 //!
+//! The cache knows bytes and serde values, not the stages it serves: a stage keys its result and
+//! encodes it (see [`crate::dance`]), the cache wraps it.
+//!
 //! A key is the blake3 hash of everything the result depends on (song bytes, library files, robot
 //! file, algorithm, seed, frame rate, the crate version), built with [`KeyBuilder`]. Entries live
 //! under `$DANCED_CACHE_DIR`, else `$XDG_CACHE_HOME/danced`, else `~/.cache/danced`, one file per
@@ -8,7 +11,6 @@
 //! checked on read (a blake3 of the payload in the header): a damaged entry is a miss, never a
 //! wrong answer.
 
-use crate::scheduler::Frames;
 use serde::de::DeserializeOwned;
 use serde::Serialize;
 use std::io::Write;
@@ -231,50 +233,6 @@ impl Cache {
         })?;
         self.put(kind, key, &data)
     }
-
-    /// A trajectory entry.
-    pub fn get_frames(&self, kind: &str, key: &Key) -> Option<Frames> {
-        let data = self.get(kind, key)?;
-        let f = decode_frames(&data);
-        if f.is_none() {
-            tracing::warn!("cache entry {kind}/{key} is not a trajectory: ignored");
-        }
-        f
-    }
-
-    pub fn put_frames(
-        &self,
-        kind: &str,
-        key: &Key,
-        frames: &Frames,
-    ) -> Result<PathBuf, CacheError> {
-        self.put(kind, key, &encode_frames(frames))
-    }
-}
-
-/// Frames as bytes: tick rate (f64), joints (u32), then the angles (f64), little-endian.
-pub fn encode_frames(f: &Frames) -> Vec<u8> {
-    let mut v = Vec::with_capacity(12 + 8 * f.angles().len());
-    v.extend_from_slice(&f.tick_hz().to_le_bytes());
-    v.extend_from_slice(&(f.joints() as u32).to_le_bytes());
-    for a in f.angles() {
-        v.extend_from_slice(&a.to_le_bytes());
-    }
-    v
-}
-
-/// The inverse of [`encode_frames`]; `None` for bytes that are not a valid trajectory.
-pub fn decode_frames(b: &[u8]) -> Option<Frames> {
-    if b.len() < 12 || (b.len() - 12) % 8 != 0 {
-        return None;
-    }
-    let hz = f64::from_le_bytes(b[..8].try_into().ok()?);
-    let joints = u32::from_le_bytes(b[8..12].try_into().ok()?) as usize;
-    let angles: Vec<f64> = b[12..]
-        .chunks_exact(8)
-        .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
-        .collect();
-    Frames::new(hz, joints, angles).ok()
 }
 
 #[cfg(test)]
@@ -337,20 +295,19 @@ mod tests {
     }
 
     #[test]
-    fn frames_round_trip_exactly() {
-        let f = Frames::new(
+    fn a_trajectory_round_trips_through_an_entry() {
+        let t = crate::retarget::Trajectory::from_angles(
             100.0,
             3,
             (0..300).map(|i| (i as f64 * 0.37).sin()).collect(),
         )
         .unwrap();
-        assert_eq!(decode_frames(&encode_frames(&f)), Some(f.clone()));
-        assert_eq!(decode_frames(&encode_frames(&f)[..20]), None);
         let tmp = tempfile::tempdir().unwrap();
         let cache = Cache::at(tmp.path());
-        let k = KeyBuilder::new("frames").finish();
-        cache.put_frames("frames", &k, &f).unwrap();
-        assert_eq!(cache.get_frames("frames", &k), Some(f));
+        let k = KeyBuilder::new("trajectory").finish();
+        cache.put("trajectory", &k, &t.to_bytes()).unwrap();
+        let back = crate::retarget::Trajectory::from_bytes(&cache.get("trajectory", &k).unwrap());
+        assert_eq!(back, Some(t));
     }
 
     #[test]

@@ -4,7 +4,8 @@
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{FakeClock, LockstepClock, MockTime, MusicClock};
 use danced::robot::{BusSpec, Joint, Protocol, Robot, ServoModel};
-use danced::scheduler::{Config, EStopAction, Frames, Outcome, Phase, Scheduler, SchedulerHandle};
+use danced::retarget::Trajectory as Frames;
+use danced::scheduler::{Config, EStopAction, Outcome, Phase, Scheduler, SchedulerHandle};
 use proptest::prelude::*;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -95,7 +96,7 @@ fn frames(joints: usize, secs: f64) -> Frames {
             a.push(0.8 * ((k as f64 / HZ) * 2.0 + j as f64).sin());
         }
     }
-    Frames::new(HZ, joints, a).unwrap()
+    Frames::from_angles(HZ, joints, a).unwrap()
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -215,7 +216,7 @@ fn at_rest(r: &Robot) -> Vec<(u8, i32)> {
 
 fn run_fake(
     r: &Robot,
-    f: Frames,
+    f: impl Into<Arc<Frames>>,
     cfg: Config,
     present: &[(u8, i32)],
     hook: Hook,
@@ -372,7 +373,7 @@ fn a_long_way_under_a_slow_speed_limit_ramps_longer_than_a_second() {
         j.max_speed_rad_s = 0.5;
     }
     let present: Vec<(u8, i32)> = r.joints.iter().map(|j| (j.id, j.to_ticks(-1.4))).collect();
-    let f = Frames::new(HZ, 2, vec![1.4; 2 * 50]).unwrap();
+    let f = Frames::from_angles(HZ, 2, vec![1.4; 2 * 50]).unwrap();
     let (rep, log) = run_fake(&r, f, Config::default(), &present, no_hook());
     assert!(
         rep.ramp_in_s > 6.0,
@@ -1005,6 +1006,7 @@ fn mismatched_inputs_are_refused() {
         e.to_string().contains("2 joints") && e.to_string().contains("has 3"),
         "{e}"
     );
+    assert_eq!(e.buses.len(), 1, "a refused start hands the buses back");
     let e = Scheduler::<_, FakeBus>::new(&r, frames(3, 1.0), vec![], clock, Config::default())
         .err()
         .unwrap();
@@ -1022,7 +1024,7 @@ proptest! {
         latency in -0.05f64..0.05,
     ) {
         let r = robot(2, latency);
-        let f = Frames::new(HZ / 5.0, 2, angles).unwrap(); // 5 ticks per frame
+        let f = Frames::from_angles(HZ / 5.0, 2, angles).unwrap(); // 5 ticks per frame
         let p: Vec<(u8, i32)> = r.joints.iter().zip(&present).map(|(j, &t)| (j.id, t)).collect();
         let (rep, log) = run_fake(&r, f, Config::default(), &p, no_hook());
         prop_assert_eq!(rep.outcome, Outcome::Finished);
@@ -1340,7 +1342,7 @@ fn the_frames_exported_are_the_frames_streamed() {
         .collect();
     let r = danced::robot::load(&robot_path).unwrap();
     let n = r.joints.len();
-    let exported = Frames::new(r.tick_hz, n, exported).unwrap();
+    let exported = Frames::from_angles(r.tick_hz, n, exported).unwrap();
 
     let spec = danced::dance::RawDanceSpec {
         beats: Some(beats.clone()),
@@ -1351,8 +1353,7 @@ fn the_frames_exported_are_the_frames_streamed() {
     .validate()
     .unwrap();
     let d = danced::dance::prepare(&spec, None).unwrap();
-    let t = d.trajectory.unwrap();
-    let f = Frames::new(t.tick_hz, t.joints(), t.angles().to_vec()).unwrap();
+    let f = d.trajectory.unwrap();
     let rest = at_rest(&r);
     let (rep, log) = run_fake(&r, f, Config::default(), &rest, no_hook());
     assert_eq!(rep.outcome, Outcome::Finished);

@@ -260,6 +260,25 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
         );
     }
 
+    // A dance that fails to start (a servo that does not answer) leaves the daemon usable: once
+    // the servo answers again, the next `play` dances on the same buses.
+    set.set_fault(5, danced::bus::fake::Fault::Silent);
+    assert_eq!(ctl_json(&d, &["play", "short"])["ok"], true);
+    wait_for("the failed start", 60, || {
+        ctl_json(&d, &["status"])["state"] == "faulted"
+    });
+    set.set_fault(5, danced::bus::fake::Fault::None);
+    let before = set.goals().len();
+    assert_eq!(ctl_json(&d, &["play", "short"])["ok"], true);
+    wait_for("dancing after the failed start", 30, || {
+        ctl_json(&d, &["status"])["state"] == "dancing"
+    });
+    assert!(set.goals().len() > before, "goals reach the servos again");
+    assert_eq!(ctl_json(&d, &["stop"])["ok"], true);
+    wait_for("idle after the second stop", 30, || {
+        ctl_json(&d, &["status"])["state"] == "idle"
+    });
+
     // SIGTERM: a clean exit, the socket removed.
     unsafe { libc::kill(d.child.id() as i32, libc::SIGTERM) };
     let t = Instant::now();

@@ -13,7 +13,7 @@ use crate::clock::{AudioClock, AudioOptions, ClockKind, LockstepClock, MusicCloc
 use crate::protocol::feetech::Endian;
 use crate::robot::Protocol;
 use crate::scheduler::{
-    self, EStopAction, Frames, Outcome, Phase, Report, Scheduler, SchedulerHandle,
+    self, EStopAction, Outcome, Phase, Report, Scheduler, SchedulerHandle,
 };
 use anyhow::{anyhow, bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
@@ -91,8 +91,7 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     let Some(traj) = prepared.trajectory else {
         bail!("no robot to dance");
     };
-    let frames = Frames::new(traj.tick_hz, traj.joints(), traj.angles().to_vec())
-        .context("the retargeted trajectory")?;
+    let frames = traj;
     tracing::info!(
         "ready in {:.2} s{}: {:.1} s of dance, {} joints at {} Hz",
         t_start.elapsed().as_secs_f64(),
@@ -386,7 +385,7 @@ pub(crate) fn summarise(robot: &crate::robot::Robot, buses: &mut [AnyBus]) -> Op
 /// Runs the scheduler on its thread; the main thread shows progress and serves the socket.
 fn dance(
     robot: &crate::robot::Robot,
-    frames: Frames,
+    frames: std::sync::Arc<crate::retarget::Trajectory>,
     buses: Vec<AnyBus>,
     clock: Box<dyn MusicClock>,
     cfg: scheduler::Config,
@@ -394,7 +393,7 @@ fn dance(
     t_start: Instant,
 ) -> anyhow::Result<(Report, Option<ServoSummary>)> {
     let duration = frames.duration_s();
-    let sched = Scheduler::new(robot, frames, buses, clock, cfg)?;
+    let sched = Scheduler::new(robot, frames, buses, clock, cfg).map_err(|e| e.error)?;
     let handle = sched.handle();
     handle
         .stop_on_signals()

@@ -15,7 +15,8 @@ use crate::control::config::{Config, Idle, Routine, WhilePlaying};
 use crate::control::protocol::{Command, CtlError, ErrorCode, Event};
 use crate::control::server::{self, Daemon};
 use crate::robot::Robot;
-use crate::scheduler::{self, EStopAction, Frames, Outcome, Scheduler, SchedulerHandle};
+use crate::retarget::Trajectory;
+use crate::scheduler::{self, EStopAction, Outcome, Scheduler, SchedulerHandle};
 use anyhow::Context;
 use serde_json::{json, Value};
 use std::path::PathBuf;
@@ -56,7 +57,7 @@ pub struct Args {
 struct Prepared {
     routine: Routine,
     /// The trajectory at the robot's tick rate, or why it could not be planned.
-    frames: Result<Arc<Frames>, String>,
+    frames: Result<Arc<Trajectory>, String>,
     /// The decoded song, for the audio clock.
     pcm: Option<Arc<crate::audio::Pcm>>,
 }
@@ -276,12 +277,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let res = crate::dance::prepare(&spec, cache.as_ref());
         let (frames, pcm) = match res {
             Ok(d) => {
-                let frames = d
-                    .trajectory
-                    .as_deref()
-                    .map(|t| Frames::new(t.tick_hz, t.joints(), t.angles().to_vec()))
-                    .expect("a trajectory for the robot")
-                    .map_err(|e| e.to_string());
+                let frames = match d.trajectory {
+                    Some(t) => t.check().map(|()| t).map_err(|e| e.to_string()),
+                    None => Err("no trajectory for the robot".to_string()),
+                };
                 if let Ok(f) = &frames {
                     tracing::info!(
                         "routine `{}`: {:.1} s of dance{}",
@@ -299,7 +298,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                 } else {
                     None
                 };
-                (frames.map(Arc::new), pcm)
+                (frames, pcm)
             }
             Err(e) => {
                 tracing::error!("routine `{}` ({}): {e:#}", r.name, r.file.display());
@@ -396,12 +395,12 @@ fn runner(
         torque_off_at_end: idle == Idle::TorqueOff,
         ..cfg.clone()
     };
-    match Frames::new(robot.tick_hz, rest.len(), rest.clone()) {
+    match Trajectory::from_angles(robot.tick_hz, rest.len(), rest.clone()) {
         Ok(frames) => {
             let (report, b) = run_one(
                 &state,
                 &robot,
-                frames,
+                Arc::new(frames),
                 buses,
                 Box::new(WallClock::new()),
                 rest_cfg,
@@ -450,7 +449,7 @@ fn runner(
                     let (report, b) = run_one(
                         &state,
                         &robot,
-                        (**frames).clone(),
+                        frames.clone(),
                         buses,
                         music,
                         cfg.clone(),
@@ -497,11 +496,12 @@ fn runner(
     }
 }
 
-/// Runs one dance on this thread; gives the buses back whatever happens.
+/// Runs one dance on this thread; gives the buses back whatever happens (a dance that cannot
+/// start leaves them to the next one).
 fn run_one(
     state: &State,
     robot: &Robot,
-    frames: Frames,
+    frames: Arc<Trajectory>,
     buses: Vec<AnyBus>,
     clock: Box<dyn MusicClock>,
     cfg: scheduler::Config,
@@ -511,8 +511,7 @@ fn run_one(
         Ok(s) => s,
         Err(e) => {
             tracing::error!("cannot start the dance: {e}");
-            // Cannot happen for frames prepared for this robot; the buses are gone with it.
-            return (None, Vec::new());
+            return (None, e.buses);
         }
     };
     if let Some(i) = routine {
@@ -546,5 +545,43 @@ fn outcome_name(o: &Outcome) -> &'static str {
         Outcome::Faulted { .. } => "faulted",
         #[allow(unreachable_patterns)]
         _ => "ended",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dance_that_cannot_start_leaves_the_buses_to_the_next() {
+        let robot = crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+            .unwrap();
+        let buses = main_job::open_buses(&robot, true, false).unwrap();
+        let (tx, _rx) = mpsc::channel();
+        let state = State {
+            routines: Vec::new(),
+            current: Mutex::new(Current::default()),
+            jobs: Mutex::new(tx),
+            events: broadcast::channel(4).0,
+            while_playing: WhilePlaying::Refuse,
+        };
+        let cfg = scheduler::Config {
+            cpu_latency_qos: false,
+            ramp_in_s: 0.0,
+            ramp_out_s: 0.0,
+            ..scheduler::Config::default()
+        };
+        let n = robot.joints.len();
+        // A trajectory for another robot (one joint short): the scheduler refuses it.
+        let wrong = Arc::new(Trajectory::from_angles(robot.tick_hz, n - 1, vec![0.0; n - 1]).unwrap());
+        let (report, buses) = run_one(&state, &robot, wrong, buses, Box::new(WallClock::new()), cfg.clone(), None);
+        assert!(report.is_none());
+        assert_eq!(buses.len(), robot.buses.len(), "the buses came back");
+        let rest = Arc::new(Trajectory::from_angles(robot.tick_hz, n, robot.rest_pose()).unwrap());
+        let (report, buses) = run_one(&state, &robot, rest, buses, Box::new(WallClock::new()), cfg, None);
+        let (report, _) = report.expect("the next dance starts on the same buses");
+        assert_eq!(report.outcome, Outcome::Finished);
+        assert!(report.stats.frames_sent > 0);
+        assert_eq!(buses.len(), robot.buses.len());
     }
 }

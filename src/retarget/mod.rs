@@ -1,4 +1,4 @@
-//! Retargeting: the human dance onto the robot's joints, within angle and speed limits (owner: issue 5).
+//! Retargeting: the human dance onto the robot's joints, within angle and speed limits.
 //!
 //! Three steps, all pure:
 //! 1. [`Retargeter::pose_at`]: the dancer's pose at a song time (the [`Choreography`]'s segment and
@@ -13,8 +13,9 @@
 //!    look-ahead (a backward pass, so a joint leaves early and arrives on the beat, then a forward
 //!    pass from the first frame).
 //!
-//! [`trajectory`] does all three for every tick of a song into a [`Trajectory`], which the scheduler
-//! streams: frame `k` is the goal for pose time `k / tick_hz`.
+//! [`trajectory`] does all three for every tick of a song into a [`Trajectory`]: the one type of a
+//! dance's frames, which the cache stores, `danced export` writes and the scheduler streams (shared
+//! behind an `Arc`, never copied): frame `k` is the goal for pose time `k / tick_hz`.
 
 mod features;
 mod output;
@@ -398,7 +399,132 @@ pub struct Trajectory {
     pub stats: RetargetStats,
 }
 
+/// Why angles do not make a trajectory.
+#[derive(Debug, thiserror::Error, Clone, PartialEq)]
+#[non_exhaustive]
+pub enum TrajectoryError {
+    #[error("trajectory: {frames} frames of {joints} joints need {want} angles, got {got}")]
+    FrameSize {
+        frames: usize,
+        joints: usize,
+        want: usize,
+        got: usize,
+    },
+    #[error("trajectory: no frames")]
+    NoFrames,
+    #[error("trajectory: angle {index} (frame {frame}, joint {joint}) is {value}, expected a finite number")]
+    NotFinite {
+        index: usize,
+        frame: usize,
+        joint: usize,
+        value: f64,
+    },
+    #[error("trajectory: tick_hz is {value}, expected a positive rate")]
+    BadRate { value: f64 },
+}
+
 impl Trajectory {
+    /// A trajectory of bare angles, frame `k` at song time `k / tick_hz`, `joints` angles per frame
+    /// (a robot's joint order), not made by retargeting: no names beyond `joint N`, the limits the
+    /// span of the angles, no speed limit recorded, the rest pose the first frame.
+    pub fn from_angles(
+        tick_hz: f64,
+        joints: usize,
+        angles: Vec<f64>,
+    ) -> Result<Trajectory, TrajectoryError> {
+        if !(tick_hz.is_finite() && tick_hz > 0.0) {
+            return Err(TrajectoryError::BadRate { value: tick_hz });
+        }
+        if joints == 0 || angles.is_empty() {
+            return Err(TrajectoryError::NoFrames);
+        }
+        if angles.len() % joints != 0 {
+            let frames = angles.len() / joints + 1;
+            return Err(TrajectoryError::FrameSize {
+                frames,
+                joints,
+                want: frames * joints,
+                got: angles.len(),
+            });
+        }
+        if let Some((i, &v)) = angles.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(TrajectoryError::NotFinite {
+                index: i,
+                frame: i / joints,
+                joint: i % joints,
+                value: v,
+            });
+        }
+        let column = |j: usize| angles.iter().skip(j).step_by(joints).copied();
+        let names: Vec<String> = (0..joints).map(|j| format!("joint {j}")).collect();
+        Ok(Trajectory {
+            robot: String::new(),
+            tick_hz,
+            ids: (0..joints).map(|j| j as u8).collect(),
+            min_rad: (0..joints).map(|j| column(j).fold(f64::MAX, f64::min)).collect(),
+            max_rad: (0..joints).map(|j| column(j).fold(f64::MIN, f64::max)).collect(),
+            max_speed_rad_s: vec![0.0; joints],
+            rest: angles[..joints].to_vec(),
+            stats: RetargetStats {
+                joints: names.clone(),
+                frames: angles.len() / joints,
+                clamped: vec![0; joints],
+                speed_limited: vec![0; joints],
+            },
+            names,
+            frames: angles,
+        })
+    }
+
+    /// Checks what [`Trajectory::from_angles`] checks, for a trajectory made otherwise.
+    pub fn check(&self) -> Result<(), TrajectoryError> {
+        if !(self.tick_hz.is_finite() && self.tick_hz > 0.0) {
+            return Err(TrajectoryError::BadRate {
+                value: self.tick_hz,
+            });
+        }
+        let n = self.joints();
+        if n == 0 || self.frames.is_empty() {
+            return Err(TrajectoryError::NoFrames);
+        }
+        if self.frames.len() % n != 0 {
+            let frames = self.frames.len() / n + 1;
+            return Err(TrajectoryError::FrameSize {
+                frames,
+                joints: n,
+                want: frames * n,
+                got: self.frames.len(),
+            });
+        }
+        match self.frames.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            Some((i, &v)) => Err(TrajectoryError::NotFinite {
+                index: i,
+                frame: i / n,
+                joint: i % n,
+                value: v,
+            }),
+            None => Ok(()),
+        }
+    }
+
+    /// The pose at song time `t` into `out` (one angle per joint): exact at frame times, linear
+    /// between them, clamped to the ends. No allocation (the scheduler's tick calls it).
+    pub fn pose_at(&self, t: f64, out: &mut [f64]) {
+        let len = self.len();
+        if len == 0 {
+            out.copy_from_slice(&self.rest[..out.len()]);
+            return;
+        }
+        let x = (t * self.tick_hz).clamp(0.0, (len - 1) as f64);
+        let i = (x.floor() as usize).min(len - 1);
+        let a = x - i as f64;
+        let j = (i + 1).min(len - 1);
+        let (p, q) = (self.frame(i), self.frame(j));
+        for (o, (&u, &v)) in out.iter_mut().zip(p.iter().zip(q)) {
+            *o = if a == 0.0 { u } else { u + (v - u) * a };
+        }
+    }
+
     /// Number of joints per frame.
     pub fn joints(&self) -> usize {
         self.names.len()
@@ -410,7 +536,7 @@ impl Trajectory {
     pub fn is_empty(&self) -> bool {
         self.frames.is_empty()
     }
-    /// Time of the last frame, seconds.
+    /// Song time of the last frame, seconds.
     pub fn duration_s(&self) -> f64 {
         self.len().saturating_sub(1) as f64 / self.tick_hz
     }
@@ -434,7 +560,7 @@ impl Trajectory {
         self.frame(k)
     }
     /// All frames one after the other, `joints()` angles each (the robot's joint order): the layout
-    /// of `scheduler::Frames::new(tick_hz, joints, angles)`.
+    /// of [`Trajectory::from_angles`].
     pub fn angles(&self) -> &[f64] {
         &self.frames
     }

@@ -20,8 +20,11 @@ pub use stats::{JointTracking, Stats};
 
 use crate::bus::{BusError, ServoBus};
 use crate::clock::MusicClock;
+use crate::retarget::{Trajectory, TrajectoryError};
 use crate::robot::Robot;
 use handle::{CMD_ESTOP, CMD_STOP};
+use std::ops::ControlFlow;
+use std::sync::Arc;
 use serde::Serialize;
 use stats::Histogram;
 use std::sync::atomic::Ordering;
@@ -31,22 +34,8 @@ use thiserror::Error;
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
 pub enum SchedError {
-    #[error("trajectory: {frames} frames of {joints} joints need {want} angles, got {got}")]
-    FrameSize {
-        frames: usize,
-        joints: usize,
-        want: usize,
-        got: usize,
-    },
-    #[error("trajectory: no frames")]
-    NoFrames,
-    #[error("trajectory: angle {index} (frame {frame}, joint {joint}) is {value}, expected a finite number")]
-    NotFinite {
-        index: usize,
-        frame: usize,
-        joint: usize,
-        value: f64,
-    },
+    #[error(transparent)]
+    Trajectory(#[from] TrajectoryError),
     #[error("the trajectory has {got} joints, the robot `{robot}` has {want}")]
     JointCount {
         robot: String,
@@ -73,87 +62,26 @@ pub enum SchedError {
     },
 }
 
-/// A precomputed dance: joint angles in radians at every tick, already within the joints' limits.
-#[derive(Clone, Debug, PartialEq)]
-pub struct Frames {
-    tick_hz: f64,
-    joints: usize,
-    angles: Vec<f64>,
+/// A scheduler that could not be built, with the buses and the clock it was given, so that the
+/// caller (a daemon between dances) keeps them for the next dance.
+pub struct StartError<C, B> {
+    pub error: SchedError,
+    pub buses: Vec<B>,
+    pub clock: C,
 }
 
-impl Frames {
-    /// Frames sampled at `tick_hz`, frame `k` at song time `k / tick_hz`; `angles` holds the
-    /// frames one after the other, `joints` angles each (the robot's joint order).
-    pub fn new(tick_hz: f64, joints: usize, angles: Vec<f64>) -> Result<Frames, SchedError> {
-        if !(tick_hz.is_finite() && tick_hz > 0.0) {
-            return Err(SchedError::BadSetting {
-                field: "tick_hz",
-                value: tick_hz,
-                expected: "a positive rate",
-            });
-        }
-        if joints == 0 || angles.is_empty() {
-            return Err(SchedError::NoFrames);
-        }
-        if angles.len() % joints != 0 {
-            let frames = angles.len() / joints + 1;
-            return Err(SchedError::FrameSize {
-                frames,
-                joints,
-                want: frames * joints,
-                got: angles.len(),
-            });
-        }
-        if let Some((i, &v)) = angles.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(SchedError::NotFinite {
-                index: i,
-                frame: i / joints,
-                joint: i % joints,
-                value: v,
-            });
-        }
-        Ok(Frames {
-            tick_hz,
-            joints,
-            angles,
-        })
+impl<C, B> std::fmt::Debug for StartError<C, B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("StartError")
+            .field("error", &self.error)
+            .field("buses", &self.buses.len())
+            .finish_non_exhaustive()
     }
+}
 
-    pub fn tick_hz(&self) -> f64 {
-        self.tick_hz
-    }
-    pub fn joints(&self) -> usize {
-        self.joints
-    }
-    /// Number of frames.
-    pub fn len(&self) -> usize {
-        self.angles.len() / self.joints
-    }
-    pub fn is_empty(&self) -> bool {
-        self.angles.is_empty()
-    }
-    /// Song time of the last frame, seconds.
-    pub fn duration_s(&self) -> f64 {
-        (self.len() - 1) as f64 / self.tick_hz
-    }
-    /// Frame `k`.
-    pub fn frame(&self, k: usize) -> &[f64] {
-        &self.angles[k * self.joints..(k + 1) * self.joints]
-    }
-    /// All angles, frame after frame.
-    pub fn angles(&self) -> &[f64] {
-        &self.angles
-    }
-    /// The pose at song time `t`: exact at frame times, linear between them, clamped to the ends.
-    pub fn pose_at(&self, t: f64, out: &mut [f64]) {
-        let x = (t * self.tick_hz).clamp(0.0, (self.len() - 1) as f64);
-        let i = (x.floor() as usize).min(self.len() - 1);
-        let a = x - i as f64;
-        let j = (i + 1).min(self.len() - 1);
-        let (p, q) = (self.frame(i), self.frame(j));
-        for (o, (&u, &v)) in out.iter_mut().zip(p.iter().zip(q)) {
-            *o = if a == 0.0 { u } else { u + (v - u) * a };
-        }
+impl<C, B> std::fmt::Display for StartError<C, B> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        self.error.fmt(f)
     }
 }
 
@@ -252,10 +180,28 @@ enum Mode {
     },
 }
 
+/// Where a run is: the tick grid and the phase of the dance.
+#[derive(Clone, Copy, Debug)]
+struct Tick {
+    /// Music time of tick 0 (the ramp in's start, less the latency).
+    t0: f64,
+    /// Pose time of the ramp in's start (minus its length).
+    p0: f64,
+    ramp_in: f64,
+    /// Seconds per tick.
+    dt: f64,
+    /// Ticks since the start (skipped ones counted).
+    k: u64,
+    mode: Mode,
+    /// Music time of the last tick.
+    last_t: f64,
+    first: bool,
+}
+
 /// The tick loop over clock `C` and buses `B`.
 pub struct Scheduler<C: MusicClock, B: ServoBus> {
     robot: Robot,
-    frames: Frames,
+    frames: Arc<Trajectory>,
     buses: Vec<B>,
     clock: C,
     cfg: Config,
@@ -283,13 +229,36 @@ pub struct Scheduler<C: MusicClock, B: ServoBus> {
 impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
     /// A scheduler for `robot` (joint `j` of the robot is column `j` of `frames`), one bus per
     /// entry of `robot.buses`, in that order.
+    ///
+    /// The trajectory is shared, not copied: a daemon hands the same `Arc` to every dance of a
+    /// routine. On an error the buses and the clock come back in the [`StartError`].
     pub fn new(
         robot: &Robot,
-        frames: Frames,
+        frames: impl Into<Arc<Trajectory>>,
         buses: Vec<B>,
         clock: C,
         cfg: Config,
-    ) -> Result<Self, SchedError> {
+    ) -> Result<Self, StartError<C, B>> {
+        let frames = frames.into();
+        match Self::check(robot, &frames, buses.len(), &cfg) {
+            Ok(()) => Ok(Self::build(robot, frames, buses, clock, cfg)),
+            Err(error) => Err(StartError {
+                error,
+                buses,
+                clock,
+            }),
+        }
+    }
+
+    /// What [`Scheduler::new`] refuses: a trajectory or buses that do not fit the robot, settings
+    /// out of range.
+    fn check(
+        robot: &Robot,
+        frames: &Trajectory,
+        buses: usize,
+        cfg: &Config,
+    ) -> Result<(), SchedError> {
+        frames.check()?;
         let n = robot.joints.len();
         if frames.joints() != n {
             return Err(SchedError::JointCount {
@@ -298,11 +267,11 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 got: frames.joints(),
             });
         }
-        if buses.len() != robot.buses.len() {
+        if buses != robot.buses.len() {
             return Err(SchedError::BusCount {
                 robot: robot.name.clone(),
                 want: robot.buses.len(),
-                got: buses.len(),
+                got: buses,
             });
         }
         if !(robot.tick_hz.is_finite() && robot.tick_hz > 0.0 && robot.tick_hz <= 10_000.0) {
@@ -339,16 +308,22 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 expected: "at least 1 tick",
             });
         }
+        if let Some(joint) = robot.joints.iter().find(|j| j.bus >= buses) {
+            return Err(SchedError::NoSuchBus {
+                robot: robot.name.clone(),
+                joint: joint.name.clone(),
+                bus: joint.bus,
+            });
+        }
+        Ok(())
+    }
+
+    /// The scheduler, its buffers sized once, for a checked robot, trajectory and buses.
+    fn build(robot: &Robot, frames: Arc<Trajectory>, buses: Vec<B>, clock: C, cfg: Config) -> Self {
+        let n = robot.joints.len();
         let mut bus_joints = vec![Vec::new(); buses.len()];
         let mut bus_ids = vec![Vec::new(); buses.len()];
         for (j, joint) in robot.joints.iter().enumerate() {
-            if joint.bus >= buses.len() {
-                return Err(SchedError::NoSuchBus {
-                    robot: robot.name.clone(),
-                    joint: joint.name.clone(),
-                    bus: joint.bus,
-                });
-            }
             bus_joints[joint.bus].push(j);
             bus_ids[joint.bus].push(joint.id);
         }
@@ -363,7 +338,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             .iter()
             .map(|j| j.rest_rad.clamp(j.min_rad, j.max_rad))
             .collect();
-        Ok(Scheduler {
+        Scheduler {
             frames,
             buses,
             clock,
@@ -386,7 +361,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             hist: Histogram::new(),
             stats: Stats::default(),
             robot: robot.clone(),
-        })
+        }
     }
 
     /// The handle that stops, e-stops and watches this scheduler (from any thread).
@@ -409,37 +384,61 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         &mut self.clock
     }
 
-    /// Runs the dance to its end (or stop, e-stop, fault) on this thread.
+    /// Runs the dance to its end (or stop, e-stop, fault) on this thread: the servos' start, the
+    /// ramp in's length, then one [`Scheduler::tick`] after another.
     pub fn run(&mut self) -> Report {
-        let shared = self.handle.shared.clone();
-        shared.set_phase(Phase::Starting);
-        let hz = self.robot.tick_hz;
-        let dt = 1.0 / hz;
-        let latency = self.robot.latency_s;
-        let n = self.robot.joints.len();
+        self.handle.shared.set_phase(Phase::Starting);
         let qos = self.cfg.cpu_latency_qos.then(CpuLatencyQos::hold);
         self.stats.cpu_latency_qos = qos.as_ref().is_some_and(CpuLatencyQos::held);
-
-        // The present pose, and torque on.
-        if let Err(outcome) = self.read_present_pose() {
+        if let Err(outcome) = self.start_servos() {
             return self.finish(outcome, 0.0);
         }
+        let ramp_in = self.ramp_in_length();
+        let hz = self.robot.tick_hz;
+        let p0 = -ramp_in;
+        let t0 = p0 - self.robot.latency_s;
+        let mut tick = Tick {
+            t0,
+            p0,
+            ramp_in,
+            dt: 1.0 / hz,
+            k: 0,
+            mode: Mode::RampIn,
+            last_t: t0 - 1.0 / hz,
+            first: true,
+        };
+        self.clock.start(t0);
+        self.handle.shared.set_phase(Phase::RampIn);
+        let outcome = loop {
+            if let ControlFlow::Break(o) = self.tick(&mut tick) {
+                break o;
+            }
+        };
+        let report = self.finish(outcome, ramp_in);
+        drop(qos);
+        report
+    }
+
+    /// The present pose (into `ramp_from`), then torque on, on every bus.
+    fn start_servos(&mut self) -> Result<(), Outcome> {
+        self.read_present_pose()?;
         for b in 0..self.buses.len() {
             if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], true) {
                 self.stats.bus_errors += 1;
-                return self.finish(
-                    Outcome::Faulted {
-                        joint: None,
-                        bus: b,
-                        error: e,
-                    },
-                    0.0,
-                );
+                return Err(Outcome::Faulted {
+                    joint: None,
+                    bus: b,
+                    error: e,
+                });
             }
         }
+        Ok(())
+    }
 
-        // The ramp in: at least a second, and slow enough for every joint's speed limit (a
-        // cosine ramp peaks at π/2 times its mean speed).
+    /// The ramp in from the present pose to the first frame: at least a second, slow enough for
+    /// every joint's speed limit (a cosine ramp peaks at π/2 times its mean speed), and a whole
+    /// number of ticks, so that the dance's frames fall on ticks. Sets `first` and `last_goal`.
+    fn ramp_in_length(&mut self) -> f64 {
         let mut ramp_in = self.cfg.ramp_in_s.max(1.0);
         for (j, joint) in self.robot.joints.iter().enumerate() {
             let target = self.frames.frame(0)[j].clamp(joint.min_rad, joint.max_rad);
@@ -452,172 +451,212 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                 );
             }
         }
-        // A whole number of ticks, so that the dance's frames fall on ticks.
-        ramp_in = (ramp_in * hz - 1e-9).ceil() / hz;
-        let p0 = -ramp_in;
-        let t0 = p0 - latency;
+        let hz = self.robot.tick_hz;
+        (ramp_in * hz - 1e-9).ceil() / hz
+    }
+
+    /// One tick: wait for its deadline, take the pose at the look-ahead time, keep it within the
+    /// limits, write it (and read, on reading ticks), publish the status, then the next deadline.
+    fn tick(&mut self, tick: &mut Tick) -> ControlFlow<Outcome> {
+        let shared = self.handle.shared.clone();
+        if shared.command.load(Ordering::Acquire) >= CMD_ESTOP {
+            return ControlFlow::Break(self.estop());
+        }
+        let deadline = tick.t0 + tick.k as f64 * tick.dt;
+        let t = self.wait_for(deadline);
+        let cmd = shared.command.load(Ordering::Acquire);
+        if cmd >= CMD_ESTOP {
+            return ControlFlow::Break(self.estop());
+        }
+        self.record_timing(t, deadline, tick);
+        let p = self.look_ahead(t);
+        // A stop ramps to rest from wherever the robot is now.
+        if cmd >= CMD_STOP && !matches!(tick.mode, Mode::RampOut { .. }) {
+            tick.mode = self.enter_ramp_out(p);
+            shared.set_phase(Phase::RampOut);
+        }
+        let done = self.pose_for(p, tick);
+        self.guard_goals(t, tick);
+        let fault = self.write_step().and_then(|()| self.read_step(tick.k)).err();
+        self.clock.cycle_done();
+        self.publish_tick(t);
+        if let Some(o) = fault {
+            return ControlFlow::Break(o);
+        }
+        if done {
+            return ControlFlow::Break(self.end_at_rest());
+        }
+        self.next_deadline(tick);
+        ControlFlow::Continue(())
+    }
+
+    /// Waits for the tick's deadline on the clock and returns the music position. A clock may
+    /// return before the deadline (an audio device that has not begun to play): wait again, so
+    /// that an e-stop or a stop is seen within a wait; after 100 waits the tick goes anyway, at the
+    /// position the clock has.
+    fn wait_for(&mut self, deadline: f64) -> f64 {
+        let mut waits = 0;
+        loop {
+            self.clock.wait_until(deadline);
+            let t = self.clock.now();
+            waits += 1;
+            if t >= deadline
+                || waits == 100
+                || self.handle.shared.command.load(Ordering::Acquire) >= CMD_STOP
+            {
+                return t;
+            }
+        }
+    }
+
+    /// Jitter and late ticks: how late the tick at music time `t` started after its deadline.
+    fn record_timing(&mut self, t: f64, deadline: f64, tick: &mut Tick) {
+        let lateness = t - deadline;
+        // Jitter is how late a tick starts; one that starts before its deadline did not wait for
+        // the clock (it stood still), and is not a scheduling delay.
+        if lateness >= 0.0 {
+            self.hist.record(lateness);
+        }
+        if lateness > 0.5 * tick.dt {
+            self.stats.late_ticks += 1;
+            self.handle
+                .shared
+                .late_ticks
+                .store(self.stats.late_ticks, Ordering::Relaxed);
+        }
+        if tick.first {
+            self.stats.first_s = t;
+            tick.first = false;
+        }
+    }
+
+    /// The pose time the tick at music time `t` sends: the robot's latency (servo lag and audio
+    /// latency) ahead of the music.
+    fn look_ahead(&self, t: f64) -> f64 {
+        t + self.robot.latency_s
+    }
+
+    /// The pose at pose time `p` into `pose`, moving on from the ramp in to the dance and from the
+    /// dance to the ramp out as `p` passes them. True once the ramp out has reached rest.
+    fn pose_for(&mut self, p: f64, tick: &mut Tick) -> bool {
+        let n = self.robot.joints.len();
         let duration = self.frames.duration_s();
-        self.clock.start(t0);
-        shared.set_phase(Phase::RampIn);
-        let mut mode = Mode::RampIn;
-        let mut k: u64 = 0;
-        let mut last_t = t0 - dt;
-        let mut first_tick = true;
-        let outcome = loop {
-            if shared.command.load(Ordering::Acquire) >= CMD_ESTOP {
-                break self.estop();
-            }
-            let deadline = t0 + k as f64 * dt;
-            // A clock may return before the deadline (an audio device that has not begun to
-            // play): wait again, so that an e-stop or a stop is seen within a wait; after 100
-            // waits the tick goes anyway, at the position the clock has.
-            let mut waits = 0;
-            let t = loop {
-                self.clock.wait_until(deadline);
-                let t = self.clock.now();
-                waits += 1;
-                if t >= deadline
-                    || waits == 100
-                    || shared.command.load(Ordering::Acquire) >= CMD_STOP
-                {
-                    break t;
+        loop {
+            match tick.mode {
+                Mode::RampIn => {
+                    if p >= 0.0 {
+                        tick.mode = Mode::Dance;
+                        self.handle.shared.set_phase(Phase::Dancing);
+                        continue;
+                    }
+                    let a = smooth((p - tick.p0) / tick.ramp_in);
+                    for j in 0..n {
+                        self.pose[j] = self.ramp_from[j] + (self.first[j] - self.ramp_from[j]) * a;
+                    }
+                    return false;
                 }
-            };
-            let cmd = shared.command.load(Ordering::Acquire);
-            if cmd >= CMD_ESTOP {
-                break self.estop();
+                Mode::Dance => {
+                    if p > duration {
+                        tick.mode = self.enter_ramp_out(duration.max(p - tick.dt));
+                        self.handle.shared.set_phase(Phase::RampOut);
+                        continue;
+                    }
+                    self.frames.pose_at(p, &mut self.pose);
+                    return false;
+                }
+                Mode::RampOut { start, dur } => {
+                    let x = if dur > 0.0 { (p - start) / dur } else { 1.0 };
+                    let a = smooth(x);
+                    for j in 0..n {
+                        self.pose[j] = self.ramp_from[j] + (self.rest[j] - self.ramp_from[j]) * a;
+                    }
+                    return x >= 1.0;
+                }
             }
-            let lateness = t - deadline;
-            // Jitter is how late a tick starts; one that starts before its deadline did not
-            // wait for the clock (it stood still), and is not a scheduling delay.
-            if lateness >= 0.0 {
-                self.hist.record(lateness);
-            }
-            if lateness > 0.5 * dt {
-                self.stats.late_ticks += 1;
-                shared
-                    .late_ticks
-                    .store(self.stats.late_ticks, Ordering::Relaxed);
-            }
-            if first_tick {
-                self.stats.first_s = t;
-                first_tick = false;
-            }
-            let p = t + latency;
+        }
+    }
 
-            // A stop ramps to rest from wherever the robot is now.
-            if cmd >= CMD_STOP && !matches!(mode, Mode::RampOut { .. }) {
-                mode = self.enter_ramp_out(p);
-                shared.set_phase(Phase::RampOut);
+    /// Safety on the pose about to be sent: every joint within its limits, and no faster than its
+    /// speed limit times the guard over the time since the last tick (a guard against clock jumps).
+    fn guard_goals(&mut self, t: f64, tick: &mut Tick) {
+        let elapsed = (t - tick.last_t).max(tick.dt);
+        for (j, joint) in self.robot.joints.iter().enumerate() {
+            let mut g = self.pose[j].clamp(joint.min_rad, joint.max_rad);
+            if joint.max_speed_rad_s > 0.0 && self.cfg.speed_guard > 0.0 {
+                let step = joint.max_speed_rad_s * self.cfg.speed_guard * elapsed;
+                g = g.clamp(self.last_goal[j] - step, self.last_goal[j] + step);
             }
-            // The pose at p.
-            let mut done = false;
-            loop {
-                match mode {
-                    Mode::RampIn => {
-                        if p >= 0.0 {
-                            mode = Mode::Dance;
-                            shared.set_phase(Phase::Dancing);
-                            continue;
-                        }
-                        let a = smooth((p - p0) / ramp_in);
-                        for j in 0..n {
-                            self.pose[j] =
-                                self.ramp_from[j] + (self.first[j] - self.ramp_from[j]) * a;
-                        }
-                    }
-                    Mode::Dance => {
-                        if p > duration {
-                            mode = self.enter_ramp_out(duration.max(p - dt));
-                            shared.set_phase(Phase::RampOut);
-                            continue;
-                        }
-                        self.frames.pose_at(p, &mut self.pose);
-                    }
-                    Mode::RampOut { start, dur } => {
-                        let x = if dur > 0.0 { (p - start) / dur } else { 1.0 };
-                        let a = smooth(x);
-                        for j in 0..n {
-                            self.pose[j] =
-                                self.ramp_from[j] + (self.rest[j] - self.ramp_from[j]) * a;
-                        }
-                        done = x >= 1.0;
-                    }
-                }
-                break;
-            }
-            // Safety: limits, and a guard on speed against clock jumps.
-            let elapsed = (t - last_t).max(dt);
-            for (j, joint) in self.robot.joints.iter().enumerate() {
-                let mut g = self.pose[j].clamp(joint.min_rad, joint.max_rad);
-                if joint.max_speed_rad_s > 0.0 && self.cfg.speed_guard > 0.0 {
-                    let step = joint.max_speed_rad_s * self.cfg.speed_guard * elapsed;
-                    g = g.clamp(self.last_goal[j] - step, self.last_goal[j] + step);
-                }
-                self.pose[j] = g;
-            }
-            last_t = t;
+            self.pose[j] = g;
+        }
+        tick.last_t = t;
+    }
 
-            // One sync write per bus.
-            let read_now = k % self.cfg.read_every as u64 == 0;
-            let mut fault = None;
+    /// One sync write of the pose per bus.
+    fn write_step(&mut self) -> Result<(), Outcome> {
+        for b in 0..self.buses.len() {
+            self.write_bus(b)?;
+        }
+        Ok(())
+    }
+
+    /// On every `read_every`-th tick (`k` counts the ticks), one sync read of present positions
+    /// per bus: the tracking error, and servos that fail.
+    fn read_step(&mut self, k: u64) -> Result<(), Outcome> {
+        if k % self.cfg.read_every as u64 != 0 {
+            return Ok(());
+        }
+        for b in 0..self.buses.len() {
+            self.read_bus(b)?;
+        }
+        Ok(())
+    }
+
+    /// The tick's counters, for the report and for status requests.
+    fn publish_tick(&mut self, t: f64) {
+        let shared = &self.handle.shared;
+        self.stats.ticks += 1;
+        self.stats.last_s = t;
+        shared.tick.store(self.stats.ticks, Ordering::Relaxed);
+        shared.music_s.store(t.to_bits(), Ordering::Relaxed);
+        shared
+            .bus_errors
+            .store(self.stats.bus_errors, Ordering::Relaxed);
+        shared
+            .frames_sent
+            .store(self.stats.frames_sent, Ordering::Relaxed);
+        if self.stats.ticks % (self.robot.tick_hz.ceil() as u64).max(1) == 0 {
+            self.publish_jitter();
+        }
+    }
+
+    /// At rest after the ramp out: torque off if configured; finished, or stopped on request.
+    fn end_at_rest(&mut self) -> Outcome {
+        let stopped = self.handle.shared.command.load(Ordering::Acquire) >= CMD_STOP;
+        if self.cfg.torque_off_at_end {
             for b in 0..self.buses.len() {
-                if let Err(o) = self.write_bus(b) {
-                    fault = Some(o);
-                    break;
+                if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], false) {
+                    self.stats.bus_errors += 1;
+                    tracing::warn!("torque off at the end failed on bus {b}: {e}");
                 }
             }
-            if fault.is_none() && read_now {
-                for b in 0..self.buses.len() {
-                    if let Err(o) = self.read_bus(b) {
-                        fault = Some(o);
-                        break;
-                    }
-                }
-            }
-            self.clock.cycle_done();
-            self.stats.ticks += 1;
-            self.stats.last_s = t;
-            shared.tick.store(self.stats.ticks, Ordering::Relaxed);
-            shared.music_s.store(t.to_bits(), Ordering::Relaxed);
-            shared
-                .bus_errors
-                .store(self.stats.bus_errors, Ordering::Relaxed);
-            shared
-                .frames_sent
-                .store(self.stats.frames_sent, Ordering::Relaxed);
-            if self.stats.ticks % (hz.ceil() as u64).max(1) == 0 {
-                self.publish_jitter();
-            }
-            if let Some(o) = fault {
-                break o;
-            }
-            if done {
-                let stopped = shared.command.load(Ordering::Acquire) >= CMD_STOP;
-                if self.cfg.torque_off_at_end {
-                    for b in 0..self.buses.len() {
-                        if let Err(e) = torque(&mut self.buses[b], &self.bus_ids[b], false) {
-                            self.stats.bus_errors += 1;
-                            tracing::warn!("torque off at the end failed on bus {b}: {e}");
-                        }
-                    }
-                }
-                break if stopped {
-                    Outcome::Stopped
-                } else {
-                    Outcome::Finished
-                };
-            }
-            // Next deadline; if the clock ran more than a tick ahead, skip to the current one.
-            k += 1;
-            let now = self.clock.now();
-            let behind = ((now - (t0 + k as f64 * dt)) * hz + 1e-6).floor();
-            if behind >= 1.0 {
-                self.stats.skipped_ticks += behind as u64;
-                k += behind as u64;
-            }
-        };
-        self.finish(outcome, ramp_in)
+        }
+        if stopped {
+            Outcome::Stopped
+        } else {
+            Outcome::Finished
+        }
+    }
+
+    /// The next tick's deadline; if the clock ran more than a tick ahead, skip to the current one.
+    fn next_deadline(&mut self, tick: &mut Tick) {
+        let hz = self.robot.tick_hz;
+        tick.k += 1;
+        let now = self.clock.now();
+        let behind = ((now - (tick.t0 + tick.k as f64 * tick.dt)) * hz + 1e-6).floor();
+        if behind >= 1.0 {
+            self.stats.skipped_ticks += behind as u64;
+            tick.k += behind as u64;
+        }
     }
 
     /// Moves to a ramp to rest from the last goals, starting at pose time `start`.

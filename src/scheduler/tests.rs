@@ -1,8 +1,9 @@
 use super::*;
+use crate::retarget::TrajectoryError;
 
 #[test]
 fn frames_are_exact_at_ticks_and_linear_between() {
-    let f = Frames::new(10.0, 2, vec![0.0, 1.0, 0.5, 2.0, 1.0, 0.0]).unwrap();
+    let f = Trajectory::from_angles(10.0, 2, vec![0.0, 1.0, 0.5, 2.0, 1.0, 0.0]).unwrap();
     assert_eq!(f.len(), 3);
     assert!((f.duration_s() - 0.2).abs() < 1e-12);
     let mut out = [0.0; 2];
@@ -22,18 +23,18 @@ fn frames_are_exact_at_ticks_and_linear_between() {
 #[test]
 fn bad_frames_are_refused_with_what_was_expected() {
     assert!(matches!(
-        Frames::new(100.0, 2, vec![]),
-        Err(SchedError::NoFrames)
+        Trajectory::from_angles(100.0, 2, vec![]),
+        Err(TrajectoryError::NoFrames)
     ));
     assert!(matches!(
-        Frames::new(100.0, 2, vec![0.0; 3]),
-        Err(SchedError::FrameSize { got: 3, .. })
+        Trajectory::from_angles(100.0, 2, vec![0.0; 3]),
+        Err(TrajectoryError::FrameSize { got: 3, .. })
     ));
-    let e = Frames::new(100.0, 2, vec![0.0, 0.0, f64::NAN, 0.0]).unwrap_err();
+    let e = Trajectory::from_angles(100.0, 2, vec![0.0, 0.0, f64::NAN, 0.0]).unwrap_err();
     assert!(
         matches!(
             e,
-            SchedError::NotFinite {
+            TrajectoryError::NotFinite {
                 index: 2,
                 frame: 1,
                 joint: 0,
@@ -44,11 +45,8 @@ fn bad_frames_are_refused_with_what_was_expected() {
     );
     assert!(e.to_string().contains("frame 1, joint 0"), "{e}");
     assert!(matches!(
-        Frames::new(0.0, 2, vec![0.0; 2]),
-        Err(SchedError::BadSetting {
-            field: "tick_hz",
-            ..
-        })
+        Trajectory::from_angles(0.0, 2, vec![0.0; 2]),
+        Err(TrajectoryError::BadRate { .. })
     ));
 }
 
