@@ -4,6 +4,7 @@
 pub mod analyze;
 pub mod beats;
 pub mod calibrate;
+pub mod dance_args;
 pub mod doctor;
 pub mod export;
 pub mod main_job;

@@ -1,5 +1,5 @@
-//! `danced serve`: the daemon. It loads its robot, pre-plans every configured routine (through the
-//! main job's cached preparation), brings the robot to its rest pose and holds it (or turns the
+//! `danced serve`: the daemon. It loads its robot, pre-plans every configured routine (each a
+//! [`crate::dance::DanceSpec`], prepared as the main job prepares its dance), brings the robot to its rest pose and holds it (or turns the
 //! torque off, `idle = "torque-off"`), then dances one routine at a time on operators' orders from the
 //! control socket (see `docs/protocol.md`).
 //!
@@ -15,8 +15,8 @@ use crate::control::config::{Config, Idle, Routine, WhilePlaying};
 use crate::control::protocol::{Command, CtlError, ErrorCode, Event};
 use crate::control::server::{self, Daemon};
 use crate::robot::Robot;
-use crate::scheduler::{self, EStopAction, Frames, Outcome, Scheduler, SchedulerHandle};
-use crate::synth::Algorithm;
+use crate::retarget::Trajectory;
+use crate::scheduler::{self, EStopAction, Outcome, Scheduler, SchedulerHandle};
 use anyhow::Context;
 use serde_json::{json, Value};
 use std::path::PathBuf;
@@ -57,7 +57,7 @@ pub struct Args {
 struct Prepared {
     routine: Routine,
     /// The trajectory at the robot's tick rate, or why it could not be planned.
-    frames: Result<Arc<Frames>, String>,
+    frames: Result<Arc<Trajectory>, String>,
     /// The decoded song, for the audio clock.
     pcm: Option<Arc<crate::audio::Pcm>>,
 }
@@ -220,9 +220,9 @@ impl Daemon for State {
                         };
                         json!({
                             "name": p.routine.name,
-                            "song": p.routine.song.file_name().map(|s| s.to_string_lossy().into_owned()),
-                            "algorithm": p.routine.algorithm,
-                            "seed": p.routine.seed,
+                            "song": p.routine.spec.song.as_ref().and_then(|s| s.file_name()).map(|s| s.to_string_lossy().into_owned()),
+                            "algorithm": p.routine.spec.algorithm,
+                            "seed": p.routine.spec.seed,
                             "duration_s": p.frames.as_ref().map(|f| f.duration_s()).ok(),
                             "state": state,
                         })
@@ -270,32 +270,35 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let mut prepared = Vec::with_capacity(routines.len());
     for r in routines {
         progress.set_message(format!("planning routine `{}`", r.name));
-        let job_args = main_args(&args, &robot_path, &r)?;
-        let res = main_job::prepare(
-            &job_args,
-            &robot,
-            &robot_path,
-            &r.song,
-            cache.as_ref(),
-            &progress,
-        );
+        let spec = crate::dance::DanceSpec {
+            robot: Some(robot_path.clone()),
+            ..r.spec.clone()
+        };
+        let res = crate::dance::prepare(&spec, cache.as_ref());
         let (frames, pcm) = match res {
-            Ok(p) => {
-                tracing::info!(
-                    "routine `{}`: {:.1} s of dance{}",
-                    r.name,
-                    p.frames.duration_s(),
-                    if p.from_cache { " (cached)" } else { "" }
-                );
+            Ok(d) => {
+                let frames = match d.trajectory {
+                    Some(t) => t.check().map(|()| t).map_err(|e| e.to_string()),
+                    None => Err("no trajectory for the robot".to_string()),
+                };
+                if let Ok(f) = &frames {
+                    tracing::info!(
+                        "routine `{}`: {:.1} s of dance{}",
+                        r.name,
+                        f.duration_s(),
+                        if d.from_cache { " (cached)" } else { "" }
+                    );
+                }
                 let pcm = if args.clock == ClockKind::Audio {
-                    match p.pcm {
-                        Some(pcm) => Some(Arc::new(pcm)),
-                        None => main_job::decode(&r.song).ok().map(Arc::new),
+                    match (d.pcm, &spec.song) {
+                        (Some(pcm), _) => Some(Arc::new(pcm)),
+                        (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
+                        (None, None) => None,
                     }
                 } else {
                     None
                 };
-                (Ok(Arc::new(p.frames)), pcm)
+                (frames, pcm)
             }
             Err(e) => {
                 tracing::error!("routine `{}` ({}): {e:#}", r.name, r.file.display());
@@ -375,33 +378,6 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     result
 }
 
-/// The main job's arguments for one routine (what `prepare` keys its cache on).
-fn main_args(args: &Args, robot: &std::path::Path, r: &Routine) -> anyhow::Result<main_job::Args> {
-    let algorithm: Algorithm = r
-        .algorithm
-        .parse()
-        .map_err(|e| anyhow::anyhow!("{}: `algorithm`: {e}", r.file.display()))?;
-    Ok(main_job::Args {
-        robot: Some(robot.to_path_buf()),
-        song: Some(r.song.clone()),
-        library: r.library.clone(),
-        fps: r.fps,
-        algorithm,
-        seed: r.seed,
-        port: vec![],
-        clock: args.clock,
-        dry_run: args.dry_run,
-        socket: None,
-        audio_device: None,
-        beats: crate::beats::Method::Default,
-        torque_off: false,
-        estop: args.estop,
-        cache_dir: args.cache_dir.clone(),
-        no_cache: false,
-        json: false,
-    })
-}
-
 /// The dance thread: owns the buses, brings the robot to rest, then runs one dance per `play`.
 fn runner(
     state: Arc<State>,
@@ -419,12 +395,12 @@ fn runner(
         torque_off_at_end: idle == Idle::TorqueOff,
         ..cfg.clone()
     };
-    match Frames::new(robot.tick_hz, rest.len(), rest.clone()) {
+    match Trajectory::from_angles(robot.tick_hz, rest.len(), rest.clone()) {
         Ok(frames) => {
             let (report, b) = run_one(
                 &state,
                 &robot,
-                frames,
+                Arc::new(frames),
                 buses,
                 Box::new(WallClock::new()),
                 rest_cfg,
@@ -473,7 +449,7 @@ fn runner(
                     let (report, b) = run_one(
                         &state,
                         &robot,
-                        (**frames).clone(),
+                        frames.clone(),
                         buses,
                         music,
                         cfg.clone(),
@@ -520,11 +496,12 @@ fn runner(
     }
 }
 
-/// Runs one dance on this thread; gives the buses back whatever happens.
+/// Runs one dance on this thread; gives the buses back whatever happens (a dance that cannot
+/// start leaves them to the next one).
 fn run_one(
     state: &State,
     robot: &Robot,
-    frames: Frames,
+    frames: Arc<Trajectory>,
     buses: Vec<AnyBus>,
     clock: Box<dyn MusicClock>,
     cfg: scheduler::Config,
@@ -534,8 +511,7 @@ fn run_one(
         Ok(s) => s,
         Err(e) => {
             tracing::error!("cannot start the dance: {e}");
-            // Cannot happen for frames prepared for this robot; the buses are gone with it.
-            return (None, Vec::new());
+            return (None, e.buses);
         }
     };
     if let Some(i) = routine {
@@ -569,5 +545,43 @@ fn outcome_name(o: &Outcome) -> &'static str {
         Outcome::Faulted { .. } => "faulted",
         #[allow(unreachable_patterns)]
         _ => "ended",
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_dance_that_cannot_start_leaves_the_buses_to_the_next() {
+        let robot = crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+            .unwrap();
+        let buses = main_job::open_buses(&robot, true, false).unwrap();
+        let (tx, _rx) = mpsc::channel();
+        let state = State {
+            routines: Vec::new(),
+            current: Mutex::new(Current::default()),
+            jobs: Mutex::new(tx),
+            events: broadcast::channel(4).0,
+            while_playing: WhilePlaying::Refuse,
+        };
+        let cfg = scheduler::Config {
+            cpu_latency_qos: false,
+            ramp_in_s: 0.0,
+            ramp_out_s: 0.0,
+            ..scheduler::Config::default()
+        };
+        let n = robot.joints.len();
+        // A trajectory for another robot (one joint short): the scheduler refuses it.
+        let wrong = Arc::new(Trajectory::from_angles(robot.tick_hz, n - 1, vec![0.0; n - 1]).unwrap());
+        let (report, buses) = run_one(&state, &robot, wrong, buses, Box::new(WallClock::new()), cfg.clone(), None);
+        assert!(report.is_none());
+        assert_eq!(buses.len(), robot.buses.len(), "the buses came back");
+        let rest = Arc::new(Trajectory::from_angles(robot.tick_hz, n, robot.rest_pose()).unwrap());
+        let (report, buses) = run_one(&state, &robot, rest, buses, Box::new(WallClock::new()), cfg, None);
+        let (report, _) = report.expect("the next dance starts on the same buses");
+        assert_eq!(report.outcome, Outcome::Finished);
+        assert!(report.stats.frames_sent > 0);
+        assert_eq!(buses.len(), robot.buses.len());
     }
 }
