@@ -1,195 +1,434 @@
-//! Beat-tracking benchmark: F-measure (mir_eval semantics) of both methods on every annotated song
-//! of the shared data, and speed in seconds of audio per second, for the analysis alone and for
-//! decode plus analysis, on one core.
+//! Beat-tracking benchmark: danced's tracker beside essentia's multifeature extractor and librosa's
+//! `beat_track`, on every annotated song of the shared data and on the project's synthetic suite,
+//! per song and per set, and the tracker's speed on one core.
 //!
-//! `cargo run --release --example beat_bench [-- --repeat N] [-- --song PATH.ogg PATH.beats]`
-//! The shared data folder is `../shared/data` (or `DANCED_SHARED_DATA`); the demo song
-//! `config/songs/demo.wav` is benchmarked too.
+//! `cargo run --release --example beat_bench [-- OPTIONS]`
+//!
+//! - `--sets a,b,…` only these sets (default all): `tuned` (the four songs the first tracker was
+//!   tuned on, both music004 renders and the demo), `fm-tune` / `fm-held` (the fixed halves of
+//!   `freedoom-more`, see [`FM_TUNE`]), `synth-tune` / `synth-held` (the halves of
+//!   `danced::songgen::suite`), `recordings` (librosa's recordings: no annotations, tempo only).
+//! - `--no-peers` skip essentia and librosa; `--method paper|default`; `--tracker JSON` parameter
+//!   overrides; `--repeat N` best-of-N timing (default 1); `--quiet` means only; `--no-process`
+//!   skip timing the whole `danced beats` process.
+//!
+//! The peers run through `tools/beat_peers.py` (cached by file hash under `target/beat_peers`);
+//! when python or its modules are missing, their columns say why and are skipped. Every score is
+//! `danced::beats::eval`: F (mir_eval), the dancer's F (half a fast tempo or double a slow one may
+//! count, never the off-beat), CMLt and AMLt. The shared data folder is `../shared/data` (or
+//! `DANCED_SHARED_DATA`).
 
-use danced::audio::decode_file;
-use danced::beats::{self, eval::f_measure, Method};
-use std::path::PathBuf;
+use danced::audio::{decode_file, Pcm};
+use danced::beats::{self, eval, Method};
+use std::collections::BTreeMap;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
+
+/// The tuning half of `freedoom-more`, fixed before any tuning: the songs in sorted order, taken
+/// alternately, a humanized render always in the same half as its plain render, two of the four
+/// humanized bases in each half. The other nine are held out.
+const FM_TUNE: [&str; 9] = [
+    "D_COUNT2",
+    "D_COUNT2_human14",
+    "D_DDTBL3",
+    "D_E1M7",
+    "D_E1M7_human11",
+    "D_E2M5",
+    "D_E3M2",
+    "D_EVIL",
+    "D_STLKS2",
+];
+/// The held-out half of `freedoom-more`.
+const FM_HELD: [&str; 9] = [
+    "D_DOOM2",
+    "D_DOOM2_human13",
+    "D_E1M2",
+    "D_E2M7",
+    "D_E2M8",
+    "D_E2M8_human12",
+    "D_E3M7",
+    "D_SHAWN3",
+    "D_THEDA2",
+];
+/// Songs in the synthetic suite.
+const SUITE_N: usize = 48;
+
+struct Song {
+    set: &'static str,
+    name: String,
+    audio: PathBuf,
+    reference: Option<Vec<f64>>,
+}
+
+const PEERS: [&str; 2] = ["essentia", "librosa"];
 
 fn main() -> anyhow::Result<()> {
     let args: Vec<String> = std::env::args().skip(1).collect();
-    let repeat: usize = args
-        .iter()
-        .position(|a| a == "--repeat")
-        .and_then(|i| args.get(i + 1))
-        .map(|s| s.parse())
-        .transpose()?
-        .unwrap_or(3);
-    // Parameter overrides for tuning, as JSON: --paper '{"lp1_cutoff_hz": 120}' --tracker '{...}'.
-    let json_arg = |flag: &str| {
+    let value = |flag: &str| {
         args.iter()
             .position(|a| a == flag)
             .and_then(|i| args.get(i + 1))
             .cloned()
     };
-    let paper: beats::PaperParams = merge(beats::PaperParams::default(), json_arg("--paper"))?;
+    let has = |flag: &str| args.iter().any(|a| a == flag);
+    let repeat: usize = value("--repeat").map(|s| s.parse()).transpose()?.unwrap_or(1);
+    let method: Method = match value("--method").as_deref() {
+        Some("paper") => Method::Paper,
+        _ => Method::Default,
+    };
     let tracker: beats::TrackerParams =
-        merge(beats::TrackerParams::default(), json_arg("--tracker"))?;
+        merge(beats::TrackerParams::default(), value("--tracker"))?;
+    let all_sets = [
+        "tuned",
+        "fm-tune",
+        "fm-held",
+        "synth-tune",
+        "synth-held",
+        "recordings",
+    ];
+    let sets: Vec<String> = value("--sets")
+        .map(|s| s.split(',').map(str::to_string).collect())
+        .unwrap_or_else(|| all_sets.iter().map(|s| s.to_string()).collect());
+    for s in &sets {
+        anyhow::ensure!(
+            all_sets.contains(&s.as_str()),
+            "--sets: unknown set {s:?}, expected some of {all_sets:?}"
+        );
+    }
+    let want = |s: &str| sets.iter().any(|x| x == s);
+    let manifest = PathBuf::from(env!("CARGO_MANIFEST_DIR"));
     let root = std::env::var_os("DANCED_SHARED_DATA")
         .map(PathBuf::from)
-        .unwrap_or_else(|| PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../shared/data"));
+        .unwrap_or_else(|| manifest.join("../shared/data"));
     let music = root.join("music");
-    let mut songs: Vec<(String, PathBuf, PathBuf)> = vec![
-        (
-            "D_DDTBL2",
-            "freedoom/D_DDTBL2_FluidR3.ogg",
-            "freedoom/D_DDTBL2.beats",
-        ),
-        (
-            "D_MESSAG",
-            "freedoom/D_MESSAG_FluidR3.ogg",
-            "freedoom/D_MESSAG.beats",
-        ),
-        (
-            "D_RUNNIN",
-            "freedoom/D_RUNNIN_FluidR3.ogg",
-            "freedoom/D_RUNNIN.beats",
-        ),
-        (
-            "music004 FluidR3",
-            "planetblupi/music004_FluidR3_first60s.ogg",
-            "planetblupi/music004.beats",
-        ),
-        (
-            "music004 official",
-            "planetblupi/music004_official_first60s.ogg",
-            "planetblupi/music004.beats",
-        ),
-    ]
-    .into_iter()
-    .map(|(n, a, b)| (n.to_string(), music.join(a), music.join(b)))
-    .collect();
-    let demo = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/songs");
-    songs.push((
-        "demo (project)".into(),
-        demo.join("demo.wav"),
-        demo.join("demo.beats"),
-    ));
-    if let Some(i) = args.iter().position(|a| a == "--song") {
-        songs = vec![(
-            args[i + 1].clone(),
-            PathBuf::from(&args[i + 1]),
-            PathBuf::from(&args[i + 2]),
-        )];
+    let mut songs: Vec<Song> = Vec::new();
+    let annotated = |set, name: &str, audio: PathBuf, beats: PathBuf| -> anyhow::Result<Song> {
+        let reference = if beats.exists() {
+            Some(beats::load_beats_file(&std::fs::read_to_string(&beats)?)?)
+        } else {
+            None
+        };
+        Ok(Song {
+            set,
+            name: name.to_string(),
+            audio,
+            reference,
+        })
+    };
+    if want("tuned") {
+        for (n, a, b) in [
+            ("D_DDTBL2", "freedoom/D_DDTBL2_FluidR3.ogg", "freedoom/D_DDTBL2.beats"),
+            ("D_MESSAG", "freedoom/D_MESSAG_FluidR3.ogg", "freedoom/D_MESSAG.beats"),
+            ("D_RUNNIN", "freedoom/D_RUNNIN_FluidR3.ogg", "freedoom/D_RUNNIN.beats"),
+            (
+                "music004 FluidR3",
+                "planetblupi/music004_FluidR3_first60s.ogg",
+                "planetblupi/music004.beats",
+            ),
+            (
+                "music004 official",
+                "planetblupi/music004_official_first60s.ogg",
+                "planetblupi/music004.beats",
+            ),
+        ] {
+            songs.push(annotated("tuned", n, music.join(a), music.join(b))?);
+        }
+        songs.push(annotated(
+            "tuned",
+            "demo (project)",
+            manifest.join("config/songs/demo.wav"),
+            manifest.join("config/songs/demo.beats"),
+        )?);
+    }
+    for (set, names) in [("fm-tune", &FM_TUNE), ("fm-held", &FM_HELD)] {
+        if want(set) {
+            for n in names.iter() {
+                let dir = music.join("freedoom-more");
+                songs.push(annotated(
+                    set,
+                    n,
+                    dir.join(format!("{n}_FluidR3.ogg")),
+                    dir.join(format!("{n}.beats")),
+                )?);
+            }
+        }
+    }
+    if want("synth-tune") || want("synth-held") {
+        let dir = manifest.join("target/beat_bench/synth");
+        std::fs::create_dir_all(&dir)?;
+        for s in danced::songgen::suite(SUITE_N) {
+            let set = if s.tune { "synth-tune" } else { "synth-held" };
+            if !want(set) {
+                continue;
+            }
+            let song = danced::songgen::render(s.seed, &s.style);
+            let path = dir.join(format!("{}.wav", s.name));
+            song.write_wav(&path)?;
+            songs.push(Song {
+                set,
+                name: s.name.clone(),
+                audio: path,
+                reference: Some(song.times()),
+            });
+        }
+    }
+    if want("recordings") {
+        let dir = music.join("librosa-data");
+        if let Ok(rd) = std::fs::read_dir(&dir) {
+            let mut v: Vec<PathBuf> = rd
+                .filter_map(|e| e.ok().map(|e| e.path()))
+                .filter(|p| p.extension().is_some_and(|x| x == "ogg"))
+                .collect();
+            v.sort();
+            for p in v {
+                let name: String = p
+                    .file_stem()
+                    .unwrap_or_default()
+                    .to_string_lossy()
+                    .chars()
+                    .take(24)
+                    .collect();
+                songs.push(Song {
+                    set: "recordings",
+                    name,
+                    audio: p,
+                    reference: None,
+                });
+            }
+        }
+    }
+    songs.retain(|s| {
+        let ok = s.audio.exists();
+        if !ok {
+            println!("{:<24} missing: {}", s.name, s.audio.display());
+        }
+        ok
+    });
+
+    // The peers, all files at once (cached).
+    let peers = if has("--no-peers") {
+        Err("skipped: --no-peers".to_string())
+    } else {
+        run_peers(&manifest, &songs)
+    };
+    match &peers {
+        Ok((v, _)) => println!("peers: {v}"),
+        Err(why) => println!("peers {why}"),
     }
 
-    let mut process_rows = Vec::new();
     println!(
-        "beat_bench: one core, best of {repeat} runs; speed = seconds of audio per CPU second"
+        "beat_bench: method {method}, one core; dF = dancer's F, F = mir_eval F, CMLt, AMLt; speed = seconds of audio per CPU second of analysis"
     );
-    println!(
-        "{:<18} {:>7} {:>9} | {:>6} {:>11} {:>9} {:>9} | {:>6} {:>11} {:>9} {:>9} {:>7} | {:>8}",
-        "song",
-        "len s",
-        "decode x",
-        "paper F",
-        "offset/hits",
-        "analysis",
-        "+decode",
-        "dflt F",
-        "offset/hits",
-        "analysis",
-        "+decode",
-        "BPM",
-        "ref BPM"
+    let hdr_peer = |p: &str| format!("| {:<22}", format!("{p} dF/F/CMLt/AMLt BPM"));
+    let mut header = format!(
+        "{:<10} {:<24} {:>6} {:>6} | {:<29}",
+        "set", "song", "len s", "ref", "ours dF/F/CMLt/AMLt BPM"
     );
-    for (name, audio, beats_path) in &songs {
-        if !audio.exists() {
-            println!("{name:<18} missing: {}", audio.display());
-            continue;
-        }
-        let mut reference = beats::load_beats_file(&std::fs::read_to_string(beats_path)?)?;
-        let (pcm, decode_s) = best_of(repeat, || decode_file(audio).map_err(anyhow::Error::from))?;
-        let len = pcm.duration_s();
-        // music004's renders are its first 60 s; its annotations cover the whole piece.
-        reference.retain(|&t| t <= len);
-        let mut cells = Vec::new();
-        let mut tempo = 0.0;
-        for method in [Method::Paper, Method::Default] {
-            let (track, analysis_s) = best_of(repeat, || {
-                Ok(match method {
-                    Method::Paper => beats::paper::find_beats(&pcm, &paper),
-                    Method::Default => beats::tracker::track(&pcm, &tracker),
-                })
-            })?;
-            let (offset, n) = mean_offset(&reference, &track.times());
-            let f = f_measure(&reference, &track.times());
-            if method == Method::Default {
-                tempo = track.tempo_bpm;
-            }
-            cells.push(format!(
-                "{:>6.3} {:>+6.0}ms/{:<4} {:>8.0}x {:>8.0}x",
-                f,
-                offset * 1000.0,
-                n,
-                len / analysis_s,
-                len / (analysis_s + decode_s)
-            ));
-        }
-        println!(
-            "{:<18} {:>7.1} {:>8.0}x | {} | {} {:>7.1} | {:>8.1}",
-            name,
-            len,
-            len / decode_s,
-            cells[0],
-            cells[1],
-            tempo,
-            ref_tempo(&reference)
-        );
-        process_rows.push((name.clone(), audio.clone(), decode_s));
+    for p in PEERS {
+        header += &hdr_peer(p);
     }
-    // The whole `danced beats` process against decoding alone.
-    let bin = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("target/release/danced");
-    if !bin.exists() {
-        println!("\n(build the binary with `cargo build --release` to time the whole `danced beats` process)");
+    header += " | speed";
+    if !has("--quiet") {
+        println!("{header}");
+    }
+    let mut by_set: BTreeMap<&str, Vec<[Option<eval::Scores>; 3]>> = BTreeMap::new();
+    let mut audio_s = 0.0;
+    let mut analysis_s = 0.0;
+    let mut process_rows = Vec::new();
+    for song in &songs {
+        let (pcm, decode_s) = best_of(1, || decode_file(&song.audio).map_err(anyhow::Error::from))?;
+        let len = pcm.duration_s();
+        let reference = song.reference.clone().map(|mut r| {
+            // music004's renders are its first 60 s; its annotations cover the whole piece.
+            r.retain(|&t| t <= len);
+            r
+        });
+        let (track, a_s) = best_of(repeat, || Ok(run(&pcm, method, &tracker)))?;
+        audio_s += len;
+        analysis_s += a_s;
+        let ours = track.times();
+        let mut cells = vec![cell(reference.as_deref(), Some(&ours), track.tempo_bpm, 29)];
+        let mut row: [Option<eval::Scores>; 3] = [None, None, None];
+        row[0] = reference.as_ref().map(|r| eval::scores(r, &ours));
+        for (pi, p) in PEERS.iter().enumerate() {
+            let got = peers.as_ref().ok().and_then(|(_, m)| {
+                m.get(&song.audio.display().to_string())
+                    .and_then(|f| f.get(*p))
+                    .cloned()
+            });
+            let beats: Option<Vec<f64>> = got.as_ref().and_then(|g| {
+                g.get("beats")
+                    .and_then(|b| b.as_array())
+                    .map(|a| a.iter().filter_map(|x| x.as_f64()).collect())
+            });
+            let bpm = got
+                .as_ref()
+                .and_then(|g| g.get("bpm").and_then(|b| b.as_f64()))
+                .unwrap_or(0.0);
+            row[pi + 1] = match (&reference, &beats) {
+                (Some(r), Some(b)) => Some(eval::scores(r, b)),
+                _ => None,
+            };
+            cells.push(cell(reference.as_deref(), beats.as_deref(), bpm, 22));
+        }
+        if !has("--quiet") {
+            println!(
+                "{:<10} {:<24} {:>6.1} {:>6} | {} | {:>6.0}x",
+                song.set,
+                song.name,
+                len,
+                reference
+                    .as_ref()
+                    .map_or("-".to_string(), |r| format!("{:.1}", eval::tempo_bpm(r))),
+                cells.join(" | "),
+                len / a_s
+            );
+        }
+        if reference.is_some() {
+            by_set.entry(song.set).or_default().push(row);
+        }
+        process_rows.push((song.name.clone(), song.audio.clone(), decode_s));
+    }
+    println!("\nmeans per set (n songs; dF = dancer's F; min = the lowest dancer's F of the set):");
+    println!(
+        "{:<11} {:>3} | {:<34} | {:<34} | {:<34}",
+        "set", "n", "ours dF / F / CMLt / AMLt  min", "essentia", "librosa"
+    );
+    for set in all_sets {
+        let Some(rows) = by_set.get(set) else { continue };
+        let mut line = format!("{:<11} {:>3}", set, rows.len());
+        for k in 0..3 {
+            let v: Vec<eval::Scores> = rows.iter().filter_map(|r| r[k]).collect();
+            if v.len() < rows.len() {
+                line += &format!(" | {:<34}", "-");
+                continue;
+            }
+            let n = v.len() as f64;
+            let m = |f: fn(&eval::Scores) -> f64| v.iter().map(f).sum::<f64>() / n;
+            let min = v.iter().map(|s| s.dancer_f).fold(1.0, f64::min);
+            line += &format!(
+                " | {:.3} / {:.3} / {:.3} / {:.3}  {:.2}",
+                m(|s| s.dancer_f),
+                m(|s| s.f),
+                m(|s| s.continuity.cml_t),
+                m(|s| s.continuity.aml_t),
+                min
+            );
+        }
+        println!("{line}");
+    }
+    println!(
+        "\nanalysis speed, all songs: {:.1} s of audio in {:.3} CPU s = {:.0}x real time (best of {repeat})",
+        audio_s,
+        analysis_s,
+        audio_s / analysis_s.max(1e-9)
+    );
+    if has("--no-process") {
         return Ok(());
     }
-    println!("\nwhole process `danced beats SONG --json` (default method, CPU time) against decoding alone, best of {repeat}:");
-    for (name, audio, decode_s) in process_rows {
-        let (_, process_s) = best_of(repeat, || {
+    // The whole `danced beats` process against decoding alone.
+    let bin = manifest.join("target/release/danced");
+    if !bin.exists() {
+        println!("(build the binary with `cargo build --release` to time the whole `danced beats` process)");
+        return Ok(());
+    }
+    println!("\nwhole process `danced beats SONG --json` (CPU time) against decoding alone, best of 3:");
+    let mut ratios = Vec::new();
+    for (name, audio, _) in process_rows.iter().take(8) {
+        let (_, d_s) = best_of(3, || decode_file(audio).map_err(anyhow::Error::from))?;
+        let (_, p_s) = best_of(3, || {
             let out = std::process::Command::new(&bin)
                 .arg("beats")
-                .arg(&audio)
+                .arg(audio)
                 .arg("--json")
                 .output()?;
-            anyhow::ensure!(
-                out.status.success(),
-                "danced beats failed on {}",
-                audio.display()
-            );
+            anyhow::ensure!(out.status.success(), "danced beats failed on {}", audio.display());
             Ok(())
         })?;
+        ratios.push(p_s / d_s);
+        println!("{name:<24} decode {d_s:>7.3} s, process {p_s:>7.3} s, ratio {:.2}", p_s / d_s);
+    }
+    if !ratios.is_empty() {
         println!(
-            "{name:<18} decode {:>7.3} s, process {:>7.3} s, ratio {:.2}",
-            decode_s,
-            process_s,
-            process_s / decode_s
+            "mean ratio {:.2}",
+            ratios.iter().sum::<f64>() / ratios.len() as f64
         );
     }
     Ok(())
 }
 
-/// Runs `f` `n` times; returns its value and the least CPU time (this process and its children,
-/// seconds) one run took. CPU time rather than wall time, because the machine is shared: on a loaded
-/// machine the wall time of a run mostly measures the other jobs. Best wall times go to stderr.
+fn run(pcm: &Pcm, method: Method, tracker: &beats::TrackerParams) -> beats::BeatTrack {
+    match method {
+        Method::Paper => beats::paper::find_beats(pcm, &Default::default()),
+        Method::Default => beats::tracker::track(pcm, tracker),
+    }
+}
+
+/// `dF/F/CMLt/AMLt BPM` of `est` against `reference`, or the tempo alone.
+fn cell(reference: Option<&[f64]>, est: Option<&[f64]>, bpm: f64, width: usize) -> String {
+    let s = match (reference, est) {
+        (_, None) => "-".to_string(),
+        (Some(r), Some(e)) => {
+            let s = eval::scores(r, e);
+            format!(
+                "{:.2} {:.2} {:.2} {:.2} {:>5.1}",
+                s.dancer_f, s.f, s.continuity.cml_t, s.continuity.aml_t, bpm
+            )
+        }
+        (None, Some(_)) => format!("{bpm:>5.1} BPM"),
+    };
+    format!("{s:<width$}")
+}
+
+type PeerMap = serde_json::Map<String, serde_json::Value>;
+
+/// Runs `tools/beat_peers.py` on every song; the versions line and the per-file results.
+fn run_peers(manifest: &Path, songs: &[Song]) -> Result<(String, PeerMap), String> {
+    let script = manifest.join("tools/beat_peers.py");
+    let check = std::process::Command::new("python3")
+        .arg(&script)
+        .arg("--check")
+        .output()
+        .map_err(|e| format!("skipped: cannot run python3 ({e})"))?;
+    let msg = String::from_utf8_lossy(&check.stdout).trim().to_string();
+    if !check.status.success() {
+        return Err(format!("skipped: {msg}"));
+    }
+    let t0 = Instant::now();
+    let out = std::process::Command::new("python3")
+        .arg(&script)
+        .arg("--cache")
+        .arg(manifest.join("target/beat_peers"))
+        .args(songs.iter().map(|s| &s.audio))
+        .stderr(std::process::Stdio::null())
+        .output()
+        .map_err(|e| format!("skipped: {e}"))?;
+    if !out.status.success() {
+        return Err("skipped: tools/beat_peers.py failed".into());
+    }
+    let v: serde_json::Value = serde_json::from_slice(&out.stdout)
+        .map_err(|e| format!("skipped: tools/beat_peers.py printed no JSON ({e})"))?;
+    eprintln!("(peers took {:.1} s wall)", t0.elapsed().as_secs_f64());
+    let files = v
+        .get("files")
+        .and_then(|f| f.as_object())
+        .cloned()
+        .unwrap_or_default();
+    Ok((msg, files))
+}
+
+/// Runs `f` `n` times; returns its value and the least CPU time one run took (this process and its
+/// children, seconds). CPU time rather than wall time, because the machine is shared.
 fn best_of<T>(n: usize, mut f: impl FnMut() -> anyhow::Result<T>) -> anyhow::Result<(T, f64)> {
     let mut best = f64::INFINITY;
-    let mut best_wall = f64::INFINITY;
     let mut out = None;
     for _ in 0..n.max(1) {
-        let (c0, t0) = (cpu_s(), Instant::now());
+        let c0 = cpu_s();
         let v = f()?;
         best = best.min(cpu_s() - c0);
-        best_wall = best_wall.min(t0.elapsed().as_secs_f64());
         out = Some(v);
     }
-    eprintln!("  (best wall {best_wall:.4} s, best cpu {best:.4} s)");
-    Ok((out.expect("ran at least once"), best))
+    Ok((out.expect("ran at least once"), best.max(1e-9)))
 }
 
 /// CPU time used so far by this process and its waited-for children, seconds.
@@ -222,36 +461,4 @@ fn merge<T: serde::Serialize + serde::de::DeserializeOwned>(
         v[k] = x.clone();
     }
     Ok(serde_json::from_value(v)?)
-}
-
-/// Mean signed error (estimate minus reference, seconds) of the estimates within 70 ms of a
-/// reference beat after 5 s, and how many there are.
-fn mean_offset(reference: &[f64], estimated: &[f64]) -> (f64, usize) {
-    let d: Vec<f64> = estimated
-        .iter()
-        .filter(|&&e| e >= 5.0)
-        .filter_map(|&e| {
-            reference
-                .iter()
-                .map(|&r| e - r)
-                .min_by(|a, b| a.abs().total_cmp(&b.abs()))
-        })
-        .filter(|d| d.abs() <= 0.07)
-        .collect();
-    (
-        if d.is_empty() {
-            0.0
-        } else {
-            d.iter().sum::<f64>() / d.len() as f64
-        },
-        d.len(),
-    )
-}
-
-fn ref_tempo(reference: &[f64]) -> f64 {
-    let beats: Vec<beats::Beat> = reference
-        .iter()
-        .map(|&t| beats::Beat { t, strength: 1.0 })
-        .collect();
-    beats::tempo_of(&beats)
 }

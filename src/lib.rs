@@ -21,4 +21,5 @@ pub mod protocol;
 pub mod retarget;
 pub mod robot;
 pub mod scheduler;
+pub mod songgen;
 pub mod synth;

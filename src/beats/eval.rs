@@ -1,6 +1,18 @@
-//! Beat accuracy, as mir_eval's `beat.evaluate` computes its F-measure: beats before 5 s are
-//! dropped from both lists, an estimated beat is a hit when it lies within ±70 ms of a reference beat
-//! not matched yet (one-to-one, a maximum matching), and F = 2PR / (P + R).
+//! Beat accuracy, as mir_eval's `beat` module computes it.
+//!
+//! - [`f_measure`]: beats before 5 s are dropped from both lists, an estimated beat is a hit when it
+//!   lies within ±70 ms of a reference beat not matched yet (one-to-one, a maximum matching), and
+//!   F = 2PR / (P + R).
+//! - [`continuity`]: CMLc, CMLt, AMLc, AMLt of mir_eval's `continuity` (after Hainsworth, and Klapuri,
+//!   Eronen & Astola, "Analysis of the meter of acoustic musical signals"): a beat is correct when it
+//!   lies within 17.5 % of the beat interval of a reference beat and the interval to its neighbour is
+//!   within 17.5 % of the reference interval; "t" counts every correct beat, "c" only the longest run;
+//!   "CML" is the annotated metrical level, "AML" also accepts the off-beat, double and half tempo.
+//! - [`dancer_f`]: the F-measure at a tempo level a dancer may choose. A dancer may step at half a fast
+//!   tempo or at double a slow one, but never on the off-beat: for a reference faster than
+//!   [`DANCER_HALF_ABOVE_BPM`], its every-other-beat lists (either phase) count as well; for one slower
+//!   than [`DANCER_DOUBLE_BELOW_BPM`], the list with the half-way points added counts as well; the best
+//!   F of the lists allowed is the score.
 
 /// mir_eval's default hit window, in seconds.
 pub const F_MEASURE_WINDOW_S: f64 = 0.07;
@@ -61,6 +73,228 @@ fn count_matches(r: &[f64], e: &[f64], window: f64) -> usize {
     hits
 }
 
+/// mir_eval's default continuity thresholds (fraction of the beat interval).
+pub const CONTINUITY_PHASE_THRESHOLD: f64 = 0.175;
+/// mir_eval's default period threshold.
+pub const CONTINUITY_PERIOD_THRESHOLD: f64 = 0.175;
+/// A reference faster than this (BPM) may also be danced at half its tempo.
+pub const DANCER_HALF_ABOVE_BPM: f64 = 150.0;
+/// A reference slower than this (BPM) may also be danced at double its tempo.
+pub const DANCER_DOUBLE_BELOW_BPM: f64 = 70.0;
+
+/// mir_eval's four continuity scores.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Continuity {
+    /// Correct metrical level, longest continuous run.
+    pub cml_c: f64,
+    /// Correct metrical level, all correct beats.
+    pub cml_t: f64,
+    /// Any metrical level, longest continuous run.
+    pub aml_c: f64,
+    /// Any metrical level, all correct beats.
+    pub aml_t: f64,
+}
+
+/// Every score the benchmark reports for one song.
+#[derive(Clone, Copy, Debug, Default, PartialEq)]
+pub struct Scores {
+    /// mir_eval's F-measure.
+    pub f: f64,
+    /// F at a tempo level a dancer may choose ([`dancer_f`]).
+    pub dancer_f: f64,
+    /// Continuity scores.
+    pub continuity: Continuity,
+}
+
+/// F, the dancer's F and the continuity scores of `estimated` against `reference`.
+pub fn scores(reference: &[f64], estimated: &[f64]) -> Scores {
+    Scores {
+        f: f_measure(reference, estimated),
+        dancer_f: dancer_f(reference, estimated),
+        continuity: continuity(reference, estimated),
+    }
+}
+
+/// The tempo (BPM) of a beat list: 60 over its median interval, 0 for fewer than two beats.
+pub fn tempo_bpm(beats: &[f64]) -> f64 {
+    let mut d: Vec<f64> = beats
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&d| d > 0.0)
+        .collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    let m = d.len() / 2;
+    let median = if d.len() % 2 == 1 {
+        d[m]
+    } else {
+        0.5 * (d[m - 1] + d[m])
+    };
+    60.0 / median
+}
+
+/// `beats` with the half-way point inserted between each pair (mir_eval's double-tempo variation:
+/// linear interpolation at half indices, so no point after the last beat).
+fn doubled(beats: &[f64]) -> Vec<f64> {
+    let mut out = Vec::with_capacity(2 * beats.len());
+    for (i, &b) in beats.iter().enumerate() {
+        out.push(b);
+        if let Some(&n) = beats.get(i + 1) {
+            out.push(0.5 * (b + n));
+        }
+    }
+    out
+}
+
+fn every_other(beats: &[f64], from: usize) -> Vec<f64> {
+    beats.iter().skip(from).step_by(2).copied().collect()
+}
+
+/// The reference lists a dancer may follow (see the module): the reference itself, and its half
+/// (both phases) or double tempo when the reference is fast or slow. Trimmed and sorted first.
+pub fn dancer_levels(reference: &[f64]) -> Vec<Vec<f64>> {
+    let r = trimmed_sorted(reference, MIN_BEAT_TIME_S);
+    let bpm = tempo_bpm(&r);
+    let mut levels = vec![r.clone()];
+    if bpm > DANCER_HALF_ABOVE_BPM {
+        levels.push(every_other(&r, 0));
+        levels.push(every_other(&r, 1));
+    } else if bpm > 0.0 && bpm < DANCER_DOUBLE_BELOW_BPM {
+        levels.push(doubled(&r));
+    }
+    levels
+}
+
+/// The dancer's F-measure: the best [`f_measure`] over [`dancer_levels`] of the reference.
+pub fn dancer_f(reference: &[f64], estimated: &[f64]) -> f64 {
+    dancer_levels(reference)
+        .iter()
+        .map(|r| f_measure(r, estimated))
+        .fold(0.0, f64::max)
+}
+
+/// mir_eval's `continuity` with its default thresholds, after trimming the first 5 s from both
+/// lists as its `evaluate` does.
+pub fn continuity(reference: &[f64], estimated: &[f64]) -> Continuity {
+    continuity_with(
+        &trimmed_sorted(reference, MIN_BEAT_TIME_S),
+        &trimmed_sorted(estimated, MIN_BEAT_TIME_S),
+        CONTINUITY_PHASE_THRESHOLD,
+        CONTINUITY_PERIOD_THRESHOLD,
+    )
+}
+
+/// mir_eval's `continuity` on sorted lists (no trimming), explicit thresholds.
+pub fn continuity_with(
+    reference: &[f64],
+    estimated: &[f64],
+    phase_threshold: f64,
+    period_threshold: f64,
+) -> Continuity {
+    if reference.is_empty() || estimated.is_empty() {
+        return Continuity::default();
+    }
+    // True, off-beat, double, half (odd), half (even): mir_eval's order.
+    let d = doubled(reference);
+    let variations = [
+        reference.to_vec(),
+        every_other(&d, 1),
+        d.clone(),
+        every_other(reference, 0),
+        every_other(reference, 1),
+    ];
+    let mut cont = [0.0f64; 5];
+    let mut total = [0.0f64; 5];
+    for (vi, r) in variations.iter().enumerate() {
+        if r.is_empty() {
+            continue;
+        }
+        let (c, t) = continuity_one(r, estimated, phase_threshold, period_threshold);
+        cont[vi] = c;
+        total[vi] = t;
+    }
+    Continuity {
+        cml_c: cont[0],
+        cml_t: total[0],
+        aml_c: cont.iter().copied().fold(0.0, f64::max),
+        aml_t: total.iter().copied().fold(0.0, f64::max),
+    }
+}
+
+/// Python's `a[i]` with negative indices counting from the end, as mir_eval relies on.
+fn at(a: &[f64], i: isize) -> f64 {
+    if i < 0 {
+        a[(a.len() as isize + i) as usize]
+    } else {
+        a[i as usize]
+    }
+}
+
+/// (continuous, total) accuracy of `e` against one reference variation `r`, as mir_eval's loop body.
+fn continuity_one(r: &[f64], e: &[f64], phase_thr: f64, period_thr: f64) -> (f64, f64) {
+    let n = r.len().max(e.len());
+    let mut used = vec![false; r.len()];
+    let mut success = vec![false; n];
+    for m in 0..e.len() {
+        // Nearest reference (the first of equals, as numpy's argmin).
+        let mut nearest = 0;
+        let mut min_d = f64::INFINITY;
+        for (j, &rt) in r.iter().enumerate() {
+            let dd = (e[m] - rt).abs();
+            if dd < min_d {
+                min_d = dd;
+                nearest = j;
+            }
+        }
+        if used[nearest] {
+            continue;
+        }
+        let (mi, ni) = (m as isize, nearest as isize);
+        let (phase, period) = if m == 0 || nearest == 0 {
+            let ref_iv = if nearest + 1 < r.len() {
+                r[nearest + 1] - r[nearest]
+            } else {
+                r[nearest] - at(r, ni - 1)
+            };
+            let est_iv = if m + 1 < e.len() {
+                e[m + 1] - e[m]
+            } else {
+                e[m] - at(e, mi - 1)
+            };
+            if ref_iv == 0.0 {
+                (
+                    if min_d == 0.0 { 1.0 } else { f64::INFINITY },
+                    if est_iv == 0.0 { 0.0 } else { f64::INFINITY },
+                )
+            } else {
+                ((min_d / ref_iv).abs(), (1.0 - est_iv / ref_iv).abs())
+            }
+        } else {
+            let ref_iv = r[nearest] - r[nearest - 1];
+            let est_iv = e[m] - e[m - 1];
+            ((min_d / ref_iv).abs(), (1.0 - est_iv / ref_iv).abs())
+        };
+        if phase < phase_thr && period < period_thr {
+            used[nearest] = true;
+            success[m] = true;
+        }
+    }
+    let mut longest = 0usize;
+    let mut run = 0usize;
+    for &s in &success {
+        if s {
+            run += 1;
+            longest = longest.max(run);
+        } else {
+            run = 0;
+        }
+    }
+    let hits = success.iter().filter(|&&s| s).count();
+    (longest as f64 / n as f64, hits as f64 / n as f64)
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -112,6 +346,85 @@ mod tests {
         assert_eq!(f_measure(&r, &e), 0.0);
     }
 
+    fn grid(from: f64, to: f64, period: f64) -> Vec<f64> {
+        let n = ((to - from) / period).ceil() as usize;
+        (0..n).map(|i| from + i as f64 * period).collect()
+    }
+
+    #[test]
+    fn continuity_of_a_perfect_track_is_one_everywhere() {
+        let r = grid(0.0, 60.0, 0.5);
+        let c = continuity(&r, &r);
+        assert_eq!((c.cml_c, c.cml_t, c.aml_c, c.aml_t), (1.0, 1.0, 1.0, 1.0));
+        assert_eq!(continuity(&r, &[]), Continuity::default());
+    }
+
+    #[test]
+    fn off_beat_and_double_count_only_at_any_metrical_level() {
+        let r = grid(0.0, 60.0, 0.5);
+        let off: Vec<f64> = r.iter().map(|t| t + 0.25).collect();
+        let c = continuity(&r, &off);
+        assert_eq!(c.cml_t, 0.0);
+        assert!(c.aml_t > 0.97, "{c:?}");
+        let half = every_other(&r, 1);
+        let c = continuity(&r, &half);
+        assert_eq!(c.cml_t, 0.0);
+        assert!(c.aml_t > 0.97, "{c:?}");
+    }
+
+    #[test]
+    fn a_gap_breaks_the_continuous_run_but_not_the_total() {
+        // Beats 5..65 s every 0.5 s with the 20 s around the middle missing from the estimate.
+        let r = grid(5.0, 65.0, 0.5);
+        let e: Vec<f64> = r
+            .iter()
+            .copied()
+            .filter(|&t| !(30.0..40.0).contains(&t))
+            .collect();
+        let c = continuity(&r, &e);
+        let n = r.len() as f64;
+        let first = r.iter().filter(|&&t| t < 30.0).count() as f64;
+        let last = r.iter().filter(|&&t| t >= 40.0).count() as f64;
+        // The first beat after the gap has a 10.5 s interval to its predecessor: not continuous.
+        assert!((c.cml_c - first.max(last - 1.0) / n).abs() < 1e-12, "{c:?}");
+        assert!((c.cml_t - (first + last - 1.0) / n).abs() < 1e-12, "{c:?}");
+    }
+
+    #[test]
+    fn dancer_f_accepts_half_a_fast_tempo_and_double_a_slow_one_but_never_the_off_beat() {
+        // 160 BPM: half tempo counts, either phase.
+        let fast = grid(0.0, 60.0, 60.0 / 160.0);
+        for phase in [0, 1] {
+            let e = every_other(&fast, phase);
+            assert!(f_measure(&fast, &e) < 0.7);
+            assert_eq!(dancer_f(&fast, &e), 1.0);
+        }
+        // 120 BPM: half tempo does not count.
+        let mid = grid(0.0, 60.0, 0.5);
+        assert!(dancer_f(&mid, &every_other(&mid, 0)) < 0.7);
+        // 60 BPM: double counts.
+        let slow = grid(0.0, 60.0, 1.0);
+        assert_eq!(dancer_f(&slow, &doubled(&slow)), 1.0);
+        assert!(f_measure(&slow, &doubled(&slow)) < 0.7);
+        // The off-beat never counts; at a slow tempo it is half of the double-tempo level only.
+        for r in [&fast, &mid, &slow] {
+            let iv = r[1] - r[0];
+            let off: Vec<f64> = r.iter().map(|t| t + iv / 2.0).collect();
+            if r == &slow {
+                assert!(dancer_f(r, &off) < 0.7);
+            } else {
+                assert_eq!(dancer_f(r, &off), 0.0);
+            }
+        }
+    }
+
+    #[test]
+    fn doubled_interpolates_half_way() {
+        assert_eq!(doubled(&[0.0, 1.0, 3.0]), vec![0.0, 0.5, 1.0, 2.0, 3.0]);
+        assert_eq!(doubled(&[]), Vec::<f64>::new());
+        assert_eq!(tempo_bpm(&[0.0, 0.5, 1.0]), 120.0);
+    }
+
     /// Maximum matching by brute force (augmenting paths), to check the greedy.
     fn max_matching(r: &[f64], e: &[f64], w: f64) -> usize {
         fn try_kuhn(
@@ -160,6 +473,13 @@ mod tests {
             let f = f_measure(&r, &e);
             prop_assert!((0.0..=1.0).contains(&f));
             prop_assert!((f - f_measure(&e, &r)).abs() < 1e-12);
+            let d = dancer_f(&r, &e);
+            prop_assert!(d >= f - 1e-12 && d <= 1.0);
+            let c = continuity(&r, &e);
+            for x in [c.cml_c, c.cml_t, c.aml_c, c.aml_t] {
+                prop_assert!((0.0..=1.0).contains(&x));
+            }
+            prop_assert!(c.cml_c <= c.cml_t + 1e-12 && c.cml_t <= c.aml_t + 1e-12 && c.aml_c <= c.aml_t + 1e-12);
         }
     }
 }

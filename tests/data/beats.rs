@@ -30,6 +30,34 @@ fn f_measure_matches_mir_eval_golden_vectors() {
     }
 }
 
+#[test]
+fn continuity_matches_mir_eval_golden_vectors() {
+    for i in ["00", "01"] {
+        let r = load_events(&format!("music/mir-eval-vectors/ref{i}.txt"));
+        let e = load_events(&format!("music/mir-eval-vectors/est{i}.txt"));
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(shared(&format!("music/mir-eval-vectors/output{i}.json")))
+                .unwrap(),
+        )
+        .unwrap();
+        let c = beats::eval::continuity(&r, &e);
+        for (key, got) in [
+            ("Correct Metric Level Continuous", c.cml_c),
+            ("Correct Metric Level Total", c.cml_t),
+            ("Any Metric Level Continuous", c.aml_c),
+            ("Any Metric Level Total", c.aml_t),
+        ] {
+            let want = v[key].as_f64().unwrap();
+            assert!(
+                (got - want).abs() < 1e-9,
+                "vector {i} {key}: got {got}, mir_eval {want}"
+            );
+        }
+        // The dancer's F is never below plain F.
+        assert!(beats::eval::dancer_f(&r, &e) >= f_measure(&r, &e));
+    }
+}
+
 fn reference(rel: &str, duration_s: f64) -> Vec<f64> {
     let mut r = load_events(rel);
     // music004's renders are its first 60 s; its beat file covers the whole piece.

@@ -1,0 +1,792 @@
+//! A seeded song generator with exact beats: a [`Style`] and a seed in, PCM and the beat list out.
+//!
+//! The music is synthesized (kick, snare, hats, bass, a chord pad and a melodic instrument, see
+//! [`synth`]), so every beat time is known exactly, and the styles are chosen to be the hard cases
+//! for a beat tracker: snares on the off-beat, half-time feels, triplets, shuffles and 6/8, swing,
+//! reggae's one-drop (nothing on beat one, the chords on every "and"), breakbeats, tempo ramps and
+//! steps, rubato and breathing tempo, drumless passages and a pad alone (no beats listed there),
+//! humanized timing, a room (reverb), a cheap speaker (band-limit) and a compressor, at tempi
+//! 50–190 BPM. [`suite`] lists a fixed set of such songs from seeds, each tagged as belonging to the
+//! tuning or the held-out half; [`demo`] is the project's demo song.
+//!
+//! Everything here is pure: the same seed and style give the same samples on every machine.
+
+pub mod demo;
+pub mod synth;
+
+pub use demo::demo;
+pub use synth::Timbre;
+
+use crate::audio::Pcm;
+use crate::beats::AnnotatedBeat;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+use serde::{Deserialize, Serialize};
+use std::fmt::Write as _;
+use synth::Mix;
+
+/// A rendered song and its exact beats.
+#[derive(Clone, Debug)]
+pub struct Song {
+    /// The mix before normalisation.
+    mix: Vec<f64>,
+    /// Sample rate, Hz.
+    pub sample_rate: u32,
+    /// The beats (time, position in the bar).
+    pub beats: Vec<AnnotatedBeat>,
+    /// The beats as a `*.beats` file, with a header.
+    pub beats_text: String,
+}
+
+impl Song {
+    fn from_mix(mix: Vec<f64>, sample_rate: u32, beats: Vec<(f64, u32)>, text: String) -> Song {
+        Song {
+            mix,
+            sample_rate,
+            beats: beats
+                .into_iter()
+                .map(|(t, b)| AnnotatedBeat {
+                    t,
+                    beat_in_bar: Some(b),
+                })
+                .collect(),
+            beats_text: text,
+        }
+    }
+
+    /// The gain that puts the mix's peak at 0.89 of full scale.
+    fn scale(&self) -> f64 {
+        let peak = self.mix.iter().fold(0.0f64, |m, x| m.max(x.abs()));
+        0.89 / peak.max(1e-9)
+    }
+
+    /// The song as 16-bit samples, peak at 0.89 of full scale.
+    pub fn samples_i16(&self) -> Vec<i16> {
+        let scale = self.scale();
+        self.mix
+            .iter()
+            .map(|x| (x * scale * 32767.0).round() as i16)
+            .collect()
+    }
+
+    /// The song as PCM (the 16-bit samples, as a decoder would return them).
+    pub fn pcm(&self) -> Pcm {
+        Pcm {
+            samples: self
+                .samples_i16()
+                .into_iter()
+                .map(|s| s as f32 / 32768.0)
+                .collect(),
+            sample_rate: self.sample_rate,
+        }
+    }
+
+    /// Length, seconds.
+    pub fn duration_s(&self) -> f64 {
+        self.mix.len() as f64 / self.sample_rate as f64
+    }
+
+    /// The beat times, seconds.
+    pub fn times(&self) -> Vec<f64> {
+        self.beats.iter().map(|b| b.t).collect()
+    }
+
+    /// Writes the song as a mono 16-bit WAV.
+    pub fn write_wav(&self, path: &std::path::Path) -> Result<(), hound::Error> {
+        let spec = hound::WavSpec {
+            channels: 1,
+            sample_rate: self.sample_rate,
+            bits_per_sample: 16,
+            sample_format: hound::SampleFormat::Int,
+        };
+        let mut w = hound::WavWriter::create(path, spec)?;
+        for s in self.samples_i16() {
+            w.write_sample(s)?;
+        }
+        w.finalize()
+    }
+}
+
+/// The groove: which drums play where, the metre and the subdivision.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Feel {
+    /// Kick on 1 and 3, snare on 2 and 4, eighth hats.
+    Rock,
+    /// Kick on every beat, clap on 2 and 4, open hats on the "and".
+    FourOnFloor,
+    /// The snare and the bass on every "and", the kick soft on 1 and 3.
+    OffbeatSnare,
+    /// Kick on 1, the only snare on 3: it sounds half as fast as it is.
+    HalfTime,
+    /// Triplet swing: hats on the first and third triplet, walking bass.
+    Shuffle,
+    /// 6/8: two dotted-quarter beats a bar, three eighths each.
+    SixEight,
+    /// 3/4: bass on 1, chords on 2 and 3.
+    Waltz,
+    /// One-drop: kick and snare together on 3 only, organ chords on every "and".
+    Reggae,
+    /// Syncopated kicks at a fast tempo (drum and bass).
+    Breakbeat,
+    /// No drums at all: bass and an arpeggio.
+    Drumless,
+    /// Sixteenth hats, syncopated kick, snare on 2 and 4.
+    Funk,
+    /// Slow, sparse: kick on 1, a soft snare on 3, piano and strings.
+    Ballad,
+}
+
+impl Feel {
+    /// Every feel, in the order [`suite`] cycles through them.
+    pub const ALL: [Feel; 12] = [
+        Feel::Rock,
+        Feel::FourOnFloor,
+        Feel::OffbeatSnare,
+        Feel::HalfTime,
+        Feel::Shuffle,
+        Feel::SixEight,
+        Feel::Waltz,
+        Feel::Reggae,
+        Feel::Breakbeat,
+        Feel::Drumless,
+        Feel::Funk,
+        Feel::Ballad,
+    ];
+
+    /// Beats per bar and subdivisions per beat.
+    pub fn metre(self) -> (usize, usize) {
+        match self {
+            Feel::SixEight => (2, 3),
+            Feel::Waltz => (3, 2),
+            Feel::Shuffle => (4, 3),
+            _ => (4, 2),
+        }
+    }
+
+    /// The tempo range (BPM of the annotated beat) [`suite`] draws from.
+    pub fn tempo_range(self) -> (f64, f64) {
+        match self {
+            Feel::Rock => (90.0, 160.0),
+            Feel::FourOnFloor => (110.0, 140.0),
+            Feel::OffbeatSnare => (90.0, 180.0),
+            Feel::HalfTime => (120.0, 180.0),
+            Feel::Shuffle => (80.0, 140.0),
+            Feel::SixEight => (50.0, 90.0),
+            Feel::Waltz => (90.0, 180.0),
+            Feel::Reggae => (70.0, 100.0),
+            Feel::Breakbeat => (160.0, 190.0),
+            Feel::Drumless => (70.0, 130.0),
+            Feel::Funk => (90.0, 115.0),
+            Feel::Ballad => (60.0, 75.0),
+        }
+    }
+
+    /// The name in kebab case.
+    pub fn name(self) -> &'static str {
+        match self {
+            Feel::Rock => "rock",
+            Feel::FourOnFloor => "four-on-floor",
+            Feel::OffbeatSnare => "offbeat-snare",
+            Feel::HalfTime => "half-time",
+            Feel::Shuffle => "shuffle",
+            Feel::SixEight => "six-eight",
+            Feel::Waltz => "waltz",
+            Feel::Reggae => "reggae",
+            Feel::Breakbeat => "breakbeat",
+            Feel::Drumless => "drumless",
+            Feel::Funk => "funk",
+            Feel::Ballad => "ballad",
+        }
+    }
+}
+
+/// How the tempo moves over the song.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case", tag = "kind")]
+pub enum TempoCurve {
+    /// One tempo throughout.
+    Steady,
+    /// A linear ramp from the style's tempo to `to_bpm` over the song.
+    Ramp { to_bpm: f64 },
+    /// A jump to `to_bpm` at `at_s` seconds (at the next bar line).
+    Step { at_s: f64, to_bpm: f64 },
+    /// Rubato: the tempo swings by ±`depth` (a fraction) with period `period_s`.
+    Rubato { depth: f64, period_s: f64 },
+    /// Breathing: two slow sinusoids of ±`depth` / 2 each (periods 6–14 s and 20–40 s).
+    Breathing { depth: f64, p1_s: f64, p2_s: f64 },
+}
+
+/// Everything about a song but its seed.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct Style {
+    /// The groove.
+    pub feel: Feel,
+    /// Tempo of the annotated beat at the start, BPM.
+    pub bpm: f64,
+    /// How the tempo moves.
+    pub tempo: TempoCurve,
+    /// Where the "and" of a straight beat falls, as a fraction of the beat (0.5 straight, 0.67
+    /// a full triplet swing).
+    pub swing: f64,
+    /// The melodic instrument.
+    pub timbre: Timbre,
+    /// Drums drop out for the last four bars of every sixteen (the beats go on).
+    pub breaks: bool,
+    /// A passage of this many seconds of a pad alone, with no beats listed, near the middle (0: none).
+    pub pad_gap_s: f64,
+    /// Per-note timing noise, standard deviation in ms (the beats stay exact).
+    pub humanize_ms: f64,
+    /// A room: reverb time (s) and wet fraction; `None` for a dry mix.
+    pub room: Option<(f64, f64)>,
+    /// A cheap speaker: high-pass and low-pass corners (Hz); `None` for full range.
+    pub speaker: Option<(f64, f64)>,
+    /// A compressor's threshold (fraction of the peak) and ratio; `None` for none.
+    pub compressor: Option<(f64, f64)>,
+    /// Length, seconds.
+    pub duration_s: f64,
+    /// Sample rate, Hz.
+    pub sample_rate: u32,
+}
+
+impl Default for Style {
+    fn default() -> Self {
+        Style {
+            feel: Feel::Rock,
+            bpm: 120.0,
+            tempo: TempoCurve::Steady,
+            swing: 0.5,
+            timbre: Timbre::Piano,
+            breaks: false,
+            pad_gap_s: 0.0,
+            humanize_ms: 0.0,
+            room: None,
+            speaker: None,
+            compressor: None,
+            duration_s: 30.0,
+            sample_rate: 22_050,
+        }
+    }
+}
+
+impl TempoCurve {
+    /// The tempo at time `t` for a song starting at `bpm` and `duration_s` long.
+    fn bpm_at(&self, bpm: f64, t: f64, duration_s: f64) -> f64 {
+        use std::f64::consts::TAU;
+        match *self {
+            TempoCurve::Steady => bpm,
+            TempoCurve::Ramp { to_bpm } => bpm + (to_bpm - bpm) * (t / duration_s).clamp(0.0, 1.0),
+            TempoCurve::Step { at_s, to_bpm } => {
+                if t >= at_s {
+                    to_bpm
+                } else {
+                    bpm
+                }
+            }
+            TempoCurve::Rubato { depth, period_s } => {
+                bpm * (1.0 + depth * (TAU * t / period_s.max(1.0)).sin())
+            }
+            TempoCurve::Breathing { depth, p1_s, p2_s } => {
+                bpm * (1.0
+                    + 0.5 * depth * (TAU * t / p1_s.max(1.0)).sin()
+                    + 0.5 * depth * (TAU * t / p2_s.max(1.0) + 1.3).sin())
+            }
+        }
+    }
+}
+
+/// A drum or instrument hit: beat in the bar, fraction of the beat, gain.
+type Hit = (usize, f64, f64);
+
+fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<(usize, f64, f64, bool)>) {
+    let (bpb, sub) = feel.metre();
+    let mut kick = Vec::new();
+    let mut snare = Vec::new();
+    let mut hats = Vec::new(); // (beat, frac, gain, open)
+    let eighths = |hats: &mut Vec<(usize, f64, f64, bool)>, g: f64| {
+        for b in 0..bpb {
+            for s in 0..sub {
+                hats.push((b, s as f64 / sub as f64, if s == 0 { g } else { 0.8 * g }, false));
+            }
+        }
+    };
+    match feel {
+        Feel::Rock => {
+            kick.extend([(0, 0.0, 1.0), (2, 0.0, 0.9)]);
+            if bar % 2 == 1 {
+                kick.push((2, 0.5, 0.6));
+            }
+            snare.extend([(1, 0.0, 0.8), (3, 0.0, 0.8)]);
+            eighths(&mut hats, 0.6);
+        }
+        Feel::FourOnFloor => {
+            for b in 0..4 {
+                kick.push((b, 0.0, 1.0));
+                hats.push((b, 0.5, 0.6, true));
+            }
+            snare.extend([(1, 0.0, 0.5), (3, 0.0, 0.5)]);
+        }
+        Feel::OffbeatSnare => {
+            kick.extend([(0, 0.0, 0.7), (2, 0.0, 0.6)]);
+            for b in 0..4 {
+                snare.push((b, 0.5, 1.0));
+                hats.push((b, 0.0, 0.3, false));
+            }
+        }
+        Feel::HalfTime => {
+            kick.extend([(0, 0.0, 1.0), (2, 0.75, 0.5)]);
+            if bar % 2 == 1 {
+                kick.push((3, 0.5, 0.5));
+            }
+            snare.push((2, 0.0, 1.0));
+            eighths(&mut hats, 0.5);
+        }
+        Feel::Shuffle => {
+            kick.extend([(0, 0.0, 1.0), (2, 0.0, 0.9)]);
+            snare.extend([(1, 0.0, 0.8), (3, 0.0, 0.8)]);
+            for b in 0..4 {
+                hats.push((b, 0.0, 0.6, false));
+                hats.push((b, 2.0 / 3.0, 0.5, false));
+            }
+        }
+        Feel::SixEight => {
+            kick.push((0, 0.0, 1.0));
+            if bar % 2 == 1 {
+                kick.push((1, 2.0 / 3.0, 0.5));
+            }
+            snare.push((1, 0.0, 0.8));
+            eighths(&mut hats, 0.5);
+        }
+        Feel::Waltz => {
+            kick.push((0, 0.0, 1.0));
+            snare.extend([(1, 0.0, 0.35), (2, 0.0, 0.35)]);
+            for b in 0..3 {
+                hats.push((b, 0.0, 0.4, false));
+            }
+        }
+        Feel::Reggae => {
+            kick.push((2, 0.0, 1.0));
+            snare.push((2, 0.0, 0.6));
+            for b in 0..4 {
+                hats.push((b, 0.0, 0.3, false));
+                hats.push((b, 0.5, 0.45, false));
+            }
+        }
+        Feel::Breakbeat => {
+            kick.extend([(0, 0.0, 1.0), (1, 0.5, 0.7), (2, 0.5, 0.8)]);
+            snare.extend([(1, 0.0, 0.9), (3, 0.0, 0.9)]);
+            if bar % 2 == 1 {
+                snare.push((3, 0.75, 0.4));
+            }
+            eighths(&mut hats, 0.4);
+        }
+        Feel::Drumless => {}
+        Feel::Funk => {
+            kick.extend([(0, 0.0, 1.0), (1, 0.75, 0.6), (2, 0.5, 0.8)]);
+            snare.extend([(1, 0.0, 0.85), (3, 0.0, 0.85), (3, 0.75, 0.3)]);
+            for b in 0..4 {
+                for q in 0..4 {
+                    hats.push((b, q as f64 / 4.0, if q == 0 { 0.5 } else { 0.35 }, false));
+                }
+            }
+        }
+        Feel::Ballad => {
+            kick.push((0, 0.0, 0.8));
+            snare.push((2, 0.0, 0.4));
+            for b in 0..4 {
+                hats.push((b, 0.0, 0.25, false));
+            }
+        }
+    }
+    (kick, snare, hats)
+}
+
+/// Renders `style` with `seed`: the same pair gives the same song everywhere.
+pub fn render(seed: u64, style: &Style) -> Song {
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let sr = style.sample_rate.clamp(8_000, 96_000);
+    let duration = style.duration_s.max(1.0);
+    let (bpb, sub) = style.feel.metre();
+    let lead_in: f64 = rng.gen_range(0.2..1.2);
+    // Beat times bar by bar, with the pad-alone gap (if any) at a bar line near the middle.
+    let mut bars: Vec<Vec<f64>> = Vec::new();
+    let mut gap: Option<(f64, f64)> = None;
+    let mut t = lead_in;
+    let tail = 1.0;
+    let beat_len = |t: f64| 60.0 / style.tempo.bpm_at(style.bpm, t, duration).clamp(20.0, 400.0);
+    while t + bpb as f64 * beat_len(t) < duration - tail {
+        if style.pad_gap_s > 0.0 && gap.is_none() && t > 0.45 * duration {
+            gap = Some((t, t + style.pad_gap_s));
+            t += style.pad_gap_s;
+            continue;
+        }
+        let mut bar = Vec::with_capacity(bpb);
+        for _ in 0..bpb {
+            bar.push(t);
+            t += beat_len(t);
+        }
+        bars.push(bar);
+    }
+    let mut flat: Vec<f64> = bars.iter().flatten().copied().collect();
+    let end_t = t; // where the next beat would be
+    flat.push(end_t);
+    let next_beat = |bar: usize, b: usize| -> f64 {
+        let i = bars[..bar].iter().map(|x| x.len()).sum::<usize>() + b + 1;
+        let n = flat[i];
+        // Across the gap, the beat length continues as before it.
+        if let Some((g0, _)) = gap {
+            if bars[bar][b] < g0 && n > g0 {
+                return bars[bar][b] + beat_len(bars[bar][b]);
+            }
+        }
+        n
+    };
+    let mut mix = Mix::new(duration, sr, ChaCha8Rng::seed_from_u64(seed ^ 0x5EED));
+    let h = style.humanize_ms * 1e-3;
+    let mut jitter = {
+        let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_add(7));
+        let bias: Vec<f64> = (0..5).map(|_| gauss(&mut r) * 0.5 * h).collect();
+        move |inst: usize| bias[inst] + gauss(&mut r) * h
+    };
+    let key = rng.gen_range(-5i32..=5) as f64;
+    let progressions: [[f64; 4]; 4] = [
+        [0.0, -4.0, 3.0, -2.0],
+        [0.0, 5.0, -5.0, 0.0],
+        [0.0, 3.0, 5.0, -2.0],
+        [0.0, -2.0, -4.0, -5.0],
+    ];
+    let prog = progressions[rng.gen_range(0..4)];
+    let minor = rng.gen_bool(0.5);
+    let kick_hz: f64 = rng.gen_range(42.0..60.0);
+    let kick_decay: f64 = rng.gen_range(0.12..0.3);
+    let snare_hz: f64 = rng.gen_range(160.0..240.0);
+    let swing = style.swing.clamp(0.5, 0.75);
+    let mut text = format!(
+        "# danced songgen seed {seed}: {} at {:.1} BPM; exact beat times (s) and beat-in-bar\n",
+        style.feel.name(),
+        style.bpm
+    );
+    if let Some((g0, g1)) = gap {
+        let _ = writeln!(text, "# pad alone, no beats, {g0:.3}-{g1:.3} s");
+    }
+    let mut beats = Vec::new();
+    for (bi, bar) in bars.iter().enumerate() {
+        let root = 45.0 + key + prog[bi % 4];
+        let third = if minor && bi % 4 == 0 { 3.0 } else { 4.0 };
+        let chord = [root + 12.0, root + 12.0 + third, root + 19.0];
+        let at = |b: usize, frac: f64| -> f64 {
+            let f = if sub == 2 && (frac - 0.5).abs() < 1e-9 {
+                swing
+            } else {
+                frac
+            };
+            bar[b] + f * (next_beat(bi, b) - bar[b])
+        };
+        let bar_len = next_beat(bi, bpb - 1) - bar[0];
+        let drums_on = !(style.breaks && bi % 16 >= 12);
+        for (b, &bt) in bar.iter().enumerate() {
+            let _ = writeln!(text, "{bt:.6}\t{}", b + 1);
+            beats.push((bt, b as u32 + 1));
+        }
+        if drums_on {
+            let (kick, snare, hats) = drum_pattern(style.feel, bi);
+            for (b, f, g) in kick {
+                let tt = at(b, f) + jitter(0);
+                mix.kick_tuned(tt, g, kick_hz, kick_decay);
+            }
+            for (b, f, g) in snare {
+                let tt = at(b, f) + jitter(1);
+                mix.snare_tuned(tt, g, snare_hz);
+            }
+            for (b, f, g, open) in hats {
+                let tt = at(b, f) + jitter(2);
+                mix.hat(tt, open, g);
+            }
+        }
+        // Bass.
+        let beat_len_here = bar_len / bpb as f64;
+        match style.feel {
+            Feel::OffbeatSnare | Feel::Reggae => {
+                for b in 0..bpb {
+                    let tt = at(b, 0.5) + jitter(3);
+                    mix.bass(tt, root + if b % 2 == 0 { 0.0 } else { 7.0 }, beat_len_here * 0.35, 0.5);
+                }
+                if style.feel == Feel::OffbeatSnare {
+                    mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.3, 0.35);
+                }
+            }
+            Feel::Shuffle => {
+                let walk = [0.0, 4.0, 7.0, 9.0];
+                for (b, w) in walk.iter().enumerate().take(bpb) {
+                    mix.bass(at(b, 0.0) + jitter(3), root + w, beat_len_here * 0.6, 0.5);
+                }
+            }
+            Feel::Waltz => {
+                mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.8, 0.6);
+            }
+            Feel::SixEight => {
+                mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.9, 0.55);
+                mix.bass(at(1, 0.0) + jitter(3), root + 7.0, beat_len_here * 0.9, 0.45);
+            }
+            _ => {
+                for b in 0..bpb {
+                    let tt = at(b, 0.0) + jitter(3);
+                    mix.bass(tt, root + if b == 2 { 7.0 } else { 0.0 }, beat_len_here * 0.45, 0.5);
+                    if matches!(style.feel, Feel::Rock | Feel::FourOnFloor | Feel::Funk) {
+                        mix.bass(at(b, 0.5) + jitter(3), root + 12.0, beat_len_here * 0.35, 0.35);
+                    }
+                }
+            }
+        }
+        // Harmony: a pad (or strings) per bar, and the melodic instrument.
+        if style.timbre == Timbre::Strings {
+            for &n in &chord {
+                mix.note(bar[0] + jitter(4), Timbre::Strings, n, bar_len, 0.25);
+            }
+        } else {
+            mix.pad(bar[0], &chord, bar_len, 0.3, 0.3);
+        }
+        let inst = if style.timbre == Timbre::Strings {
+            Timbre::Piano
+        } else {
+            style.timbre
+        };
+        match style.feel {
+            Feel::Reggae | Feel::OffbeatSnare => {
+                // Chords on every "and" (the skank).
+                for b in 0..bpb {
+                    let tt = at(b, 0.5) + jitter(4);
+                    for &n in &chord {
+                        mix.note(tt, Timbre::Organ, n, beat_len_here * 0.25, 0.25);
+                    }
+                }
+            }
+            Feel::Waltz => {
+                for b in 1..3 {
+                    let tt = at(b, 0.0) + jitter(4);
+                    for &n in &chord {
+                        mix.note(tt, inst, n, beat_len_here * 0.5, 0.25);
+                    }
+                }
+            }
+            _ => {
+                // An arpeggio on the subdivisions, louder on the beat.
+                let tones = [chord[0], chord[1], chord[2], chord[1] + 12.0];
+                let mut k = bi;
+                for b in 0..bpb {
+                    for s in 0..sub {
+                        let frac = s as f64 / sub as f64;
+                        let tt = at(b, frac) + jitter(4);
+                        let g = if s == 0 { 0.45 } else { 0.25 };
+                        mix.note(tt, inst, tones[k % 4] + 12.0, beat_len_here / sub as f64, g);
+                        k += 1;
+                    }
+                }
+            }
+        }
+    }
+    if let Some((g0, g1)) = gap {
+        let mut c = g0;
+        let mut k = 0;
+        while c < g1 - 1e-9 {
+            let r = 57.0 + key + prog[k % 4];
+            mix.pad(c, &[r, r + 4.0, r + 7.0], 2.0, 0.8, 0.5);
+            c += 2.0;
+            k += 1;
+        }
+    }
+    if let Some((rt, wet)) = style.room {
+        synth::reverb(&mut mix.buf, sr, rt, wet);
+    }
+    if let Some((lo, hi)) = style.speaker {
+        synth::band_limit(&mut mix.buf, sr, lo, hi);
+    }
+    if let Some((thr, ratio)) = style.compressor {
+        synth::compress(&mut mix.buf, sr, thr, ratio);
+    }
+    beats.retain(|&(t, _)| t < duration);
+    Song::from_mix(mix.buf, sr, beats, text)
+}
+
+fn gauss(r: &mut ChaCha8Rng) -> f64 {
+    // Box-Muller.
+    let u1: f64 = r.gen_range(1e-12..1.0);
+    let u2: f64 = r.gen_range(0.0..1.0);
+    (-2.0 * u1.ln()).sqrt() * (std::f64::consts::TAU * u2).cos()
+}
+
+/// One song of the synthetic suite.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct SuiteSong {
+    /// `sNN-feel-BPM`.
+    pub name: String,
+    /// The seed it renders from.
+    pub seed: u64,
+    /// Its style.
+    pub style: Style,
+    /// In the tuning half (true) or the held-out half.
+    pub tune: bool,
+}
+
+/// The synthetic suite: `n` songs cycling through every [`Feel`], each with a tempo curve, a
+/// timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning half
+/// (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
+pub fn suite(n: usize) -> Vec<SuiteSong> {
+    (0..n)
+        .map(|i| {
+            let seed = 1000 + i as u64;
+            let feel = Feel::ALL[i % Feel::ALL.len()];
+            let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9));
+            let (lo, hi) = feel.tempo_range();
+            let bpm = (r.gen_range(lo..=hi) * 10.0f64).round() / 10.0;
+            let duration_s = 30.0;
+            let tempo = match r.gen_range(0..10) {
+                0..=3 => TempoCurve::Steady,
+                4 => TempoCurve::Ramp {
+                    to_bpm: (bpm * r.gen_range(0.85..1.15)).clamp(lo * 0.9, hi * 1.05),
+                },
+                5 => TempoCurve::Step {
+                    at_s: r.gen_range(10.0..20.0),
+                    to_bpm: (bpm * if r.gen_bool(0.5) { 1.12 } else { 0.9 }).clamp(45.0, 195.0),
+                },
+                6 => TempoCurve::Rubato {
+                    depth: r.gen_range(0.03..0.08),
+                    period_s: r.gen_range(6.0..16.0),
+                },
+                _ => TempoCurve::Breathing {
+                    depth: r.gen_range(0.04..0.12),
+                    p1_s: r.gen_range(6.0..14.0),
+                    p2_s: r.gen_range(20.0..40.0),
+                },
+            };
+            let swing = if feel.metre().1 == 2 && r.gen_bool(0.3) {
+                r.gen_range(0.55..0.66)
+            } else {
+                0.5
+            };
+            let timbre = [Timbre::Piano, Timbre::Pluck, Timbre::Organ, Timbre::Strings]
+                [r.gen_range(0..4)];
+            let style = Style {
+                feel,
+                bpm,
+                tempo,
+                swing,
+                timbre,
+                breaks: r.gen_bool(0.3),
+                pad_gap_s: if r.gen_bool(0.15) { r.gen_range(4.0..7.0) } else { 0.0 },
+                humanize_ms: if r.gen_bool(0.5) { r.gen_range(3.0..15.0) } else { 0.0 },
+                room: r
+                    .gen_bool(0.5)
+                    .then(|| (r.gen_range(0.3..1.5), r.gen_range(0.15..0.4))),
+                speaker: r
+                    .gen_bool(0.4)
+                    .then(|| (r.gen_range(100.0..300.0), r.gen_range(3000.0..9000.0))),
+                compressor: r
+                    .gen_bool(0.4)
+                    .then(|| (r.gen_range(0.1..0.4), r.gen_range(2.0..6.0))),
+                duration_s,
+                sample_rate: if r.gen_bool(0.5) { 22_050 } else { 44_100 },
+            };
+            SuiteSong {
+                name: format!("s{i:02}-{}-{}", feel.name(), bpm.round()),
+                seed,
+                style,
+                tune: (i / Feel::ALL.len()) % 2 == 0,
+            }
+        })
+        .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn render_is_deterministic_and_the_beats_are_inside_and_increasing() {
+        let style = Style {
+            duration_s: 12.0,
+            ..Style::default()
+        };
+        let a = render(7, &style);
+        let b = render(7, &style);
+        assert_eq!(a.samples_i16(), b.samples_i16());
+        assert_eq!(a.beats, b.beats);
+        assert!((a.duration_s() - 12.0).abs() < 1e-3);
+        let t = a.times();
+        assert!(t.windows(2).all(|w| w[0] < w[1]));
+        assert!(t.iter().all(|&x| x >= 0.0 && x < 12.0));
+        // 120 BPM: half-second beats.
+        assert!((t[1] - t[0] - 0.5).abs() < 1e-9);
+        assert_ne!(render(8, &style).samples_i16(), a.samples_i16());
+    }
+
+    #[test]
+    fn a_tempo_step_changes_the_beat_interval() {
+        let style = Style {
+            bpm: 100.0,
+            tempo: TempoCurve::Step {
+                at_s: 8.0,
+                to_bpm: 150.0,
+            },
+            duration_s: 16.0,
+            ..Style::default()
+        };
+        let t = render(1, &style).times();
+        let gaps: Vec<f64> = t.windows(2).map(|w| w[1] - w[0]).collect();
+        assert!((gaps[0] - 0.6).abs() < 1e-9);
+        assert!((gaps.last().unwrap() - 0.4).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_pad_gap_has_no_beats() {
+        let style = Style {
+            pad_gap_s: 5.0,
+            duration_s: 24.0,
+            ..Style::default()
+        };
+        let song = render(3, &style);
+        let t = song.times();
+        let widest = t
+            .windows(2)
+            .map(|w| w[1] - w[0])
+            .fold(0.0f64, f64::max);
+        assert!(widest > 5.0, "{widest}");
+        assert!(song.beats_text.contains("pad alone"));
+    }
+
+    #[test]
+    fn six_eight_has_two_beats_a_bar_and_the_suite_is_split_evenly() {
+        let style = Style {
+            feel: Feel::SixEight,
+            bpm: 60.0,
+            duration_s: 10.0,
+            ..Style::default()
+        };
+        let song = render(2, &style);
+        assert!(song.beats.iter().all(|b| b.beat_in_bar.unwrap() <= 2));
+        let s = suite(48);
+        assert_eq!(s.iter().filter(|x| x.tune).count(), 24);
+        for f in Feel::ALL {
+            assert_eq!(s.iter().filter(|x| x.tune && x.style.feel == f).count(), 2);
+        }
+        assert_eq!(s, suite(48), "the suite is fixed");
+    }
+
+    #[test]
+    fn every_effect_keeps_the_signal_finite() {
+        let style = Style {
+            feel: Feel::Reggae,
+            room: Some((1.0, 0.3)),
+            speaker: Some((150.0, 5000.0)),
+            compressor: Some((0.2, 4.0)),
+            humanize_ms: 10.0,
+            swing: 0.6,
+            duration_s: 8.0,
+            ..Style::default()
+        };
+        let pcm = render(5, &style).pcm();
+        assert!(pcm.samples.iter().all(|x| x.is_finite() && x.abs() <= 1.0));
+        assert!(pcm.samples.iter().any(|&x| x.abs() > 0.5));
+    }
+}
