@@ -8,6 +8,7 @@
 //!   tuned on, both music004 renders and the demo), `fm-tune` / `fm-held` (the fixed halves of
 //!   `freedoom-more`, see [`FM_TUNE`]), `synth-tune` / `synth-held` (the halves of
 //!   `danced::songgen::suite`), `recordings` (librosa's recordings: no annotations, tempo only).
+//! - `--only A,B` only the songs whose names contain one of these.
 //! - `--no-peers` skip essentia and librosa; `--method paper|default`; `--tracker JSON` parameter
 //!   overrides; `--repeat N` best-of-N timing (default 1); `--quiet` means only; `--no-process`
 //!   skip timing the whole `danced beats` process.
@@ -197,6 +198,9 @@ fn main() -> anyhow::Result<()> {
             }
         }
     }
+    if let Some(only) = value("--only") {
+        songs.retain(|s| only.split(',').any(|o| s.name.contains(o)));
+    }
     songs.retain(|s| {
         let ok = s.audio.exists();
         if !ok {
@@ -243,10 +247,32 @@ fn main() -> anyhow::Result<()> {
             r.retain(|&t| t <= len);
             r
         });
+        if std::env::var_os("DANCED_BEATS_DEBUG").is_some() {
+            eprintln!("== {}", song.name);
+        }
         let (track, a_s) = best_of(repeat, || Ok(run(&pcm, method, &tracker)))?;
         audio_s += len;
         analysis_s += a_s;
         let ours = track.times();
+        if let (Some(r), true) = (&reference, std::env::var_os("DANCED_BEATS_DEBUG").is_some()) {
+            // Phase of each estimate against the reference beat before it, in eighths of a beat,
+            // per fifth of the song.
+            for part in 0..5 {
+                let mut h = [0usize; 8];
+                for &e in ours.iter().filter(|&&e| {
+                    let f = e / len;
+                    f >= part as f64 / 5.0 && f < (part + 1) as f64 / 5.0
+                }) {
+                    if let Some(i) = r.iter().rposition(|&x| x <= e) {
+                        if i + 1 < r.len() {
+                            let ph = (e - r[i]) / (r[i + 1] - r[i]);
+                            h[((ph * 8.0 + 0.5) as usize) % 8] += 1;
+                        }
+                    }
+                }
+                eprintln!("  phase part {part}: {h:?}");
+            }
+        }
         let mut cells = vec![cell(reference.as_deref(), Some(&ours), track.tempo_bpm, 29)];
         let mut row: [Option<eval::Scores>; 3] = [None, None, None];
         row[0] = reference.as_ref().map(|r| eval::scores(r, &ours));

@@ -277,3 +277,150 @@ fn unknown_method_is_refused_with_the_choices() {
         "{stderr}"
     );
 }
+
+// ---- what a user may feed it: every one a sensible answer, never a panic ----
+
+/// A click track: a short noise burst with a low thump at each time, `sr` Hz.
+fn click_track(times: &[f64], duration_s: f64, sr: u32) -> Vec<f32> {
+    let n = (duration_s * sr as f64) as usize;
+    let mut x = vec![0.0f32; n];
+    let mut seed = 99u64;
+    for &t in times {
+        let s0 = (t * sr as f64) as usize;
+        for i in 0..(sr as usize / 20) {
+            if s0 + i >= n {
+                break;
+            }
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((seed >> 40) as f32 / (1u64 << 24) as f32) - 0.5;
+            let tt = i as f32 / sr as f32;
+            let thump = (std::f32::consts::TAU * 70.0 * tt).sin();
+            x[s0 + i] += (noise + thump) * 0.6 * (-tt * 60.0).exp();
+        }
+    }
+    x
+}
+
+fn grid(from: f64, to: f64, bpm: f64) -> Vec<f64> {
+    let n = ((to - from) * bpm / 60.0).floor() as usize;
+    (0..n).map(|i| from + i as f64 * 60.0 / bpm).collect()
+}
+
+fn pcm(samples: Vec<f32>, sample_rate: u32) -> danced::audio::Pcm {
+    danced::audio::Pcm {
+        samples,
+        sample_rate,
+    }
+}
+
+#[test]
+fn noise_has_no_steady_beat() {
+    let mut seed = 5u64;
+    let samples: Vec<f32> = (0..22_050 * 20)
+        .map(|_| {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            ((seed >> 40) as f32 / (1u64 << 24) as f32 - 0.5) * 0.5
+        })
+        .collect();
+    let t = beats::track(&pcm(samples, 22_050), Method::Default);
+    assert!(t.beats.windows(2).all(|w| w[0].t < w[1].t));
+    assert!(t.tempo_bpm.is_finite());
+    // The tracker does not yet refuse white noise (it finds a weak "pulse" in it, see
+    // BENCHMARKS.md); what is held here is a sane answer: beats inside the file, unit strengths.
+    assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= 20.0));
+    assert!(t.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+}
+
+#[test]
+fn a_click_track_gives_the_clicks() {
+    let clicks = grid(0.5, 30.0, 96.0);
+    let t = beats::track(&pcm(click_track(&clicks, 30.0, 44_100), 44_100), Method::Default);
+    assert!((t.tempo_bpm - 96.0).abs() < 1.0, "{}", t.tempo_bpm);
+    let f = beats::eval::f_measure_with(&clicks, &t.times(), 0.02, 1.0);
+    assert!(f > 0.97, "F = {f} within 20 ms");
+}
+
+#[test]
+fn a_three_second_file_is_answered() {
+    let clicks = grid(0.2, 3.0, 120.0);
+    let t = beats::track(&pcm(click_track(&clicks, 3.0, 16_000), 16_000), Method::Default);
+    assert!((t.duration_s - 3.0).abs() < 1e-6);
+    assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= 3.0));
+    // Either no beats (too short to be sure) or beats on the clicks' 0.5 s grid.
+    for b in &t.beats {
+        let k = ((b.t - 0.2) / 0.5).round();
+        let d = (0.2 + k * 0.5 - b.t).abs();
+        assert!(d < 0.05, "beat {} is {d} s off the clicks' grid", b.t);
+    }
+}
+
+#[test]
+fn a_twenty_minute_file_is_tracked_to_the_end() {
+    let len = 20.0 * 60.0;
+    let clicks = grid(1.0, len, 125.0);
+    let t = beats::track(&pcm(click_track(&clicks, len, 8_000), 8_000), Method::Default);
+    assert!((t.tempo_bpm - 125.0).abs() < 1.0, "{}", t.tempo_bpm);
+    let f = beats::eval::f_measure(&clicks, &t.times());
+    assert!(f > 0.97, "F = {f}");
+    assert!(t.beats.last().unwrap().t > len - 2.0);
+}
+
+#[test]
+fn silence_in_the_library_gives_no_beats() {
+    let t = beats::track(&pcm(vec![0.0; 44_100 * 4], 44_100), Method::Default);
+    assert!(t.beats.is_empty());
+    assert_eq!(t.tempo_bpm, 0.0);
+}
+
+#[test]
+fn a_bpm_range_holds_the_tempo_inside_it() {
+    // Clicks at 150 BPM: a user who says 60-90 gets the half tempo, one who says 140-160 the clicks.
+    let clicks = grid(0.5, 30.0, 150.0);
+    let p = pcm(click_track(&clicks, 30.0, 22_050), 22_050);
+    for (range, want) in [("60-90", 75.0), ("140-160", 150.0)] {
+        let r: beats::BpmRange = range.parse().unwrap();
+        let t = beats::track_in(&p, Method::Default, Some(r));
+        assert!(
+            t.tempo_bpm > r.lo && t.tempo_bpm < r.hi,
+            "{range}: tempo {}",
+            t.tempo_bpm
+        );
+        assert!((t.tempo_bpm - want).abs() < 2.0, "{range}: {}", t.tempo_bpm);
+    }
+}
+
+#[test]
+fn bpm_range_on_the_command_line() {
+    let song = repo("config/songs/demo.wav");
+    let v = json_of(&danced(&[
+        "beats",
+        song.to_str().unwrap(),
+        "--bpm-range",
+        "90-110",
+        "--json",
+    ]));
+    let tempo = v["tempo_bpm"].as_f64().unwrap();
+    assert!(tempo > 90.0 && tempo < 110.0, "tempo {tempo}");
+    assert_eq!(v["bpm_range"]["lo"], 90.0);
+    let out = danced(&["beats", song.to_str().unwrap(), "--bpm-range", "100-80"]);
+    assert!(!out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert!(stderr.contains("LO-HI"), "{stderr}");
+}
+
+#[test]
+fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
+    let song = danced::songgen::demo();
+    let wav = hound::WavReader::open(repo("config/songs/demo.wav")).unwrap();
+    assert_eq!(wav.spec().sample_rate, song.sample_rate);
+    let committed: Vec<i16> = wav.into_samples::<i16>().map(|s| s.unwrap()).collect();
+    assert!(committed == song.samples_i16(), "demo.wav differs from songgen::demo()");
+    assert_eq!(
+        std::fs::read_to_string(repo("config/songs/demo.beats")).unwrap(),
+        song.beats_text
+    );
+}

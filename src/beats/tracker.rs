@@ -1,7 +1,23 @@
 //! The default beat tracker: multi-band spectral-flux onset strength, a local tempo path (windowed
 //! autocorrelation under a log-normal tempo prior, smoothed by Viterbi so it follows tempo changes
-//! but not octave flips), beat tracking by dynamic programming in the manner of Ellis (2007) against
-//! that local tempo, and a gate that removes beats where the music has no pulse.
+//! but not octave flips), beat tracking by dynamic programming in the manner of Ellis ("Beat
+//! tracking by dynamic programming", 2007) against that local tempo, and a gate that removes beats
+//! where the music has no pulse.
+//!
+//! Why this method: it is a single onset function and one dynamic programme, so it runs at several
+//! thousand times real time, and on music with a clear pulse it places beats within a few ms. Its
+//! tightness (how strictly beat intervals hold to the local period) is 160, above Ellis's 100: on
+//! the dense MIDI renders of the tuning half the looser value let the beats slip onto the
+//! sixteenths mid-song. Two further stages are implemented and measured but off by default
+//! because they did not raise the tuning-half scores (`BENCHMARKS.md`, "Beat tracking"): a
+//! whole-song tempo chosen first from the song's autocorrelation comb ([`song_period`],
+//! `song_tempo`), which the local tempo then follows within ±20 % (it confused 3:2 and 4:3 levels
+//! on songs the local comb gets right), and a whole-song phase check on the kick's band
+//! ([`off_beat_ratio`], `phase_ratio`), which cannot tell an off-beat lock from a true one once
+//! the dynamic programme has put the beats on the onset peaks. The known failure modes that remain
+//! are the ones the benchmark shows: an off-beat lock when the snare, the bass and the chords all
+//! sit on the "and" (reggae, off-beat snares), 4:3 and 3:2 confusions of the metrical level, and a
+//! half tempo chosen for songs near 145 BPM.
 //!
 //! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
 
@@ -35,7 +51,8 @@ pub struct TrackerParams {
     pub tempo_hop_s: f64,
     /// Cost of changing tempo between consecutive windows, per octave of change (Viterbi). Default 1.
     pub tempo_change_cost: f64,
-    /// Ellis's tightness: how strongly beat intervals are held to the local period. Default 100.
+    /// Ellis's tightness: how strongly beat intervals are held to the local period. Default 160
+    /// (100, Ellis's and librosa's value, lets the beats slip onto the sixteenths of dense songs).
     pub tightness: f64,
     /// A beat is weak when its onset is below this fraction of the song's typical beat onset. Default 0.1.
     pub gate_ratio: f64,
@@ -44,6 +61,28 @@ pub struct TrackerParams {
     /// Weight of the low bands (kick drum, bass) against all bands in the onset the beats are
     /// placed on: the kick marks the beat where a snare on the off-beat would mislead. Default 1.
     pub low_weight: f64,
+    /// Centre of the tempo prior the whole song's tempo is chosen under, BPM. Default 110.
+    pub song_prior_bpm: f64,
+    /// Choose the song's tempo first from the whole song and let the local tempo follow it within
+    /// `follow_ratio` (true), or let the local tempo range over the whole prior (false). Default false.
+    pub song_tempo: bool,
+    /// Width of that prior, octaves. Default 1.
+    pub song_prior_octaves: f64,
+    /// The whole-song comb: 0 the period's own autocorrelation, 1 with its bar and half, 2 its own
+    /// times the mean of its first multiples, 3 the mean of its first four multiples.
+    pub song_comb: u32,
+    /// The local tempo follows the song's tempo within this factor either way. Default 1.2.
+    pub follow_ratio: f64,
+    /// Cost of a local tempo change per octave while following. Default 4.
+    pub follow_change_cost: f64,
+    /// Whole-song phase check: the beats move half a beat when the low band (kick) at the half-way
+    /// points exceeds that at the beats by this factor. Default 0: off (measured, it did not help;
+    /// see `BENCHMARKS.md`).
+    pub phase_ratio: f64,
+    /// Upper edge of the bands the phase check listens to (the kick drum's body), Hz. Default 100.
+    pub phase_band_hz: f64,
+    /// Upper edge of the "low" onset bands, Hz. Default 200.
+    pub low_band_hz: f64,
     /// Move each beat onto the onset peak within two frames, to a fraction of a frame. Default true.
     pub refine: bool,
     /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
@@ -65,10 +104,19 @@ impl Default for TrackerParams {
             tempo_window_s: 8.0,
             tempo_hop_s: 1.0,
             tempo_change_cost: 1.0,
-            tightness: 100.0,
+            tightness: 160.0,
             gate_ratio: 0.1,
             gate_radius_s: 1.0,
             low_weight: 1.0,
+            song_prior_bpm: 110.0,
+            song_prior_octaves: 1.0,
+            song_comb: 2,
+            song_tempo: false,
+            follow_ratio: 1.2,
+            follow_change_cost: 4.0,
+            phase_ratio: 0.0,
+            phase_band_hz: 100.0,
+            low_band_hz: LOW_BAND_HZ,
             refine: true,
             time_offset_s: 0.0,
         }
@@ -82,6 +130,8 @@ pub struct Onsets {
     pub all: Vec<f32>,
     /// Spectral flux of the bands below [`LOW_BAND_HZ`] (kick drum, bass), per frame.
     pub low: Vec<f32>,
+    /// Spectral flux of the bands below `phase_band_hz` (the kick drum's body), per frame.
+    pub sub: Vec<f32>,
     /// Frames per second (exact).
     pub frame_rate: f64,
 }
@@ -134,7 +184,12 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let bands: Vec<(usize, usize)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
     let n_low = bands
         .iter()
-        .filter(|(lo, _)| (*lo as f64) * bin_hz < LOW_BAND_HZ)
+        .filter(|(lo, _)| (*lo as f64) * bin_hz < p.low_band_hz)
+        .count()
+        .max(1);
+    let n_sub = bands
+        .iter()
+        .filter(|(lo, _)| (*lo as f64) * bin_hz < p.phase_band_hz)
         .count()
         .max(1);
 
@@ -154,6 +209,7 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let mut cur = vec![0.0f32; bands.len()];
     let mut all = vec![0.0f32; n_frames];
     let mut low = vec![0.0f32; n_frames];
+    let mut sub = vec![0.0f32; n_frames];
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
         let start = (t * hop) as isize - half;
@@ -182,21 +238,27 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
         if t > 0 {
             let mut s_all = 0.0;
             let mut s_low = 0.0;
+            let mut s_sub = 0.0;
             for (bi, (&c, &p)) in cur.iter().zip(&prev).enumerate() {
                 let d = (c - p).max(0.0);
                 s_all += d;
                 if bi < n_low {
                     s_low += d;
                 }
+                if bi < n_sub {
+                    s_sub += d;
+                }
             }
             all[t] = s_all / bands.len() as f32;
             low[t] = s_low / n_low as f32;
+            sub[t] = s_sub / n_sub as f32;
         }
         std::mem::swap(&mut prev, &mut cur);
     }
     Onsets {
         all,
         low,
+        sub,
         frame_rate,
     }
 }
@@ -206,8 +268,9 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
 /// Viterbi.
 pub fn local_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> Vec<f64> {
     let n = onset.len();
-    let lag_lo = ((60.0 / p.max_bpm) * frame_rate).floor().max(2.0) as usize;
-    let lag_hi = ((60.0 / p.min_bpm) * frame_rate).ceil() as usize;
+    // Lags strictly inside the tempo range (a user's range is a promise).
+    let lag_lo = ((60.0 / p.max_bpm) * frame_rate).ceil().max(2.0) as usize;
+    let lag_hi = ((60.0 / p.min_bpm) * frame_rate).floor().max(lag_lo as f64) as usize;
     let prior_lag = 60.0 / p.prior_bpm * frame_rate;
     let win = ((p.tempo_window_s * frame_rate) as usize).max(2 * lag_hi + 1);
     let step = ((p.tempo_hop_s * frame_rate) as usize).max(1);
@@ -487,6 +550,150 @@ fn quantile(mut v: Vec<f32>, q: f64) -> f32 {
 /// Onsets below this (log-energy increase per band, per frame) are no sound at all.
 const SILENT_ONSET: f32 = 1e-3;
 
+/// Autocorrelation of `x` with its mean removed, each lag divided by its overlap (so long lags are
+/// not penalised for being long), normalised to 1 at lag 0; lags `0..=max_lag`.
+pub fn autocorrelation(x: &[f32], max_lag: usize) -> Vec<f64> {
+    let n = x.len();
+    if n < 2 {
+        return vec![0.0; max_lag + 1];
+    }
+    let mean = x.iter().map(|&v| v as f64).sum::<f64>() / n as f64;
+    let len = (n + max_lag + 1).next_power_of_two();
+    let mut planner = RealFftPlanner::<f64>::new();
+    let fwd = planner.plan_fft_forward(len);
+    let inv = planner.plan_fft_inverse(len);
+    let mut buf = fwd.make_input_vec();
+    for (b, &v) in buf.iter_mut().zip(x) {
+        *b = v as f64 - mean;
+    }
+    let mut spec = fwd.make_output_vec();
+    fwd.process(&mut buf, &mut spec).expect("planner lengths");
+    spec.iter_mut()
+        .for_each(|z| *z = realfft::num_complex::Complex::new(z.norm_sqr(), 0.0));
+    inv.process(&mut spec, &mut buf).expect("planner lengths");
+    let e0 = buf[0] / n as f64;
+    (0..=max_lag)
+        .map(|l| {
+            if l >= n || e0 <= 1e-18 {
+                0.0
+            } else {
+                (buf[l] / (n - l) as f64 / e0).max(0.0)
+            }
+        })
+        .collect()
+}
+
+/// The whole song's evidence for each beat period `lag_lo..=lag_hi` (frames): the mean of the
+/// autocorrelation's peaks at the first four multiples of the period (a beat period is confirmed
+/// by its bar), under a log-normal prior centred at `prior_lag` of width `prior_octaves`.
+pub fn song_tempo_evidence(
+    acf: &[f64],
+    lag_lo: usize,
+    lag_hi: usize,
+    prior_lag: f64,
+    prior_octaves: f64,
+    comb: u32,
+) -> Vec<f64> {
+    let peak = |l: f64| -> f64 {
+        let c = l.round() as usize;
+        let w = ((l * 0.02).round() as usize).max(1);
+        (c.saturating_sub(w)..=c + w)
+            .filter_map(|i| acf.get(i).copied())
+            .fold(0.0, f64::max)
+    };
+    (lag_lo..=lag_hi)
+        .map(|l| {
+            let t = l as f64;
+            let own = peak(t);
+            let multiples = (peak(2.0 * t) + peak(3.0 * t) + peak(4.0 * t)) / 3.0;
+            let comb = match comb {
+                0 => own,
+                1 => {
+                    own + 0.5 * peak(2.0 * t).max(peak(3.0 * t))
+                        + 0.25 * peak(4.0 * t)
+                        + 0.5 * peak(t / 2.0)
+                }
+                2 => own * (1.0 + multiples),
+                _ => (own + 3.0 * multiples) / 4.0,
+            };
+            let oct = (t / prior_lag).log2() / prior_octaves.max(1e-3);
+            comb * (-0.5 * oct * oct).exp()
+        })
+        .collect()
+}
+
+/// The song's beat period in frames (fractional, by a parabola through the best lag), from the
+/// whole-song autocorrelation of `onset` ([`song_tempo_evidence`]); `None` when there is no
+/// periodicity at all.
+pub fn song_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> Option<f64> {
+    let lag_lo = ((60.0 / p.max_bpm) * frame_rate).ceil().max(2.0) as usize;
+    let lag_hi = ((60.0 / p.min_bpm) * frame_rate).floor() as usize;
+    if lag_hi < lag_lo || onset.len() < 4 * lag_lo {
+        return None;
+    }
+    let acf = autocorrelation(onset, 4 * lag_hi + 8);
+    let prior_lag = 60.0 / p.song_prior_bpm.clamp(p.min_bpm, p.max_bpm) * frame_rate;
+    let ev = song_tempo_evidence(
+        &acf,
+        lag_lo,
+        lag_hi,
+        prior_lag,
+        p.song_prior_octaves,
+        p.song_comb,
+    );
+    let (i, &best) = ev.iter().enumerate().max_by(|a, b| a.1.total_cmp(b.1))?;
+    if best <= 1e-9 {
+        return None;
+    }
+    let mut lag = (lag_lo + i) as f64;
+    if i > 0 && i + 1 < ev.len() {
+        let (a, b, c) = (ev[i - 1], ev[i], ev[i + 1]);
+        let den = a - 2.0 * b + c;
+        if den < 0.0 {
+            lag += (0.5 * (a - c) / den).clamp(-0.5, 0.5);
+        }
+    }
+    Some(lag.clamp(lag_lo as f64, lag_hi as f64))
+}
+
+/// The sum of `onset` at `frames` (the largest value within `w` frames of each).
+fn sum_at(onset: &[f32], frames: impl Iterator<Item = usize>, w: usize) -> f64 {
+    frames
+        .map(|t| {
+            let a = t.saturating_sub(w);
+            let b = (t + w + 1).min(onset.len());
+            onset.get(a..b).map_or(0.0, |s| s.iter().copied().fold(0.0, f32::max)) as f64
+        })
+        .sum()
+}
+
+/// Whole-song phase check: how much stronger `low` (the kick) is half-way between the beats than
+/// at them, each taken as the largest value within an eighth of the beat; above 1 the tracker has
+/// locked onto the off-beat.
+pub fn off_beat_ratio(frames: &[usize], low: &[f32]) -> f64 {
+    if frames.len() < 8 {
+        return 0.0;
+    }
+    let w = frames.windows(2).map(|w| w[1] - w[0]).sum::<usize>() / (8 * (frames.len() - 1));
+    let at = sum_at(low, frames.iter().copied(), w);
+    let mid = sum_at(low, frames.windows(2).map(|w| (w[0] + w[1]) / 2), w);
+    mid / at.max(1e-12)
+}
+
+/// Each frame moved to the largest `onset` within `w` frames.
+fn snap(onset: &[f32], frames: &[usize], w: usize) -> Vec<usize> {
+    let mut out: Vec<usize> = frames
+        .iter()
+        .map(|&t| {
+            let a = t.saturating_sub(w);
+            let b = (t + w + 1).min(onset.len());
+            (a..b).max_by(|&i, &j| onset[i].total_cmp(&onset[j])).unwrap_or(t)
+        })
+        .collect();
+    out.dedup();
+    out
+}
+
 /// The default tracker on `pcm` with `p`.
 pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     let duration_s = pcm.duration_s();
@@ -499,9 +706,36 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         return none;
     }
     let on = onset_strength(pcm, p);
-    let period = local_period(&on.all, on.frame_rate, p);
     let placed = weighted_sum(&on.all, &on.low, p.low_weight);
-    let frames = dp_beats(&placed, &period, p.tightness);
+    let period = if p.song_tempo {
+        let Some(song_lag) = song_period(&placed, on.frame_rate, p) else {
+            return none;
+        };
+        // The local tempo follows the song's within `follow_ratio`, inside the allowed range.
+        let song_bpm = 60.0 * on.frame_rate / song_lag;
+        let mut follow = p.clone();
+        follow.min_bpm = (song_bpm / p.follow_ratio).max(p.min_bpm);
+        follow.max_bpm = (song_bpm * p.follow_ratio).min(p.max_bpm);
+        follow.prior_bpm = song_bpm;
+        follow.prior_octaves = 0.25;
+        follow.tempo_change_cost = p.follow_change_cost;
+        local_period(&on.all, on.frame_rate, &follow)
+    } else {
+        local_period(&on.all, on.frame_rate, p)
+    };
+    if period.is_empty() {
+        return none;
+    }
+    let song_lag = {
+        let mut v = period.clone();
+        v.sort_by(f64::total_cmp);
+        v[v.len() / 2]
+    };
+    let mut frames = dp_beats(&placed, &period, p.tightness);
+    if p.phase_ratio > 0.0 && off_beat_ratio(&frames, &on.sub) > p.phase_ratio {
+        let mids: Vec<usize> = frames.windows(2).map(|w| (w[0] + w[1]) / 2).collect();
+        frames = snap(&placed, &mids, (song_lag / 10.0) as usize);
+    }
     if frames.is_empty() {
         return none;
     }

@@ -1,4 +1,5 @@
-//! `danced beats SONG [--method paper|default] [--json]`: decode a song and print its beats.
+//! `danced beats SONG [--method paper|default] [--bpm-range LO-HI] [--json]`: decode a song and
+//! print its beats.
 
 use crate::audio::decode_file;
 use crate::beats::{self, BeatTrack, Method};
@@ -15,6 +16,10 @@ pub struct Args {
     /// paper's Find-Beats, the baseline).
     #[arg(long, value_enum, default_value_t = Method::Default)]
     pub method: Method,
+    /// Hold the tempo inside this range, `LO-HI` in BPM (e.g. `80-100`), for a song whose tempo you
+    /// know. The default method only; the paper's has no tempo to hold.
+    #[arg(long, value_name = "LO-HI")]
+    pub bpm_range: Option<beats::BpmRange>,
     /// Print one JSON document on stdout instead of a readable summary.
     #[arg(long)]
     pub json: bool,
@@ -27,6 +32,8 @@ struct Report<'a> {
     duration_s: f64,
     sample_rate: u32,
     method: Method,
+    #[serde(skip_serializing_if = "Option::is_none")]
+    bpm_range: Option<beats::BpmRange>,
     tempo_bpm: f64,
     /// Seconds spent decoding and analysing.
     elapsed_s: f64,
@@ -38,7 +45,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
     let pcm = decode_file(&args.song)?;
     let decoded = started.elapsed().as_secs_f64();
-    let track = beats::track(&pcm, args.method);
+    let track = beats::track_in(&pcm, args.method, args.bpm_range);
     let elapsed_s = started.elapsed().as_secs_f64();
     tracing::debug!(
         decode_s = decoded,
@@ -50,6 +57,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         duration_s: track.duration_s,
         sample_rate: pcm.sample_rate,
         method: args.method,
+        bpm_range: args.bpm_range,
         tempo_bpm: track.tempo_bpm,
         elapsed_s,
         beats: &track.beats,
