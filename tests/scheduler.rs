@@ -4,7 +4,8 @@
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{FakeClock, LockstepClock, MockTime, MusicClock};
 use danced::robot::{BusSpec, Joint, Protocol, Robot, ServoModel};
-use danced::scheduler::{Config, EStopAction, Frames, Outcome, Phase, Scheduler, SchedulerHandle};
+use danced::retarget::Trajectory as Frames;
+use danced::scheduler::{Config, EStopAction, Outcome, Phase, Scheduler, SchedulerHandle};
 use proptest::prelude::*;
 use std::alloc::{GlobalAlloc, Layout, System};
 use std::cell::Cell;
@@ -95,7 +96,7 @@ fn frames(joints: usize, secs: f64) -> Frames {
             a.push(0.8 * ((k as f64 / HZ) * 2.0 + j as f64).sin());
         }
     }
-    Frames::new(HZ, joints, a).unwrap()
+    Frames::from_angles(HZ, joints, a).unwrap()
 }
 
 #[derive(Clone, Debug, PartialEq)]
@@ -215,7 +216,7 @@ fn at_rest(r: &Robot) -> Vec<(u8, i32)> {
 
 fn run_fake(
     r: &Robot,
-    f: Frames,
+    f: impl Into<Arc<Frames>>,
     cfg: Config,
     present: &[(u8, i32)],
     hook: Hook,
@@ -372,7 +373,7 @@ fn a_long_way_under_a_slow_speed_limit_ramps_longer_than_a_second() {
         j.max_speed_rad_s = 0.5;
     }
     let present: Vec<(u8, i32)> = r.joints.iter().map(|j| (j.id, j.to_ticks(-1.4))).collect();
-    let f = Frames::new(HZ, 2, vec![1.4; 2 * 50]).unwrap();
+    let f = Frames::from_angles(HZ, 2, vec![1.4; 2 * 50]).unwrap();
     let (rep, log) = run_fake(&r, f, Config::default(), &present, no_hook());
     assert!(
         rep.ramp_in_s > 6.0,
@@ -1005,6 +1006,7 @@ fn mismatched_inputs_are_refused() {
         e.to_string().contains("2 joints") && e.to_string().contains("has 3"),
         "{e}"
     );
+    assert_eq!(e.buses.len(), 1, "a refused start hands the buses back");
     let e = Scheduler::<_, FakeBus>::new(&r, frames(3, 1.0), vec![], clock, Config::default())
         .err()
         .unwrap();
@@ -1022,7 +1024,7 @@ proptest! {
         latency in -0.05f64..0.05,
     ) {
         let r = robot(2, latency);
-        let f = Frames::new(HZ / 5.0, 2, angles).unwrap(); // 5 ticks per frame
+        let f = Frames::from_angles(HZ / 5.0, 2, angles).unwrap(); // 5 ticks per frame
         let p: Vec<(u8, i32)> = r.joints.iter().zip(&present).map(|(j, &t)| (j.id, t)).collect();
         let (rep, log) = run_fake(&r, f, Config::default(), &p, no_hook());
         prop_assert_eq!(rep.outcome, Outcome::Finished);
@@ -1307,4 +1309,63 @@ fn a_clock_that_stands_still_does_not_hang_the_run() {
     let (outcome, _, log) = still_run(250, usize::MAX);
     assert_eq!(outcome, Outcome::Finished);
     assert!(log.iter().filter(|e| matches!(e, Ev::Goals { .. })).count() > 300);
+}
+
+#[test]
+fn the_frames_exported_are_the_frames_streamed() {
+    // One dance, default flags: `danced export` writes it, the scheduler streams the dance that
+    // `danced::dance::prepare` makes for the same spec.
+    let tmp = tempfile::tempdir().unwrap();
+    let root = env!("CARGO_MANIFEST_DIR");
+    let beats = tmp.path().join("song.beats");
+    let text: String = (0..8).map(|k| format!("{}\n", 0.5 + 0.5 * k as f64)).collect();
+    std::fs::write(&beats, text).unwrap();
+    let robot_path = format!("{root}/robots/humanoid.toml");
+    let library = format!("{root}/config/library");
+    let out = tmp.path().join("dance.json");
+    let o = std::process::Command::new(env!("CARGO_BIN_EXE_danced"))
+        .current_dir(root)
+        .env("DANCED_CACHE_DIR", tmp.path().join("cache"))
+        .args(["export", "--robot", &robot_path, "--beats"])
+        .arg(&beats)
+        .arg("--out")
+        .arg(&out)
+        .output()
+        .unwrap();
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let exported: Vec<f64> = v["frames"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .flat_map(|f| f.as_array().unwrap()[1..].iter().map(|x| x.as_f64().unwrap()))
+        .collect();
+    let r = danced::robot::load(&robot_path).unwrap();
+    let n = r.joints.len();
+    let exported = Frames::from_angles(r.tick_hz, n, exported).unwrap();
+
+    let spec = danced::dance::RawDanceSpec {
+        beats: Some(beats.clone()),
+        robot: Some(robot_path.clone().into()),
+        library: Some(library.into()),
+        ..Default::default()
+    }
+    .validate()
+    .unwrap();
+    let d = danced::dance::prepare(&spec, None).unwrap();
+    let f = d.trajectory.unwrap();
+    let rest = at_rest(&r);
+    let (rep, log) = run_fake(&r, f, Config::default(), &rest, no_hook());
+    assert_eq!(rep.outcome, Outcome::Finished);
+    let mut pose = vec![0.0; n];
+    let mut dance = 0;
+    for (t, g) in goals(&log) {
+        let p = t + r.latency_s;
+        if (-1e-9..=exported.duration_s() + 1e-9).contains(&p) {
+            exported.pose_at(p, &mut pose);
+            assert_eq!(g, ticks_of(&r, &pose), "the goal at music {t:.3} s is not the exported frame");
+            dance += 1;
+        }
+    }
+    assert_eq!(dance, exported.len(), "every exported frame went out once");
 }
