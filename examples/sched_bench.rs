@@ -1,14 +1,18 @@
 //! Scheduler benchmark: the humanoid's 20 Dynamixel servos at 100 Hz over a pseudo-terminal to fake
 //! servos in another process, on the wall clock, for a 60 s dance.
 //!
-//! `cargo run --release --example sched_bench [-- --secs 60] [--no-qos]`
+//! `cargo run --release --example sched_bench [-- --secs 60] [--no-qos] [--hold-ms 16]`
+//!
+//! `--hold-ms N` holds every reply N ms before it reaches the host, as a USB serial adapter's
+//! latency timer does (16 ms by default on FTDI chips), and reports the gap between goal writes as
+//! the servos receive them.
 //!
 //! Prints tick jitter p50/p99/max, late and skipped ticks, the lag between the music clock's time
 //! of a tick and the moment its sync write has left the process, the CPU used by this process
 //! (the scheduler; the fake servos run in a child process) as a share of one core, and the peak
 //! resident memory — against the targets of issue 7.
 
-use danced::bus::fake::FakeServoSet;
+use danced::bus::fake::{FakeServoSet, HeldReplies};
 use danced::bus::transport::{Pty, Transport};
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{MusicClock, WallClock};
@@ -31,12 +35,19 @@ fn servo_side(ids: Vec<u8>) -> anyhow::Result<()> {
         if rt { "yes" } else { "no" }
     );
     let set = FakeServoSet::new(Protocol::Dynamixel2, ids);
-    set.set_recording(false);
+    let hold_ms: f64 = std::env::var("SCHED_BENCH_HOLD_MS")
+        .ok()
+        .and_then(|v| v.parse().ok())
+        .unwrap_or(0.0);
     let pty = Pty::open()?;
     let path = pty.slave_path().to_path_buf();
     let log = Arc::new(std::sync::Mutex::new(DeviceLog::default()));
+    let held = HeldReplies::new(
+        pty.into_master(),
+        std::time::Duration::from_secs_f64(hold_ms / 1e3),
+    );
     let server = set.serve(Logged {
-        inner: pty.into_master(),
+        inner: held,
         log: log.clone(),
         last_read_ns: 0,
     });
@@ -45,6 +56,10 @@ fn servo_side(ids: Vec<u8>) -> anyhow::Result<()> {
     let mut sink = Vec::new();
     let _ = std::io::stdin().read_to_end(&mut sink);
     drop(server);
+    // When each goal frame reached the servos (servo 1's goal, on the set's clock).
+    for g in set.goals().iter().filter(|g| g.id == 1) {
+        eprintln!("device goal {}", g.at.as_nanos());
+    }
     // The device side's slow moments, for the host to line up with its own (same monotonic clock).
     let log = log.lock().expect("log");
     for &(at, n) in &log.reads {
@@ -307,7 +322,15 @@ fn main() -> anyhow::Result<()> {
     });
 
     // Fake servos in a child process, on a pty.
+    let hold_ms: f64 = match args.iter().position(|a| a == "--hold-ms") {
+        Some(i) => args
+            .get(i + 1)
+            .ok_or_else(|| anyhow::anyhow!("--hold-ms N"))?
+            .parse()?,
+        None => 0.0,
+    };
     let mut child = Command::new(std::env::current_exe()?)
+        .env("SCHED_BENCH_HOLD_MS", hold_ms.to_string())
         .arg("--servos")
         .args(ids.iter().map(|i| i.to_string()))
         .stdin(Stdio::piped())
@@ -442,6 +465,22 @@ fn main() -> anyhow::Result<()> {
             w.samples
         );
     }
+    let mut goal_at: Vec<f64> = device_log
+        .lines()
+        .filter_map(|l| l.strip_prefix("device goal ")?.trim().parse::<f64>().ok())
+        .collect();
+    goal_at.sort_by(f64::total_cmp);
+    let mut gaps: Vec<f64> = goal_at.windows(2).map(|w| (w[1] - w[0]) / 1e6).collect();
+    let gap_n = gaps.len();
+    let (g50, g99, gmax) = (
+        quantile(&mut gaps, 0.5),
+        quantile(&mut gaps, 0.99),
+        gaps.iter().copied().fold(f64::NAN, f64::max),
+    );
+    println!(
+        "replies held {hold_ms} ms; goal-write gap at the servos ({gap_n} gaps): p50 {g50:.3} ms, p99 {g99:.3} ms, max {gmax:.3} ms; position reads {}",
+        s.reads
+    );
     timeline(&clock.late, &slow, &device_log, &witness_log);
     Ok(())
 }
@@ -485,6 +524,7 @@ fn timeline(late: &[(u64, f64)], slow: &[(&str, u64, u64)], device_log: &str, wi
                     reads.push((at, n));
                 }
             }
+            ["device", "goal", _] => {}
             ["device", "slow-reply", at, d] => {
                 if let (Ok(at), Ok(d)) = (at.parse::<u64>(), d.parse::<u64>()) {
                     slow_replies.push((at, d));
@@ -499,7 +539,10 @@ fn timeline(late: &[(u64, f64)], slow: &[(&str, u64, u64)], device_log: &str, wi
         slow.len(),
         slow_replies.len()
     );
-    for &(kind, start, d) in slow {
+    if slow.len() > 20 {
+        println!("  (the first 20 of {} slow operations)", slow.len());
+    }
+    for &(kind, start, d) in slow.iter().take(20) {
         // The device's first read at or after the start of this operation.
         let arrival = reads
             .iter()
@@ -518,7 +561,10 @@ fn timeline(late: &[(u64, f64)], slow: &[(&str, u64, u64)], device_log: &str, wi
             stall_in(start, start + d).map_or("none".into(), |w| format!("{:.3} ms", w as f64 / 1e6)),
         );
     }
-    for &(at, lateness) in late {
+    if late.len() > 20 {
+        println!("  (the first 20 of {} late ticks)", late.len());
+    }
+    for &(at, lateness) in late.iter().take(20) {
         let from = at.saturating_sub((lateness * 1e9) as u64 + 10_000_000);
         println!(
             "  late tick at {:.3} s: {:.3} ms late; witness stall in the 10 ms before its deadline and since: {}",

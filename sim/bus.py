@@ -31,6 +31,21 @@ class Servo:
         return self.table.get(self.model.torque_enable) != 0
 
 
+def hears(servo: Servo, line_baud: int | None, strict: bool) -> bool:
+    """Whether a servo hears the host: with `strict`, only at the line speed its baud register says."""
+    return not strict or line_baud is None or servo.table.baud() == line_baud
+
+
+def reply_delay_s(servos: dict, replies: list[bytes], id_at: int) -> float:
+    """The return delays of the servos whose replies these are (each waits its own before answering)."""
+    total = 0.0
+    for r in replies:
+        s = servos.get(r[id_at]) if len(r) > id_at else None
+        if s is not None:
+            total += s.table.return_delay_s()
+    return total
+
+
 class Plant(Protocol):
     def refresh(self, servo: Servo) -> None:
         """Fill the servo's live registers (present position, ...) from the body."""

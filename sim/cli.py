@@ -41,6 +41,10 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--hw-error", action="append", default=[], metavar="ID:AT[:BITS]",
                    help="at simulated time AT servo ID raises hardware error BITS (default 0x20, overload) and lets go")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+    p.add_argument("--strict-baud", action="store_true", help="a servo answers only at the line speed its baud register says")
+    p.add_argument("--servo-baud", type=int, help="set every servo's baud register to this rate at start (implies --strict-baud)")
+    p.add_argument("--return-delay-us", type=int, help="set every servo's return delay register at start (2 us units)")
+    p.add_argument("--reply-hold-ms", type=float, default=0.0, help="hold every reply this long, as a USB adapter's latency timer does")
     add_flags(p)
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
@@ -50,6 +54,22 @@ def _run_parser() -> argparse.ArgumentParser:
                         "a millisecond, and a host's reply deadline is short; 0 leaves it alone")
     p.add_argument("--quiet", action="store_true")
     return p
+
+
+def configure_servos(sim, strict_baud=False, servo_baud=None, return_delay_us=None) -> None:
+    """The servos' set-up registers at start, as the servos left their last owner (EEPROM kept)."""
+    for s in sim.servos:
+        t = s.table
+        if servo_baud is not None:
+            if servo_baud not in s.model.bauds:
+                raise ValueError(f"--servo-baud {servo_baud}: expected one of {list(s.model.bauds)}")
+            t.set("baud_rate", s.model.bauds.index(servo_baud))
+        if return_delay_us is not None:
+            if not 0 <= return_delay_us <= 508:
+                raise ValueError(f"--return-delay-us {return_delay_us}: expected 0..508")
+            t.set("return_delay_time", return_delay_us // 2)
+        t.save_eeprom()
+    sim.bus.strict_baud = strict_baud or servo_baud is not None
 
 
 def run(argv) -> int:
@@ -70,6 +90,7 @@ def run(argv) -> int:
     hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
     try:
         sim = Simulation(spec, a.clock, hz, rfile, faults, perturbation=perturbation)
+        configure_servos(sim, a.strict_baud, a.servo_baud, a.return_delay_us)
         link = PtyLink(a.link)
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
@@ -89,7 +110,7 @@ def run(argv) -> int:
 
     t0, c0 = time.monotonic(), time.process_time()
     try:
-        why = serve(sim, link, a.duration, a.frames, a.idle_exit, ready)
+        why = serve(sim, link, a.duration, a.frames, a.idle_exit, ready, hold_s=a.reply_hold_ms / 1000.0)
     finally:
         link.close()
     wall = time.monotonic() - t0

@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bus import Plant, Servo
+from .bus import Plant, Servo, hears, reply_delay_s
 from .servo import ACCESS, LENGTH, LIMIT
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -180,6 +180,9 @@ class DynamixelBus:
         self.servos = {s.id: s for s in servos}
         self.plant = plant
         self.parser = Parser()
+        self.line_baud: int | None = None  # the host's line speed, when known
+        self.strict_baud = False  # a servo hears only the line speed its baud register says
+        self.delay_s = 0.0  # return delays of the replies since the server last took them
 
     # -- stream ---------------------------------------------------------------------------
     def feed(self, data: bytes) -> list[bytes]:
@@ -191,8 +194,17 @@ class DynamixelBus:
                 if s is not None and not self.plant.is_silent(s.id):
                     replies.append(encode_status(s.id, self._err(s, ERR_CRC)))
             else:
-                replies.extend(self.handle(item))
+                out = self.handle(item)
+                self.delay_s += reply_delay_s(self.servos, out, 4)
+                replies.extend(out)
         return replies
+
+    def power_cycle(self) -> None:
+        for s in list(self.servos.values()):
+            s.table.power_cycle()
+        self.servos = {s.table.get("id"): s for s in self.servos.values()}
+        for i, s in self.servos.items():
+            s.id = i
 
     def drop_partial(self) -> None:
         e = self.parser.drop_partial()
@@ -205,7 +217,7 @@ class DynamixelBus:
 
     def _live(self, servo_id: int) -> Servo | None:
         s = self.servos.get(servo_id)
-        if s is None or self.plant.is_silent(servo_id):
+        if s is None or self.plant.is_silent(servo_id) or not hears(s, self.line_baud, self.strict_baud):
             return None
         return s
 
@@ -271,9 +283,10 @@ class DynamixelBus:
                     s.registered = (addr, data)
                     s.table.mem[s.model.reg("registered_instruction").addr] = 1
             else:
+                old = s.id
                 code = self.write(s, addr, data)
-                if code is None:  # id changed: the new id answers
-                    return None
+                if code is None:  # id changed: the status still comes from the old id, then the new one answers
+                    return encode_status(old, self._err(s)) if level >= 2 else None
             return encode_status(s.id, self._err(s, code)) if level >= 2 else None
         if ins == ACTION:
             if s.registered is not None:
@@ -326,6 +339,8 @@ class DynamixelBus:
         torque = values.pop(s.model.torque_enable, None)
         was_on = s.torque_on
         s.table.write(addr, data)
+        if addr < s.table.eeprom_end:
+            s.table.save_eeprom()  # written only with torque off, always kept
         if torque is not None:
             s.table.set(s.model.torque_enable, int(was_on))  # _set_torque makes the change
             if bool(torque) != was_on:

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bus import Plant, Servo
+from .bus import Plant, Servo, hears, reply_delay_s
 
 HEADER = b"\xff\xff"
 BROADCAST = 0xFE
@@ -107,6 +107,9 @@ class FeetechBus:
         self.servos = {s.id: s for s in servos}
         self.plant = plant
         self.parser = Parser()
+        self.line_baud: int | None = None  # the host's line speed, when known
+        self.strict_baud = False  # a servo hears only the line speed its baud register says
+        self.delay_s = 0.0  # return delays of the replies since the server last took them
 
     def feed(self, data: bytes) -> list[bytes]:
         replies: list[bytes] = []
@@ -114,8 +117,17 @@ class FeetechBus:
             if isinstance(item, FrameError):
                 self.plant.protocol_error(item.kind, item.detail)
             else:
-                replies.extend(self.handle(item))
+                out = self.handle(item)
+                self.delay_s += reply_delay_s(self.servos, out, 2)
+                replies.extend(out)
         return replies
+
+    def power_cycle(self) -> None:
+        for s in list(self.servos.values()):
+            s.table.power_cycle()
+        self.servos = {s.table.get("id"): s for s in self.servos.values()}
+        for i, s in self.servos.items():
+            s.id = i
 
     def drop_partial(self) -> None:
         e = self.parser.drop_partial()
@@ -124,7 +136,7 @@ class FeetechBus:
 
     def _live(self, servo_id: int) -> Servo | None:
         s = self.servos.get(servo_id)
-        if s is None or self.plant.is_silent(servo_id):
+        if s is None or self.plant.is_silent(servo_id) or not hears(s, self.line_baud, self.strict_baud):
             return None
         return s
 
@@ -147,7 +159,7 @@ class FeetechBus:
             if s is None:
                 continue
             r = self._unicast(s, ins, params)
-            if r is not None and not bcast:
+            if r is not None and (not bcast or ins == PING):  # a broadcast ping is answered by every servo
                 out.append(r)
         return out
 
@@ -168,7 +180,9 @@ class FeetechBus:
                 self.write(s, params[0], bytes(params[1:]))
             else:
                 s.registered = (params[0], bytes(params[1:]))
-            return self._status(s) if self._replies_to_writes(s) else None
+            reply = self._status(s) if self._replies_to_writes(s) else None
+            self._settle(s)
+            return reply
         if ins == ACTION:
             if s.registered is not None:
                 addr, data = s.registered
@@ -177,6 +191,15 @@ class FeetechBus:
             return self._status(s) if self._replies_to_writes(s) else None
         self.plant.protocol_error("unknown_instruction", f"instruction 0x{ins:02x} to id {s.id}")
         return None
+
+    def _settle(self, s: Servo) -> None:
+        """An id written is taken up after the status reply."""
+        new = getattr(s, "pending_id", None)
+        if new is not None:
+            s.pending_id = None
+            del self.servos[s.id]
+            s.id = new
+            self.servos[new] = s
 
     def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
         self.plant.refresh(s)
@@ -196,6 +219,8 @@ class FeetechBus:
         gp = s.model.reg(s.model.goal_position)
         was_on = s.torque_on
         s.table.write(addr, data)
+        if addr < s.table.eeprom_end and s.table.get("lock") == 0:
+            s.table.save_eeprom()  # with the lock on, EEPROM writes act but are lost at power-off
         if addr <= gp.addr < addr + len(data) or addr <= gp.addr + 1 < addr + len(data):
             g = s.table.get(s.model.goal_position)
             lo, hi = s.table.get("min_angle_limit"), s.table.get("max_angle_limit")
@@ -216,9 +241,8 @@ class FeetechBus:
                     s.table.set("id", s.id)
                     self.plant.protocol_error("rejected_write", f"id {s.id} -> {new}: id taken or invalid")
                     return False
-                del self.servos[s.id]
-                s.id = new
-                self.servos[new] = s
+                # the status of this write still comes from the old id: the caller answers first
+                s.pending_id = new
         return True
 
     def _sync_write(self, params: bytes) -> list[bytes]:

@@ -9,16 +9,22 @@ host first enables torque or sends a goal.
 from __future__ import annotations
 
 import errno
+import fcntl
 import os
+import platform
 import select
 import signal
+import struct
 import time
 import tty
+from collections import deque
 from pathlib import Path
 
 from .simulation import Simulation
 
 PARTIAL_PACKET_TIMEOUT_S = 0.05
+# TCGETS2 (struct termios2: 4 flags, c_line, 19 c_cc, c_ispeed, c_ospeed) on the generic Linux ABI
+_TCGETS2 = 0x802C542A if platform.system() == "Linux" and platform.machine() in ("x86_64", "aarch64", "armv7l", "i686") else None
 
 
 class LinkError(Exception):
@@ -44,6 +50,16 @@ class PtyLink:
         except OSError as e:
             self.close()
             raise LinkError(f"{self.path}: cannot create the link to {self.device}: {e.strerror}") from e
+
+    def line_baud(self) -> int | None:
+        """The line speed the host set on its end of the pty (None where it cannot be read)."""
+        if _TCGETS2 is None:
+            return None
+        try:
+            raw = fcntl.ioctl(self.slave, _TCGETS2, bytes(44))
+        except OSError:
+            return None
+        return struct.unpack_from("I", raw, 40)[0] or None
 
     def read(self) -> bytes:
         try:
@@ -90,8 +106,12 @@ def serve(
     max_frames: int | None = None,
     idle_exit: float | None = None,
     ready=None,
+    hold_s: float = 0.0,
 ) -> str:
-    """Answer on the link until a stop condition; returns why it stopped."""
+    """Answer on the link until a stop condition; returns why it stopped. `hold_s` holds every reply
+    that long before it reaches the host, as a USB adapter's latency timer does (requests are read
+    and answered meanwhile)."""
+    held: deque = deque()  # (due, bytes)
     stop = {"why": None}
 
     def on_signal(signum, _frame):
@@ -111,7 +131,11 @@ def serve(
                 if t0 is None:
                     t0 = now - sim.time
                 sim.advance_to(now - t0)
+            while held and held[0][0] <= now:
+                lost += link.write(held.popleft()[1])
             timeout = 0.002 if (wall and sim.started) else 0.05
+            if held:
+                timeout = max(0.0, min(timeout, held[0][0] - now))
             try:
                 r, _, _ = select.select([link.master], [], [], timeout)
             except InterruptedError:
@@ -127,13 +151,19 @@ def serve(
                         sim.wall_now = now
                     else:
                         sim.wall_now = now
+                    sim.bus.line_baud = link.line_baud()
                     replies = sim.bus.feed(data)
                     out = bytearray()
                     for rep in replies:
                         rep = sim.faults.filter(rep)
                         if rep is not None:
                             out += rep
-                    if out:
+                    delay, sim.bus.delay_s = sim.bus.delay_s, 0.0
+                    if out and hold_s > 0:
+                        held.append((now + delay + hold_s, bytes(out)))
+                    elif out:
+                        if delay > 0:
+                            time.sleep(delay)  # the servos' return delays
                         lost += link.write(bytes(out))
                     stall = sim.faults.due_stall(sim.time)
                     if stall:

@@ -50,6 +50,8 @@ class ServoModel:
     goal_position: str
     present_position: str
     little_endian: bool = True
+    # baud rate by value of the baud_rate register
+    bauds: tuple[int, ...] = ()
     by_name: dict = field(init=False, compare=False, hash=False, repr=False)
 
     def __post_init__(self):
@@ -69,6 +71,7 @@ XM430_W350 = ServoModel(
     model_number=1020,
     firmware=52,
     table_size=256,
+    bauds=(9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000),
     torque_enable="torque_enable",
     goal_position="goal_position",
     present_position="present_position",
@@ -135,6 +138,7 @@ STS3215 = ServoModel(
     model_number=777,
     firmware=3,
     table_size=128,
+    bauds=(1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400),
     torque_enable="torque_enable",
     goal_position="goal_position",
     present_position="present_position",
@@ -177,7 +181,7 @@ STS3215 = ServoModel(
         _r("goal_time", 44, 2, "RW", 0),
         _r("goal_speed", 46, 2, "RW", 0),
         _r("torque_limit", 48, 2, "RW", 1000),
-        _r("lock", 55, 1, "RW", 0),
+        _r("lock", 55, 1, "RW", 1),  # 1 at power-up: EEPROM writes are not kept across power-off
         _r("present_position", 56, 2, "R", 2048),
         _r("present_speed", 58, 2, "R", 0),
         _r("present_load", 60, 2, "R", 0),
@@ -214,6 +218,26 @@ class ControlTable:
                 self._owner[a] = r
             self.set(r.name, r.default)
         self.set("id", servo_id)
+        self.eeprom_end = min((r.addr for r in model.registers if not r.eeprom), default=model.table_size)
+        self.saved = bytes(self.mem[: self.eeprom_end])  # the EEPROM as it comes back after a power cycle
+
+    def baud(self) -> int | None:
+        """The baud rate the baud_rate register says (None for a value outside the model's table)."""
+        v = self.get("baud_rate")
+        return self.model.bauds[v] if v < len(self.model.bauds) else None
+
+    def return_delay_s(self) -> float:
+        return 2e-6 * self.get("return_delay_time")
+
+    def save_eeprom(self) -> None:
+        self.saved = bytes(self.mem[: self.eeprom_end])
+
+    def power_cycle(self) -> None:
+        """Power off and on: the EEPROM as saved, torque off, the Feetech EEPROM lock back on."""
+        self.mem[: self.eeprom_end] = self.saved
+        self.set(self.model.torque_enable, 0)
+        if "lock" in self.model.by_name:
+            self.set("lock", 1)
 
     # -- typed access (the simulator's side) --------------------------------------------------
     def get(self, name: str) -> int:

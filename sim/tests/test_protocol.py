@@ -220,9 +220,54 @@ def test_dynamixel_unknown_instruction_is_an_instruction_error():
 
 def test_dynamixel_id_change_moves_the_servo():
     bus, _ = dxl_bus((1,))
-    assert bus.feed(dx.encode(1, dx.WRITE, h("07 00 05"))) == []  # the new id answers from now on
+    # the status comes from the old id; the new id answers from then on
+    assert bus.feed(dx.encode(1, dx.WRITE, h("07 00 05"))) == [dx.encode_status(1, 0)]
     assert sorted(bus.servos) == [5]
     assert len(bus.feed(dx.encode(5, dx.PING))) == 1
+
+
+@pytest.mark.parametrize("proto", ["dynamixel", "feetech"])
+def test_id_and_baud_changes_act_after_the_reply_and_a_servo_hears_only_its_baud(proto):
+    if proto == "dynamixel":
+        bus, _ = dxl_bus((1,))
+        write = lambda i, addr, v: bus.feed(dx.encode(i, dx.WRITE, bytes([addr, 0, v])))  # noqa: E731
+        ping = lambda i: bus.feed(dx.encode(i, dx.PING))  # noqa: E731
+        id_addr, baud_addr, code_1m, line0 = 7, 8, 3, 1_000_000
+    else:
+        bus, _ = ft_bus((1,))
+        write = lambda i, addr, v: bus.feed(ft.encode(i, ft.WRITE, bytes([addr, v])))  # noqa: E731
+        ping = lambda i: bus.feed(ft.encode(i, ft.PING))  # noqa: E731
+        id_addr, baud_addr, code_1m, line0 = 5, 6, 0, 1_000_000
+    s = bus.servos[1]
+    s.table.set("baud_rate", s.model.bauds.index(57_600))
+    bus.strict_baud, bus.line_baud = True, line0
+    assert ping(1) == []  # at 1 Mbaud a 57600 servo hears nothing
+    bus.line_baud = 57_600
+    assert len(write(1, id_addr, 4)) == 1 and sorted(bus.servos) == [4]
+    assert len(write(4, baud_addr, code_1m)) == 1  # answered at the old rate
+    assert ping(4) == []
+    bus.line_baud = 1_000_000
+    assert len(ping(4)) == 1
+
+
+def test_feetech_eeprom_writes_are_kept_only_when_unlocked_and_broadcast_ping_is_answered():
+    bus, _ = ft_bus((1,))
+    bus.feed(ft.encode(1, ft.WRITE, bytes([5, 9])))  # lock on (power-up): acts now...
+    assert sorted(bus.servos) == [9]
+    bus.power_cycle()  # ...but is lost at power-off
+    assert sorted(bus.servos) == [1]
+    bus.feed(ft.encode(1, ft.WRITE, bytes([55, 0])))
+    bus.feed(ft.encode(1, ft.WRITE, bytes([5, 9])))
+    bus.power_cycle()
+    assert sorted(bus.servos) == [9] and bus.servos[9].table.get("lock") == 1
+    assert bus.feed(ft.encode(ft.BROADCAST, ft.PING)) == [ft.encode(9, 0)]
+
+
+def test_return_delay_is_counted_for_each_reply():
+    bus, _ = dxl_bus((1, 2))
+    bus.servos[2].table.set("return_delay_time", 250)
+    bus.feed(dx.encode(dx.BROADCAST, dx.PING))
+    assert bus.delay_s == pytest.approx(500e-6)
 
 
 def test_feetech_parser_resyncs_and_ignores_bad_checksums():
