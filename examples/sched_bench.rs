@@ -252,6 +252,24 @@ impl<B: ServoBus> ServoBus for Timed<B> {
         self.max_read_s = self.max_read_s.max(r0.elapsed().as_secs_f64());
         r
     }
+    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
+        let m0 = mono_ns();
+        let r = self.bus.start_positions(ids);
+        self.note("read-request", m0);
+        r
+    }
+    fn poll_positions(
+        &mut self,
+        out: &mut [Result<i32, BusError>],
+        wait: std::time::Duration,
+    ) -> Result<bool, BusError> {
+        let r0 = Instant::now();
+        let m0 = mono_ns();
+        let r = self.bus.poll_positions(out, wait);
+        self.note("read-poll", m0);
+        self.max_read_s = self.max_read_s.max(r0.elapsed().as_secs_f64());
+        r
+    }
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
         self.bus.set_torque(ids, on)
     }
@@ -348,7 +366,9 @@ fn main() -> anyhow::Result<()> {
     BufReader::new(child.stdout.take().expect("piped")).read_line(&mut path)?;
     let path = path.trim().to_string();
     robot.buses[0].port = path.clone();
-    let bus = danced::bus::open(&robot.buses[0])?;
+    let mut bus = danced::bus::open(&robot.buses[0])?;
+    // The emulated adapter's latency timer, as open() reads a real one's from sysfs.
+    bus.set_adapter_latency(std::time::Duration::from_secs_f64(hold_ms / 1e3));
 
     // A 60 s dance: every joint on a slow sine inside its limits and well under its speed limit.
     let n = robot.joints.len();

@@ -294,3 +294,44 @@ fn danced_scan_names_a_port_that_does_not_exist() {
     assert!(err.contains("/nonexistent/ttyUSB9"), "{err}");
     assert_eq!(err.trim().lines().count(), 1, "one clear line: {err}");
 }
+
+/// A read whose replies a slow USB adapter holds: goal writes go out meanwhile, and the replies
+/// are collected later, complete.
+#[test]
+fn a_held_read_leaves_the_bus_free_for_goal_writes() {
+    use danced::bus::fake::HeldReplies;
+    use danced::bus::transport::MemoryTransport;
+    for protocol in [Protocol::Dynamixel2, Protocol::FeetechSts] {
+        let ids = [1u8, 2, 3];
+        let set = FakeServoSet::new(protocol, ids);
+        set.set_time_constant(Duration::ZERO);
+        let (host, device) = MemoryTransport::pair();
+        let _server = set.serve(HeldReplies::new(device, Duration::from_millis(16)));
+        let margin = Duration::from_millis(200);
+        let mut bus: Box<dyn ServoBus> = match protocol {
+            Protocol::Dynamixel2 => Box::new(DynamixelBus::new(host, "held", 1_000_000).with_margin(margin)),
+            _ => Box::new(FeetechBus::new(host, "held", 1_000_000, Endian::Little).with_margin(margin)),
+        };
+        bus.set_torque(&ids, true).unwrap();
+        bus.write_goals(&[(1, 1500), (2, 1600), (3, 1700)]).unwrap();
+        assert!(bus.start_positions(&ids).unwrap());
+        let mut out = vec![Ok(0); 3];
+        // The replies are held: the first poll finds none, and a goal write goes out meanwhile.
+        assert!(!bus.poll_positions(&mut out, Duration::ZERO).unwrap(), "{protocol:?}");
+        bus.write_goals(&[(1, 1800), (2, 1900), (3, 2000)]).unwrap();
+        let mut polls = 0;
+        while !bus.poll_positions(&mut out, Duration::from_millis(5)).unwrap() {
+            polls += 1;
+            assert!(polls < 200, "the replies never came");
+        }
+        // The read answers for the moment it was asked (before the second goals), every servo.
+        assert_eq!(out, vec![Ok(1500), Ok(1600), Ok(1700)], "{protocol:?}");
+        let second: Vec<_> = set.goals().iter().filter(|g| g.goal == 1800).map(|g| g.at).collect();
+        assert_eq!(second.len(), 1);
+        // Nothing pending now: a poll says so.
+        assert!(bus.poll_positions(&mut out, Duration::ZERO).is_err());
+        // A blocking read still works after a pipelined one.
+        bus.read_positions(&ids, &mut out).unwrap();
+        assert_eq!(out, vec![Ok(1800), Ok(1900), Ok(2000)]);
+    }
+}

@@ -7,6 +7,7 @@
 //! Error Status register (read right after the sync read). No allocation in a cycle without errors.
 
 use super::link::{check_slots, index_ids, Link};
+use super::pending::{none_pending, Phase, PendingRead};
 use super::transport::Transport;
 use super::{BusError, Discover, PingInfo, ServoBus};
 use crate::protocol::dynamixel::{self as dxl, xm430, DynamixelFraming, Status};
@@ -23,12 +24,7 @@ const fn status_bytes(n: usize) -> usize {
 pub struct DynamixelBus<T> {
     link: Link<T, DynamixelFraming>,
     reply: Vec<u8>,
-}
-
-enum Slot {
-    Pending,
-    Done,
-    Alert,
+    pending: PendingRead,
 }
 
 fn request_error(e: ProtocolError) -> BusError {
@@ -52,12 +48,19 @@ impl<T: Transport> DynamixelBus<T> {
         DynamixelBus {
             link: Link::new(transport, port.into(), baud),
             reply: Vec::with_capacity(256),
+            pending: PendingRead::new(),
         }
     }
 
     /// Sets the time allowed beyond wire time for replies (default [`super::DEFAULT_MARGIN`]).
     pub fn set_margin(&mut self, margin: Duration) {
         self.link.margin = margin;
+    }
+
+    /// Sets how long the USB adapter holds received bytes (its latency timer; 16 ms by default on
+    /// FTDI chips), added to every reply deadline.
+    pub fn set_adapter_latency(&mut self, latency: Duration) {
+        self.link.latency = latency;
     }
 
     /// The same, by value.
@@ -74,6 +77,10 @@ impl<T: Transport> DynamixelBus<T> {
     /// Sends the request in `link.out` to one servo and waits for its status; returns the error
     /// byte, with the parameters in `self.reply`.
     fn transact(&mut self, id: u8, expect: usize) -> Result<u8, BusError> {
+        if self.pending.phase == Phase::Waiting {
+            // A request with a reply: the replies of the pending read are taken first.
+            self.pump(None)?;
+        }
         let sent = self.link.send()?;
         let deadline = self.link.deadline(sent, status_bytes(expect));
         loop {
@@ -147,6 +154,109 @@ impl<T: Transport> DynamixelBus<T> {
         self.transact(id, 0).map(|_| ())
     }
 
+    /// Sends one sync read of present positions of `ids` and starts waiting for the replies.
+    fn start_read(&mut self, ids: &[u8]) -> Result<(), BusError> {
+        let mut slot = [u8::MAX; 256];
+        index_ids(ids.iter().copied(), &mut slot)?;
+        self.pending.phase = Phase::Idle;
+        dxl::sync_read(&mut self.link.out, xm430::PRESENT_POSITION, 4, ids)
+            .map_err(request_error)?;
+        let sent = self.link.send()?;
+        let deadline = self.link.deadline(sent, ids.len() * status_bytes(4));
+        self.pending.begin(ids, &slot, sent, deadline);
+        Ok(())
+    }
+
+    /// Takes the replies of the pending read as they come, until every servo has answered, its
+    /// deadline passed (then `true`: the results are ready) or `until` (then `false`; `None`
+    /// waits for the deadline).
+    fn pump(&mut self, until: Option<Instant>) -> Result<bool, BusError> {
+        if self.pending.phase == Phase::Done {
+            return Ok(true);
+        }
+        loop {
+            while self.pending.left > 0 {
+                let Some(r) = self.link.decoder.next_frame() else {
+                    break;
+                };
+                let (id, result, alert) = match r {
+                    Ok(f) if f.instruction == dxl::instruction::STATUS => {
+                        match Status::from_frame(f) {
+                            Ok(st) if st.error_number() != 0 => {
+                                (st.id, Err(refused(st.id, st.error_number())), false)
+                            }
+                            Ok(st) if st.params.len() != 4 => {
+                                let detail = format!(
+                                    "expected 4 bytes of present position, got {}",
+                                    st.params.len()
+                                );
+                                (st.id, Err(BusError::Corrupt { id: st.id, detail }), false)
+                            }
+                            Ok(st) => {
+                                let v = i32::from_le_bytes([
+                                    st.params[0],
+                                    st.params[1],
+                                    st.params[2],
+                                    st.params[3],
+                                ]);
+                                (st.id, Ok(v), st.alert())
+                            }
+                            Err(_) => continue,
+                        }
+                    }
+                    Ok(_) => continue,
+                    Err(
+                        e @ (ProtocolError::BadChecksum { id, .. }
+                        | ProtocolError::BadLength { id, .. }),
+                    ) => (
+                        id,
+                        Err(BusError::Corrupt {
+                            id,
+                            detail: e.to_string(),
+                        }),
+                        false,
+                    ),
+                    Err(_) => continue,
+                };
+                self.pending.accept(id, result, alert);
+            }
+            if self.pending.left == 0 {
+                break;
+            }
+            let deadline = self.pending.deadline;
+            let stop = until.map_or(deadline, |u| u.min(deadline));
+            if self.link.fill(stop)? {
+                continue;
+            }
+            if Instant::now() < deadline {
+                return Ok(false);
+            }
+            if !self.link.decoder.give_up_pending() {
+                break;
+            }
+        }
+        self.pending.close();
+        for k in 0..self.pending.ids.len() {
+            if self.pending.alert[k] {
+                let id = self.pending.ids[k];
+                self.pending.results[k] = Err(BusError::Hardware {
+                    id,
+                    detail: self.hardware_detail(id),
+                });
+            }
+        }
+        Ok(true)
+    }
+
+    /// Sends a request that has no reply, keeping the replies of a pending read.
+    fn send_no_reply(&mut self) -> Result<(), BusError> {
+        if self.pending.phase == Phase::Waiting {
+            self.link.send_keep().map(|_| ())
+        } else {
+            self.link.send().map(|_| ())
+        }
+    }
+
     /// What the Hardware Error Status register of `id` says.
     fn hardware_detail(&mut self, id: u8) -> String {
         match self.read(id, xm430::HARDWARE_ERROR, 1) {
@@ -168,7 +278,7 @@ impl<T: Transport> ServoBus for DynamixelBus<T> {
             goals.iter().map(|&(id, g)| (id, g.to_le_bytes())),
         )
         .map_err(request_error)?;
-        self.link.send().map(|_| ())
+        self.send_no_reply()
     }
 
     fn read_positions(
@@ -179,95 +289,28 @@ impl<T: Transport> ServoBus for DynamixelBus<T> {
         if !check_slots(ids, out)? {
             return Ok(());
         }
-        let mut slot = [u8::MAX; 256];
-        index_ids(ids.iter().copied(), &mut slot)?;
-        let mut state = [const { Slot::Pending }; 253];
-        dxl::sync_read(&mut self.link.out, xm430::PRESENT_POSITION, 4, ids)
-            .map_err(request_error)?;
-        let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, ids.len() * status_bytes(4));
-        let mut left = ids.len();
-        while left > 0 {
-            while let Some(r) = self.link.decoder.next_frame() {
-                let (id, result) = match r {
-                    Ok(f) if f.instruction == dxl::instruction::STATUS => {
-                        match Status::from_frame(f) {
-                            Ok(st) if st.error_number() != 0 => {
-                                (st.id, Err(refused(st.id, st.error_number())))
-                            }
-                            Ok(st) if st.params.len() != 4 => {
-                                let detail = format!(
-                                    "expected 4 bytes of present position, got {}",
-                                    st.params.len()
-                                );
-                                (st.id, Err(BusError::Corrupt { id: st.id, detail }))
-                            }
-                            Ok(st) => {
-                                let v = i32::from_le_bytes([
-                                    st.params[0],
-                                    st.params[1],
-                                    st.params[2],
-                                    st.params[3],
-                                ]);
-                                (st.id, Ok((v, st.alert())))
-                            }
-                            Err(_) => continue,
-                        }
-                    }
-                    Ok(_) => continue,
-                    Err(
-                        e @ (ProtocolError::BadChecksum { id, .. }
-                        | ProtocolError::BadLength { id, .. }),
-                    ) => (
-                        id,
-                        Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        }),
-                    ),
-                    Err(_) => continue,
-                };
-                let k = slot[id as usize];
-                if k == u8::MAX || !matches!(state[k as usize], Slot::Pending) {
-                    continue;
-                }
-                let k = k as usize;
-                left -= 1;
-                state[k] = Slot::Done;
-                out[k] = match result {
-                    Ok((v, alert)) => {
-                        if alert {
-                            state[k] = Slot::Alert;
-                        }
-                        Ok(v)
-                    }
-                    Err(e) => Err(e),
-                };
-                if left == 0 {
-                    break;
-                }
-            }
-            if left == 0 {
-                break;
-            }
-            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                break;
-            }
+        self.start_read(ids)?;
+        self.pump(None)?;
+        self.pending.take(out)
+    }
+
+    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
+        self.start_read(ids)?;
+        Ok(true)
+    }
+
+    fn poll_positions(
+        &mut self,
+        out: &mut [Result<i32, BusError>],
+        wait: Duration,
+    ) -> Result<bool, BusError> {
+        if self.pending.phase == Phase::Idle {
+            return Err(none_pending());
         }
-        let waited_ms = sent.elapsed().as_millis() as u64;
-        for (k, &id) in ids.iter().enumerate() {
-            match state[k] {
-                Slot::Pending => out[k] = Err(BusError::Timeout { id, waited_ms }),
-                Slot::Alert => {
-                    out[k] = Err(BusError::Hardware {
-                        id,
-                        detail: self.hardware_detail(id),
-                    })
-                }
-                Slot::Done => {}
-            }
+        if !self.pump(Some(Instant::now() + wait))? {
+            return Ok(false);
         }
-        Ok(())
+        self.pending.take(out).map(|()| true)
     }
 
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
@@ -282,7 +325,7 @@ impl<T: Transport> ServoBus for DynamixelBus<T> {
             ids.iter().map(|&id| (id, [on as u8])),
         )
         .map_err(request_error)?;
-        self.link.send().map(|_| ())
+        self.send_no_reply()
     }
 }
 

@@ -6,6 +6,7 @@
 //! error byte a [`BusError::Hardware`] naming its bits. No allocation in a cycle without errors.
 
 use super::link::{check_slots, index_ids, Link};
+use super::pending::{none_pending, Phase, PendingRead};
 use super::transport::Transport;
 use super::wire::bytes_time;
 use super::{BusError, Discover, PingInfo, ServoBus};
@@ -29,6 +30,7 @@ pub struct FeetechBus<T> {
     reply: Vec<u8>,
     scan_margin: Duration,
     sync_read: bool,
+    pending: PendingRead,
 }
 
 fn request_error(e: ProtocolError) -> BusError {
@@ -53,6 +55,7 @@ impl<T: Transport> FeetechBus<T> {
             endian,
             reply: Vec::with_capacity(256),
             scan_margin: SCAN_MARGIN,
+            pending: PendingRead::new(),
             // SCS servos have no sync read (the vendor's SCSCL library reads them one by one).
             sync_read: endian == Endian::Little,
         }
@@ -91,6 +94,12 @@ impl<T: Transport> FeetechBus<T> {
         self.link.margin = margin;
     }
 
+    /// Sets how long the USB adapter holds received bytes (its latency timer; 16 ms by default on
+    /// FTDI chips), added to every reply deadline.
+    pub fn set_adapter_latency(&mut self, latency: Duration) {
+        self.link.latency = latency;
+    }
+
     /// The same, by value.
     pub fn with_margin(mut self, margin: Duration) -> Self {
         self.set_margin(margin);
@@ -110,6 +119,10 @@ impl<T: Transport> FeetechBus<T> {
     /// Sends the request in `link.out` to servo `id` and waits for its status until `margin` past
     /// wire time; returns the error byte, with the parameters in `self.reply`.
     fn transact(&mut self, id: u8, expect: usize, margin: Duration) -> Result<u8, BusError> {
+        if self.pending.phase == Phase::Waiting {
+            // A request with a reply: the replies of the pending read are taken first.
+            self.pump(None)?;
+        }
         let sent = self.link.send()?;
         let deadline =
             sent + bytes_time(self.link.out.len() + status_bytes(expect), self.link.baud) + margin;
@@ -183,6 +196,87 @@ impl<T: Transport> FeetechBus<T> {
         }
     }
 
+    /// Sends one sync read of present positions of `ids` and starts waiting for the replies.
+    fn start_read(&mut self, ids: &[u8]) -> Result<(), BusError> {
+        let mut slot = [u8::MAX; 256];
+        index_ids(ids.iter().copied(), &mut slot)?;
+        self.pending.phase = Phase::Idle;
+        ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
+            .map_err(request_error)?;
+        let sent = self.link.send()?;
+        let deadline = self.link.deadline(sent, ids.len() * status_bytes(2));
+        self.pending.begin(ids, &slot, sent, deadline);
+        Ok(())
+    }
+
+    /// Takes the replies of the pending read as they come (see the Dynamixel bus's `pump`).
+    fn pump(&mut self, until: Option<Instant>) -> Result<bool, BusError> {
+        if self.pending.phase == Phase::Done {
+            return Ok(true);
+        }
+        let endian = self.endian;
+        loop {
+            while self.pending.left > 0 {
+                let Some(r) = self.link.decoder.next_frame() else {
+                    break;
+                };
+                let (id, result) = match r {
+                    Ok(f) => {
+                        let st = Status::from_frame(f);
+                        if st.error != 0 {
+                            (st.id, Err(hardware(st.id, st.error)))
+                        } else if st.params.len() != 2 {
+                            let detail = format!(
+                                "expected 2 bytes of present position, got {}",
+                                st.params.len()
+                            );
+                            (st.id, Err(BusError::Corrupt { id: st.id, detail }))
+                        } else {
+                            (st.id, Ok(endian.position([st.params[0], st.params[1]])))
+                        }
+                    }
+                    Err(
+                        e @ (ProtocolError::BadChecksum { id, .. }
+                        | ProtocolError::BadLength { id, .. }),
+                    ) => (
+                        id,
+                        Err(BusError::Corrupt {
+                            id,
+                            detail: e.to_string(),
+                        }),
+                    ),
+                    Err(_) => continue,
+                };
+                self.pending.accept(id, result, false);
+            }
+            if self.pending.left == 0 {
+                break;
+            }
+            let deadline = self.pending.deadline;
+            let stop = until.map_or(deadline, |u| u.min(deadline));
+            if self.link.fill(stop)? {
+                continue;
+            }
+            if Instant::now() < deadline {
+                return Ok(false);
+            }
+            if !self.link.decoder.give_up_pending() {
+                break;
+            }
+        }
+        self.pending.close();
+        Ok(true)
+    }
+
+    /// Sends a request that has no reply, keeping the replies of a pending read.
+    fn send_no_reply(&mut self) -> Result<(), BusError> {
+        if self.pending.phase == Phase::Waiting {
+            self.link.send_keep().map(|_| ())
+        } else {
+            self.link.send().map(|_| ())
+        }
+    }
+
     fn ping_with(&mut self, id: u8, margin: Duration) -> Result<PingInfo, BusError> {
         ft::ping(&mut self.link.out, id);
         self.transact(id, 0, margin)?;
@@ -228,7 +322,7 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
             goals.iter().map(|&(id, g)| (id, endian.position_word(g))),
         )
         .map_err(request_error)?;
-        self.link.send().map(|_| ())
+        self.send_no_reply()
     }
 
     fn read_positions(
@@ -239,73 +333,36 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
         if !check_slots(ids, out)? {
             return Ok(());
         }
-        let mut slot = [u8::MAX; 256];
-        index_ids(ids.iter().copied(), &mut slot)?;
         if !self.sync_read {
+            index_ids(ids.iter().copied(), &mut [0; 256])?;
             self.read_positions_one_by_one(ids, out);
             return Ok(());
         }
-        let mut done = [false; 253];
-        ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
-            .map_err(request_error)?;
-        let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, ids.len() * status_bytes(2));
-        let mut left = ids.len();
-        let endian = self.endian;
-        while left > 0 {
-            while let Some(r) = self.link.decoder.next_frame() {
-                let (id, result) = match r {
-                    Ok(f) => {
-                        let st = Status::from_frame(f);
-                        if st.error != 0 {
-                            (st.id, Err(hardware(st.id, st.error)))
-                        } else if st.params.len() != 2 {
-                            let detail = format!(
-                                "expected 2 bytes of present position, got {}",
-                                st.params.len()
-                            );
-                            (st.id, Err(BusError::Corrupt { id: st.id, detail }))
-                        } else {
-                            (st.id, Ok(endian.position([st.params[0], st.params[1]])))
-                        }
-                    }
-                    Err(
-                        e @ (ProtocolError::BadChecksum { id, .. }
-                        | ProtocolError::BadLength { id, .. }),
-                    ) => (
-                        id,
-                        Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        }),
-                    ),
-                    Err(_) => continue,
-                };
-                let k = slot[id as usize];
-                if k == u8::MAX || done[k as usize] {
-                    continue;
-                }
-                done[k as usize] = true;
-                out[k as usize] = result;
-                left -= 1;
-                if left == 0 {
-                    break;
-                }
-            }
-            if left == 0 {
-                break;
-            }
-            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                break;
-            }
+        self.start_read(ids)?;
+        self.pump(None)?;
+        self.pending.take(out)
+    }
+
+    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
+        if !self.sync_read {
+            return Ok(false);
         }
-        let waited_ms = sent.elapsed().as_millis() as u64;
-        for (k, &id) in ids.iter().enumerate() {
-            if !done[k] {
-                out[k] = Err(BusError::Timeout { id, waited_ms });
-            }
+        self.start_read(ids)?;
+        Ok(true)
+    }
+
+    fn poll_positions(
+        &mut self,
+        out: &mut [Result<i32, BusError>],
+        wait: Duration,
+    ) -> Result<bool, BusError> {
+        if self.pending.phase == Phase::Idle {
+            return Err(none_pending());
         }
-        Ok(())
+        if !self.pump(Some(Instant::now() + wait))? {
+            return Ok(false);
+        }
+        self.pending.take(out).map(|()| true)
     }
 
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
@@ -319,7 +376,7 @@ impl<T: Transport> ServoBus for FeetechBus<T> {
             ids.iter().map(|&id| (id, [on as u8])),
         )
         .map_err(request_error)?;
-        self.link.send().map(|_| ())
+        self.send_no_reply()
     }
 }
 

@@ -16,6 +16,8 @@ pub(crate) struct Link<T, F> {
     pub port: String,
     pub baud: u32,
     pub margin: Duration,
+    /// How long the USB adapter holds received bytes (its latency timer), added to every deadline.
+    pub latency: Duration,
     pub decoder: Decoder<F>,
     /// The request being sent.
     pub out: Vec<u8>,
@@ -29,6 +31,7 @@ impl<T: Transport, F: Framing> Link<T, F> {
             port,
             baud,
             margin: DEFAULT_MARGIN,
+            latency: Duration::ZERO,
             decoder: Decoder::new(),
             out: Vec::with_capacity(1024),
             rx: vec![0; 1024],
@@ -54,9 +57,17 @@ impl<T: Transport, F: Framing> Link<T, F> {
         Ok(Instant::now())
     }
 
+    /// Sends `out` and keeps what was received (the replies of a read still coming).
+    pub fn send_keep(&mut self) -> Result<Instant, BusError> {
+        self.transport
+            .write_all(&self.out)
+            .map_err(|e| self.port_error(e))?;
+        Ok(Instant::now())
+    }
+
     /// The deadline for `reply_bytes` of replies to the request just sent at `sent`.
     pub fn deadline(&self, sent: Instant, reply_bytes: usize) -> Instant {
-        sent + bytes_time(self.out.len() + reply_bytes, self.baud) + self.margin
+        sent + bytes_time(self.out.len() + reply_bytes, self.baud) + self.margin + self.latency
     }
 
     /// Reads once into the decoder; `false` when the deadline passed with nothing read.

@@ -18,6 +18,7 @@ pub mod fake;
 pub mod feetech;
 mod link;
 pub mod parallel;
+mod pending;
 pub mod transport;
 pub mod wire;
 
@@ -71,6 +72,23 @@ pub trait ServoBus: Send {
     ) -> Result<(), BusError>;
     /// Torque on or off for `ids`.
     fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError>;
+    /// Sends a read of present positions of `ids` and returns without waiting for the replies,
+    /// so the bus is free for goal writes while a USB adapter holds them; collect them with
+    /// [`poll_positions`](Self::poll_positions). `Ok(false)` when the bus cannot (then use
+    /// [`read_positions`](Self::read_positions)): the default.
+    fn start_positions(&mut self, _ids: &[u8]) -> Result<bool, BusError> {
+        Ok(false)
+    }
+    /// Takes the replies of the read started last, waiting at most `wait`: `Ok(true)` when the
+    /// read is over and `out[k]` holds the result for its `ids[k]` (a servo that did not answer by
+    /// the read's deadline is a timeout), `Ok(false)` while replies are still due.
+    fn poll_positions(
+        &mut self,
+        _out: &mut [Result<i32, BusError>],
+        _wait: std::time::Duration,
+    ) -> Result<bool, BusError> {
+        Err(pending::none_pending())
+    }
 }
 
 /// What a servo answers to a ping.
@@ -99,13 +117,28 @@ pub enum SerialBus {
     Feetech(feetech::FeetechBus<transport::SerialTransport>),
 }
 
-/// Opens a serial port and the bus of `protocol` on it.
+/// Opens a serial port and the bus of `protocol` on it; reply deadlines allow for the USB
+/// adapter's latency timer where sysfs tells it.
 pub fn open_port(protocol: Protocol, port: &str, baud: u32) -> Result<SerialBus, BusError> {
     let t = transport::SerialTransport::open(port, baud).map_err(|e| BusError::Port {
         port: port.to_owned(),
         detail: format!("cannot open at {baud} baud: {e}"),
     })?;
-    Ok(match protocol {
+    let mut bus = open_on(protocol, t, port, baud);
+    if let Some(l) = transport::adapter_latency(std::path::Path::new(port)) {
+        tracing::debug!(port, latency_ms = l.as_millis() as u64, "USB adapter latency timer");
+        bus.set_adapter_latency(l);
+    }
+    Ok(bus)
+}
+
+fn open_on(
+    protocol: Protocol,
+    t: transport::SerialTransport,
+    port: &str,
+    baud: u32,
+) -> SerialBus {
+    match protocol {
         Protocol::Dynamixel2 => SerialBus::Dynamixel(dynamixel::DynamixelBus::new(t, port, baud)),
         Protocol::FeetechSts => SerialBus::Feetech(feetech::FeetechBus::new(
             t,
@@ -119,7 +152,7 @@ pub fn open_port(protocol: Protocol, port: &str, baud: u32) -> Result<SerialBus,
             baud,
             crate::protocol::feetech::Endian::Big,
         )),
-    })
+    }
 }
 
 /// Opens the bus of a robot description on its port.
@@ -133,6 +166,15 @@ impl SerialBus {
         match self {
             SerialBus::Dynamixel(b) => b.set_margin(margin),
             SerialBus::Feetech(b) => b.set_margin(margin),
+        }
+    }
+
+    /// Sets how long the USB adapter holds received bytes, added to every reply deadline
+    /// ([`open_port`] reads it from sysfs where the port is a USB serial adapter).
+    pub fn set_adapter_latency(&mut self, latency: std::time::Duration) {
+        match self {
+            SerialBus::Dynamixel(b) => b.set_adapter_latency(latency),
+            SerialBus::Feetech(b) => b.set_adapter_latency(latency),
         }
     }
 }
@@ -158,6 +200,22 @@ impl ServoBus for SerialBus {
         match self {
             SerialBus::Dynamixel(b) => b.set_torque(ids, on),
             SerialBus::Feetech(b) => b.set_torque(ids, on),
+        }
+    }
+    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.start_positions(ids),
+            SerialBus::Feetech(b) => b.start_positions(ids),
+        }
+    }
+    fn poll_positions(
+        &mut self,
+        out: &mut [Result<i32, BusError>],
+        wait: std::time::Duration,
+    ) -> Result<bool, BusError> {
+        match self {
+            SerialBus::Dynamixel(b) => b.poll_positions(out, wait),
+            SerialBus::Feetech(b) => b.poll_positions(out, wait),
         }
     }
 }

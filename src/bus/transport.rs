@@ -297,6 +297,19 @@ impl Pty {
     }
 }
 
+/// The latency timer of the USB serial adapter behind `port` (following symlinks such as
+/// `/dev/serial/by-id/...`), from `/sys/bus/usb-serial/devices/NAME/latency_timer`; `None` for a
+/// port that is not such an adapter.
+pub fn adapter_latency(port: &std::path::Path) -> Option<Duration> {
+    let real = std::fs::canonicalize(port).ok()?;
+    let name = real.file_name()?;
+    let path = std::path::Path::new("/sys/bus/usb-serial/devices")
+        .join(name)
+        .join("latency_timer");
+    let ms: u64 = std::fs::read_to_string(path).ok()?.trim().parse().ok()?;
+    Some(Duration::from_millis(ms))
+}
+
 /// The line speed of a pseudo-terminal, as its host set it ([`Pty::line_watch`]).
 #[derive(Debug)]
 pub struct LineWatch {

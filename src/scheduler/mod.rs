@@ -27,6 +27,9 @@ use stats::Histogram;
 use std::sync::atomic::Ordering;
 use thiserror::Error;
 
+/// How long a tick waits, after its goal writes, for the replies of a pending read.
+const READ_POLL: std::time::Duration = std::time::Duration::from_micros(200);
+
 /// Why a scheduler cannot be built.
 #[derive(Debug, Error, Clone, PartialEq)]
 #[non_exhaustive]
@@ -266,6 +269,10 @@ pub struct Scheduler<C: MusicClock, B: ServoBus> {
     // Buffers, sized once.
     goals: Vec<(u8, i32)>,
     reads: Vec<Result<i32, BusError>>,
+    /// Buses with a read of present positions on the way (see `start_read`).
+    reading: Vec<bool>,
+    /// The goals of the tick each pending read was asked at, to measure tracking against.
+    read_goal: Vec<f64>,
     pose: Vec<f64>,
     last_goal: Vec<f64>,
     ramp_from: Vec<f64>,
@@ -363,6 +370,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             .iter()
             .map(|j| j.rest_rad.clamp(j.min_rad, j.max_rad))
             .collect();
+        let n_buses = buses.len();
         Ok(Scheduler {
             frames,
             buses,
@@ -373,6 +381,8 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             bus_ids,
             goals: Vec::with_capacity(widest),
             reads: (0..widest).map(|_| Ok(0)).collect(),
+            reading: vec![false; n_buses],
+            read_goal: vec![0.0; n],
             pose: vec![0.0; n],
             last_goal: vec![0.0; n],
             ramp_from: vec![0.0; n],
@@ -567,6 +577,14 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                     break;
                 }
             }
+            if fault.is_none() {
+                for b in 0..self.buses.len() {
+                    if let Err(o) = self.collect_read(b, READ_POLL) {
+                        fault = Some(o);
+                        break;
+                    }
+                }
+            }
             if fault.is_none() && read_now {
                 for b in 0..self.buses.len() {
                     if let Err(o) = self.read_bus(b) {
@@ -758,16 +776,60 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         }
     }
 
-    /// Reads present positions on bus `b`: tracking error, and servos that fail.
+    /// Reads present positions on bus `b`: tracking error, and servos that fail. Where the bus can
+    /// (and reads are not every tick, as lockstep's write-then-read cycles need), the read is only
+    /// sent here and its replies are collected by later ticks ([`Self::collect_read`]), so a USB
+    /// adapter that holds replies for its latency timer never holds up a goal write.
     fn read_bus(&mut self, b: usize) -> Result<(), Outcome> {
         let m = self.bus_ids[b].len();
-        if m == 0 {
+        if m == 0 || self.reading[b] {
             return Ok(());
         }
         for r in self.reads[..m].iter_mut() {
             *r = Ok(0);
         }
-        match self.buses[b].read_positions(&self.bus_ids[b], &mut self.reads[..m]) {
+        for &j in &self.bus_joints[b] {
+            self.read_goal[j] = self.last_goal[j];
+        }
+        let started = if self.cfg.read_every > 1 {
+            self.buses[b].start_positions(&self.bus_ids[b])
+        } else {
+            Ok(false)
+        };
+        let r = match started {
+            Ok(true) => {
+                self.reading[b] = true;
+                return Ok(());
+            }
+            Ok(false) => self.buses[b].read_positions(&self.bus_ids[b], &mut self.reads[..m]),
+            Err(e) => Err(e),
+        };
+        self.absorb_read(b, r)
+    }
+
+    /// Takes the replies of bus `b`'s pending read if they are in (waiting at most `wait`).
+    fn collect_read(&mut self, b: usize, wait: std::time::Duration) -> Result<(), Outcome> {
+        if !self.reading[b] {
+            return Ok(());
+        }
+        let m = self.bus_ids[b].len();
+        match self.buses[b].poll_positions(&mut self.reads[..m], wait) {
+            Ok(false) => Ok(()),
+            Ok(true) => {
+                self.reading[b] = false;
+                self.absorb_read(b, Ok(()))
+            }
+            Err(e) => {
+                self.reading[b] = false;
+                self.absorb_read(b, Err(e))
+            }
+        }
+    }
+
+    /// Counts a finished read of bus `b` (its results in `reads`): tracking error, failures.
+    fn absorb_read(&mut self, b: usize, result: Result<(), BusError>) -> Result<(), Outcome> {
+        let m = self.bus_ids[b].len();
+        match result {
             Ok(()) => self.stats.reads += 1,
             Err(e) => {
                 self.stats.bus_errors += 1;
@@ -814,7 +876,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             match &self.reads[slot] {
                 Ok(ticks) => {
                     self.fault_run[j] = 0;
-                    let err = (self.robot.joints[j].from_ticks(*ticks) - self.last_goal[j]).abs();
+                    let err = (self.robot.joints[j].from_ticks(*ticks) - self.read_goal[j]).abs();
                     self.track_sum2[j] += err * err;
                     self.track_n[j] += 1;
                     if err > self.track_max[j] {
@@ -873,6 +935,12 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
     }
 
     fn finish(&mut self, outcome: Outcome, ramp_in_s: f64) -> Report {
+        // The last reads' replies still on the way count too (up to their deadline).
+        for b in 0..self.buses.len() {
+            if self.reading[b] {
+                let _ = self.collect_read(b, std::time::Duration::from_secs(1));
+            }
+        }
         let phase = match &outcome {
             Outcome::Finished | Outcome::Stopped => Phase::Done,
             Outcome::EStopped { .. } => Phase::EStopped,
