@@ -212,6 +212,8 @@ struct Timed<B> {
     max_read_s: f64,
     /// Bus operations over 2 ms: (kind, monotonic ns at the start, duration ns).
     slow: Vec<(&'static str, u64, u64)>,
+    /// When each sync write had left the process, monotonic ns.
+    left_ns: Vec<u64>,
 }
 
 impl<B> Timed<B> {
@@ -230,6 +232,9 @@ impl<B: ServoBus> ServoBus for Timed<B> {
         let r = self.bus.write_goals(goals);
         self.note("sync-write", m0);
         let left = Instant::now();
+        if self.left_ns.len() < self.left_ns.capacity() {
+            self.left_ns.push(mono_ns());
+        }
         self.max_write_s = self.max_write_s.max((left - w0).as_secs_f64());
         if let Some(&(i0, p0)) = self.origin.get() {
             let music_at_left = p0 + left.duration_since(i0).as_secs_f64();
@@ -396,6 +401,7 @@ fn main() -> anyhow::Result<()> {
         max_write_s: 0.0,
         max_read_s: 0.0,
         slow: Vec::with_capacity(10_000),
+        left_ns: Vec::with_capacity(capacity),
     };
     let clock = Published {
         inner: WallClock::new(),
@@ -432,6 +438,16 @@ fn main() -> anyhow::Result<()> {
     let bus = buses.into_iter().next().expect("one bus");
     let (max_write_ms, max_read_ms) = (bus.max_write_s * 1e3, bus.max_read_s * 1e3);
     let slow = bus.slow.clone();
+    let mut host_gaps: Vec<f64> = bus
+        .left_ns
+        .windows(2)
+        .map(|w| (w[1] - w[0]) as f64 / 1e6)
+        .collect();
+    let (h50, h99, hmax) = (
+        quantile(&mut host_gaps, 0.5),
+        quantile(&mut host_gaps, 0.99),
+        host_gaps.iter().copied().fold(f64::NAN, f64::max),
+    );
     let mut lags = bus.lags;
     let lag_n = lags.len();
     let (l50, l99, lmax) = (
@@ -500,6 +516,9 @@ fn main() -> anyhow::Result<()> {
     println!(
         "replies held {hold_ms} ms; goal-write gap at the servos ({gap_n} gaps): p50 {g50:.3} ms, p99 {g99:.3} ms, max {gmax:.3} ms; position reads {}",
         s.reads
+    );
+    println!(
+        "goal-write gap as the writes leave this process: p50 {h50:.3} ms, p99 {h99:.3} ms, max {hmax:.3} ms"
     );
     timeline(&clock.late, &slow, &device_log, &witness_log);
     Ok(())

@@ -335,3 +335,46 @@ fn a_held_read_leaves_the_bus_free_for_goal_writes() {
         assert_eq!(out, vec![Ok(1800), Ok(1900), Ok(2000)]);
     }
 }
+
+/// A dance over an adapter that holds every reply 16 ms: every tracking read still arrives, and
+/// no servo is counted as failed.
+#[test]
+fn with_replies_held_16_ms_the_tracking_report_stays_complete() {
+    use danced::bus::fake::HeldReplies;
+    use danced::bus::transport::MemoryTransport;
+    use danced::clock::WallClock;
+    use danced::scheduler::{Config, Frames, Outcome, Scheduler};
+    let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
+    let robot = danced::robot::load(root.join("robots/arm.toml")).unwrap();
+    let ids = robot.bus_ids(0);
+    let set = FakeServoSet::new(Protocol::FeetechSts, ids.clone());
+    set.set_time_constant(Duration::ZERO);
+    set.set_recording(false);
+    let (host, device) = MemoryTransport::pair();
+    let _server = set.serve(HeldReplies::new(device, Duration::from_millis(16)));
+    let mut bus = FeetechBus::new(host, "held", 1_000_000, Endian::Little)
+        .with_margin(Duration::from_millis(100));
+    bus.set_adapter_latency(Duration::from_millis(16));
+    let n = robot.joints.len();
+    let rest = robot.rest_pose();
+    let ticks = 100;
+    let angles: Vec<f64> = (0..ticks).flat_map(|_| rest.iter().copied()).collect();
+    let frames = Frames::new(robot.tick_hz, n, angles).unwrap();
+    let cfg = Config {
+        cpu_latency_qos: false,
+        ramp_in_s: 0.2,
+        ramp_out_s: 0.2,
+        ..Config::default()
+    };
+    let mut s = Scheduler::new(&robot, frames, vec![bus], WallClock::new(), cfg).unwrap();
+    let rep = s.run();
+    assert!(matches!(rep.outcome, Outcome::Finished), "{:?}", rep.outcome);
+    assert_eq!(rep.stats.bus_errors, 0);
+    // One read every 10 ticks, each collected a tick or two later (the last at the end).
+    let tracking_reads = rep.stats.ticks.div_ceil(10);
+    assert!(rep.stats.reads >= tracking_reads, "{} reads in {} ticks", rep.stats.reads, rep.stats.ticks);
+    assert_eq!(rep.stats.tracking.len(), n);
+    for t in &rep.stats.tracking {
+        assert_eq!(t.samples, tracking_reads, "{}", t.joint);
+    }
+}
