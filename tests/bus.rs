@@ -343,7 +343,8 @@ fn with_replies_held_16_ms_the_tracking_report_stays_complete() {
     use danced::bus::fake::HeldReplies;
     use danced::bus::transport::MemoryTransport;
     use danced::clock::WallClock;
-    use danced::scheduler::{Config, Frames, Outcome, Scheduler};
+    use danced::retarget::Trajectory;
+    use danced::scheduler::{Config, Outcome, Scheduler};
     let root = std::path::Path::new(env!("CARGO_MANIFEST_DIR"));
     let robot = danced::robot::load(root.join("robots/arm.toml")).unwrap();
     let ids = robot.bus_ids(0);
@@ -359,14 +360,16 @@ fn with_replies_held_16_ms_the_tracking_report_stays_complete() {
     let rest = robot.rest_pose();
     let ticks = 100;
     let angles: Vec<f64> = (0..ticks).flat_map(|_| rest.iter().copied()).collect();
-    let frames = Frames::new(robot.tick_hz, n, angles).unwrap();
+    let frames = Trajectory::from_angles(robot.tick_hz, n, angles).unwrap();
     let cfg = Config {
         cpu_latency_qos: false,
         ramp_in_s: 0.2,
         ramp_out_s: 0.2,
         ..Config::default()
     };
-    let mut s = Scheduler::new(&robot, frames, vec![bus], WallClock::new(), cfg).unwrap();
+    let mut s = Scheduler::new(&robot, frames, vec![bus], WallClock::new(), cfg)
+        .map_err(|e| e.error)
+        .unwrap();
     let rep = s.run();
     assert!(matches!(rep.outcome, Outcome::Finished), "{:?}", rep.outcome);
     assert_eq!(rep.stats.bus_errors, 0);
