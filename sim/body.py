@@ -9,22 +9,54 @@ import mujoco
 import numpy as np
 
 
+def actuator_of(model: mujoco.MjModel, joint: str) -> int:
+    """The actuator named like `joint`, else the one whose transmission is that joint."""
+    try:
+        return model.actuator(joint).id
+    except KeyError:
+        pass
+    j = model.joint(joint).id
+    for a in range(model.nu):
+        if model.actuator_trntype[a] == mujoco.mjtTrn.mjTRN_JOINT and model.actuator_trnid[a, 0] == j:
+            return a
+    raise KeyError(f"no actuator drives joint {joint!r}")
+
+
+def keyframe_pose(xml: str | Path, joints: list[str], keyframe: str = "stand") -> dict:
+    """A model's keyframe as {"base": free-joint qpos, "q": {joint: rad}} (to start another model
+    with the same joints in the same pose)."""
+    m = mujoco.MjModel.from_xml_path(str(xml))
+    d = mujoco.MjData(m)
+    mujoco.mj_resetDataKeyframe(m, d, m.key(keyframe).id)
+    return {"base": d.qpos[:7].copy(), "q": {n: float(d.qpos[m.jnt_qposadr[m.joint(n).id]]) for n in joints}}
+
+
 class Body:
     """A MuJoCo model whose named joints are each driven by one position actuator of the same name."""
 
-    def __init__(self, xml: str | Path, joints: list[str], keyframe: str = "stand"):
+    def __init__(self, xml: str | Path, joints: list[str], keyframe: str = "stand", stand: dict | None = None):
+        """`stand` ({"base": [x y z qw qx qy qz], "q": {joint: rad}}) is the starting pose of a model
+        without the `keyframe` (the reference OP3 has none); its actuators may be named anything, each
+        drives one joint."""
         self.model = mujoco.MjModel.from_xml_path(str(xml))
         self.data = mujoco.MjData(self.model)
         m = self.model
         self.joints = list(joints)
         self.qadr = np.array([m.jnt_qposadr[m.joint(n).id] for n in joints])
         self.dadr = np.array([m.jnt_dofadr[m.joint(n).id] for n in joints])
-        self.act = np.array([m.actuator(n).id for n in joints])
+        self.act = np.array([actuator_of(m, n) for n in joints])
         self.index = {n: k for k, n in enumerate(joints)}
         self._gain = m.actuator_gainprm[:, 0].copy()
         self._bias = m.actuator_biasprm[:, :3].copy()
         self.floating = m.jnt_type[0] == mujoco.mjtJoint.mjJNT_FREE
-        self.key = m.key(keyframe).id if keyframe else None
+        self.key = None
+        if keyframe:
+            try:
+                self.key = m.key(keyframe).id
+            except KeyError:
+                if stand is None:
+                    raise
+        self.stand = stand
         self.reset()
 
     def reset(self):
@@ -32,6 +64,14 @@ class Body:
             mujoco.mj_resetDataKeyframe(self.model, self.data, self.key)
         else:
             mujoco.mj_resetData(self.model, self.data)
+            if self.stand is not None:
+                if self.floating:
+                    self.data.qpos[:7] = self.stand["base"]
+                for n, v in self.stand["q"].items():
+                    if n in self.index:
+                        k = self.index[n]
+                        self.data.qpos[self.qadr[k]] = v
+                        self.data.ctrl[self.act[k]] = v
         self.torque = np.ones(len(self.joints), dtype=bool)
         mujoco.mj_forward(self.model, self.data)
         self.stand_height = self.base_height()

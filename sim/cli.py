@@ -6,6 +6,7 @@
     python -m sim dance [--robot R] [--render OUT.mp4] -- DANCED_ARGS   # danced on the simulated robot
     python -m sim demo [--robot R] [--render OUT.gif]    # a built-in pose sequence, no daemon needed
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
+    python -m sim bench-perform [--model DIR]            # the dance as performed, song x library table
 """
 
 from __future__ import annotations
@@ -18,7 +19,7 @@ import time
 from pathlib import Path
 
 from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
-from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
+from .robots import ROBOTS, ModelError, RobotFileError, default_robot_file, load_robot_file, resolve_model
 
 
 def _run_parser() -> argparse.ArgumentParser:
@@ -27,6 +28,8 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--link", required=True, help="path of the symlink to the pty (the daemon's --port)")
     p.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep", help="lockstep: one physics tick per goal frame; wall: real time")
     p.add_argument("--log", help="write the run's log (JSON) here")
+    p.add_argument("--model", help="MJCF model (file, or a directory with scene*.xml) to simulate instead of the project's, "
+                   "e.g. ../shared/models/robotis_op3 (the reference OP3): same joint names, one actuator each")
     p.add_argument("--robot-file", help="robot description for joint limits and tick rate (default robots/ROBOT.toml if present)")
     p.add_argument("--tick-hz", type=float, help="ticks per second (default: the robot file's tick_hz, else 100)")
     p.add_argument("--duration", type=float, help="stop after this many simulated seconds")
@@ -60,12 +63,13 @@ def run(argv) -> int:
                         hw_errors=[parse_hw_error(s) for s in a.hw_error])
         rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
         rfile = load_robot_file(rpath, spec) if rpath else None
-    except (FaultSpecError, RobotFileError) as e:
+        model = resolve_model(a.model, spec) if a.model else None
+    except (FaultSpecError, RobotFileError, ModelError) as e:
         print(f"sim: {e}", file=sys.stderr)
         return 2
     hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
     try:
-        sim = Simulation(spec, a.clock, hz, rfile, faults)
+        sim = Simulation(spec, a.clock, hz, rfile, faults, model=model)
         link = PtyLink(a.link)
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
@@ -80,7 +84,7 @@ def run(argv) -> int:
     def ready(lk):
         if not a.quiet:
             lim = f"limits from {rfile.path}" if rfile else "no robot file: limits not checked"
-            print(f"sim: {spec.name} ({spec.protocol}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
+            print(f"sim: {spec.name} ({spec.protocol}{', model ' + str(model) if model else ''}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
                   f"clock {a.clock} at {hz:g} Hz; {lim}", file=sys.stderr, flush=True)
 
     t0, c0 = time.monotonic(), time.process_time()
@@ -122,13 +126,29 @@ def check(argv) -> int:
     p.add_argument("--allow-protocol-errors", action="store_true")
     p.add_argument("--require-limits", action="store_true", help="fail when the limits were not checked (no robot file)")
     p.add_argument("--require-timing", action="store_true", help="fail unless timing statistics were produced")
+    p.add_argument("--beats", help="the song's exact beats (*.beats): report the dance as performed against them")
+    p.add_argument("--report", help="the daemon's --json report of the run (its stats.first_s places the music); with --beats")
+    p.add_argument("--min-bas", type=float, help="fail unless the performed BAS on the beat is at least this")
+    p.add_argument("--min-bas-ratio", type=float, help="fail unless BAS on the beat / BAS half a beat off is at least this")
     a = p.parse_args(argv)
     try:
-        s = json.loads(Path(a.log).read_text())["summary"]
+        log = json.loads(Path(a.log).read_text())
+        s = log["summary"]
     except (OSError, ValueError, KeyError) as e:
         print(f"sim check: {a.log}: not a simulator log: {e}", file=sys.stderr)
         return 2
+    try:
+        perf = performance_of(log, a.beats, a.report)
+    except (OSError, ValueError, KeyError) as e:
+        print(f"sim check: {e}", file=sys.stderr)
+        return 2
     bad = []
+    if (a.min_bas is not None or a.min_bas_ratio is not None) and perf is None:
+        bad.append("no performed beat alignment: give --beats and --report (or a log written by `sim dance`)")
+    if perf is not None and a.min_bas is not None and (perf["bas_on_beat"] or 0) < a.min_bas:
+        bad.append(f"performed BAS on the beat {perf['bas_on_beat']} under {a.min_bas}")
+    if perf is not None and a.min_bas_ratio is not None and (perf["bas_ratio"] or 0) < a.min_bas_ratio:
+        bad.append(f"performed BAS ratio on/off the beat {perf['bas_ratio']} under {a.min_bas_ratio}")
     if s["frames_received"] < a.min_frames:
         bad.append(f"{s['frames_received']} frames received, expected at least {a.min_frames}")
     if a.expect_frames is not None and s["frames_received"] != a.expect_frames:
@@ -158,7 +178,27 @@ def check(argv) -> int:
     print(f"sim check {name}: ok: {s['frames_received']} frames, {s['sim_seconds']:.1f} s, 0 protocol errors, "
           f"tracking p95 {p95 if p95 is None else round(p95, 4)} rad (worst joint {s['tracking']['worst_joint_p95']}), "
           f"fell: {s['fell']}, min base height {s['min_base_height']}", file=sys.stderr)
+    if perf is not None:
+        from .performance import describe
+
+        print(f"sim check {name}: {describe(perf)}", file=sys.stderr)
     return 0
+
+
+def performance_of(log: dict, beats: str | None, report: str | None) -> dict | None:
+    """The performed beat alignment: computed from `beats` and the daemon's `report` when given,
+    else the one `sim dance` stored in the log, else None."""
+    from .performance import from_log, read_beats
+
+    if beats:
+        if not report:
+            raise ValueError("--beats needs --report (the daemon's --json report places the music on the log's frames)")
+        try:
+            first_s = json.loads(Path(report).read_text())["stats"]["first_s"]
+        except (ValueError, KeyError) as e:
+            raise ValueError(f"{report}: not a danced --json report with stats.first_s: {e}") from e
+        return from_log(log, read_beats(beats), float(first_s))
+    return log.get("performance")
 
 
 def render(argv) -> int:
@@ -190,6 +230,10 @@ def main(argv=None) -> int:
         from .demo import main as demo
 
         return demo(argv[1:])
+    if argv and argv[0] == "bench-perform":
+        from .bench_perform import main as bench_perform
+
+        return bench_perform(argv[1:])
     if argv and argv[0] == "bench":
         from .bench import main as bench
 

@@ -32,7 +32,13 @@ def render_log(log: dict, out: str | Path, fps: int = 25, width: int = 480, heig
     out = Path(out)
     spec = ROBOTS[log["summary"]["robot"]]
     names = log["joints"]
-    body = Body(spec.xml, names)
+    model = log["summary"].get("model")
+    if model and Path(model).is_file() and Path(model) != spec.xml:
+        from .body import keyframe_pose
+
+        body = Body(model, names, stand=keyframe_pose(spec.xml, names))
+    else:
+        body = Body(spec.xml, names)
     t = np.asarray(log["samples"]["t"], dtype=float)
     if len(t) == 0:
         raise ValueError("the log has no samples: the run never started")

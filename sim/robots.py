@@ -50,6 +50,38 @@ ARM = RobotSpec(
 ROBOTS = {r.name: r for r in (HUMANOID, ARM)}
 
 
+class ModelError(Exception):
+    """A `--model` that cannot be used: names the path and what was expected."""
+
+
+def resolve_model(path: str | Path, spec: RobotSpec) -> Path:
+    """The MJCF file to simulate `spec` with: `path` itself, or in a directory its `scene*.xml`
+    (the reference OP3's `scene_phys.xml`: the body on a floor). The model must have every joint of
+    the robot, each driven by one actuator."""
+    p = Path(path)
+    if p.is_dir():
+        cands = sorted(p.glob("scene*.xml")) or sorted(p.glob("*.xml"))
+        if not cands:
+            raise ModelError(f"{p}: no MJCF (*.xml) file in the directory")
+        p = cands[0]
+    if not p.is_file():
+        raise ModelError(f"{p}: no such model file (expected an MJCF .xml file or a directory holding one)")
+    import mujoco
+
+    from .body import actuator_of
+
+    try:
+        m = mujoco.MjModel.from_xml_path(str(p))
+    except ValueError as e:
+        raise ModelError(f"{p}: MuJoCo cannot load it: {e}") from e
+    for n, _ in spec.joints:
+        try:
+            actuator_of(m, n)
+        except KeyError as e:
+            raise ModelError(f"{p}: joint {n} of the {spec.name}: {e.args[0] if e.args else 'missing'}") from e
+    return p
+
+
 class RobotFileError(Exception):
     """A robot file that cannot be used: names the file, the field and what was expected."""
 

@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .body import Body
+from .body import Body, keyframe_pose
 from .bus import Servo
 from .dynamixel import DynamixelBus
 from .faults import Faults
@@ -47,6 +48,7 @@ class Simulation:
         robot_file: RobotFile | None = None,
         faults: Faults | None = None,
         sample_hz: float | None = None,
+        model: Path | None = None,
     ):
         if clock not in ("lockstep", "wall"):
             raise ValueError(f"clock {clock!r}: expected lockstep or wall")
@@ -61,7 +63,9 @@ class Simulation:
         self.robot_file = robot_file
         self.faults = faults or Faults()
         self.names = [n for n, _ in spec.joints]
-        self.body = Body(spec.xml, self.names)
+        self.model_path = Path(model) if model is not None else spec.xml
+        stand = keyframe_pose(spec.xml, self.names) if model is not None else None
+        self.body = Body(self.model_path, self.names, stand=stand)
         self.servos = [Servo(i, n, spec.servo) for n, i in spec.joints]
         for s in self.servos:
             self.body.set_torque(s.joint, False)  # servos power up limp; physics waits for the host
@@ -252,6 +256,7 @@ class Simulation:
         base_z = [b[2] for b in self.samples_base] if self.spec.floating else []
         out = {
             "robot": self.spec.name,
+            "model": str(self.model_path),
             "protocol": self.spec.protocol,
             "clock": self.clock,
             "tick_hz": self.tick_hz,
