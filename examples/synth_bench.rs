@@ -8,7 +8,8 @@
 //!
 //! `-- --synthetic` uses a generated salsa-like library and a steady 145 BPM song instead (no data
 //! needed). `-- --config FILE` takes the synthesizer's options from FILE; `-- --seed N` seeds every search (default 1); `-- --song TEXT` and
-//! `-- --library TEXT` keep only the songs and libraries whose names contain TEXT.
+//! `-- --library TEXT` keep only the songs and libraries whose names contain TEXT; `-- --robot FILE`
+//! finds the moves on the parts that robot's joints follow (`Robot::move_parts`; default every part).
 
 use danced::beats::{Beat, BeatTrack};
 use danced::cli::plan as plan_cli;
@@ -289,9 +290,15 @@ fn main() {
             },
         )
         .collect();
+    let parts = match filter("--robot") {
+        Some(r) => danced::robot::load(Path::new(&r))
+            .expect("--robot FILE: a robot description")
+            .move_parts(),
+        None => Vec::new(),
+    };
     for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();
-        let graph = match plan_cli::library_graph(Some(dir), *fps) {
+        let graph = match plan_cli::library_graph(Some(dir), *fps, &parts) {
             Ok(g) => g,
             Err(e) => {
                 println!("\nskipped library {lib}: {e:#}");

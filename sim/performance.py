@@ -12,7 +12,9 @@ Scores, all against the song's exact beats (`*.beats`):
 - BAS: the mean over accents of exp(−d²/2σ²), d the distance to the nearest beat, σ = 50 ms (the
   plan's metric, `danced::synth::metrics`), on the beats and on the same beats moved half a beat;
 - the phase histogram of accents within the beat (0 = on the beat, 0.5 = the "and");
-- the median signed offset, ms, of the accents within a quarter beat of a beat (positive: late).
+- the median signed offset, ms, of the accents within a quarter beat of a beat (positive: late);
+- the servos' tracking lag: the median delay from an accent of the goals the body received to the
+  body's accent (what the daemon's look-ahead must make up for).
 
 Accents more than one beat period from any beat (a passage without a pulse, the ramps before and
 after the song) are left out of every score. Pure: arrays in, a dict out; `from_log` reads a
@@ -178,6 +180,30 @@ def song_times(log: dict, first_s: float) -> np.ndarray:
     return np.asarray(log["samples"]["t"], dtype=float) - t0 + first_s
 
 
+def tracking_lag(log: dict, joints: list[str], min_depth: float = MIN_DEPTH) -> float | None:
+    """The servos' lag behind their goals, seconds: the median delay from each accent of the goals
+    (as the frames arrived) to the nearest accent of the body within 150 ms after it."""
+    frames = log.get("frames") or []
+    if len(frames) < 10:
+        return None
+    tf = np.array([f["t"] for f in frames], dtype=float)
+    ticks_per_rad = 4096 / (2 * math.pi)
+    g = np.array([[(f["goals"].get(n, 2048) - 2048) / ticks_per_rad for n in joints] for f in frames], dtype=float)
+    ts = np.asarray(log["samples"]["t"], dtype=float)
+    qd = log["samples"]["q_rad"]
+    q = np.stack([np.asarray(qd[n], dtype=float) for n in joints], axis=1)
+    goal_acc = np.array([a for a, _ in find_accents(tf, joint_speed(tf, g), min_depth)])
+    body_acc = np.array([a for a, _ in find_accents(ts, joint_speed(ts, q), min_depth)])
+    if not len(goal_acc) or not len(body_acc):
+        return None
+    d = []
+    for a in goal_acc:
+        j = int(np.searchsorted(body_acc, a))
+        if j < len(body_acc) and body_acc[j] - a <= 0.15:
+            d.append(body_acc[j] - a)
+    return float(np.median(d)) if d else None
+
+
 def from_log(log: dict, beats: list[float], first_s: float, min_depth: float = MIN_DEPTH) -> dict:
     """`measure` on a simulator log (lockstep), with the music's start from the daemon's report."""
     names = log["joints"]
@@ -187,6 +213,8 @@ def from_log(log: dict, beats: list[float], first_s: float, min_depth: float = M
     q = np.stack([np.asarray(qd[n], dtype=float) for n in use], axis=1) if len(t) else np.zeros((0, len(use)))
     out = measure(t, q, beats, min_depth)
     out["joints"] = use
+    lag = tracking_lag(log, use, min_depth)
+    out["tracking_lag_ms"] = None if lag is None else round(1000 * lag, 1)
     out["music_start_sim_s"] = round(float((log.get("frames") or [{"t": 0.0}])[0]["t"] - first_s), 6)
     return out
 
@@ -199,4 +227,5 @@ def describe(p: dict) -> str:
     return (f"performed: {p['accents']} accents on {p['beats']} beats ({f(p['accents_per_beat'])} per beat), "
             f"BAS on the beat {f(p['bas_on_beat'])}, half a beat off {f(p['bas_half_beat_off'])} "
             f"(ratio {f(p['bas_ratio'])}), median offset {f(p['median_offset_ms'], '{:+.0f}')} ms "
-            f"({p['accents_near_a_beat']} near a beat), phases {p['phase_histogram']}")
+            f"({p['accents_near_a_beat']} near a beat), phases {p['phase_histogram']}, "
+            f"servo lag behind the goals {f(p.get('tracking_lag_ms'), '{:.0f}')} ms")

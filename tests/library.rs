@@ -557,3 +557,70 @@ fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
         );
     }
 }
+
+/// The accents of the arms and the head (local minima of their mean joint speed, as the simulator
+/// measures a dance as performed) of every figure at its own tempo: (on a beat, on the "and").
+fn upper_body_accents() -> (usize, usize) {
+    let index: toml::Value = toml::from_str(&read("index.toml")).unwrap();
+    let fps = index["fps"].as_integer().unwrap() as f64;
+    let (mut on, mut and) = (0, 0);
+    for fig in index["figure"].as_array().unwrap() {
+        let b = parse(fig["file"].as_str().unwrap());
+        let beat_s = 60.0
+            / fig["bpm"]
+                .as_float()
+                .or(fig["bpm"].as_integer().map(|x| x as f64))
+                .unwrap();
+        let cols: Vec<usize> = b
+            .joints
+            .iter()
+            .enumerate()
+            .filter(|(_, n)| {
+                ["LeftArm", "LeftForeArm", "RightArm", "RightForeArm", "Head"].contains(&n.as_str())
+            })
+            .flat_map(|(k, _)| (0..3).map(move |c| 6 + 3 * (k - 1) + c))
+            .collect();
+        // speed[i]: at frame i + 1, by central differences
+        let speed: Vec<f64> = b
+            .frames
+            .windows(3)
+            .map(|w| {
+                cols.iter().map(|&c| (w[2][c] - w[0][c]).abs()).sum::<f64>()
+                    / (2.0 * cols.len() as f64)
+            })
+            .collect();
+        let mut minima = Vec::new();
+        for i in 1..speed.len().saturating_sub(1) {
+            if speed[i] < speed[i - 1] && speed[i] <= speed[i + 1] {
+                minima.push(i);
+            }
+        }
+        for (k, &i) in minima.iter().enumerate() {
+            let lo = if k > 0 { minima[k - 1] } else { 0 };
+            let hi = minima.get(k + 1).copied().unwrap_or(speed.len() - 1);
+            let rise = |r: &[f64]| r.iter().cloned().fold(f64::MIN, f64::max) - speed[i];
+            // 0.05 rad/s, the simulator's threshold, in degrees per frame
+            if rise(&speed[lo..=i]).min(rise(&speed[i..=hi])) < 0.05f64.to_degrees() / fps {
+                continue;
+            }
+            let phase = ((i + 1) as f64 / fps / beat_s).fract();
+            let frame_in_beats = 1.01 / fps / beat_s;
+            if phase.min(1.0 - phase) <= frame_in_beats {
+                on += 1;
+            } else if (phase - 0.5).abs() <= frame_in_beats {
+                and += 1;
+            }
+        }
+    }
+    (on, and)
+}
+
+#[test]
+fn the_arms_and_head_accent_the_beat_not_the_and() {
+    let (on, and) = upper_body_accents();
+    assert!(on > 150, "only {on} accents on the beats");
+    assert!(
+        on >= 2 * and,
+        "{on} accents on the beats, {and} on the \"and\": eighth-note accents"
+    );
+}

@@ -318,3 +318,34 @@ mod never_panics {
         }
     }
 }
+
+#[test]
+fn a_robots_moves_are_on_the_parts_its_joints_follow() {
+    use danced::mocap::BodyPart as P;
+    let h = robot::load(repo("robots/humanoid.toml")).unwrap();
+    // the legs keep a stance: the arms and the head dance
+    let stance = [
+        P::Head,
+        P::LeftForearm,
+        P::LeftHand,
+        P::RightForearm,
+        P::RightHand,
+    ];
+    assert_eq!(h.move_parts(), stance);
+    let text = std::fs::read_to_string(repo("robots/humanoid.toml"))
+        .unwrap()
+        .replacen("mode = \"stance\"", "mode = \"mocap\"", 1);
+    let m = robot::parse_str(&text, "humanoid-mocap.toml").unwrap();
+    let parts = m.move_parts();
+    for p in stance
+        .into_iter()
+        .chain([P::Pelvis, P::LeftShin, P::RightFoot])
+    {
+        assert!(parts.contains(&p), "{p:?} in {parts:?}");
+    }
+    let arm = robot::load(repo("robots/arm.toml")).unwrap();
+    assert_eq!(
+        arm.move_parts(),
+        [P::Head, P::LeftHand, P::RightForearm, P::RightHand]
+    );
+}

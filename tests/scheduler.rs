@@ -61,6 +61,7 @@ fn robot(joints: usize, latency_s: f64) -> Robot {
         name: "test".into(),
         tick_hz: HZ,
         latency_s,
+        tracking_lag_s: 0.0,
         buses: vec![BusSpec {
             name: "a".into(),
             protocol: Protocol::Dynamixel2,

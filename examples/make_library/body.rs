@@ -177,10 +177,10 @@ fn part(q: DQuat, t: f64) -> DQuat {
     DQuat::IDENTITY.slerp(q, t)
 }
 
-/// The tangent of a `hit` key, in multiples of the secant of the segment on that side: the motion
-/// arrives and leaves at 2.5 times its mean speed, so the velocity flips sharply at the key (3 is the
-/// most a cubic segment allows without overshooting).
-pub const HIT_TANGENT: f64 = 2.5;
+// A `hit` key, like a `stop`, has zero velocity: the motion comes to rest on the key and leaves from
+// it. A hit that arrived and left fast (the tangents 2.5 times the secants this generator once used)
+// slowed down in the middle of every segment instead, so the speed of the arms and head — what a
+// viewer sees as the accents, their local minima — fell as often on the "and" as on the beat.
 
 /// The value of every control at every frame `0..=last key frame`, by cubic Hermite segments
 /// whose tangents follow each key's [`Ease`] and never overshoot the keys.
@@ -195,8 +195,7 @@ pub fn sample(keys: &[Key]) -> Vec<Pose> {
         let tangent = |i: usize, seg: usize| -> f64 {
             let s = secant(seg);
             let m = match keys[i].ease {
-                Ease::Stop => 0.0,
-                Ease::Hit => HIT_TANGENT * s,
+                Ease::Stop | Ease::Hit => 0.0,
                 Ease::Smooth => {
                     if i == 0 || i + 1 == keys.len() {
                         s

@@ -64,7 +64,8 @@ pub enum Ease {
     Smooth,
     /// Velocity zero at the key.
     Stop,
-    /// A dance hit: arrives and leaves fast, so the velocity turns sharply at the key.
+    /// A dance hit: the motion comes to rest exactly on the key (on the beat) and leaves from it, so
+    /// the upper body's speed has its minimum, the accent, there; a turn at the key is a dance move.
     Hit,
 }
 

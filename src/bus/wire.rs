@@ -174,6 +174,7 @@ mod tests {
             name: "t".into(),
             tick_hz,
             latency_s: 0.0,
+            tracking_lag_s: 0.0,
             buses: vec![BusSpec {
                 name: "body".into(),
                 protocol: Protocol::Dynamixel2,

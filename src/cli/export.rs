@@ -64,7 +64,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         track.tempo_bpm,
         track.duration_s
     );
-    let graph = library_graph(args.library.as_deref(), args.fps)?;
+    let graph = library_graph(args.library.as_deref(), args.fps, &robot.move_parts())?;
     let plan = synth::plan(&track, &graph, &synth_opts, args.algorithm, args.seed)?;
     let opts = retarget::RetargetOptions {
         beats: track.times(),

@@ -45,6 +45,40 @@ pub struct Args {
     /// Draw the plan's timeline (beats, moves, figures, speed) into this SVG file.
     #[arg(long, value_name = "OUT.svg")]
     pub plot: Option<PathBuf>,
+    /// With --plot: overlay the accents of the dance as performed, from a simulator log written by
+    /// `python3 -m sim dance` (its `performance.accent_times`, song seconds).
+    #[arg(long, value_name = "LOG.json", requires = "plot")]
+    pub accents: Option<PathBuf>,
+}
+
+/// The performed accents (song seconds) of a simulator log: `performance.accent_times`.
+pub fn performed_accents(path: &Path) -> anyhow::Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the simulator log", path.display()))?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not JSON (expected a simulator log)", path.display()))?;
+    let times = doc
+        .get("performance")
+        .and_then(|p| p.get("accent_times"))
+        .and_then(|a| a.as_array())
+        .with_context(|| {
+            format!(
+                "{}: no performance.accent_times (a log of `python3 -m sim dance` on a song with beats)",
+                path.display()
+            )
+        })?;
+    times
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            v.as_f64().with_context(|| {
+                format!(
+                    "{}: performance.accent_times[{i}]: expected seconds, got {v}",
+                    path.display()
+                )
+            })
+        })
+        .collect()
 }
 
 fn parse_algorithm(s: &str) -> Result<Algorithm, String> {
@@ -114,13 +148,19 @@ pub fn song_beats(
     }
 }
 
-/// The motion graph of a library directory (default: the shipped one).
-pub fn library_graph(library: Option<&Path>, fps: Option<f64>) -> anyhow::Result<MotionGraph> {
+/// The motion graph of a library directory (default: the shipped one), its moves found on
+/// `move_parts` (a robot's `Robot::move_parts()`; empty: every part the analysis watches by default).
+pub fn library_graph(
+    library: Option<&Path>,
+    fps: Option<f64>,
+    move_parts: &[crate::mocap::BodyPart],
+) -> anyhow::Result<MotionGraph> {
     let dir = library
         .map(Path::to_path_buf)
         .unwrap_or_else(|| repo_path("config/library"));
     let opts = AnalyzeOptions {
         fps,
+        move_parts: move_parts.to_vec(),
         ..AnalyzeOptions::default()
     };
     Ok(crate::mocap::load_library(&[dir], &opts)?)
@@ -215,7 +255,11 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         t.elapsed().as_secs_f64()
     );
     let t = Instant::now();
-    let graph = library_graph(args.library.as_deref(), args.fps)?;
+    let parts = match args.robot.as_deref() {
+        Some(p) => crate::robot::load(p)?.move_parts(),
+        None => Vec::new(),
+    };
+    let graph = library_graph(args.library.as_deref(), args.fps, &parts)?;
     tracing::info!(
         "library: {} clips, {} figures ({:.2} s)",
         graph.clips.len(),
@@ -260,7 +304,12 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             m.song_beats,
             m.avg_speed_deviation
         );
-        let svg = synth::plot::plot_svg(&track, &graph, &plan, &opts, &title)?;
+        let accents = match &args.accents {
+            Some(p) => performed_accents(p)?,
+            None => Vec::new(),
+        };
+        let svg =
+            synth::plot::plot_svg_with_accents(&track, &graph, &plan, &opts, &title, &accents)?;
         std::fs::write(out, svg)
             .with_context(|| format!("{}: cannot write the plot", out.display()))?;
     }

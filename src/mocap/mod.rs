@@ -242,6 +242,9 @@ pub struct AnalyzeOptions {
     pub move_strength_scale: f32,
     /// Body part → joint name overrides for rigs whose names are not recognised.
     pub skeleton: SkeletonOverrides,
+    /// The body parts whose velocity turns are moves (empty: the default
+    /// [`moves::MOVE_PARTS`]); a robot's are `Robot::move_parts()`, the parts its joints follow.
+    pub move_parts: Vec<BodyPart>,
     /// Keep only the largest strongly connected component of the graph (no dead ends). Default false.
     pub largest_scc_only: bool,
 }
@@ -258,6 +261,7 @@ impl Default for AnalyzeOptions {
             move_merge_s: 0.15,
             move_strength_scale: 1.0,
             skeleton: SkeletonOverrides::new(),
+            move_parts: Vec::new(),
             largest_scc_only: false,
         }
     }
@@ -267,6 +271,11 @@ impl AnalyzeOptions {
     /// The move-detection settings.
     pub fn move_params(&self) -> moves::MoveParams {
         moves::MoveParams {
+            parts: if self.move_parts.is_empty() {
+                moves::PartSet::default_parts()
+            } else {
+                moves::PartSet::of(&self.move_parts)
+            },
             tau: self.tau,
             lag_s: self.move_lag_s,
             merge_s: self.move_merge_s,

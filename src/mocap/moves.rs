@@ -1,7 +1,9 @@
 //! Dance moves: frames where a body part's velocity turns sharply (`v_in · v_out < τ`).
 //!
-//! Parts watched: the pelvis ("hips"), the hands, the elbows (forearm joints), the knees (shin
-//! joints) and the feet (ankles). Positions are taken in the body's floor-aligned frame of each frame
+//! Parts watched: by default the pelvis ("hips"), the hands, the elbows (forearm joints), the knees
+//! (shin joints) and the feet (ankles); [`MoveParams::parts`] narrows them to the parts a robot shows
+//! (a humanoid whose legs keep a stance dances its moves with the arms and head only:
+//! `Robot::move_parts`). Positions are taken in the body's floor-aligned frame of each frame
 //! — origin under the pelvis, X along the hip line, Y up — so turning or travelling on the spot does
 //! not make every joint "move"; the pelvis itself uses its world displacement turned into that frame.
 //! Velocities are in body heights per second over a lag of `lag_s` (at least one frame):
@@ -28,9 +30,38 @@ pub const MOVE_PARTS: [BodyPart; 9] = [
     BodyPart::RightFoot,
 ];
 
+/// A set of body parts (a bit per [`BodyPart`]).
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct PartSet(u32);
+
+impl PartSet {
+    /// The parts of [`MOVE_PARTS`].
+    pub fn default_parts() -> PartSet {
+        PartSet::of(&MOVE_PARTS)
+    }
+    /// The given parts.
+    pub fn of(parts: &[BodyPart]) -> PartSet {
+        PartSet(parts.iter().fold(0, |m, p| m | 1 << p.index()))
+    }
+    pub fn contains(self, p: BodyPart) -> bool {
+        self.0 & (1 << p.index()) != 0
+    }
+    pub fn is_empty(self) -> bool {
+        self.0 == 0
+    }
+}
+
+impl Default for PartSet {
+    fn default() -> Self {
+        PartSet::default_parts()
+    }
+}
+
 /// The settings of move detection (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MoveParams {
+    /// The parts whose velocity turns are moves.
+    pub parts: PartSet,
     /// Threshold on `v_in · v_out`, (body heights per second)².
     pub tau: f32,
     /// Lag of the velocity estimate, seconds.
@@ -89,8 +120,12 @@ pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) 
     }
     let scale = 1.0 / (k as f32 * frame_time_s as f32);
     let mut cands: Vec<Move> = Vec::new();
+    let parts: Vec<BodyPart> = BodyPart::ALL
+        .into_iter()
+        .filter(|&p| params.parts.contains(p))
+        .collect();
     for i in k..n - k {
-        for part in MOVE_PARTS {
+        for &part in &parts {
             let j = part.index();
             let (v_in, v_out) = if part == BodyPart::Pelvis {
                 let f = &frames[i];
@@ -165,6 +200,9 @@ mod tests {
     }
 
     const P: MoveParams = MoveParams {
+        parts: PartSet(
+            1 << 0 | 1 << 7 | 1 << 10 | 1 << 6 | 1 << 9 | 1 << 12 | 1 << 15 | 1 << 13 | 1 << 16,
+        ),
         tau: -0.02,
         lag_s: 0.05,
         merge_s: 0.15,
@@ -186,6 +224,33 @@ mod tests {
         assert_eq!(m[0].frame, 30);
         assert_eq!(m[0].part, BodyPart::RightHand);
         assert!(m[0].strength > 0.8, "{}", m[0].strength);
+    }
+
+    #[test]
+    fn the_default_parts_are_the_move_parts_and_others_are_not_watched() {
+        assert_eq!(P.parts, PartSet::default_parts());
+        let mut poses = still(121);
+        let h = BodyPart::RightHand.index();
+        let f = BodyPart::LeftFoot.index();
+        for (i, p) in poses.iter_mut().enumerate() {
+            let t = i as f32 / 60.0;
+            p.pos[h].z += if t <= 0.5 { t } else { 1.0 - t }; // a hand turns at 0.5 s
+            p.pos[f].x += if t <= 1.0 { t } else { 2.0 - t }; // a foot turns at 1.0 s
+        }
+        let all = detect_moves(&poses, 1.0 / 60.0, &P);
+        assert_eq!(all.iter().map(|m| m.frame).collect::<Vec<_>>(), [30, 60]);
+        let arms = MoveParams {
+            parts: PartSet::of(&[BodyPart::LeftHand, BodyPart::RightHand]),
+            ..P
+        };
+        let m = detect_moves(&poses, 1.0 / 60.0, &arms);
+        assert_eq!(m.len(), 1, "{m:?}");
+        assert_eq!((m[0].frame, m[0].part), (30, BodyPart::RightHand));
+        let none = MoveParams {
+            parts: PartSet::of(&[]),
+            ..P
+        };
+        assert!(detect_moves(&poses, 1.0 / 60.0, &none).is_empty());
     }
 
     #[test]

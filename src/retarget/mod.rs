@@ -10,8 +10,10 @@
 //!    The legs follow the robot's legs policy (`stance` or `mocap`).
 //! 2. Limits: every goal is eased into `[min_rad, max_rad]` with the robot's soft margin.
 //! 3. Speed: each joint's goal sequence is limited to `max_speed_rad_s / tick_hz` per tick with
-//!    look-ahead (a backward pass, so a joint leaves early and arrives on the beat, then a forward
-//!    pass from the first frame).
+//!    look-ahead: first the turning points of a stretch too fast to follow are moved towards each
+//!    other (the swing is made smaller) but kept on their ticks ([`keep_turning_points`]: a stop or
+//!    a turn the dance put on a beat stays on it), then a backward pass, so a joint leaves early and
+//!    arrives on time, then a forward pass from the first frame.
 //!
 //! [`trajectory`] does all three for every tick of a song into a [`Trajectory`], which the scheduler
 //! streams: frame `k` is the goal for pose time `k / tick_hz`.
@@ -306,13 +308,95 @@ pub fn soft_clamp(x: f64, lo: f64, hi: f64, margin: f64) -> f64 {
     y.clamp(lo, hi)
 }
 
-/// Limits one joint's goal sequence to `step` radians per tick, with look-ahead: a backward pass
-/// starts each move early enough to arrive on time, then a forward pass holds the first frame's
-/// speed. Returns how many frames differ from the input. The input must lie in `[lo, hi]`; so does
-/// the output.
+/// Makes the swings of one joint's goal sequence small enough to follow at `step` radians per tick
+/// without moving its turning points: every frame where the motion turns (and the first and last)
+/// keeps its tick, and two neighbouring ones further apart than `step` per tick between them are
+/// moved towards each other (the first and last frames stay; a turning point never passes its other
+/// neighbour); the frames between are then kept inside what both can reach. Without this a speed
+/// limit's backward pass cuts a fast out-and-back on its far side and the turn slides early. The
+/// output stays within the input's range; the speed limit itself is left to [`limit_speed`].
+pub fn keep_turning_points(g: &mut [f64], step: f64) {
+    let n = g.len();
+    if n < 3 || !(step.is_finite() && step > 0.0) {
+        return;
+    }
+    let mut ext = vec![0usize];
+    let mut dir = 0.0f64;
+    for k in 1..n {
+        let d = g[k] - g[k - 1];
+        if d.abs() <= 1e-12 {
+            continue;
+        }
+        if dir != 0.0 && d.signum() != dir {
+            ext.push(k - 1);
+        }
+        dir = d.signum();
+    }
+    if *ext.last().unwrap() != n - 1 {
+        ext.push(n - 1);
+    }
+    if ext.len() < 3 {
+        return; // monotone: the passes keep its ends
+    }
+    let mut y: Vec<f64> = ext.iter().map(|&i| g[i]).collect();
+    let last = ext.len() - 1;
+    for _ in 0..64 {
+        let mut changed = false;
+        for w in 0..last {
+            let span = step * (ext[w + 1] - ext[w]) as f64;
+            let d = y[w + 1] - y[w];
+            let excess = d.abs() - span;
+            if excess <= 1e-12 {
+                continue;
+            }
+            let sg = d.signum();
+            // How far each end may move towards the other without passing its other neighbour.
+            let room = |i: usize, other: usize| -> f64 {
+                if i == 0 || i == last {
+                    0.0
+                } else {
+                    (y[i] - y[other]).abs()
+                }
+            };
+            let (ra, rb) = (room(w, w.wrapping_sub(1)), room(w + 1, w + 2));
+            let mut a = (excess / 2.0).min(ra);
+            let b = (excess - a).min(rb);
+            a = (excess - b).min(ra);
+            if a + b <= 1e-12 {
+                continue;
+            }
+            y[w] += sg * a;
+            y[w + 1] -= sg * b;
+            changed = true;
+        }
+        if !changed {
+            break;
+        }
+    }
+    for w in 0..last {
+        let (a, b) = (ext[w], ext[w + 1]);
+        let (ya, yb) = (y[w], y[w + 1]);
+        for (k, v) in g.iter_mut().enumerate().take(b).skip(a + 1) {
+            let (ka, kb) = ((k - a) as f64 * step, (b - k) as f64 * step);
+            let lower = ya.min(yb).max((ya - ka).max(yb - kb));
+            let upper = ya.max(yb).min((ya + ka).min(yb + kb));
+            if lower <= upper {
+                *v = v.clamp(lower, upper);
+            }
+        }
+        g[a] = ya;
+    }
+    g[ext[last]] = y[last];
+}
+
+/// Limits one joint's goal sequence to `step` radians per tick, with look-ahead: the turning points
+/// are kept on their ticks ([`keep_turning_points`]), a backward pass starts each move early enough
+/// to arrive on time, then a forward pass holds the first frame's speed. Returns how many frames
+/// differ from the input. The input must lie in `[lo, hi]`; so does the output.
 pub fn limit_speed(goals: &mut [f64], step: f64) -> usize {
     let before: Vec<f64> = goals.to_vec();
     let s = step * (1.0 - 1e-9);
+    keep_turning_points(goals, s);
     for k in (0..goals.len().saturating_sub(1)).rev() {
         let next = goals[k + 1];
         goals[k] = goals[k].max(next - s).min(next + s);
@@ -511,16 +595,32 @@ pub fn trajectory_with(
         .iter()
         .map(|j| j.max_speed_rad_s / tick_hz * (1.0 - 1e-9))
         .collect();
+    // Turning points stay on their ticks (one joint at a time), then the passes below.
+    let before = raw.clone();
+    let mut column = vec![0.0; count];
+    for j in 0..n {
+        for (k, c) in column.iter_mut().enumerate() {
+            *c = raw[k * n + j];
+        }
+        keep_turning_points(&mut column, step[j]);
+        for (k, c) in column.iter().enumerate() {
+            raw[k * n + j] = *c;
+        }
+    }
     // The backward pass leaves every step within the limit, so the forward pass only guards against
-    // rounding; a frame counts once however many passes moved it.
-    let mut moved = vec![false; raw.len()];
+    // rounding; a frame counts once however many steps moved it.
+    let mut moved: Vec<bool> = raw
+        .iter()
+        .zip(&before)
+        .map(|(a, b)| (a - b).abs() > 1e-9)
+        .collect();
     for k in (0..count.saturating_sub(1)).rev() {
         let (head, tail) = raw.split_at_mut((k + 1) * n);
         let (row, next) = (&mut head[k * n..], &tail[..n]);
         let flags = &mut moved[k * n..(k + 1) * n];
         for j in 0..n {
             let v = row[j].max(next[j] - step[j]).min(next[j] + step[j]);
-            flags[j] = (v - row[j]).abs() > 1e-9;
+            flags[j] |= (v - row[j]).abs() > 1e-9;
             row[j] = v;
         }
     }
@@ -568,6 +668,42 @@ mod tests {
         let xs: Vec<f64> = (-300..300).map(|i| i as f64 * 0.01).collect();
         let ys: Vec<f64> = xs.iter().map(|&x| soft_clamp(x, -1.0, 1.0, 0.1)).collect();
         assert!(ys.windows(2).all(|w| w[1] >= w[0]));
+    }
+
+    #[test]
+    fn a_turn_too_fast_to_follow_keeps_its_tick() {
+        // A hump of 2 rad peaking at frame 15, at up to 0.63 rad per frame: at most 0.3 per frame.
+        let g: Vec<f64> = (0..40)
+            .map(|k| match k {
+                10..=20 => 2.0 * (std::f64::consts::PI * (k - 10) as f64 / 10.0).sin(),
+                _ => 0.0,
+            })
+            .collect();
+        let argmax = |v: &[f64]| {
+            (0..v.len())
+                .max_by(|&a, &b| v[a].total_cmp(&v[b]).then(b.cmp(&a)))
+                .unwrap()
+        };
+        let mut ours = g.clone();
+        limit_speed(&mut ours, 0.3);
+        assert_eq!(argmax(&ours), 15, "{ours:?}");
+        assert!(ours[15] > 1.0 && ours[15] <= 2.0, "{ours:?}");
+        assert!(ours.windows(2).all(|w| (w[1] - w[0]).abs() <= 0.3));
+        assert!(ours.iter().all(|&v| (0.0..=2.0).contains(&v)));
+        // The passes alone cut the hump on its far side and slide the turn early.
+        let mut passes = g.clone();
+        for k in (0..passes.len() - 1).rev() {
+            passes[k] = passes[k].max(passes[k + 1] - 0.3).min(passes[k + 1] + 0.3);
+        }
+        assert!(argmax(&passes) < 15, "{passes:?}");
+    }
+
+    #[test]
+    fn turning_points_that_can_be_followed_are_left_alone() {
+        let mut g: Vec<f64> = (0..100).map(|k| (k as f64 * 0.1).sin()).collect();
+        let before = g.clone();
+        assert_eq!(limit_speed(&mut g, 0.2), 0);
+        assert_eq!(g, before);
     }
 
     #[test]

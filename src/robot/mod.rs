@@ -119,8 +119,13 @@ pub struct Robot {
     pub name: String,
     /// Control ticks per second.
     pub tick_hz: f64,
-    /// Added to the music position to get the pose time sent at each tick (servo lag, audio latency).
+    /// Added to the music position to get the pose time sent at each tick: the audio output latency
+    /// the clock does not see (see [`Robot::lookahead_s`] for the whole look-ahead).
     pub latency_s: f64,
+    /// How long the servos take to follow a moving goal, seconds: the position loop's lag (the file's
+    /// `tracking_lag_s`, else the slowest joint's [`default_tracking_lag_s`]). The scheduler sends
+    /// each pose this much earlier, so the body reaches it on time.
+    pub tracking_lag_s: f64,
     pub buses: Vec<BusSpec>,
     /// Joints in file order.
     pub joints: Vec<Joint>,
@@ -132,7 +137,27 @@ pub struct Robot {
     pub torque_off_at_end: bool,
 }
 
+/// The tracking lag of a servo model's position loop, seconds: how far behind a moving goal the joint
+/// follows (and so how late its stops and turns come). Fitted in the simulator on the reference OP3
+/// (`python3 -m sim bench-perform`): an XM430 (position gain 19–21 N m/rad, motor damping 0.85–1.08
+/// N m s/rad, so a first-order lag of damping / gain ≈ 50 ms, plus a tick of the goal's arrival and
+/// the body's inertia) reaches the goals' stops 65 ms after them in the median. An STS3215 on the
+/// arm model (11 N m/rad, 0.4 N m s/rad) by the same model: 45 ms. Unknown models: 0.
+pub fn default_tracking_lag_s(model: &str) -> f64 {
+    match model {
+        m if m.starts_with("xm430") || m.starts_with("xl430") || m.starts_with("xc430") => 0.065,
+        m if m.starts_with("sts") => 0.045,
+        _ => 0.0,
+    }
+}
+
 impl Robot {
+    /// How far ahead of the music each tick's pose is taken, seconds: the audio latency plus the
+    /// servos' tracking lag.
+    pub fn lookahead_s(&self) -> f64 {
+        self.latency_s + self.tracking_lag_s
+    }
+
     /// The rest angle of every joint, in joint order (radians): where a dance ramps in from and out to.
     pub fn rest_pose(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.rest_rad).collect()
@@ -150,6 +175,46 @@ impl Robot {
     /// The index of the joint with this name.
     pub fn joint_index(&self, name: &str) -> Option<usize> {
         self.joints.iter().position(|j| j.name == name)
+    }
+
+    /// The body parts whose moves this robot shows: the points its joints follow (an arm's pitch,
+    /// roll or elevation follows the elbow and the hand, an elbow the hand, the head and the chest the
+    /// head), and the pelvis, knees and feet when the legs follow the capture (not in `stance`). The
+    /// motion analysis finds a robot's dance moves on these parts only (`AnalyzeOptions::move_parts`),
+    /// so the synthesizer puts on the beats what the robot performs. In `BodyPart` order.
+    pub fn move_parts(&self) -> Vec<BodyPart> {
+        use BodyPart as P;
+        let mut set = [false; BodyPart::COUNT];
+        let mut add = |p: BodyPart| set[p.index()] = true;
+        let legs = self.mapping.legs.mode != LegsMode::Stance;
+        for d in &self.mapping.drives {
+            for term in &d.terms {
+                let side = |s: Side, l: BodyPart, r: BodyPart| if s == Side::Left { l } else { r };
+                match term.channel {
+                    Channel::ArmPitch(s) | Channel::ArmRoll(s) | Channel::ArmElevation(s) => {
+                        add(side(s, P::LeftForearm, P::RightForearm));
+                        add(side(s, P::LeftHand, P::RightHand));
+                    }
+                    Channel::Elbow(s) => add(side(s, P::LeftHand, P::RightHand)),
+                    Channel::HeadPan
+                    | Channel::HeadTilt
+                    | Channel::ChestYaw
+                    | Channel::ChestPitch
+                    | Channel::ChestRoll => add(P::Head),
+                    c if c.is_leg() && legs => {
+                        add(P::Pelvis);
+                        for p in [P::LeftShin, P::RightShin, P::LeftFoot, P::RightFoot] {
+                            add(p);
+                        }
+                    }
+                    _ => {}
+                }
+            }
+        }
+        BodyPart::ALL
+            .into_iter()
+            .filter(|p| set[p.index()])
+            .collect()
     }
 }
 

@@ -199,6 +199,8 @@ struct RawRobot {
     #[serde(default)]
     latency_s: Option<Spanned<f64>>,
     #[serde(default)]
+    tracking_lag_s: Option<Spanned<f64>>,
+    #[serde(default)]
     soft_margin_rad: Option<Spanned<f64>>,
     #[serde(default)]
     torque_off_at_end: bool,
@@ -584,10 +586,21 @@ impl Validator<'_> {
                 what: "legs.thigh_m + legs.shin_m",
             });
         }
+        let tracking_lag_s = match &raw.tracking_lag_s {
+            Some(l) if !(l.get_ref().is_finite() && (0.0..1.0).contains(l.get_ref())) => {
+                return Err(self.bad(l, "tracking_lag_s".into(), "seconds in [0, 1)"))
+            }
+            Some(l) => *l.get_ref(),
+            None => joints
+                .iter()
+                .map(|j| super::default_tracking_lag_s(&j.model.name))
+                .fold(0.0, f64::max),
+        };
         Ok(Robot {
             name: raw.name,
             tick_hz,
             latency_s,
+            tracking_lag_s,
             buses,
             joints,
             mapping: Mapping {

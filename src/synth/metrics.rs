@@ -43,6 +43,10 @@ pub struct PlanMetrics {
     pub library_figures: usize,
     /// Share of the segments taken by the most used figure, in [0, 1].
     pub top_figure_share: f64,
+    /// Strong dance moves (at least `score.off_beat_strength`) off the beat: farther than the match
+    /// window from every beat, but within a beat period of one (a passage without beats has no "off").
+    #[serde(default)]
+    pub off_beat_moves: usize,
 }
 
 /// Song time at which a segment plays figure time `local` (inverse of the warp).
@@ -162,13 +166,17 @@ pub fn metrics_with(
     }
     let total_strength: f64 = bstr.iter().map(|&s| s as f64).sum();
     let mut matched_moves = 0;
+    let mut off_beat_moves = 0;
     let mut bas = 0.0;
     let two_s2 = 2.0 * opts.bas_sigma_s * opts.bas_sigma_s;
-    for &t in &mtimes {
+    let period = beat_period(&beats);
+    for (&t, &(_, strength)) in mtimes.iter().zip(&moves) {
         if let Some(j) = nearest(&beats, t) {
             let d = beats[j] - t;
             if d.abs() <= win {
                 matched_moves += 1;
+            } else if d.abs() <= period && strength as f64 >= opts.score.off_beat_strength {
+                off_beat_moves += 1;
             }
             bas += (-d * d / two_s2).exp();
         }
@@ -234,12 +242,23 @@ pub fn metrics_with(
             0.0
         },
         library_figures: graph.figures.len(),
+        off_beat_moves,
         top_figure_share: if nseg > 0.0 {
             counts.values().copied().max().unwrap_or(0) as f64 / nseg
         } else {
             0.0
         },
     }
+}
+
+/// The median interval between sorted beats (0 with fewer than two).
+pub(crate) fn beat_period(beats: &[f64]) -> f64 {
+    let mut iv: Vec<f64> = beats.windows(2).map(|w| w[1] - w[0]).collect();
+    if iv.is_empty() {
+        return 0.0;
+    }
+    iv.sort_by(f64::total_cmp);
+    iv[iv.len() / 2]
 }
 
 fn frac(a: usize, b: usize) -> f64 {
@@ -253,7 +272,8 @@ fn frac(a: usize, b: usize) -> f64 {
 /// The plan score: `w1·beatpercent + w2·movepercent + w3·length − w4·avgspeeddev` (the paper's), plus
 /// `w5·strength_match + w6·entropy / log2(library figures)`, minus the steep penalties for an average
 /// speed deviation above `speed_dev_limit` and for one figure taking more than `repeat_limit` of the
-/// segments; the weights are those of `opts.score`.
+/// segments, and `off_beat` per strong move off the beat per song beat; the weights are those of
+/// `opts.score`.
 pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
     let w = &opts.score;
     let variety = if m.library_figures > 1 {
@@ -269,6 +289,7 @@ pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
         + w.variety * variety
         - w.speed_dev_excess * (m.avg_speed_deviation - w.speed_dev_limit).max(0.0)
         - w.repeat * (m.top_figure_share - w.repeat_limit).max(0.0)
+        - w.off_beat * frac(m.off_beat_moves, m.song_beats)
 }
 
 #[cfg(test)]
@@ -333,8 +354,13 @@ mod tests {
         let want = w.beat * 0.5 + w.moves * 0.75 + w.length * 1.0 - w.speed_dev * (0.2 / 3.0)
             + w.strength * 0.5
             + w.variety * 1.0
-            - w.repeat * (0.5 - w.repeat_limit);
+            - w.repeat * (0.5 - w.repeat_limit)
+            - w.off_beat * (1.0 / 6.0);
         assert_eq!(m.top_figure_share, 0.5);
+        assert_eq!(
+            m.off_beat_moves, 1,
+            "the move 0.1875 s from a beat, strength 1"
+        );
         assert!(
             (score(&m, &opts) - want).abs() < 1e-12,
             "{} {want}",

@@ -32,6 +32,11 @@ pub struct ScoreWeights {
     pub repeat_limit: f64,
     /// Penalty per unit of the most used figure's share above `repeat_limit`.
     pub repeat: f64,
+    /// Penalty per strong move off the beat, per song beat (see `off_beat_strength`): a dance that
+    /// accents the "and" as much as the beat looks off the beat however many beats it hits.
+    pub off_beat: f64,
+    /// Moves at least this strong count as accents for `off_beat` (and `local.off_beat`), in [0, 1].
+    pub off_beat_strength: f64,
 }
 
 impl Default for ScoreWeights {
@@ -47,6 +52,8 @@ impl Default for ScoreWeights {
             speed_dev_excess: 10.0,
             repeat_limit: 0.2,
             repeat: 2.0,
+            off_beat: 0.5,
+            off_beat_strength: 0.5,
         }
     }
 }
@@ -68,6 +75,9 @@ pub struct LocalWeights {
     pub speed_step: f64,
     /// Cost per song second of `|speed − 1|` beyond `score.speed_dev_limit` on average over a figure.
     pub speed_dev_excess: f64,
+    /// Cost of a strong move (`score.off_beat_strength`) that the warp leaves off the beat (farther
+    /// than the match window from every beat, within a beat period of one).
+    pub off_beat: f64,
 }
 
 impl Default for LocalWeights {
@@ -79,6 +89,7 @@ impl Default for LocalWeights {
             speed_dev: 0.7,
             speed_step: 0.5,
             speed_dev_excess: 20.0,
+            off_beat: 0.3,
         }
     }
 }
@@ -287,6 +298,7 @@ impl SynthOptions {
             ("score.speed_dev_excess", w.speed_dev_excess),
             ("score.repeat_limit", w.repeat_limit),
             ("score.repeat", w.repeat),
+            ("score.off_beat", w.off_beat),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return bad(name, "a finite weight ≥ 0");
@@ -300,10 +312,14 @@ impl SynthOptions {
             ("local.speed_dev", l.speed_dev),
             ("local.speed_step", l.speed_step),
             ("local.speed_dev_excess", l.speed_dev_excess),
+            ("local.off_beat", l.off_beat),
         ] {
             if !v.is_finite() || v < 0.0 {
                 return bad(name, "a finite weight ≥ 0");
             }
+        }
+        if !(0.0..=1.0).contains(&w.off_beat_strength) {
+            return bad("score.off_beat_strength", "a move strength in [0, 1]");
         }
         let g = &self.greedy;
         if g.beam_width == 0 || g.beam_width > 256 {

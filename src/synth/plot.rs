@@ -1,7 +1,9 @@
 //! An SVG timeline of a plan that a person can read: the song's beats (ticks, taller when
 //! stronger), the dance's moves after time-warping (dots, green on a beat and red off it), the
 //! figure boundaries (alternating bands with the figure number) and the playback speed (a line,
-//! with the speed limits dashed), in strips of 30 seconds.
+//! with the speed limits dashed), in strips of 30 seconds; optionally the accents of the dance as
+//! performed (purple triangles: the simulated robot's upper body stopping or turning, from a
+//! simulator log), to compare with the planned moves.
 
 use super::{dance_moves, Choreography, SynthError, SynthOptions};
 use crate::beats::BeatTrack;
@@ -19,6 +21,18 @@ pub fn plot_svg(
     opts: &SynthOptions,
     title: &str,
 ) -> Result<String, SynthError> {
+    plot_svg_with_accents(track, graph, plan, opts, title, &[])
+}
+
+/// [`plot_svg`] with the performed accents (song times, seconds) drawn under the planned moves.
+pub fn plot_svg_with_accents(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    plan: &Choreography,
+    opts: &SynthOptions,
+    title: &str,
+    accents: &[f64],
+) -> Result<String, SynthError> {
     let err = |e: &dyn std::fmt::Display| SynthError::Plot {
         message: e.to_string(),
     };
@@ -31,9 +45,13 @@ pub fn plot_svg(
             .into_drawing_area();
         root.fill(&WHITE).map_err(|e| err(&e))?;
         let (top, body) = root.split_vertically(head);
-        let legend =
+        let legend = if accents.is_empty() {
             "beats: blue ticks (taller = stronger) · moves: dots, green on a beat, red off it · \
-                      speed: black line, limits dashed · figures: bands with the figure number";
+                      speed: black line, limits dashed · figures: bands with the figure number"
+        } else {
+            "beats: blue ticks · planned moves: dots, green on a beat, red off it · performed \
+                      accents: purple triangles · speed: black line · figures: numbered bands"
+        };
         let top = top.titled(title, ("sans-serif", 18)).map_err(|e| err(&e))?;
         top.draw(&Text::new(
             legend,
@@ -149,6 +167,14 @@ pub fn plot_svg(
                         }),
                 )
                 .map_err(|e| err(&e))?;
+            // Accents as performed.
+            chart
+                .draw_series(
+                    accents.iter().filter(|&&t| t >= a && t <= b).map(|&t| {
+                        TriangleMarker::new((t, 0.75), 5, RGBColor(130, 40, 170).filled())
+                    }),
+                )
+                .map_err(|e| err(&e))?;
             // Speed along the warp.
             for seg in &plan.segments {
                 let pts: Vec<(f64, f64)> = seg
@@ -194,5 +220,13 @@ mod tests {
         let moves = dance_moves(&g, &p).len();
         assert!(moves > 20);
         assert_eq!(svg.matches("<circle").count(), moves);
+        assert!(!svg.contains("performed"));
+        let with = plot_svg_with_accents(&track, &g, &p, &opts, "t", &[1.0, 2.0, 35.0]).unwrap();
+        assert!(with.contains("performed accents"));
+        assert_eq!(with.matches("<circle").count(), moves);
+        assert_eq!(
+            with.matches("<polygon").count(),
+            svg.matches("<polygon").count() + 3
+        );
     }
 }

@@ -18,6 +18,8 @@ pub(crate) struct FigInfo {
     pub dur: f64,
     /// Distinct move times in `(0, dur)`, increasing, with the strongest strength at that time.
     pub moves: Vec<(f64, f32)>,
+    /// The times of the strong moves among them (`score.off_beat_strength`), increasing.
+    pub strong: Vec<f64>,
 }
 
 /// Everything the searches share: the song's beats, the usable figures, their successors.
@@ -34,6 +36,8 @@ pub(crate) struct Ctx<'a> {
     pub starts: Vec<usize>,
     /// The shortest duration among each figure's usable successors (infinite for none).
     pub succ_min_dur: Vec<f64>,
+    /// The median beat interval, seconds (a move farther than this from every beat is not "off" it).
+    pub period: f64,
 }
 
 /// One figure laid out on the song.
@@ -179,7 +183,12 @@ impl<'a> Ctx<'a> {
                 }
             }
             moves.sort_by(|a, b| a.0.total_cmp(&b.0));
-            figs.push(FigInfo { dur, moves });
+            let strong = moves
+                .iter()
+                .filter(|m| m.1 as f64 >= opts.score.off_beat_strength)
+                .map(|m| m.0)
+                .collect();
+            figs.push(FigInfo { dur, moves, strong });
         }
         for (i, edges) in graph.next.iter().enumerate() {
             for e in edges {
@@ -228,7 +237,9 @@ impl<'a> Ctx<'a> {
             .iter()
             .map(|v: &Vec<usize>| v.iter().map(|&j| figs[j].dur).fold(f64::INFINITY, f64::min))
             .collect();
+        let period = super::metrics::beat_period(&beats);
         Ok(Ctx {
+            period,
             opts,
             end: track.duration_s,
             beats,
@@ -243,6 +254,40 @@ impl<'a> Ctx<'a> {
     /// Index of the first beat at or after `t`.
     pub fn lower(&self, t: f64) -> usize {
         self.beats.partition_point(|&b| b < t)
+    }
+
+    /// Whether a move at song time `t` is off the beat: farther than the match window from every
+    /// beat, within a beat period of one.
+    fn is_off_beat(&self, t: f64) -> bool {
+        let i = self.lower(t);
+        let mut d = f64::INFINITY;
+        if i > 0 {
+            d = t - self.beats[i - 1];
+        }
+        if let Some(&b) = self.beats.get(i) {
+            d = d.min(b - t);
+        }
+        d > self.opts.match_window_s + EPS && d <= self.period
+    }
+
+    /// The cost of the strong moves of `fig` strictly between figure times `a` and `b` that fall off
+    /// the beat when figure time `a` plays at song time `song` at speed `s`.
+    fn off_beat_cost(&self, fig: &FigInfo, a: f64, b: f64, song: f64, s: f64) -> f64 {
+        let w = self.opts.local.off_beat;
+        if w == 0.0 || fig.strong.is_empty() {
+            return 0.0;
+        }
+        let from = fig.strong.partition_point(|&m| m <= a + EPS);
+        let mut n = 0u32;
+        for &m in &fig.strong[from..] {
+            if m >= b - EPS {
+                break;
+            }
+            if self.is_off_beat(song + (m - a) / s) {
+                n += 1;
+            }
+        }
+        w * n as f64
     }
 
     /// The speed after the last pin: eased back towards 1 by at most one speed step.
@@ -293,7 +338,8 @@ impl<'a> Ctx<'a> {
                     let v = p.value + gain
                         - lw.miss * missed as f64
                         - lw.speed_dev * dt * (s - 1.0).abs()
-                        - lw.speed_step * (s - p.s_in).abs();
+                        - lw.speed_step * (s - p.s_in).abs()
+                        - self.off_beat_cost(fig, p.local, m, p.song, s);
                     if best.is_none_or(|q| v > q.value) {
                         best = Some(Node {
                             local: m,
@@ -326,7 +372,8 @@ impl<'a> Ctx<'a> {
             let v = p.value
                 - lw.miss * missed as f64
                 - lw.speed_dev * dt * (s - 1.0).abs()
-                - lw.speed_step * (s - p.s_in).abs();
+                - lw.speed_step * (s - p.s_in).abs()
+                - self.off_beat_cost(fig, p.local, fig.dur, p.song, s);
             (v, missed)
         };
         let mut best_nat: Option<(f64, usize, f64, f64, u32)> = None;
@@ -453,6 +500,26 @@ mod tests {
         assert_eq!(p.hits, 3);
         assert!((p.t_end - 2.0).abs() < 1e-9, "{p:?}");
         assert!((p.s_out - 1.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn strong_moves_left_on_the_and_cost_what_the_options_say() {
+        // Beats every 0.5 s. Both figures hit the beats at 0.5, 1.0 and 1.5; the first also
+        // accents the "and" at 0.75 and 1.25, which no warp within the speed limits can pin.
+        let g = graph(
+            &[(2.0, &[0.5, 0.75, 1.0, 1.25, 1.5]), (2.0, &[0.5, 1.0, 1.5])],
+            &[(0, 1), (1, 0)],
+        );
+        let track = steady(0.5, 10.0, 0.0);
+        let mut opts = SynthOptions::default();
+        let ctx = Ctx::new(&track, &g, &opts).unwrap();
+        let (eighths, quarters) = (ctx.place(0, 0.0, 1.0), ctx.place(1, 0.0, 1.0));
+        assert_eq!((eighths.hits, quarters.hits), (3, 3));
+        let cost = quarters.net - eighths.net;
+        assert!((cost - 2.0 * opts.local.off_beat).abs() < 1e-9, "{cost}");
+        opts.local.off_beat = 0.0;
+        let ctx = Ctx::new(&track, &g, &opts).unwrap();
+        assert!((ctx.place(1, 0.0, 1.0).net - ctx.place(0, 0.0, 1.0).net).abs() < 1e-9);
     }
 
     #[test]
