@@ -18,7 +18,9 @@ import sys
 import time
 from pathlib import Path
 
+from . import balance_metrics
 from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
+from .perturb import PerturbSpecError, add_flags, from_args
 from .robots import ROBOTS, ModelError, RobotFileError, default_robot_file, load_robot_file, resolve_model
 
 
@@ -42,6 +44,7 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--hw-error", action="append", default=[], metavar="ID:AT[:BITS]",
                    help="at simulated time AT servo ID raises hardware error BITS (default 0x20, overload) and lets go")
     p.add_argument("--seed", type=int, default=0, help="seed of the fault generator")
+    add_flags(p)
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
     p.add_argument("--render-fps", type=int, default=25)
     p.add_argument("--render-size", default="480x360")
@@ -64,12 +67,13 @@ def run(argv) -> int:
         rpath = Path(a.robot_file) if a.robot_file else default_robot_file(spec)
         rfile = load_robot_file(rpath, spec) if rpath else None
         model = resolve_model(a.model, spec) if a.model else None
-    except (FaultSpecError, RobotFileError, ModelError) as e:
+        perturbation = from_args(a.perturb, a.gain, a.mass, a.friction, a.latency_ticks)
+    except (FaultSpecError, RobotFileError, PerturbSpecError, ModelError) as e:
         print(f"sim: {e}", file=sys.stderr)
         return 2
     hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
     try:
-        sim = Simulation(spec, a.clock, hz, rfile, faults, model=model)
+        sim = Simulation(spec, a.clock, hz, rfile, faults, model=model, perturbation=perturbation)
         link = PtyLink(a.link)
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
@@ -130,6 +134,7 @@ def check(argv) -> int:
     p.add_argument("--report", help="the daemon's --json report of the run (its stats.first_s places the music); with --beats")
     p.add_argument("--min-bas", type=float, help="fail unless the performed BAS on the beat is at least this")
     p.add_argument("--min-bas-ratio", type=float, help="fail unless BAS on the beat / BAS half a beat off is at least this")
+    balance_metrics.add_check_flags(p)
     a = p.parse_args(argv)
     try:
         log = json.loads(Path(a.log).read_text())
@@ -169,6 +174,7 @@ def check(argv) -> int:
                 bad.append(f"{n}: tracking error p95 {v['p95_rad']:.4f} rad over {a.max_p95_rad}")
     if a.require_timing and not s.get("timing"):
         bad.append("no timing statistics in the log")
+    bad += balance_metrics.check(s, a)
     name = Path(a.log).name
     if bad:
         for b in bad:
@@ -178,6 +184,8 @@ def check(argv) -> int:
     print(f"sim check {name}: ok: {s['frames_received']} frames, {s['sim_seconds']:.1f} s, 0 protocol errors, "
           f"tracking p95 {p95 if p95 is None else round(p95, 4)} rad (worst joint {s['tracking']['worst_joint_p95']}), "
           f"fell: {s['fell']}, min base height {s['min_base_height']}", file=sys.stderr)
+    if d := balance_metrics.describe(s):
+        print(f"sim check {name}: {d}", file=sys.stderr)
     if perf is not None:
         from .performance import describe
 

@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .perturb import add_flags, flags_of
 from .robots import ROBOTS
 
 REPO = Path(__file__).resolve().parent.parent
@@ -40,6 +41,7 @@ def main(argv=None) -> int:
     p.add_argument("--render", help="OUT.mp4 or OUT.gif")
     p.add_argument("--model", help="MJCF model for the simulator (e.g. ../shared/models/robotis_op3, the reference OP3)")
     p.add_argument("--beats", help="the song's exact beats (*.beats; default: the song's name with .beats, if there)")
+    add_flags(p)
     a = p.parse_args(argv)
     danced = a.danced
     if danced is None:
@@ -56,7 +58,7 @@ def main(argv=None) -> int:
     beats = a.beats or _beats_beside(rest)
     wants_json = "--json" in rest
     sim_cmd = [sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", a.clock,
-               "--log", str(log), "--robot-file", str(robot_file)]
+               "--log", str(log), "--robot-file", str(robot_file), *flags_of(a)]
     if a.model:
         sim_cmd += ["--model", a.model]
     sim = subprocess.Popen(sim_cmd, cwd=REPO)

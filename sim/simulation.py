@@ -18,8 +18,10 @@ import numpy as np
 from .body import Body, keyframe_pose
 from .bus import Servo
 from .dynamixel import DynamixelBus
+from .balance_metrics import BalanceMetrics
 from .faults import Faults
 from .feetech import FeetechBus
+from .perturb import Delay, Perturbation
 from .robots import RobotFile, RobotSpec
 from .servo import TICKS_PER_RAD, rad_to_ticks, ticks_to_rad
 
@@ -49,6 +51,7 @@ class Simulation:
         faults: Faults | None = None,
         sample_hz: float | None = None,
         model: Path | None = None,
+        perturbation: Perturbation | None = None,
     ):
         if clock not in ("lockstep", "wall"):
             raise ValueError(f"clock {clock!r}: expected lockstep or wall")
@@ -66,6 +69,10 @@ class Simulation:
         self.model_path = Path(model) if model is not None else spec.xml
         stand = keyframe_pose(spec.xml, self.names) if model is not None else None
         self.body = Body(self.model_path, self.names, stand=stand)
+        self.perturbation = perturbation or Perturbation()
+        self.perturbation.apply(self.body)
+        self.delay = Delay(self.perturbation.latency_ticks)
+        self.balance = BalanceMetrics(self.body.model, self.body.data) if spec.floating else None
         self.servos = [Servo(i, n, spec.servo) for n, i in spec.joints]
         for s in self.servos:
             self.body.set_torque(s.joint, False)  # servos power up limp; physics waits for the host
@@ -166,13 +173,14 @@ class Simulation:
             s = by_id.get(i)
             if s is None:
                 continue
+            goals[s.joint] = ticks
+            self._check_limit(s.joint, ticks_to_rad(ticks))
+        for joint, ticks in (self.delay.push(goals) or {}).items():  # extra latency: an older frame
             rad = ticks_to_rad(ticks)
-            self.body.set_goal(s.joint, rad)
-            k = self.body.index[s.joint]
+            self.body.set_goal(joint, rad)
+            k = self.body.index[joint]
             if self.body.torque[k]:
                 self.goal[k] = rad
-            goals[s.joint] = ticks
-            self._check_limit(s.joint, rad)
         self.pending.clear()
         self.frames.append(Frame(round(self.time, 6), kind, goals))
         if self.wall_now is not None:
@@ -227,6 +235,8 @@ class Simulation:
         tilt = self.body.tilt_deg()
         self.samples_tilt.append(tilt)
         self.track_err.append(q - self.goal)
+        if self.balance is not None:
+            self.balance.sample(t)
         if self.spec.floating and self.fell_at is None:
             z = self.body.base_height()
             if z < self.fall_height:
@@ -290,6 +300,8 @@ class Simulation:
                 "goals_outside_by_joint": dict(self.out_of_limits_count),
             },
             "faults": self.faults.describe() if self.faults.any else None,
+            "perturbation": self.perturbation.describe() if self.perturbation.any else None,
+            "balance": self.balance.summary(self.fell_at) if self.balance is not None else None,
         }
         if len(self.frame_wall) >= 2:
             iv = np.diff(np.array(self.frame_wall))
@@ -322,5 +334,6 @@ class Simulation:
                 "base_pos": [np.round(b[:3], 5).tolist() for b in self.samples_base] if self.spec.floating else None,
                 "base_quat": [np.round(b[3:7], 5).tolist() for b in self.samples_base] if self.spec.floating else None,
                 "tilt_deg": [round(x, 3) for x in self.samples_tilt] if self.spec.floating else None,
+                "balance": self.balance.series() if self.balance is not None else None,
             },
         }
