@@ -349,3 +349,22 @@ fn a_robots_moves_are_on_the_parts_its_joints_follow() {
         [P::Head, P::LeftHand, P::RightForearm, P::RightHand]
     );
 }
+
+#[test]
+fn the_look_ahead_includes_the_servos_tracking_lag() {
+    let h = robot::load(repo("robots/humanoid.toml")).unwrap();
+    assert_eq!(h.tracking_lag_s, robot::default_tracking_lag_s("xm430-w350"));
+    assert!(h.tracking_lag_s > 0.04, "an XM430 trails a moving goal");
+    assert!((h.latency_s - h.tracking_lag_s).abs() < 1e-12, "the file's audio latency is 0");
+    let text = std::fs::read_to_string(repo("robots/humanoid.toml")).unwrap();
+    let own = text.replacen(
+        "latency_s = 0.0 ",
+        "latency_s = 0.01\ntracking_lag_s = 0.02 ",
+        1,
+    );
+    let r = robot::parse_str(&own, "lag.toml").unwrap();
+    assert!((r.tracking_lag_s - 0.02).abs() < 1e-12 && (r.latency_s - 0.03).abs() < 1e-12);
+    let bad = text.replacen("latency_s = 0.0 ", "tracking_lag_s = -0.1 ", 1);
+    let e = robot::parse_str(&bad, "lag.toml").unwrap_err().to_string();
+    assert!(e.contains("lag.toml") && e.contains("tracking_lag_s"), "{e}");
+}

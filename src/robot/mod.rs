@@ -119,12 +119,14 @@ pub struct Robot {
     pub name: String,
     /// Control ticks per second.
     pub tick_hz: f64,
-    /// Added to the music position to get the pose time sent at each tick: the audio output latency
-    /// the clock does not see (see [`Robot::lookahead_s`] for the whole look-ahead).
+    /// Added to the music position to get the pose time sent at each tick, seconds: the whole
+    /// look-ahead, the file's `latency_s` (the audio output latency the clock does not see) plus
+    /// [`Robot::tracking_lag_s`], so the scheduler sends each pose early enough for the body to reach
+    /// it on time.
     pub latency_s: f64,
-    /// How long the servos take to follow a moving goal, seconds: the position loop's lag (the file's
-    /// `tracking_lag_s`, else the slowest joint's [`default_tracking_lag_s`]). The scheduler sends
-    /// each pose this much earlier, so the body reaches it on time.
+    /// The part of `latency_s` that makes up for the servos following a moving goal late: their
+    /// position loop's lag (the file's `tracking_lag_s`, else the slowest joint's
+    /// [`default_tracking_lag_s`]).
     pub tracking_lag_s: f64,
     pub buses: Vec<BusSpec>,
     /// Joints in file order.
@@ -152,12 +154,6 @@ pub fn default_tracking_lag_s(model: &str) -> f64 {
 }
 
 impl Robot {
-    /// How far ahead of the music each tick's pose is taken, seconds: the audio latency plus the
-    /// servos' tracking lag.
-    pub fn lookahead_s(&self) -> f64 {
-        self.latency_s + self.tracking_lag_s
-    }
-
     /// The rest angle of every joint, in joint order (radians): where a dance ramps in from and out to.
     pub fn rest_pose(&self) -> Vec<f64> {
         self.joints.iter().map(|j| j.rest_rad).collect()

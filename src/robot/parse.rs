@@ -599,7 +599,7 @@ impl Validator<'_> {
         Ok(Robot {
             name: raw.name,
             tick_hz,
-            latency_s,
+            latency_s: latency_s + tracking_lag_s,
             tracking_lag_s,
             buses,
             joints,
