@@ -12,7 +12,6 @@
 //! finds the moves on the parts that robot's joints follow (`Robot::move_parts`; default every part).
 
 use danced::beats::{Beat, BeatTrack};
-use danced::cli::plan as plan_cli;
 use danced::mocap::{BodyPart, Clip, Edge, Figure, MotionGraph, Move};
 use danced::synth::{self, Algorithm, SynthOptions};
 use rand::{Rng, SeedableRng};
@@ -232,7 +231,10 @@ fn main() {
         .position(|a| a == "--config")
         .and_then(|i| args.get(i + 1))
         .map(PathBuf::from);
-    let opts = plan_cli::load_options(config.as_deref()).expect("synthesizer options");
+    let opts = match &config {
+        Some(p) => danced::dance::load_synth(p).expect("synthesizer options"),
+        None => danced::synth::SynthOptions::default(),
+    };
     // `--song TEXT`, `--library TEXT`: only the songs (libraries) whose names contain TEXT.
     let filter = |flag: &str| {
         args.iter()
@@ -275,7 +277,9 @@ fn main() {
     let tracks: Vec<(String, BeatTrack)> = songs
         .iter()
         .filter_map(
-            |p| match plan_cli::song_beats(p, danced::beats::Method::Default, None) {
+            |p| match danced::audio::decode_file(p)
+                .map(|pcm| danced::beats::track(&pcm, danced::beats::Method::Default))
+            {
                 Ok(t) => Some((
                     p.file_name()
                         .unwrap_or_default()
@@ -298,7 +302,7 @@ fn main() {
     };
     for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();
-        let graph = match plan_cli::library_graph(Some(dir), *fps, &parts) {
+        let graph = match danced::dance::library_graph(dir, *fps, &parts) {
             Ok(g) => g,
             Err(e) => {
                 println!("\nskipped library {lib}: {e:#}");

@@ -3,8 +3,12 @@
 
 pub mod analyze;
 pub mod beats;
+pub mod calibrate;
+pub mod dance_args;
+pub mod doctor;
 pub mod export;
 pub mod main_job;
 pub mod plan;
 pub mod scan;
 pub mod serve;
+pub mod setup;
