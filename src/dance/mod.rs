@@ -435,7 +435,11 @@ pub fn prepare_with(
     );
 
     progress.stage(&format!("analysing the library {}", spec.library.display()));
-    let graph = library_graph(&spec.library, spec.fps)?;
+    let graph = library_graph(
+        &spec.library,
+        spec.fps,
+        &move_parts(robot.as_ref(), spec.legs),
+    )?;
     let entry = match cache.and_then(|c| c.get_json::<PlanEntry>("plan", &keys.plan)) {
         Some(e) if e.plan.segments.iter().all(|s| s.figure < graph.figures.len()) => e,
         _ => {
@@ -541,11 +545,34 @@ pub fn retarget(
     crate::retarget::trajectory_with(robot, graph, plan, &opts, robot.tick_hz)
 }
 
-/// The motion graph of a library folder.
-pub fn library_graph(library: &Path, fps: Option<f64>) -> Result<MotionGraph, DanceError> {
+/// The body parts a robot's dance moves are found on: the parts its joints follow, with the legs
+/// when `legs` (else the robot file's policy) has them follow the capture (`Robot::move_parts`);
+/// no robot: every part the analysis watches by default.
+pub fn move_parts(robot: Option<&Robot>, legs: Option<LegsMode>) -> Vec<crate::mocap::BodyPart> {
+    match robot {
+        None => Vec::new(),
+        Some(r) => match legs {
+            Some(mode) if mode != r.mapping.legs.mode => {
+                let mut r = r.clone();
+                r.mapping.legs.mode = mode;
+                r.move_parts()
+            }
+            _ => r.move_parts(),
+        },
+    }
+}
+
+/// The motion graph of a library folder, its dance moves found on `move_parts` (see
+/// [`move_parts`]; empty: every part the analysis watches by default).
+pub fn library_graph(
+    library: &Path,
+    fps: Option<f64>,
+    move_parts: &[crate::mocap::BodyPart],
+) -> Result<MotionGraph, DanceError> {
     let t = Instant::now();
     let opts = AnalyzeOptions {
         fps,
+        move_parts: move_parts.to_vec(),
         ..AnalyzeOptions::default()
     };
     let g = crate::mocap::load_library(&[library.to_path_buf()], &opts).map_err(|source| {
@@ -743,7 +770,11 @@ impl Dance {
     pub fn graph_or_load(&self, spec: &DanceSpec) -> Result<std::borrow::Cow<'_, MotionGraph>, DanceError> {
         match &self.graph {
             Some(g) => Ok(std::borrow::Cow::Borrowed(g)),
-            None => Ok(std::borrow::Cow::Owned(library_graph(&spec.library, spec.fps)?)),
+            None => Ok(std::borrow::Cow::Owned(library_graph(
+                &spec.library,
+                spec.fps,
+                &move_parts(self.robot.as_ref(), spec.legs),
+            )?)),
         }
     }
 }
