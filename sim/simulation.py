@@ -11,10 +11,11 @@ from __future__ import annotations
 
 import math
 from dataclasses import dataclass
+from pathlib import Path
 
 import numpy as np
 
-from .body import Body
+from .body import Body, keyframe_pose
 from .bus import Servo
 from .dynamixel import DynamixelBus
 from .balance_metrics import BalanceMetrics
@@ -49,6 +50,7 @@ class Simulation:
         robot_file: RobotFile | None = None,
         faults: Faults | None = None,
         sample_hz: float | None = None,
+        model: Path | None = None,
         perturbation: Perturbation | None = None,
     ):
         if clock not in ("lockstep", "wall"):
@@ -64,7 +66,9 @@ class Simulation:
         self.robot_file = robot_file
         self.faults = faults or Faults()
         self.names = [n for n, _ in spec.joints]
-        self.body = Body(spec.xml, self.names)
+        self.model_path = Path(model) if model is not None else spec.xml
+        stand = keyframe_pose(spec.xml, self.names) if model is not None else None
+        self.body = Body(self.model_path, self.names, stand=stand)
         self.perturbation = perturbation or Perturbation()
         self.perturbation.apply(self.body)
         self.delay = Delay(self.perturbation.latency_ticks)
@@ -262,6 +266,7 @@ class Simulation:
         base_z = [b[2] for b in self.samples_base] if self.spec.floating else []
         out = {
             "robot": self.spec.name,
+            "model": str(self.model_path),
             "protocol": self.spec.protocol,
             "clock": self.clock,
             "tick_hz": self.tick_hz,

@@ -318,3 +318,53 @@ mod never_panics {
         }
     }
 }
+
+#[test]
+fn a_robots_moves_are_on_the_parts_its_joints_follow() {
+    use danced::mocap::BodyPart as P;
+    let h = robot::load(repo("robots/humanoid.toml")).unwrap();
+    // the legs keep a stance: the arms and the head dance
+    let stance = [
+        P::Head,
+        P::LeftForearm,
+        P::LeftHand,
+        P::RightForearm,
+        P::RightHand,
+    ];
+    assert_eq!(h.move_parts(), stance);
+    let text = std::fs::read_to_string(repo("robots/humanoid.toml"))
+        .unwrap()
+        .replacen("mode = \"stance\"", "mode = \"mocap\"", 1);
+    let m = robot::parse_str(&text, "humanoid-mocap.toml").unwrap();
+    let parts = m.move_parts();
+    for p in stance
+        .into_iter()
+        .chain([P::Pelvis, P::LeftShin, P::RightFoot])
+    {
+        assert!(parts.contains(&p), "{p:?} in {parts:?}");
+    }
+    let arm = robot::load(repo("robots/arm.toml")).unwrap();
+    assert_eq!(
+        arm.move_parts(),
+        [P::Head, P::LeftHand, P::RightForearm, P::RightHand]
+    );
+}
+
+#[test]
+fn the_look_ahead_includes_the_servos_tracking_lag() {
+    let h = robot::load(repo("robots/humanoid.toml")).unwrap();
+    assert_eq!(h.tracking_lag_s, robot::default_tracking_lag_s("xm430-w350"));
+    assert!(h.tracking_lag_s > 0.04, "an XM430 trails a moving goal");
+    assert!((h.latency_s - h.tracking_lag_s).abs() < 1e-12, "the file's audio latency is 0");
+    let text = std::fs::read_to_string(repo("robots/humanoid.toml")).unwrap();
+    let own = text.replacen(
+        "latency_s = 0.0 ",
+        "latency_s = 0.01\ntracking_lag_s = 0.02 ",
+        1,
+    );
+    let r = robot::parse_str(&own, "lag.toml").unwrap();
+    assert!((r.tracking_lag_s - 0.02).abs() < 1e-12 && (r.latency_s - 0.03).abs() < 1e-12);
+    let bad = text.replacen("latency_s = 0.0 ", "tracking_lag_s = -0.1 ", 1);
+    let e = robot::parse_str(&bad, "lag.toml").unwrap_err().to_string();
+    assert!(e.contains("lag.toml") && e.contains("tracking_lag_s"), "{e}");
+}
