@@ -24,4 +24,5 @@ pub mod retarget;
 pub mod robot;
 pub mod scheduler;
 pub mod setup;
+pub mod songgen;
 pub mod synth;
