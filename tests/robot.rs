@@ -323,7 +323,7 @@ mod never_panics {
 fn a_robots_moves_are_on_the_parts_its_joints_follow() {
     use danced::mocap::BodyPart as P;
     let h = robot::load(repo("robots/humanoid.toml")).unwrap();
-    // the legs keep a stance: the arms and the head dance
+    // the legs dance on the beats, not the capture's legs: the arms and the head carry the moves
     let stance = [
         P::Head,
         P::LeftForearm,
@@ -334,7 +334,7 @@ fn a_robots_moves_are_on_the_parts_its_joints_follow() {
     assert_eq!(h.move_parts(), stance);
     let text = std::fs::read_to_string(repo("robots/humanoid.toml"))
         .unwrap()
-        .replacen("mode = \"stance\"", "mode = \"mocap\"", 1);
+        .replacen("mode = \"dance\"", "mode = \"mocap\"", 1);
     let m = robot::parse_str(&text, "humanoid-mocap.toml").unwrap();
     let parts = m.move_parts();
     for p in stance

@@ -175,14 +175,15 @@ impl Robot {
 
     /// The body parts whose moves this robot shows: the points its joints follow (an arm's pitch,
     /// roll or elevation follows the elbow and the hand, an elbow the hand, the head and the chest the
-    /// head), and the pelvis, knees and feet when the legs follow the capture (not in `stance`). The
+    /// head), and the pelvis, knees and feet when the legs follow the capture (`mocap`; in `stance`
+    /// and `dance` the legs follow the beats, not the dancer's legs). The
     /// motion analysis finds a robot's dance moves on these parts only (`AnalyzeOptions::move_parts`),
     /// so the synthesizer puts on the beats what the robot performs. In `BodyPart` order.
     pub fn move_parts(&self) -> Vec<BodyPart> {
         use BodyPart as P;
         let mut set = [false; BodyPart::COUNT];
         let mut add = |p: BodyPart| set[p.index()] = true;
-        let legs = self.mapping.legs.mode != LegsMode::Stance;
+        let legs = self.mapping.legs.mode == LegsMode::Mocap;
         for d in &self.mapping.drives {
             for term in &d.terms {
                 let side = |s: Side, l: BodyPart, r: BodyPart| if s == Side::Left { l } else { r };
