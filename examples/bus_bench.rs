@@ -1,4 +1,4 @@
-//! Servo bus benchmarks (issue 6). Run: `cargo run --release --example bus_bench [SECONDS]`.
+//! Servo bus benchmarks. Run: `cargo run --release --example bus_bench [SECONDS]`.
 //!
 //! 1. Codec: encode one Dynamixel sync write of 20 goals, then decode the 20 sync-read status
 //!    replies (target < 5 µs), counting heap allocations in the steady state (target 0). The same

@@ -4,7 +4,7 @@
 //! `danced::retarget::trajectory` over a synthetic library (8 clips of 4 s at 60 fps, moving arms,
 //! head and legs, in varied body frames) and a choreography of 2-second segments with time warps, so
 //! every tick crosses the real code paths (time warp, pose interpolation, measurement, cross-fades,
-//! limits, look-ahead speed limit). Target (issue 5): under 50 ms for the humanoid.
+//! limits, look-ahead speed limit). Bound: under 50 ms for the humanoid.
 //!
 //! When `../shared/data` is there (or `DANCED_SHARED_DATA`), it also times the real case: the CMU
 //! salsa library (60 fps, 14,762 frames) planned (greedy) on the annotated beats of

@@ -6,14 +6,14 @@
 //! Prints tick jitter p50/p99/max, late and skipped ticks, the lag between the music clock's time
 //! of a tick and the moment its sync write has left the process, the CPU used by this process
 //! (the scheduler; the fake servos run in a child process) as a share of one core, and the peak
-//! resident memory — against the targets of issue 7.
+//! resident memory — against its bounds (see BENCHMARKS.md).
 
 use danced::bus::fake::FakeServoSet;
 use danced::bus::transport::{Pty, Transport};
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{MusicClock, WallClock};
-use danced::robot::Protocol;
 use danced::retarget::Trajectory;
+use danced::robot::Protocol;
 use danced::scheduler::{Config, Scheduler};
 use std::io::{BufRead, BufReader, Read, Write};
 use std::process::{Command, Stdio};

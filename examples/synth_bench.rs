@@ -1,4 +1,4 @@
-//! Benchmark of the motion synthesizer (issue 4): Table I of the paper per algorithm × song.
+//! Benchmark of the motion synthesizer: Table I of the paper per algorithm × song.
 //!
 //! `cargo run --release --example synth_bench` plans every song × library × algorithm on one core:
 //! songs `freedoom/D_DDTBL2`, `D_MESSAG`, `D_RUNNIN` from `../shared/data/music` with the beats of
@@ -275,8 +275,8 @@ fn main() {
     ];
     let tracks: Vec<(String, BeatTrack)> = songs
         .iter()
-        .filter_map(
-            |p| match danced::audio::decode_file(p)
+        .filter_map(|p| {
+            match danced::audio::decode_file(p)
                 .map(|pcm| danced::beats::track(&pcm, danced::beats::Method::Default))
             {
                 Ok(t) => Some((
@@ -290,8 +290,8 @@ fn main() {
                     println!("skipped {}: {e:#}", p.display());
                     None
                 }
-            },
-        )
+            }
+        })
         .collect();
     for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();

@@ -18,7 +18,7 @@ import time
 from pathlib import Path
 
 from . import balance_metrics
-from .faults import FaultSpecError, Faults, parse_hw_error, parse_silent, parse_stall
+from .faults import Faults, FaultSpecError, parse_hw_error, parse_silent, parse_stall
 from .perturb import PerturbSpecError, add_flags, from_args
 from .robots import ROBOTS, RobotFileError, default_robot_file, load_robot_file
 

@@ -14,10 +14,10 @@ from dataclasses import dataclass
 
 import numpy as np
 
+from .balance_metrics import BalanceMetrics
 from .body import Body
 from .bus import Servo
 from .dynamixel import DynamixelBus
-from .balance_metrics import BalanceMetrics
 from .faults import Faults
 from .feetech import FeetechBus
 from .perturb import Delay, Perturbation

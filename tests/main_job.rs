@@ -78,7 +78,7 @@ fn a_dry_run_dances_the_whole_song_on_fake_servos_and_the_second_start_uses_the_
     let st = &j["stats"];
     let ticks = st["ticks"].as_u64().unwrap();
     // 6 s of song at 100 Hz, plus a ramp in and a ramp out of at least a second each.
-    assert!(ticks >= 800 && ticks < 2000, "ticks {ticks}");
+    assert!((800..2000).contains(&ticks), "ticks {ticks}");
     assert_eq!(
         st["frames_sent"].as_u64().unwrap(),
         ticks,
@@ -337,11 +337,21 @@ fn the_dance_planned_is_the_dance_performed_with_default_flags() {
     let song = click_song(tmp.path(), 6.0, 120.0);
     // Separate caches: the main job plans for itself rather than reading the plan's entry.
     let plan = danced(&tmp.path().join("cache-plan"))
-        .args(["plan", "--robot", "robots/humanoid.toml", "--json", "--song"])
+        .args([
+            "plan",
+            "--robot",
+            "robots/humanoid.toml",
+            "--json",
+            "--song",
+        ])
         .arg(&song)
         .output()
         .unwrap();
-    assert!(plan.status.success(), "{}", String::from_utf8_lossy(&plan.stderr));
+    assert!(
+        plan.status.success(),
+        "{}",
+        String::from_utf8_lossy(&plan.stderr)
+    );
     let plan = json_of(&plan);
     let job = danced(&tmp.path().join("cache-job"))
         .args([
@@ -356,7 +366,11 @@ fn the_dance_planned_is_the_dance_performed_with_default_flags() {
         .arg(&song)
         .output()
         .unwrap();
-    assert!(job.status.success(), "{}", String::from_utf8_lossy(&job.stderr));
+    assert!(
+        job.status.success(),
+        "{}",
+        String::from_utf8_lossy(&job.stderr)
+    );
     let job = json_of(&job);
     let segments = |v: &serde_json::Value| -> Vec<(u64, f64, f64)> {
         v["segments"]
@@ -374,7 +388,11 @@ fn the_dance_planned_is_the_dance_performed_with_default_flags() {
     };
     let planned = segments(&plan);
     assert!(planned.len() > 2, "{plan}");
-    assert_eq!(planned, segments(&job["plan"]), "the main job danced another plan");
+    assert_eq!(
+        planned,
+        segments(&job["plan"]),
+        "the main job danced another plan"
+    );
     for key in ["algorithm", "seed", "score", "matched_beats", "robot"] {
         assert_eq!(plan[key], job["plan"][key], "`{key}`");
     }
@@ -388,13 +406,23 @@ fn beats_from_a_file_and_a_tempo_range_are_taken_by_the_main_job() {
     std::fs::write(&beats, "0.25\n0.75\n1.25\n1.75\n2.25\n2.75\n3.25\n").unwrap();
     let run = |extra: &[&std::ffi::OsStr]| {
         let out = danced(&tmp.path().join("cache"))
-            .args(["--robot", "robots/humanoid.toml", "--dry-run", "--clock", "lockstep"])
+            .args([
+                "--robot",
+                "robots/humanoid.toml",
+                "--dry-run",
+                "--clock",
+                "lockstep",
+            ])
             .args(["--json", "--algorithm", "greedy", "--song"])
             .arg(&song)
             .args(extra)
             .output()
             .unwrap();
-        assert!(out.status.success(), "{}", String::from_utf8_lossy(&out.stderr));
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
         json_of(&out)
     };
     let j = run(&["--beats".as_ref(), beats.as_os_str()]);
@@ -406,7 +434,14 @@ fn beats_from_a_file_and_a_tempo_range_are_taken_by_the_main_job() {
     assert!((100.0..=140.0).contains(&t), "tempo {t}");
 
     let out = danced(&tmp.path().join("cache"))
-        .args(["--robot", "robots/humanoid.toml", "--dry-run", "--bpm-range", "90", "--song"])
+        .args([
+            "--robot",
+            "robots/humanoid.toml",
+            "--dry-run",
+            "--bpm-range",
+            "90",
+            "--song",
+        ])
         .arg(&song)
         .output()
         .unwrap();

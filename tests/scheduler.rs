@@ -3,8 +3,8 @@
 
 use danced::bus::{BusError, ServoBus};
 use danced::clock::{FakeClock, LockstepClock, MockTime, MusicClock};
-use danced::robot::{BusSpec, Joint, Protocol, Robot, ServoModel};
 use danced::retarget::Trajectory as Frames;
+use danced::robot::{BusSpec, Joint, Protocol, Robot, ServoModel};
 use danced::scheduler::{Config, EStopAction, Outcome, Phase, Scheduler, SchedulerHandle};
 use proptest::prelude::*;
 use std::alloc::{GlobalAlloc, Layout, System};
@@ -354,8 +354,8 @@ fn ramp_in_starts_at_the_present_pose_and_reaches_the_first_frame_before_the_mus
     // Monotone towards the first frame, and the first frame exactly at music time 0.
     let first = ticks_of(&r, f.frame(0));
     for w in ramp.windows(2) {
-        for k in 0..3 {
-            let (a, b, goal) = (w[0].1[k].1, w[1].1[k].1, first[k].1);
+        for (k, &(_, goal)) in first.iter().enumerate().take(3) {
+            let (a, b) = (w[0].1[k].1, w[1].1[k].1);
             assert!(
                 (b - goal).abs() <= (a - goal).abs(),
                 "joint {k} moves away from the first frame: {a} -> {b} (goal {goal})"
@@ -1318,7 +1318,9 @@ fn the_frames_exported_are_the_frames_streamed() {
     let tmp = tempfile::tempdir().unwrap();
     let root = env!("CARGO_MANIFEST_DIR");
     let beats = tmp.path().join("song.beats");
-    let text: String = (0..8).map(|k| format!("{}\n", 0.5 + 0.5 * k as f64)).collect();
+    let text: String = (0..8)
+        .map(|k| format!("{}\n", 0.5 + 0.5 * k as f64))
+        .collect();
     std::fs::write(&beats, text).unwrap();
     let robot_path = format!("{root}/robots/humanoid.toml");
     let library = format!("{root}/config/library");
@@ -1333,12 +1335,17 @@ fn the_frames_exported_are_the_frames_streamed() {
         .output()
         .unwrap();
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
-    let v: serde_json::Value = serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
+    let v: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(&out).unwrap()).unwrap();
     let exported: Vec<f64> = v["frames"]
         .as_array()
         .unwrap()
         .iter()
-        .flat_map(|f| f.as_array().unwrap()[1..].iter().map(|x| x.as_f64().unwrap()))
+        .flat_map(|f| {
+            f.as_array().unwrap()[1..]
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+        })
         .collect();
     let r = danced::robot::load(&robot_path).unwrap();
     let n = r.joints.len();
@@ -1363,7 +1370,11 @@ fn the_frames_exported_are_the_frames_streamed() {
         let p = t + r.latency_s;
         if (-1e-9..=exported.duration_s() + 1e-9).contains(&p) {
             exported.pose_at(p, &mut pose);
-            assert_eq!(g, ticks_of(&r, &pose), "the goal at music {t:.3} s is not the exported frame");
+            assert_eq!(
+                g,
+                ticks_of(&r, &pose),
+                "the goal at music {t:.3} s is not the exported frame"
+            );
             dance += 1;
         }
     }

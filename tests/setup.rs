@@ -17,13 +17,21 @@ fn danced(args: &[&str], stdin: &str) -> Output {
     let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
         .args(args)
         .args(["--timeout-ms", "100"])
-        .env("DANCED_CACHE_DIR", std::env::temp_dir().join("danced-setup-test-cache"))
+        .env(
+            "DANCED_CACHE_DIR",
+            std::env::temp_dir().join("danced-setup-test-cache"),
+        )
         .stdin(Stdio::piped())
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
         .unwrap();
-    child.stdin.take().unwrap().write_all(stdin.as_bytes()).unwrap();
+    child
+        .stdin
+        .take()
+        .unwrap()
+        .write_all(stdin.as_bytes())
+        .unwrap();
     child.wait_with_output().unwrap()
 }
 
@@ -50,18 +58,29 @@ fn humanoid() -> PathBuf {
 fn setup_makes_a_factory_fresh_servo_the_named_joint() {
     for (protocol, robot, joint, id) in [
         (Protocol::Dynamixel2, humanoid(), "r_el", 5u8),
-        (Protocol::FeetechSts, root().join("robots/arm.toml"), "elbow_flex", 3),
+        (
+            Protocol::FeetechSts,
+            root().join("robots/arm.toml"),
+            "elbow_flex",
+            3,
+        ),
     ] {
         let set = FakeServoSet::with_servos(protocol, [ServoConfig::factory(protocol)]);
         let (port, _server) = strict_pty(&set);
         let robot = robot.to_str().unwrap();
         // Without --yes and without a "y", nothing is written.
-        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint], "n\n");
+        let o = danced(
+            &["setup", "--robot", robot, "--port", &port, "--joint", joint],
+            "n\n",
+        );
         assert!(!o.status.success(), "{}", text(&o));
         assert!(text(&o).contains("nothing written"), "{}", text(&o));
         assert_eq!((set.ids(), set.baud(1)), (vec![1], Some(57_600)));
         // Confirmed on stdin.
-        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint], "y\n");
+        let o = danced(
+            &["setup", "--robot", robot, "--port", &port, "--joint", joint],
+            "y\n",
+        );
         assert!(o.status.success(), "{}", text(&o));
         set.power_cycle();
         assert_eq!(set.ids(), vec![id], "{protocol:?}");
@@ -72,8 +91,17 @@ fn setup_makes_a_factory_fresh_servo_the_named_joint() {
         };
         assert_eq!(set.register(id, rd), Some(0));
         // Run again: already set up.
-        let o = danced(&["setup", "--robot", robot, "--port", &port, "--joint", joint, "--yes"], "");
-        assert!(o.status.success() && text(&o).contains("already set up"), "{}", text(&o));
+        let o = danced(
+            &[
+                "setup", "--robot", robot, "--port", &port, "--joint", joint, "--yes",
+            ],
+            "",
+        );
+        assert!(
+            o.status.success() && text(&o).contains("already set up"),
+            "{}",
+            text(&o)
+        );
     }
 }
 
@@ -83,7 +111,16 @@ fn setup_refuses_two_servos_on_the_bus() {
     let set = FakeServoSet::with_servos(p, [ServoConfig::factory(p), ServoConfig::standard(p, 9)]);
     let (port, _server) = strict_pty(&set);
     let o = danced(
-        &["setup", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--joint", "r_el", "--yes"],
+        &[
+            "setup",
+            "--robot",
+            humanoid().to_str().unwrap(),
+            "--port",
+            &port,
+            "--joint",
+            "r_el",
+            "--yes",
+        ],
         "",
     );
     assert!(!o.status.success(), "{}", text(&o));
@@ -105,8 +142,15 @@ fn doctor_names_exactly_the_servos_that_are_wrong() {
     let sysfs = tempfile::tempdir().unwrap();
     let o = danced(
         &[
-            "doctor", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--json", "--no-audio",
-            "--sysfs", sysfs.path().to_str().unwrap(),
+            "doctor",
+            "--robot",
+            humanoid().to_str().unwrap(),
+            "--port",
+            &port,
+            "--json",
+            "--no-audio",
+            "--sysfs",
+            sysfs.path().to_str().unwrap(),
         ],
         "",
     );
@@ -176,15 +220,32 @@ fn calibrate_recovers_each_horns_offset_and_keeps_the_file() {
     let out = dir.path().join("my.toml");
     let o = danced(
         &[
-            "calibrate", "--robot", humanoid().to_str().unwrap(), "--port", &port, "--pose", "rest",
-            "--out", out.to_str().unwrap(), "--yes",
+            "calibrate",
+            "--robot",
+            humanoid().to_str().unwrap(),
+            "--port",
+            &port,
+            "--pose",
+            "rest",
+            "--out",
+            out.to_str().unwrap(),
+            "--yes",
         ],
         "",
     );
     assert!(o.status.success(), "{}", text(&o));
     let cal = danced::robot::load(&out).unwrap();
-    for ((j, &want), name) in cal.joints.iter().zip(&truth).zip(robot.joints.iter().map(|j| &j.name)) {
-        assert!((j.zero_offset_ticks - want).abs() <= 1, "{name}: {} vs {want}", j.zero_offset_ticks);
+    for ((j, &want), name) in cal
+        .joints
+        .iter()
+        .zip(&truth)
+        .zip(robot.joints.iter().map(|j| &j.name))
+    {
+        assert!(
+            (j.zero_offset_ticks - want).abs() <= 1,
+            "{name}: {} vs {want}",
+            j.zero_offset_ticks
+        );
     }
     // Each offset beyond an eighth of a turn (512 ticks) is warned about, by name.
     let err = String::from_utf8_lossy(&o.stderr);

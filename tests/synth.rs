@@ -1,4 +1,4 @@
-//! Integration tests of the motion synthesizer (issue 4): the public API on hand-built graphs, and
+//! Integration tests of the motion synthesizer: the public API on hand-built graphs, and
 //! `danced plan` run as a user would on the shipped demo song and motion library.
 
 use danced::beats::{Beat, BeatTrack};

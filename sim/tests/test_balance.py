@@ -5,11 +5,10 @@ import math
 import numpy as np
 import pytest
 
-from sim import dynamixel as dx
 from sim.perturb import SETS, Perturbation, PerturbSpecError, from_args
 from sim.robots import HUMANOID
 from sim.simulation import Simulation
-from sim.tests.test_simulation import sync_write, stand_ticks, torque_all
+from sim.tests.test_simulation import stand_ticks, sync_write, torque_all
 
 
 def test_gain_mass_and_friction_scale_the_model():

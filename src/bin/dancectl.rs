@@ -5,7 +5,7 @@
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
-use danced::control::protocol::{request_line, Command};
+use danced::control::protocol::{request_line, Command, ListReply, StatusReply};
 use danced::control::server::default_socket_path;
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
@@ -155,49 +155,52 @@ fn next_reply(
 fn print_human(cmd: &Cmd, reply: &Value) {
     match cmd {
         Cmd::List => {
-            if let Some(rs) = reply["routines"].as_array() {
-                for r in rs {
-                    let name = r["name"].as_str().unwrap_or("?");
-                    let song = r["song"].as_str().unwrap_or("");
-                    let state = r["state"].as_str().unwrap_or("");
-                    println!("{name:<20} {song:<30} {state}");
-                }
-                if rs.is_empty() {
-                    println!("(no routines configured)");
-                }
+            let list: ListReply = serde_json::from_value(reply.clone()).unwrap_or_default();
+            for r in &list.routines {
+                println!(
+                    "{:<20} {:<30} {}",
+                    r.name,
+                    r.song.as_deref().unwrap_or(""),
+                    r.state
+                );
+            }
+            if list.routines.is_empty() {
+                println!("(no routines configured)");
             }
         }
         Cmd::Status => {
-            let state = reply["state"].as_str().unwrap_or("?");
-            match reply["routine"].as_str() {
+            let Ok(st) = serde_json::from_value::<StatusReply>(reply.clone()) else {
+                println!("{reply}");
+                return;
+            };
+            match &st.routine {
                 Some(r) => println!(
-                    "{state}: {r} at {:.1} s of {:.1} s",
-                    reply["music_s"].as_f64().unwrap_or(0.0),
-                    reply["duration_s"].as_f64().unwrap_or(0.0)
+                    "{}: {r} at {:.1} s of {:.1} s",
+                    st.state,
+                    st.music_s.unwrap_or(0.0),
+                    st.duration_s.unwrap_or(0.0)
                 ),
-                None => println!("{state}"),
+                None => println!("{}", st.state),
             }
-            let s = &reply["stats"];
-            if s.is_object() {
+            if let Some(s) = &st.stats {
                 println!(
                     "ticks {}, late {}, frames sent {}, bus errors {}",
-                    s["ticks"], s["late_ticks"], s["frames_sent"], s["bus_errors"]
+                    s.ticks, s.late_ticks, s.frames_sent, s.bus_errors
                 );
             }
-            let last = &reply["last"];
-            if last.is_object() {
-                let st = &last["stats"];
+            if let Some(last) = st.last.as_ref().filter(|l| l.is_object()) {
+                let s = &last["stats"];
                 println!(
                     "last dance: {} {} (ticks {}, late {}, jitter p99 {} ms, bus errors {})",
                     last["routine"].as_str().unwrap_or("?"),
                     last["outcome"].as_str().unwrap_or("?"),
-                    st["ticks"],
-                    st["late_ticks"],
-                    st["jitter_p99_ms"]
+                    s["ticks"],
+                    s["late_ticks"],
+                    s["jitter_p99_ms"]
                         .as_f64()
                         .map(|v| format!("{v:.3}"))
                         .unwrap_or_else(|| "?".into()),
-                    st["bus_errors"]
+                    s["bus_errors"]
                 );
             }
         }

@@ -26,8 +26,8 @@
 use super::transport::{LineWatch, MemoryTransport, Pty, Transport};
 use crate::protocol::{dynamixel, feetech, Frame};
 use crate::robot::Protocol;
-use std::io;
 use std::collections::VecDeque;
+use std::io;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex, MutexGuard};
@@ -908,7 +908,10 @@ impl FakeServoSet {
     pub fn baud(&self, id: u8) -> Option<u32> {
         let g = self.lock();
         let l = g.layout;
-        g.servos.iter().find(|s| s.id == id).and_then(|s| s.baud(&l))
+        g.servos
+            .iter()
+            .find(|s| s.id == id)
+            .and_then(|s| s.baud(&l))
     }
 
     /// The ids of the servos, ascending.

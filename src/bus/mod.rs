@@ -1,4 +1,4 @@
-//! Servo buses over a byte transport (owner: issue 6).
+//! Servo buses over a byte transport.
 //!
 //! Contract for the scheduler: one [`ServoBus`] per serial port; goals and positions are raw ticks.
 //!

@@ -147,7 +147,8 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             direction: *d,
         })
         .collect();
-    let new = edit::set_joints(&text, &edits).with_context(|| format!("{}", args.robot.display()))?;
+    let new =
+        edit::set_joints(&text, &edits).with_context(|| format!("{}", args.robot.display()))?;
     let name = out.display().to_string();
     crate::robot::parse_str(&new, &name)
         .context("the calibrated robot file does not validate (a rest angle outside the limits with the new offsets?)")?;
@@ -179,7 +180,10 @@ fn guide(
 ) -> anyhow::Result<Option<bool>> {
     let map = RegisterMap::of(protocol);
     let Some((goal, step)) = cal::nudge(joint, present, 0.15) else {
-        eprintln!("`{}`: no room to move inside its limits, skipped", joint.name);
+        eprintln!(
+            "`{}`: no room to move inside its limits, skipped",
+            joint.name
+        );
         return Ok(None);
     };
     let slow = match map.protocol {
@@ -187,24 +191,38 @@ fn guide(
         _ => 60,                                  // ticks/s: about 0.09 rad/s
     };
     bus.write(joint.id, map.speed, &map.encode(map.speed, slow))?;
-    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, present))?;
+    bus.write(
+        joint.id,
+        map.goal_position,
+        &map.encode_ticks(map.goal_position, present),
+    )?;
     bus.set_torque(&[joint.id], true)?;
-    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, goal))?;
+    bus.write(
+        joint.id,
+        map.goal_position,
+        &map.encode_ticks(map.goal_position, goal),
+    )?;
     let way = if step > 0.0 { "positive" } else { "negative" };
     let answer = wait_enter(&format!(
         "`{}` is turning {:.2} rad its {way} way (as the robot file's axis says): right way? [Y/n/s]",
         joint.name,
         step.abs()
     ))?;
-    bus.write(joint.id, map.goal_position, &map.encode_ticks(map.goal_position, present))?;
+    bus.write(
+        joint.id,
+        map.goal_position,
+        &map.encode_ticks(map.goal_position, present),
+    )?;
     std::thread::sleep(Duration::from_millis(800));
     bus.set_torque(&[joint.id], false)?;
     bus.write(joint.id, map.speed, &map.encode(map.speed, 0))?;
-    Ok(match answer.as_deref().map(str::to_ascii_lowercase).as_deref() {
-        Some("n") | Some("no") => Some(true),
-        Some("s") | None => None,
-        _ => Some(false),
-    })
+    Ok(
+        match answer.as_deref().map(str::to_ascii_lowercase).as_deref() {
+            Some("n") | Some("no") => Some(true),
+            Some("s") | None => None,
+            _ => Some(false),
+        },
+    )
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {

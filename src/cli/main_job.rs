@@ -4,17 +4,15 @@
 //! the buses (the robot's ports, or in-memory fake servos with `--dry-run`) and the clock, then
 //! run the scheduler on its own thread until the song ends, a signal or an operator stops it.
 
+use super::dance_args::{flag_error, DanceArgs};
 use crate::bus::dynamixel::DynamixelBus;
 use crate::bus::fake::{FakeServer, FakeServoSet};
 use crate::bus::feetech::FeetechBus;
 use crate::bus::{BusError, ServoBus};
-use super::dance_args::{flag_error, DanceArgs};
 use crate::clock::{AudioClock, AudioOptions, ClockKind, LockstepClock, MusicClock, WallClock};
 use crate::protocol::feetech::Endian;
 use crate::robot::Protocol;
-use crate::scheduler::{
-    self, EStopAction, Outcome, Phase, Report, Scheduler, SchedulerHandle,
-};
+use crate::scheduler::{self, EStopAction, Outcome, Phase, Report, Scheduler, SchedulerHandle};
 use anyhow::{anyhow, bail, Context};
 use indicatif::{ProgressBar, ProgressStyle};
 use std::path::{Path, PathBuf};
@@ -85,7 +83,8 @@ pub fn run(mut args: Args) -> anyhow::Result<()> {
     apply_ports(&mut robot, &args.port)?;
     let progress = Spinner(spinner());
     let cache = args.dance.cache();
-    let prepared = crate::dance::prepare_with(&spec, cache.as_ref(), &progress).map_err(flag_error)?;
+    let prepared =
+        crate::dance::prepare_with(&spec, cache.as_ref(), &progress).map_err(flag_error)?;
     progress.0.finish_and_clear();
     let plan = prepared.report(&spec);
     let Some(traj) = prepared.trajectory else {
@@ -453,15 +452,26 @@ fn dance(
     Ok((report, servos))
 }
 
+/// The name of a phase on the progress bar: the wire's.
 pub(crate) fn phase_name(p: Phase) -> &'static str {
-    match p {
-        Phase::Starting => "starting",
-        Phase::RampIn => "ramp in",
-        Phase::Dancing => "dancing",
-        Phase::RampOut => "ramp out",
-        Phase::Done => "done",
-        Phase::EStopped => "e-stopped",
-        _ => "fault",
+    crate::control::protocol::State::of_phase(p).as_str()
+}
+
+/// A `status` reply for a running scheduler.
+pub(crate) fn status_reply(st: &crate::scheduler::Status) -> crate::control::protocol::StatusReply {
+    use crate::control::protocol::{LiveStats, State, StatusReply};
+    StatusReply {
+        state: State::of_phase(st.phase),
+        routine: None,
+        music_s: Some(st.music_s),
+        duration_s: Some(st.duration_s),
+        stats: Some(LiveStats {
+            ticks: st.tick,
+            late_ticks: st.late_ticks,
+            bus_errors: st.bus_errors,
+            frames_sent: st.frames_sent,
+        }),
+        last: None,
     }
 }
 
@@ -481,14 +491,18 @@ impl crate::control::server::Daemon for JobDaemon {
             Command::Stop => self.handle.stop(),
             Command::Estop => self.handle.estop(),
             Command::Status | Command::Subscribe => {}
-            Command::List => return Ok(serde_json::json!({ "routines": [] })),
+            Command::List => {
+                return Ok(crate::control::protocol::body(
+                    &crate::control::protocol::ListReply::default(),
+                ))
+            }
             Command::Play { .. } => return Err(CtlError::new(
                 ErrorCode::Busy,
                 "this danced runs one song from its command line; routines are for `danced serve`",
             )),
         }
         let st = self.handle.status();
-        Ok(serde_json::json!({ "state": st.phase, "status": st }))
+        Ok(crate::control::protocol::body(&status_reply(&st)))
     }
     fn events(&self) -> tokio::sync::broadcast::Receiver<crate::control::protocol::Event> {
         self.events.subscribe()

@@ -12,10 +12,13 @@
 use super::main_job::{self, AnyBus};
 use crate::clock::{AudioClock, AudioOptions, ClockKind, MusicClock, WallClock};
 use crate::control::config::{Config, Idle, Routine, WhilePlaying};
-use crate::control::protocol::{Command, CtlError, ErrorCode, Event};
+use crate::control::protocol::{
+    body, Command, CtlError, ErrorCode, Event, ListReply, RoutineInfo, State as Wire, StateReply,
+    StatusReply,
+};
 use crate::control::server::{self, Daemon};
-use crate::robot::Robot;
 use crate::retarget::Trajectory;
+use crate::robot::Robot;
 use crate::scheduler::{self, EStopAction, Outcome, Scheduler, SchedulerHandle};
 use anyhow::Context;
 use serde_json::{json, Value};
@@ -77,8 +80,8 @@ struct Current {
     queued: Option<usize>,
     /// How the last dance ended.
     last: Option<Value>,
-    /// The daemon's state when no dance runs: `starting`, `idle`, `estopped`, `faulted`.
-    idle_state: &'static str,
+    /// The daemon's state when no dance runs: starting, idle, estopped, faulted.
+    idle_state: Wire,
 }
 
 struct State {
@@ -146,9 +149,11 @@ impl Daemon for State {
                         WhilePlaying::Replace => {
                             h.stop();
                             cur.queued = Some(i);
-                            return Ok(
-                                json!({"state": "queued", "routine": routine, "replacing": name}),
-                            );
+                            return Ok(body(&StateReply {
+                                state: Wire::Queued,
+                                routine: Some(routine.clone()),
+                                replacing: Some(name),
+                            }));
                         }
                     }
                 }
@@ -161,7 +166,11 @@ impl Daemon for State {
                 cur.queued = Some(i);
                 drop(cur);
                 self.send(Job::Play(i))?;
-                Ok(json!({"state": "starting", "routine": routine}))
+                Ok(body(&StateReply {
+                    state: Wire::Starting,
+                    routine: Some(routine.clone()),
+                    replacing: None,
+                }))
             }
             Command::Stop => {
                 let mut cur = self.lock();
@@ -169,9 +178,16 @@ impl Daemon for State {
                 match &cur.running {
                     Some((r, h)) => {
                         h.stop();
-                        Ok(json!({"state": "stopping", "routine": self.routines[*r].routine.name}))
+                        Ok(body(&StateReply {
+                            state: Wire::Stopping,
+                            routine: Some(self.routines[*r].routine.name.clone()),
+                            replacing: None,
+                        }))
                     }
-                    None => Ok(json!({"state": cur.idle_state})),
+                    None => Ok(body(&StateReply {
+                        state: cur.idle_state,
+                        ..StateReply::default()
+                    })),
                 }
             }
             Command::Estop => {
@@ -180,35 +196,43 @@ impl Daemon for State {
                 match &cur.running {
                     Some((r, h)) => {
                         h.estop();
-                        Ok(json!({"state": "estopped", "routine": self.routines[*r].routine.name}))
+                        Ok(body(&StateReply {
+                            state: Wire::Estopped,
+                            routine: Some(self.routines[*r].routine.name.clone()),
+                            replacing: None,
+                        }))
                     }
                     None => {
-                        cur.idle_state = "estopped";
+                        cur.idle_state = Wire::Estopped;
                         drop(cur);
                         self.send(Job::IdleEstop)?;
-                        Ok(json!({"state": "estopped"}))
+                        Ok(body(&StateReply {
+                            state: Wire::Estopped,
+                            ..StateReply::default()
+                        }))
                     }
                 }
             }
             Command::Status => {
                 let cur = self.lock();
-                let mut v = json!({"state": cur.idle_state, "last": cur.last.clone()});
+                let mut v = StatusReply {
+                    state: cur.idle_state,
+                    last: cur.last.clone(),
+                    ..StatusReply::default()
+                };
                 if let Some((r, h)) = &cur.running {
                     let st = h.status();
-                    v["state"] = json!(main_job::phase_name(st.phase));
-                    v["routine"] = json!(self.routines[*r].routine.name);
-                    v["music_s"] = json!(st.music_s);
-                    v["duration_s"] = json!(st.duration_s);
-                    v["stats"] = json!({
-                        "ticks": st.tick, "late_ticks": st.late_ticks,
-                        "bus_errors": st.bus_errors, "frames_sent": st.frames_sent,
-                    });
+                    v = StatusReply {
+                        routine: Some(self.routines[*r].routine.name.clone()),
+                        ..main_job::status_reply(&st)
+                    };
+                    v.last = cur.last.clone();
                 }
-                Ok(v)
+                Ok(body(&v))
             }
             Command::List => {
                 let cur = self.lock();
-                let list: Vec<Value> = self
+                let routines: Vec<RoutineInfo> = self
                     .routines
                     .iter()
                     .enumerate()
@@ -218,17 +242,23 @@ impl Daemon for State {
                             (Ok(_), Some((r, _))) if *r == i => "dancing".into(),
                             (Ok(_), _) => "ready".into(),
                         };
-                        json!({
-                            "name": p.routine.name,
-                            "song": p.routine.spec.song.as_ref().and_then(|s| s.file_name()).map(|s| s.to_string_lossy().into_owned()),
-                            "algorithm": p.routine.spec.algorithm,
-                            "seed": p.routine.spec.seed,
-                            "duration_s": p.frames.as_ref().map(|f| f.duration_s()).ok(),
-                            "state": state,
-                        })
+                        RoutineInfo {
+                            name: p.routine.name.clone(),
+                            song: p
+                                .routine
+                                .spec
+                                .song
+                                .as_ref()
+                                .and_then(|s| s.file_name())
+                                .map(|s| s.to_string_lossy().into_owned()),
+                            algorithm: p.routine.spec.algorithm.name().into(),
+                            seed: p.routine.spec.seed,
+                            duration_s: p.frames.as_ref().map(|f| f.duration_s()).ok(),
+                            state,
+                        }
                     })
                     .collect();
-                Ok(json!({"routines": list}))
+                Ok(body(&ListReply { routines }))
             }
             Command::Subscribe => Ok(json!({})),
         }
@@ -326,7 +356,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     let state = Arc::new(State {
         routines: prepared,
         current: Mutex::new(Current {
-            idle_state: "starting",
+            idle_state: Wire::Starting,
             ..Current::default()
         }),
         jobs: Mutex::new(tx),
@@ -413,7 +443,7 @@ fn runner(
         }
         Err(e) => tracing::error!("cannot build the rest pose: {e}"),
     }
-    state.lock().idle_state = "idle";
+    state.lock().idle_state = Wire::Idle;
     while let Ok(job) = jobs.recv() {
         match job {
             Job::Shutdown => break,
@@ -460,14 +490,14 @@ fn runner(
                     let mut cur = state.lock();
                     if let Some((report, music_s)) = report {
                         let (ev, idle_state, msg) = match &report.outcome {
-                            Outcome::Finished => ("finished", "idle", None),
-                            Outcome::Stopped => ("stopped", "idle", None),
-                            Outcome::EStopped { .. } => ("estop", "estopped", None),
+                            Outcome::Finished => ("finished", Wire::Idle, None),
+                            Outcome::Stopped => ("stopped", Wire::Idle, None),
+                            Outcome::EStopped { .. } => ("estop", Wire::Estopped, None),
                             Outcome::Faulted { error, .. } => {
-                                ("fault", "faulted", Some(error.to_string()))
+                                ("fault", Wire::Faulted, Some(error.to_string()))
                             }
                             #[allow(unreachable_patterns)]
-                            _ => ("stopped", "idle", None),
+                            _ => ("stopped", Wire::Idle, None),
                         };
                         cur.idle_state = idle_state;
                         cur.last = serde_json::to_value(&report).ok().map(|mut v| {
@@ -476,7 +506,7 @@ fn runner(
                         });
                         state.event(ev, Some(name), music_s, msg);
                     } else {
-                        cur.idle_state = "faulted";
+                        cur.idle_state = Wire::Faulted;
                         state.event(
                             "fault",
                             Some(name),
@@ -554,8 +584,9 @@ mod tests {
 
     #[test]
     fn a_dance_that_cannot_start_leaves_the_buses_to_the_next() {
-        let robot = crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
-            .unwrap();
+        let robot =
+            crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+                .unwrap();
         let buses = main_job::open_buses(&robot, true, false).unwrap();
         let (tx, _rx) = mpsc::channel();
         let state = State {
@@ -573,12 +604,29 @@ mod tests {
         };
         let n = robot.joints.len();
         // A trajectory for another robot (one joint short): the scheduler refuses it.
-        let wrong = Arc::new(Trajectory::from_angles(robot.tick_hz, n - 1, vec![0.0; n - 1]).unwrap());
-        let (report, buses) = run_one(&state, &robot, wrong, buses, Box::new(WallClock::new()), cfg.clone(), None);
+        let wrong =
+            Arc::new(Trajectory::from_angles(robot.tick_hz, n - 1, vec![0.0; n - 1]).unwrap());
+        let (report, buses) = run_one(
+            &state,
+            &robot,
+            wrong,
+            buses,
+            Box::new(WallClock::new()),
+            cfg.clone(),
+            None,
+        );
         assert!(report.is_none());
         assert_eq!(buses.len(), robot.buses.len(), "the buses came back");
         let rest = Arc::new(Trajectory::from_angles(robot.tick_hz, n, robot.rest_pose()).unwrap());
-        let (report, buses) = run_one(&state, &robot, rest, buses, Box::new(WallClock::new()), cfg, None);
+        let (report, buses) = run_one(
+            &state,
+            &robot,
+            rest,
+            buses,
+            Box::new(WallClock::new()),
+            cfg,
+            None,
+        );
         let (report, _) = report.expect("the next dance starts on the same buses");
         assert_eq!(report.outcome, Outcome::Finished);
         assert!(report.stats.frames_sent > 0);

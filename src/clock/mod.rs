@@ -101,8 +101,8 @@ pub(crate) fn sleep_until(deadline: Instant) {
         // SAFETY: a valid pointer to a timespec on the stack.
         if unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) } == 0 {
             let d = deadline - now;
-            let mut sec = ts.tv_sec as i64 + d.as_secs() as i64;
-            let mut nsec = ts.tv_nsec as i64 + d.subsec_nanos() as i64;
+            let mut sec = i64::from(ts.tv_sec) + d.as_secs() as i64;
+            let mut nsec = i64::from(ts.tv_nsec) + i64::from(d.subsec_nanos());
             if nsec >= 1_000_000_000 {
                 sec += 1;
                 nsec -= 1_000_000_000;
@@ -333,7 +333,7 @@ mod tests {
         let mut c = WallClock::new();
         c.start(-0.05);
         let a = c.now();
-        assert!(a >= -0.05 && a < 0.5, "{a}");
+        assert!((-0.05..0.5).contains(&a), "{a}");
         c.wait_until(-0.03);
         let b = c.now();
         assert!(b >= -0.03, "woke early: {b}");

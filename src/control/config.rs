@@ -425,15 +425,24 @@ mod tests {
         assert_eq!(cfg.synth.max_speed, 1.25);
         let f = d.path().join("routines/x.toml");
         let r = cfg
-            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"80-100\"\n")
+            .routine_from(
+                &f,
+                "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"80-100\"\n",
+            )
             .unwrap();
         assert_eq!(r.spec.synth.max_speed, 1.25);
         let e = cfg
-            .routine_from(&f, "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"fast\"\n")
+            .routine_from(
+                &f,
+                "song = \"a.wav\"\nlibrary = \"dance\"\nbpm_range = \"fast\"\n",
+            )
             .unwrap_err();
         assert!(e.to_string().contains("`bpm_range`"), "{e}");
-        std::fs::write(&file, "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n[synth]\nmax_sped = 1\n")
-            .unwrap();
+        std::fs::write(
+            &file,
+            "robot = \"r.toml\"\nlibraries_dir = \"lib\"\n[synth]\nmax_sped = 1\n",
+        )
+        .unwrap();
         let e = Config::load(&file).unwrap_err().to_string();
         assert!(e.contains("`synth`") && e.contains("max_sped"), "{e}");
     }

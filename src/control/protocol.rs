@@ -29,6 +29,137 @@ pub enum Command {
     Subscribe,
 }
 
+/// The daemon's state, in every reply that reports one (`status`, `play`, `stop`, `estop`,
+/// `list`), from `danced serve` and from the main job alike: one enum, serialized one way.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum State {
+    /// Bringing the robot to rest after the daemon started, or reading the present pose before a
+    /// dance.
+    #[default]
+    Starting,
+    /// At rest, ready for a `play`.
+    Idle,
+    /// A `play` waits for the running dance to ramp to rest (`while_playing = "replace"`).
+    Queued,
+    /// Ramping from the present pose to the dance's first pose.
+    RampIn,
+    /// Dancing to the music.
+    Dancing,
+    /// Ramping to rest (the song ended, or a `stop`).
+    RampOut,
+    /// A `stop` was taken: the dance ramps to rest.
+    Stopping,
+    /// The dance is over, at rest.
+    Done,
+    /// Stopped by an e-stop (holding, or torque off).
+    Estopped,
+    /// Stopped by a fault, or a dance could not start.
+    Faulted,
+}
+
+impl State {
+    /// The state as it appears on the wire.
+    pub fn as_str(self) -> &'static str {
+        match self {
+            State::Starting => "starting",
+            State::Idle => "idle",
+            State::Queued => "queued",
+            State::RampIn => "ramp-in",
+            State::Dancing => "dancing",
+            State::RampOut => "ramp-out",
+            State::Stopping => "stopping",
+            State::Done => "done",
+            State::Estopped => "estopped",
+            State::Faulted => "faulted",
+        }
+    }
+
+    /// The state of a running scheduler.
+    pub fn of_phase(p: crate::scheduler::Phase) -> State {
+        use crate::scheduler::Phase;
+        match p {
+            Phase::Starting => State::Starting,
+            Phase::RampIn => State::RampIn,
+            Phase::Dancing => State::Dancing,
+            Phase::RampOut => State::RampOut,
+            Phase::Done => State::Done,
+            Phase::EStopped => State::Estopped,
+            _ => State::Faulted,
+        }
+    }
+}
+
+impl std::fmt::Display for State {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.write_str(self.as_str())
+    }
+}
+
+/// The running dance's counters in a `status` reply.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct LiveStats {
+    pub ticks: u64,
+    pub late_ticks: u64,
+    pub bus_errors: u64,
+    pub frames_sent: u64,
+}
+
+/// The reply to `status`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StatusReply {
+    pub state: State,
+    /// The routine dancing now.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub routine: Option<String>,
+    /// Music position of the running dance, seconds.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub music_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub duration_s: Option<f64>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub stats: Option<LiveStats>,
+    /// How the last dance ended (its report and routine), `null` before the first.
+    #[serde(default)]
+    pub last: Option<Value>,
+}
+
+/// The reply to `play`, `stop` and `estop`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct StateReply {
+    pub state: State,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub routine: Option<String>,
+    /// The routine a `play` replaces (`while_playing = "replace"`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub replacing: Option<String>,
+}
+
+/// One routine in a `list` reply.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+pub struct RoutineInfo {
+    pub name: String,
+    /// The song's file name.
+    pub song: Option<String>,
+    pub algorithm: String,
+    pub seed: u64,
+    /// Length of the planned dance, seconds (`null` when it could not be planned).
+    pub duration_s: Option<f64>,
+    /// `ready`, `dancing`, or `error: ...` (why it could not be planned).
+    pub state: String,
+}
+
+/// The reply to `list`.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct ListReply {
+    pub routines: Vec<RoutineInfo>,
+}
+
+/// A reply body as the value [`ok_reply`] takes.
+pub fn body<T: Serialize>(reply: &T) -> Value {
+    serde_json::to_value(reply).unwrap_or(Value::Null)
+}
+
 /// A parsed request.
 #[derive(Clone, Debug, PartialEq)]
 pub struct Request {

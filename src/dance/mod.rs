@@ -39,7 +39,10 @@ pub enum DanceError {
     /// A field of the spec is missing or out of range (`field` as a routine file spells it:
     /// `bpm_range`; the command line spells it `--bpm-range`).
     #[error("`{field}`: {message}")]
-    Spec { field: &'static str, message: String },
+    Spec {
+        field: &'static str,
+        message: String,
+    },
     #[error("song {path}: {source}")]
     SongRead {
         path: PathBuf,
@@ -50,7 +53,10 @@ pub enum DanceError {
     #[error("beats {path}: {message}")]
     Beats { path: PathBuf, message: String },
     #[error("robot {path}: {source}")]
-    Robot { path: PathBuf, source: RobotError },
+    Robot {
+        path: PathBuf,
+        source: Box<RobotError>,
+    },
     #[error("library {path}: {source}")]
     Library { path: PathBuf, source: MocapError },
     #[error("synthesizer options {path}: {message}")]
@@ -228,8 +234,12 @@ impl RawDanceSpec {
 
 /// A legs mode by its name in robot files.
 fn parse_legs(s: &str) -> Result<LegsMode, DanceError> {
-    serde_json::from_value(serde_json::Value::String(s.to_string()))
-        .map_err(|_| spec_err("legs", format!("`{s}`: expected a legs mode such as stance or mocap")))
+    serde_json::from_value(serde_json::Value::String(s.to_string())).map_err(|_| {
+        spec_err(
+            "legs",
+            format!("`{s}`: expected a legs mode such as stance or mocap"),
+        )
+    })
 }
 
 /// Synthesizer options from a TOML file (any subset of `config/synth.toml`).
@@ -380,7 +390,7 @@ pub fn prepare_with(
         .map(|p| {
             crate::robot::load(p).map_err(|source| DanceError::Robot {
                 path: p.clone(),
-                source,
+                source: Box::new(source),
             })
         })
         .transpose()?;
@@ -437,7 +447,14 @@ pub fn prepare_with(
     progress.stage(&format!("analysing the library {}", spec.library.display()));
     let graph = library_graph(&spec.library, spec.fps)?;
     let entry = match cache.and_then(|c| c.get_json::<PlanEntry>("plan", &keys.plan)) {
-        Some(e) if e.plan.segments.iter().all(|s| s.figure < graph.figures.len()) => e,
+        Some(e)
+            if e.plan
+                .segments
+                .iter()
+                .all(|s| s.figure < graph.figures.len()) =>
+        {
+            e
+        }
         _ => {
             progress.stage(&format!("planning the dance ({})", spec.algorithm));
             let t = Instant::now();
@@ -590,10 +607,10 @@ struct BeatsJson {
 /// the last beat.
 pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> {
     let (beats, file_s) = if text.trim_start().starts_with('{') {
-        let j: BeatsJson =
-            serde_json::from_str(text).map_err(|e| format!("not the JSON of `danced beats --json`: {e}"))?;
+        let j: BeatsJson = serde_json::from_str(text)
+            .map_err(|e| format!("not the JSON of `danced beats --json`: {e}"))?;
         for (i, w) in j.beats.windows(2).enumerate() {
-            if !(w[1].t > w[0].t) {
+            if w[1].t.partial_cmp(&w[0].t) != Some(std::cmp::Ordering::Greater) {
                 return Err(format!(
                     "beat {}: time {} is not after the previous beat {}",
                     i + 1,
@@ -602,11 +619,10 @@ pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> 
                 ));
             }
         }
-        if let Some((i, b)) = j
-            .beats
-            .iter()
-            .enumerate()
-            .find(|(_, b)| !(b.t.is_finite() && b.t >= 0.0 && (0.0..=1.0).contains(&b.strength)))
+        if let Some((i, b)) =
+            j.beats.iter().enumerate().find(|(_, b)| {
+                !(b.t.is_finite() && b.t >= 0.0 && (0.0..=1.0).contains(&b.strength))
+            })
         {
             return Err(format!(
                 "beat {i}: expected a time >= 0 s and a strength in [0, 1], found t = {}, strength = {}",
@@ -627,7 +643,11 @@ pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> 
         (Some(s), _) | (None, Some(s)) => s,
         (None, None) => {
             let last = beats.last().map_or(0.0, |b| b.t);
-            last + if tempo_bpm > 0.0 { 60.0 / tempo_bpm } else { 1.0 }
+            last + if tempo_bpm > 0.0 {
+                60.0 / tempo_bpm
+            } else {
+                1.0
+            }
         }
     };
     Ok(BeatTrack {
@@ -717,7 +737,10 @@ impl Dance {
             tempo_bpm: self.beats.tempo_bpm,
             duration_s: self.beats.duration_s,
             beats: match &spec.beats {
-                BeatSource::Track { method, range: None } => format!("tracked ({method})"),
+                BeatSource::Track {
+                    method,
+                    range: None,
+                } => format!("tracked ({method})"),
                 BeatSource::Track {
                     method,
                     range: Some(r),
@@ -740,10 +763,16 @@ impl Dance {
     }
 
     /// The motion graph: the one analysed for this dance, else the library analysed now.
-    pub fn graph_or_load(&self, spec: &DanceSpec) -> Result<std::borrow::Cow<'_, MotionGraph>, DanceError> {
+    pub fn graph_or_load(
+        &self,
+        spec: &DanceSpec,
+    ) -> Result<std::borrow::Cow<'_, MotionGraph>, DanceError> {
         match &self.graph {
             Some(g) => Ok(std::borrow::Cow::Borrowed(g)),
-            None => Ok(std::borrow::Cow::Owned(library_graph(&spec.library, spec.fps)?)),
+            None => Ok(std::borrow::Cow::Owned(library_graph(
+                &spec.library,
+                spec.fps,
+            )?)),
         }
     }
 }
@@ -754,8 +783,14 @@ mod tests {
 
     fn raw() -> RawDanceSpec {
         RawDanceSpec {
-            song: Some(PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/config/songs/demo.wav"))),
-            library: Some(PathBuf::from(concat!(env!("CARGO_MANIFEST_DIR"), "/config/library"))),
+            song: Some(PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/config/songs/demo.wav"
+            ))),
+            library: Some(PathBuf::from(concat!(
+                env!("CARGO_MANIFEST_DIR"),
+                "/config/library"
+            ))),
             ..RawDanceSpec::default()
         }
     }
@@ -779,12 +814,48 @@ mod tests {
     #[test]
     fn bad_fields_are_named() {
         let cases: [(&str, RawDanceSpec); 6] = [
-            ("fps", RawDanceSpec { fps: Some(0.0), ..raw() }),
-            ("algorithm", RawDanceSpec { algorithm: Some("best".into()), ..raw() }),
-            ("bpm_range", RawDanceSpec { bpm_range: Some("100-80".into()), ..raw() }),
-            ("beat_method", RawDanceSpec { beat_method: Some("x".into()), ..raw() }),
-            ("legs", RawDanceSpec { legs: Some("hop".into()), ..raw() }),
-            ("song", RawDanceSpec { song: None, ..raw() }),
+            (
+                "fps",
+                RawDanceSpec {
+                    fps: Some(0.0),
+                    ..raw()
+                },
+            ),
+            (
+                "algorithm",
+                RawDanceSpec {
+                    algorithm: Some("best".into()),
+                    ..raw()
+                },
+            ),
+            (
+                "bpm_range",
+                RawDanceSpec {
+                    bpm_range: Some("100-80".into()),
+                    ..raw()
+                },
+            ),
+            (
+                "beat_method",
+                RawDanceSpec {
+                    beat_method: Some("x".into()),
+                    ..raw()
+                },
+            ),
+            (
+                "legs",
+                RawDanceSpec {
+                    legs: Some("hop".into()),
+                    ..raw()
+                },
+            ),
+            (
+                "song",
+                RawDanceSpec {
+                    song: None,
+                    ..raw()
+                },
+            ),
         ];
         for (field, r) in cases {
             let e = r.validate().unwrap_err();
@@ -805,7 +876,10 @@ mod tests {
         let t = read_beats("# x\n0.5\t1\n1.0\t2\n1.5\n", None).unwrap();
         assert_eq!(t.times(), vec![0.5, 1.0, 1.5]);
         assert!((t.tempo_bpm - 120.0).abs() < 1e-9);
-        assert!((t.duration_s - 2.0).abs() < 1e-9, "one period past the last beat");
+        assert!(
+            (t.duration_s - 2.0).abs() < 1e-9,
+            "one period past the last beat"
+        );
         let j = r#"{"song":"x","duration_s":3.0,"tempo_bpm":120,"beats":[{"t":0.5,"strength":0.5},{"t":1.0,"strength":1.0}]}"#;
         let t = read_beats(j, None).unwrap();
         assert_eq!(t.beats[0].strength, 0.5);
@@ -813,8 +887,11 @@ mod tests {
         assert_eq!(read_beats(j, Some(10.0)).unwrap().duration_s, 10.0);
         let e = read_beats("0.5\n0.4\n", None).unwrap_err();
         assert!(e.contains("line 2"), "{e}");
-        let e = read_beats(r#"{"beats":[{"t":1.0,"strength":1},{"t":0.5,"strength":1}]}"#, None)
-            .unwrap_err();
+        let e = read_beats(
+            r#"{"beats":[{"t":1.0,"strength":1},{"t":0.5,"strength":1}]}"#,
+            None,
+        )
+        .unwrap_err();
         assert!(e.contains("beat 1"), "{e}");
         assert!(read_beats("{", None).is_err());
     }

@@ -1,4 +1,4 @@
-//! Motion analysis: BVH clips into dance figures, a transition graph and dance moves (owner: issue 3).
+//! Motion analysis: BVH clips into dance figures, a transition graph and dance moves.
 //!
 //! Conventions shared with the synthesizer and the retargeting:
 //! - World space is Y up, the floor is XZ; positions are normalised so the body is 1 unit tall.

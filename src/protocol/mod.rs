@@ -219,6 +219,38 @@ impl<F: Framing> Decoder<F> {
     }
 }
 
+/// The names of the set bits of a status byte, comma-separated; `fallback` names a byte with none
+/// of the known bits set.
+pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> String {
+    let v: Vec<&str> = names
+        .iter()
+        .filter(|(b, _)| bits & b != 0)
+        .map(|(_, n)| *n)
+        .collect();
+    if v.is_empty() {
+        format!("{fallback} {bits:#04x}")
+    } else {
+        v.join(", ")
+    }
+}
+
+impl ProtocolError {
+    /// An instruction whose parameters do not have the shape it needs.
+    pub(crate) fn bad_params(
+        protocol: &'static str,
+        instruction: u8,
+        params: usize,
+        expected: &'static str,
+    ) -> Self {
+        ProtocolError::BadParams {
+            protocol,
+            instruction,
+            params,
+            expected,
+        }
+    }
+}
+
 #[cfg(test)]
 mod props {
     use super::*;
@@ -337,38 +369,6 @@ mod props {
             let mut want = vec![0u8];
             want.extend_from_slice(&params);
             prop_assert!(!drain(&mut d).contains(&(1, 0x55, want)));
-        }
-    }
-}
-
-/// The names of the set bits of a status byte, comma-separated; `fallback` names a byte with none
-/// of the known bits set.
-pub(crate) fn describe_bits(bits: u8, names: &[(u8, &str)], fallback: &str) -> String {
-    let v: Vec<&str> = names
-        .iter()
-        .filter(|(b, _)| bits & b != 0)
-        .map(|(_, n)| *n)
-        .collect();
-    if v.is_empty() {
-        format!("{fallback} {bits:#04x}")
-    } else {
-        v.join(", ")
-    }
-}
-
-impl ProtocolError {
-    /// An instruction whose parameters do not have the shape it needs.
-    pub(crate) fn bad_params(
-        protocol: &'static str,
-        instruction: u8,
-        params: usize,
-        expected: &'static str,
-    ) -> Self {
-        ProtocolError::BadParams {
-            protocol,
-            instruction,
-            params,
-            expected,
         }
     }
 }

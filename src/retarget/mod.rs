@@ -461,8 +461,12 @@ impl Trajectory {
             robot: String::new(),
             tick_hz,
             ids: (0..joints).map(|j| j as u8).collect(),
-            min_rad: (0..joints).map(|j| column(j).fold(f64::MAX, f64::min)).collect(),
-            max_rad: (0..joints).map(|j| column(j).fold(f64::MIN, f64::max)).collect(),
+            min_rad: (0..joints)
+                .map(|j| column(j).fold(f64::MAX, f64::min))
+                .collect(),
+            max_rad: (0..joints)
+                .map(|j| column(j).fold(f64::MIN, f64::max))
+                .collect(),
             max_speed_rad_s: vec![0.0; joints],
             rest: angles[..joints].to_vec(),
             stats: RetargetStats {
@@ -663,8 +667,8 @@ pub fn trajectory_with(
         }
     }
     for row in moved.chunks_exact(n.max(1)) {
-        for j in 0..n {
-            stats.speed_limited[j] += row[j] as usize;
+        for (count, &m) in stats.speed_limited.iter_mut().zip(row) {
+            *count += m as usize;
         }
     }
     Trajectory {

@@ -89,11 +89,20 @@ impl Trajectory {
             .map(|c| f64::from_le_bytes(c.try_into().expect("8 bytes")))
             .collect();
         let n = t.joints();
-        let whole = [t.ids.len(), t.min_rad.len(), t.max_rad.len(), t.max_speed_rad_s.len(), t.rest.len()]
-            .iter()
-            .all(|&l| l == n);
-        (whole && t.tick_hz.is_finite() && t.tick_hz > 0.0 && t.frames.iter().all(|a| a.is_finite()))
-            .then_some(t)
+        let whole = [
+            t.ids.len(),
+            t.min_rad.len(),
+            t.max_rad.len(),
+            t.max_speed_rad_s.len(),
+            t.rest.len(),
+        ]
+        .iter()
+        .all(|&l| l == n);
+        (whole
+            && t.tick_hz.is_finite()
+            && t.tick_hz > 0.0
+            && t.frames.iter().all(|a| a.is_finite()))
+        .then_some(t)
     }
 }
 
@@ -118,7 +127,11 @@ mod tests {
         };
         let b = t.to_bytes();
         assert_eq!(Trajectory::from_bytes(&b), Some(t.clone()));
-        assert_eq!(Trajectory::from_bytes(&b[..b.len() - 8]), None, "half a frame");
+        assert_eq!(
+            Trajectory::from_bytes(&b[..b.len() - 8]),
+            None,
+            "half a frame"
+        );
         assert_eq!(Trajectory::from_bytes(&b[..3]), None);
         let mut nan = b.clone();
         let k = nan.len() - 8;

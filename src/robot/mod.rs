@@ -1,4 +1,4 @@
-//! Robot descriptions: `robots/*.toml` parsed in two stages into a validated [`Robot`] (owner: issue 5).
+//! Robot descriptions: `robots/*.toml` parsed in two stages into a validated [`Robot`].
 //!
 //! Contract for the scheduler and buses: joints are in file order; each names its bus by index into
 //! [`Robot::buses`] and converts between radians at the joint and raw servo ticks.

@@ -1,5 +1,8 @@
 //! Stage one (raw serde structs that keep every value's place in the file) and stage two (validation
 //! into a [`Robot`]) of reading a robot description.
+// A `RobotError` names the file, line and field of a bad robot file: it is large, and made once
+// per load (never on a hot path), so it is returned by value.
+#![allow(clippy::result_large_err)]
 
 use super::{
     BusSpec, Channel, Drive, DriveTerm, Joint, Legs, LegsMode, Mapping, Protocol, Robot,

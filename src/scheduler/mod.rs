@@ -23,11 +23,11 @@ use crate::clock::MusicClock;
 use crate::retarget::{Trajectory, TrajectoryError};
 use crate::robot::Robot;
 use handle::{CMD_ESTOP, CMD_STOP};
-use std::ops::ControlFlow;
-use std::sync::Arc;
 use serde::Serialize;
 use stats::Histogram;
+use std::ops::ControlFlow;
 use std::sync::atomic::Ordering;
+use std::sync::Arc;
 use thiserror::Error;
 
 /// Why a scheduler cannot be built.
@@ -293,7 +293,7 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
             ("ramp_out_s", cfg.ramp_out_s),
             ("speed_guard", cfg.speed_guard),
         ] {
-            if !(v.is_finite() && v >= 0.0 && v < 600.0) {
+            if !(v.is_finite() && (0.0..600.0).contains(&v)) {
                 return Err(SchedError::BadSetting {
                     field,
                     value: v,
@@ -477,7 +477,10 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
         }
         let done = self.pose_for(p, tick);
         self.guard_goals(t, tick);
-        let fault = self.write_step().and_then(|()| self.read_step(tick.k)).err();
+        let fault = self
+            .write_step()
+            .and_then(|()| self.read_step(tick.k))
+            .err();
         self.clock.cycle_done();
         self.publish_tick(t);
         if let Some(o) = fault {

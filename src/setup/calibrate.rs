@@ -60,7 +60,8 @@ impl Offset {
 /// The offset that makes `present` ticks read as `angle` on `joint` (its direction kept).
 pub fn offset_for(joint: &Joint, angle: f64, present: i32) -> i32 {
     let per_rad = joint.model.ticks_per_rev as f64 / TAU;
-    let t = present as f64 - joint.model.center_ticks as f64 - joint.direction as f64 * angle * per_rad;
+    let t =
+        present as f64 - joint.model.center_ticks as f64 - joint.direction as f64 * angle * per_rad;
     t.round() as i32
 }
 
@@ -92,10 +93,7 @@ pub fn read_positions(
     ids: &[u8],
 ) -> Vec<Result<i32, BusError>> {
     ids.iter()
-        .map(|&id| {
-            bus.read(id, map.present_position)
-                .map(|b| map.ticks(&b))
-        })
+        .map(|&id| bus.read(id, map.present_position).map(|b| map.ticks(&b)))
         .collect()
 }
 
@@ -138,7 +136,9 @@ mod tests {
     #[test]
     fn a_held_rest_pose_gives_back_each_horns_offset() {
         let robot = robot();
-        let truth: Vec<i32> = (0..robot.joints.len() as i32).map(|k| 60 * k - 500).collect();
+        let truth: Vec<i32> = (0..robot.joints.len() as i32)
+            .map(|k| 60 * k - 500)
+            .collect();
         let present: Vec<i32> = robot
             .joints
             .iter()
@@ -151,7 +151,12 @@ mod tests {
             .collect();
         let got = offsets(&robot, Pose::Rest, &present);
         for (o, &want) in got.iter().zip(&truth) {
-            assert!((o.new_offset - want).abs() <= 1, "{}: {} vs {want}", o.joint, o.new_offset);
+            assert!(
+                (o.new_offset - want).abs() <= 1,
+                "{}: {} vs {want}",
+                o.joint,
+                o.new_offset
+            );
             assert_eq!(o.suspicious, want.abs() > 512, "{}", o.joint);
         }
         let w = got.iter().find(|o| o.suspicious).unwrap();

@@ -274,7 +274,10 @@ pub fn servo_findings(
                 volts(vmin),
                 volts(vmax)
             ),
-            Some("check the power supply and its cable (the servo shuts down outside its range)".into()),
+            Some(
+                "check the power supply and its cable (the servo shuts down outside its range)"
+                    .into(),
+            ),
         )
         .of(joint)
     } else if vmax > 0 && (r.voltage as f64) < vmin as f64 * 1.05 {
@@ -286,7 +289,9 @@ pub fn servo_findings(
                 volts(r.voltage),
                 volts(vmin)
             ),
-            Some("charge the battery or use a stronger supply: under load it will dip below".into()),
+            Some(
+                "charge the battery or use a stronger supply: under load it will dip below".into(),
+            ),
         )
         .of(joint)
     } else {
@@ -416,7 +421,8 @@ fn group_name(gid: u32) -> Option<String> {
 
 /// The udev rule that sets every USB serial adapter's latency timer to 1 ms when it is plugged in
 /// (shipped as `config/99-danced-serial.rules`).
-pub const LATENCY_RULE: &str = r#"ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1""#;
+pub const LATENCY_RULE: &str =
+    r#"ACTION=="add", SUBSYSTEM=="usb-serial", DRIVER=="ftdi_sio", ATTR{latency_timer}="1""#;
 
 /// The sysfs file of the latency timer of the adapter behind `port` (following symlinks such as
 /// `/dev/serial/by-id/...`), under `sysfs` (normally `/sys`).
@@ -492,7 +498,10 @@ pub fn cache_finding(dir: Option<&Path>) -> Finding {
         return Finding::new(
             "cache",
             Status::Warn,
-            format!("{} cannot be written: every start plans the dance anew", dir.display()),
+            format!(
+                "{} cannot be written: every start plans the dance anew",
+                dir.display()
+            ),
             Some(format!(
                 "make {} writable, or set DANCED_CACHE_DIR",
                 dir.display()
@@ -573,7 +582,13 @@ mod tests {
     #[test]
     fn a_good_servo_is_all_ok_and_every_finding_names_it() {
         let r = robot();
-        let f = servo_findings(&r, &r.joints[3], Some(&good()), None, "robots/humanoid.toml");
+        let f = servo_findings(
+            &r,
+            &r.joints[3],
+            Some(&good()),
+            None,
+            "robots/humanoid.toml",
+        );
         assert!(bad_checks(&f).is_empty(), "{f:?}");
         assert!(f.iter().all(|f| f.id == Some(r.joints[3].id)
             && f.joint.as_deref() == Some(r.joints[3].name.as_str())));
@@ -585,14 +600,70 @@ mod tests {
         let r = robot();
         let j = &r.joints[0];
         let cases: Vec<(ServoReport, &str, Status)> = vec![
-            (ServoReport { return_delay: 250, ..good() }, "return_delay", Status::Warn),
-            (ServoReport { model: 1060, ..good() }, "model", Status::Fail),
-            (ServoReport { operating_mode: 16, ..good() }, "operating_mode", Status::Fail),
-            (ServoReport { min_limit: 1500, ..good() }, "position_limits", Status::Fail),
-            (ServoReport { voltage: 90, ..good() }, "voltage", Status::Fail),
-            (ServoReport { voltage: 97, ..good() }, "voltage", Status::Warn),
-            (ServoReport { temperature: 80, ..good() }, "temperature", Status::Fail),
-            (ServoReport { hardware_error: 0x20, ..good() }, "hardware_error", Status::Fail),
+            (
+                ServoReport {
+                    return_delay: 250,
+                    ..good()
+                },
+                "return_delay",
+                Status::Warn,
+            ),
+            (
+                ServoReport {
+                    model: 1060,
+                    ..good()
+                },
+                "model",
+                Status::Fail,
+            ),
+            (
+                ServoReport {
+                    operating_mode: 16,
+                    ..good()
+                },
+                "operating_mode",
+                Status::Fail,
+            ),
+            (
+                ServoReport {
+                    min_limit: 1500,
+                    ..good()
+                },
+                "position_limits",
+                Status::Fail,
+            ),
+            (
+                ServoReport {
+                    voltage: 90,
+                    ..good()
+                },
+                "voltage",
+                Status::Fail,
+            ),
+            (
+                ServoReport {
+                    voltage: 97,
+                    ..good()
+                },
+                "voltage",
+                Status::Warn,
+            ),
+            (
+                ServoReport {
+                    temperature: 80,
+                    ..good()
+                },
+                "temperature",
+                Status::Fail,
+            ),
+            (
+                ServoReport {
+                    hardware_error: 0x20,
+                    ..good()
+                },
+                "hardware_error",
+                Status::Fail,
+            ),
         ];
         for (rep, check, status) in cases {
             let f = servo_findings(&r, j, Some(&rep), None, "R");
@@ -629,7 +700,10 @@ mod tests {
         assert!(f.fix.unwrap().contains("echo 1 | sudo tee"));
         std::fs::write(t.join("latency_timer"), "1\n").unwrap();
         assert_eq!(latency_finding(&port, &sys).status, Status::Ok);
-        assert_eq!(latency_finding(&dev.join("ttyACM0"), &sys).status, Status::Ok);
+        assert_eq!(
+            latency_finding(&dev.join("ttyACM0"), &sys).status,
+            Status::Ok
+        );
         assert_eq!(port_finding(&dev.join("nope")).status, Status::Fail);
     }
 }

@@ -79,7 +79,10 @@ fn refuses_when_more_than_one_servo_answers_and_writes_nothing() {
         .collect();
     let mut opener = FakeOpener::new(set.clone());
     let e = set_up(&mut opener, RegisterMap::of(p), &target(p, 4, 1_000_000)).unwrap_err();
-    assert!(matches!(e, SetupError::SeveralServos { ref found } if found.len() == 2), "{e}");
+    assert!(
+        matches!(e, SetupError::SeveralServos { ref found } if found.len() == 2),
+        "{e}"
+    );
     assert!(e.to_string().contains("connect only the servo"), "{e}");
     for (k, &id) in [1u8, 7].iter().enumerate() {
         assert_eq!(set.registers(id, 0, 64).unwrap(), before[k]);
@@ -171,7 +174,14 @@ fn a_failed_write_leaves_the_servo_as_it_was() {
         };
         let e = set_up(&mut opener, map, &target(protocol, 4, 1_000_000)).unwrap_err();
         assert!(
-            matches!(e, SetupError::RolledBack { id: 1, baud: 57_600, .. }),
+            matches!(
+                e,
+                SetupError::RolledBack {
+                    id: 1,
+                    baud: 57_600,
+                    ..
+                }
+            ),
             "{protocol:?}: {e}"
         );
         set.power_cycle();

@@ -1,5 +1,4 @@
-//! Motion synthesis: a choreography that covers the song and puts dance moves on its beats
-//! (owner: issue 4).
+//! Motion synthesis: a choreography that covers the song and puts dance moves on its beats.
 //!
 //! [`plan`] takes the beats of a song and the transition graph of a motion library and returns a
 //! [`Choreography`]: a walk of the graph (each figure may follow the one before), every figure

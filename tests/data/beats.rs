@@ -1,5 +1,5 @@
 //! Data-suite tests for `danced::audio` and `danced::beats`: mir_eval's golden vectors, decoding the
-//! real songs, and the default tracker's accuracy targets (issue 2) on every annotated song.
+//! real songs, and the default tracker's accuracy bounds on every annotated song.
 
 use crate::shared;
 use danced::audio::{decode_bytes, decode_file, DecodeError};
