@@ -151,7 +151,7 @@ fn goals_after(set: &FakeServoSet, t: Duration) -> usize {
 #[test]
 fn operators_drive_the_daemon_and_the_servos_obey() {
     let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
-    let robot = danced::robot::load(&repo().join("robots/humanoid.toml")).unwrap();
+    let robot = danced::robot::load(repo().join("robots/humanoid.toml")).unwrap();
     let rest: Vec<(u8, i32)> = robot
         .joints
         .iter()

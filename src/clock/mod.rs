@@ -101,7 +101,10 @@ pub(crate) fn sleep_until(deadline: Instant) {
         // SAFETY: a valid pointer to a timespec on the stack.
         if unsafe { libc::clock_gettime(libc::CLOCK_MONOTONIC, &mut ts) } == 0 {
             let d = deadline - now;
+            // `time_t` and `c_long` are 32 bits on some targets: widen, whatever they are here.
+            #[allow(clippy::useless_conversion)]
             let mut sec = i64::from(ts.tv_sec) + d.as_secs() as i64;
+            #[allow(clippy::useless_conversion)]
             let mut nsec = i64::from(ts.tv_nsec) + i64::from(d.subsec_nanos());
             if nsec >= 1_000_000_000 {
                 sec += 1;
