@@ -45,7 +45,7 @@ fn main() {
     )
     .unwrap();
 
-    let robot = danced::robot::load(&repo.join("robots/humanoid.toml")).unwrap();
+    let robot = danced::robot::load(repo.join("robots/humanoid.toml")).unwrap();
     let tick = 1.0 / robot.tick_hz;
     let set = FakeServoSet::new(Protocol::Dynamixel2, robot.joints.iter().map(|j| j.id));
     let (pty, _server) = set.open_pty().unwrap();
