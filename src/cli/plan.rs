@@ -18,6 +18,40 @@ pub struct Args {
     /// Draw the plan's timeline (the beats it used, moves, figures, speed) into this SVG file.
     #[arg(long, value_name = "OUT.svg")]
     pub plot: Option<PathBuf>,
+    /// With --plot: overlay the accents of the dance as performed, from a simulator log written by
+    /// `python3 -m sim dance` (its `performance.accent_times`, song seconds).
+    #[arg(long, value_name = "LOG.json", requires = "plot")]
+    pub accents: Option<PathBuf>,
+}
+
+/// The performed accents (song seconds) of a simulator log: `performance.accent_times`.
+pub fn performed_accents(path: &std::path::Path) -> anyhow::Result<Vec<f64>> {
+    let text = std::fs::read_to_string(path)
+        .with_context(|| format!("{}: cannot read the simulator log", path.display()))?;
+    let doc: serde_json::Value = serde_json::from_str(&text)
+        .with_context(|| format!("{}: not JSON (expected a simulator log)", path.display()))?;
+    let times = doc
+        .get("performance")
+        .and_then(|p| p.get("accent_times"))
+        .and_then(|a| a.as_array())
+        .with_context(|| {
+            format!(
+                "{}: no performance.accent_times (a log of `python3 -m sim dance` on a song with beats)",
+                path.display()
+            )
+        })?;
+    times
+        .iter()
+        .enumerate()
+        .map(|(i, v)| {
+            v.as_f64().with_context(|| {
+                format!(
+                    "{}: performance.accent_times[{i}]: expected seconds, got {v}",
+                    path.display()
+                )
+            })
+        })
+        .collect()
 }
 
 /// The genetic search's generations on a bar.
@@ -63,7 +97,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
             m.avg_speed_deviation
         );
         let graph = d.graph_or_load(&spec)?;
-        let svg = crate::synth::plot::plot_svg(&d.beats, &graph, &d.plan, &spec.synth, &title)?;
+        let accents = match &args.accents {
+            Some(p) => performed_accents(p)?,
+            None => Vec::new(),
+        };
+        let svg = crate::synth::plot::plot_svg_with_accents(
+            &d.beats,
+            &graph,
+            &d.plan,
+            &spec.synth,
+            &title,
+            &accents,
+        )?;
         std::fs::write(out, svg)
             .with_context(|| format!("{}: cannot write the plot", out.display()))?;
     }
