@@ -237,7 +237,7 @@ fn parse_legs(s: &str) -> Result<LegsMode, DanceError> {
     serde_json::from_value(serde_json::Value::String(s.to_string())).map_err(|_| {
         spec_err(
             "legs",
-            format!("`{s}`: expected a legs mode such as stance or mocap"),
+            format!("`{s}`: expected a legs mode: stance, mocap or dance"),
         )
     })
 }
@@ -353,6 +353,7 @@ fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<
                 .file("robot", path)?
                 .f64("tick_hz", r.tick_hz)
                 .str("legs", spec.legs.map(LegsMode::name).unwrap_or(""))
+                .str("legs_plan", crate::legs::VERSION)
                 .finish(),
         ),
         _ => None,
@@ -693,6 +694,8 @@ pub struct RobotReport {
     /// Per joint: share of frames clamped into the joint's limits, and share changed by its speed
     /// limit.
     pub joints: Vec<JointReport>,
+    /// What the legs did (mode, steps, weight shifts).
+    pub legs: crate::retarget::LegsReport,
 }
 
 /// One joint of a [`RobotReport`].
@@ -718,6 +721,7 @@ impl RobotReport {
                     speed_limited_share: s.speed_limited_share(j),
                 })
                 .collect(),
+            legs: s.legs.clone(),
         }
     }
 }

@@ -255,6 +255,20 @@ pub struct Legs {
     /// Thigh and shin lengths of the robot, metres (leg inverse kinematics in mocap mode).
     pub thigh_m: f64,
     pub shin_m: f64,
+    /// The leg geometry the dance mode's inverse kinematics is for (`model = "op3"`, or declared
+    /// lengths).
+    pub geometry: crate::legs::ik::LegGeometry,
+    /// Highest point of a stepping foot above the floor in dance mode, metres.
+    pub step_height_m: f64,
+    /// Sideways ZMP of a single support in dance mode, as a share of half the hip width.
+    pub sway: f64,
+    /// Share of the body's mass that moves with the waist (the waist moves by the CoM path over it).
+    pub waist_share: f64,
+    /// Share of each step in double support in dance mode.
+    pub double_support: f64,
+    /// Shortest time between two weight transfers in dance mode, seconds (faster beats are taken
+    /// every other, or every third...).
+    pub min_step_s: f64,
 }
 
 impl Default for Legs {
@@ -265,6 +279,12 @@ impl Default for Legs {
             bounce_rad: 0.0,
             thigh_m: 0.11,
             shin_m: 0.11,
+            geometry: crate::legs::ik::LegGeometry::OP3,
+            step_height_m: 0.04,
+            sway: 0.9,
+            waist_share: 0.9,
+            double_support: 0.35,
+            min_step_s: 0.8,
         }
     }
 }
@@ -277,6 +297,9 @@ pub enum LegsMode {
     Stance,
     /// Leg motion from the capture, with the pelvis kept over the feet.
     Mocap,
+    /// Weight shifts and steps on the beat, balanced offline (ZMP preview control), the legs by
+    /// inverse kinematics of the robot's leg geometry (`danced::legs`).
+    Dance,
 }
 
 impl LegsMode {
@@ -284,6 +307,7 @@ impl LegsMode {
         match self {
             LegsMode::Stance => "stance",
             LegsMode::Mocap => "mocap",
+            LegsMode::Dance => "dance",
         }
     }
 }
