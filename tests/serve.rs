@@ -241,7 +241,9 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
     });
     let st = ctl_json(&d, &["status"]);
     assert_eq!(st["routine"], "short");
-    assert!(st["music_s"].as_f64().unwrap() > -0.05, "{st}");
+    // the dance starts one look-ahead (latency plus the servos' tracking lag, under 0.1 s) before
+    // the music's zero
+    assert!(st["music_s"].as_f64().unwrap() > -0.1, "{st}");
     l.clear();
     events.read_line(&mut l).unwrap();
     assert!(l.contains("\"started\"") && l.contains("short"), "{l}");

@@ -57,7 +57,7 @@ pub struct LegPhase {
 /// Per frame, whether each foot (left, right) is down.
 pub fn contacts(poses: &[BodyPose], frame_s: f64, o: &ContactOptions) -> Vec<[bool; 2]> {
     let n = poses.len();
-    if n == 0 || !(frame_s > 0.0) {
+    if n == 0 || frame_s.is_nan() || frame_s <= 0.0 {
         return Vec::new();
     }
     let feet = [BodyPart::LeftFoot, BodyPart::RightFoot];

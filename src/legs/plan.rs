@@ -286,21 +286,15 @@ mod tests {
         }
         // Feet alternate, both lift, and a lifted foot's side never carries the ZMP reference.
         let mut lifted = [false; 2];
-        for k in 0..plan.lift.len() {
-            for s in 0..2 {
-                if plan.lift[k][s] > 0.01 {
-                    lifted[s] = true;
+        for (k, (lift, zmp)) in plan.lift.iter().zip(&plan.zmp_ref).enumerate() {
+            for (s, up) in lifted.iter_mut().enumerate() {
+                if lift[s] > 0.01 {
+                    *up = true;
                     let sign = if s == 0 { 1.0 } else { -1.0 };
-                    assert!(
-                        plan.zmp_ref[k] * sign < 0.0,
-                        "sample {k}: ZMP on the swing side"
-                    );
+                    assert!(zmp * sign < 0.0, "sample {k}: ZMP on the swing side");
                 }
             }
-            assert!(
-                plan.lift[k][0] == 0.0 || plan.lift[k][1] == 0.0,
-                "both feet up at {k}"
-            );
+            assert!(lift[0] == 0.0 || lift[1] == 0.0, "both feet up at {k}");
         }
         assert!(lifted[0] && lifted[1]);
         // The CoM sways side to side by centimetres, within the feet.
@@ -309,7 +303,7 @@ mod tests {
             .iter()
             .fold((0.0f64, 0.0f64), |(a, b), c| (a.min(*c), b.max(*c)));
         assert!(
-            hi > 0.012 && lo < -0.012 && hi < 0.04 && lo > -0.04,
+            (0.012..0.04).contains(&hi) && (-0.04..-0.012).contains(&lo),
             "{lo} {hi}"
         );
         assert_eq!(plan.clamped, 0);

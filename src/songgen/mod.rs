@@ -299,12 +299,15 @@ impl TempoCurve {
 /// A drum or instrument hit: beat in the bar, fraction of the beat, gain.
 type Hit = (usize, f64, f64);
 
-fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<(usize, f64, f64, bool)>) {
+/// A hi-hat hit: beat in the bar, fraction of the beat, gain, open.
+type HatHit = (usize, f64, f64, bool);
+
+fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
     let (bpb, sub) = feel.metre();
     let mut kick = Vec::new();
     let mut snare = Vec::new();
     let mut hats = Vec::new(); // (beat, frac, gain, open)
-    let eighths = |hats: &mut Vec<(usize, f64, f64, bool)>, g: f64| {
+    let eighths = |hats: &mut Vec<HatHit>, g: f64| {
         for b in 0..bpb {
             for s in 0..sub {
                 hats.push((
