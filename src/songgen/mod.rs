@@ -756,7 +756,7 @@ mod tests {
         assert!((a.duration_s() - 12.0).abs() < 1e-3);
         let t = a.times();
         assert!(t.windows(2).all(|w| w[0] < w[1]));
-        assert!(t.iter().all(|&x| x >= 0.0 && x < 12.0));
+        assert!(t.iter().all(|&x| (0.0..12.0).contains(&x)));
         // 120 BPM: half-second beats.
         assert!((t[1] - t[0] - 0.5).abs() < 1e-9);
         assert_ne!(render(8, &style).samples_i16(), a.samples_i16());
