@@ -72,13 +72,15 @@ fn main() -> anyhow::Result<()> {
             .cloned()
     };
     let has = |flag: &str| args.iter().any(|a| a == flag);
-    let repeat: usize = value("--repeat").map(|s| s.parse()).transpose()?.unwrap_or(1);
+    let repeat: usize = value("--repeat")
+        .map(|s| s.parse())
+        .transpose()?
+        .unwrap_or(1);
     let method: Method = match value("--method").as_deref() {
         Some("paper") => Method::Paper,
         _ => Method::Default,
     };
-    let tracker: beats::TrackerParams =
-        merge(beats::TrackerParams::default(), value("--tracker"))?;
+    let tracker: beats::TrackerParams = merge(beats::TrackerParams::default(), value("--tracker"))?;
     let all_sets = [
         "tuned",
         "fm-tune",
@@ -118,9 +120,21 @@ fn main() -> anyhow::Result<()> {
     };
     if want("tuned") {
         for (n, a, b) in [
-            ("D_DDTBL2", "freedoom/D_DDTBL2_FluidR3.ogg", "freedoom/D_DDTBL2.beats"),
-            ("D_MESSAG", "freedoom/D_MESSAG_FluidR3.ogg", "freedoom/D_MESSAG.beats"),
-            ("D_RUNNIN", "freedoom/D_RUNNIN_FluidR3.ogg", "freedoom/D_RUNNIN.beats"),
+            (
+                "D_DDTBL2",
+                "freedoom/D_DDTBL2_FluidR3.ogg",
+                "freedoom/D_DDTBL2.beats",
+            ),
+            (
+                "D_MESSAG",
+                "freedoom/D_MESSAG_FluidR3.ogg",
+                "freedoom/D_MESSAG.beats",
+            ),
+            (
+                "D_RUNNIN",
+                "freedoom/D_RUNNIN_FluidR3.ogg",
+                "freedoom/D_RUNNIN.beats",
+            ),
             (
                 "music004 FluidR3",
                 "planetblupi/music004_FluidR3_first60s.ogg",
@@ -321,7 +335,9 @@ fn main() -> anyhow::Result<()> {
         "set", "n", "ours dF / F / CMLt / AMLt  min", "essentia", "librosa"
     );
     for set in all_sets {
-        let Some(rows) = by_set.get(set) else { continue };
+        let Some(rows) = by_set.get(set) else {
+            continue;
+        };
         let mut line = format!("{:<11} {:>3}", set, rows.len());
         for k in 0..3 {
             let v: Vec<eval::Scores> = rows.iter().filter_map(|r| r[k]).collect();
@@ -358,7 +374,9 @@ fn main() -> anyhow::Result<()> {
         println!("(build the binary with `cargo build --release` to time the whole `danced beats` process)");
         return Ok(());
     }
-    println!("\nwhole process `danced beats SONG --json` (CPU time) against decoding alone, best of 3:");
+    println!(
+        "\nwhole process `danced beats SONG --json` (CPU time) against decoding alone, best of 3:"
+    );
     let mut ratios = Vec::new();
     for (name, audio, _) in process_rows.iter().take(8) {
         let (_, d_s) = best_of(3, || decode_file(audio).map_err(anyhow::Error::from))?;
@@ -368,11 +386,18 @@ fn main() -> anyhow::Result<()> {
                 .arg(audio)
                 .arg("--json")
                 .output()?;
-            anyhow::ensure!(out.status.success(), "danced beats failed on {}", audio.display());
+            anyhow::ensure!(
+                out.status.success(),
+                "danced beats failed on {}",
+                audio.display()
+            );
             Ok(())
         })?;
         ratios.push(p_s / d_s);
-        println!("{name:<24} decode {d_s:>7.3} s, process {p_s:>7.3} s, ratio {:.2}", p_s / d_s);
+        println!(
+            "{name:<24} decode {d_s:>7.3} s, process {p_s:>7.3} s, ratio {:.2}",
+            p_s / d_s
+        );
     }
     if !ratios.is_empty() {
         println!(

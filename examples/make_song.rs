@@ -34,7 +34,11 @@ fn main() -> anyhow::Result<()> {
         .first()
         .filter(|a| !a.starts_with("--"))
         .map(PathBuf::from)
-        .ok_or_else(|| anyhow::anyhow!("usage: make_song OUT.wav [--seed N] [--style JSON | --suite I] | --list"))?;
+        .ok_or_else(|| {
+            anyhow::anyhow!(
+                "usage: make_song OUT.wav [--seed N] [--style JSON | --suite I] | --list"
+            )
+        })?;
     let (seed, style) = if let Some(i) = value("--suite") {
         let i: usize = i.parse()?;
         let s = songgen::suite(48)

@@ -15,10 +15,10 @@ from pathlib import Path
 
 import numpy as np
 
+from .balance_metrics import BalanceMetrics
 from .body import Body, keyframe_pose
 from .bus import Servo
 from .dynamixel import DynamixelBus
-from .balance_metrics import BalanceMetrics
 from .faults import Faults
 from .feetech import FeetechBus
 from .perturb import Delay, Perturbation

@@ -338,7 +338,10 @@ fn noise_has_no_steady_beat() {
 #[test]
 fn a_click_track_gives_the_clicks() {
     let clicks = grid(0.5, 30.0, 96.0);
-    let t = beats::track(&pcm(click_track(&clicks, 30.0, 44_100), 44_100), Method::Default);
+    let t = beats::track(
+        &pcm(click_track(&clicks, 30.0, 44_100), 44_100),
+        Method::Default,
+    );
     assert!((t.tempo_bpm - 96.0).abs() < 1.0, "{}", t.tempo_bpm);
     let f = beats::eval::f_measure_with(&clicks, &t.times(), 0.02, 1.0);
     assert!(f > 0.97, "F = {f} within 20 ms");
@@ -347,7 +350,10 @@ fn a_click_track_gives_the_clicks() {
 #[test]
 fn a_three_second_file_is_answered() {
     let clicks = grid(0.2, 3.0, 120.0);
-    let t = beats::track(&pcm(click_track(&clicks, 3.0, 16_000), 16_000), Method::Default);
+    let t = beats::track(
+        &pcm(click_track(&clicks, 3.0, 16_000), 16_000),
+        Method::Default,
+    );
     assert!((t.duration_s - 3.0).abs() < 1e-6);
     assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= 3.0));
     // Either no beats (too short to be sure) or beats on the clicks' 0.5 s grid.
@@ -362,7 +368,10 @@ fn a_three_second_file_is_answered() {
 fn a_twenty_minute_file_is_tracked_to_the_end() {
     let len = 20.0 * 60.0;
     let clicks = grid(1.0, len, 125.0);
-    let t = beats::track(&pcm(click_track(&clicks, len, 8_000), 8_000), Method::Default);
+    let t = beats::track(
+        &pcm(click_track(&clicks, len, 8_000), 8_000),
+        Method::Default,
+    );
     assert!((t.tempo_bpm - 125.0).abs() < 1.0, "{}", t.tempo_bpm);
     let f = beats::eval::f_measure(&clicks, &t.times());
     assert!(f > 0.97, "F = {f}");
@@ -418,7 +427,10 @@ fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
     let wav = hound::WavReader::open(repo("config/songs/demo.wav")).unwrap();
     assert_eq!(wav.spec().sample_rate, song.sample_rate);
     let committed: Vec<i16> = wav.into_samples::<i16>().map(|s| s.unwrap()).collect();
-    assert!(committed == song.samples_i16(), "demo.wav differs from songgen::demo()");
+    assert!(
+        committed == song.samples_i16(),
+        "demo.wav differs from songgen::demo()"
+    );
     assert_eq!(
         std::fs::read_to_string(repo("config/songs/demo.beats")).unwrap(),
         song.beats_text

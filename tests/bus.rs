@@ -309,24 +309,39 @@ fn a_held_read_leaves_the_bus_free_for_goal_writes() {
         let _server = set.serve(HeldReplies::new(device, Duration::from_millis(16)));
         let margin = Duration::from_millis(200);
         let mut bus: Box<dyn ServoBus> = match protocol {
-            Protocol::Dynamixel2 => Box::new(DynamixelBus::new(host, "held", 1_000_000).with_margin(margin)),
-            _ => Box::new(FeetechBus::new(host, "held", 1_000_000, Endian::Little).with_margin(margin)),
+            Protocol::Dynamixel2 => {
+                Box::new(DynamixelBus::new(host, "held", 1_000_000).with_margin(margin))
+            }
+            _ => Box::new(
+                FeetechBus::new(host, "held", 1_000_000, Endian::Little).with_margin(margin),
+            ),
         };
         bus.set_torque(&ids, true).unwrap();
         bus.write_goals(&[(1, 1500), (2, 1600), (3, 1700)]).unwrap();
         assert!(bus.start_positions(&ids).unwrap());
         let mut out = vec![Ok(0); 3];
         // The replies are held: the first poll finds none, and a goal write goes out meanwhile.
-        assert!(!bus.poll_positions(&mut out, Duration::ZERO).unwrap(), "{protocol:?}");
+        assert!(
+            !bus.poll_positions(&mut out, Duration::ZERO).unwrap(),
+            "{protocol:?}"
+        );
         bus.write_goals(&[(1, 1800), (2, 1900), (3, 2000)]).unwrap();
         let mut polls = 0;
-        while !bus.poll_positions(&mut out, Duration::from_millis(5)).unwrap() {
+        while !bus
+            .poll_positions(&mut out, Duration::from_millis(5))
+            .unwrap()
+        {
             polls += 1;
             assert!(polls < 200, "the replies never came");
         }
         // The read answers for the moment it was asked (before the second goals), every servo.
         assert_eq!(out, vec![Ok(1500), Ok(1600), Ok(1700)], "{protocol:?}");
-        let second: Vec<_> = set.goals().iter().filter(|g| g.goal == 1800).map(|g| g.at).collect();
+        let second: Vec<_> = set
+            .goals()
+            .iter()
+            .filter(|g| g.goal == 1800)
+            .map(|g| g.at)
+            .collect();
         assert_eq!(second.len(), 1);
         // Nothing pending now: a poll says so.
         assert!(bus.poll_positions(&mut out, Duration::ZERO).is_err());
@@ -371,11 +386,20 @@ fn with_replies_held_16_ms_the_tracking_report_stays_complete() {
         .map_err(|e| e.error)
         .unwrap();
     let rep = s.run();
-    assert!(matches!(rep.outcome, Outcome::Finished), "{:?}", rep.outcome);
+    assert!(
+        matches!(rep.outcome, Outcome::Finished),
+        "{:?}",
+        rep.outcome
+    );
     assert_eq!(rep.stats.bus_errors, 0);
     // One read every 10 ticks, each collected a tick or two later (the last at the end).
     let tracking_reads = rep.stats.ticks.div_ceil(10);
-    assert!(rep.stats.reads >= tracking_reads, "{} reads in {} ticks", rep.stats.reads, rep.stats.ticks);
+    assert!(
+        rep.stats.reads >= tracking_reads,
+        "{} reads in {} ticks",
+        rep.stats.reads,
+        rep.stats.ticks
+    );
     assert_eq!(rep.stats.tracking.len(), n);
     for t in &rep.stats.tracking {
         assert_eq!(t.samples, tracking_reads, "{}", t.joint);

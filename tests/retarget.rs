@@ -778,7 +778,13 @@ fn dance_legs_step_on_the_beat_within_limits_from_the_stance() {
     assert!(plan.touchdowns.iter().filter(|t| t.stepped).count() >= 5);
     // Before the first transfer the legs are the stance, which is the rest pose.
     let p0 = rt.pose_at(0.2);
-    for n in ["l_hip_pitch", "r_knee", "l_ank_pitch", "r_hip_roll", "l_ank_roll"] {
+    for n in [
+        "l_hip_pitch",
+        "r_knee",
+        "l_ank_pitch",
+        "r_hip_roll",
+        "l_ank_roll",
+    ] {
         let rest = r.joints[r.joint_index(n).unwrap()].rest_rad;
         assert_near(angle(&r, &p0, n), rest, 2e-3, n);
     }
@@ -790,7 +796,9 @@ fn dance_legs_step_on_the_beat_within_limits_from_the_stance() {
         traj.frames().map(|f| f[j]).collect()
     };
     let roll = col("l_hip_roll");
-    let (lo, hi) = roll.iter().fold((0.0f64, 0.0f64), |(a, b), x| (a.min(*x), b.max(*x)));
+    let (lo, hi) = roll
+        .iter()
+        .fold((0.0f64, 0.0f64), |(a, b), x| (a.min(*x), b.max(*x)));
     assert!(lo < -0.05 && hi > 0.05, "hip roll {lo}..{hi}");
     let lk = col("l_knee").iter().cloned().fold(0.0, f64::max);
     let rk = col("r_knee").iter().cloned().fold(0.0, f64::min);

@@ -662,7 +662,9 @@ fn sum_at(onset: &[f32], frames: impl Iterator<Item = usize>, w: usize) -> f64 {
         .map(|t| {
             let a = t.saturating_sub(w);
             let b = (t + w + 1).min(onset.len());
-            onset.get(a..b).map_or(0.0, |s| s.iter().copied().fold(0.0, f32::max)) as f64
+            onset
+                .get(a..b)
+                .map_or(0.0, |s| s.iter().copied().fold(0.0, f32::max)) as f64
         })
         .sum()
 }
@@ -687,7 +689,9 @@ fn snap(onset: &[f32], frames: &[usize], w: usize) -> Vec<usize> {
         .map(|&t| {
             let a = t.saturating_sub(w);
             let b = (t + w + 1).min(onset.len());
-            (a..b).max_by(|&i, &j| onset[i].total_cmp(&onset[j])).unwrap_or(t)
+            (a..b)
+                .max_by(|&i, &j| onset[i].total_cmp(&onset[j]))
+                .unwrap_or(t)
         })
         .collect();
     out.dedup();

@@ -7,7 +7,7 @@
 //! Error Status register (read right after the sync read). No allocation in a cycle without errors.
 
 use super::link::{check_slots, index_ids, Link};
-use super::pending::{none_pending, Phase, PendingRead};
+use super::pending::{none_pending, PendingRead, Phase};
 use super::transport::Transport;
 use super::{BusError, Discover, PingInfo, ServoBus};
 use crate::protocol::dynamixel::{self as dxl, xm430, DynamixelFraming, Status};

@@ -6,7 +6,7 @@
 //! error byte a [`BusError::Hardware`] naming its bits. No allocation in a cycle without errors.
 
 use super::link::{check_slots, index_ids, Link};
-use super::pending::{none_pending, Phase, PendingRead};
+use super::pending::{none_pending, PendingRead, Phase};
 use super::transport::Transport;
 use super::wire::bytes_time;
 use super::{BusError, Discover, PingInfo, ServoBus};

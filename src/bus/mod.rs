@@ -1,4 +1,4 @@
-//! Servo buses over a byte transport (owner: issue 6).
+//! Servo buses over a byte transport.
 //!
 //! Contract for the scheduler: one [`ServoBus`] per serial port; goals and positions are raw ticks.
 //!
@@ -126,18 +126,17 @@ pub fn open_port(protocol: Protocol, port: &str, baud: u32) -> Result<SerialBus,
     })?;
     let mut bus = open_on(protocol, t, port, baud);
     if let Some(l) = transport::adapter_latency(std::path::Path::new(port)) {
-        tracing::debug!(port, latency_ms = l.as_millis() as u64, "USB adapter latency timer");
+        tracing::debug!(
+            port,
+            latency_ms = l.as_millis() as u64,
+            "USB adapter latency timer"
+        );
         bus.set_adapter_latency(l);
     }
     Ok(bus)
 }
 
-fn open_on(
-    protocol: Protocol,
-    t: transport::SerialTransport,
-    port: &str,
-    baud: u32,
-) -> SerialBus {
+fn open_on(protocol: Protocol, t: transport::SerialTransport, port: &str, baud: u32) -> SerialBus {
     match protocol {
         Protocol::Dynamixel2 => SerialBus::Dynamixel(dynamixel::DynamixelBus::new(t, port, baud)),
         Protocol::FeetechSts => SerialBus::Feetech(feetech::FeetechBus::new(

@@ -57,7 +57,7 @@ pub struct LegPhase {
 /// Per frame, whether each foot (left, right) is down.
 pub fn contacts(poses: &[BodyPose], frame_s: f64, o: &ContactOptions) -> Vec<[bool; 2]> {
     let n = poses.len();
-    if n == 0 || !(frame_s > 0.0) {
+    if n == 0 || frame_s.is_nan() || frame_s <= 0.0 {
         return Vec::new();
     }
     let feet = [BodyPart::LeftFoot, BodyPart::RightFoot];
@@ -74,7 +74,12 @@ pub fn contacts(poses: &[BodyPose], frame_s: f64, o: &ContactOptions) -> Vec<[bo
         let mut down = true;
         for k in 0..n {
             let p = poses[k].at(part);
-            let q = poses[if k + 1 < n { k + 1 } else { k.saturating_sub(1) }].at(part);
+            let q = poses[if k + 1 < n {
+                k + 1
+            } else {
+                k.saturating_sub(1)
+            }]
+            .at(part);
             let d = Vec3::new(p.x - q.x, 0.0, p.z - q.z).length();
             let v = d / frame_s as f32;
             let h = p.y - floor;
@@ -194,9 +199,17 @@ mod tests {
             .map(|k| {
                 let t = k as f32 / 60.0;
                 let s = ((t - 0.5) / 0.4).clamp(0.0, 1.0);
-                let lift = if (0.5..0.9).contains(&t) { 0.06 * (std::f32::consts::PI * s).sin() } else { 0.0 };
+                let lift = if (0.5..0.9).contains(&t) {
+                    0.06 * (std::f32::consts::PI * s).sin()
+                } else {
+                    0.0
+                };
                 let lf = Vec3::new(0.1, 0.05 + lift, 0.2 * s);
-                let sway = if t > 1.4 { 0.1 * ((t - 1.4) * 8.0).sin() } else { 0.0 };
+                let sway = if t > 1.4 {
+                    0.1 * ((t - 1.4) * 8.0).sin()
+                } else {
+                    0.0
+                };
                 pose(lf, Vec3::new(-0.1, 0.05, 0.0), Vec3::new(sway, 0.55, 0.0))
             })
             .collect()
@@ -220,7 +233,10 @@ mod tests {
         let ph = phases(&poses, &c, 0, 119, 1.0 / 60.0);
         let kinds: Vec<PhaseKind> = ph.iter().map(|p| p.kind).collect();
         assert_eq!(kinds.first(), Some(&PhaseKind::Stand), "{ph:?}");
-        assert!(kinds.contains(&PhaseKind::Step) && kinds.contains(&PhaseKind::WeightShift), "{ph:?}");
+        assert!(
+            kinds.contains(&PhaseKind::Step) && kinds.contains(&PhaseKind::WeightShift),
+            "{ph:?}"
+        );
         assert!(ph.windows(2).all(|w| w[0].end_s <= w[1].start_s));
         assert!(phases(&poses, &c, 50, 10, 1.0 / 60.0).is_empty());
         assert!(contacts(&[], 0.01, &ContactOptions::default()).is_empty());

@@ -111,7 +111,9 @@ pub fn ik(g: &LegGeometry, ankle: DVec3, foot: DMat3) -> Solution {
     let c = r.length();
     let c5 = ((c * c - a * a - b * b) / (2.0 * a * b)).clamp(-1.0, 1.0);
     let knee = c5.acos();
-    let q6a = ((a / c) * (std::f64::consts::PI - knee).sin()).clamp(-1.0, 1.0).asin();
+    let q6a = ((a / c) * (std::f64::consts::PI - knee).sin())
+        .clamp(-1.0, 1.0)
+        .asin();
     let mut q7 = r.y.atan2(r.z);
     if q7 > std::f64::consts::FRAC_PI_2 {
         q7 -= std::f64::consts::PI;
@@ -156,11 +158,20 @@ mod tests {
         let (ch, ok) = leg_channels(&G, ankle, 0.0);
         assert!(ok);
         let [yaw, roll, pitch, knee, ap, ar] = ch;
-        assert!(yaw.abs() < 1e-9 && roll.abs() < 1e-9 && ar.abs() < 1e-9, "{ch:?}");
+        assert!(
+            yaw.abs() < 1e-9 && roll.abs() < 1e-9 && ar.abs() < 1e-9,
+            "{ch:?}"
+        );
         assert!((knee - 0.6).abs() < 1e-9, "{ch:?}");
         // Equal thigh and shin would give exactly half each; the OP3's are 0.15 mm apart.
-        assert!((pitch - 0.3).abs() < 2e-3 && (ap - 0.3).abs() < 2e-3, "{ch:?}");
-        assert!((pitch + ap - knee).abs() < 1e-9, "the sole stays flat: {ch:?}");
+        assert!(
+            (pitch - 0.3).abs() < 2e-3 && (ap - 0.3).abs() < 2e-3,
+            "{ch:?}"
+        );
+        assert!(
+            (pitch + ap - knee).abs() < 1e-9,
+            "the sole stays flat: {ch:?}"
+        );
     }
 
     #[test]
@@ -170,7 +181,10 @@ mod tests {
         assert!(ok && roll > 0.05 && (ar + roll).abs() < 1e-9, "{roll} {ar}");
         let ankle = G.hip() + DVec3::new(0.03, 0.0, -0.2);
         let ([_, _, pitch, knee, ap, _], _) = leg_channels(&G, ankle, 0.0);
-        assert!(pitch > knee / 2.0 && ap < knee / 2.0, "foot forward: {pitch} {knee} {ap}");
+        assert!(
+            pitch > knee / 2.0 && ap < knee / 2.0,
+            "foot forward: {pitch} {knee} {ap}"
+        );
     }
 
     #[test]

@@ -157,7 +157,11 @@ impl LegPlan {
             let mut prev_y = 0.0;
             for k in 0..m {
                 let t0 = run[k];
-                let p = if k + 1 < m { run[k + 1] - t0 } else { run[k] - run[k - 1] };
+                let p = if k + 1 < m {
+                    run[k + 1] - t0
+                } else {
+                    run[k] - run[k - 1]
+                };
                 let support = if k % 2 == 0 { first } else { first.other() };
                 let last = k + 1 == m;
                 let to_y = if last { 0.0 } else { support.sign() * zy };
@@ -169,7 +173,11 @@ impl LegPlan {
                 // The transfer ramp, then (but for the last) single support to the next transfer.
                 let (a, b) = (idx(t0), idx(t0 + ds * p));
                 for (j, z) in zmp_ref.iter_mut().enumerate().take(b.max(a) + 1).skip(a) {
-                    let s = if b > a { (j - a) as f64 / (b - a) as f64 } else { 1.0 };
+                    let s = if b > a {
+                        (j - a) as f64 / (b - a) as f64
+                    } else {
+                        1.0
+                    };
                     *z = prev_y + (to_y - prev_y) * smooth(s);
                 }
                 let hold_end = if last { n - 1 } else { idx(run[k + 1]) };
@@ -200,7 +208,11 @@ impl LegPlan {
             let mut row = [0.0; 12];
             for (col, foot) in [(0, Foot::Left), (1, Foot::Right)] {
                 // The ankle in the waist frame, mirrored to the left side.
-                let ankle = DVec3::new(0.0, foot.sign() * g.hip_half_width_m - wy, -drop + lift[k][col]);
+                let ankle = DVec3::new(
+                    0.0,
+                    foot.sign() * g.hip_half_width_m - wy,
+                    -drop + lift[k][col],
+                );
                 let mirrored = DVec3::new(ankle.x, ankle.y * foot.sign(), ankle.z);
                 let (ch, ok) = leg_channels(g, mirrored, 0.0);
                 clamped += usize::from(!ok);
@@ -246,7 +258,10 @@ mod tests {
 
     fn beats(bpm: f64, from: f64, to: f64) -> Vec<f64> {
         let p = 60.0 / bpm;
-        (0..).map(|k| from + k as f64 * p).take_while(|&t| t < to).collect()
+        (0..)
+            .map(|k| from + k as f64 * p)
+            .take_while(|&t| t < to)
+            .collect()
     }
 
     #[test]
@@ -264,30 +279,42 @@ mod tests {
         let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
         assert!(plan.touchdowns.len() > 12, "{}", plan.touchdowns.len());
         for td in &plan.touchdowns {
-            assert!(b.iter().any(|x| (x - td.t).abs() < 1e-9), "{td:?} is not on a beat");
+            assert!(
+                b.iter().any(|x| (x - td.t).abs() < 1e-9),
+                "{td:?} is not on a beat"
+            );
         }
         // Feet alternate, both lift, and a lifted foot's side never carries the ZMP reference.
         let mut lifted = [false; 2];
-        for k in 0..plan.lift.len() {
-            for s in 0..2 {
-                if plan.lift[k][s] > 0.01 {
-                    lifted[s] = true;
+        for (k, (lift, zmp)) in plan.lift.iter().zip(&plan.zmp_ref).enumerate() {
+            for (s, up) in lifted.iter_mut().enumerate() {
+                if lift[s] > 0.01 {
+                    *up = true;
                     let sign = if s == 0 { 1.0 } else { -1.0 };
-                    assert!(plan.zmp_ref[k] * sign < 0.0, "sample {k}: ZMP on the swing side");
+                    assert!(zmp * sign < 0.0, "sample {k}: ZMP on the swing side");
                 }
             }
-            assert!(plan.lift[k][0] == 0.0 || plan.lift[k][1] == 0.0, "both feet up at {k}");
+            assert!(lift[0] == 0.0 || lift[1] == 0.0, "both feet up at {k}");
         }
         assert!(lifted[0] && lifted[1]);
         // The CoM sways side to side by centimetres, within the feet.
-        let (lo, hi) = plan.com.iter().fold((0.0f64, 0.0f64), |(a, b), c| (a.min(*c), b.max(*c)));
-        assert!(hi > 0.012 && lo < -0.012 && hi < 0.04 && lo > -0.04, "{lo} {hi}");
+        let (lo, hi) = plan
+            .com
+            .iter()
+            .fold((0.0f64, 0.0f64), |(a, b), c| (a.min(*c), b.max(*c)));
+        assert!(
+            (0.012..0.04).contains(&hi) && (-0.04..-0.012).contains(&lo),
+            "{lo} {hi}"
+        );
         assert_eq!(plan.clamped, 0);
         // Double support is at least a fifth of each step: no lift in the first fifth after a beat.
         for td in &plan.touchdowns {
             let k = (td.t / 0.01).round() as usize;
             for j in k..k + 12 {
-                assert!(plan.lift[j][0] < 1e-3 && plan.lift[j][1] < 1e-3, "lift right after {td:?}");
+                assert!(
+                    plan.lift[j][0] < 1e-3 && plan.lift[j][1] < 1e-3,
+                    "lift right after {td:?}"
+                );
             }
         }
     }
@@ -298,8 +325,15 @@ mod tests {
         let mut b = beats(160.0, 0.5, 10.0);
         b.extend(beats(160.0, 14.0, 20.0));
         let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
-        let gaps: Vec<f64> = plan.touchdowns.windows(2).map(|w| w[1].t - w[0].t).collect();
-        assert!(gaps.iter().all(|g| *g > 0.7 || (g - 0.75).abs() < 1e-6), "{gaps:?}");
+        let gaps: Vec<f64> = plan
+            .touchdowns
+            .windows(2)
+            .map(|w| w[1].t - w[0].t)
+            .collect();
+        assert!(
+            gaps.iter().all(|g| *g > 0.7 || (g - 0.75).abs() < 1e-6),
+            "{gaps:?}"
+        );
         // In the pause (10-14 s) both feet are down and the weight comes back to the middle.
         let k = (12.5 / 0.01) as usize;
         assert!(plan.lift[k] == [0.0, 0.0] && plan.zmp_ref[k] == 0.0 && plan.com[k].abs() < 2e-3);
@@ -312,7 +346,11 @@ mod tests {
             ..Default::default()
         };
         let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o);
-        let gaps: Vec<f64> = plan.touchdowns.windows(2).map(|w| w[1].t - w[0].t).collect();
+        let gaps: Vec<f64> = plan
+            .touchdowns
+            .windows(2)
+            .map(|w| w[1].t - w[0].t)
+            .collect();
         assert!(gaps.iter().all(|g| (g - 1.5).abs() < 1e-6), "{gaps:?}");
         assert_eq!(plan.touchdowns.iter().filter(|t| !t.stepped).count(), 1);
     }

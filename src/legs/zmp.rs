@@ -51,7 +51,11 @@ impl Preview {
             let pa = p * a1;
             let bpa = pa.transpose() * b1; // (B1ᵀ P A1)ᵀ
             let next = a1.transpose() * pa - outer(bpa, bpa) * (1.0 / s) + q;
-            let diff = (next - p).to_cols_array().iter().map(|v| v.abs()).fold(0.0, f64::max);
+            let diff = (next - p)
+                .to_cols_array()
+                .iter()
+                .map(|v| v.abs())
+                .fold(0.0, f64::max);
             p = next;
             if diff < 1e-12 * p.x_axis.x.abs().max(1.0) {
                 break;
@@ -95,7 +99,12 @@ impl Preview {
             com.push(x.x);
             out.push(p);
             err += p - at(k);
-            let ff: f64 = self.gd.iter().enumerate().map(|(j, g)| g * at(k + 1 + j)).sum();
+            let ff: f64 = self
+                .gd
+                .iter()
+                .enumerate()
+                .map(|(j, g)| g * at(k + 1 + j))
+                .sum();
             let u = -self.gi * err - self.gx.dot(x) - ff;
             x = DVec3::new(
                 x.x + dt * x.y + dt * dt / 2.0 * x.z + dt * dt * dt / 6.0 * u,
@@ -142,8 +151,12 @@ mod tests {
             .fold(0.0, f64::max);
         // Only at the reference's 80 mm jumps is the model ZMP off by more than a few millimetres.
         assert!(worst < 0.04, "ZMP off the reference by {worst}");
-        let mean_err: f64 =
-            zmp.iter().zip(&zref).map(|(a, b)| (a - b).abs()).sum::<f64>() / n as f64;
+        let mean_err: f64 = zmp
+            .iter()
+            .zip(&zref)
+            .map(|(a, b)| (a - b).abs())
+            .sum::<f64>()
+            / n as f64;
         assert!(mean_err < 0.003, "mean ZMP error {mean_err}");
         // The CoM starts moving before the first shift (preview), sways less than the ZMP, and
         // ends at rest at the centre.

@@ -25,7 +25,6 @@ mod output;
 
 pub use features::Channels;
 
-
 use crate::mocap::MotionGraph;
 use crate::robot::{Channel, LegsMode, Robot};
 use crate::synth::Choreography;
@@ -591,8 +590,12 @@ impl Trajectory {
             robot: String::new(),
             tick_hz,
             ids: (0..joints).map(|j| j as u8).collect(),
-            min_rad: (0..joints).map(|j| column(j).fold(f64::MAX, f64::min)).collect(),
-            max_rad: (0..joints).map(|j| column(j).fold(f64::MIN, f64::max)).collect(),
+            min_rad: (0..joints)
+                .map(|j| column(j).fold(f64::MAX, f64::min))
+                .collect(),
+            max_rad: (0..joints)
+                .map(|j| column(j).fold(f64::MIN, f64::max))
+                .collect(),
             max_speed_rad_s: vec![0.0; joints],
             rest: angles[..joints].to_vec(),
             stats: RetargetStats {
@@ -752,7 +755,9 @@ pub fn trajectory_with(
         speed_limited: vec![0; n],
         legs: LegsReport {
             mode: opts.legs.unwrap_or(robot.mapping.legs.mode).name().into(),
-            steps: rt.leg_plan().map_or(0, |p| p.touchdowns.iter().filter(|t| t.stepped).count()),
+            steps: rt
+                .leg_plan()
+                .map_or(0, |p| p.touchdowns.iter().filter(|t| t.stepped).count()),
             weight_shifts: rt
                 .leg_plan()
                 .map_or(0, |p| p.touchdowns.iter().filter(|t| !t.stepped).count()),
@@ -818,8 +823,8 @@ pub fn trajectory_with(
         }
     }
     for row in moved.chunks_exact(n.max(1)) {
-        for j in 0..n {
-            stats.speed_limited[j] += row[j] as usize;
+        for (count, &m) in stats.speed_limited.iter_mut().zip(row) {
+            *count += m as usize;
         }
     }
     Trajectory {

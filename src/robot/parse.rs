@@ -1,5 +1,8 @@
 //! Stage one (raw serde structs that keep every value's place in the file) and stage two (validation
 //! into a [`Robot`]) of reading a robot description.
+// A `RobotError` names the file, line and field of a bad robot file: it is large, and made once
+// per load (never on a hot path), so it is returned by value.
+#![allow(clippy::result_large_err)]
 
 use super::{
     BusSpec, Channel, Drive, DriveTerm, Joint, Legs, LegsMode, Mapping, Protocol, Robot,
@@ -672,7 +675,13 @@ impl Validator<'_> {
         if let Some(m) = &l.model {
             legs.geometry = match m.get_ref().as_str() {
                 "op3" => crate::legs::ik::LegGeometry::OP3,
-                _ => return Err(self.bad(m, "legs.model".into(), "\"op3\" (or declare the lengths)")),
+                _ => {
+                    return Err(self.bad(
+                        m,
+                        "legs.model".into(),
+                        "\"op3\" (or declare the lengths)",
+                    ))
+                }
             };
         }
         let g = &mut legs.geometry;
@@ -681,9 +690,17 @@ impl Validator<'_> {
             g.shin_m = legs.shin_m;
         }
         for (v, key, dst) in [
-            (&l.hip_half_width_m, "legs.hip_half_width_m", &mut g.hip_half_width_m),
+            (
+                &l.hip_half_width_m,
+                "legs.hip_half_width_m",
+                &mut g.hip_half_width_m,
+            ),
             (&l.hip_drop_m, "legs.hip_drop_m", &mut g.hip_drop_m),
-            (&l.ankle_to_sole_m, "legs.ankle_to_sole_m", &mut g.ankle_to_sole_m),
+            (
+                &l.ankle_to_sole_m,
+                "legs.ankle_to_sole_m",
+                &mut g.ankle_to_sole_m,
+            ),
         ] {
             if let Some(v) = v {
                 *dst = self.positive(v, key)?;
@@ -697,9 +714,24 @@ impl Validator<'_> {
         }
         for (v, key, range, dst) in [
             (&l.sway, "legs.sway", (0.0, 1.5), &mut legs.sway),
-            (&l.waist_share, "legs.waist_share", (0.3, 1.0), &mut legs.waist_share),
-            (&l.double_support, "legs.double_support", (0.2, 0.8), &mut legs.double_support),
-            (&l.min_step_s, "legs.min_step_s", (0.3, 1.2), &mut legs.min_step_s),
+            (
+                &l.waist_share,
+                "legs.waist_share",
+                (0.3, 1.0),
+                &mut legs.waist_share,
+            ),
+            (
+                &l.double_support,
+                "legs.double_support",
+                (0.2, 0.8),
+                &mut legs.double_support,
+            ),
+            (
+                &l.min_step_s,
+                "legs.min_step_s",
+                (0.3, 1.2),
+                &mut legs.min_step_s,
+            ),
         ] {
             if let Some(v) = v {
                 if !(range.0..=range.1).contains(v.get_ref()) {

@@ -299,15 +299,23 @@ impl TempoCurve {
 /// A drum or instrument hit: beat in the bar, fraction of the beat, gain.
 type Hit = (usize, f64, f64);
 
-fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<(usize, f64, f64, bool)>) {
+/// A hi-hat hit: beat in the bar, fraction of the beat, gain, open.
+type HatHit = (usize, f64, f64, bool);
+
+fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
     let (bpb, sub) = feel.metre();
     let mut kick = Vec::new();
     let mut snare = Vec::new();
     let mut hats = Vec::new(); // (beat, frac, gain, open)
-    let eighths = |hats: &mut Vec<(usize, f64, f64, bool)>, g: f64| {
+    let eighths = |hats: &mut Vec<HatHit>, g: f64| {
         for b in 0..bpb {
             for s in 0..sub {
-                hats.push((b, s as f64 / sub as f64, if s == 0 { g } else { 0.8 * g }, false));
+                hats.push((
+                    b,
+                    s as f64 / sub as f64,
+                    if s == 0 { g } else { 0.8 * g },
+                    false,
+                ));
             }
         }
     };
@@ -414,7 +422,12 @@ pub fn render(seed: u64, style: &Style) -> Song {
     let mut gap: Option<(f64, f64)> = None;
     let mut t = lead_in;
     let tail = 1.0;
-    let beat_len = |t: f64| 60.0 / style.tempo.bpm_at(style.bpm, t, duration).clamp(20.0, 400.0);
+    let beat_len = |t: f64| {
+        60.0 / style
+            .tempo
+            .bpm_at(style.bpm, t, duration)
+            .clamp(20.0, 400.0)
+    };
     while t + bpb as f64 * beat_len(t) < duration - tail {
         if style.pad_gap_s > 0.0 && gap.is_none() && t > 0.45 * duration {
             gap = Some((t, t + style.pad_gap_s));
@@ -510,7 +523,12 @@ pub fn render(seed: u64, style: &Style) -> Song {
             Feel::OffbeatSnare | Feel::Reggae => {
                 for b in 0..bpb {
                     let tt = at(b, 0.5) + jitter(3);
-                    mix.bass(tt, root + if b % 2 == 0 { 0.0 } else { 7.0 }, beat_len_here * 0.35, 0.5);
+                    mix.bass(
+                        tt,
+                        root + if b % 2 == 0 { 0.0 } else { 7.0 },
+                        beat_len_here * 0.35,
+                        0.5,
+                    );
                 }
                 if style.feel == Feel::OffbeatSnare {
                     mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.3, 0.35);
@@ -527,14 +545,29 @@ pub fn render(seed: u64, style: &Style) -> Song {
             }
             Feel::SixEight => {
                 mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.9, 0.55);
-                mix.bass(at(1, 0.0) + jitter(3), root + 7.0, beat_len_here * 0.9, 0.45);
+                mix.bass(
+                    at(1, 0.0) + jitter(3),
+                    root + 7.0,
+                    beat_len_here * 0.9,
+                    0.45,
+                );
             }
             _ => {
                 for b in 0..bpb {
                     let tt = at(b, 0.0) + jitter(3);
-                    mix.bass(tt, root + if b == 2 { 7.0 } else { 0.0 }, beat_len_here * 0.45, 0.5);
+                    mix.bass(
+                        tt,
+                        root + if b == 2 { 7.0 } else { 0.0 },
+                        beat_len_here * 0.45,
+                        0.5,
+                    );
                     if matches!(style.feel, Feel::Rock | Feel::FourOnFloor | Feel::Funk) {
-                        mix.bass(at(b, 0.5) + jitter(3), root + 12.0, beat_len_here * 0.35, 0.35);
+                        mix.bass(
+                            at(b, 0.5) + jitter(3),
+                            root + 12.0,
+                            beat_len_here * 0.35,
+                            0.35,
+                        );
                     }
                 }
             }
@@ -665,8 +698,8 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
             } else {
                 0.5
             };
-            let timbre = [Timbre::Piano, Timbre::Pluck, Timbre::Organ, Timbre::Strings]
-                [r.gen_range(0..4)];
+            let timbre =
+                [Timbre::Piano, Timbre::Pluck, Timbre::Organ, Timbre::Strings][r.gen_range(0..4)];
             let style = Style {
                 feel,
                 bpm,
@@ -674,8 +707,16 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                 swing,
                 timbre,
                 breaks: r.gen_bool(0.3),
-                pad_gap_s: if r.gen_bool(0.15) { r.gen_range(4.0..7.0) } else { 0.0 },
-                humanize_ms: if r.gen_bool(0.5) { r.gen_range(3.0..15.0) } else { 0.0 },
+                pad_gap_s: if r.gen_bool(0.15) {
+                    r.gen_range(4.0..7.0)
+                } else {
+                    0.0
+                },
+                humanize_ms: if r.gen_bool(0.5) {
+                    r.gen_range(3.0..15.0)
+                } else {
+                    0.0
+                },
                 room: r
                     .gen_bool(0.5)
                     .then(|| (r.gen_range(0.3..1.5), r.gen_range(0.15..0.4))),
@@ -715,7 +756,7 @@ mod tests {
         assert!((a.duration_s() - 12.0).abs() < 1e-3);
         let t = a.times();
         assert!(t.windows(2).all(|w| w[0] < w[1]));
-        assert!(t.iter().all(|&x| x >= 0.0 && x < 12.0));
+        assert!(t.iter().all(|&x| (0.0..12.0).contains(&x)));
         // 120 BPM: half-second beats.
         assert!((t[1] - t[0] - 0.5).abs() < 1e-9);
         assert_ne!(render(8, &style).samples_i16(), a.samples_i16());
@@ -747,10 +788,7 @@ mod tests {
         };
         let song = render(3, &style);
         let t = song.times();
-        let widest = t
-            .windows(2)
-            .map(|w| w[1] - w[0])
-            .fold(0.0f64, f64::max);
+        let widest = t.windows(2).map(|w| w[1] - w[0]).fold(0.0f64, f64::max);
         assert!(widest > 5.0, "{widest}");
         assert!(song.beats_text.contains("pad alone"));
     }
