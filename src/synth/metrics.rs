@@ -186,10 +186,22 @@ pub fn metrics_with(
     let mut dev = 0.0;
     let mut coverage_beats = 0;
     let mut counted_to = f64::NEG_INFINITY;
+    // The song time the plan covers, as a union of runs: contiguous segments make one run whose
+    // length is exact, where a sum of segment lengths would drift by rounding.
+    let mut union = 0.0;
+    let mut run: Option<(f64, f64)> = None;
     for seg in &plan.segments {
         let (a, b) = (seg.start_s.max(0.0), seg.end_s.min(song));
         if b > a {
             covered += b - a;
+            run = match run {
+                Some((s, e)) if a <= e => Some((s, e.max(b))),
+                Some((s, e)) => {
+                    union += e - s;
+                    Some((a, b))
+                }
+                None => Some((a, b)),
+            };
             let from = a.max(counted_to);
             coverage_beats += beats
                 .iter()
@@ -205,6 +217,9 @@ pub fn metrics_with(
                 dev += (y - x) * (s - 1.0).abs();
             }
         }
+    }
+    if let Some((s, e)) = run {
+        union += e - s;
     }
     let mut counts = std::collections::BTreeMap::new();
     for seg in &plan.segments {
@@ -224,7 +239,7 @@ pub fn metrics_with(
         matched_moves,
         coverage_beats,
         coverage_fraction: if song > 0.0 {
-            (covered / song).min(1.0)
+            (union / song).min(1.0)
         } else {
             0.0
         },
