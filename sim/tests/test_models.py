@@ -1,12 +1,15 @@
 """The project's models: the humanoid matches the OP3's joints and behaves like the reference model."""
 
+import itertools
+import tomllib
+
 import mujoco
 import numpy as np
 import pytest
 
 from sim.body import Body
 from sim.poses import STAND, humanoid_sequence, p95, play
-from sim.robots import ARM, HUMANOID
+from sim.robots import ARM, HUMANOID, REPO_ROOT
 
 from .conftest import shared_path
 
@@ -62,6 +65,57 @@ def test_arm_matches_its_joint_list_and_holds_a_pose():
     b.step(1000)
     for n, v in goal.items():
         assert abs(b.position(n) - v) < 0.05, n
+
+
+def heaviest_static_load(spec, chain, limits, points=9):
+    """Each joint of `chain`: the largest gravity torque it holds (N m) with the chain's joints on a grid
+    of `points` per joint within `limits`, the others at zero and a floating base upright."""
+    m = mujoco.MjModel.from_xml_path(str(spec.xml))
+    d = mujoco.MjData(m)
+    qadr = [m.jnt_qposadr[m.joint(n).id] for n in chain]
+    dadr = [m.jnt_dofadr[m.joint(n).id] for n in chain]
+    worst = np.zeros(len(chain))
+    for q in itertools.product(*(np.linspace(*limits[n], points) for n in chain)):
+        d.qpos[:] = 0
+        if spec.floating:
+            d.qpos[3] = 1
+        d.qpos[qadr] = q
+        d.qvel[:] = 0
+        mujoco.mj_forward(m, d)
+        worst = np.maximum(worst, np.abs(d.qfrc_bias[dadr]))
+    return m, dict(zip(chain, worst))
+
+
+# The joints that hold up a load as a chain (the humanoid's legs stand on the floor: not here).
+LOADED_CHAINS = [
+    (ARM, ("shoulder_pan", "shoulder_lift", "elbow_flex", "wrist_flex")),
+    (ARM, ("wrist_roll", "gripper")),
+    (HUMANOID, ("r_sho_pitch", "r_sho_roll", "r_el")),
+    (HUMANOID, ("l_sho_pitch", "l_sho_roll", "l_el")),
+    (HUMANOID, ("head_pan", "head_tilt")),
+]
+
+
+@pytest.mark.parametrize("spec, chain", LOADED_CHAINS, ids=lambda x: x.name if hasattr(x, "name") else x[0])
+def test_speed_limits_leave_the_servo_torque_at_its_load(spec, chain):
+    """At a joint's speed limit (its robot file's max_speed_rad_s) the servo's motor braking (joint
+    damping x speed), the heaviest gravity load over its range and friction leave at least a tenth of
+    its stall torque for the position loop to turn and hold: a joint told to go faster than its motor
+    at that load falls behind its goals (the dry runs' tracking bound)."""
+    doc = tomllib.loads((REPO_ROOT / "robots" / f"{spec.name}.toml").read_text())
+    joints = {j["name"]: j for j in doc["joints"]}
+    limits = {n: (joints[n]["min_rad"], joints[n]["max_rad"]) for n in chain}
+    m, load = heaviest_static_load(spec, chain, limits)
+    for n in chain:
+        dof = m.jnt_dofadr[m.joint(n).id]
+        stall = m.actuator_forcerange[m.actuator(n).id, 1]
+        speed = joints[n]["max_speed_rad_s"]
+        left = stall - m.dof_damping[dof] * speed - load[n] - m.dof_frictionloss[dof]
+        loaded_speed = (stall - load[n] - m.dof_frictionloss[dof]) / m.dof_damping[dof]
+        assert left >= 0.1 * stall, (
+            f"{spec.name} {n}: at {speed} rad/s {left:.2f} N m of {stall} left after a load of {load[n]:.2f} N m "
+            f"(loaded speed {loaded_speed:.2f} rad/s)"
+        )
 
 
 def test_humanoid_plays_the_pose_sequence_and_stays_up():
