@@ -179,6 +179,7 @@ fn main() -> anyhow::Result<()> {
             let song = danced::songgen::render(s.seed, &s.style);
             let path = dir.join(format!("{}.wav", s.name));
             song.write_wav(&path)?;
+            std::fs::write(path.with_extension("beats"), &song.beats_text)?;
             songs.push(Song {
                 set,
                 name: s.name.clone(),

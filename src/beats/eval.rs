@@ -13,6 +13,11 @@
 //!   [`DANCER_HALF_ABOVE_BPM`], its every-other-beat lists (either phase) count as well; for one slower
 //!   than [`DANCER_DOUBLE_BELOW_BPM`], the list with the half-way points added counts as well; the best
 //!   F of the lists allowed is the score.
+//! - [`information_gain`]: mir_eval's information gain (Davies, Degara & Plumbley, "Evaluation
+//!   methods for musical audio beat tracking algorithms", 2009): how far the histogram of beat
+//!   errors, each as a fraction of the local beat interval, is from uniform; 1 for two identical
+//!   lists, near 0 for unrelated ones, and high for lists at related tempi (double, off-beat), which
+//!   is why a committee of trackers can vote with it.
 
 /// mir_eval's default hit window, in seconds.
 pub const F_MEASURE_WINDOW_S: f64 = 0.07;
@@ -173,6 +178,65 @@ pub fn dancer_f(reference: &[f64], estimated: &[f64]) -> f64 {
         .iter()
         .map(|r| f_measure(r, estimated))
         .fold(0.0, f64::max)
+}
+
+/// Bins of the beat-error histogram of [`information_gain`] (mir_eval's default).
+pub const INFORMATION_GAIN_BINS: usize = 41;
+
+/// mir_eval's information gain of `estimated` against `reference` (sorted lists, no trimming), in
+/// [0, 1]: the larger of the two directions' histogram entropies, as a gain over the uniform
+/// histogram. 0 when either list has fewer than two beats.
+pub fn information_gain(reference: &[f64], estimated: &[f64]) -> f64 {
+    if reference.len() < 2 || estimated.len() < 2 {
+        return 0.0;
+    }
+    let bins = INFORMATION_GAIN_BINS;
+    let forward = error_entropy(reference, estimated, bins);
+    let backward = error_entropy(estimated, reference, bins);
+    let norm = (bins as f64).log2();
+    (norm - forward.max(backward)) / norm
+}
+
+/// Entropy (bits) of the histogram of the errors of `estimated` against the nearest beat of
+/// `reference`, each error a fraction of the reference interval on its side, wrapped to ±½.
+fn error_entropy(reference: &[f64], estimated: &[f64], bins: usize) -> f64 {
+    let n = reference.len();
+    let mut hist = vec![0usize; bins];
+    for &e in estimated {
+        let j = reference.partition_point(|&r| r < e);
+        let k = if j == 0 {
+            0
+        } else if j == n || (e - reference[j - 1]) <= (reference[j] - e) {
+            j - 1
+        } else {
+            j
+        };
+        let err = e - reference[k];
+        let interval = if err < 0.0 {
+            if k == 0 {
+                reference[1] - reference[0]
+            } else {
+                reference[k] - reference[k - 1]
+            }
+        } else if k + 1 == n {
+            reference[k] - reference[k - 1]
+        } else {
+            reference[k + 1] - reference[k]
+        };
+        let mut x = if interval > 0.0 { err / interval } else { 0.0 };
+        // Wrap into [-0.5, 0.5].
+        x -= x.round();
+        let b = (((x + 0.5) * bins as f64).floor() as usize).min(bins - 1);
+        hist[b] += 1;
+    }
+    let total = estimated.len() as f64;
+    hist.iter()
+        .filter(|&&c| c > 0)
+        .map(|&c| {
+            let p = c as f64 / total;
+            -p * p.log2()
+        })
+        .sum()
 }
 
 /// mir_eval's `continuity` with its default thresholds, after trimming the first 5 s from both

@@ -8,6 +8,7 @@
 
 use serde::{Deserialize, Serialize};
 
+pub mod committee;
 pub mod eval;
 pub mod fir;
 pub mod paper;
@@ -137,6 +138,8 @@ impl BpmRange {
         p.min_bpm = self.lo;
         p.max_bpm = self.hi;
         p.prior_bpm = (self.lo * self.hi).sqrt();
+        p.committee_min_bpm = self.lo;
+        p.committee_max_bpm = self.hi;
     }
 }
 

@@ -89,6 +89,16 @@ pub struct TrackerParams {
     /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
     /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
     pub time_offset_s: f64,
+    /// Let a committee of trackers choose the beats ([`super::committee`]): the beats of this
+    /// tracker are one member's. Default true.
+    pub committee: bool,
+    /// Slowest tempo the committee's Davies–Plumbley members consider, BPM. Default 40.
+    pub committee_min_bpm: f64,
+    /// Fastest tempo the committee's Davies–Plumbley members consider, BPM. Default 208.
+    pub committee_max_bpm: f64,
+    /// The committee's onset functions are computed on the signal box-decimated to at most this
+    /// rate, Hz (0: the file's rate). Default 0.
+    pub committee_rate_hz: f64,
 }
 
 impl Default for TrackerParams {
@@ -119,6 +129,10 @@ impl Default for TrackerParams {
             low_band_hz: LOW_BAND_HZ,
             refine: true,
             time_offset_s: 0.0,
+            committee: true,
+            committee_min_bpm: 40.0,
+            committee_max_bpm: 208.0,
+            committee_rate_hz: 0.0,
         }
     }
 }
@@ -140,7 +154,7 @@ pub struct Onsets {
 pub const LOW_BAND_HZ: f64 = 200.0;
 
 /// Box-filters and decimates `samples` by `k` (the analysis needs no more than about 11 kHz).
-fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
+pub(crate) fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
     if k == 1 {
         return samples.to_vec();
     }
@@ -496,7 +510,7 @@ pub fn dp_beats(onset: &[f32], period: &[f64], tightness: f64) -> Vec<usize> {
 }
 
 /// `a / sd(a) + w × b / sd(b)`: two onset curves on a common scale.
-fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
+pub(crate) fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
     let sd = |v: &[f32]| -> f32 {
         let n = v.len().max(1) as f64;
         let m = v.iter().map(|&x| x as f64).sum::<f64>() / n;
@@ -513,7 +527,7 @@ fn weighted_sum(a: &[f32], b: &[f32], w: f64) -> Vec<f32> {
 
 /// The beat frame `t` moved onto the onset peak within two frames of it, to a fraction of a frame
 /// by a parabola through the peak and its neighbours.
-fn refine_peak(onset: &[f32], t: usize) -> f64 {
+pub(crate) fn refine_peak(onset: &[f32], t: usize) -> f64 {
     let a = t.saturating_sub(2);
     let b = (t + 3).min(onset.len());
     let m = (a..b)
@@ -743,6 +757,32 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if frames.is_empty() {
         return none;
     }
+    let own: Vec<f64> = frames
+        .iter()
+        .map(|&t| {
+            let f = if p.refine {
+                refine_peak(&placed, t)
+            } else {
+                t as f64
+            };
+            f / on.frame_rate
+        })
+        .collect();
+    let times = if p.committee {
+        let mut lists = super::committee::members(pcm, &on, p, own);
+        let i = super::committee::most_agreed(&lists, 5.0);
+        lists.swap_remove(i)
+    } else {
+        own
+    };
+    if times.is_empty() {
+        return none;
+    }
+    let last = on.all.len().saturating_sub(1);
+    let frames: Vec<usize> = times
+        .iter()
+        .map(|&t| ((t * on.frame_rate).round().max(0.0) as usize).min(last))
+        .collect();
     // Gate: remove beats where most beats around are weak (no pulse), and everything in silence.
     let strengths: Vec<f32> = frames.iter().map(|&t| onset_at(&on.all, t)).collect();
     let typical = quantile(strengths.clone(), 0.75);
@@ -755,7 +795,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         .collect();
     let radius = p.gate_radius_s * on.frame_rate;
     let top = quantile(strengths.clone(), 0.95).max(SILENT_ONSET);
-    let mut beats = Vec::with_capacity(frames.len());
+    let mut beats: Vec<Beat> = Vec::with_capacity(frames.len());
     let mut lo = 0;
     let mut hi = 0;
     for (i, &t) in frames.iter().enumerate() {
@@ -769,12 +809,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         if 2 * n_weak > hi - lo {
             continue;
         }
-        let frame = if p.refine {
-            refine_peak(&placed, t)
-        } else {
-            t as f64
-        };
-        let time = (frame / on.frame_rate + p.time_offset_s).clamp(0.0, duration_s);
+        let time = (times[i] + p.time_offset_s).clamp(0.0, duration_s);
+        if beats.last().is_some_and(|b| b.t >= time) {
+            continue;
+        }
         beats.push(Beat {
             t: time,
             strength: (strengths[i] / top).clamp(0.0, 1.0),
