@@ -198,11 +198,15 @@ pub fn information_gain(reference: &[f64], estimated: &[f64]) -> f64 {
 }
 
 /// Entropy (bits) of the histogram of the errors of `estimated` against the nearest beat of
-/// `reference`, each error a fraction of the reference interval on its side, wrapped to ±½.
+/// `reference`, each error a fraction of the reference interval on its side, wrapped to (-½, ½].
+/// The interval rule is mir_eval's to the letter, including its first beat: an estimate before
+/// the first reference beat is measured against the interval from the last reference beat (the
+/// wrap-around of its `reference_beats[closest_beat - 1]`), so the golden vectors agree.
 fn error_entropy(reference: &[f64], estimated: &[f64], bins: usize) -> f64 {
     let n = reference.len();
     let mut hist = vec![0usize; bins];
     for &e in estimated {
+        // The nearest reference beat, the first of two equally near (numpy's argmin).
         let j = reference.partition_point(|&r| r < e);
         let k = if j == 0 {
             0
@@ -212,20 +216,22 @@ fn error_entropy(reference: &[f64], estimated: &[f64], bins: usize) -> f64 {
             j
         };
         let err = e - reference[k];
-        let interval = if err < 0.0 {
-            if k == 0 {
-                reference[1] - reference[0]
-            } else {
-                reference[k] - reference[k - 1]
-            }
-        } else if k + 1 == n {
-            reference[k] - reference[k - 1]
+        let interval = if k == n - 1 {
+            0.5 * (reference[n - 1] - reference[n - 2])
+        } else if err < 0.0 {
+            let before = if k == 0 { n - 1 } else { k - 1 };
+            0.5 * (reference[k] - reference[before])
         } else {
-            reference[k + 1] - reference[k]
+            0.5 * (reference[k + 1] - reference[k])
         };
-        let mut x = if interval > 0.0 { err / interval } else { 0.0 };
-        // Wrap into [-0.5, 0.5].
-        x -= x.round();
+        let x = if interval != 0.0 {
+            0.5 * err / interval
+        } else {
+            0.0
+        };
+        // numpy's mod(x + 0.5, -1) + 0.5: into (-0.5, 0.5].
+        let a = x + 0.5;
+        let x = a + (-a).floor() + 0.5;
         let b = (((x + 0.5) * bins as f64).floor() as usize).min(bins - 1);
         hist[b] += 1;
     }

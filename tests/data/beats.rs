@@ -58,6 +58,26 @@ fn continuity_matches_mir_eval_golden_vectors() {
     }
 }
 
+#[test]
+fn information_gain_matches_mir_eval_golden_vectors() {
+    for i in ["00", "01"] {
+        let trim = |v: Vec<f64>| -> Vec<f64> { v.into_iter().filter(|&t| t >= 5.0).collect() };
+        let r = trim(load_events(&format!("music/mir-eval-vectors/ref{i}.txt")));
+        let e = trim(load_events(&format!("music/mir-eval-vectors/est{i}.txt")));
+        let v: serde_json::Value = serde_json::from_str(
+            &std::fs::read_to_string(shared(&format!("music/mir-eval-vectors/output{i}.json")))
+                .unwrap(),
+        )
+        .unwrap();
+        let want = v["Information gain"].as_f64().unwrap();
+        let got = beats::eval::information_gain(&r, &e);
+        assert!(
+            (got - want).abs() < 1e-6,
+            "vector {i}: got {got}, mir_eval {want}"
+        );
+    }
+}
+
 fn reference(rel: &str, duration_s: f64) -> Vec<f64> {
     let mut r = load_events(rel);
     // music004's renders are its first 60 s; its beat file covers the whole piece.
