@@ -101,6 +101,12 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
     let mut u1 = vec![zero; n_bins];
     let mut u2 = vec![zero; n_bins];
     let mut m1s = vec![0.0f32; n_bins];
+    let (mut cd, mut fd, mut pws) = (
+        vec![0.0f32; n_bins],
+        vec![0.0f32; n_bins],
+        vec![0.0f32; n_bins],
+    );
+    let bin_index: Vec<f32> = (0..n_bins).map(|k| k as f32).collect();
     let mut rms1 = 0.0f32;
     let (mut complex, mut flux, mut energy, mut hfc) = (
         Vec::with_capacity(n_frames),
@@ -128,30 +134,25 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
         }
         fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
             .expect("planner lengths");
-        let (mut c, mut f, mut p, mut h) = (0.0f32, 0.0f32, 0.0f32, 0.0f32);
-        for (k, ((((&z, x1), u1), u2), m1)) in spec
-            .iter()
-            .zip(x1.iter_mut())
-            .zip(u1.iter_mut())
-            .zip(u2.iter_mut())
-            .zip(m1s.iter_mut())
-            .enumerate()
-        {
+        // Per bin first (a loop the compiler vectorises), then the sums lane by lane.
+        for (k, &z) in spec.iter().enumerate() {
             let pw = z.norm_sqr();
             let m = pw.sqrt();
             // The prediction keeps the last magnitude and continues the last phase advance:
             // |X1| e^{j(2 phi1 - phi2)} = X1 u1 conj(u2), with u the unit phasors (no trigonometry).
-            let predicted = *x1 * *u1 * u2.conj();
-            c += (z - predicted).norm_sqr().sqrt();
-            f += (m - *m1).max(0.0);
-            p += pw;
-            h += pw * k as f32;
-            *u2 = *u1;
-            *u1 = z * (1.0 / m.max(1e-30));
-            *x1 = z;
-            *m1 = m;
+            let predicted = x1[k] * u1[k] * u2[k].conj();
+            cd[k] = (z - predicted).norm_sqr().sqrt();
+            fd[k] = (m - m1s[k]).max(0.0);
+            pws[k] = pw;
+            u2[k] = u1[k];
+            u1[k] = z * (1.0 / m.max(1e-30));
+            x1[k] = z;
+            m1s[k] = m;
         }
-        let (c, f, p, h) = (c as f64, f as f64, p as f64, h as f64);
+        let c = lane_sum(&cd, None);
+        let f = lane_sum(&fd, None);
+        let p = lane_sum(&pws, None);
+        let h = lane_sum(&pws, Some(&bin_index));
         let rms = (p / n_bins as f64).sqrt() as f32;
         complex.push(c as f32);
         flux.push(f as f32);
@@ -166,6 +167,39 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
         hfc: upsample2(&hfc),
         frame_rate: 2.0 * sr_hz / hop as f64,
     }
+}
+
+/// The sum of `x` (times `w`, element by element, when given), in eight lanes so the compiler can
+/// vectorise it.
+fn lane_sum(x: &[f32], w: Option<&[f32]>) -> f64 {
+    let mut acc = [0.0f32; 8];
+    let mut tail = 0.0f64;
+    match w {
+        None => {
+            let mut it = x.chunks_exact(8);
+            for c in &mut it {
+                for (a, &v) in acc.iter_mut().zip(c) {
+                    *a += v;
+                }
+            }
+            tail += it.remainder().iter().map(|&v| v as f64).sum::<f64>();
+        }
+        Some(w) => {
+            let mut it = x.chunks_exact(8).zip(w.chunks_exact(8));
+            for (c, d) in &mut it {
+                for ((a, &v), &u) in acc.iter_mut().zip(c).zip(d) {
+                    *a += v * u;
+                }
+            }
+            let done = x.len() / 8 * 8;
+            tail += x[done..]
+                .iter()
+                .zip(&w[done..])
+                .map(|(&v, &u)| (v * u) as f64)
+                .sum::<f64>();
+        }
+    }
+    acc.iter().map(|&a| a as f64).sum::<f64>() + tail
 }
 
 /// `x` minus its moving average over `2 h + 1` values (the ends held), half-wave rectified.

@@ -99,6 +99,9 @@ pub struct TrackerParams {
     /// The committee's onset functions are computed on the signal box-decimated to at most this
     /// rate, Hz (0: the file's rate). Default 0.
     pub committee_rate_hz: f64,
+    /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
+    /// measuring the members one by one). Default none.
+    pub committee_member: Option<usize>,
 }
 
 impl Default for TrackerParams {
@@ -133,6 +136,7 @@ impl Default for TrackerParams {
             committee_min_bpm: 40.0,
             committee_max_bpm: 208.0,
             committee_rate_hz: 0.0,
+            committee_member: None,
         }
     }
 }
@@ -770,7 +774,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         .collect();
     let times = if p.committee {
         let mut lists = super::committee::members(pcm, &on, p, own);
-        let i = super::committee::most_agreed(&lists, 5.0);
+        let i = match p.committee_member {
+            Some(m) => m.min(lists.len() - 1),
+            None => super::committee::most_agreed(&lists, 5.0),
+        };
         lists.swap_remove(i)
     } else {
         own
