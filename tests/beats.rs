@@ -329,10 +329,9 @@ fn noise_has_no_steady_beat() {
     let t = beats::track(&pcm(samples, 22_050), Method::Default);
     assert!(t.beats.windows(2).all(|w| w[0].t < w[1].t));
     assert!(t.tempo_bpm.is_finite());
-    // The tracker does not yet refuse white noise (it finds a weak "pulse" in it, see
-    // BENCHMARKS.md); what is held here is a sane answer: beats inside the file, unit strengths.
-    assert!(t.beats.iter().all(|b| b.t >= 0.0 && b.t <= 20.0));
-    assert!(t.beats.iter().all(|b| (0.0..=1.0).contains(&b.strength)));
+    // White noise has no pulse: no beats at all, and no tempo.
+    assert!(t.beats.is_empty(), "beats in white noise: {:?}", t.beats);
+    assert_eq!(t.tempo_bpm, 0.0);
 }
 
 #[test]

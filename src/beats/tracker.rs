@@ -99,6 +99,10 @@ pub struct TrackerParams {
     /// The committee's onset functions are computed on the signal box-decimated to at most this
     /// rate, Hz (0: the file's rate). Default 0.
     pub committee_rate_hz: f64,
+    /// A song has a beat only when the onsets' autocorrelation at the beat period stands this many
+    /// times the spread white noise gives it (1 / √frames) above zero; below, there is no pulse
+    /// (noise, speech) and no beats. Default 4.
+    pub min_clarity_sigmas: f64,
     /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
     /// measuring the members one by one). Default none.
     pub committee_member: Option<usize>,
@@ -137,6 +141,7 @@ impl Default for TrackerParams {
             committee_max_bpm: 208.0,
             committee_rate_hz: 0.0,
             committee_member: None,
+            min_clarity_sigmas: 4.0,
         }
     }
 }
@@ -716,6 +721,33 @@ fn snap(onset: &[f32], frames: &[usize], w: usize) -> Vec<usize> {
     out
 }
 
+/// How periodic `onset` is at the beat period of `times` (seconds): the largest autocorrelation
+/// ([`autocorrelation`]) within 15 % of the median interval or of its double or triple (a tempo
+/// that drifts, or beats at a level whose own lag the pattern leaves empty, as the half-beat of a
+/// 6/8), in frames. About 1 / √frames for white noise, 0.15–0.5 for music with a beat.
+pub fn pulse_clarity(onset: &[f32], frame_rate: f64, times: &[f64]) -> f64 {
+    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    if d.is_empty() {
+        return 0.0;
+    }
+    d.sort_by(f64::total_cmp);
+    let lag = d[d.len() / 2] * frame_rate;
+    let max_lag = ((3.45 * lag).ceil() as usize).min(onset.len().saturating_sub(1));
+    if lag < 1.0 || max_lag < 2 {
+        return 0.0;
+    }
+    let acf = autocorrelation(onset, max_lag);
+    [1.0, 2.0, 3.0]
+        .iter()
+        .map(|m| {
+            let lo = ((0.85 * m * lag).floor() as usize).max(1);
+            let hi = ((1.15 * m * lag).ceil() as usize).min(max_lag);
+            acf.get(lo..=hi)
+                .map_or(0.0, |s| s.iter().copied().fold(0.0, f64::max))
+        })
+        .fold(0.0, f64::max)
+}
+
 /// The default tracker on `pcm` with `p`.
 pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     let duration_s = pcm.duration_s();
@@ -782,7 +814,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     } else {
         own
     };
-    if times.is_empty() {
+    if times.is_empty()
+        || pulse_clarity(&on.all, on.frame_rate, &times)
+            < p.min_clarity_sigmas / (on.all.len() as f64).sqrt()
+    {
         return none;
     }
     let last = on.all.len().saturating_sub(1);
@@ -813,7 +848,9 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
             hi += 1;
         }
         let n_weak = weak[lo..hi].iter().filter(|&&w| w).count();
-        if 2 * n_weak > hi - lo {
+        // Where most beats around are weak there is no pulse; where nothing sounds at all (the
+        // edge of a silence) there is no beat either, however strong its neighbours.
+        if 2 * n_weak > hi - lo || strengths[i] < SILENT_ONSET {
             continue;
         }
         let time = (times[i] + p.time_offset_s).clamp(0.0, duration_s);
