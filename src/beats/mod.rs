@@ -2,7 +2,8 @@
 //!
 //! Two methods ([`Method`]): the seed paper's Find-Beats ([`paper`]), kept faithfully as the
 //! baseline, and the default tracker ([`tracker`]: spectral-flux onsets, a local tempo path,
-//! Ellis-style dynamic programming, no beats where there is no pulse). [`track`] is pure: PCM in,
+//! Ellis-style dynamic programming, no beats where there is no pulse), whose beats are one member
+//! of a committee of trackers voting by mutual agreement ([`committee`]). [`track`] is pure: PCM in,
 //! [`BeatTrack`] out. [`eval`] scores beats against a reference the way mir_eval does, and
 //! [`parse_beats_file`] reads the `*.beats` annotation format.
 

@@ -2,7 +2,8 @@
 //! autocorrelation under a log-normal tempo prior, smoothed by Viterbi so it follows tempo changes
 //! but not octave flips), beat tracking by dynamic programming in the manner of Ellis ("Beat
 //! tracking by dynamic programming", 2007) against that local tempo, and a gate that removes beats
-//! where the music has no pulse.
+//! where the music has no pulse. By default these beats are one member of a committee
+//! ([`super::committee`]) whose most corroborated member gives the answer; the gate applies to it.
 //!
 //! Why this method: it is a single onset function and one dynamic programme, so it runs at several
 //! thousand times real time, and on music with a clear pulse it places beats within a few ms. Its
