@@ -407,11 +407,16 @@ fn ogg_cut_short(src: &mut Box<dyn MediaSource>) -> std::io::Result<Option<&'sta
     Ok(last_ogg_page_problem(&tail))
 }
 
-/// The sample rate in the `fmt ` chunk of a RIFF/WAVE file starting with `head`, when it is there.
+/// The sample rate in the `fmt ` chunk of a RIFF/WAVE file in `head`, when it is there. The RIFF
+/// header is looked for anywhere in `head`, as symphonia's probe scans for it past leading junk.
 fn wav_fmt_sample_rate(head: &[u8]) -> Option<u32> {
-    if head.len() < 12 || &head[..4] != b"RIFF" || &head[8..12] != b"WAVE" {
-        return None;
-    }
+    (0..head.len().saturating_sub(11))
+        .filter(|&i| &head[i..i + 4] == b"RIFF" && &head[i + 8..i + 12] == b"WAVE")
+        .find_map(|i| riff_fmt_sample_rate(&head[i..]))
+}
+
+/// [`wav_fmt_sample_rate`] for a RIFF/WAVE header at the start of `head`.
+fn riff_fmt_sample_rate(head: &[u8]) -> Option<u32> {
     let mut at = 12usize;
     while at + 8 <= head.len() {
         let size = u32::from_le_bytes(head[at + 4..at + 8].try_into().ok()?) as usize;
@@ -586,6 +591,29 @@ mod tests {
             } else {
                 hound::SampleFormat::Int
             },
+        }
+    }
+
+    #[test]
+    fn wav_with_zero_sample_rate_after_leading_junk_is_an_error_not_a_panic() {
+        // fuzz/audio_decode: two bytes before "RIFF", which symphonia's probe skips, then a 0 Hz
+        // `fmt ` chunk; symphonia panicked on it.
+        let mut bytes = b"[$RIFF".to_vec();
+        bytes.extend_from_slice(&[0x64, 0x06, 0x00, 0x00]);
+        bytes.extend_from_slice(b"WAVEfmt ");
+        bytes.extend_from_slice(&[
+            0x10, 0x00, 0x00, 0x00, 0x01, 0x00, 0x01, 0x00, 0x00, 0x00, 0x00, 0x00, 0x00, 0x6e,
+            0x00, 0x00, 0x02, 0x02, 0x10, 0x00,
+        ]);
+        bytes.extend_from_slice(b"data");
+        bytes.extend_from_slice(&[0x40, 0x06, 0x00, 0x00]);
+        bytes.resize(187, 0x48);
+        for ext in [None, Some("wav")] {
+            let e = decode_bytes(bytes.clone(), ext, "junk.wav").unwrap_err();
+            assert!(
+                matches!(e, DecodeError::BadSampleRate { sample_rate: 0, .. }),
+                "{e}"
+            );
         }
     }
 
