@@ -24,7 +24,7 @@
 //! sequence most others corroborate is rarely the wrong one. Which members sit on the committee
 //! was chosen on the tuning halves of the benchmark (`BENCHMARKS.md`).
 
-use super::tracker::{dp_beats, local_period, weighted_sum, Onsets, TrackerParams};
+use super::tracker::{dp_beats, local_period, weighted_sum, windowed_frame, Onsets, TrackerParams};
 use crate::audio::Pcm;
 use realfft::RealFftPlanner;
 
@@ -116,22 +116,7 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
     );
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
-        let start = (t * hop) as isize - half;
-        if start >= 0 && start as usize + n_fft <= x.len() {
-            let seg = &x[start as usize..start as usize + n_fft];
-            buf.iter_mut()
-                .zip(seg.iter().zip(&window))
-                .for_each(|(b, (x, w))| *b = x * w);
-        } else {
-            for (i, b) in buf.iter_mut().enumerate() {
-                let j = start + i as isize;
-                *b = if j >= 0 && (j as usize) < x.len() {
-                    x[j as usize] * window[i]
-                } else {
-                    0.0
-                };
-            }
-        }
+        windowed_frame(x, (t * hop) as isize - half, &window, &mut buf);
         fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
             .expect("planner lengths");
         // Per bin first (a loop the compiler vectorises), then the sums lane by lane.

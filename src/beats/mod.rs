@@ -166,22 +166,7 @@ impl std::fmt::Display for BpmRange {
 /// The dominant tempo of a beat list: 60 over the median interval between beats, 0 for fewer than
 /// two beats.
 pub fn tempo_of(beats: &[Beat]) -> f64 {
-    let mut d: Vec<f64> = beats
-        .windows(2)
-        .map(|w| w[1].t - w[0].t)
-        .filter(|&d| d > 0.0)
-        .collect();
-    if d.is_empty() {
-        return 0.0;
-    }
-    d.sort_by(f64::total_cmp);
-    let m = d.len() / 2;
-    let median = if d.len() % 2 == 1 {
-        d[m]
-    } else {
-        0.5 * (d[m - 1] + d[m])
-    };
-    60.0 / median
+    eval::tempo_bpm(&beats.iter().map(|b| b.t).collect::<Vec<_>>())
 }
 
 /// One line of a `*.beats` file.

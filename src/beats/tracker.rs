@@ -175,6 +175,27 @@ pub(crate) fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
         .collect()
 }
 
+/// `x[start..start + window.len()]` times `window` into `buf`, zero outside `x` (`start` may be
+/// negative: frames are centred on their time).
+pub(crate) fn windowed_frame(x: &[f32], start: isize, window: &[f32], buf: &mut [f32]) {
+    let n = window.len();
+    if start >= 0 && start as usize + n <= x.len() {
+        let seg = &x[start as usize..start as usize + n];
+        buf.iter_mut()
+            .zip(seg.iter().zip(window))
+            .for_each(|(b, (x, w))| *b = x * w);
+    } else {
+        for (i, b) in buf.iter_mut().enumerate() {
+            let j = start + i as isize;
+            *b = if j >= 0 && (j as usize) < x.len() {
+                x[j as usize] * window[i]
+            } else {
+                0.0
+            };
+        }
+    }
+}
+
 /// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (windows of about
 /// `p.window_s` on the signal box-decimated to about `p.analysis_rate_hz`), half-wave rectified
 /// frame-to-frame increase.
@@ -236,22 +257,7 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let mut sub = vec![0.0f32; n_frames];
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
-        let start = (t * hop) as isize - half;
-        if start >= 0 && start as usize + n_fft <= x.len() {
-            let seg = &x[start as usize..start as usize + n_fft];
-            buf.iter_mut()
-                .zip(seg.iter().zip(&window))
-                .for_each(|(b, (x, w))| *b = x * w);
-        } else {
-            for (i, b) in buf.iter_mut().enumerate() {
-                let j = start + i as isize;
-                *b = if j >= 0 && (j as usize) < x.len() {
-                    x[j as usize] * window[i]
-                } else {
-                    0.0
-                };
-            }
-        }
+        windowed_frame(&x, (t * hop) as isize - half, &window, &mut buf);
         fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
             .expect("planner lengths");
         for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
