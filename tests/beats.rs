@@ -421,6 +421,28 @@ fn bpm_range_on_the_command_line() {
 }
 
 #[test]
+fn an_off_beat_snare_does_not_move_the_beat() {
+    // The snare, the bass and the chords on every "and", a soft kick on one and three: every band's
+    // onsets sit on the off-beat, and the beat is where the kick is.
+    use danced::songgen::{render, Feel, Style};
+    for (seed, bpm) in [(3, 104.0), (8, 132.0)] {
+        let song = render(
+            seed,
+            &Style {
+                feel: Feel::OffbeatSnare,
+                bpm,
+                duration_s: 30.0,
+                ..Style::default()
+            },
+        );
+        let track = beats::track(&song.pcm(), Method::Default);
+        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
+        let f = f_measure(&song.times(), &est);
+        assert!(f >= 0.9, "{bpm} BPM (seed {seed}): F = {f}");
+    }
+}
+
+#[test]
 fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
     let song = danced::songgen::demo();
     let wav = hound::WavReader::open(repo("config/songs/demo.wav")).unwrap();

@@ -9,16 +9,21 @@
 //! thousand times real time, and on music with a clear pulse it places beats within a few ms. Its
 //! tightness (how strictly beat intervals hold to the local period) is 160, above Ellis's 100: on
 //! the dense MIDI renders of the tuning half the looser value let the beats slip onto the
-//! sixteenths mid-song. Two further stages are implemented and measured but off by default
-//! because they did not raise the tuning-half scores (`BENCHMARKS.md`, "Beat tracking"): a
-//! whole-song tempo chosen first from the song's autocorrelation comb ([`song_period`],
-//! `song_tempo`), which the local tempo then follows within ±20 % (it confused 3:2 and 4:3 levels
-//! on songs the local comb gets right), and a whole-song phase check on the kick's band
-//! ([`off_beat_ratio`], `phase_ratio`), which cannot tell an off-beat lock from a true one once
-//! the dynamic programme has put the beats on the onset peaks. The known failure modes that remain
-//! are the ones the benchmark shows: an off-beat lock when the snare, the bass and the chords all
-//! sit on the "and" (reggae, off-beat snares), 4:3 and 3:2 confusions of the metrical level, and a
-//! half tempo chosen for songs near 145 BPM.
+//! sixteenths mid-song. A whole-song tempo chosen first from the song's autocorrelation comb
+//! ([`song_period`], `song_tempo`), which the local tempo then follows within ±20 %, is implemented
+//! and measured but off by default: it confused 3:2 and 4:3 levels on songs the local comb gets
+//! right (`BENCHMARKS.md`, "Beat tracking").
+//!
+//! The last stage is a whole-song phase check ([`off_beat_ratio`], `phase_ratio`) on the beats
+//! the committee chose: when the kick drum (the linear power of 30–90 Hz, [`Onsets::kick`]) is
+//! stronger half-way between the beats than at them, the beats move half a beat. The onsets of
+//! every band can sit on the "and" (a snare, the bass and the chords on every off-beat, as in
+//! reggae and ska, with only a soft kick on the beat), and then every onset function puts the
+//! beat there; the kick is what a listener hears the beat in. A log-compressed band would not do:
+//! the faint leak of a bass note into it counts nearly as much as a kick. The known failure modes
+//! that remain are the ones the benchmark shows: 4:3 and 3:2 confusions of the metrical level, a
+//! half tempo chosen for songs near 145 BPM, and off-beat locks on songs whose kick does not mark
+//! the beat either.
 //!
 //! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
 
@@ -76,11 +81,12 @@ pub struct TrackerParams {
     pub follow_ratio: f64,
     /// Cost of a local tempo change per octave while following. Default 4.
     pub follow_change_cost: f64,
-    /// Whole-song phase check: the beats move half a beat when the low band (kick) at the half-way
-    /// points exceeds that at the beats by this factor. Default 0: off (measured, it did not help;
-    /// see `BENCHMARKS.md`).
+    /// Whole-song phase check: the beats move half a beat when the kick ([`Onsets::kick`]) at the
+    /// half-way points exceeds that at the beats by this factor ([`off_beat_ratio`]); 0 turns the
+    /// check off. Default 1.5 (chosen on the tuning halves: there the right beats measured at most
+    /// 1.21 and the off-beat locks 1.9–38).
     pub phase_ratio: f64,
-    /// Upper edge of the bands the phase check listens to (the kick drum's body), Hz. Default 100.
+    /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
     pub low_band_hz: f64,
@@ -132,8 +138,8 @@ impl Default for TrackerParams {
             song_tempo: false,
             follow_ratio: 1.2,
             follow_change_cost: 4.0,
-            phase_ratio: 0.0,
-            phase_band_hz: 100.0,
+            phase_ratio: 1.5,
+            phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
             time_offset_s: 0.0,
@@ -154,8 +160,10 @@ pub struct Onsets {
     pub all: Vec<f32>,
     /// Spectral flux of the bands below [`LOW_BAND_HZ`] (kick drum, bass), per frame.
     pub low: Vec<f32>,
-    /// Spectral flux of the bands below `phase_band_hz` (the kick drum's body), per frame.
-    pub sub: Vec<f32>,
+    /// The kick drum's body: the half-wave rectified rise of the power from 30 Hz to
+    /// `phase_band_hz`, linear (not log) so that a bass note's faint leak into the band does not
+    /// count as much as a kick, from a window of about 93 ms (10.8 Hz bins) per frame.
+    pub kick: Vec<f32>,
     /// Frames per second (exact).
     pub frame_rate: f64,
 }
@@ -232,11 +240,6 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
         .filter(|(lo, _)| (*lo as f64) * bin_hz < p.low_band_hz)
         .count()
         .max(1);
-    let n_sub = bands
-        .iter()
-        .filter(|(lo, _)| (*lo as f64) * bin_hz < p.phase_band_hz)
-        .count()
-        .max(1);
 
     let window: Vec<f32> = (0..n_fft)
         .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
@@ -254,7 +257,6 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     let mut cur = vec![0.0f32; bands.len()];
     let mut all = vec![0.0f32; n_frames];
     let mut low = vec![0.0f32; n_frames];
-    let mut sub = vec![0.0f32; n_frames];
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
         windowed_frame(&x, (t * hop) as isize - half, &window, &mut buf);
@@ -268,29 +270,66 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
         if t > 0 {
             let mut s_all = 0.0;
             let mut s_low = 0.0;
-            let mut s_sub = 0.0;
             for (bi, (&c, &p)) in cur.iter().zip(&prev).enumerate() {
                 let d = (c - p).max(0.0);
                 s_all += d;
                 if bi < n_low {
                     s_low += d;
                 }
-                if bi < n_sub {
-                    s_sub += d;
-                }
             }
             all[t] = s_all / bands.len() as f32;
             low[t] = s_low / n_low as f32;
-            sub[t] = s_sub / n_sub as f32;
         }
         std::mem::swap(&mut prev, &mut cur);
     }
+    let kick = kick_onsets(&x, fs, hop, n_frames, p.phase_band_hz);
     Onsets {
         all,
         low,
-        sub,
+        kick,
         frame_rate,
     }
+}
+
+/// [`Onsets::kick`]: `x` (at `fs`) box-decimated to about 1.4 kHz, a 93-ms Hann window centred
+/// on every frame (`hop` samples of `x` apart), the power of the bins from 30 Hz to `top_hz`,
+/// and its half-wave rectified rise from frame to frame.
+fn kick_onsets(x: &[f32], fs: f64, hop: usize, n_frames: usize, top_hz: f64) -> Vec<f32> {
+    let k = ((fs / 1378.125).floor() as usize).max(1);
+    let y = decimate(x, k);
+    let fy = fs / k as f64;
+    let n_fft = ((fy * 0.093).round() as usize).next_power_of_two().max(16);
+    let bin_hz = fy / n_fft as f64;
+    let lo = ((30.0 / bin_hz).floor() as usize).max(1);
+    let hi = ((top_hz / bin_hz).ceil() as usize).clamp(lo + 1, n_fft / 2 + 1);
+    let window: Vec<f32> = (0..n_fft)
+        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
+        .collect();
+    let mut planner = RealFftPlanner::<f32>::new();
+    let fft = planner.plan_fft_forward(n_fft);
+    let mut buf = fft.make_input_vec();
+    let mut spec = fft.make_output_vec();
+    let mut scratch = fft.make_scratch_vec();
+    let step = hop as f64 / k as f64;
+    let half = n_fft as isize / 2;
+    let mut prev = 0.0f32;
+    let mut out = vec![0.0f32; n_frames];
+    for (t, o) in out.iter_mut().enumerate() {
+        windowed_frame(
+            &y,
+            (t as f64 * step).round() as isize - half,
+            &window,
+            &mut buf,
+        );
+        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
+            .expect("planner lengths");
+        let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum();
+        if t > 0 {
+            *o = (e - prev).max(0.0);
+        }
+        prev = e;
+    }
+    out
 }
 
 /// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
@@ -686,30 +725,75 @@ pub fn song_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> Option<
     Some(lag.clamp(lag_lo as f64, lag_hi as f64))
 }
 
-/// The sum of `onset` at `frames` (the largest value within `w` frames of each).
-fn sum_at(onset: &[f32], frames: impl Iterator<Item = usize>, w: usize) -> f64 {
-    frames
-        .map(|t| {
-            let a = t.saturating_sub(w);
-            let b = (t + w + 1).min(onset.len());
-            onset
-                .get(a..b)
-                .map_or(0.0, |s| s.iter().copied().fold(0.0, f32::max)) as f64
-        })
-        .sum()
+/// The largest `onset` within `w` frames of `t`.
+fn peak_near(onset: &[f32], t: usize, w: usize) -> f64 {
+    let a = t.saturating_sub(w).min(onset.len());
+    let b = (t + w + 1).min(onset.len());
+    onset[a..b].iter().copied().fold(0.0, f32::max) as f64
 }
 
-/// Whole-song phase check: how much stronger `low` (the kick) is half-way between the beats than
-/// at them, each taken as the largest value within an eighth of the beat; above 1 the tracker has
-/// locked onto the off-beat.
-pub fn off_beat_ratio(frames: &[usize], low: &[f32]) -> f64 {
-    if frames.len() < 8 {
+/// Whole-song phase check: how much stronger the kick (`kick`) is half-way between the beats
+/// than at them, each taken as the largest value within an eighth of the beat; above 1 the
+/// tracker has locked onto the off-beat. Two ways of counting, the larger taken: over every beat
+/// (a kick on most beats), and over the strongest of every four (a kick once a bar, as a
+/// reggae one-drop's on the third beat).
+pub fn off_beat_ratio(frames: &[usize], kick: &[f32]) -> f64 {
+    if frames.len() < 9 {
         return 0.0;
     }
     let w = frames.windows(2).map(|w| w[1] - w[0]).sum::<usize>() / (8 * (frames.len() - 1));
-    let at = sum_at(low, frames.iter().copied(), w);
-    let mid = sum_at(low, frames.windows(2).map(|w| (w[0] + w[1]) / 2), w);
-    mid / at.max(1e-12)
+    let at: Vec<f64> = frames[..frames.len() - 1]
+        .iter()
+        .map(|&t| peak_near(kick, t, w))
+        .collect();
+    let mid: Vec<f64> = frames
+        .windows(2)
+        .map(|p| peak_near(kick, (p[0] + p[1]) / 2, w))
+        .collect();
+    let ratio = |a: f64, m: f64| m / a.max(1e-12);
+    let every = ratio(at.iter().sum(), mid.iter().sum());
+    let bar_max = |v: &[f64]| -> f64 {
+        v.chunks_exact(4)
+            .map(|c| c.iter().copied().fold(0.0, f64::max))
+            .sum()
+    };
+    every.max(ratio(bar_max(&at), bar_max(&mid)))
+}
+
+/// The whole-song phase check on `times` (seconds): when the kick ([`Onsets::kick`]) is stronger
+/// half-way between the beats than at them by more than `p.phase_ratio`, the beats move to the
+/// half-way points, each snapped onto the largest `placed` onset within a tenth of the beat.
+fn phase_checked(
+    times: Vec<f64>,
+    on: &Onsets,
+    placed: &[f32],
+    song_lag: f64,
+    p: &TrackerParams,
+) -> Vec<f64> {
+    let last = on.all.len().saturating_sub(1);
+    let frames: Vec<usize> = times
+        .iter()
+        .map(|&t| ((t * on.frame_rate).round().max(0.0) as usize).min(last))
+        .collect();
+    let r = off_beat_ratio(&frames, &on.kick);
+    if std::env::var_os("DANCED_PHASE_DEBUG").is_some() {
+        eprintln!("phase ratio {r:.3}");
+    }
+    if r <= p.phase_ratio {
+        return times;
+    }
+    let mids: Vec<usize> = frames.windows(2).map(|w| (w[0] + w[1]) / 2).collect();
+    snap(placed, &mids, (song_lag / 10.0) as usize)
+        .into_iter()
+        .map(|t| {
+            let f = if p.refine {
+                refine_peak(placed, t)
+            } else {
+                t as f64
+            };
+            f / on.frame_rate
+        })
+        .collect()
 }
 
 /// Each frame moved to the largest `onset` within `w` frames.
@@ -792,11 +876,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         v.sort_by(f64::total_cmp);
         v[v.len() / 2]
     };
-    let mut frames = dp_beats(&placed, &period, p.tightness);
-    if p.phase_ratio > 0.0 && off_beat_ratio(&frames, &on.sub) > p.phase_ratio {
-        let mids: Vec<usize> = frames.windows(2).map(|w| (w[0] + w[1]) / 2).collect();
-        frames = snap(&placed, &mids, (song_lag / 10.0) as usize);
-    }
+    let frames = dp_beats(&placed, &period, p.tightness);
     if frames.is_empty() {
         return none;
     }
@@ -821,6 +901,11 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     } else {
         own
     };
+    let times = if p.phase_ratio > 0.0 {
+        phase_checked(times, &on, &placed, song_lag, p)
+    } else {
+        times
+    };
     if times.is_empty()
         || pulse_clarity(&on.all, on.frame_rate, &times)
             < p.min_clarity_sigmas / (on.all.len() as f64).sqrt()
@@ -838,9 +923,14 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if typical < SILENT_ONSET {
         return none;
     }
-    let weak: Vec<bool> = strengths
+    let soft: Vec<bool> = strengths
         .iter()
         .map(|&s| (s as f64) < p.gate_ratio * typical as f64)
+        .collect();
+    // A soft beat between two strong ones (the kick alone under a snare on every "and") is still
+    // part of the pulse; it is weak only beside another soft beat.
+    let weak: Vec<bool> = (0..soft.len())
+        .map(|i| soft[i] && (i == 0 || soft[i - 1] || i + 1 == soft.len() || soft[i + 1]))
         .collect();
     let radius = p.gate_radius_s * on.frame_rate;
     let top = quantile(strengths.clone(), 0.95).max(SILENT_ONSET);
@@ -954,6 +1044,29 @@ mod tests {
         assert!(track.beats.is_empty());
         assert_eq!(track.tempo_bpm, 0.0);
         assert!((track.duration_s - 10.0).abs() < 1e-9);
+    }
+
+    #[test]
+    fn the_phase_check_hears_a_kick_half_way_between_the_beats() {
+        // A kick on every beat at 100 frames a beat; beats on the beat, then on the "and".
+        let mut kick = vec![0.0f32; 2_000];
+        for t in (50..2_000).step_by(100) {
+            kick[t] = 1.0;
+        }
+        let on: Vec<usize> = (50..1_950).step_by(100).collect();
+        let and: Vec<usize> = (100..1_950).step_by(100).collect();
+        assert!(off_beat_ratio(&on, &kick) < 0.1);
+        assert!(off_beat_ratio(&and, &kick) > 10.0);
+        // A kick once a bar only (a one-drop on the third beat), and a faint one on every "and".
+        let mut drop = vec![0.0f32; 2_000];
+        for t in (250..2_000).step_by(400) {
+            drop[t] = 1.0;
+        }
+        for t in (100..2_000).step_by(100) {
+            drop[t] = 0.2;
+        }
+        assert!(off_beat_ratio(&on, &drop) < 1.0);
+        assert!(off_beat_ratio(&and, &drop) > 1.5);
     }
 
     #[test]
