@@ -5,7 +5,8 @@
 //! encodes it (see [`crate::dance`]), the cache wraps it.
 //!
 //! A key is the blake3 hash of everything the result depends on (song bytes, library files, robot
-//! file, algorithm, seed, frame rate, the crate version), built with [`KeyBuilder`]. Entries live
+//! file, algorithm, seed, frame rate, the crate version and a hash of its sources, so that a
+//! rebuilt binary never reuses what other code made), built with [`KeyBuilder`]. Entries live
 //! under `$DANCED_CACHE_DIR`, else `$XDG_CACHE_HOME/danced`, else `~/.cache/danced`, one file per
 //! entry (`<kind>/<key>.bin`), written atomically (a temporary file renamed into place) and
 //! checked on read (a blake3 of the payload in the header): a damaged entry is a miss, never a
@@ -70,7 +71,8 @@ impl KeyBuilder {
         let mut b = KeyBuilder(blake3::Hasher::new());
         b = b
             .str("kind", kind)
-            .str("version", env!("CARGO_PKG_VERSION"));
+            .str("version", env!("CARGO_PKG_VERSION"))
+            .str("sources", env!("DANCED_SOURCE_HASH"));
         b
     }
     /// Adds bytes.
