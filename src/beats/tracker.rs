@@ -762,54 +762,28 @@ pub fn off_beat_ratio(frames: &[usize], kick: &[f32]) -> f64 {
 
 /// The whole-song phase check on `times` (seconds): when the kick ([`Onsets::kick`]) is stronger
 /// half-way between the beats than at them by more than `p.phase_ratio`, the beats move to the
-/// half-way points, each snapped onto the largest `placed` onset within a tenth of the beat.
-fn phase_checked(
-    times: Vec<f64>,
-    on: &Onsets,
-    placed: &[f32],
-    song_lag: f64,
-    p: &TrackerParams,
-) -> Vec<f64> {
+/// fraction of each interval (between a quarter and three quarters) where the kick is strongest
+/// over the whole song: the midpoint of two "and"s is not the beat when the "and" swings.
+fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
     let last = on.all.len().saturating_sub(1);
-    let frames: Vec<usize> = times
-        .iter()
-        .map(|&t| ((t * on.frame_rate).round().max(0.0) as usize).min(last))
-        .collect();
-    let r = off_beat_ratio(&frames, &on.kick);
-    if std::env::var_os("DANCED_PHASE_DEBUG").is_some() {
-        eprintln!("phase ratio {r:.3}");
-    }
-    if r <= p.phase_ratio {
+    let frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(last);
+    let frames: Vec<usize> = times.iter().map(|&t| frame(t)).collect();
+    if off_beat_ratio(&frames, &on.kick) <= p.phase_ratio {
         return times;
     }
-    let mids: Vec<usize> = frames.windows(2).map(|w| (w[0] + w[1]) / 2).collect();
-    snap(placed, &mids, (song_lag / 10.0) as usize)
-        .into_iter()
-        .map(|t| {
-            let f = if p.refine {
-                refine_peak(placed, t)
-            } else {
-                t as f64
-            };
-            f / on.frame_rate
+    let at = |f: f64| -> Vec<f64> { times.windows(2).map(|w| w[0] + f * (w[1] - w[0])).collect() };
+    let best = (25..=75)
+        .map(|k| k as f64 / 100.0)
+        .map(|f| {
+            let kick: f64 = at(f)
+                .iter()
+                .map(|&t| peak_near(&on.kick, frame(t), 1))
+                .sum();
+            (f, kick)
         })
-        .collect()
-}
-
-/// Each frame moved to the largest `onset` within `w` frames.
-fn snap(onset: &[f32], frames: &[usize], w: usize) -> Vec<usize> {
-    let mut out: Vec<usize> = frames
-        .iter()
-        .map(|&t| {
-            let a = t.saturating_sub(w);
-            let b = (t + w + 1).min(onset.len());
-            (a..b)
-                .max_by(|&i, &j| onset[i].total_cmp(&onset[j]))
-                .unwrap_or(t)
-        })
-        .collect();
-    out.dedup();
-    out
+        .fold((0.5, f64::MIN), |a, b| if b.1 > a.1 { b } else { a })
+        .0;
+    at(best)
 }
 
 /// How periodic `onset` is at the beat period of `times` (seconds): the largest autocorrelation
@@ -871,11 +845,6 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
     if period.is_empty() {
         return none;
     }
-    let song_lag = {
-        let mut v = period.clone();
-        v.sort_by(f64::total_cmp);
-        v[v.len() / 2]
-    };
     let frames = dp_beats(&placed, &period, p.tightness);
     if frames.is_empty() {
         return none;
@@ -902,7 +871,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         own
     };
     let times = if p.phase_ratio > 0.0 {
-        phase_checked(times, &on, &placed, song_lag, p)
+        phase_checked(times, &on, p)
     } else {
         times
     };
