@@ -389,7 +389,7 @@ impl<T: Transport> Discover for DynamixelBus<T> {
 mod tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::robot::Protocol;
+    use crate::bus::Protocol;
 
     fn bus(
         set: &FakeServoSet,
@@ -522,7 +522,7 @@ mod tests {
 mod props {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::robot::Protocol;
+    use crate::bus::Protocol;
     use proptest::prelude::*;
 
     fn fault() -> impl Strategy<Value = Fault> {

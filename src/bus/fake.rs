@@ -24,8 +24,8 @@
 //! does.
 
 use super::transport::{LineWatch, MemoryTransport, Pty, Transport};
+use crate::bus::Protocol;
 use crate::protocol::{dynamixel, feetech, Frame};
-use crate::robot::Protocol;
 use std::collections::VecDeque;
 use std::io;
 use std::path::PathBuf;

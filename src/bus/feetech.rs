@@ -456,7 +456,7 @@ impl<T: Transport> FeetechBus<T> {
 mod tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::robot::Protocol;
+    use crate::bus::Protocol;
 
     #[test]
     fn sts_and_scs_cycles_with_per_servo_results() {
@@ -559,7 +559,7 @@ mod echo_tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
     use crate::bus::transport::MemoryTransport;
-    use crate::robot::Protocol;
+    use crate::bus::Protocol;
     use std::io;
 
     /// A half-duplex adapter that echoes every byte sent, in front of a fake servo set.

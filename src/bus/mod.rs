@@ -10,7 +10,6 @@
 //! baud can cycle; [`parallel`] runs the buses of a robot (one per port) at once. [`open`] opens
 //! the bus of a robot description on its serial port.
 
-use crate::robot::{BusSpec, Protocol};
 use thiserror::Error;
 
 pub mod dynamixel;
@@ -19,10 +18,12 @@ pub mod feetech;
 mod link;
 pub mod parallel;
 mod pending;
+mod spec;
 pub mod transport;
 pub mod wire;
 
 pub use link::DEFAULT_MARGIN;
+pub use spec::{BusSpec, Protocol};
 
 /// What went wrong on a bus, for one servo or for the whole bus.
 #[derive(Debug, Error, Clone, PartialEq)]

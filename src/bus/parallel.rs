@@ -58,7 +58,7 @@ mod tests {
     use super::*;
     use crate::bus::dynamixel::DynamixelBus;
     use crate::bus::fake::{FakeServoSet, Fault};
-    use crate::robot::Protocol;
+    use crate::bus::Protocol;
     use std::time::Duration;
 
     #[test]

@@ -7,7 +7,8 @@
 //! on the cycle time; [`check_robot`] therefore keeps [`HEADROOM`] of each cycle free. Buses on
 //! different ports run in parallel, so each bus is checked on its own.
 
-use crate::robot::{Protocol, Robot};
+use crate::bus::Protocol;
+use crate::robot::Robot;
 use std::time::Duration;
 use thiserror::Error;
 
@@ -116,8 +117,9 @@ pub fn check_robot(robot: &Robot) -> Result<Vec<BusLoad>, WireError> {
 #[cfg(test)]
 mod tests {
     use super::*;
+    use crate::bus::BusSpec;
     use crate::protocol::{dynamixel, feetech};
-    use crate::robot::{BusSpec, Joint, ServoModel};
+    use crate::robot::{Joint, ServoModel};
 
     #[test]
     fn byte_counts_match_the_encoders() {
