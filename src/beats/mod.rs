@@ -48,9 +48,7 @@ impl BeatTrack {
 }
 
 /// Which beat tracker to run.
-#[derive(
-    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum,
-)]
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Method {
     /// The seed paper's Find-Beats (the baseline).
@@ -304,10 +302,6 @@ mod tests {
             Method::Default
         );
         assert_eq!(Method::default(), Method::Default);
-        assert_eq!(
-            <Method as clap::ValueEnum>::from_str("paper", false).unwrap(),
-            Method::Paper
-        );
     }
 
     #[test]

@@ -12,3 +12,4 @@ pub mod plan;
 pub mod scan;
 pub mod serve;
 pub mod setup;
+mod values;

@@ -69,9 +69,7 @@ impl<C: MusicClock + ?Sized> MusicClock for Box<C> {
 }
 
 /// Which clock the main job uses.
-#[derive(
-    Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize, serde::Deserialize,
-)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum ClockKind {
     /// The sound device's playback position (falls back to wall when there is no working device).

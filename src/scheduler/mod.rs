@@ -89,7 +89,7 @@ impl<C, B> std::fmt::Display for StartError<C, B> {
 }
 
 /// What an e-stop does.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize, clap::ValueEnum)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, serde::Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum EStopAction {
     /// Send nothing more: every servo holds its last goal, torque on.

@@ -10,7 +10,7 @@ use crate::robot::{Joint, Robot};
 use std::f64::consts::TAU;
 
 /// The pose the robot is held in.
-#[derive(Clone, Copy, Debug, PartialEq, Eq, clap::ValueEnum, serde::Serialize)]
+#[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
 pub enum Pose {
     /// Every joint at its `rest_rad`.
