@@ -425,20 +425,24 @@ fn an_off_beat_snare_does_not_move_the_beat() {
     // The snare, the bass and the chords on every "and", a soft kick on one and three: every band's
     // onsets sit on the off-beat, and the beat is where the kick is.
     use danced::songgen::{render, Feel, Style};
-    for (seed, bpm) in [(3, 104.0), (8, 132.0)] {
+    for (seed, bpm, sample_rate) in [(3, 104.0, 22_050), (8, 132.0, 48_000)] {
         let song = render(
             seed,
             &Style {
                 feel: Feel::OffbeatSnare,
                 bpm,
                 duration_s: 30.0,
+                sample_rate,
                 ..Style::default()
             },
         );
         let track = beats::track(&song.pcm(), Method::Default);
         let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
         let f = f_measure(&song.times(), &est);
-        assert!(f >= 0.9, "{bpm} BPM (seed {seed}): F = {f}");
+        assert!(
+            f >= 0.9,
+            "{bpm} BPM at {sample_rate} Hz (seed {seed}): F = {f}"
+        );
     }
 }
 

@@ -291,14 +291,15 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     }
 }
 
-/// [`Onsets::kick`]: `x` (at `fs`) box-decimated to about 1.4 kHz, a 93-ms Hann window centred
+/// [`Onsets::kick`]: `x` (at `fs`) box-decimated to about 1.4 kHz, a 128-sample Hann window centred
 /// on every frame (`hop` samples of `x` apart), the power of the bins from 30 Hz to `top_hz`,
 /// and its half-wave rectified rise from frame to frame.
 fn kick_onsets(x: &[f32], fs: f64, hop: usize, n_frames: usize, top_hz: f64) -> Vec<f32> {
     let k = ((fs / 1378.125).floor() as usize).max(1);
     let y = decimate(x, k);
     let fy = fs / k as f64;
-    let n_fft = ((fy * 0.093).round() as usize).next_power_of_two().max(16);
+    // 128 samples: 93 ms at 1378 Hz, 80-93 ms (bins of 10.8-12.5 Hz) whatever the song's rate.
+    let n_fft = 128;
     let bin_hz = fy / n_fft as f64;
     let lo = ((30.0 / bin_hz).floor() as usize).max(1);
     let hi = ((top_hz / bin_hz).ceil() as usize).clamp(lo + 1, n_fft / 2 + 1);
