@@ -24,7 +24,7 @@
 //! sequence most others corroborate is rarely the wrong one. Which members sit on the committee
 //! was chosen on the tuning halves of the benchmark (`BENCHMARKS.md`).
 
-use super::tracker::{dp_beats, local_period, weighted_sum, windowed_frame, Onsets, TrackerParams};
+use super::tracker::{dp_beats, local_period, weighted_sum, HannStft, Onsets, TrackerParams};
 use crate::audio::Pcm;
 use realfft::RealFftPlanner;
 
@@ -86,14 +86,7 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
     let hop = n_fft / 2;
     let n_frames = x.len().div_ceil(hop);
     let n_bins = n_fft / 2 + 1;
-    let window: Vec<f32> = (0..n_fft)
-        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
-        .collect();
-    let mut planner = RealFftPlanner::<f32>::new();
-    let fft = planner.plan_fft_forward(n_fft);
-    let mut buf = fft.make_input_vec();
-    let mut spec = fft.make_output_vec();
-    let mut scratch = fft.make_scratch_vec();
+    let mut stft = HannStft::new(n_fft);
     type C = realfft::num_complex::Complex<f32>;
     let zero = C::new(0.0, 0.0);
     // The last frame's bins and unit phasors, and the phasors of the frame before.
@@ -116,9 +109,7 @@ pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
     );
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
-        windowed_frame(x, (t * hop) as isize - half, &window, &mut buf);
-        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
-            .expect("planner lengths");
+        let spec = stft.frame(x, (t * hop) as isize - half);
         // Per bin first (a loop the compiler vectorises), then the sums lane by lane.
         for (k, &z) in spec.iter().enumerate() {
             let pw = z.norm_sqr();

@@ -204,6 +204,43 @@ pub(crate) fn windowed_frame(x: &[f32], start: isize, window: &[f32], buf: &mut 
     }
 }
 
+/// A Hann-windowed real FFT of one length, with its buffers: [`HannStft::frame`] transforms the
+/// `window.len()` samples of a signal from any start (zeros outside it).
+pub(crate) struct HannStft {
+    pub window: Vec<f32>,
+    fft: std::sync::Arc<dyn realfft::RealToComplex<f32>>,
+    buf: Vec<f32>,
+    spec: Vec<realfft::num_complex::Complex<f32>>,
+    scratch: Vec<realfft::num_complex::Complex<f32>>,
+}
+
+impl HannStft {
+    pub fn new(n_fft: usize) -> HannStft {
+        let window = (0..n_fft)
+            .map(|i| {
+                (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32
+            })
+            .collect();
+        let fft = RealFftPlanner::<f32>::new().plan_fft_forward(n_fft);
+        HannStft {
+            window,
+            buf: fft.make_input_vec(),
+            spec: fft.make_output_vec(),
+            scratch: fft.make_scratch_vec(),
+            fft,
+        }
+    }
+
+    /// The spectrum (`n_fft / 2 + 1` bins) of `x[start..start + n_fft]`, windowed.
+    pub fn frame(&mut self, x: &[f32], start: isize) -> &[realfft::num_complex::Complex<f32>] {
+        windowed_frame(x, start, &self.window, &mut self.buf);
+        self.fft
+            .process_with_scratch(&mut self.buf, &mut self.spec, &mut self.scratch)
+            .expect("planner lengths");
+        &self.spec
+    }
+}
+
 /// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (windows of about
 /// `p.window_s` on the signal box-decimated to about `p.analysis_rate_hz`), half-wave rectified
 /// frame-to-frame increase.
@@ -241,27 +278,18 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
         .count()
         .max(1);
 
-    let window: Vec<f32> = (0..n_fft)
-        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
-        .collect();
-    let wsum: f32 = window.iter().sum();
+    let mut stft = HannStft::new(n_fft);
+    let wsum: f32 = stft.window.iter().sum();
     let norm = 4.0 / (wsum * wsum); // a full-scale sine gives about 1 in its bin
     let gamma = 1.0e4f32;
 
-    let mut planner = RealFftPlanner::<f32>::new();
-    let fft = planner.plan_fft_forward(n_fft);
-    let mut buf = fft.make_input_vec();
-    let mut spec = fft.make_output_vec();
-    let mut scratch = fft.make_scratch_vec();
     let mut prev = vec![0.0f32; bands.len()];
     let mut cur = vec![0.0f32; bands.len()];
     let mut all = vec![0.0f32; n_frames];
     let mut low = vec![0.0f32; n_frames];
     let half = n_fft as isize / 2;
     for t in 0..n_frames {
-        windowed_frame(&x, (t * hop) as isize - half, &window, &mut buf);
-        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
-            .expect("planner lengths");
+        let spec = stft.frame(&x, (t * hop) as isize - half);
         for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
             let e: f32 =
                 spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
@@ -303,27 +331,13 @@ fn kick_onsets(x: &[f32], fs: f64, hop: usize, n_frames: usize, top_hz: f64) -> 
     let bin_hz = fy / n_fft as f64;
     let lo = ((30.0 / bin_hz).floor() as usize).max(1);
     let hi = ((top_hz / bin_hz).ceil() as usize).clamp(lo + 1, n_fft / 2 + 1);
-    let window: Vec<f32> = (0..n_fft)
-        .map(|i| (0.5 - 0.5 * (2.0 * std::f64::consts::PI * i as f64 / n_fft as f64).cos()) as f32)
-        .collect();
-    let mut planner = RealFftPlanner::<f32>::new();
-    let fft = planner.plan_fft_forward(n_fft);
-    let mut buf = fft.make_input_vec();
-    let mut spec = fft.make_output_vec();
-    let mut scratch = fft.make_scratch_vec();
+    let mut stft = HannStft::new(n_fft);
     let step = hop as f64 / k as f64;
     let half = n_fft as isize / 2;
     let mut prev = 0.0f32;
     let mut out = vec![0.0f32; n_frames];
     for (t, o) in out.iter_mut().enumerate() {
-        windowed_frame(
-            &y,
-            (t as f64 * step).round() as isize - half,
-            &window,
-            &mut buf,
-        );
-        fft.process_with_scratch(&mut buf, &mut spec, &mut scratch)
-            .expect("planner lengths");
+        let spec = stft.frame(&y, (t as f64 * step).round() as isize - half);
         let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum();
         if t > 0 {
             *o = (e - prev).max(0.0);
