@@ -594,6 +594,17 @@ mod tests {
         }
     }
 
+    /// `bytes` decoded with and without a `.wav` hint give `BadSampleRate` 0, not a panic.
+    fn assert_zero_rate_refused(bytes: &[u8], name: &str) {
+        for ext in [None, Some("wav")] {
+            let e = decode_bytes(bytes.to_vec(), ext, name).unwrap_err();
+            assert!(
+                matches!(e, DecodeError::BadSampleRate { sample_rate: 0, .. }),
+                "{e}"
+            );
+        }
+    }
+
     #[test]
     fn wav_with_zero_sample_rate_after_leading_junk_is_an_error_not_a_panic() {
         // fuzz/audio_decode: two bytes before "RIFF", which symphonia's probe skips, then a 0 Hz
@@ -608,13 +619,7 @@ mod tests {
         bytes.extend_from_slice(b"data");
         bytes.extend_from_slice(&[0x40, 0x06, 0x00, 0x00]);
         bytes.resize(187, 0x48);
-        for ext in [None, Some("wav")] {
-            let e = decode_bytes(bytes.clone(), ext, "junk.wav").unwrap_err();
-            assert!(
-                matches!(e, DecodeError::BadSampleRate { sample_rate: 0, .. }),
-                "{e}"
-            );
-        }
+        assert_zero_rate_refused(&bytes, "junk.wav");
     }
 
     #[test]
@@ -627,13 +632,7 @@ mod tests {
             0x00, 0x00, 0x00, 0x00, 0x00, 0x00,
         ];
         bytes.resize(542, 0);
-        for ext in [None, Some("wav")] {
-            let e = decode_bytes(bytes.clone(), ext, "zero.wav").unwrap_err();
-            assert!(
-                matches!(e, DecodeError::BadSampleRate { sample_rate: 0, .. }),
-                "{e}"
-            );
-        }
+        assert_zero_rate_refused(&bytes, "zero.wav");
         // From a pipe (no seeking, so no header check first): the decoder's panic is caught and
         // reported as a malformed file.
         let e = decode_stream(std::io::Cursor::new(bytes), Some("wav"), "pipe.wav").unwrap_err();

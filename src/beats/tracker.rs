@@ -16,7 +16,8 @@
 //!
 //! The last stage is a whole-song phase check ([`off_beat_ratio`], `phase_ratio`) on the beats
 //! the committee chose: when the kick drum (the linear power of 30–90 Hz, [`Onsets::kick`]) is
-//! stronger half-way between the beats than at them, the beats move half a beat. The onsets of
+//! stronger half-way between the beats than at them, the beats move to where in each interval the
+//! kick is (about half a beat; the "and" of a swung beat is not half-way). The onsets of
 //! every band can sit on the "and" (a snare, the bass and the chords on every off-beat, as in
 //! reggae and ska, with only a soft kick on the beat), and then every onset function puts the
 //! beat there; the kick is what a listener hears the beat in. A log-compressed band would not do:
@@ -81,9 +82,9 @@ pub struct TrackerParams {
     pub follow_ratio: f64,
     /// Cost of a local tempo change per octave while following. Default 4.
     pub follow_change_cost: f64,
-    /// Whole-song phase check: the beats move half a beat when the kick ([`Onsets::kick`]) at the
-    /// half-way points exceeds that at the beats by this factor ([`off_beat_ratio`]); 0 turns the
-    /// check off. Default 1.5 (chosen on the tuning halves: there the right beats measured at most
+    /// Whole-song phase check: the beats move to where the kick is ([`Onsets::kick`]) when the kick
+    /// at the half-way points exceeds that at the beats by this factor ([`off_beat_ratio`]); 0 turns
+    /// the check off (and the kick band is not computed). Default 1.5 (chosen on the tuning halves: there the right beats measured at most
     /// 1.21 and the off-beat locks 1.9–38).
     pub phase_ratio: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
@@ -162,7 +163,8 @@ pub struct Onsets {
     pub low: Vec<f32>,
     /// The kick drum's body: the half-wave rectified rise of the power from 30 Hz to
     /// `phase_band_hz`, linear (not log) so that a bass note's faint leak into the band does not
-    /// count as much as a kick, from a window of about 93 ms (10.8 Hz bins) per frame.
+    /// count as much as a kick, from a window of about 93 ms (10.8 Hz bins) per frame; empty when
+    /// the phase check is off (`phase_ratio` 0).
     pub kick: Vec<f32>,
     /// Frames per second (exact).
     pub frame_rate: f64,
@@ -310,7 +312,11 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
         }
         std::mem::swap(&mut prev, &mut cur);
     }
-    let kick = kick_onsets(&x, fs, hop, n_frames, p.phase_band_hz);
+    let kick = if p.phase_ratio > 0.0 {
+        kick_onsets(&x, fs, hop, n_frames, p.phase_band_hz)
+    } else {
+        Vec::new()
+    };
     Onsets {
         all,
         low,
@@ -786,19 +792,16 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
     if off_beat_ratio(&frames, &on.kick) <= p.phase_ratio {
         return times;
     }
-    let at = |f: f64| -> Vec<f64> { times.windows(2).map(|w| w[0] + f * (w[1] - w[0])).collect() };
+    let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));
     let best = (25..=75)
         .map(|k| k as f64 / 100.0)
         .map(|f| {
-            let kick: f64 = at(f)
-                .iter()
-                .map(|&t| peak_near(&on.kick, frame(t), 1))
-                .sum();
+            let kick: f64 = at(f).map(|t| peak_near(&on.kick, frame(t), 1)).sum();
             (f, kick)
         })
         .fold((0.5, f64::MIN), |a, b| if b.1 > a.1 { b } else { a })
         .0;
-    at(best)
+    at(best).collect()
 }
 
 /// How periodic `onset` is at the beat period of `times` (seconds): the largest autocorrelation
