@@ -51,6 +51,8 @@ class BalanceMetrics:
         self.side: list[float] = []
         self.fwd: list[float] = []
         self.height = {n: [] for n, _ in FEET}
+        self.xy = {n: [] for n, _ in FEET}  # foot centre on the floor, metres
+        self.yaw = {n: [] for n, _ in FEET}  # foot heading, radians
         self.up = {n: False for n, _ in FEET}
         self.lifts = {n: [] for n, _ in FEET}  # [start_t, peak_m]
         self.down_at = {n: None for n, _ in FEET}  # foot centre where it came down
@@ -83,8 +85,11 @@ class BalanceMetrics:
         self.t.append(t)
         self.side.append(float(rel @ lat))
         self.fwd.append(float(rel @ fwd))
-        for name, (low, centre) in feet.items():
+        for (name, geoms), (low, centre) in zip(self.feet, feet.values()):
             self.height[name].append(low)
+            self.xy[name].append((float(centre[0]), float(centre[1])))
+            m = self.data.geom_xmat[geoms[0]]
+            self.yaw[name].append(math.atan2(float(m[3]), float(m[0])))
             if self.up[name]:
                 self.lifts[name][-1][1] = max(self.lifts[name][-1][1], low)
                 if low < DOWN_M:
@@ -146,7 +151,9 @@ class BalanceMetrics:
         if not self.ok or not self.t:
             return None
         return {"com_side_m": [round(x, 5) for x in self.side],
-                "foot_height_m": {n: [round(x, 4) for x in v] for n, v in self.height.items()}}
+                "foot_height_m": {n: [round(x, 4) for x in v] for n, v in self.height.items()},
+                "foot_xy_m": {n: [[round(x, 4), round(y, 4)] for x, y in v] for n, v in self.xy.items()},
+                "foot_yaw_rad": {n: [round(x, 4) for x in v] for n, v in self.yaw.items()}}
 
 
 def add_check_flags(p) -> None:

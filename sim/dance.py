@@ -41,6 +41,7 @@ def main(argv=None) -> int:
     p.add_argument("--render", help="OUT.mp4 or OUT.gif")
     p.add_argument("--model", help="MJCF model for the simulator (e.g. ../shared/models/robotis_op3, the reference OP3)")
     p.add_argument("--beats", help="the song's exact beats (*.beats; default: the song's name with .beats, if there)")
+    p.add_argument("--robot-file", help="the robot description for the simulator and the daemon (default robots/ROBOT.toml)")
     add_flags(p)
     a = p.parse_args(argv)
     danced = a.danced
@@ -54,7 +55,7 @@ def main(argv=None) -> int:
             return 2
     link = Path(tempfile.mkdtemp(prefix="danced-sim-")) / "tty"
     log = Path(a.log)
-    robot_file = REPO / "robots" / f"{a.robot}.toml"
+    robot_file = Path(a.robot_file).resolve() if a.robot_file else REPO / "robots" / f"{a.robot}.toml"
     beats = a.beats or _beats_beside(rest)
     wants_json = "--json" in rest
     sim_cmd = [sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", a.clock,

@@ -12,6 +12,14 @@
 //!
 //! Geometry. The waist stays level at the stance height (knees bent by the stance's knee bend); the
 //! ankles stay under the hips; only the waist's sideways position and the swing foot's height change.
+//!
+//! Compliance. Position-controlled servos give under load: in single support the stance leg's hip
+//! and ankle roll sag, the pelvis dropping on the swing side, so the body tips toward the swing foot
+//! and lands it hard. The plan adds those sags back to the stance leg while it alone carries the body
+//! ([`DanceOptions::support_hip_roll_rad`], [`DanceOptions::support_ankle_roll_rad`]), as the
+//! "pelvis offset" of the DARwIn-OP and OP3 walking engines does; and the torso leans forward at the
+//! hips ([`DanceOptions::lean_rad`], their "hip pitch offset") to bring the centre of mass over the
+//! middle of the feet.
 
 use super::ik::{leg_channels, LegGeometry};
 use super::zmp::Preview;
@@ -37,6 +45,13 @@ pub struct DanceOptions {
     pub com_height_m: f64,
     /// Nothing moves before this song time, seconds (the ramp from the rest pose).
     pub start_s: f64,
+    /// Hip roll added to the stance leg in single support (abduction), radians: what its servo
+    /// gives under the body's weight (the pelvis drops on the swing side).
+    pub support_hip_roll_rad: f64,
+    /// Ankle roll added to the stance leg in single support, radians, for the same sag at the ankle.
+    pub support_ankle_roll_rad: f64,
+    /// Forward lean of the torso at the hips, radians (added to both hip pitches: the legs stay).
+    pub lean_rad: f64,
 }
 
 impl Default for DanceOptions {
@@ -50,6 +65,9 @@ impl Default for DanceOptions {
             waist_share: 0.9,
             com_height_m: 0.245,
             start_s: 1.0,
+            support_hip_roll_rad: 0.0,
+            support_ankle_roll_rad: 0.0,
+            lean_rad: 0.0,
         }
     }
 }
@@ -128,6 +146,40 @@ fn runs(beats: &[f64], o: &DanceOptions, end_s: f64) -> Vec<Vec<f64>> {
     out
 }
 
+/// Per sample and foot, how much that foot alone carries the body: 1 while the other foot swings,
+/// ramped over [`SUPPORT_RAMP_S`] either side of its lift-off and touchdown, else 0.
+fn support_weights(lift: &[[f64; 2]], dt: f64) -> Vec<[f64; 2]> {
+    let n = lift.len();
+    let ramp = (SUPPORT_RAMP_S / dt).round().max(1.0) as usize;
+    let mut out = vec![[0.0; 2]; n];
+    for swing in 0..2 {
+        let stance = 1 - swing;
+        let mut k = 0;
+        while k < n {
+            if lift[k][swing] <= 0.0 {
+                k += 1;
+                continue;
+            }
+            let a = k;
+            while k < n && lift[k][swing] > 0.0 {
+                k += 1;
+            }
+            let b = k; // the swing is [a, b)
+            let lo = a.saturating_sub(ramp);
+            let hi = (b + ramp).min(n);
+            for (j, w) in out.iter_mut().enumerate().take(hi).skip(lo) {
+                let up = (j as f64 - lo as f64) / (2 * ramp) as f64;
+                let down = (hi as f64 - j as f64) / (2 * ramp) as f64;
+                w[stance] = f64::max(w[stance], smooth(up.min(down)));
+            }
+        }
+    }
+    out
+}
+
+/// Half the time over which the stance leg takes the body's whole weight, seconds.
+const SUPPORT_RAMP_S: f64 = 0.05;
+
 fn smooth(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
@@ -201,6 +253,7 @@ impl LegPlan {
         let preview = Preview::new(dt, o.com_height_m, 1.6, 1e-6);
         let (com, zmp) = preview.com_path(&zmp_ref);
         let drop = g.hip_drop_m + g.hip_to_ankle(knee_bend);
+        let support = support_weights(&lift, dt);
         let mut channels = Vec::with_capacity(n);
         let mut clamped = 0;
         for k in 0..n {
@@ -214,8 +267,14 @@ impl LegPlan {
                     -drop + lift[k][col],
                 );
                 let mirrored = DVec3::new(ankle.x, ankle.y * foot.sign(), ankle.z);
-                let (ch, ok) = leg_channels(g, mirrored, 0.0);
+                let (mut ch, ok) = leg_channels(g, mirrored, 0.0);
                 clamped += usize::from(!ok);
+                // What the stance leg's servos give under the whole body's weight, added back:
+                // its hip and ankle roll sag toward the swing side.
+                let w = support[k][col];
+                ch[1] += w * o.support_hip_roll_rad;
+                ch[5] -= w * o.support_ankle_roll_rad;
+                ch[2] += o.lean_rad;
                 row[col * 6..col * 6 + 6].copy_from_slice(&ch);
             }
             channels.push(row);
@@ -317,6 +376,47 @@ mod tests {
                 );
             }
         }
+    }
+
+    #[test]
+    fn the_stance_leg_gets_its_sag_back_only_while_it_stands_alone() {
+        let b = beats(100.0, 0.5, 20.0);
+        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default());
+        let o = DanceOptions {
+            support_hip_roll_rad: 0.05,
+            support_ankle_roll_rad: 0.02,
+            lean_rad: 0.1,
+            ..Default::default()
+        };
+        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        let (mut single, mut double) = (0, 0);
+        for k in 0..plain.channels.len() {
+            let (p, c) = (plain.channels[k], comp.channels[k]);
+            for leg in 0..2 {
+                // The lean turns the torso only: both hip pitches, nothing else.
+                assert!((c[leg * 6 + 2] - p[leg * 6 + 2] - 0.1).abs() < 1e-12);
+            }
+            let lifted = [plain.lift[k][0] > 0.01, plain.lift[k][1] > 0.01];
+            for (leg, other) in [(0, 1), (1, 0)] {
+                let (dh, da) = (
+                    c[leg * 6 + 1] - p[leg * 6 + 1],
+                    c[leg * 6 + 5] - p[leg * 6 + 5],
+                );
+                if lifted[other] {
+                    // Well inside a swing of the other foot: the whole sag, hip out, ankle back.
+                    assert!((dh - 0.05).abs() < 1e-9 && (da + 0.02).abs() < 1e-9, "{k}");
+                    single += 1;
+                } else if !lifted[leg]
+                    && plain.lift[k.saturating_sub(20)..(k + 20).min(plain.lift.len())]
+                        .iter()
+                        .all(|l| l[other] == 0.0)
+                {
+                    assert!(dh == 0.0 && da == 0.0, "double support at {k}: {dh} {da}");
+                    double += 1;
+                }
+            }
+        }
+        assert!(single > 500 && double > 500, "{single} {double}");
     }
 
     #[test]

@@ -84,6 +84,9 @@ impl<'a> Retargeter<'a> {
                 waist_share: legs.waist_share,
                 double_support: legs.double_support,
                 min_step_s: legs.min_step_s,
+                support_hip_roll_rad: legs.support_hip_roll_rad,
+                support_ankle_roll_rad: legs.support_ankle_roll_rad,
+                lean_rad: legs.lean_rad,
                 ..Default::default()
             };
             crate::legs::plan::LegPlan::new(

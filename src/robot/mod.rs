@@ -228,6 +228,15 @@ pub struct Legs {
     /// Shortest time between two weight transfers in dance mode, seconds (faster beats are taken
     /// every other, or every third...).
     pub min_step_s: f64,
+    /// Hip roll (abduction) added to the stance leg in single support in dance mode, radians: what
+    /// its servo gives under the body's weight, the pelvis dropping on the swing side.
+    pub support_hip_roll_rad: f64,
+    /// Ankle roll added to the stance leg in single support in dance mode, radians, for the same
+    /// sag at the ankle.
+    pub support_ankle_roll_rad: f64,
+    /// Forward lean of the torso at the hips in dance mode, radians: puts the centre of mass over
+    /// the middle of the feet when the torso's mass sits behind the hips.
+    pub lean_rad: f64,
 }
 
 impl Default for Legs {
@@ -244,6 +253,9 @@ impl Default for Legs {
             waist_share: 0.9,
             double_support: 0.35,
             min_step_s: 0.8,
+            support_hip_roll_rad: 0.0,
+            support_ankle_roll_rad: 0.0,
+            lean_rad: 0.0,
         }
     }
 }

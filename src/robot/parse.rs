@@ -246,6 +246,12 @@ struct RawLegs {
     double_support: Option<Spanned<f64>>,
     #[serde(default)]
     min_step_s: Option<Spanned<f64>>,
+    #[serde(default)]
+    support_hip_roll_rad: Option<Spanned<f64>>,
+    #[serde(default)]
+    support_ankle_roll_rad: Option<Spanned<f64>>,
+    #[serde(default)]
+    lean_rad: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -736,6 +742,29 @@ impl Validator<'_> {
             if let Some(v) = v {
                 if !(range.0..=range.1).contains(v.get_ref()) {
                     let want = format!("a share in [{}, {}]", range.0, range.1);
+                    return Err(self.bad(v, key.into(), &want));
+                }
+                *dst = *v.get_ref();
+            }
+        }
+        for (v, key, limit, dst) in [
+            (
+                &l.support_hip_roll_rad,
+                "legs.support_hip_roll_rad",
+                0.2,
+                &mut legs.support_hip_roll_rad,
+            ),
+            (
+                &l.support_ankle_roll_rad,
+                "legs.support_ankle_roll_rad",
+                0.2,
+                &mut legs.support_ankle_roll_rad,
+            ),
+            (&l.lean_rad, "legs.lean_rad", 0.3, &mut legs.lean_rad),
+        ] {
+            if let Some(v) = v {
+                if !(-limit..=limit).contains(v.get_ref()) {
+                    let want = format!("an angle in [-{limit}, {limit}] rad");
                     return Err(self.bad(v, key.into(), &want));
                 }
                 *dst = *v.get_ref();
