@@ -98,6 +98,16 @@ class Body:
         self.model.actuator_gainprm[a, 0] = self._gain[a] if on else 0.0
         self.model.actuator_biasprm[a, :3] = self._bias[a] if on else 0.0
 
+    def hold(self, joint: str, rad: float) -> None:
+        """Put a joint at `rad`, at rest (a hand or a jig holding it)."""
+        k = self.index[joint]
+        self.data.qpos[self.qadr[k]] = rad
+        self.data.qvel[self.dadr[k]] = 0.0
+
+    def forward(self) -> None:
+        """Recompute what follows from the positions (after `hold`)."""
+        mujoco.mj_forward(self.model, self.data)
+
     def step(self, n: int = 1) -> None:
         mujoco.mj_step(self.model, self.data, nstep=n) if n > 1 else mujoco.mj_step(self.model, self.data)
 

@@ -31,6 +31,19 @@ class Servo:
         return self.table.get(self.model.torque_enable) != 0
 
 
+def by_id(servos) -> dict[int, Servo]:
+    """The servos on a bus by the id their register holds (each servo's `id` follows it). Two servos
+    with one id cannot share a bus: every request to it would get two colliding replies."""
+    out: dict[int, Servo] = {}
+    for s in servos:
+        i = s.table.get("id")
+        if i in out:
+            raise ValueError(f"the servos of {out[i].joint} and {s.joint} both have id {i}: wire one at a time (--only JOINT)")
+        s.id = i
+        out[i] = s
+    return out
+
+
 def hears(servo: Servo, line_baud: int | None, strict: bool) -> bool:
     """Whether a servo hears the host: with `strict`, only at the line speed its baud register says."""
     return not strict or line_baud is None or servo.table.baud() == line_baud

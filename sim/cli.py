@@ -19,6 +19,7 @@ import time
 from pathlib import Path
 
 from . import balance_metrics
+from .bus import by_id
 from .faults import Faults, FaultSpecError, parse_hw_error, parse_silent, parse_stall
 from .perturb import PerturbSpecError, add_flags, from_args
 from .robots import ROBOTS, ModelError, RobotFileError, default_robot_file, load_robot_file, resolve_model
@@ -47,6 +48,18 @@ def _run_parser() -> argparse.ArgumentParser:
     p.add_argument("--strict-baud", action="store_true", help="a servo answers only at the line speed its baud register says")
     p.add_argument("--servo-baud", type=int, help="set every servo's baud register to this rate at start (implies --strict-baud)")
     p.add_argument("--return-delay-us", type=int, help="set every servo's return delay register at start (2 us units)")
+    p.add_argument("--factory", action="store_true",
+                   help="every servo as it leaves the factory: id 1, the model's factory baud rate (XM430 57600, "
+                        "STS3215 1000000; implies --strict-baud) and a 500 us return delay")
+    p.add_argument("--only", metavar="JOINT[,JOINT...]", help="only these joints' servos are on the bus; the others never answer")
+    p.add_argument("--register", action="append", default=[], metavar="JOINT:NAME=VALUE",
+                   help="set one register of a joint's servo at start, by its control-table name (e.g. "
+                        "l_knee:return_delay_time=250); after --factory, --servo-baud and --return-delay-us")
+    p.add_argument("--horn-offset", action="append", default=[], metavar="JOINT:TICKS",
+                   help="the joint's horn is mounted TICKS off: its servo's position registers read TICKS more than the joint's angle")
+    p.add_argument("--jig", choices=("rest", "zero"),
+                   help="while a joint's torque is off it is held at the robot file's rest_rad (rest) or at 0 rad (zero), "
+                        "as hands or a stand hold a robot being calibrated")
     p.add_argument("--reply-hold-ms", type=float, default=0.0, help="hold every reply this long, as a USB adapter's latency timer does")
     add_flags(p)
     p.add_argument("--render", help="after the run, render it to OUT.gif or OUT.mp4 (offscreen, CPU)")
@@ -59,10 +72,57 @@ def _run_parser() -> argparse.ArgumentParser:
     return p
 
 
-def configure_servos(sim, strict_baud=False, servo_baud=None, return_delay_us=None) -> None:
-    """The servos' set-up registers at start, as the servos left their last owner (EEPROM kept)."""
+def _joint_value(spec: str, flag: str, sep: str = ":") -> tuple[str, str]:
+    joint, found, value = spec.partition(sep)
+    if not found or not joint or not value:
+        raise ValueError(f"{flag} {spec!r}: expected JOINT{sep}VALUE")
+    return joint, value
+
+
+def parse_horn_offset(spec: str) -> tuple[str, int]:
+    """`JOINT:TICKS` of `--horn-offset`."""
+    joint, v = _joint_value(spec, "--horn-offset")
+    try:
+        return joint, int(v)
+    except ValueError:
+        raise ValueError(f"--horn-offset {spec!r}: TICKS {v!r} is not a whole number") from None
+
+
+def parse_register(spec: str) -> tuple[str, str, int]:
+    """`JOINT:NAME=VALUE` of `--register`."""
+    joint, rest = _joint_value(spec, "--register")
+    name, found, v = rest.partition("=")
+    if not found or not name:
+        raise ValueError(f"--register {spec!r}: expected JOINT:NAME=VALUE")
+    try:
+        return joint, name, int(v, 0)
+    except ValueError:
+        raise ValueError(f"--register {spec!r}: VALUE {v!r} is not a whole number") from None
+
+
+def jig_pose(which: str | None, names: list[str], rfile) -> dict[str, float]:
+    """The angle the jig holds each joint at: the robot file's rest pose, or zero."""
+    if which is None:
+        return {}
+    if which == "zero":
+        return {n: 0.0 for n in names}
+    if rfile is None:
+        raise ValueError("--jig rest: no robot file to take the rest pose from (give --robot-file)")
+    missing = [n for n in names if n not in rfile.rest]
+    if missing:
+        raise ValueError(f"--jig rest: {rfile.path} has no rest_rad for {', '.join(missing)}")
+    return {n: rfile.rest[n] for n in names}
+
+
+def configure_servos(sim, strict_baud=False, servo_baud=None, return_delay_us=None, *, factory=False, registers=()) -> None:
+    """The servos' set-up registers at start (EEPROM kept): as they leave the factory, or as they left
+    their last owner, then the registers set one by one. Only the wired servos are on the bus."""
     for s in sim.servos:
         t = s.table
+        if factory:
+            t.set("id", 1)
+            t.set("baud_rate", s.model.bauds.index(s.model.factory_baud))
+            t.set("return_delay_time", s.model.factory_return_delay)
         if servo_baud is not None:
             if servo_baud not in s.model.bauds:
                 raise ValueError(f"--servo-baud {servo_baud}: expected one of {list(s.model.bauds)}")
@@ -71,8 +131,23 @@ def configure_servos(sim, strict_baud=False, servo_baud=None, return_delay_us=No
             if not 0 <= return_delay_us <= 508:
                 raise ValueError(f"--return-delay-us {return_delay_us}: expected 0..508")
             t.set("return_delay_time", return_delay_us // 2)
-        t.save_eeprom()
-    sim.bus.strict_baud = strict_baud or servo_baud is not None
+    by_joint = {s.joint: s for s in sim.servos}
+    for joint, name, value in registers:
+        s = by_joint.get(joint)
+        if s is None:
+            raise ValueError(f"--register {joint}:{name}: the {sim.spec.name} has no joint {joint!r}")
+        r = s.model.by_name.get(name)
+        if r is None:
+            raise ValueError(f"--register {joint}:{name}: the {s.model.name} has no register {name!r} "
+                             f"(registers: {', '.join(x.name for x in s.model.registers)})")
+        lo, hi = (-(1 << (8 * r.size - 1)), (1 << (8 * r.size - 1)) - 1) if r.signed else (0, (1 << (8 * r.size)) - 1)
+        if not lo <= value <= hi:
+            raise ValueError(f"--register {joint}:{name}={value}: expected {lo}..{hi} ({r.size} bytes)")
+        s.table.set(name, value)
+    for s in sim.servos:
+        s.table.save_eeprom()
+    sim.bus.servos = by_id(sim.wired)
+    sim.bus.strict_baud = strict_baud or servo_baud is not None or factory
 
 
 def run(argv) -> int:
@@ -88,13 +163,18 @@ def run(argv) -> int:
         rfile = load_robot_file(rpath, spec) if rpath else None
         model = resolve_model(a.model, spec) if a.model else None
         perturbation = from_args(a.perturb, a.gain, a.mass, a.friction, a.latency_ticks)
-    except (FaultSpecError, RobotFileError, PerturbSpecError, ModelError) as e:
+        wired = {n.strip() for n in a.only.split(",") if n.strip()} if a.only is not None else None
+        horn = dict(parse_horn_offset(h) for h in a.horn_offset)
+        registers = [parse_register(r) for r in a.register]
+        jig = jig_pose(a.jig, [n for n, _ in spec.joints], rfile)
+    except (FaultSpecError, RobotFileError, PerturbSpecError, ModelError, ValueError) as e:
         print(f"sim: {e}", file=sys.stderr)
         return 2
     hz = a.tick_hz or (rfile.tick_hz if rfile and rfile.tick_hz else 100.0)
     try:
-        sim = Simulation(spec, a.clock, hz, rfile, faults, model=model, perturbation=perturbation)
-        configure_servos(sim, a.strict_baud, a.servo_baud, a.return_delay_us)
+        sim = Simulation(spec, a.clock, hz, rfile, faults, model=model, perturbation=perturbation,
+                         wired=wired, horn_ticks=horn, jig=jig)
+        configure_servos(sim, a.strict_baud, a.servo_baud, a.return_delay_us, factory=a.factory, registers=registers)
         link = PtyLink(a.link)
     except (ValueError, LinkError) as e:
         print(f"sim: {e}", file=sys.stderr)
@@ -109,7 +189,7 @@ def run(argv) -> int:
     def ready(lk):
         if not a.quiet:
             lim = f"limits from {rfile.path}" if rfile else "no robot file: limits not checked"
-            print(f"sim: {spec.name} ({spec.protocol}{', model ' + str(model) if model else ''}, {len(spec.joints)} servos) on {lk.device}, linked at {lk.path}; "
+            print(f"sim: {spec.name} ({spec.protocol}{', model ' + str(model) if model else ''}, {len(sim.bus.servos)} servos) on {lk.device}, linked at {lk.path}; "
                   f"clock {a.clock} at {hz:g} Hz; {lim}", file=sys.stderr, flush=True)
 
     t0, c0 = time.monotonic(), time.process_time()

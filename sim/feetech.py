@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bus import Plant, Servo, hears, reply_delay_s
+from .bus import Plant, Servo, by_id, hears, reply_delay_s
 
 HEADER = b"\xff\xff"
 BROADCAST = 0xFE
@@ -125,9 +125,7 @@ class FeetechBus:
     def power_cycle(self) -> None:
         for s in list(self.servos.values()):
             s.table.power_cycle()
-        self.servos = {s.table.get("id"): s for s in self.servos.values()}
-        for i, s in self.servos.items():
-            s.id = i
+        self.servos = by_id(self.servos.values())
 
     def drop_partial(self) -> None:
         e = self.parser.drop_partial()

@@ -88,11 +88,12 @@ class RobotFileError(Exception):
 
 @dataclass
 class RobotFile:
-    """What the simulator takes from a robot description: joint limits and the control rate."""
+    """What the simulator takes from a robot description: joint limits, rest pose and the control rate."""
 
     path: Path
     limits: dict[str, tuple[float, float]] = field(default_factory=dict)  # joint -> (min_rad, max_rad)
     ids: dict[str, int] = field(default_factory=dict)
+    rest: dict[str, float] = field(default_factory=dict)  # joint -> rest_rad
     tick_hz: float | None = None
     notes: list[str] = field(default_factory=list)
 
@@ -138,6 +139,9 @@ def load_robot_file(path: str | Path, spec: RobotSpec | None = None) -> RobotFil
             if not lo < hi:
                 raise RobotFileError(f"{path}: {where} ({name}): min {lo} is not below max {hi}")
             rf.limits[name] = (lo, hi)
+        rest = _angle(j, "rest", path, where)
+        if rest is not None:
+            rf.rest[name] = rest
         if isinstance(j.get("id"), int):
             rf.ids[name] = j["id"]
         for k in ("direction", "zero_offset_ticks"):

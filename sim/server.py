@@ -3,7 +3,8 @@
 The only module that touches the operating system and the wall clock. In `lockstep` the wall clock
 is used for nothing but noticing a host that went quiet mid-packet (and fault stalls); physics
 advances only with goal frames. In `wall` mode physics follows the wall clock from the moment the
-host first enables torque or sends a goal.
+host first enables torque or sends a goal. SIGUSR1 power-cycles the servos (what their EEPROM kept
+comes back, torque off), as unplugging the robot's supply and plugging it back in does.
 """
 
 from __future__ import annotations
@@ -112,12 +113,16 @@ def serve(
     that long before it reaches the host, as a USB adapter's latency timer does (requests are read
     and answered meanwhile)."""
     held: deque = deque()  # (due, bytes)
-    stop = {"why": None}
+    stop = {"why": None, "power_cycles": 0}
 
     def on_signal(signum, _frame):
         stop["why"] = signal.Signals(signum).name
 
+    def on_power_cycle(_signum, _frame):
+        stop["power_cycles"] += 1
+
     old = {s: signal.signal(s, on_signal) for s in (signal.SIGTERM, signal.SIGINT)}
+    old[signal.SIGUSR1] = signal.signal(signal.SIGUSR1, on_power_cycle)
     if ready:
         ready(link)
     t0 = None  # wall time at which physics started (wall mode)
@@ -126,6 +131,9 @@ def serve(
     wall = sim.clock == "wall"
     try:
         while stop["why"] is None:
+            if stop["power_cycles"]:
+                stop["power_cycles"] = 0
+                sim.power_cycle()
             now = time.monotonic()
             if wall and sim.started:
                 if t0 is None:

@@ -52,6 +52,9 @@ class ServoModel:
     little_endian: bool = True
     # baud rate by value of the baud_rate register
     bauds: tuple[int, ...] = ()
+    # as the servo leaves the factory: id 1, this baud rate, this return delay register value
+    factory_baud: int = 1_000_000
+    factory_return_delay: int = 0
     by_name: dict = field(init=False, compare=False, hash=False, repr=False)
 
     def __post_init__(self):
@@ -72,6 +75,9 @@ XM430_W350 = ServoModel(
     firmware=52,
     table_size=256,
     bauds=(9600, 57600, 115200, 1_000_000, 2_000_000, 3_000_000, 4_000_000, 4_500_000),
+    # ROBOTIS e-manual, XM430-W350 control table: ID 1, Baud Rate 1 (57600), Return Delay Time 250 (500 us)
+    factory_baud=57_600,
+    factory_return_delay=250,
     torque_enable="torque_enable",
     goal_position="goal_position",
     present_position="present_position",
@@ -139,6 +145,11 @@ STS3215 = ServoModel(
     firmware=3,
     table_size=128,
     bauds=(1_000_000, 500_000, 250_000, 128_000, 115_200, 76_800, 57_600, 38_400),
+    # Feetech's STS3215 memory table: ID 1, Baud Rate 0 (1 Mbps; the factory rate danced's
+    # src/setup/regs.rs searches), Return Delay Time 250 (500 us), as LeRobot's Feetech driver also
+    # says when it sets it to 0 (lerobot/motors/feetech/feetech.py, configure_motors)
+    factory_baud=1_000_000,
+    factory_return_delay=250,
     torque_enable="torque_enable",
     goal_position="goal_position",
     present_position="present_position",

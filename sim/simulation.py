@@ -5,6 +5,11 @@ sync or bulk write of goal positions, or plain goal writes gathered until the ne
 and, in `lockstep`, advances physics by exactly one tick before anything else is answered. In
 `wall` mode physics follows the time the caller passes to `advance_to` (the server passes the
 wall clock); this module never reads a clock itself, so it is testable without one.
+
+How the servos are fitted: `wired` names the joints whose servos are on the bus (the others never
+answer), `horn_ticks` the ticks each servo's position registers read beyond its joint's angle (a horn
+mounted off by that much), and `jig` the angle a joint is held at while its torque is off, as hands
+or a stand hold a robot being calibrated.
 """
 
 from __future__ import annotations
@@ -52,6 +57,9 @@ class Simulation:
         sample_hz: float | None = None,
         model: Path | None = None,
         perturbation: Perturbation | None = None,
+        wired: set[str] | None = None,
+        horn_ticks: dict[str, int] | None = None,
+        jig: dict[str, float] | None = None,
     ):
         if clock not in ("lockstep", "wall"):
             raise ValueError(f"clock {clock!r}: expected lockstep or wall")
@@ -66,6 +74,12 @@ class Simulation:
         self.robot_file = robot_file
         self.faults = faults or Faults()
         self.names = [n for n, _ in spec.joints]
+        self.horn = dict(horn_ticks or {})
+        self.jig = dict(jig or {})
+        for what, names in (("wired joint", wired or ()), ("horn offset of joint", self.horn), ("jig pose of joint", self.jig)):
+            for n in names:
+                if n not in self.names:
+                    raise ValueError(f"{what} {n!r}: the {spec.name} has no such joint (joints: {', '.join(self.names)})")
         self.model_path = Path(model) if model is not None else spec.xml
         stand = keyframe_pose(spec.xml, self.names) if model is not None else None
         self.body = Body(self.model_path, self.names, stand=stand)
@@ -76,9 +90,13 @@ class Simulation:
         self.servos = [Servo(i, n, spec.servo) for n, i in spec.joints]
         for s in self.servos:
             self.body.set_torque(s.joint, False)  # servos power up limp; physics waits for the host
+        self._hold()
+        self.body.forward()
+        for s in self.servos:
             self.refresh(s)
+        self.wired = [s for s in self.servos if wired is None or s.joint in wired]
         bus_cls = DynamixelBus if spec.protocol == "dynamixel" else FeetechBus
-        self.bus = bus_cls(self.servos, self)
+        self.bus = bus_cls(self.wired, self)
         self.started = False
         self.pending: dict[int, int] = {}
         self.frames: list[Frame] = []
@@ -115,7 +133,7 @@ class Simulation:
         q, v, f = float(self._live[1][k]), float(self._live[2][k]), float(self._live[3][k])
         j = s.joint
         t = s.table
-        ticks = rad_to_ticks(q)
+        ticks = rad_to_ticks(q) + self.horn.get(j, 0)
         if s.model.name == "xm430-w350":
             t.set("present_position", ticks)
             t.set("present_velocity", round(v / (0.229 * 2 * math.pi / 60)))
@@ -135,6 +153,8 @@ class Simulation:
     def on_torque(self, s: Servo, on: bool) -> None:
         self.version += 1
         self.body.set_torque(s.joint, on)
+        if not on and s.joint in self.jig:
+            self.body.hold(s.joint, self.jig[s.joint])
         k = self.body.index[s.joint]
         if on:
             self.body.set_goal(s.joint, self.body.position(s.joint))
@@ -173,6 +193,7 @@ class Simulation:
             s = by_id.get(i)
             if s is None:
                 continue
+            ticks -= self.horn.get(s.joint, 0)  # the joint's angle, in ticks
             goals[s.joint] = ticks
             self._check_limit(s.joint, ticks_to_rad(ticks))
         for joint, ticks in (self.delay.push(goals) or {}).items():  # extra latency: an older frame
@@ -209,10 +230,24 @@ class Simulation:
         dt = self.body.timestep
         while self.time + dt * 0.5 < t:
             self.body.step()
+            if self.jig:
+                self._hold()
             self.version += 1
             if self.time + dt * 0.5 >= self.next_sample:
                 self._sample()
                 self.next_sample += self.sample_s
+
+    def _hold(self) -> None:
+        """The jig holds its joints where their torque is off."""
+        for joint, rad in self.jig.items():
+            if not self.body.torque[self.body.index[joint]]:
+                self.body.hold(joint, rad)
+
+    def power_cycle(self) -> None:
+        """Every servo on the bus off and on: the EEPROM as saved, torque off."""
+        self.bus.power_cycle()
+        for s in self.bus.servos.values():
+            self.on_torque(s, False)
 
     def _hardware_faults(self) -> None:
         for h in self.faults.due_hw_errors(self.time):
