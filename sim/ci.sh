@@ -6,18 +6,25 @@
 #     humanoid (Dynamixel) and arm (Feetech), on the demo song with the default library and on the
 #     first 60 s of freedoom/D_DDTBL2 with the salsa library, each checked by `python -m sim check`
 #     (every frame arrived, zero protocol errors, never fell, tracking p95 bound, no goal outside the
-#     robot file's limits); and one short wall-clock run that must produce timing statistics.
+#     robot file's limits); and one short wall-clock run that must produce timing statistics;
+#  3. the first robot on the simulator, humanoid and arm: `danced setup` makes a factory-fresh servo
+#     alone on the bus its joint (nothing written without a yes), `danced doctor` names exactly the
+#     servos with something wrong, and `danced calibrate` on a jig gives back the horn offsets.
+# `sim/ci.sh first-robot` runs only step 3.
 # Environment: DANCED=path (a built danced; default: the debug build), SIM_P95_BOUND (rad),
 # SIM_ALL_SONGS=1 (also the first 60 s of every other annotated song in ../shared/data/music).
 set -euo pipefail
 cd "$(dirname "$0")/.."
+STEP="${1:-all}"
 
 OUT=sim/out/ci
 rm -rf "$OUT"
 mkdir -p "$OUT"
 
-echo "== sim: the simulator's tests"
-python3 -m pytest -q -p no:cacheprovider sim/tests
+if [ "$STEP" = all ]; then
+  echo "== sim: the simulator's tests"
+  python3 -m pytest -q -p no:cacheprovider sim/tests
+fi
 
 if [ -z "${DANCED:-}" ]; then
   # the debug build `cargo test` already made: the dry runs are bound by the simulator, and the
@@ -25,6 +32,181 @@ if [ -z "${DANCED:-}" ]; then
   cargo build --locked --bin danced
   DANCED=target/debug/danced
 fi
+
+# sim_start NAME ROBOT [sim args...]: the simulator on $OUT/NAME.tty, its pid in $sim_pid
+sim_start() {
+  local name=$1 robot=$2
+  shift 2
+  link="$OUT/$name.tty"
+  python3 -m sim --robot "$robot" --link "$link" --robot-file "robots/$robot.toml" --quiet "$@" \
+    2> "$OUT/$name.sim.stderr" &
+  sim_pid=$!
+  for _ in $(seq 400); do [ -L "$link" ] && return 0; sleep 0.05; done
+  echo "sim: FAIL $name: the simulator did not start: $(tail -3 "$OUT/$name.sim.stderr")"
+  kill "$sim_pid" 2>/dev/null || true
+  return 1
+}
+
+sim_stop() {
+  kill -TERM "$sim_pid" 2>/dev/null || true
+  wait "$sim_pid" || true
+}
+
+# first_robot ROBOT JOINT ID FACTORY_BAUD SLOW_JOINT BAD_JOINT BAD_REGISTER BAD_CHECK HORN_A HORN_B:
+# a new owner's first hour on the simulated ROBOT, in three parts, each with its own simulator.
+first_robot() {
+  local robot=$1 joint=$2 id=$3 factory_baud=$4 slow=$5 bad=$6 bad_reg=$7 bad_check=$8 horn_a=$9 horn_b=${10}
+  local toml="robots/$robot.toml" name rc
+  # a. a factory-fresh servo alone on the bus: asked first, then set up
+  name="$robot-setup"
+  echo "== sim: first robot $name: a factory servo alone on the bus becomes \`$joint\`"
+  if sim_start "$name" "$robot" --factory --only "$joint"; then
+    local declined=0 summary
+    for n in 1 2; do  # the second run finds the servo as the first did: nothing was written
+      printf 'n\n' | "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" \
+        > "$OUT/$name.no$n.stdout" 2> "$OUT/$name.no$n.stderr" || true
+      grep -q "found: id 1 at $factory_baud baud" "$OUT/$name.no$n.stderr" \
+        && grep -q "nothing written" "$OUT/$name.no$n.stderr" && declined=$((declined + 1))
+    done
+    if [ "$declined" != 2 ]; then
+      echo "sim: FAIL $name: without a yes, setup must write nothing (the servo still id 1 at $factory_baud baud): $(tail -3 "$OUT/$name.no2.stderr")"
+      failed+=("$name")
+    elif ! "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" --yes \
+      > "$OUT/$name.yes.stdout" 2> "$OUT/$name.yes.stderr"; then
+      echo "sim: FAIL $name: setup --yes: $(tail -3 "$OUT/$name.yes.stderr")"
+      failed+=("$name")
+    else
+      kill -USR1 "$sim_pid"  # power off and on: only what the EEPROM saved is left
+      sleep 0.3
+      rc=0
+      "$DANCED" doctor --robot "$toml" --port "$link" --json --no-audio \
+        > "$OUT/$name.doctor.json" 2> "$OUT/$name.doctor.stderr" || rc=$?
+      if summary=$(python3 - "$OUT/$name.doctor.json" "$rc" "$joint" "$toml" <<'PY'
+import json, sys, tomllib
+findings = json.load(open(sys.argv[1]))["findings"]
+rc, joint = int(sys.argv[2]), sys.argv[3]
+names = [j["name"] for j in tomllib.load(open(sys.argv[4], "rb"))["joints"]]
+bad = []
+if rc != 1:
+    bad.append(f"doctor exited with {rc}, expected 1 (the other joints are missing)")
+mine = {f["check"]: f for f in findings if f["joint"] == joint}
+for check in ("present", "model", "return_delay", "operating_mode", "position_limits", "hardware_error"):
+    f = mine.get(check)
+    if f is None or f["status"] != "ok":
+        bad.append(f"{joint} {check}: {f and f['status']} {f and f['detail']}, expected ok")
+for n in names:
+    if n != joint and not any(f["joint"] == n and f["check"] == "present" and f["status"] == "fail" for f in findings):
+        bad.append(f"{n} is not reported missing")
+for b in bad:
+    print(f"sim: FAIL: {b}", file=sys.stderr)
+print(f"after a power cycle doctor finds {joint} ok and the {len(names) - 1} other joints missing")
+sys.exit(1 if bad else 0)
+PY
+      ) && "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" --yes \
+          > "$OUT/$name.again.stdout" 2> "$OUT/$name.again.stderr" \
+        && grep -q "already set up" "$OUT/$name.again.stderr"; then
+        echo "sim: first robot $name: pass: $(tail -1 "$OUT/$name.yes.stdout"); $summary; setup again finds it already set up"
+      else
+        echo "sim: FAIL $name: after setup, doctor (report in $OUT/$name.doctor.json) or setup again: $(tail -2 "$OUT/$name.again.stderr" 2>/dev/null)"
+        failed+=("$name")
+      fi
+    fi
+    sim_stop
+  else
+    failed+=("$name")
+  fi
+
+  # b. everything right but two servos: doctor names those two and no others
+  name="$robot-doctor"
+  echo "== sim: first robot $name: a slow return delay on \`$slow\`, $bad_reg on \`$bad\`"
+  if sim_start "$name" "$robot" --register "$slow:return_delay_time=250" --register "$bad:$bad_reg"; then
+    rc=0
+    "$DANCED" doctor --robot "$toml" --port "$link" --json --no-audio \
+      > "$OUT/$name.json" 2> "$OUT/$name.stderr" || rc=$?
+    if python3 - "$OUT/$name.json" "$rc" "$slow" "$bad" "$bad_check" <<'PY'
+import json, sys
+findings = json.load(open(sys.argv[1]))["findings"]
+rc, slow, bad_joint, bad_check = int(sys.argv[2]), sys.argv[3], sys.argv[4], sys.argv[5]
+got = {}
+for f in findings:
+    if f["joint"] is not None and f["status"] != "ok":
+        got.setdefault(f["joint"], set()).add(f["check"])
+want = {slow: {"return_delay"}, bad_joint: {bad_check}}
+bad = []
+if got != want:
+    bad.append(f"doctor named {got}, expected {want}")
+if rc != 1:
+    bad.append(f"doctor exited with {rc}, expected 1 ({bad_check} fails)")
+for b in bad:
+    print(f"sim: FAIL: {b}", file=sys.stderr)
+sys.exit(1 if bad else 0)
+PY
+    then
+      echo "sim: first robot $name: pass: doctor names $slow (return_delay) and $bad ($bad_check), no others"
+    else
+      echo "sim: FAIL $name: (report in $OUT/$name.json)"
+      failed+=("$name")
+    fi
+    sim_stop
+  else
+    failed+=("$name")
+  fi
+
+  # c. held in the rest pose by a jig, two horns off: calibrate gives the offsets back
+  name="$robot-calibrate"
+  echo "== sim: first robot $name: a jig at rest, horns off by $horn_a and $horn_b"
+  if sim_start "$name" "$robot" --jig rest --horn-offset "$horn_a" --horn-offset "$horn_b"; then
+    rc=0
+    "$DANCED" calibrate --robot "$toml" --port "$link" --pose rest --out "$OUT/$name.toml" --yes --json \
+      > "$OUT/$name.json" 2> "$OUT/$name.stderr" || rc=$?
+    # the calibrated file, read once more on the same jig, finds nothing left to correct
+    [ "$rc" = 0 ] && { "$DANCED" calibrate --robot "$OUT/$name.toml" --port "$link" --pose rest \
+      --out "$OUT/$name.again.toml" --yes --json > "$OUT/$name.again.json" 2>> "$OUT/$name.stderr" || rc=$?; }
+    if [ "$rc" = 0 ] && python3 - "$OUT/$name.toml" "$OUT/$name.again.json" "$horn_a" "$horn_b" <<'PY'
+import json, sys, tomllib
+joints = tomllib.load(open(sys.argv[1], "rb"))["joints"]
+again = json.load(open(sys.argv[2]))["joints"]
+want = dict((h.split(":")[0], int(h.split(":")[1])) for h in sys.argv[3:5])
+bad = []
+for j in joints:
+    got, w = j.get("zero_offset_ticks", 0), want.get(j["name"], 0)
+    if abs(got - w) > 1:
+        bad.append(f"{j['name']}: zero_offset_ticks {got}, the horn is {w} ticks off")
+for o in again:
+    if o["new_offset"] != o["old_offset"]:
+        bad.append(f"{o['joint']}: calibrated again it moves from {o['old_offset']} to {o['new_offset']}")
+for b in bad:
+    print(f"sim: FAIL: {b}", file=sys.stderr)
+sys.exit(1 if bad else 0)
+PY
+    then
+      echo "sim: first robot $name: pass: zero_offset_ticks $horn_a, $horn_b recovered (within 1 tick), the rest 0; a second calibration changes nothing"
+    else
+      echo "sim: FAIL $name: calibrate exited with $rc: $(tail -3 "$OUT/$name.stderr")"
+      failed+=("$name")
+    fi
+    sim_stop
+  else
+    failed+=("$name")
+  fi
+}
+
+first_robots() {
+  first_robot humanoid l_el 6 57600 r_knee head_pan operating_mode=1 operating_mode l_sho_roll:37 r_knee:-55
+  first_robot arm elbow_flex 3 1000000 gripper wrist_roll max_angle_limit=3000 position_limits shoulder_lift:37 gripper:-55
+}
+
+if [ "$STEP" = first-robot ]; then
+  failed=()
+  first_robots
+  if [ ${#failed[@]} -gt 0 ]; then
+    echo "sim: first robot failed: ${failed[*]} (logs in $OUT)"
+    exit 1
+  fi
+  echo "sim: first robot passed (logs in $OUT)"
+  exit 0
+fi
+
 if ! "$DANCED" --help 2>&1 | grep -q lockstep; then
   echo "== sim: $DANCED has no --clock lockstep yet: the dry runs were not run"
   exit 0
@@ -149,6 +331,8 @@ elif [ "${CI:-}" = true ]; then
 else
   echo "== sim: $SHARED not found: the salsa dry runs were not run"
 fi
+
+first_robots
 
 if [ ${#failed[@]} -gt 0 ]; then
   echo "sim: dry runs failed: ${failed[*]} (logs in $OUT)"

@@ -146,7 +146,7 @@ def load_robot_file(path: str | Path, spec: RobotSpec | None = None) -> RobotFil
             rf.ids[name] = j["id"]
         for k in ("direction", "zero_offset_ticks"):
             if k in j and j[k] not in ({"direction": 1, "zero_offset_ticks": 0}[k],):
-                rf.notes.append(f"{name}: {k} = {j[k]} (the simulated servo has direction 1, zero offset 0)")
+                rf.notes.append(f"{name}: {k} = {j[k]} (the simulated servo has direction 1, its horn as --horn-offset says)")
     if spec is not None:
         ours = dict(spec.joints)
         for name, i in rf.ids.items():
