@@ -61,19 +61,21 @@ first_robot() {
   name="$robot-setup"
   echo "== sim: first robot $name: a factory servo alone on the bus becomes \`$joint\`"
   if sim_start "$name" "$robot" --factory --only "$joint"; then
-    local declined=0 summary
-    for n in 1 2; do  # the second run finds the servo as the first did: nothing was written
-      printf 'n\n' | "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" \
-        > "$OUT/$name.no$n.stdout" 2> "$OUT/$name.no$n.stderr" || true
-      grep -q "found: id 1 at $factory_baud baud" "$OUT/$name.no$n.stderr" \
-        && grep -q "nothing written" "$OUT/$name.no$n.stderr" && declined=$((declined + 1))
-    done
-    if [ "$declined" != 2 ]; then
-      echo "sim: FAIL $name: without a yes, setup must write nothing (the servo still id 1 at $factory_baud baud): $(tail -3 "$OUT/$name.no2.stderr")"
+    local summary
+    rc=0
+    printf 'n\n' | "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" \
+      > "$OUT/$name.no.stdout" 2> "$OUT/$name.no.stderr" || rc=$?
+    if [ "$rc" = 0 ] || ! grep -q "found: id 1 at $factory_baud baud" "$OUT/$name.no.stderr" \
+      || ! grep -q "nothing written" "$OUT/$name.no.stderr"; then
+      echo "sim: FAIL $name: answered no, setup must find id 1 at $factory_baud baud and write nothing: $(tail -3 "$OUT/$name.no.stderr")"
       failed+=("$name")
     elif ! "$DANCED" setup --robot "$toml" --port "$link" --joint "$joint" --yes \
       > "$OUT/$name.yes.stdout" 2> "$OUT/$name.yes.stderr"; then
       echo "sim: FAIL $name: setup --yes: $(tail -3 "$OUT/$name.yes.stderr")"
+      failed+=("$name")
+    elif ! grep -q "found: id 1 at $factory_baud baud" "$OUT/$name.yes.stderr"; then
+      # the "no" wrote something after all
+      echo "sim: FAIL $name: after the no, setup --yes no longer finds id 1 at $factory_baud baud: $(head -2 "$OUT/$name.yes.stderr")"
       failed+=("$name")
     else
       kill -USR1 "$sim_pid"  # power off and on: only what the EEPROM saved is left
