@@ -183,6 +183,21 @@ fn doctor_names_exactly_the_servos_that_are_wrong() {
     assert_eq!(status_of(7, "present").as_deref(), Some("fail"));
     assert_eq!(status_of(12, "model").as_deref(), Some("fail"));
     assert_eq!(status_of(4, "position_limits").as_deref(), Some("ok"));
+    // The fixes are commands to copy: they name the port the checks ran on, not the robot file's.
+    for (id, check) in [(3, "return_delay"), (7, "present")] {
+        let fix = findings
+            .iter()
+            .find(|f| f["id"] == id && f["check"] == check)
+            .and_then(|f| f["fix"].as_str())
+            .unwrap_or_default();
+        assert!(
+            fix.contains(&format!(
+                "danced setup --robot {} --port {port} --joint ",
+                humanoid().display()
+            )),
+            "id {id} {check}: {fix}"
+        );
+    }
 }
 
 #[test]

@@ -73,10 +73,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         bail!("--guided asks about every joint: it cannot run with --yes");
     }
     // Everyone must answer before anything is written.
+    let port = args
+        .port
+        .as_ref()
+        .map(|p| format!(" --port {p}"))
+        .unwrap_or_default();
     for j in &robot.joints {
         Registers::ping(&mut buses[j.bus], j.id).with_context(|| {
             format!(
-                "joint `{}` (id {}) does not answer: run `danced doctor --robot {}`",
+                "joint `{}` (id {}) does not answer: run `danced doctor --robot {}{port}`",
                 j.name,
                 j.id,
                 args.robot.display()

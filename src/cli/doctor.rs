@@ -106,7 +106,14 @@ fn bus_findings(robot: &Robot, b: usize, port: &str, args: &Args, out: &mut Vec<
     let mut delays = Vec::with_capacity(joints.len());
     for (j, r) in joints.iter().zip(&reports) {
         let at = elsewhere.iter().find(|f| f.id == j.id);
-        out.extend(dr::servo_findings(robot, j, r.as_ref(), at, &robot_path));
+        out.extend(dr::servo_findings(
+            robot,
+            j,
+            r.as_ref(),
+            at,
+            &robot_path,
+            port,
+        ));
         delays.push(r.as_ref().map_or(0, |r| 2 * r.return_delay as u32));
     }
     out.push(dr::bus_timing(robot, b, &delays));

@@ -130,17 +130,19 @@ fn setup_fix(robot_path: &str, port: &str, joint: &Joint) -> String {
 }
 
 /// The findings for one joint's servo: `report` as read at the bus's baud, `None` when it did not
-/// answer (then `elsewhere` is where a servo with its id answered, if anywhere).
+/// answer (then `elsewhere` is where a servo with its id answered, if anywhere). The fixes name
+/// `robot_path` and `port`, the robot file and the port the checks ran with.
 pub fn servo_findings(
     robot: &Robot,
     joint: &Joint,
     report: Option<&ServoReport>,
     elsewhere: Option<&Found>,
     robot_path: &str,
+    port: &str,
 ) -> Vec<Finding> {
     let bus = &robot.buses[joint.bus];
     let map = RegisterMap::of(bus.protocol);
-    let setup = setup_fix(robot_path, &bus.port, joint);
+    let setup = setup_fix(robot_path, port, joint);
     let mut v = Vec::new();
     let Some(r) = report else {
         let (detail, fix) = match elsewhere {
@@ -588,6 +590,7 @@ mod tests {
             Some(&good()),
             None,
             "robots/humanoid.toml",
+            "/dev/ttyUSB0",
         );
         assert!(bad_checks(&f).is_empty(), "{f:?}");
         assert!(f.iter().all(|f| f.id == Some(r.joints[3].id)
@@ -666,15 +669,19 @@ mod tests {
             ),
         ];
         for (rep, check, status) in cases {
-            let f = servo_findings(&r, j, Some(&rep), None, "R");
+            let f = servo_findings(&r, j, Some(&rep), None, "R", "P");
             let bad: Vec<&Finding> = f.iter().filter(|f| f.status != Status::Ok).collect();
             assert_eq!(bad.len(), 1, "{check}: {f:?}");
             assert_eq!((bad[0].check.as_str(), bad[0].status), (check, status));
             assert!(bad[0].fix.is_some(), "{check} has no fix");
         }
-        let missing = servo_findings(&r, j, None, None, "R");
+        let missing = servo_findings(&r, j, None, None, "R", "/dev/ttyACM3");
         assert_eq!((missing.len(), missing[0].status), (1, Status::Fail));
-        assert!(missing[0].fix.as_ref().unwrap().contains("danced setup"));
+        let fix = missing[0].fix.as_ref().unwrap();
+        assert!(
+            fix.contains("danced setup --robot R --port /dev/ttyACM3 "),
+            "{fix}"
+        );
     }
 
     #[test]
