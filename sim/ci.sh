@@ -83,10 +83,10 @@ first_robot() {
       rc=0
       "$DANCED" doctor --robot "$toml" --port "$link" --json --no-audio \
         > "$OUT/$name.doctor.json" 2> "$OUT/$name.doctor.stderr" || rc=$?
-      if summary=$(python3 - "$OUT/$name.doctor.json" "$rc" "$joint" "$toml" <<'PY'
+      if summary=$(python3 - "$OUT/$name.doctor.json" "$rc" "$joint" "$toml" "$link" <<'PY'
 import json, sys, tomllib
 findings = json.load(open(sys.argv[1]))["findings"]
-rc, joint = int(sys.argv[2]), sys.argv[3]
+rc, joint, link = int(sys.argv[2]), sys.argv[3], sys.argv[5]
 names = [j["name"] for j in tomllib.load(open(sys.argv[4], "rb"))["joints"]]
 bad = []
 if rc != 1:
@@ -97,8 +97,11 @@ for check in ("present", "model", "return_delay", "operating_mode", "position_li
     if f is None or f["status"] != "ok":
         bad.append(f"{joint} {check}: {f and f['status']} {f and f['detail']}, expected ok")
 for n in names:
-    if n != joint and not any(f["joint"] == n and f["check"] == "present" and f["status"] == "fail" for f in findings):
+    missing = [f for f in findings if f["joint"] == n and f["check"] == "present" and f["status"] == "fail"]
+    if n != joint and not missing:
         bad.append(f"{n} is not reported missing")
+    elif missing and f"--port {link} " not in (missing[0]["fix"] or ""):
+        bad.append(f"{n}: the fix {missing[0]['fix']!r} does not name the port doctor ran on")
 for b in bad:
     print(f"sim: FAIL: {b}", file=sys.stderr)
 print(f"after a power cycle doctor finds {joint} ok and the {len(names) - 1} other joints missing")
