@@ -1,7 +1,7 @@
 //! `danced setup`, `doctor` and `calibrate` as a user runs them: the built binary on a
 //! pseudo-terminal to fake servos that hear only the line speed their baud register says.
 
-use danced::bus::fake::{FakeServoSet, ServoConfig};
+use danced::bus::fake::{FakeServoSet, Fault, Hazard, ServoConfig};
 use danced::protocol::dynamixel::xm430;
 use danced::robot::Protocol;
 use std::io::Write;
@@ -198,6 +198,43 @@ fn doctor_names_exactly_the_servos_that_are_wrong() {
             "id {id} {check}: {fix}"
         );
     }
+}
+
+#[test]
+fn doctor_reports_a_feetech_servos_hardware_error_not_a_missing_servo() {
+    // A Feetech servo reports its hardware error bits in the error byte of every reply, reads
+    // included: the servo is there, and its status register says what is wrong.
+    let p = Protocol::FeetechSts;
+    let set = FakeServoSet::with_servos(p, (1..=6).map(|id| ServoConfig::standard(p, id)));
+    set.set_fault(4, Fault::Hardware(Hazard::Overload));
+    let (port, _server) = strict_pty(&set);
+    let sysfs = tempfile::tempdir().unwrap();
+    let robot = root().join("robots/arm.toml");
+    let o = danced(
+        &[
+            "doctor",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--port",
+            &port,
+            "--json",
+            "--no-audio",
+            "--sysfs",
+            sysfs.path().to_str().unwrap(),
+        ],
+        "",
+    );
+    assert_eq!(o.status.code(), Some(1), "{}", text(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let wrong: Vec<(u64, &str)> = doc["findings"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .filter(|f| f["status"] != "ok" && f["id"].is_u64())
+        .map(|f| (f["id"].as_u64().unwrap(), f["check"].as_str().unwrap()))
+        .collect();
+    assert_eq!(wrong, vec![(4, "hardware_error")], "{}", text(&o));
+    assert!(text(&o).contains("overload"), "{}", text(&o));
 }
 
 #[test]

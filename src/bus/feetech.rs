@@ -170,11 +170,22 @@ impl<T: Transport> FeetechBus<T> {
 
     /// Reads `length` bytes at `address` of servo `id`.
     pub fn read(&mut self, id: u8, address: u8, length: u8) -> Result<Vec<u8>, BusError> {
+        match self.read_with_status(id, address, length)? {
+            (_, bits @ 1..) => Err(hardware(id, bits)),
+            (data, 0) => Ok(data),
+        }
+    }
+
+    /// Reads `length` bytes at `address` of servo `id`, with the error byte of its reply: a servo
+    /// with a hardware error (overload, voltage, heat) still answers the read, and says so there.
+    pub fn read_with_status(
+        &mut self,
+        id: u8,
+        address: u8,
+        length: u8,
+    ) -> Result<(Vec<u8>, u8), BusError> {
         ft::read(&mut self.link.out, id, address, length);
         let error = self.transact(id, length as usize, self.link.margin)?;
-        if error != 0 {
-            return Err(hardware(id, error));
-        }
         if self.reply.len() != length as usize {
             return Err(BusError::Corrupt {
                 id,
@@ -184,7 +195,7 @@ impl<T: Transport> FeetechBus<T> {
                 ),
             });
         }
-        Ok(self.reply.clone())
+        Ok((self.reply.clone(), error))
     }
 
     /// Writes `data` at `address` of servo `id` and waits for its acknowledgement.

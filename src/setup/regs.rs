@@ -210,7 +210,9 @@ impl<T: Transport> Registers for FeetechBus<T> {
         self.ping_broadcast()
     }
     fn read(&mut self, id: u8, reg: Reg) -> Result<Vec<u8>, BusError> {
-        FeetechBus::read(self, id, reg.address as u8, reg.len)
+        // The error byte carries the servo's hardware error bits, which doctor reads from the
+        // status register: a servo reporting one is still there and its registers still read.
+        FeetechBus::read_with_status(self, id, reg.address as u8, reg.len).map(|(data, _)| data)
     }
     fn write(&mut self, id: u8, reg: Reg, data: &[u8]) -> Result<(), BusError> {
         FeetechBus::write(self, id, reg.address as u8, data)
