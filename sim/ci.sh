@@ -198,7 +198,7 @@ PY
 
 first_robots() {
   first_robot humanoid l_el 6 57600 r_knee head_pan operating_mode=1 operating_mode l_sho_roll:37 r_knee:-55
-  first_robot arm elbow_flex 3 1000000 gripper wrist_roll max_angle_limit=3000 position_limits shoulder_lift:37 gripper:-55
+  first_robot arm elbow_flex 3 1000000 gripper wrist_roll status=32 hardware_error shoulder_lift:37 gripper:-55
 }
 
 if [ "$STEP" = first-robot ]; then
