@@ -129,6 +129,36 @@ fn setup_refuses_two_servos_on_the_bus() {
 }
 
 #[test]
+fn setup_stops_at_a_feetech_servos_hardware_error_and_says_it_once() {
+    let p = Protocol::FeetechSts;
+    let set = FakeServoSet::with_servos(p, [ServoConfig::factory(p)]);
+    set.set_fault(1, Fault::Hardware(Hazard::Overload));
+    let (port, _server) = strict_pty(&set);
+    let robot = root().join("robots/arm.toml");
+    let o = danced(
+        &[
+            "setup",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--port",
+            &port,
+            "--joint",
+            "elbow_flex",
+            "--yes",
+        ],
+        "",
+    );
+    assert!(!o.status.success(), "{}", text(&o));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert_eq!(
+        err.matches("reports a hardware error: overload").count(),
+        1,
+        "{err}"
+    );
+    assert_eq!((set.ids(), set.baud(1)), (vec![1], Some(57_600)));
+}
+
+#[test]
 fn doctor_names_exactly_the_servos_that_are_wrong() {
     let p = Protocol::Dynamixel2;
     let mut configs: Vec<ServoConfig> = (1..=20)

@@ -40,12 +40,10 @@ pub enum SetupError {
         want: u16,
         got: u16,
     },
-    #[error("{what}: {source}")]
-    Bus {
-        what: String,
-        #[source]
-        source: BusError,
-    },
+    /// `error` is shown in the message and is not the error's `source()`, so a chain printed
+    /// with its causes does not repeat it.
+    #[error("{what}: {error}")]
+    Bus { what: String, error: BusError },
     #[error("{what}: wrote {want}, the servo reads back {got}")]
     Verify { what: String, want: u32, got: u32 },
     #[error("{what}; the servo was restored to id {id} at {baud} baud")]
@@ -71,7 +69,7 @@ fn list(found: &[Found]) -> String {
 
 fn bus_err(what: impl Into<String>) -> impl FnOnce(BusError) -> SetupError {
     let what = what.into();
-    move |source| SetupError::Bus { what, source }
+    move |error| SetupError::Bus { what, error }
 }
 
 /// Every servo that answers a broadcast ping at each of `bauds`, in that order.
@@ -244,11 +242,11 @@ impl Session<'_> {
                     Err(e) => Err(match wrote {
                         Err(w) => SetupError::Bus {
                             what: format!("writing id {to}"),
-                            source: w,
+                            error: w,
                         },
                         Ok(()) => SetupError::Bus {
                             what: format!("pinging the new id {to}"),
-                            source: e,
+                            error: e,
                         },
                     }),
                 }
@@ -270,11 +268,11 @@ impl Session<'_> {
                 let what = match (wrote, at_new) {
                     (Err(w), _) => SetupError::Bus {
                         what: format!("writing baud {to}"),
-                        source: w,
+                        error: w,
                     },
                     (Ok(()), Err(e)) => SetupError::Bus {
                         what: format!("pinging at the new baud {to}"),
-                        source: e,
+                        error: e,
                     },
                     (Ok(()), Ok(_)) => unreachable!("handled above"),
                 };
