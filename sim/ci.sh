@@ -77,6 +77,9 @@ first_robot() {
       # the "no" wrote something after all
       echo "sim: FAIL $name: after the no, setup --yes no longer finds id 1 at $factory_baud baud: $(head -2 "$OUT/$name.yes.stderr")"
       failed+=("$name")
+    elif ! grep -q "set up: id $id, " "$OUT/$name.yes.stdout"; then
+      echo "sim: FAIL $name: setup --yes did not make it id $id: $(cat "$OUT/$name.yes.stdout")"
+      failed+=("$name")
     else
       kill -USR1 "$sim_pid"  # power off and on: only what the EEPROM saved is left
       sleep 0.3
@@ -340,7 +343,7 @@ fi
 first_robots
 
 if [ ${#failed[@]} -gt 0 ]; then
-  echo "sim: dry runs failed: ${failed[*]} (logs in $OUT)"
+  echo "sim: dry runs or first robot failed: ${failed[*]} (logs in $OUT)"
   exit 1
 fi
-echo "sim: all dry runs passed (logs in $OUT)"
+echo "sim: all dry runs and the first robot passed (logs in $OUT)"
