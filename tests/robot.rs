@@ -57,7 +57,7 @@ fn humanoid_is_an_op3_with_its_ids_and_zero_pose() {
     let rest = r.rest_pose();
     assert_eq!(rest[r.joint_index("l_sho_roll").unwrap()], 1.3);
     assert_eq!(rest[r.joint_index("r_sho_roll").unwrap()], -1.3);
-    assert_eq!(r.mapping.legs.mode, LegsMode::Stance);
+    assert_eq!(r.mapping.legs.mode, LegsMode::Dance);
     assert!(
         !r.torque_off_at_end,
         "a humanoid keeps holding its pose after a dance"
@@ -323,7 +323,7 @@ mod never_panics {
 fn a_robots_moves_are_on_the_parts_its_joints_follow() {
     use danced::mocap::BodyPart as P;
     let h = robot::load(repo("robots/humanoid.toml")).unwrap();
-    // the legs keep a stance: the arms and the head dance
+    // the legs follow their own plan (weight shifts and steps), not the capture: the arms and the head dance
     let stance = [
         P::Head,
         P::LeftForearm,
@@ -334,7 +334,7 @@ fn a_robots_moves_are_on_the_parts_its_joints_follow() {
     assert_eq!(h.move_parts(), stance);
     let text = std::fs::read_to_string(repo("robots/humanoid.toml"))
         .unwrap()
-        .replacen("mode = \"stance\"", "mode = \"mocap\"", 1);
+        .replacen("mode = \"dance\"", "mode = \"mocap\"", 1);
     let m = robot::parse_str(&text, "humanoid-mocap.toml").unwrap();
     let parts = m.move_parts();
     for p in stance

@@ -180,6 +180,9 @@ fn support_weights(lift: &[[f64; 2]], dt: f64) -> Vec<[f64; 2]> {
 /// Half the time over which the stance leg takes the body's whole weight, seconds.
 const SUPPORT_RAMP_S: f64 = 0.05;
 
+/// How long the torso takes to lean forward before the first weight transfer, seconds.
+const LEAN_RAMP_S: f64 = 0.5;
+
 fn smooth(x: f64) -> f64 {
     let x = x.clamp(0.0, 1.0);
     x * x * (3.0 - 2.0 * x)
@@ -254,6 +257,10 @@ impl LegPlan {
         let (com, zmp) = preview.com_path(&zmp_ref);
         let drop = g.hip_drop_m + g.hip_to_ankle(knee_bend);
         let support = support_weights(&lift, dt);
+        // The lean comes in over the half second before the first transfer, and stays.
+        let lean_from = touchdowns
+            .first()
+            .map_or(f64::INFINITY, |t| t.t - LEAN_RAMP_S);
         let mut channels = Vec::with_capacity(n);
         let mut clamped = 0;
         for k in 0..n {
@@ -274,7 +281,7 @@ impl LegPlan {
                 let w = support[k][col];
                 ch[1] += w * o.support_hip_roll_rad;
                 ch[5] -= w * o.support_ankle_roll_rad;
-                ch[2] += o.lean_rad;
+                ch[2] += o.lean_rad * smooth((k as f64 * dt - lean_from) / LEAN_RAMP_S);
                 row[col * 6..col * 6 + 6].copy_from_slice(&ch);
             }
             channels.push(row);
@@ -392,9 +399,20 @@ mod tests {
         let (mut single, mut double) = (0, 0);
         for k in 0..plain.channels.len() {
             let (p, c) = (plain.channels[k], comp.channels[k]);
+            // The lean turns the torso only: both hip pitches, nothing else; it comes in before
+            // the first transfer.
+            let lean = if k as f64 * 0.01 >= comp.touchdowns[0].t {
+                0.1
+            } else if k as f64 * 0.01 < comp.touchdowns[0].t - 0.5 {
+                0.0
+            } else {
+                continue;
+            };
             for leg in 0..2 {
-                // The lean turns the torso only: both hip pitches, nothing else.
-                assert!((c[leg * 6 + 2] - p[leg * 6 + 2] - 0.1).abs() < 1e-12);
+                assert!(
+                    (c[leg * 6 + 2] - p[leg * 6 + 2] - lean).abs() < 1e-12,
+                    "{k}"
+                );
             }
             let lifted = [plain.lift[k][0] > 0.01, plain.lift[k][1] > 0.01];
             for (leg, other) in [(0, 1), (1, 0)] {
