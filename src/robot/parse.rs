@@ -357,44 +357,76 @@ impl Validator<'_> {
         }
     }
 
+    /// Checks a whole description, in the order its errors are reported: the robot-wide values, the
+    /// legs, the buses, then each joint with its drive, then what depends on the joints.
     fn robot(&self, raw: RawRobot) -> Result<Robot, RobotError> {
-        let file = || self.file.to_string();
         let tick_hz = self.positive(&raw.tick_hz, "tick_hz")?;
         let latency_s = match &raw.latency_s {
             Some(l) => self.finite(l, "latency_s")?,
             None => 0.0,
         };
-        let soft_margin_rad = match &raw.soft_margin_rad {
-            Some(m) if !(m.get_ref().is_finite() && *m.get_ref() >= 0.0) => {
-                return Err(self.bad(m, "soft_margin_rad".into(), "a number >= 0"))
-            }
-            Some(m) => *m.get_ref(),
-            None => 0.05,
-        };
+        let soft_margin_rad = self.soft_margin(raw.soft_margin_rad.as_ref())?;
         let legs = match &raw.legs {
             Some(l) => self.legs(l.get_ref())?,
             None => Legs::default(),
         };
-        if raw.buses.is_empty() {
-            return Err(RobotError::Empty {
-                file: file(),
-                what: "no [[buses]]",
-            });
-        }
-        if raw.joints.is_empty() {
-            return Err(RobotError::Empty {
-                file: file(),
-                what: "no [[joints]]",
-            });
-        }
+        self.not_empty(&raw)?;
+        let buses = self.buses(&raw.buses)?;
+        let (joints, drives) = self.joints(&raw.joints, &buses)?;
+        self.leg_length(&legs)?;
+        let tracking_lag_s = self.tracking_lag(raw.tracking_lag_s.as_ref(), &joints)?;
+        Ok(Robot {
+            name: raw.name,
+            tick_hz,
+            latency_s: latency_s + tracking_lag_s,
+            tracking_lag_s,
+            buses,
+            joints,
+            mapping: Mapping {
+                drives,
+                legs,
+                soft_margin_rad,
+            },
+            torque_off_at_end: raw.torque_off_at_end,
+        })
+    }
 
-        let mut buses: Vec<BusSpec> = Vec::new();
-        for (i, b) in raw.buses.iter().enumerate() {
+    /// `soft_margin_rad`: a number >= 0, 0.05 rad when absent.
+    fn soft_margin(&self, m: Option<&Spanned<f64>>) -> Result<f64, RobotError> {
+        match m {
+            Some(m) if !(m.get_ref().is_finite() && *m.get_ref() >= 0.0) => {
+                Err(self.bad(m, "soft_margin_rad".into(), "a number >= 0"))
+            }
+            Some(m) => Ok(*m.get_ref()),
+            None => Ok(0.05),
+        }
+    }
+
+    /// At least one bus and at least one joint.
+    fn not_empty(&self, raw: &RawRobot) -> Result<(), RobotError> {
+        for (empty, what) in [
+            (raw.buses.is_empty(), "no [[buses]]"),
+            (raw.joints.is_empty(), "no [[joints]]"),
+        ] {
+            if empty {
+                return Err(RobotError::Empty {
+                    file: self.file.to_string(),
+                    what,
+                });
+            }
+        }
+        Ok(())
+    }
+
+    /// The `[[buses]]`: unique names, a known protocol and a baud rate that fits a `u32`.
+    fn buses(&self, raw: &[Spanned<RawBus>]) -> Result<Vec<BusSpec>, RobotError> {
+        let mut buses: Vec<BusSpec> = Vec::with_capacity(raw.len());
+        for (i, b) in raw.iter().enumerate() {
             let b = b.get_ref();
             let name = b.name.get_ref().clone();
             if buses.iter().any(|x| x.name == name) {
                 return Err(RobotError::DuplicateName {
-                    file: file(),
+                    file: self.file.to_string(),
                     line: self.line(&b.name),
                     key: format!("buses[{i}].name"),
                     name,
@@ -406,7 +438,7 @@ impl Validator<'_> {
                 "feetech-scs" => Protocol::FeetechScs,
                 other => {
                     return Err(RobotError::UnknownProtocol {
-                        file: file(),
+                        file: self.file.to_string(),
                         line: self.line(&b.protocol),
                         key: format!("buses[{i}].protocol"),
                         protocol: other.into(),
@@ -424,215 +456,266 @@ impl Validator<'_> {
                 baud: baud as u32,
             });
         }
+        Ok(buses)
+    }
 
-        let mut joints: Vec<Joint> = Vec::new();
-        let mut drives = Vec::new();
+    /// The `[[joints]]` with their drives, one joint at a time in file order: unique names, and
+    /// unique servo ids on each bus.
+    fn joints(
+        &self,
+        raw: &[Spanned<RawJoint>],
+        buses: &[BusSpec],
+    ) -> Result<(Vec<Joint>, Vec<Drive>), RobotError> {
+        let mut joints: Vec<Joint> = Vec::with_capacity(raw.len());
+        let mut drives = Vec::with_capacity(raw.len());
         let mut used: HashMap<(usize, u8), String> = HashMap::new();
-        for (i, sj) in raw.joints.iter().enumerate() {
+        for (i, sj) in raw.iter().enumerate() {
             let j = sj.get_ref();
-            let key = |field: &str| format!("joints[{i}].{field}");
             let name = j.name.get_ref().clone();
             if joints.iter().any(|x| x.name == name) {
                 return Err(RobotError::DuplicateName {
-                    file: file(),
+                    file: self.file.to_string(),
                     line: self.line(&j.name),
-                    key: key("name"),
+                    key: format!("joints[{i}].name"),
                     name,
                 });
             }
-            let bus = buses
-                .iter()
-                .position(|b| &b.name == j.bus.get_ref())
-                .ok_or_else(|| RobotError::UnknownBus {
-                    file: file(),
-                    line: self.line(&j.bus),
-                    key: key("bus"),
-                    bus: j.bus.get_ref().clone(),
-                    known: buses
-                        .iter()
-                        .map(|b| format!("`{}`", b.name))
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })?;
-            let protocol = buses[bus].protocol;
-            let raw_id = *j.id.get_ref();
-            if !(0..=protocol.max_id() as i64).contains(&raw_id) {
-                return Err(RobotError::IdOutOfRange {
-                    file: file(),
-                    line: self.line(&j.id),
-                    key: key("id"),
-                    id: raw_id,
-                    protocol: protocol.name(),
-                    max: protocol.max_id(),
-                });
-            }
-            let id = raw_id as u8;
+            let (bus, id) = self.address(i, j, buses)?;
             if let Some(other) = used.insert((bus, id), name.clone()) {
                 return Err(RobotError::DuplicateId {
-                    file: file(),
+                    file: self.file.to_string(),
                     line: self.line(&j.id),
-                    key: key("id"),
+                    key: format!("joints[{i}].id"),
                     bus: buses[bus].name.clone(),
                     id,
                     other,
                 });
             }
-            let model =
-                servo_model(j.model.get_ref()).ok_or_else(|| RobotError::UnknownServoModel {
-                    file: file(),
-                    line: self.line(&j.model),
-                    key: key("model"),
-                    model: j.model.get_ref().clone(),
-                    known: SERVO_MODELS
-                        .iter()
-                        .map(|m| m.0)
-                        .collect::<Vec<_>>()
-                        .join(", "),
-                })?;
-            let direction = match &j.direction {
-                None => 1,
-                Some(d) if *d.get_ref() == 1 || *d.get_ref() == -1 => *d.get_ref() as i8,
-                Some(d) => return Err(self.bad(d, key("direction"), "1 or -1")),
-            };
-            let min = self.finite(&j.min_rad, &key("min_rad"))?;
-            let max = self.finite(&j.max_rad, &key("max_rad"))?;
-            let rest = self.finite(&j.rest_rad, &key("rest_rad"))?;
-            let max_speed = self.positive(&j.max_speed_rad_s, &key("max_speed_rad_s"))?;
-            if min >= max {
-                return Err(RobotError::MinNotBelowMax {
-                    file: file(),
-                    line: self.line(&j.min_rad),
-                    key: key("min_rad"),
-                    joint: name,
-                    min,
-                    max,
-                });
-            }
-            if !(min..=max).contains(&rest) {
-                return Err(RobotError::RestOutsideLimits {
-                    file: file(),
-                    line: self.line(&j.rest_rad),
-                    key: key("rest_rad"),
-                    joint: name,
-                    rest,
-                    min,
-                    max,
-                });
-            }
-            let joint = Joint {
-                name,
-                bus,
-                id,
-                model,
-                zero_offset_ticks: j.zero_offset_ticks,
-                direction,
-                min_rad: min,
-                max_rad: max,
-                max_speed_rad_s: max_speed,
-                rest_rad: rest,
-            };
-            // Both limits must be goals the servo can reach without wrapping past its tick range.
-            for (value, field, spanned) in
-                [(min, "min_rad", &j.min_rad), (max, "max_rad", &j.max_rad)]
-            {
-                let per_rad = joint.model.ticks_per_rev as f64 / std::f64::consts::TAU;
-                let t = joint.model.center_ticks as f64
-                    + joint.zero_offset_ticks as f64
-                    + joint.direction as f64 * value * per_rad;
-                if t.round() < joint.model.min_ticks as f64
-                    || t.round() > joint.model.max_ticks as f64
-                {
-                    let lo = joint.from_ticks(joint.model.min_ticks);
-                    let hi = joint.from_ticks(joint.model.max_ticks);
-                    let (lo, hi) = (lo.min(hi), lo.max(hi));
-                    return Err(self.bad(
-                        spanned,
-                        key(field),
-                        &format!(
-                            "an angle the {} reaches with this zero offset and direction: [{lo:.4}, {hi:.4}] rad",
-                            joint.model.name
-                        ),
-                    ));
-                }
-            }
-            let mut drive = Drive::default();
-            for (k, st) in j.drive.iter().enumerate() {
-                let t = st.get_ref();
-                let dkey = |f: &str| format!("joints[{i}].drive[{k}].{f}");
-                let part = BodyPart::ALL
-                    .iter()
-                    .copied()
-                    .find(|p| part_name(*p) == t.part.get_ref())
-                    .ok_or_else(|| RobotError::UnknownBodyPart {
-                        file: file(),
-                        line: self.line(&t.part),
-                        key: dkey("part"),
-                        part: t.part.get_ref().clone(),
-                        known: BodyPart::ALL
-                            .iter()
-                            .map(|p| part_name(*p))
-                            .collect::<Vec<_>>()
-                            .join(", "),
-                    })?;
-                let unknown_axis = || RobotError::UnknownAxis {
-                    file: file(),
-                    line: self.line(&t.axis),
-                    key: dkey("axis"),
-                    part: part_name(part).into(),
-                    axis: t.axis.get_ref().clone(),
-                    known: match Channel::axes_of(part) {
-                        v if v.is_empty() => "nothing: this part drives no joint".into(),
-                        v => v.join(", "),
-                    },
-                };
-                let axis = AXES
-                    .iter()
-                    .find(|(n, _)| n == t.axis.get_ref())
-                    .map(|(_, a)| *a)
-                    .ok_or_else(unknown_axis)?;
-                let channel = Channel::of(part, axis).ok_or_else(unknown_axis)?;
-                let scale = t.scale.unwrap_or(1.0);
-                if !scale.is_finite() || !t.offset_rad.is_finite() {
-                    return Err(self.bad(&t.axis, dkey("scale"), "finite scale and offset_rad"));
-                }
-                drive.terms.push(DriveTerm { channel, scale });
-                drive.offset += t.offset_rad;
-            }
+            let joint = self.joint(i, j, name, bus, id)?;
+            self.reachable(i, j, &joint)?;
+            drives.push(self.drive(i, &j.drive)?);
             joints.push(joint);
-            drives.push(drive);
         }
-        if legs.mode == LegsMode::Mocap && legs.thigh_m + legs.shin_m <= 0.0 {
-            return Err(RobotError::Empty {
-                file: file(),
-                what: "legs.thigh_m + legs.shin_m",
+        Ok((joints, drives))
+    }
+
+    /// The bus (an index into `buses`) and servo id of joint `i`: a declared bus, an id its
+    /// protocol can address.
+    fn address(
+        &self,
+        i: usize,
+        j: &RawJoint,
+        buses: &[BusSpec],
+    ) -> Result<(usize, u8), RobotError> {
+        let bus = buses
+            .iter()
+            .position(|b| &b.name == j.bus.get_ref())
+            .ok_or_else(|| RobotError::UnknownBus {
+                file: self.file.to_string(),
+                line: self.line(&j.bus),
+                key: format!("joints[{i}].bus"),
+                bus: j.bus.get_ref().clone(),
+                known: buses
+                    .iter()
+                    .map(|b| format!("`{}`", b.name))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let protocol = buses[bus].protocol;
+        let raw_id = *j.id.get_ref();
+        if !(0..=protocol.max_id() as i64).contains(&raw_id) {
+            return Err(RobotError::IdOutOfRange {
+                file: self.file.to_string(),
+                line: self.line(&j.id),
+                key: format!("joints[{i}].id"),
+                id: raw_id,
+                protocol: protocol.name(),
+                max: protocol.max_id(),
             });
         }
-        let tracking_lag_s = match &raw.tracking_lag_s {
-            Some(l) if !(l.get_ref().is_finite() && (0.0..1.0).contains(l.get_ref())) => {
-                return Err(self.bad(l, "tracking_lag_s".into(), "seconds in [0, 1)"))
-            }
-            Some(l) => *l.get_ref(),
-            None => joints
-                .iter()
-                .map(|j| super::default_tracking_lag_s(&j.model.name))
-                .fold(0.0, f64::max),
+        Ok((bus, raw_id as u8))
+    }
+
+    /// Joint `i` named `name` at `id` on `bus`: a known servo model, a direction of ±1, finite
+    /// limits with min below max, the rest angle within them and a positive speed limit.
+    fn joint(
+        &self,
+        i: usize,
+        j: &RawJoint,
+        name: String,
+        bus: usize,
+        id: u8,
+    ) -> Result<Joint, RobotError> {
+        let file = || self.file.to_string();
+        let key = |field: &str| format!("joints[{i}].{field}");
+        let model =
+            servo_model(j.model.get_ref()).ok_or_else(|| RobotError::UnknownServoModel {
+                file: file(),
+                line: self.line(&j.model),
+                key: key("model"),
+                model: j.model.get_ref().clone(),
+                known: SERVO_MODELS
+                    .iter()
+                    .map(|m| m.0)
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let direction = match &j.direction {
+            None => 1,
+            Some(d) if *d.get_ref() == 1 || *d.get_ref() == -1 => *d.get_ref() as i8,
+            Some(d) => return Err(self.bad(d, key("direction"), "1 or -1")),
         };
-        Ok(Robot {
-            name: raw.name,
-            tick_hz,
-            latency_s: latency_s + tracking_lag_s,
-            tracking_lag_s,
-            buses,
-            joints,
-            mapping: Mapping {
-                drives,
-                legs,
-                soft_margin_rad,
-            },
-            torque_off_at_end: raw.torque_off_at_end,
+        let min = self.finite(&j.min_rad, &key("min_rad"))?;
+        let max = self.finite(&j.max_rad, &key("max_rad"))?;
+        let rest = self.finite(&j.rest_rad, &key("rest_rad"))?;
+        let max_speed = self.positive(&j.max_speed_rad_s, &key("max_speed_rad_s"))?;
+        if min >= max {
+            return Err(RobotError::MinNotBelowMax {
+                file: file(),
+                line: self.line(&j.min_rad),
+                key: key("min_rad"),
+                joint: name,
+                min,
+                max,
+            });
+        }
+        if !(min..=max).contains(&rest) {
+            return Err(RobotError::RestOutsideLimits {
+                file: file(),
+                line: self.line(&j.rest_rad),
+                key: key("rest_rad"),
+                joint: name,
+                rest,
+                min,
+                max,
+            });
+        }
+        Ok(Joint {
+            name,
+            bus,
+            id,
+            model,
+            zero_offset_ticks: j.zero_offset_ticks,
+            direction,
+            min_rad: min,
+            max_rad: max,
+            max_speed_rad_s: max_speed,
+            rest_rad: rest,
         })
     }
 
+    /// Both limits of joint `i` must be goals the servo can reach without wrapping past its tick
+    /// range.
+    fn reachable(&self, i: usize, j: &RawJoint, joint: &Joint) -> Result<(), RobotError> {
+        for (value, field, spanned) in [
+            (joint.min_rad, "min_rad", &j.min_rad),
+            (joint.max_rad, "max_rad", &j.max_rad),
+        ] {
+            let per_rad = joint.model.ticks_per_rev as f64 / std::f64::consts::TAU;
+            let t = joint.model.center_ticks as f64
+                + joint.zero_offset_ticks as f64
+                + joint.direction as f64 * value * per_rad;
+            if t.round() < joint.model.min_ticks as f64 || t.round() > joint.model.max_ticks as f64
+            {
+                let lo = joint.from_ticks(joint.model.min_ticks);
+                let hi = joint.from_ticks(joint.model.max_ticks);
+                let (lo, hi) = (lo.min(hi), lo.max(hi));
+                return Err(self.bad(
+                    spanned,
+                    format!("joints[{i}].{field}"),
+                    &format!(
+                        "an angle the {} reaches with this zero offset and direction: [{lo:.4}, {hi:.4}] rad",
+                        joint.model.name
+                    ),
+                ));
+            }
+        }
+        Ok(())
+    }
+
+    /// The drive of joint `i`: the sum of its `[[joints.drive]]` terms.
+    fn drive(&self, i: usize, raw: &[Spanned<RawDrive>]) -> Result<Drive, RobotError> {
+        let mut drive = Drive::default();
+        for (k, st) in raw.iter().enumerate() {
+            let t = st.get_ref();
+            drive.terms.push(self.drive_term(i, k, t)?);
+            drive.offset += t.offset_rad;
+        }
+        Ok(drive)
+    }
+
+    /// Term `k` of the drive of joint `i`: a known body part, an axis it is measured along, and a
+    /// finite scale and offset.
+    fn drive_term(&self, i: usize, k: usize, t: &RawDrive) -> Result<DriveTerm, RobotError> {
+        let file = || self.file.to_string();
+        let dkey = |f: &str| format!("joints[{i}].drive[{k}].{f}");
+        let part = BodyPart::ALL
+            .iter()
+            .copied()
+            .find(|p| part_name(*p) == t.part.get_ref())
+            .ok_or_else(|| RobotError::UnknownBodyPart {
+                file: file(),
+                line: self.line(&t.part),
+                key: dkey("part"),
+                part: t.part.get_ref().clone(),
+                known: BodyPart::ALL
+                    .iter()
+                    .map(|p| part_name(*p))
+                    .collect::<Vec<_>>()
+                    .join(", "),
+            })?;
+        let unknown_axis = || RobotError::UnknownAxis {
+            file: file(),
+            line: self.line(&t.axis),
+            key: dkey("axis"),
+            part: part_name(part).into(),
+            axis: t.axis.get_ref().clone(),
+            known: match Channel::axes_of(part) {
+                v if v.is_empty() => "nothing: this part drives no joint".into(),
+                v => v.join(", "),
+            },
+        };
+        let axis = AXES
+            .iter()
+            .find(|(n, _)| n == t.axis.get_ref())
+            .map(|(_, a)| *a)
+            .ok_or_else(unknown_axis)?;
+        let channel = Channel::of(part, axis).ok_or_else(unknown_axis)?;
+        let scale = t.scale.unwrap_or(1.0);
+        if !scale.is_finite() || !t.offset_rad.is_finite() {
+            return Err(self.bad(&t.axis, dkey("scale"), "finite scale and offset_rad"));
+        }
+        Ok(DriveTerm { channel, scale })
+    }
+
+    /// Legs that follow the mocap need a leg length to scale it by.
+    fn leg_length(&self, legs: &Legs) -> Result<(), RobotError> {
+        if legs.mode == LegsMode::Mocap && legs.thigh_m + legs.shin_m <= 0.0 {
+            return Err(RobotError::Empty {
+                file: self.file.to_string(),
+                what: "legs.thigh_m + legs.shin_m",
+            });
+        }
+        Ok(())
+    }
+
+    /// `tracking_lag_s`: seconds in [0, 1); when absent, the largest default lag of the joints'
+    /// servo models.
+    fn tracking_lag(&self, l: Option<&Spanned<f64>>, joints: &[Joint]) -> Result<f64, RobotError> {
+        match l {
+            Some(l) if !(l.get_ref().is_finite() && (0.0..1.0).contains(l.get_ref())) => {
+                Err(self.bad(l, "tracking_lag_s".into(), "seconds in [0, 1)"))
+            }
+            Some(l) => Ok(*l.get_ref()),
+            None => Ok(joints
+                .iter()
+                .map(|j| super::default_tracking_lag_s(&j.model.name))
+                .fold(0.0, f64::max)),
+        }
+    }
+
+    /// The `[legs]` table: the mode, the knee bend and bounce, the leg lengths, then the geometry
+    /// of the dance mode and its gait.
     fn legs(&self, l: &RawLegs) -> Result<Legs, RobotError> {
         let mut legs = Legs::default();
         if let Some(m) = &l.mode {
@@ -671,6 +754,14 @@ impl Validator<'_> {
         if let Some(s) = &l.shin_m {
             legs.shin_m = self.positive(s, "legs.shin_m")?;
         }
+        self.leg_geometry(l, &mut legs)?;
+        self.gait(l, &mut legs)?;
+        Ok(legs)
+    }
+
+    /// The leg geometry of the dance mode: a known model, or the robot's own lengths; either way
+    /// with the hip and ankle lengths the file declares.
+    fn leg_geometry(&self, l: &RawLegs, legs: &mut Legs) -> Result<(), RobotError> {
         // The leg geometry of the dance mode: a known model, or the robot's own lengths.
         if let Some(m) = &l.model {
             legs.geometry = match m.get_ref().as_str() {
@@ -706,6 +797,12 @@ impl Validator<'_> {
                 *dst = self.positive(v, key)?;
             }
         }
+        Ok(())
+    }
+
+    /// The gait of the dance mode: the foot lift, then the sway, waist share, double support and
+    /// shortest step, each in its range.
+    fn gait(&self, l: &RawLegs, legs: &mut Legs) -> Result<(), RobotError> {
         if let Some(h) = &l.step_height_m {
             legs.step_height_m = *h.get_ref();
             if !(0.0..=0.08).contains(&legs.step_height_m) {
@@ -741,7 +838,7 @@ impl Validator<'_> {
                 *dst = *v.get_ref();
             }
         }
-        Ok(legs)
+        Ok(())
     }
 }
 
