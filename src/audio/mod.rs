@@ -10,10 +10,10 @@ use std::io::{Cursor, Read, Seek};
 use std::path::Path;
 
 use symphonia::core::audio::{AudioBuffer, AudioBufferRef, Signal};
-use symphonia::core::codecs::{DecoderOptions, CODEC_TYPE_NULL};
+use symphonia::core::codecs::{CodecParameters, DecoderOptions, CODEC_TYPE_NULL};
 use symphonia::core::conv::FromSample;
 use symphonia::core::errors::Error as SymError;
-use symphonia::core::formats::FormatOptions;
+use symphonia::core::formats::{FormatOptions, FormatReader};
 use symphonia::core::io::{MediaSource, MediaSourceStream, ReadOnlySource};
 use symphonia::core::meta::MetadataOptions;
 use symphonia::core::probe::Hint;
@@ -203,38 +203,59 @@ fn decode_source(
     })
 }
 
+/// Decodes `source` step by step: the checks of its first and last bytes, the container probe,
+/// the choice of track, the packets, then the checks of what came out.
 fn decode_source_unguarded(
     mut source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
 ) -> Result<Pcm, DecodeError> {
-    let file = file.to_string();
     if source.is_seekable() {
-        if let Some(detail) = ogg_cut_short(&mut source).map_err(|cause| DecodeError::Io {
-            file: file.clone(),
-            cause,
-        })? {
-            return Err(DecodeError::TruncatedOgg { file, detail });
-        }
-        // symphonia 0.5 panics on a WAV whose `fmt ` chunk says 0 Hz (found by fuzz/audio_decode).
-        let mut head = [0u8; 4096];
-        let got = read_up_to(&mut source, &mut head).map_err(|cause| DecodeError::Io {
-            file: file.clone(),
-            cause,
-        })?;
-        source
-            .seek(std::io::SeekFrom::Start(0))
-            .map_err(|cause| DecodeError::Io {
-                file: file.clone(),
-                cause,
-            })?;
-        if wav_fmt_sample_rate(&head[..got]) == Some(0) {
-            return Err(DecodeError::BadSampleRate {
-                file,
-                sample_rate: 0,
-            });
-        }
+        check_ends(&mut source, file)?;
     }
+    let mut format = probe(source, ext, file)?;
+    let mut track = open_track(&*format, file)?;
+    let mut decoded = decode_packets(&mut *format, &mut track, file)?;
+    check_decoded(&decoded, &track, file)?;
+    clamp_samples(&mut decoded.samples);
+    Ok(Pcm {
+        samples: decoded.samples,
+        sample_rate: decoded.sample_rate,
+    })
+}
+
+/// What symphonia cannot be trusted to catch in a seekable source: an OGG file cut short, and a
+/// WAV whose `fmt ` chunk says 0 Hz. Leaves `source` at its start.
+fn check_ends(source: &mut Box<dyn MediaSource>, file: &str) -> Result<(), DecodeError> {
+    let io = |cause| DecodeError::Io {
+        file: file.to_string(),
+        cause,
+    };
+    if let Some(detail) = ogg_cut_short(source).map_err(io)? {
+        return Err(DecodeError::TruncatedOgg {
+            file: file.to_string(),
+            detail,
+        });
+    }
+    // symphonia 0.5 panics on a WAV whose `fmt ` chunk says 0 Hz (found by fuzz/audio_decode).
+    let mut head = [0u8; 4096];
+    let got = read_up_to(source, &mut head).map_err(io)?;
+    source.seek(std::io::SeekFrom::Start(0)).map_err(io)?;
+    if wav_fmt_sample_rate(&head[..got]) == Some(0) {
+        return Err(DecodeError::BadSampleRate {
+            file: file.to_string(),
+            sample_rate: 0,
+        });
+    }
+    Ok(())
+}
+
+/// Finds the container format of `source` (`ext` is a hint) and opens its reader.
+fn probe(
+    source: Box<dyn MediaSource>,
+    ext: Option<&str>,
+    file: &str,
+) -> Result<Box<dyn FormatReader>, DecodeError> {
     let mss = MediaSourceStream::new(source, Default::default());
     let mut hint = Hint::new();
     if let Some(ext) = ext {
@@ -250,50 +271,84 @@ fn decode_source_unguarded(
         .map_err(|e| match e {
             SymError::IoError(cause) if cause.kind() != std::io::ErrorKind::UnexpectedEof => {
                 DecodeError::Io {
-                    file: file.clone(),
+                    file: file.to_string(),
                     cause,
                 }
             }
-            SymError::Unsupported(_) | SymError::IoError(_) => {
-                DecodeError::UnknownFormat { file: file.clone() }
-            }
+            SymError::Unsupported(_) | SymError::IoError(_) => DecodeError::UnknownFormat {
+                file: file.to_string(),
+            },
             other => DecodeError::Malformed {
-                file: file.clone(),
+                file: file.to_string(),
                 at_s: 0.0,
                 detail: other.to_string(),
             },
         })?;
-    let mut format = probed.format;
+    Ok(probed.format)
+}
+
+/// The track decoded: the first with a known codec, and a decoder for it.
+struct Track {
+    id: u32,
+    params: CodecParameters,
+    decoder: Box<dyn symphonia::core::codecs::Decoder>,
+}
+
+/// Chooses the first track with a known codec and makes its decoder.
+fn open_track(format: &dyn FormatReader, file: &str) -> Result<Track, DecodeError> {
     let track = format
         .tracks()
         .iter()
         .find(|t| t.codec_params.codec != CODEC_TYPE_NULL)
         .ok_or_else(|| DecodeError::NoAudioTrack {
-            file: file.clone(),
+            file: file.to_string(),
             detail: "no track with a known codec".into(),
         })?;
-    let track_id = track.id;
     let params = track.codec_params.clone();
-    let expected_frames = params.n_frames;
-    let is_pcm = is_pcm_codec(params.codec);
-    let mut decoder = symphonia::default::get_codecs()
+    let decoder = symphonia::default::get_codecs()
         .make(&params, &DecoderOptions::default())
         .map_err(|e| DecodeError::UnsupportedCodec {
-            file: file.clone(),
+            file: file.to_string(),
             detail: e.to_string(),
         })?;
+    Ok(Track {
+        id: track.id,
+        params,
+        decoder,
+    })
+}
 
-    let mut sample_rate = params.sample_rate.unwrap_or(0);
-    let mut samples: Vec<f32> =
-        Vec::with_capacity(expected_frames.unwrap_or(0).min(1 << 28) as usize);
+/// The mono samples of a track as decoded, before they are checked.
+struct Decoded {
+    samples: Vec<f32>,
+    /// From the codec parameters, or else from the first decoded packet; 0 if neither says.
+    sample_rate: u32,
+    /// The most frames one packet decoded to.
+    largest_packet: u64,
+}
+
+/// Decodes every packet of `track` and mixes it down, skipping up to
+/// [`MAX_BAD_PACKETS_IN_A_ROW`] undecodable packets in a row; a chained OGG stream or the end of
+/// the input ends the track.
+fn decode_packets(
+    format: &mut dyn FormatReader,
+    track: &mut Track,
+    file: &str,
+) -> Result<Decoded, DecodeError> {
+    let mut out = Decoded {
+        samples: Vec::with_capacity(track.params.n_frames.unwrap_or(0).min(1 << 28) as usize),
+        sample_rate: track.params.sample_rate.unwrap_or(0),
+        largest_packet: 0,
+    };
     let mut bad_in_a_row = 0usize;
-    let mut largest_packet = 0u64;
-    let at = |samples: &Vec<f32>, sr: u32| {
-        if sr == 0 {
+    let malformed = |out: &Decoded, detail: String| DecodeError::Malformed {
+        file: file.to_string(),
+        at_s: if out.sample_rate == 0 {
             0.0
         } else {
-            samples.len() as f64 / sr as f64
-        }
+            out.samples.len() as f64 / out.sample_rate as f64
+        },
+        detail,
     };
     loop {
         let packet = match format.next_packet() {
@@ -301,88 +356,90 @@ fn decode_source_unguarded(
             Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
             // A chained stream (a new logical OGG stream) ends what we decode.
             Err(SymError::ResetRequired) => break,
-            Err(SymError::IoError(cause)) => return Err(DecodeError::Io { file, cause }),
-            Err(e) => {
-                return Err(DecodeError::Malformed {
-                    file: file.clone(),
-                    at_s: at(&samples, sample_rate),
-                    detail: e.to_string(),
+            Err(SymError::IoError(cause)) => {
+                return Err(DecodeError::Io {
+                    file: file.to_string(),
+                    cause,
                 })
             }
+            Err(e) => return Err(malformed(&out, e.to_string())),
         };
-        if packet.track_id() != track_id {
+        if packet.track_id() != track.id {
             continue;
         }
-        match decoder.decode(&packet) {
+        match track.decoder.decode(&packet) {
             Ok(buf) => {
                 bad_in_a_row = 0;
                 let spec = *buf.spec();
-                if sample_rate == 0 {
-                    sample_rate = spec.rate;
+                if out.sample_rate == 0 {
+                    out.sample_rate = spec.rate;
                 }
-                largest_packet = largest_packet.max(buf.frames() as u64);
-                mix_down(&buf, &mut samples);
+                out.largest_packet = out.largest_packet.max(buf.frames() as u64);
+                mix_down(&buf, &mut out.samples);
             }
             Err(SymError::DecodeError(detail)) => {
                 bad_in_a_row += 1;
                 if bad_in_a_row > MAX_BAD_PACKETS_IN_A_ROW {
-                    return Err(DecodeError::Malformed {
-                        file: file.clone(),
-                        at_s: at(&samples, sample_rate),
-                        detail: detail.to_string(),
-                    });
+                    return Err(malformed(&out, detail.to_string()));
                 }
             }
             Err(SymError::IoError(e)) if e.kind() == std::io::ErrorKind::UnexpectedEof => break,
             Err(SymError::Unsupported(detail)) => {
                 return Err(DecodeError::UnsupportedCodec {
-                    file,
+                    file: file.to_string(),
                     detail: detail.to_string(),
                 })
             }
-            Err(e) => {
-                return Err(DecodeError::Malformed {
-                    file: file.clone(),
-                    at_s: at(&samples, sample_rate),
-                    detail: e.to_string(),
-                })
-            }
+            Err(e) => return Err(malformed(&out, e.to_string())),
         }
     }
+    Ok(out)
+}
+
+/// Refuses what decoded to a sample rate outside [`MIN_SAMPLE_RATE`]..=[`MAX_SAMPLE_RATE`], to
+/// fewer frames than the header announces, or to nothing.
+fn check_decoded(decoded: &Decoded, track: &Track, file: &str) -> Result<(), DecodeError> {
+    let sample_rate = decoded.sample_rate;
     if !(MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(&sample_rate) {
-        return Err(DecodeError::BadSampleRate { file, sample_rate });
+        return Err(DecodeError::BadSampleRate {
+            file: file.to_string(),
+            sample_rate,
+        });
     }
-    let decoded_frames = samples.len() as u64;
-    if let Some(expected) = expected_frames {
+    let decoded_frames = decoded.samples.len() as u64;
+    if let Some(expected) = track.params.n_frames {
         // PCM is exact; a lossy codec may come up short by its encoder delay or one packet.
-        let tolerance = if is_pcm {
+        let tolerance = if is_pcm_codec(track.params.codec) {
             0
         } else {
-            2 * largest_packet.max(4096)
+            2 * decoded.largest_packet.max(4096)
         };
         if decoded_frames + tolerance < expected {
             return Err(DecodeError::Truncated {
-                file,
+                file: file.to_string(),
                 expected_frames: expected,
                 decoded_frames,
             });
         }
     }
-    if samples.is_empty() {
-        return Err(DecodeError::NoSamples { file });
+    if decoded.samples.is_empty() {
+        return Err(DecodeError::NoSamples {
+            file: file.to_string(),
+        });
     }
-    // Float formats can carry NaN or values past full scale; `Pcm` promises finite samples in [-1, 1].
-    for x in &mut samples {
+    Ok(())
+}
+
+/// Float formats can carry NaN or values past full scale; `Pcm` promises finite samples in
+/// [-1, 1]: NaN and infinities become 0, the rest is clamped.
+fn clamp_samples(samples: &mut [f32]) {
+    for x in samples {
         *x = if x.is_finite() {
             x.clamp(-1.0, 1.0)
         } else {
             0.0
         };
     }
-    Ok(Pcm {
-        samples,
-        sample_rate,
-    })
 }
 
 /// For an OGG file (one starting with the `OggS` capture pattern), whether it ends cleanly: its
