@@ -548,18 +548,7 @@ impl Validator<'_> {
     ) -> Result<Joint, RobotError> {
         let file = || self.file.to_string();
         let key = |field: &str| format!("joints[{i}].{field}");
-        let model =
-            servo_model(j.model.get_ref()).ok_or_else(|| RobotError::UnknownServoModel {
-                file: file(),
-                line: self.line(&j.model),
-                key: key("model"),
-                model: j.model.get_ref().clone(),
-                known: SERVO_MODELS
-                    .iter()
-                    .map(|m| m.0)
-                    .collect::<Vec<_>>()
-                    .join(", "),
-            })?;
+        let model = self.model(i, &j.model)?;
         let direction = match &j.direction {
             None => 1,
             Some(d) if *d.get_ref() == 1 || *d.get_ref() == -1 => *d.get_ref() as i8,
@@ -601,6 +590,21 @@ impl Validator<'_> {
             max_rad: max,
             max_speed_rad_s: max_speed,
             rest_rad: rest,
+        })
+    }
+
+    /// The servo model of joint `i`: one of [`SERVO_MODELS`].
+    fn model(&self, i: usize, name: &Spanned<String>) -> Result<ServoModel, RobotError> {
+        servo_model(name.get_ref()).ok_or_else(|| RobotError::UnknownServoModel {
+            file: self.file.to_string(),
+            line: self.line(name),
+            key: format!("joints[{i}].model"),
+            model: name.get_ref().clone(),
+            known: SERVO_MODELS
+                .iter()
+                .map(|m| m.0)
+                .collect::<Vec<_>>()
+                .join(", "),
         })
     }
 
