@@ -327,6 +327,17 @@ struct Decoded {
     largest_packet: u64,
 }
 
+impl Decoded {
+    /// How far the decoding got, in seconds (0 while the sample rate is unknown).
+    fn at_s(&self) -> f64 {
+        if self.sample_rate == 0 {
+            0.0
+        } else {
+            self.samples.len() as f64 / self.sample_rate as f64
+        }
+    }
+}
+
 /// Decodes every packet of `track` and mixes it down, skipping up to
 /// [`MAX_BAD_PACKETS_IN_A_ROW`] undecodable packets in a row; a chained OGG stream or the end of
 /// the input ends the track.
@@ -343,11 +354,7 @@ fn decode_packets(
     let mut bad_in_a_row = 0usize;
     let malformed = |out: &Decoded, detail: String| DecodeError::Malformed {
         file: file.to_string(),
-        at_s: if out.sample_rate == 0 {
-            0.0
-        } else {
-            out.samples.len() as f64 / out.sample_rate as f64
-        },
+        at_s: out.at_s(),
         detail,
     };
     loop {
