@@ -1,5 +1,5 @@
 //! Several buses (one per port) in one control cycle, each on its own thread, so a cycle takes as
-//! long as the slowest bus rather than the sum of them ([`super::wire::check_robot`] checks each bus
+//! long as the slowest bus rather than the sum of them ([`super::wire::check_buses`] checks each bus
 //! on its own for the same reason).
 
 use super::{BusError, ServoBus};

@@ -4,11 +4,10 @@
 //!
 //! A byte is 10 bits on the wire (start, 8 data, stop). The model counts packet bytes only: it
 //! assumes the servos' return delay is set to 0 and ignores adapter latency, so it is a lower bound
-//! on the cycle time; [`check_robot`] therefore keeps [`HEADROOM`] of each cycle free. Buses on
+//! on the cycle time; [`check_buses`] therefore keeps [`HEADROOM`] of each cycle free. Buses on
 //! different ports run in parallel, so each bus is checked on its own.
 
-use crate::bus::Protocol;
-use crate::robot::Robot;
+use crate::bus::{BusSpec, Protocol};
 use std::time::Duration;
 use thiserror::Error;
 
@@ -80,22 +79,25 @@ pub enum WireError {
     },
 }
 
-/// The load of each bus of `robot`, or an error naming the first bus that cannot carry its tick
-/// rate.
-pub fn check_robot(robot: &Robot) -> Result<Vec<BusLoad>, WireError> {
-    let mut loads = Vec::with_capacity(robot.buses.len());
-    for (k, spec) in robot.buses.iter().enumerate() {
-        let servos = robot.joints.iter().filter(|j| j.bus == k).count();
+/// The load of each bus, given with the number of servos on it, at `tick_hz` control cycles per
+/// second; or an error naming the first bus that cannot carry that rate.
+pub fn check_buses<'a>(
+    tick_hz: f64,
+    buses: impl IntoIterator<Item = (&'a BusSpec, usize)>,
+) -> Result<Vec<BusLoad>, WireError> {
+    let buses = buses.into_iter();
+    let mut loads = Vec::with_capacity(buses.size_hint().0);
+    for (spec, servos) in buses {
         let cycle = cycle_time(spec.protocol, spec.baud, servos);
         let max_rate_hz = HEADROOM / cycle.as_secs_f64();
-        if servos > 0 && robot.tick_hz > max_rate_hz {
+        if servos > 0 && tick_hz > max_rate_hz {
             return Err(WireError::TooSlow {
                 bus: spec.name.clone(),
                 port: spec.port.clone(),
                 protocol: spec.protocol,
                 baud: spec.baud,
                 servos,
-                tick_hz: robot.tick_hz,
+                tick_hz,
                 cycle_us: cycle.as_micros() as u64,
                 max_hz: max_rate_hz,
                 headroom_pct: (HEADROOM * 100.0).round() as u32,
@@ -117,9 +119,7 @@ pub fn check_robot(robot: &Robot) -> Result<Vec<BusLoad>, WireError> {
 #[cfg(test)]
 mod tests {
     use super::*;
-    use crate::bus::BusSpec;
     use crate::protocol::{dynamixel, feetech};
-    use crate::robot::{Joint, ServoModel};
 
     #[test]
     fn byte_counts_match_the_encoders() {
@@ -163,50 +163,20 @@ mod tests {
         assert!(max_rate(Protocol::Dynamixel2, 57_600, 20) < 13.0);
     }
 
-    fn robot(tick_hz: f64, baud: u32, n: u8) -> Robot {
-        let model = ServoModel {
-            name: "xm430".into(),
-            model_number: 1020,
-            ticks_per_rev: 4096,
-            center_ticks: 2048,
-            min_ticks: 0,
-            max_ticks: 4095,
-        };
-        Robot {
-            name: "t".into(),
-            tick_hz,
-            latency_s: 0.0,
-            tracking_lag_s: 0.0,
-            buses: vec![BusSpec {
-                name: "body".into(),
-                protocol: Protocol::Dynamixel2,
-                port: "/dev/ttyUSB0".into(),
-                baud,
-            }],
-            joints: (1..=n)
-                .map(|id| Joint {
-                    name: format!("j{id}"),
-                    bus: 0,
-                    id,
-                    model: model.clone(),
-                    zero_offset_ticks: 0,
-                    direction: 1,
-                    min_rad: -1.0,
-                    max_rad: 1.0,
-                    max_speed_rad_s: 5.0,
-                    rest_rad: 0.0,
-                })
-                .collect(),
-            mapping: Default::default(),
-            torque_off_at_end: false,
+    fn body(baud: u32) -> BusSpec {
+        BusSpec {
+            name: "body".into(),
+            protocol: Protocol::Dynamixel2,
+            port: "/dev/ttyUSB0".into(),
+            baud,
         }
     }
 
     #[test]
     fn refuses_a_robot_its_bus_cannot_carry_with_the_numbers() {
-        let loads = check_robot(&robot(100.0, 1_000_000, 20)).unwrap();
+        let loads = check_buses(100.0, [(&body(1_000_000), 20)]).unwrap();
         assert_eq!(loads[0].servos, 20);
-        let err = check_robot(&robot(100.0, 57_600, 20)).unwrap_err();
+        let err = check_buses(100.0, [(&body(57_600), 20)]).unwrap_err();
         let msg = err.to_string();
         assert!(
             msg.contains("bus `body`") && msg.contains("57600 baud") && msg.contains("20 servos"),

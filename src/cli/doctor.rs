@@ -1,6 +1,6 @@
 //! `danced doctor`: checks everything a first dance needs and says how to fix what is wrong.
 
-use crate::bus::{self, BusError};
+use crate::bus::BusError;
 use crate::robot::Robot;
 use crate::setup::doctor::{self as dr, Finding, Status};
 use crate::setup::regs::{Opener, RegisterMap, SerialOpener};
@@ -150,7 +150,7 @@ fn audio_finding() -> Finding {
 pub fn run(args: Args) -> anyhow::Result<()> {
     let robot = crate::robot::load(&args.robot)?;
     let mut findings = Vec::new();
-    if let Err(e) = bus::wire::check_robot(&robot) {
+    if let Err(e) = robot.check_wire() {
         findings.push(Finding {
             check: "bus_cycle".into(),
             joint: None,

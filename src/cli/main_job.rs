@@ -306,7 +306,7 @@ pub(crate) fn open_buses(
 ) -> anyhow::Result<Vec<AnyBus>> {
     let mut out = Vec::with_capacity(robot.buses.len());
     if !dry_run {
-        crate::bus::wire::check_robot(robot)?;
+        robot.check_wire()?;
     }
     for (b, spec) in robot.buses.iter().enumerate() {
         if !dry_run {

@@ -13,6 +13,7 @@ mod parse;
 
 pub use parse::{load, parse_str, servo_model, RobotError, SERVO_MODELS};
 
+use crate::bus::wire::{check_buses, BusLoad, WireError};
 pub use crate::bus::{BusSpec, Protocol};
 use crate::mocap::BodyPart;
 use serde::{Deserialize, Serialize};
@@ -124,6 +125,19 @@ impl Robot {
             .filter(|j| j.bus == b)
             .map(|j| j.id)
             .collect()
+    }
+
+    /// The load of each bus at the robot's tick rate, or an error naming the first bus whose wire
+    /// cannot carry it (see [`crate::bus::wire::check_buses`]).
+    pub fn check_wire(&self) -> Result<Vec<BusLoad>, WireError> {
+        let servos = |b: usize| self.joints.iter().filter(|j| j.bus == b).count();
+        check_buses(
+            self.tick_hz,
+            self.buses
+                .iter()
+                .enumerate()
+                .map(|(b, spec)| (spec, servos(b))),
+        )
     }
 
     /// The index of the joint with this name.
