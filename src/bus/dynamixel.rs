@@ -1,17 +1,18 @@
-//! A [`ServoBus`] of Dynamixel Protocol 2.0 servos (X series control table: torque enable 64,
-//! hardware error status 70, goal position 116, present position 132) over any [`Transport`].
+//! A [`ServoBus`](super::ServoBus) of Dynamixel Protocol 2.0 servos (X series control table:
+//! torque enable 64, hardware error status 70, goal position 116, present position 132) over any
+//! [`Transport`].
 //!
 //! One control cycle is one sync write of goals and one sync read of present positions. Each
 //! servo's result stands alone: a silent servo is a [`BusError::Timeout`] in its slot, a bad CRC a
 //! [`BusError::Corrupt`], the alert bit a [`BusError::Hardware`] naming the bits of its Hardware
 //! Error Status register (read right after the sync read). No allocation in a cycle without errors.
+//! The request paths are those of [`super::request`]; this is the Dynamixel [`Dialect`].
 
-use super::link::{check_slots, index_ids, Link};
-use super::pending::{none_pending, PendingRead, Phase};
+use super::request::{Dialect, Encoded, ProtocolBus, StatusReply};
 use super::transport::Transport;
-use super::{BusError, Discover, PingInfo, ServoBus};
+use super::{BusError, Discover, PingInfo};
 use crate::protocol::dynamixel::{self as dxl, xm430, DynamixelFraming, Status};
-use crate::protocol::ProtocolError;
+use crate::protocol::{Frame, ProtocolError};
 use std::time::{Duration, Instant};
 
 /// Bytes of one status reply carrying `n` data bytes.
@@ -20,18 +21,12 @@ const fn status_bytes(n: usize) -> usize {
 }
 
 /// A Dynamixel 2.0 bus.
-#[derive(Debug)]
-pub struct DynamixelBus<T> {
-    link: Link<T, DynamixelFraming>,
-    reply: Vec<u8>,
-    pending: PendingRead,
-}
+pub type DynamixelBus<T> = ProtocolBus<T, Dynamixel2>;
 
-fn request_error(e: ProtocolError) -> BusError {
-    BusError::BadRequest {
-        detail: e.to_string(),
-    }
-}
+/// The Dynamixel Protocol 2.0 [`Dialect`]: status packets carry instruction 0x55, an error
+/// number and the alert bit; positions are 4 bytes, little-endian.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq)]
+pub struct Dynamixel2;
 
 fn refused(id: u8, number: u8) -> BusError {
     let detail = format!("error number {number} ({})", dxl::error::describe(number));
@@ -42,219 +37,108 @@ fn refused(id: u8, number: u8) -> BusError {
     }
 }
 
-impl<T: Transport> DynamixelBus<T> {
-    /// A bus on `transport`; `port` names it in errors, `baud` sets reply deadlines.
-    pub fn new(transport: T, port: impl Into<String>, baud: u32) -> Self {
-        DynamixelBus {
-            link: Link::new(transport, port.into(), baud),
-            reply: Vec::with_capacity(256),
-            pending: PendingRead::new(),
+impl Dialect for Dynamixel2 {
+    type Framing = DynamixelFraming;
+    const PRESENT_POSITION: u16 = xm430::PRESENT_POSITION;
+    const POSITION_BYTES: u16 = 4;
+    const TORQUE_ENABLE: u16 = xm430::TORQUE_ENABLE;
+
+    fn status_bytes(n: usize) -> usize {
+        status_bytes(n)
+    }
+
+    fn read(out: &mut Vec<u8>, id: u8, address: u16, length: u16) {
+        dxl::read(out, id, address, length);
+    }
+
+    fn write(out: &mut Vec<u8>, id: u8, address: u16, data: &[u8]) -> Encoded {
+        dxl::write(out, id, address, data)
+    }
+
+    fn sync_read(out: &mut Vec<u8>, address: u16, length: u16, ids: &[u8]) -> Encoded {
+        dxl::sync_read(out, address, length, ids)
+    }
+
+    fn sync_write<const N: usize>(
+        out: &mut Vec<u8>,
+        address: u16,
+        items: impl IntoIterator<Item = (u8, [u8; N])>,
+    ) -> Encoded {
+        dxl::sync_write(out, address, items)
+    }
+
+    fn sync_write_goals(&self, out: &mut Vec<u8>, goals: &[(u8, i32)]) -> Encoded {
+        let goals = goals.iter().map(|&(id, g)| (id, g.to_le_bytes()));
+        dxl::sync_write(out, xm430::GOAL_POSITION, goals)
+    }
+
+    /// Only a frame with the status instruction is a status packet.
+    fn status(frame: Frame<'_>) -> Result<Option<StatusReply<'_>>, ProtocolError> {
+        if frame.instruction != dxl::instruction::STATUS {
+            return Ok(None);
+        }
+        let st = Status::from_frame(frame)?;
+        let alert = st.alert();
+        Ok(Some(StatusReply::new(st.id, st.error, st.params, alert)))
+    }
+
+    /// An echoed request is no status packet, so it is never taken for a reply.
+    fn is_echo(_frame: &Frame<'_>, _request: &[u8]) -> bool {
+        false
+    }
+
+    /// The error number (the alert bit aside): a refused instruction, or a corrupted one.
+    fn refusal(id: u8, error: u8) -> Option<BusError> {
+        match error & !dxl::error::ALERT {
+            0 => None,
+            number => Some(refused(id, number)),
         }
     }
 
-    /// Sets the time allowed beyond wire time for replies (default [`super::DEFAULT_MARGIN`]).
-    pub fn set_margin(&mut self, margin: Duration) {
-        self.link.margin = margin;
+    fn position(&self, b: &[u8]) -> i32 {
+        i32::from_le_bytes([b[0], b[1], b[2], b[3]])
     }
 
-    /// Sets how long the USB adapter holds received bytes (its latency timer; 16 ms by default on
-    /// FTDI chips), added to every reply deadline.
-    pub fn set_adapter_latency(&mut self, latency: Duration) {
-        self.link.latency = latency;
+    /// The margin, plus the adapter's latency timer.
+    fn reply_margin(margin: Duration, latency: Duration) -> Duration {
+        margin + latency
     }
 
-    /// The same, by value.
-    pub fn with_margin(mut self, margin: Duration) -> Self {
-        self.set_margin(margin);
-        self
-    }
-
-    /// The transport, e.g. to close it in a test.
-    pub fn transport_mut(&mut self) -> &mut T {
-        &mut self.link.transport
-    }
-
-    /// Sends the request in `link.out` to one servo and waits for its status; returns the error
-    /// byte, with the parameters in `self.reply`.
-    fn transact(&mut self, id: u8, expect: usize) -> Result<u8, BusError> {
-        if self.pending.phase == Phase::Waiting {
-            // A request with a reply: the replies of the pending read are taken first.
-            self.pump(None)?;
-        }
-        let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, status_bytes(expect));
-        loop {
-            while let Some(r) = self.link.decoder.next_frame() {
-                match r.map_err(|e| (e.clone(), e)) {
-                    Ok(f) if f.instruction == dxl::instruction::STATUS && f.id == id => {
-                        let st = Status::from_frame(f).map_err(|e| BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        })?;
-                        self.reply.clear();
-                        self.reply.extend_from_slice(st.params);
-                        return Ok(st.error);
-                    }
-                    Ok(_) => {}
-                    Err((
-                        ProtocolError::BadChecksum { id: got, .. }
-                        | ProtocolError::BadLength { id: got, .. },
-                        e,
-                    )) if got == id => {
-                        return Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        });
-                    }
-                    Err(_) => {}
-                }
-            }
-            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                return Err(BusError::Timeout {
+    /// Each servo whose reply carried the alert bit gets a [`BusError::Hardware`] naming what its
+    /// Hardware Error Status register says.
+    fn finish_read<T: Transport>(bus: &mut DynamixelBus<T>) {
+        for k in 0..bus.pending.ids.len() {
+            if bus.pending.alert[k] {
+                let id = bus.pending.ids[k];
+                bus.pending.results[k] = Err(BusError::Hardware {
                     id,
-                    waited_ms: sent.elapsed().as_millis() as u64,
+                    detail: bus.hardware_detail(id),
                 });
             }
         }
     }
+}
+
+impl<T: Transport> DynamixelBus<T> {
+    /// A bus on `transport`; `port` names it in errors, `baud` sets reply deadlines.
+    pub fn new(transport: T, port: impl Into<String>, baud: u32) -> Self {
+        ProtocolBus::with_dialect(transport, port.into(), baud, Dynamixel2, true)
+    }
 
     /// Reads `length` bytes at `address` of servo `id`.
     pub fn read(&mut self, id: u8, address: u16, length: u16) -> Result<Vec<u8>, BusError> {
-        dxl::read(&mut self.link.out, id, address, length);
-        let error = self.transact(id, length as usize)?;
-        let number = error & !dxl::error::ALERT;
-        if number != 0 {
-            return Err(refused(id, number));
-        }
-        if self.reply.len() != length as usize {
-            return Err(BusError::Corrupt {
-                id,
-                detail: format!(
-                    "asked for {length} bytes at {address}, got {}",
-                    self.reply.len()
-                ),
-            });
-        }
-        Ok(self.reply.clone())
+        self.read_at(id, address, length)
     }
 
     /// Writes `data` at `address` of servo `id` and waits for its acknowledgement.
     pub fn write(&mut self, id: u8, address: u16, data: &[u8]) -> Result<(), BusError> {
-        dxl::write(&mut self.link.out, id, address, data).map_err(request_error)?;
-        let error = self.transact(id, 0)?;
-        match error & !dxl::error::ALERT {
-            0 => Ok(()),
-            n => Err(refused(id, n)),
-        }
+        self.write_at(id, address, data)
     }
 
     /// Reboots servo `id` (clears a hardware error; torque comes back off).
     pub fn reboot(&mut self, id: u8) -> Result<(), BusError> {
         dxl::reboot(&mut self.link.out, id);
-        self.transact(id, 0).map(|_| ())
-    }
-
-    /// Sends one sync read of present positions of `ids` and starts waiting for the replies.
-    fn start_read(&mut self, ids: &[u8]) -> Result<(), BusError> {
-        let mut slot = [u8::MAX; 256];
-        index_ids(ids.iter().copied(), &mut slot)?;
-        self.pending.phase = Phase::Idle;
-        dxl::sync_read(&mut self.link.out, xm430::PRESENT_POSITION, 4, ids)
-            .map_err(request_error)?;
-        let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, ids.len() * status_bytes(4));
-        self.pending.begin(ids, &slot, sent, deadline);
-        Ok(())
-    }
-
-    /// Takes the replies of the pending read as they come, until every servo has answered, its
-    /// deadline passed (then `true`: the results are ready) or `until` (then `false`; `None`
-    /// waits for the deadline).
-    fn pump(&mut self, until: Option<Instant>) -> Result<bool, BusError> {
-        if self.pending.phase == Phase::Done {
-            return Ok(true);
-        }
-        loop {
-            while self.pending.left > 0 {
-                let Some(r) = self.link.decoder.next_frame() else {
-                    break;
-                };
-                let (id, result, alert) = match r {
-                    Ok(f) if f.instruction == dxl::instruction::STATUS => {
-                        match Status::from_frame(f) {
-                            Ok(st) if st.error_number() != 0 => {
-                                (st.id, Err(refused(st.id, st.error_number())), false)
-                            }
-                            Ok(st) if st.params.len() != 4 => {
-                                let detail = format!(
-                                    "expected 4 bytes of present position, got {}",
-                                    st.params.len()
-                                );
-                                (st.id, Err(BusError::Corrupt { id: st.id, detail }), false)
-                            }
-                            Ok(st) => {
-                                let v = i32::from_le_bytes([
-                                    st.params[0],
-                                    st.params[1],
-                                    st.params[2],
-                                    st.params[3],
-                                ]);
-                                (st.id, Ok(v), st.alert())
-                            }
-                            Err(_) => continue,
-                        }
-                    }
-                    Ok(_) => continue,
-                    Err(
-                        e @ (ProtocolError::BadChecksum { id, .. }
-                        | ProtocolError::BadLength { id, .. }),
-                    ) => (
-                        id,
-                        Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        }),
-                        false,
-                    ),
-                    Err(_) => continue,
-                };
-                self.pending.accept(id, result, alert);
-            }
-            if self.pending.left == 0 {
-                break;
-            }
-            let deadline = self.pending.deadline;
-            let stop = until.map_or(deadline, |u| u.min(deadline));
-            if self.link.fill(stop)? {
-                continue;
-            }
-            if Instant::now() < deadline {
-                return Ok(false);
-            }
-            if !self.link.decoder.give_up_pending() {
-                break;
-            }
-        }
-        self.pending.close();
-        for k in 0..self.pending.ids.len() {
-            if self.pending.alert[k] {
-                let id = self.pending.ids[k];
-                self.pending.results[k] = Err(BusError::Hardware {
-                    id,
-                    detail: self.hardware_detail(id),
-                });
-            }
-        }
-        Ok(true)
-    }
-
-    /// Sends a request that has no reply, keeping the replies of a pending read.
-    fn send_no_reply(&mut self) -> Result<(), BusError> {
-        if self.pending.phase == Phase::Waiting {
-            self.link.send_keep().map(|_| ())
-        } else {
-            self.link.send().map(|_| ())
-        }
+        self.transact(id, 0, self.reply_margin()).map(|_| ())
     }
 
     /// What the Hardware Error Status register of `id` says.
@@ -266,75 +150,12 @@ impl<T: Transport> DynamixelBus<T> {
     }
 }
 
-impl<T: Transport> ServoBus for DynamixelBus<T> {
-    fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
-        if goals.is_empty() {
-            return Ok(());
-        }
-        index_ids(goals.iter().map(|g| g.0), &mut [0; 256])?;
-        dxl::sync_write(
-            &mut self.link.out,
-            xm430::GOAL_POSITION,
-            goals.iter().map(|&(id, g)| (id, g.to_le_bytes())),
-        )
-        .map_err(request_error)?;
-        self.send_no_reply()
-    }
-
-    fn read_positions(
-        &mut self,
-        ids: &[u8],
-        out: &mut [Result<i32, BusError>],
-    ) -> Result<(), BusError> {
-        if !check_slots(ids, out)? {
-            return Ok(());
-        }
-        self.start_read(ids)?;
-        self.pump(None)?;
-        self.pending.take(out)
-    }
-
-    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
-        self.start_read(ids)?;
-        Ok(true)
-    }
-
-    fn poll_positions(
-        &mut self,
-        out: &mut [Result<i32, BusError>],
-        wait: Duration,
-    ) -> Result<bool, BusError> {
-        if self.pending.phase == Phase::Idle {
-            return Err(none_pending());
-        }
-        if !self.pump(Some(Instant::now() + wait))? {
-            return Ok(false);
-        }
-        self.pending.take(out).map(|()| true)
-    }
-
-    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
-        if ids.is_empty() {
-            return Ok(());
-        }
-        let mut slot = [u8::MAX; 256];
-        index_ids(ids.iter().copied(), &mut slot)?;
-        dxl::sync_write(
-            &mut self.link.out,
-            xm430::TORQUE_ENABLE,
-            ids.iter().map(|&id| (id, [on as u8])),
-        )
-        .map_err(request_error)?;
-        self.send_no_reply()
-    }
-}
-
 impl<T: Transport> Discover for DynamixelBus<T> {
     fn ping(&mut self, id: u8) -> Result<PingInfo, BusError> {
         dxl::ping(&mut self.link.out, id);
-        let error = self.transact(id, 3)?;
-        if error & !dxl::error::ALERT != 0 {
-            return Err(refused(id, error & !dxl::error::ALERT));
+        let error = self.transact(id, 3, self.reply_margin())?;
+        if let Some(e) = Dynamixel2::refusal(id, error) {
+            return Err(e);
         }
         match self.reply[..] {
             [lo, hi, fw] => Ok(PingInfo {
@@ -389,7 +210,7 @@ impl<T: Transport> Discover for DynamixelBus<T> {
 mod tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::bus::Protocol;
+    use crate::bus::{Protocol, ServoBus};
 
     fn bus(
         set: &FakeServoSet,
@@ -522,7 +343,7 @@ mod tests {
 mod props {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::bus::Protocol;
+    use crate::bus::{Protocol, ServoBus};
     use proptest::prelude::*;
 
     fn fault() -> impl Strategy<Value = Fault> {

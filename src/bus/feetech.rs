@@ -1,17 +1,17 @@
-//! A [`ServoBus`] of Feetech STS (little-endian) or SCS (big-endian) servos (STS3215 memory table:
-//! torque enable 40, goal position 42, present position 56, model number 3) over any [`Transport`].
+//! A [`ServoBus`](super::ServoBus) of Feetech STS (little-endian) or SCS (big-endian) servos
+//! (STS3215 memory table: torque enable 40, goal position 42, present position 56, model number 3)
+//! over any [`Transport`].
 //!
 //! One control cycle is one sync write of goals and one sync read of present positions. A silent
 //! servo is a [`BusError::Timeout`] in its slot, a bad checksum a [`BusError::Corrupt`], a non-zero
 //! error byte a [`BusError::Hardware`] naming its bits. No allocation in a cycle without errors.
+//! The request paths are those of [`super::request`]; this is the Feetech [`Dialect`].
 
-use super::link::{check_slots, index_ids, Link};
-use super::pending::{none_pending, PendingRead, Phase};
+use super::request::{Dialect, Encoded, ProtocolBus, StatusReply};
 use super::transport::Transport;
-use super::wire::bytes_time;
-use super::{BusError, Discover, PingInfo, ServoBus};
+use super::{BusError, Discover, PingInfo};
 use crate::protocol::feetech::{self as ft, sts3215, Endian, FeetechFraming, Status};
-use crate::protocol::ProtocolError;
+use crate::protocol::{Frame, ProtocolError};
 use std::time::{Duration, Instant};
 
 /// Bytes of one status reply carrying `n` data bytes.
@@ -23,20 +23,15 @@ const fn status_bytes(n: usize) -> usize {
 pub const SCAN_MARGIN: Duration = Duration::from_millis(10);
 
 /// A Feetech STS or SCS bus.
-#[derive(Debug)]
-pub struct FeetechBus<T> {
-    link: Link<T, FeetechFraming>,
-    endian: Endian,
-    reply: Vec<u8>,
-    scan_margin: Duration,
-    sync_read: bool,
-    pending: PendingRead,
-}
+pub type FeetechBus<T> = ProtocolBus<T, Feetech>;
 
-fn request_error(e: ProtocolError) -> BusError {
-    BusError::BadRequest {
-        detail: e.to_string(),
-    }
+/// The Feetech STS/SCS [`Dialect`]: every frame from a servo is a status packet whose error byte
+/// holds hardware error bits; positions are 2 bytes in the bus's word order. It also keeps the time
+/// a scan waits for each id.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct Feetech {
+    endian: Endian,
+    scan_margin: Duration,
 }
 
 fn hardware(id: u8, bits: u8) -> BusError {
@@ -46,19 +41,93 @@ fn hardware(id: u8, bits: u8) -> BusError {
     }
 }
 
+/// Feetech addresses and lengths are one byte; the buses' own methods take them as such.
+fn byte(v: u16) -> u8 {
+    v as u8
+}
+
+impl Dialect for Feetech {
+    type Framing = FeetechFraming;
+    const PRESENT_POSITION: u16 = sts3215::PRESENT_POSITION as u16;
+    const POSITION_BYTES: u16 = 2;
+    const TORQUE_ENABLE: u16 = sts3215::TORQUE_ENABLE as u16;
+
+    fn status_bytes(n: usize) -> usize {
+        status_bytes(n)
+    }
+
+    fn read(out: &mut Vec<u8>, id: u8, address: u16, length: u16) {
+        ft::read(out, id, byte(address), byte(length));
+    }
+
+    fn write(out: &mut Vec<u8>, id: u8, address: u16, data: &[u8]) -> Encoded {
+        ft::write(out, id, byte(address), data)
+    }
+
+    fn sync_read(out: &mut Vec<u8>, address: u16, length: u16, ids: &[u8]) -> Encoded {
+        ft::sync_read(out, byte(address), byte(length), ids)
+    }
+
+    fn sync_write<const N: usize>(
+        out: &mut Vec<u8>,
+        address: u16,
+        items: impl IntoIterator<Item = (u8, [u8; N])>,
+    ) -> Encoded {
+        ft::sync_write(out, byte(address), items)
+    }
+
+    fn sync_write_goals(&self, out: &mut Vec<u8>, goals: &[(u8, i32)]) -> Encoded {
+        let endian = self.endian;
+        let goals = goals.iter().map(|&(id, g)| (id, endian.position_word(g)));
+        ft::sync_write(out, sts3215::GOAL_POSITION, goals)
+    }
+
+    /// Feetech status packets are told from instructions only by who sent them: every frame reads
+    /// as one.
+    fn status(frame: Frame<'_>) -> Result<Option<StatusReply<'_>>, ProtocolError> {
+        let st = Status::from_frame(frame);
+        Ok(Some(StatusReply::new(st.id, st.error, st.params, false)))
+    }
+
+    /// The frame has the request's instruction and parameters.
+    fn is_echo(f: &Frame<'_>, out: &[u8]) -> bool {
+        f.instruction == out[4] && f.params == &out[5..out.len() - 1]
+    }
+
+    /// Any error bit is a hardware error.
+    fn refusal(id: u8, error: u8) -> Option<BusError> {
+        match error {
+            0 => None,
+            bits => Some(hardware(id, bits)),
+        }
+    }
+
+    fn position(&self, b: &[u8]) -> i32 {
+        self.endian.position([b[0], b[1]])
+    }
+
+    /// The margin alone.
+    fn reply_margin(margin: Duration, _latency: Duration) -> Duration {
+        margin
+    }
+}
+
 impl<T: Transport> FeetechBus<T> {
     /// A bus on `transport` with words in `endian` order (STS: little, SCS: big); `port` names it
     /// in errors, `baud` sets reply deadlines.
     pub fn new(transport: T, port: impl Into<String>, baud: u32, endian: Endian) -> Self {
-        FeetechBus {
-            link: Link::new(transport, port.into(), baud),
+        let dialect = Feetech {
             endian,
-            reply: Vec::with_capacity(256),
             scan_margin: SCAN_MARGIN,
-            pending: PendingRead::new(),
-            // SCS servos have no sync read (the vendor's SCSCL library reads them one by one).
-            sync_read: endian == Endian::Little,
-        }
+        };
+        // SCS servos have no sync read (the vendor's SCSCL library reads them one by one).
+        ProtocolBus::with_dialect(
+            transport,
+            port.into(),
+            baud,
+            dialect,
+            endian == Endian::Little,
+        )
     }
 
     /// Whether present positions are read with one sync read (the default for STS) or one read
@@ -67,216 +136,23 @@ impl<T: Transport> FeetechBus<T> {
         self.sync_read = on;
     }
 
-    /// One read per servo, each with its own deadline.
-    fn read_positions_one_by_one(&mut self, ids: &[u8], out: &mut [Result<i32, BusError>]) {
-        let margin = self.link.margin;
-        for (k, &id) in ids.iter().enumerate() {
-            ft::read(&mut self.link.out, id, sts3215::PRESENT_POSITION, 2);
-            out[k] = match self.transact(id, 2, margin) {
-                Ok(0) if self.reply.len() == 2 => {
-                    Ok(self.endian.position([self.reply[0], self.reply[1]]))
-                }
-                Ok(0) => Err(BusError::Corrupt {
-                    id,
-                    detail: format!(
-                        "expected 2 bytes of present position, got {}",
-                        self.reply.len()
-                    ),
-                }),
-                Ok(bits) => Err(hardware(id, bits)),
-                Err(e) => Err(e),
-            };
-        }
-    }
-
-    /// Sets the time allowed beyond wire time for replies (default [`super::DEFAULT_MARGIN`]).
-    pub fn set_margin(&mut self, margin: Duration) {
-        self.link.margin = margin;
-    }
-
-    /// Sets how long the USB adapter holds received bytes (its latency timer; 16 ms by default on
-    /// FTDI chips), added to every reply deadline.
-    pub fn set_adapter_latency(&mut self, latency: Duration) {
-        self.link.latency = latency;
-    }
-
-    /// The same, by value.
-    pub fn with_margin(mut self, margin: Duration) -> Self {
-        self.set_margin(margin);
-        self
-    }
-
     /// Sets the time a scan waits for each id beyond wire time (default [`SCAN_MARGIN`]).
     pub fn set_scan_margin(&mut self, margin: Duration) {
-        self.scan_margin = margin;
-    }
-
-    /// The transport, e.g. to close it in a test.
-    pub fn transport_mut(&mut self) -> &mut T {
-        &mut self.link.transport
-    }
-
-    /// Sends the request in `link.out` to servo `id` and waits for its status until `margin` past
-    /// wire time; returns the error byte, with the parameters in `self.reply`.
-    fn transact(&mut self, id: u8, expect: usize, margin: Duration) -> Result<u8, BusError> {
-        if self.pending.phase == Phase::Waiting {
-            // A request with a reply: the replies of the pending read are taken first.
-            self.pump(None)?;
-        }
-        let sent = self.link.send()?;
-        let deadline =
-            sent + bytes_time(self.link.out.len() + status_bytes(expect), self.link.baud) + margin;
-        // A frame identical to our request is an adapter's echo, or a servo whose error byte
-        // happens to equal the instruction: keep waiting for another, and take it only if none comes.
-        let mut echo: Option<u8> = None;
-        loop {
-            while let Some(r) = self.link.decoder.next_frame() {
-                match r {
-                    Ok(f) if f.id == id => {
-                        let out = &self.link.out;
-                        let is_echo = f.instruction == out[4] && f.params == &out[5..out.len() - 1];
-                        self.reply.clear();
-                        self.reply.extend_from_slice(f.params);
-                        if is_echo && echo.is_none() {
-                            echo = Some(f.instruction);
-                            continue;
-                        }
-                        return Ok(Status::from_frame(f).error);
-                    }
-                    Ok(_) => {}
-                    Err(
-                        e @ (ProtocolError::BadChecksum { id: got, .. }
-                        | ProtocolError::BadLength { id: got, .. }),
-                    ) if got == id => {
-                        return Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        });
-                    }
-                    Err(_) => {}
-                }
-            }
-            if !self.link.fill(deadline)? && !self.link.decoder.give_up_pending() {
-                return match echo {
-                    Some(error) => Ok(error),
-                    None => Err(BusError::Timeout {
-                        id,
-                        waited_ms: sent.elapsed().as_millis() as u64,
-                    }),
-                };
-            }
-        }
+        self.dialect.scan_margin = margin;
     }
 
     /// Reads `length` bytes at `address` of servo `id`.
     pub fn read(&mut self, id: u8, address: u8, length: u8) -> Result<Vec<u8>, BusError> {
-        ft::read(&mut self.link.out, id, address, length);
-        let error = self.transact(id, length as usize, self.link.margin)?;
-        if error != 0 {
-            return Err(hardware(id, error));
-        }
-        if self.reply.len() != length as usize {
-            return Err(BusError::Corrupt {
-                id,
-                detail: format!(
-                    "asked for {length} bytes at {address}, got {}",
-                    self.reply.len()
-                ),
-            });
-        }
-        Ok(self.reply.clone())
+        self.read_at(id, address.into(), length.into())
     }
 
     /// Writes `data` at `address` of servo `id` and waits for its acknowledgement.
     pub fn write(&mut self, id: u8, address: u8, data: &[u8]) -> Result<(), BusError> {
-        ft::write(&mut self.link.out, id, address, data).map_err(request_error)?;
-        match self.transact(id, 0, self.link.margin)? {
-            0 => Ok(()),
-            bits => Err(hardware(id, bits)),
-        }
+        self.write_at(id, address.into(), data)
     }
 
-    /// Sends one sync read of present positions of `ids` and starts waiting for the replies.
-    fn start_read(&mut self, ids: &[u8]) -> Result<(), BusError> {
-        let mut slot = [u8::MAX; 256];
-        index_ids(ids.iter().copied(), &mut slot)?;
-        self.pending.phase = Phase::Idle;
-        ft::sync_read(&mut self.link.out, sts3215::PRESENT_POSITION, 2, ids)
-            .map_err(request_error)?;
-        let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, ids.len() * status_bytes(2));
-        self.pending.begin(ids, &slot, sent, deadline);
-        Ok(())
-    }
-
-    /// Takes the replies of the pending read as they come (see the Dynamixel bus's `pump`).
-    fn pump(&mut self, until: Option<Instant>) -> Result<bool, BusError> {
-        if self.pending.phase == Phase::Done {
-            return Ok(true);
-        }
-        let endian = self.endian;
-        loop {
-            while self.pending.left > 0 {
-                let Some(r) = self.link.decoder.next_frame() else {
-                    break;
-                };
-                let (id, result) = match r {
-                    Ok(f) => {
-                        let st = Status::from_frame(f);
-                        if st.error != 0 {
-                            (st.id, Err(hardware(st.id, st.error)))
-                        } else if st.params.len() != 2 {
-                            let detail = format!(
-                                "expected 2 bytes of present position, got {}",
-                                st.params.len()
-                            );
-                            (st.id, Err(BusError::Corrupt { id: st.id, detail }))
-                        } else {
-                            (st.id, Ok(endian.position([st.params[0], st.params[1]])))
-                        }
-                    }
-                    Err(
-                        e @ (ProtocolError::BadChecksum { id, .. }
-                        | ProtocolError::BadLength { id, .. }),
-                    ) => (
-                        id,
-                        Err(BusError::Corrupt {
-                            id,
-                            detail: e.to_string(),
-                        }),
-                    ),
-                    Err(_) => continue,
-                };
-                self.pending.accept(id, result, false);
-            }
-            if self.pending.left == 0 {
-                break;
-            }
-            let deadline = self.pending.deadline;
-            let stop = until.map_or(deadline, |u| u.min(deadline));
-            if self.link.fill(stop)? {
-                continue;
-            }
-            if Instant::now() < deadline {
-                return Ok(false);
-            }
-            if !self.link.decoder.give_up_pending() {
-                break;
-            }
-        }
-        self.pending.close();
-        Ok(true)
-    }
-
-    /// Sends a request that has no reply, keeping the replies of a pending read.
-    fn send_no_reply(&mut self) -> Result<(), BusError> {
-        if self.pending.phase == Phase::Waiting {
-            self.link.send_keep().map(|_| ())
-        } else {
-            self.link.send().map(|_| ())
-        }
-    }
-
+    /// Pings `id`, then reads its model number and firmware, each reply waited for `margin`
+    /// beyond wire time.
     fn ping_with(&mut self, id: u8, margin: Duration) -> Result<PingInfo, BusError> {
         ft::ping(&mut self.link.out, id);
         self.transact(id, 0, margin)?;
@@ -285,7 +161,7 @@ impl<T: Transport> FeetechBus<T> {
         ft::read(&mut self.link.out, id, sts3215::MODEL, 2);
         self.transact(id, 2, margin)?;
         let model = match self.reply[..] {
-            [a, b] => self.endian.read([a, b]),
+            [a, b] => self.dialect.endian.read([a, b]),
             _ => {
                 return Err(BusError::Corrupt {
                     id,
@@ -306,77 +182,6 @@ impl<T: Transport> FeetechBus<T> {
             model,
             firmware,
         })
-    }
-}
-
-impl<T: Transport> ServoBus for FeetechBus<T> {
-    fn write_goals(&mut self, goals: &[(u8, i32)]) -> Result<(), BusError> {
-        if goals.is_empty() {
-            return Ok(());
-        }
-        index_ids(goals.iter().map(|g| g.0), &mut [0; 256])?;
-        let endian = self.endian;
-        ft::sync_write(
-            &mut self.link.out,
-            sts3215::GOAL_POSITION,
-            goals.iter().map(|&(id, g)| (id, endian.position_word(g))),
-        )
-        .map_err(request_error)?;
-        self.send_no_reply()
-    }
-
-    fn read_positions(
-        &mut self,
-        ids: &[u8],
-        out: &mut [Result<i32, BusError>],
-    ) -> Result<(), BusError> {
-        if !check_slots(ids, out)? {
-            return Ok(());
-        }
-        if !self.sync_read {
-            index_ids(ids.iter().copied(), &mut [0; 256])?;
-            self.read_positions_one_by_one(ids, out);
-            return Ok(());
-        }
-        self.start_read(ids)?;
-        self.pump(None)?;
-        self.pending.take(out)
-    }
-
-    fn start_positions(&mut self, ids: &[u8]) -> Result<bool, BusError> {
-        if !self.sync_read {
-            return Ok(false);
-        }
-        self.start_read(ids)?;
-        Ok(true)
-    }
-
-    fn poll_positions(
-        &mut self,
-        out: &mut [Result<i32, BusError>],
-        wait: Duration,
-    ) -> Result<bool, BusError> {
-        if self.pending.phase == Phase::Idle {
-            return Err(none_pending());
-        }
-        if !self.pump(Some(Instant::now() + wait))? {
-            return Ok(false);
-        }
-        self.pending.take(out).map(|()| true)
-    }
-
-    fn set_torque(&mut self, ids: &[u8], on: bool) -> Result<(), BusError> {
-        if ids.is_empty() {
-            return Ok(());
-        }
-        index_ids(ids.iter().copied(), &mut [0; 256])?;
-        ft::sync_write(
-            &mut self.link.out,
-            sts3215::TORQUE_ENABLE,
-            ids.iter().map(|&id| (id, [on as u8])),
-        )
-        .map_err(request_error)?;
-        self.send_no_reply()
     }
 }
 
@@ -404,7 +209,7 @@ impl<T: Transport> FeetechBus<T> {
             if id > 252 {
                 continue;
             }
-            match self.ping_with(id, self.scan_margin) {
+            match self.ping_with(id, self.dialect.scan_margin) {
                 Ok(p) => found.push(p),
                 Err(e) if e.is_recoverable() => {}
                 Err(e) => return Err(e),
@@ -424,7 +229,7 @@ impl<T: Transport> FeetechBus<T> {
     pub fn ping_broadcast(&mut self) -> Result<Vec<PingInfo>, BusError> {
         ft::ping(&mut self.link.out, ft::BROADCAST);
         let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, 253 * status_bytes(0)) + self.scan_margin;
+        let deadline = self.link.deadline(sent, 253 * status_bytes(0)) + self.dialect.scan_margin;
         let mut ids: Vec<u8> = Vec::new();
         loop {
             while let Some(r) = self.link.decoder.next_frame() {
@@ -439,7 +244,7 @@ impl<T: Transport> FeetechBus<T> {
             }
         }
         ids.sort_unstable();
-        let margin = self.scan_margin;
+        let margin = self.dialect.scan_margin;
         let mut found = Vec::with_capacity(ids.len());
         for id in ids {
             match self.ping_with(id, margin) {
@@ -456,7 +261,7 @@ impl<T: Transport> FeetechBus<T> {
 mod tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
-    use crate::bus::Protocol;
+    use crate::bus::{Protocol, ServoBus};
 
     #[test]
     fn sts_and_scs_cycles_with_per_servo_results() {
@@ -559,7 +364,7 @@ mod echo_tests {
     use super::*;
     use crate::bus::fake::{FakeServoSet, Fault, Hazard};
     use crate::bus::transport::MemoryTransport;
-    use crate::bus::Protocol;
+    use crate::bus::{Protocol, ServoBus};
     use std::io;
 
     /// A half-duplex adapter that echoes every byte sent, in front of a fake servo set.

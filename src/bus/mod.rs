@@ -5,7 +5,9 @@
 //! Layers: a [`Transport`](transport::Transport) moves bytes ([`SerialTransport`](transport::SerialTransport)
 //! on any serial path, [`MemoryTransport`](transport::MemoryTransport) in process); the pure codecs in
 //! [`crate::protocol`] frame packets; [`DynamixelBus`](dynamixel::DynamixelBus) and
-//! [`FeetechBus`](feetech::FeetechBus) implement [`ServoBus`] and [`Discover`] over any transport;
+//! [`FeetechBus`](feetech::FeetechBus) implement [`ServoBus`] and [`Discover`] over any transport,
+//! both a [`ProtocolBus`](request::ProtocolBus) whose request paths [`request`] writes once over
+//! each protocol's [`Dialect`](request::Dialect);
 //! [`fake`] has servos that answer with the device side of the codecs; [`wire`] says how fast a
 //! baud can cycle; [`parallel`] runs the buses of a robot (one per port) at once. [`open`] opens
 //! the bus of a robot description on its serial port.
@@ -18,6 +20,7 @@ pub mod feetech;
 mod link;
 pub mod parallel;
 mod pending;
+pub mod request;
 mod spec;
 pub mod transport;
 pub mod wire;
