@@ -22,22 +22,21 @@ fuzz_target!(|data: &[u8]| {
         idle: Idle::Hold,
         while_playing: WhilePlaying::Refuse,
         port: None,
+        synth: Default::default(),
     };
     let file = Path::new("fuzz.toml");
     match cfg.routine_from(file, text) {
         Ok(r) => {
+            let song = r.spec.song.as_deref().expect("a routine names its song");
             assert!(
-                r.song.starts_with(&cfg.songs_dir) && r.song.is_file(),
+                song.starts_with(&cfg.songs_dir) && song.is_file(),
                 "{}",
-                r.song.display()
+                song.display()
             );
-            assert!(r.library.starts_with(&cfg.libraries_dir) && r.library.is_dir());
+            let library = &r.spec.library;
+            assert!(library.starts_with(&cfg.libraries_dir) && library.is_dir());
             assert!(!r.name.is_empty() && !r.name.contains('/'));
-            assert!(matches!(
-                r.algorithm.as_str(),
-                "greedy" | "probabilistic" | "genetic"
-            ));
-            assert!(r.fps.map_or(true, |f| f.is_finite() && f > 0.0));
+            assert!(r.spec.fps.map_or(true, |f| f.is_finite() && f > 0.0));
         }
         Err(e) => assert!(e.to_string().contains("fuzz.toml"), "{e}"),
     }
