@@ -186,11 +186,8 @@ impl<T: Transport, D: Dialect> ProtocolBus<T, D> {
             self.pump(None)?;
         }
         let sent = self.link.send()?;
-        let deadline =
-            sent + bytes_time(
-                self.link.out.len() + D::status_bytes(expect),
-                self.link.baud,
-            ) + margin;
+        let bytes = self.link.out.len() + D::status_bytes(expect);
+        let deadline = sent + bytes_time(bytes, self.link.baud) + margin;
         // A frame identical to our request is an adapter's echo, or a servo whose error byte
         // happens to equal the instruction: keep waiting for another, and take it only if none comes.
         let mut echo: Option<u8> = None;
