@@ -232,6 +232,7 @@ fn main() {
         for (what, legs) in [
             ("stance", danced::robot::LegsMode::Stance),
             ("mocap legs", danced::robot::LegsMode::Mocap),
+            ("dance legs", danced::robot::LegsMode::Dance),
         ] {
             let opts = RetargetOptions {
                 beats: beats.clone(),
@@ -245,9 +246,10 @@ fn main() {
                 std::hint::black_box(t);
             });
             println!(
-                "{name:9} {what:10} {} joints x {frames} frames at 100 Hz: median {ms:.1} ms ({:.2} us/frame)",
+                "{name:9} {what:10} {} joints x {frames} frames at 100 Hz: median {ms:.1} ms ({:.2} us/frame, {:.1} ms per minute of music)",
                 robot.joints.len(),
-                ms * 1e3 / frames as f64
+                ms * 1e3 / frames as f64,
+                ms * 60.0 / c.duration_s
             );
         }
         let t = retarget::trajectory(&robot, &g, &c, 100.0);

@@ -152,8 +152,7 @@ fn support_weights(lift: &[[f64; 2]], dt: f64) -> Vec<[f64; 2]> {
     let n = lift.len();
     let ramp = (SUPPORT_RAMP_S / dt).round().max(1.0) as usize;
     let mut out = vec![[0.0; 2]; n];
-    for swing in 0..2 {
-        let stance = 1 - swing;
+    for (swing, stance) in [(0, 1), (1, 0)] {
         let mut k = 0;
         while k < n {
             if lift[k][swing] <= 0.0 {
