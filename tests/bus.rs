@@ -351,6 +351,43 @@ fn a_held_read_leaves_the_bus_free_for_goal_writes() {
     }
 }
 
+/// A USB adapter that holds every reply for its 16-ms latency timer: with the timer known, a scan,
+/// a ping and a register read at the default margins wait for the held replies, on both protocols.
+#[test]
+fn a_slow_adapters_held_replies_are_waited_for_by_scan_ping_and_read() {
+    use danced::bus::fake::HeldReplies;
+    use danced::bus::transport::MemoryTransport;
+    for protocol in [Protocol::Dynamixel2, Protocol::FeetechSts] {
+        let ids = [3u8, 7];
+        let set = FakeServoSet::new(protocol, ids);
+        let (host, device) = MemoryTransport::pair();
+        let _server = set.serve(HeldReplies::new(device, Duration::from_millis(16)));
+        let latency = Duration::from_millis(16);
+        let found: Vec<u8>;
+        let model: u16;
+        let id_register: Vec<u8>;
+        match protocol {
+            Protocol::Dynamixel2 => {
+                let mut bus = DynamixelBus::new(host, "held", 1_000_000);
+                bus.set_adapter_latency(latency);
+                found = bus.scan().unwrap().iter().map(|p| p.id).collect();
+                model = bus.ping(7).unwrap().model;
+                id_register = bus.read(7, 7, 1).unwrap();
+            }
+            _ => {
+                let mut bus = FeetechBus::new(host, "held", 1_000_000, Endian::Little);
+                bus.set_adapter_latency(latency);
+                found = bus.scan_ids(0..=10).unwrap().iter().map(|p| p.id).collect();
+                model = bus.ping(7).unwrap().model;
+                id_register = bus.read(7, 5, 1).unwrap();
+            }
+        }
+        assert_eq!(found, ids, "{protocol:?}");
+        assert!(model != 0, "{protocol:?}");
+        assert_eq!(id_register, vec![7], "{protocol:?}");
+    }
+}
+
 /// A dance over an adapter that holds every reply 16 ms: every tracking read still arrives, and
 /// no servo is counted as failed.
 #[test]

@@ -106,9 +106,9 @@ impl Dialect for Feetech {
         self.endian.position([b[0], b[1]])
     }
 
-    /// The margin alone.
-    fn reply_margin(margin: Duration, _latency: Duration) -> Duration {
-        margin
+    /// The margin, plus the adapter's latency timer.
+    fn reply_margin(margin: Duration, latency: Duration) -> Duration {
+        margin + latency
     }
 }
 
@@ -139,6 +139,12 @@ impl<T: Transport> FeetechBus<T> {
     /// Sets the time a scan waits for each id beyond wire time (default [`SCAN_MARGIN`]).
     pub fn set_scan_margin(&mut self, margin: Duration) {
         self.dialect.scan_margin = margin;
+    }
+
+    /// How long a scan waits for each id beyond wire time: its margin and the adapter's latency
+    /// timer (a USB adapter holds the reply that long).
+    fn scan_wait(&self) -> Duration {
+        self.dialect.scan_margin + self.link.latency
     }
 
     /// Reads `length` bytes at `address` of servo `id`.
@@ -198,7 +204,7 @@ impl<T: Transport> FeetechBus<T> {
 
 impl<T: Transport> Discover for FeetechBus<T> {
     fn ping(&mut self, id: u8) -> Result<PingInfo, BusError> {
-        self.ping_with(id, self.link.margin)
+        self.ping_with(id, self.reply_margin())
     }
 
     /// Pings every id 0..=252 in turn (a Feetech broadcast ping makes every servo answer at once).
@@ -220,7 +226,7 @@ impl<T: Transport> FeetechBus<T> {
             if id > 252 {
                 continue;
             }
-            match self.ping_with(id, self.dialect.scan_margin) {
+            match self.ping_with(id, self.scan_wait()) {
                 Ok(p) => found.push(p),
                 Err(e) if e.is_recoverable() => {}
                 Err(e) => return Err(e),
@@ -240,7 +246,7 @@ impl<T: Transport> FeetechBus<T> {
     pub fn ping_broadcast(&mut self) -> Result<Vec<PingInfo>, BusError> {
         ft::ping(&mut self.link.out, ft::BROADCAST);
         let sent = self.link.send()?;
-        let deadline = self.link.deadline(sent, 253 * status_bytes(0)) + self.dialect.scan_margin;
+        let deadline = self.link.deadline(sent, 253 * status_bytes(0)) + self.scan_wait();
         let mut ids: Vec<u8> = Vec::new();
         loop {
             while let Some(r) = self.link.decoder.next_frame() {
@@ -255,7 +261,7 @@ impl<T: Transport> FeetechBus<T> {
             }
         }
         ids.sort_unstable();
-        let margin = self.dialect.scan_margin;
+        let margin = self.scan_wait();
         let mut found = Vec::with_capacity(ids.len());
         for id in ids {
             match self.ping_with(id, margin) {
