@@ -94,7 +94,7 @@ def main(argv=None) -> int:
         print("sim dance: the performed beat alignment is measured in lockstep only", file=sys.stderr)
     else:
         print("sim dance: no *.beats for the song (--beats FILE): the performed beat alignment was not measured", file=sys.stderr)
-    from .cli import check
+    from .check import check
 
     verdict = check([str(log)])
     if a.render:
