@@ -1,9 +1,15 @@
-"""What a bus of emulated servos shares between protocols: the servos, and the plant they drive.
+"""What a bus of emulated servos shares between protocols: the servos, the plant they drive, and the
+handling of requests that is the same on every protocol.
 
 A bus (`sim.dynamixel.DynamixelBus`, `sim.feetech.FeetechBus`) is the device side of a protocol: it
 takes the bytes a host sent, answers as the servos on the bus would, and tells its `Plant` what the
 host asked for (torque, goals, a finished goal frame) and when a read is about to be answered. The
 plant is the simulated body and its clock (`sim.server.Simulation`); tests use a small fake.
+
+`Bus` holds what the protocols do alike: which servo hears a request (present, not silenced, at its
+baud), broadcasts, reads that fill the live registers first, sync reads and writes, reg write and
+action, id changes and the goal a servo takes when its torque comes on. A protocol's bus adds its
+framing, its instruction codes, its status and error bytes and its own write rules.
 """
 
 from __future__ import annotations
@@ -103,3 +109,191 @@ class NullPlant:
 
     def protocol_error(self, kind, detail):
         self.errors = getattr(self, "errors", []) + [(kind, detail)]
+
+
+def from_le(b: bytes) -> int:
+    return int.from_bytes(b, "little")
+
+
+class Bus:
+    """Servos on one bus, answering requests; a protocol's bus sets the class attributes below and
+    supplies `Parser`, `FrameError`, `handle`, `write` and `_read_reply`. `feed(bytes)` returns the
+    replies, packet by packet."""
+
+    protocol: str
+    Parser: type  # splits the byte stream into packets and frame errors
+    FrameError: type
+    broadcast = 0xFE  # the id every servo hears
+    ping = 0x01  # the instruction every servo answers, broadcast or not
+    word: int  # bytes of an address, and of a length, in a request
+    id_at: int  # where a reply holds the servo's id
+    registered_flag: str | None = None  # the register that shows a reg write waiting for its action
+
+    def __init__(self, servos: list[Servo], plant: Plant):
+        self.servos = {s.id: s for s in servos}
+        self.plant = plant
+        self.parser = self.Parser()
+        self.line_baud: int | None = None  # the host's line speed, when known
+        self.strict_baud = False  # a servo hears only the line speed its baud register says
+        self.delay_s = 0.0  # return delays of the replies since the server last took them
+
+    # -- stream ---------------------------------------------------------------------------
+    def feed(self, data: bytes) -> list[bytes]:
+        replies: list[bytes] = []
+        for item in self.parser.feed(data):
+            if isinstance(item, self.FrameError):
+                self.plant.protocol_error(item.kind, item.detail)
+                replies.extend(self._damaged_reply(item))
+            else:
+                out = self.handle(item)
+                self.delay_s += reply_delay_s(self.servos, out, self.id_at)
+                replies.extend(out)
+        return replies
+
+    def power_cycle(self) -> None:
+        for s in list(self.servos.values()):
+            s.table.power_cycle()
+        self.servos = by_id(self.servos.values())
+
+    def drop_partial(self) -> None:
+        e = self.parser.drop_partial()
+        if e is not None:
+            self.plant.protocol_error(e.kind, e.detail)
+
+    def _damaged_reply(self, e) -> list[bytes]:
+        """What the servos answer to a damaged packet (already reported to the plant): nothing."""
+        return []
+
+    # -- servos -----------------------------------------------------------------------------
+    def _live(self, servo_id: int) -> Servo | None:
+        """The servo with this id if it hears the host now."""
+        s = self.servos.get(servo_id)
+        if s is None or self.plant.is_silent(servo_id) or not hears(s, self.line_baud, self.strict_baud):
+            return None
+        return s
+
+    def _addressed(self, p) -> list[bytes]:
+        """An instruction to one servo or, broadcast, to every servo: each that hears it acts
+        (`_unicast`); only a ping is answered by every servo of a broadcast."""
+        bcast = p.id == self.broadcast
+        out = []
+        for i in sorted(self.servos) if bcast else [p.id]:
+            s = self._live(i)
+            if s is None:
+                continue
+            r = self._unicast(s, p.instruction, p.params)
+            if r is not None and (not bcast or p.instruction == self.ping):
+                out.append(r)
+        return out
+
+    def _unicast(self, s: Servo, ins: int, params: bytes) -> bytes | None:
+        raise NotImplementedError
+
+    # -- reads ------------------------------------------------------------------------------
+    def _read(self, s: Servo, addr: int, n: int) -> bytes | str:
+        """The bytes at addr..addr+n, the live registers filled first, or the table's error (reported)."""
+        self.plant.refresh(s)
+        data = s.table.read(addr, n)
+        if isinstance(data, str):
+            self.plant.protocol_error("rejected_read", f"read of id {s.id} at {addr}+{n}")
+        return data
+
+    def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
+        """The reply of one servo to a read that is part of a sync or bulk read (None: no reply)."""
+        raise NotImplementedError
+
+    def _read_each(self, items) -> list[bytes]:
+        """Answer reads of (id, addr, n), one servo after another, in the order asked."""
+        self.plant.before_read()
+        out = []
+        for i, addr, n in items:
+            s = self._live(i)
+            if s is not None:
+                r = self._read_reply(s, addr, n)
+                if r is not None:
+                    out.append(r)
+        return out
+
+    def _sync_read(self, params: bytes) -> list[bytes]:
+        w = self.word
+        if len(params) < 2 * w + 1:
+            self.plant.protocol_error("bad_params", f"sync read with {len(params)} parameter bytes")
+            return []
+        addr, n = from_le(params[0:w]), from_le(params[w : 2 * w])
+        return self._read_each((i, addr, n) for i in params[2 * w :])
+
+    # -- writes -----------------------------------------------------------------------------
+    def write(self, s: Servo, addr: int, data: bytes):
+        """Apply a host write to one servo; what it returns is the protocol's (see `_write_done`)."""
+        raise NotImplementedError
+
+    def _write_done(self, s: Servo, addr: int, data: bytes) -> bool:
+        """Apply one servo's part of a sync or bulk write; whether it was applied."""
+        raise NotImplementedError
+
+    def _checked(self, s: Servo, addr: int, data: bytes, torque_on: bool, strict_items: bool = True):
+        """The items a host write touches, or the table's error (reported)."""
+        items = s.table.check_write(addr, data, torque_on, strict_items)
+        if isinstance(items, str):
+            self.plant.protocol_error("rejected_write", f"write to id {s.id} at address {addr}, {len(data)} bytes: {items} error")
+        return items
+
+    def _write_each(self, items) -> dict[int, int]:
+        """Apply writes of (id, addr, data), one servo after another; the goals set: id -> ticks."""
+        goals = {}
+        for i, addr, data in items:
+            s = self._live(i)
+            if s is None:
+                continue
+            ga = s.model.reg(s.model.goal_position).addr
+            if self._write_done(s, addr, data) and addr <= ga < addr + len(data):
+                goals[s.id] = s.table.get(s.model.goal_position)
+        return goals
+
+    def _frame(self, kind: str, goals: dict[int, int]) -> None:
+        if goals:
+            self.plant.on_frame(kind, goals)
+
+    def _sync_write(self, params: bytes) -> list[bytes]:
+        w = self.word
+        if len(params) < 2 * w:
+            self.plant.protocol_error("bad_params", f"sync write with {len(params)} parameter bytes")
+            return []
+        addr, n = from_le(params[0:w]), from_le(params[w : 2 * w])
+        body = params[2 * w :]
+        if n == 0 or len(body) % (n + 1):
+            self.plant.protocol_error("bad_params", f"sync write of {n}-byte items with {len(body)} bytes of id+data")
+            return []
+        self._frame("sync_write", self._write_each((body[k], addr, bytes(body[k + 1 : k + 1 + n])) for k in range(0, len(body), n + 1)))
+        return []
+
+    def _register(self, s: Servo, write: tuple[int, bytes] | None) -> None:
+        """Keep a reg write (addr, data) for the next action, or forget it (None)."""
+        s.registered = write
+        if self.registered_flag is not None:
+            s.table.mem[s.model.reg(self.registered_flag).addr] = 0 if write is None else 1
+
+    def _action(self, s: Servo) -> None:
+        """Apply the reg write waiting for this action, if any."""
+        if s.registered is not None:
+            addr, data = s.registered
+            self._register(s, None)
+            self.write(s, addr, data)
+
+    def _hold(self, s: Servo) -> None:
+        """Torque is coming on: the goal becomes where the servo is, so it does not jump."""
+        self.plant.refresh(s)
+        s.table.set(s.model.goal_position, s.table.get(s.model.present_position))
+
+    def _id_free(self, s: Servo, new: int) -> bool:
+        """Whether a servo may take the id a host wrote; if not, it keeps its own (reported)."""
+        if new in self.servos or new >= self.broadcast:
+            s.table.set("id", s.id)
+            self.plant.protocol_error("rejected_write", f"id {s.id} -> {new}: id taken or invalid")
+            return False
+        return True
+
+    def _renumber(self, s: Servo, new: int) -> None:
+        del self.servos[s.id]
+        s.id = new
+        self.servos[new] = s

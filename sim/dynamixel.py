@@ -10,7 +10,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bus import Plant, Servo, by_id, hears, reply_delay_s
+from .bus import Bus, Servo, from_le
 from .servo import ACCESS, LENGTH, LIMIT
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -167,73 +167,34 @@ class Parser:
         return out
 
 
-def _le(b: bytes) -> int:
-    return int.from_bytes(b, "little")
-
-
-class DynamixelBus:
+class DynamixelBus(Bus):
     """Servos on one Dynamixel Protocol 2.0 bus. `feed(bytes)` returns the replies, packet by packet."""
 
     protocol = "dynamixel"
+    Parser = Parser
+    FrameError = FrameError
+    broadcast = BROADCAST
+    ping = PING
+    word = 2
+    id_at = 4
+    registered_flag = "registered_instruction"
 
-    def __init__(self, servos: list[Servo], plant: Plant):
-        self.servos = {s.id: s for s in servos}
-        self.plant = plant
-        self.parser = Parser()
-        self.line_baud: int | None = None  # the host's line speed, when known
-        self.strict_baud = False  # a servo hears only the line speed its baud register says
-        self.delay_s = 0.0  # return delays of the replies since the server last took them
-
-    # -- stream ---------------------------------------------------------------------------
-    def feed(self, data: bytes) -> list[bytes]:
-        replies: list[bytes] = []
-        for item in self.parser.feed(data):
-            if isinstance(item, FrameError):
-                self.plant.protocol_error(item.kind, item.detail)
-                s = self.servos.get(item.id) if item.kind == "crc" else None
-                if s is not None and not self.plant.is_silent(s.id):
-                    replies.append(encode_status(s.id, self._err(s, ERR_CRC)))
-            else:
-                out = self.handle(item)
-                self.delay_s += reply_delay_s(self.servos, out, 4)
-                replies.extend(out)
-        return replies
-
-    def power_cycle(self) -> None:
-        for s in list(self.servos.values()):
-            s.table.power_cycle()
-        self.servos = by_id(self.servos.values())
-
-    def drop_partial(self) -> None:
-        e = self.parser.drop_partial()
-        if e is not None:
-            self.plant.protocol_error(e.kind, e.detail)
+    def _damaged_reply(self, e: FrameError) -> list[bytes]:
+        """A packet to a servo that arrives with a bad CRC is answered with a CRC error."""
+        s = self.servos.get(e.id) if e.kind == "crc" else None
+        if s is not None and not self.plant.is_silent(s.id):
+            return [encode_status(s.id, self._err(s, ERR_CRC))]
+        return []
 
     # -- instructions ---------------------------------------------------------------------
     def _err(self, s: Servo, code: int = 0) -> int:
         return code | (ALERT if s.table.get("hardware_error_status") else 0)
-
-    def _live(self, servo_id: int) -> Servo | None:
-        s = self.servos.get(servo_id)
-        if s is None or self.plant.is_silent(servo_id) or not hears(s, self.line_baud, self.strict_baud):
-            return None
-        return s
 
     def _level(self, s: Servo) -> int:
         return s.table.get("status_return_level")
 
     def handle(self, p: Packet) -> list[bytes]:
         ins, params = p.instruction, p.params
-        bcast = p.id == BROADCAST
-        if ins == PING:
-            ids = sorted(self.servos) if bcast else [p.id]
-            out = []
-            for i in ids:
-                s = self._live(i)
-                if s is not None:
-                    model = s.table.get("model_number")
-                    out.append(encode_status(i, self._err(s), bytes([model & 0xFF, model >> 8, s.table.get("firmware_version")])))
-            return out
         if ins == SYNC_WRITE:
             return self._sync_write(params)
         if ins == SYNC_READ:
@@ -245,41 +206,30 @@ class DynamixelBus:
         if ins == STATUS:
             self.plant.protocol_error("unexpected_status", f"a status packet from the host side (id {p.id})")
             return []
-        targets = sorted(self.servos) if bcast else [p.id]
-        out = []
-        for i in targets:
-            s = self._live(i)
-            if s is None:
-                continue
-            reply = self._unicast(s, ins, params)
-            if reply is not None and not bcast:
-                out.append(reply)
-        return out
+        return self._addressed(p)
 
     def _unicast(self, s: Servo, ins: int, params: bytes) -> bytes | None:
+        if ins == PING:  # answered whatever the status return level
+            model = s.table.get("model_number")
+            return encode_status(s.id, self._err(s), bytes([model & 0xFF, model >> 8, s.table.get("firmware_version")]))
         level = self._level(s)
         if ins == READ:
             if len(params) != 4:
                 self.plant.protocol_error("bad_params", f"read of id {s.id} with {len(params)} parameter bytes, expected 4")
                 return encode_status(s.id, self._err(s, ERR_LENGTH)) if level >= 1 else None
             self.plant.before_read()
-            self.plant.refresh(s)
-            data = s.table.read(_le(params[0:2]), _le(params[2:4]))
-            if isinstance(data, str):
-                self.plant.protocol_error("rejected_read", f"read of id {s.id} at {_le(params[0:2])}+{_le(params[2:4])}")
-                return encode_status(s.id, self._err(s, _TABLE_ERR[data])) if level >= 1 else None
-            return encode_status(s.id, self._err(s), data) if level >= 1 else None
+            data = self._read(s, from_le(params[0:2]), from_le(params[2:4]))
+            return self._read_status(s, data) if level >= 1 else None
         if ins in (WRITE, REG_WRITE):
             if len(params) < 3:
                 self.plant.protocol_error("bad_params", f"write to id {s.id} with {len(params)} parameter bytes, expected at least 3")
                 return encode_status(s.id, self._err(s, ERR_LENGTH)) if level >= 2 else None
-            addr, data = _le(params[0:2]), bytes(params[2:])
+            addr, data = from_le(params[0:2]), bytes(params[2:])
             if ins == REG_WRITE:
                 chk = s.table.check_write(addr, data, s.torque_on)
                 code = _TABLE_ERR[chk] if isinstance(chk, str) else 0
                 if not code:
-                    s.registered = (addr, data)
-                    s.table.mem[s.model.reg("registered_instruction").addr] = 1
+                    self._register(s, (addr, data))
             else:
                 old = s.id
                 code = self.write(s, addr, data)
@@ -287,11 +237,7 @@ class DynamixelBus:
                     return encode_status(old, self._err(s)) if level >= 2 else None
             return encode_status(s.id, self._err(s, code)) if level >= 2 else None
         if ins == ACTION:
-            if s.registered is not None:
-                addr, data = s.registered
-                s.registered = None
-                s.table.mem[s.model.reg("registered_instruction").addr] = 0
-                self.write(s, addr, data)
+            self._action(s)
             return encode_status(s.id, self._err(s)) if level >= 2 else None
         if ins == REBOOT:
             self._set_torque(s, False)
@@ -313,16 +259,14 @@ class DynamixelBus:
 
     def _set_torque(self, s: Servo, on: bool) -> None:
         if on and not s.torque_on:
-            self.plant.refresh(s)
-            s.table.set(s.model.goal_position, s.table.get(s.model.present_position))
+            self._hold(s)
         s.table.set(s.model.torque_enable, 1 if on else 0)
         self.plant.on_torque(s, on)
 
     def write(self, s: Servo, addr: int, data: bytes) -> int | None:
         """Apply a host write to one servo; returns the status error code (0 = done), None if the id changed."""
-        items = s.table.check_write(addr, data, s.torque_on)
+        items = self._checked(s, addr, data, s.torque_on)
         if isinstance(items, str):
-            self.plant.protocol_error("rejected_write", f"write to id {s.id} at address {addr}, {len(data)} bytes: {items} error")
             return _TABLE_ERR[items]
         values = {r.name: s.table.item_value(r, data, addr) for r in items}
         if s.model.goal_position in values:
@@ -346,102 +290,48 @@ class DynamixelBus:
         if s.model.goal_position in values:
             self.plant.on_goal(s, values[s.model.goal_position])
         if "id" in values and values["id"] != s.id:
-            new = values["id"]
-            if new in self.servos or new >= BROADCAST:
-                s.table.set("id", s.id)
-                self.plant.protocol_error("rejected_write", f"id {s.id} -> {new}: id taken or invalid")
+            if not self._id_free(s, values["id"]):
                 return ERR_RANGE
-            del self.servos[s.id]
-            s.id = new
-            self.servos[new] = s
+            self._renumber(s, values["id"])
             return None
         return 0
 
-    def _frame(self, kind: str, goals: dict[int, int]) -> None:
-        if goals:
-            self.plant.on_frame(kind, goals)
-
-    def _sync_write(self, params: bytes) -> list[bytes]:
-        if len(params) < 4:
-            self.plant.protocol_error("bad_params", f"sync write with {len(params)} parameter bytes")
-            return []
-        addr, n = _le(params[0:2]), _le(params[2:4])
-        body = params[4:]
-        if n == 0 or len(body) % (n + 1):
-            self.plant.protocol_error("bad_params", f"sync write of {n}-byte items with {len(body)} bytes of id+data")
-            return []
-        goal_addr = None
-        goals = {}
-        for k in range(0, len(body), n + 1):
-            i, data = body[k], bytes(body[k + 1 : k + 1 + n])
-            s = self._live(i)
-            if s is None:
-                continue
-            ga = s.model.reg(s.model.goal_position)
-            if self.write(s, addr, data) == 0 and addr <= ga.addr < addr + n:
-                goal_addr = ga
-                goals[s.id] = s.table.get(s.model.goal_position)
-        if goal_addr is not None:
-            self._frame("sync_write", goals)
-        return []
+    def _write_done(self, s: Servo, addr: int, data: bytes) -> bool:
+        return self.write(s, addr, data) == 0
 
     def _bulk_write(self, params: bytes) -> list[bytes]:
-        goals = {}
-        k = 0
+        items, cut, k = [], False, 0
         while k + 5 <= len(params):
-            i, addr, n = params[k], _le(params[k + 1 : k + 3]), _le(params[k + 3 : k + 5])
+            i, addr, n = params[k], from_le(params[k + 1 : k + 3]), from_le(params[k + 3 : k + 5])
             data = bytes(params[k + 5 : k + 5 + n])
             k += 5 + n
-            if len(data) != n:
-                self.plant.protocol_error("bad_params", f"bulk write item for id {i} cut short")
-                return []
-            s = self._live(i)
-            if s is None:
-                continue
-            ga = s.model.reg(s.model.goal_position).addr
-            if self.write(s, addr, data) == 0 and addr <= ga < addr + n:
-                goals[s.id] = s.table.get(s.model.goal_position)
+            if len(data) != n:  # the last item: nothing follows it
+                cut = True
+                break
+            items.append((i, addr, data))
+        goals = self._write_each(items)  # the items before one cut short are applied, but make no frame
+        if cut:
+            self.plant.protocol_error("bad_params", f"bulk write item for id {i} cut short")
+            return []
         if k != len(params):
             self.plant.protocol_error("bad_params", f"bulk write with {len(params) - k} trailing bytes")
         self._frame("bulk_write", goals)
         return []
 
-    def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
-        if self._level(s) < 1:
-            return None
-        self.plant.refresh(s)
-        data = s.table.read(addr, n)
+    def _read_status(self, s: Servo, data: bytes | str) -> bytes:
         if isinstance(data, str):
-            self.plant.protocol_error("rejected_read", f"read of id {s.id} at {addr}+{n}")
             return encode_status(s.id, self._err(s, _TABLE_ERR[data]))
         return encode_status(s.id, self._err(s), data)
 
-    def _sync_read(self, params: bytes) -> list[bytes]:
-        if len(params) < 5:
-            self.plant.protocol_error("bad_params", f"sync read with {len(params)} parameter bytes")
-            return []
-        addr, n = _le(params[0:2]), _le(params[2:4])
-        self.plant.before_read()
-        out = []
-        for i in params[4:]:
-            s = self._live(i)
-            if s is not None:
-                r = self._read_reply(s, addr, n)
-                if r is not None:
-                    out.append(r)
-        return out
+    def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
+        if self._level(s) < 1:
+            return None
+        return self._read_status(s, self._read(s, addr, n))
 
     def _bulk_read(self, params: bytes) -> list[bytes]:
         if len(params) == 0 or len(params) % 5:
             self.plant.protocol_error("bad_params", f"bulk read with {len(params)} parameter bytes, expected 5 per servo")
             return []
-        self.plant.before_read()
-        out = []
-        for k in range(0, len(params), 5):
-            i, addr, n = params[k], _le(params[k + 1 : k + 3]), _le(params[k + 3 : k + 5])
-            s = self._live(i)
-            if s is not None:
-                r = self._read_reply(s, addr, n)
-                if r is not None:
-                    out.append(r)
-        return out
+        return self._read_each(
+            (params[k], from_le(params[k + 1 : k + 3]), from_le(params[k + 3 : k + 5])) for k in range(0, len(params), 5)
+        )

@@ -9,7 +9,7 @@ from __future__ import annotations
 
 from dataclasses import dataclass
 
-from .bus import Plant, Servo, by_id, hears, reply_delay_s
+from .bus import Bus, Servo
 
 HEADER = b"\xff\xff"
 BROADCAST = 0xFE
@@ -98,45 +98,16 @@ class Parser:
         return out
 
 
-class FeetechBus:
+class FeetechBus(Bus):
     """Servos on one Feetech STS bus. `feed(bytes)` returns the replies, packet by packet."""
 
     protocol = "feetech"
-
-    def __init__(self, servos: list[Servo], plant: Plant):
-        self.servos = {s.id: s for s in servos}
-        self.plant = plant
-        self.parser = Parser()
-        self.line_baud: int | None = None  # the host's line speed, when known
-        self.strict_baud = False  # a servo hears only the line speed its baud register says
-        self.delay_s = 0.0  # return delays of the replies since the server last took them
-
-    def feed(self, data: bytes) -> list[bytes]:
-        replies: list[bytes] = []
-        for item in self.parser.feed(data):
-            if isinstance(item, FrameError):
-                self.plant.protocol_error(item.kind, item.detail)
-            else:
-                out = self.handle(item)
-                self.delay_s += reply_delay_s(self.servos, out, 2)
-                replies.extend(out)
-        return replies
-
-    def power_cycle(self) -> None:
-        for s in list(self.servos.values()):
-            s.table.power_cycle()
-        self.servos = by_id(self.servos.values())
-
-    def drop_partial(self) -> None:
-        e = self.parser.drop_partial()
-        if e is not None:
-            self.plant.protocol_error(e.kind, e.detail)
-
-    def _live(self, servo_id: int) -> Servo | None:
-        s = self.servos.get(servo_id)
-        if s is None or self.plant.is_silent(servo_id) or not hears(s, self.line_baud, self.strict_baud):
-            return None
-        return s
+    Parser = Parser
+    FrameError = FrameError
+    broadcast = BROADCAST
+    ping = PING
+    word = 1
+    id_at = 2
 
     def _status(self, s: Servo, data: bytes = b"") -> bytes:
         return encode(s.id, s.table.get("status") & 0xFF, data)
@@ -145,21 +116,11 @@ class FeetechBus:
         return s.table.get("response_status_level") >= 1
 
     def handle(self, p: Packet) -> list[bytes]:
-        ins, params = p.instruction, p.params
-        if ins == SYNC_WRITE:
-            return self._sync_write(params)
-        if ins == SYNC_READ:
-            return self._sync_read(params)
-        bcast = p.id == BROADCAST
-        out = []
-        for i in sorted(self.servos) if bcast else [p.id]:
-            s = self._live(i)
-            if s is None:
-                continue
-            r = self._unicast(s, ins, params)
-            if r is not None and (not bcast or ins == PING):  # a broadcast ping is answered by every servo
-                out.append(r)
-        return out
+        if p.instruction == SYNC_WRITE:
+            return self._sync_write(p.params)
+        if p.instruction == SYNC_READ:
+            return self._sync_read(p.params)
+        return self._addressed(p)
 
     def _unicast(self, s: Servo, ins: int, params: bytes) -> bytes | None:
         if ins == PING:
@@ -177,15 +138,12 @@ class FeetechBus:
             if ins == WRITE:
                 self.write(s, params[0], bytes(params[1:]))
             else:
-                s.registered = (params[0], bytes(params[1:]))
+                self._register(s, (params[0], bytes(params[1:])))
             reply = self._status(s) if self._replies_to_writes(s) else None
             self._settle(s)
             return reply
         if ins == ACTION:
-            if s.registered is not None:
-                addr, data = s.registered
-                s.registered = None
-                self.write(s, addr, data)
+            self._action(s)
             return self._status(s) if self._replies_to_writes(s) else None
         self.plant.protocol_error("unknown_instruction", f"instruction 0x{ins:02x} to id {s.id}")
         return None
@@ -195,23 +153,15 @@ class FeetechBus:
         new = getattr(s, "pending_id", None)
         if new is not None:
             s.pending_id = None
-            del self.servos[s.id]
-            s.id = new
-            self.servos[new] = s
+            self._renumber(s, new)
 
     def _read_reply(self, s: Servo, addr: int, n: int) -> bytes | None:
-        self.plant.refresh(s)
-        data = s.table.read(addr, n)
-        if isinstance(data, str):
-            self.plant.protocol_error("rejected_read", f"read of id {s.id} at {addr}+{n}")
-            return None
-        return self._status(s, data)
+        data = self._read(s, addr, n)
+        return None if isinstance(data, str) else self._status(s, data)
 
     def write(self, s: Servo, addr: int, data: bytes) -> bool:
         """Apply a host write to one servo (part-words allowed, as the STS does); True when applied."""
-        items = s.table.check_write(addr, data, torque_on=False, strict_items=False)
-        if isinstance(items, str):
-            self.plant.protocol_error("rejected_write", f"write to id {s.id} at address {addr}, {len(data)} bytes: {items} error")
+        if isinstance(self._checked(s, addr, data, torque_on=False, strict_items=False), str):
             return False
         te = s.model.reg(s.model.torque_enable)
         gp = s.model.reg(s.model.goal_position)
@@ -229,52 +179,16 @@ class FeetechBus:
         if addr <= te.addr < addr + len(data):
             on = s.table.get(s.model.torque_enable) != 0
             if on and not was_on:
-                self.plant.refresh(s)
-                s.table.set(s.model.goal_position, s.table.get(s.model.present_position))
+                self._hold(s)
             self.plant.on_torque(s, on)
         if addr <= s.model.reg("id").addr < addr + len(data):
             new = s.table.get("id")
             if new != s.id:
-                if new in self.servos or new >= BROADCAST:
-                    s.table.set("id", s.id)
-                    self.plant.protocol_error("rejected_write", f"id {s.id} -> {new}: id taken or invalid")
+                if not self._id_free(s, new):
                     return False
                 # the status of this write still comes from the old id: the caller answers first
                 s.pending_id = new
         return True
 
-    def _sync_write(self, params: bytes) -> list[bytes]:
-        if len(params) < 2:
-            self.plant.protocol_error("bad_params", f"sync write with {len(params)} parameter bytes")
-            return []
-        addr, n = params[0], params[1]
-        body = params[2:]
-        if n == 0 or len(body) % (n + 1):
-            self.plant.protocol_error("bad_params", f"sync write of {n}-byte items with {len(body)} bytes of id+data")
-            return []
-        goals = {}
-        for k in range(0, len(body), n + 1):
-            s = self._live(body[k])
-            if s is None:
-                continue
-            ga = s.model.reg(s.model.goal_position).addr
-            if self.write(s, addr, bytes(body[k + 1 : k + 1 + n])) and addr <= ga < addr + n:
-                goals[s.id] = s.table.get(s.model.goal_position)
-        if goals:
-            self.plant.on_frame("sync_write", goals)
-        return []
-
-    def _sync_read(self, params: bytes) -> list[bytes]:
-        if len(params) < 3:
-            self.plant.protocol_error("bad_params", f"sync read with {len(params)} parameter bytes")
-            return []
-        addr, n = params[0], params[1]
-        self.plant.before_read()
-        out = []
-        for i in params[2:]:
-            s = self._live(i)
-            if s is not None:
-                r = self._read_reply(s, addr, n)
-                if r is not None:
-                    out.append(r)
-        return out
+    def _write_done(self, s: Servo, addr: int, data: bytes) -> bool:
+        return self.write(s, addr, data)
