@@ -8,8 +8,9 @@ plant is the simulated body and its clock (`sim.server.Simulation`); tests use a
 
 `Bus` holds what the protocols do alike: which servo hears a request (present, not silenced, at its
 baud), broadcasts, reads that fill the live registers first, sync reads and writes, reg write and
-action, id changes and the goal a servo takes when its torque comes on. A protocol's bus adds its
-framing, its instruction codes, its status and error bytes and its own write rules.
+action, id changes and the goal a servo takes when its torque comes on. `StreamParser` cuts the byte
+stream into packets alike (resynchronising on the header, damage reported once). A protocol adds its
+packet layout and checksum, its instruction codes, its status and error bytes and its own write rules.
 """
 
 from __future__ import annotations
@@ -65,6 +66,81 @@ def reply_delay_s(servos: dict, replies: list[bytes], id_at: int) -> float:
     return total
 
 
+@dataclass
+class Packet:
+    id: int
+    instruction: int
+    params: bytes
+
+
+@dataclass
+class FrameError:
+    kind: str  # garbage | length | truncated, or a protocol's own (crc, checksum, missing_stuffing)
+    detail: str
+    id: int | None = None  # the servo the damaged packet was to, where the protocol says
+
+
+class StreamParser:
+    """Splits a byte stream into packets, resynchronising on the header after any damage. A protocol's
+    parser gives its `HEADER` and `_take`, which reads the packet that starts the buffer."""
+
+    HEADER: bytes
+
+    def __init__(self):
+        self.buf = bytearray()
+        self.damaged = False  # the bytes after a bad packet's header are that packet, not new garbage
+
+    def pending(self) -> int:
+        return len(self.buf)
+
+    def drop_partial(self) -> FrameError | None:
+        """The host went quiet in the middle of a packet: forget it."""
+        if not self.buf:
+            return None
+        n = len(self.buf)
+        self.buf.clear()
+        return FrameError("truncated", f"{n} bytes of an unfinished packet")
+
+    def feed(self, data: bytes) -> list:
+        self.buf += data
+        out: list = []
+        buf = self.buf
+        header = self.HEADER
+        while True:
+            i = buf.find(header)
+            if i < 0:
+                keep = 0
+                for k in range(len(header) - 1, 0, -1):  # a header may be arriving
+                    if buf.endswith(header[:k]):
+                        keep = k
+                        break
+                if len(buf) > keep and not self.damaged:
+                    out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
+                del buf[: len(buf) - keep]
+                break
+            if i > 0:
+                if not self.damaged:
+                    out.append(FrameError("garbage", f"{i} bytes before a packet header"))
+                del buf[:i]
+            self.damaged = False
+            if not self._take(buf, out):
+                break
+        return out
+
+    def _take(self, buf: bytearray, out: list) -> bool:
+        """Read what starts at `buf[0]`, a header: append the packet, or the damage, to `out` and drop
+        the bytes read; False while the packet has not all arrived."""
+        raise NotImplementedError
+
+    def _reject(self, buf: bytearray, out: list, e: FrameError, skip: int) -> bool:
+        """A bad packet: report it once and look for a header `skip` bytes on (what follows is the rest
+        of the bad packet, not new garbage)."""
+        out.append(e)
+        del buf[:skip]
+        self.damaged = True
+        return True
+
+
 class Plant(Protocol):
     def refresh(self, servo: Servo) -> None:
         """Fill the servo's live registers (present position, ...) from the body."""
@@ -117,15 +193,14 @@ def from_le(b: bytes) -> int:
 
 class Bus:
     """Servos on one bus, answering requests; a protocol's bus sets the class attributes below and
-    supplies `Parser`, `FrameError`, `handle`, `write` and `_read_reply`. `feed(bytes)` returns the
+    supplies `handle`, `_unicast`, `write`, `_write_done` and `_read_reply`. `feed(bytes)` returns the
     replies, packet by packet."""
 
     protocol: str
-    Parser: type  # splits the byte stream into packets and frame errors
-    FrameError: type
-    broadcast = 0xFE  # the id every servo hears
-    ping = 0x01  # the instruction every servo answers, broadcast or not
-    word: int  # bytes of an address, and of a length, in a request
+    Parser: type[StreamParser]
+    broadcast: int  # the id every servo hears
+    ping: int  # the instruction every servo answers, broadcast or not
+    word: int  # bytes of an address, and of a length, in a sync read or write
     id_at: int  # where a reply holds the servo's id
     registered_flag: str | None = None  # the register that shows a reg write waiting for its action
 
@@ -141,7 +216,7 @@ class Bus:
     def feed(self, data: bytes) -> list[bytes]:
         replies: list[bytes] = []
         for item in self.parser.feed(data):
-            if isinstance(item, self.FrameError):
+            if isinstance(item, FrameError):
                 self.plant.protocol_error(item.kind, item.detail)
                 replies.extend(self._damaged_reply(item))
             else:
@@ -160,7 +235,7 @@ class Bus:
         if e is not None:
             self.plant.protocol_error(e.kind, e.detail)
 
-    def _damaged_reply(self, e) -> list[bytes]:
+    def _damaged_reply(self, e: FrameError) -> list[bytes]:
         """What the servos answer to a damaged packet (already reported to the plant): nothing."""
         return []
 
@@ -172,7 +247,7 @@ class Bus:
             return None
         return s
 
-    def _addressed(self, p) -> list[bytes]:
+    def _addressed(self, p: Packet) -> list[bytes]:
         """An instruction to one servo or, broadcast, to every servo: each that hears it acts
         (`_unicast`); only a ping is answered by every servo of a broadcast."""
         bcast = p.id == self.broadcast

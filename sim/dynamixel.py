@@ -8,9 +8,7 @@ reg write, action, reboot, factory reset, clear, sync read, sync write, bulk rea
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from .bus import Bus, Servo, from_le
+from .bus import Bus, FrameError, Packet, Servo, StreamParser, from_le
 from .servo import ACCESS, LENGTH, LIMIT
 
 HEADER = b"\xff\xff\xfd\x00"
@@ -87,84 +85,31 @@ def encode_status(servo_id: int, error: int, params: bytes = b"") -> bytes:
     return encode(servo_id, STATUS, bytes([error]) + bytes(params))
 
 
-@dataclass
-class Packet:
-    id: int
-    instruction: int
-    params: bytes
+class Parser(StreamParser):
+    """`FF FF FD 00` packets: LENGTH 3..MAX_LEN, the CRC over all before it, the body unstuffed."""
 
+    HEADER = HEADER
 
-@dataclass
-class FrameError:
-    kind: str  # crc | garbage | length | missing_stuffing | truncated
-    detail: str
-    id: int | None = None
-
-
-class Parser:
-    """Splits a byte stream into packets, resynchronising on the header after any damage."""
-
-    def __init__(self):
-        self.buf = bytearray()
-        self.damaged = False  # the bytes after a bad packet's header are that packet, not new garbage
-
-    def pending(self) -> int:
-        return len(self.buf)
-
-    def drop_partial(self) -> FrameError | None:
-        """The host went quiet in the middle of a packet: forget it."""
-        if not self.buf:
-            return None
-        n = len(self.buf)
-        self.buf.clear()
-        return FrameError("truncated", f"{n} bytes of an unfinished packet")
-
-    def feed(self, data: bytes) -> list:
-        self.buf += data
-        out: list = []
-        buf = self.buf
-        while True:
-            i = buf.find(HEADER)
-            if i < 0:
-                keep = 0
-                for k in (3, 2, 1):  # a header may be arriving
-                    if len(buf) >= k and bytes(buf[-k:]) == HEADER[:k]:
-                        keep = k
-                        break
-                if len(buf) > keep and not self.damaged:
-                    out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
-                del buf[: len(buf) - keep]
-                break
-            if i > 0:
-                if not self.damaged:
-                    out.append(FrameError("garbage", f"{i} bytes before a packet header"))
-                del buf[:i]
-            self.damaged = False
-            if len(buf) < 7:
-                break
-            length = buf[5] | (buf[6] << 8)
-            if length < 3 or length > MAX_LEN:
-                out.append(FrameError("length", f"LENGTH {length} is outside 3..{MAX_LEN}", buf[4]))
-                del buf[:1]
-                self.damaged = True
-                continue
-            total = 7 + length
-            if len(buf) < total:
-                break
-            raw = bytes(buf[:total])
-            want = crc16(raw[:-2])
-            got = raw[-2] | (raw[-1] << 8)
-            if want != got:
-                out.append(FrameError("crc", f"CRC {got:04x}, computed {want:04x}", raw[4]))
-                del buf[:1]
-                self.damaged = True
-                continue
-            del buf[:total]
-            body, missing = unstuff(raw[7:-2])
-            if missing:
-                out.append(FrameError("missing_stuffing", "FF FF FD inside the packet without its stuffed FD", raw[4]))
-            out.append(Packet(raw[4], body[0], body[1:]))
-        return out
+    def _take(self, buf: bytearray, out: list) -> bool:
+        if len(buf) < 7:
+            return False
+        length = buf[5] | (buf[6] << 8)
+        if length < 3 or length > MAX_LEN:
+            return self._reject(buf, out, FrameError("length", f"LENGTH {length} is outside 3..{MAX_LEN}", buf[4]), 1)
+        total = 7 + length
+        if len(buf) < total:
+            return False
+        raw = bytes(buf[:total])
+        want = crc16(raw[:-2])
+        got = raw[-2] | (raw[-1] << 8)
+        if want != got:
+            return self._reject(buf, out, FrameError("crc", f"CRC {got:04x}, computed {want:04x}", raw[4]), 1)
+        del buf[:total]
+        body, missing = unstuff(raw[7:-2])
+        if missing:
+            out.append(FrameError("missing_stuffing", "FF FF FD inside the packet without its stuffed FD", raw[4]))
+        out.append(Packet(raw[4], body[0], body[1:]))
+        return True
 
 
 class DynamixelBus(Bus):
@@ -172,7 +117,6 @@ class DynamixelBus(Bus):
 
     protocol = "dynamixel"
     Parser = Parser
-    FrameError = FrameError
     broadcast = BROADCAST
     ping = PING
     word = 2

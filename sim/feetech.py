@@ -7,9 +7,7 @@ sync read, sync write. A packet with a bad checksum is ignored, as the servo doe
 
 from __future__ import annotations
 
-from dataclasses import dataclass
-
-from .bus import Bus, Servo
+from .bus import Bus, FrameError, Packet, Servo, StreamParser
 
 HEADER = b"\xff\xff"
 BROADCAST = 0xFE
@@ -26,76 +24,31 @@ def encode(servo_id: int, instruction_or_error: int, params: bytes = b"") -> byt
     return HEADER + body + bytes([checksum(body)])
 
 
-@dataclass
-class Packet:
-    id: int
-    instruction: int
-    params: bytes
+class Parser(StreamParser):
+    """`FF FF` packets: LEN at least 2, the checksum after the parameters."""
 
+    HEADER = HEADER
 
-@dataclass
-class FrameError:
-    kind: str
-    detail: str
-
-
-class Parser:
-    def __init__(self):
-        self.buf = bytearray()
-        self.damaged = False  # the bytes after a bad packet's header are that packet, not new garbage
-
-    def pending(self) -> int:
-        return len(self.buf)
-
-    def drop_partial(self):
-        if not self.buf:
-            return None
-        n = len(self.buf)
-        self.buf.clear()
-        return FrameError("truncated", f"{n} bytes of an unfinished packet")
-
-    def feed(self, data: bytes) -> list:
-        self.buf += data
-        buf = self.buf
-        out: list = []
-        while True:
-            i = buf.find(HEADER)
-            if i < 0:
-                keep = 1 if buf[-1:] == b"\xff" else 0
-                if len(buf) > keep and not self.damaged:
-                    out.append(FrameError("garbage", f"{len(buf) - keep} bytes outside any packet"))
-                del buf[: len(buf) - keep]
-                break
-            if i > 0:
-                if not self.damaged:
-                    out.append(FrameError("garbage", f"{i} bytes before a packet header"))
-                del buf[:i]
-            self.damaged = False
-            if len(buf) < 4:
-                break
-            if buf[2] == 0xFF:  # FF FF FF: the header starts one byte later
-                out.append(FrameError("garbage", "1 byte before a packet header"))
-                del buf[:1]
-                continue
-            length = buf[3]
-            if length < 2:
-                out.append(FrameError("length", f"LEN {length} of a packet to id {buf[2]}, expected at least 2"))
-                del buf[:2]
-                self.damaged = True
-                continue
-            total = 4 + length
-            if len(buf) < total:
-                break
-            raw = bytes(buf[:total])
-            want = checksum(raw[2:-1])
-            if raw[-1] != want:
-                out.append(FrameError("checksum", f"checksum {raw[-1]:02x} of a packet to id {raw[2]}, computed {want:02x}"))
-                del buf[:2]
-                self.damaged = True
-                continue
-            del buf[:total]
-            out.append(Packet(raw[2], raw[4], raw[5:-1]))
-        return out
+    def _take(self, buf: bytearray, out: list) -> bool:
+        if len(buf) < 4:
+            return False
+        if buf[2] == 0xFF:  # FF FF FF: the header starts one byte later
+            out.append(FrameError("garbage", "1 byte before a packet header"))
+            del buf[:1]
+            return True
+        length = buf[3]
+        if length < 2:
+            return self._reject(buf, out, FrameError("length", f"LEN {length} of a packet to id {buf[2]}, expected at least 2"), 2)
+        total = 4 + length
+        if len(buf) < total:
+            return False
+        raw = bytes(buf[:total])
+        want = checksum(raw[2:-1])
+        if raw[-1] != want:
+            return self._reject(buf, out, FrameError("checksum", f"checksum {raw[-1]:02x} of a packet to id {raw[2]}, computed {want:02x}"), 2)
+        del buf[:total]
+        out.append(Packet(raw[2], raw[4], raw[5:-1]))
+        return True
 
 
 class FeetechBus(Bus):
@@ -103,7 +56,6 @@ class FeetechBus(Bus):
 
     protocol = "feetech"
     Parser = Parser
-    FrameError = FrameError
     broadcast = BROADCAST
     ping = PING
     word = 1
