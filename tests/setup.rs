@@ -1,10 +1,10 @@
 //! `danced setup`, `doctor` and `calibrate` as a user runs them: the built binary on a
 //! pseudo-terminal to fake servos that hear only the line speed their baud register says.
 
-use danced::bus::fake::{FakeServoSet, Fault, Hazard, ServoConfig};
+use danced::bus::fake::{FakeServo, FakeServoSet, Fault, Hazard, ServoConfig};
 use danced::protocol::dynamixel::xm430;
 use danced::robot::Protocol;
-use std::io::Write;
+use std::io::{Read, Write};
 use std::path::{Path, PathBuf};
 use std::process::{Command, Output, Stdio};
 
@@ -342,4 +342,172 @@ fn calibrate_recovers_each_horns_offset_and_keeps_the_file() {
         assert!(after.contains(line), "lost {line:?}");
     }
     assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
+}
+
+/// The built `danced` run step by step: what it prints on stdout and stderr is gathered as it
+/// comes, and each answer is written once its prompt is there.
+struct Session {
+    child: std::process::Child,
+    stdin: Option<std::process::ChildStdin>,
+    seen: std::sync::Arc<std::sync::Mutex<String>>,
+    readers: Vec<std::thread::JoinHandle<()>>,
+}
+
+impl Session {
+    fn start(args: &[&str]) -> Session {
+        let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
+            .args(args)
+            .args(["--timeout-ms", "100"])
+            .env(
+                "DANCED_CACHE_DIR",
+                std::env::temp_dir().join("danced-setup-test-cache"),
+            )
+            .stdin(Stdio::piped())
+            .stdout(Stdio::piped())
+            .stderr(Stdio::piped())
+            .spawn()
+            .unwrap();
+        let seen = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let mut readers = Vec::new();
+        let out: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
+        let err: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
+        for mut pipe in [out, err] {
+            let seen = seen.clone();
+            readers.push(std::thread::spawn(move || {
+                let mut buf = [0u8; 1024];
+                while let Ok(n @ 1..) = pipe.read(&mut buf) {
+                    seen.lock()
+                        .unwrap()
+                        .push_str(&String::from_utf8_lossy(&buf[..n]));
+                }
+            }));
+        }
+        Session {
+            stdin: child.stdin.take(),
+            child,
+            seen,
+            readers,
+        }
+    }
+
+    fn seen(&self) -> String {
+        self.seen.lock().unwrap().clone()
+    }
+
+    /// Waits until `prompt` has been printed `n` times.
+    fn wait_for(&self, prompt: &str, n: usize) {
+        let until = std::time::Instant::now() + std::time::Duration::from_secs(60);
+        while self.seen().matches(prompt).count() < n {
+            assert!(
+                std::time::Instant::now() < until,
+                "no {prompt:?} #{n} in:\n{}",
+                self.seen()
+            );
+            std::thread::sleep(std::time::Duration::from_millis(10));
+        }
+    }
+
+    fn answer(&mut self, line: &str) {
+        let stdin = self.stdin.as_mut().unwrap();
+        writeln!(stdin, "{line}").unwrap();
+        stdin.flush().unwrap();
+    }
+
+    /// Closes stdin and waits for the exit; the status and everything printed.
+    fn finish(mut self) -> (std::process::ExitStatus, String) {
+        drop(self.stdin.take());
+        let status = self.child.wait().unwrap();
+        for r in self.readers.drain(..) {
+            r.join().unwrap();
+        }
+        (status, self.seen())
+    }
+}
+
+#[test]
+fn setup_all_takes_the_joints_one_at_a_time_and_refuses_two_on_the_bus() {
+    let p = Protocol::FeetechSts;
+    let robot_path = root().join("robots/arm.toml");
+    let robot = danced::robot::load(&robot_path).unwrap();
+    let rd = danced::protocol::feetech::sts3215::RETURN_DELAY as usize;
+    let set = FakeServoSet::with_servos(p, []);
+    let (port, _server) = strict_pty(&set);
+    let fresh = || FakeServo::from_config(p, &ServoConfig::factory(p));
+    let mut s = Session::start(&[
+        "setup",
+        "--robot",
+        robot_path.to_str().unwrap(),
+        "--port",
+        &port,
+        "--all",
+        "--yes",
+    ]);
+    // `wrist_flex` finds the previous joint's servo still plugged in beside its own.
+    let twice = robot.joint_index("wrist_flex").unwrap();
+    let (mut done, mut left) = (Vec::new(), Vec::new());
+    for (k, joint) in robot.joints.iter().enumerate() {
+        s.wait_for("press enter", k + 1);
+        let mut servos = set.unplug();
+        if k == twice + 1 {
+            // The only id 1 now is the servo that was refused: it was never set up.
+            let at = servos.iter().position(|s| s.id == 1).unwrap();
+            left.push(servos.remove(at));
+        }
+        if k == twice {
+            assert_eq!(servos.len(), 1);
+            assert_eq!(servos[0].id, robot.joints[k - 1].id);
+            set.plug_in(servos);
+        } else {
+            done.append(&mut servos);
+        }
+        set.plug_in([fresh()]);
+        set.take_received();
+        assert!(
+            s.seen()
+                .contains(&format!("plug in `{}` (id {})", joint.name, joint.id)),
+            "{}",
+            s.seen()
+        );
+        s.answer("");
+        if k == twice {
+            s.wait_for("2 servos answered", 1);
+            use danced::protocol::feetech::instruction::{PING, READ, SYNC_READ};
+            let writes: Vec<_> = set
+                .take_received()
+                .into_iter()
+                .filter(|r| ![PING, READ, SYNC_READ].contains(&r.instruction))
+                .collect();
+            assert!(writes.is_empty(), "{writes:?}");
+        }
+    }
+    let (status, out) = s.finish();
+    done.append(&mut set.unplug());
+    assert!(!status.success(), "{out}");
+    assert!(out.contains("5 of 6 joints set up"), "{out}");
+    assert_eq!(out.matches("2 servos answered").count(), 1, "{out}");
+    // Each joint that was alone has its id, 1 Mbaud and no return delay, kept across a power cycle.
+    set.plug_in(done);
+    set.power_cycle();
+    let want: Vec<u8> = robot
+        .joints
+        .iter()
+        .enumerate()
+        .filter(|&(k, _)| k != twice)
+        .map(|(_, j)| j.id)
+        .collect();
+    assert_eq!(set.ids(), want, "{out}");
+    for j in robot.joints.iter().filter(|j| want.contains(&j.id)) {
+        assert_eq!(set.baud(j.id), Some(1_000_000), "{}", j.name);
+        assert_eq!(set.register(j.id, rd), Some(0), "{}", j.name);
+    }
+    // The refused one is still as it came out of the box.
+    set.unplug();
+    set.plug_in(left);
+    let factory = ServoConfig::factory(p);
+    assert_eq!(set.ids(), vec![1]);
+    assert_eq!(set.baud(1), Some(factory.baud));
+    assert_eq!(
+        set.register(1, rd),
+        Some((factory.return_delay_us / 2) as u8)
+    );
 }

@@ -288,6 +288,12 @@ pub struct FakeServo {
 }
 
 impl FakeServo {
+    /// A servo of `protocol` set up as `config` says, not on any bus yet
+    /// ([`FakeServoSet::plug_in`]).
+    pub fn from_config(protocol: Protocol, config: &ServoConfig) -> Self {
+        Self::new(&Layout::of(protocol), config)
+    }
+
     fn new(l: &Layout, c: &ServoConfig) -> Self {
         let mut table = vec![0u8; l.table];
         table[l.model..l.model + 2].copy_from_slice(&l.word(c.model));
@@ -872,6 +878,20 @@ impl FakeServoSet {
         for s in g.servos.iter_mut() {
             s.power_cycle(&l);
         }
+    }
+
+    /// Unplugs every servo from the bus and returns them as they are (registers kept), to be
+    /// plugged in again with [`plug_in`](Self::plug_in).
+    pub fn unplug(&self) -> Vec<FakeServo> {
+        std::mem::take(&mut self.lock().servos)
+    }
+
+    /// Plugs `servos` in beside those on the bus; two may share an id, as two servos out of the
+    /// box do (a command to that id reaches the first that hears the line).
+    pub fn plug_in(&self, servos: impl IntoIterator<Item = FakeServo>) {
+        let mut g = self.lock();
+        g.servos.extend(servos);
+        g.servos.sort_by_key(|s| s.id);
     }
 
     /// Writes control-table bytes of servo `id` directly (as if set up elsewhere), EEPROM saved;
