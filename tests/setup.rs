@@ -511,3 +511,123 @@ fn setup_all_takes_the_joints_one_at_a_time_and_refuses_two_on_the_bus() {
         Some((factory.return_delay_us / 2) as u8)
     );
 }
+
+#[test]
+fn guided_calibration_flips_the_joint_that_turned_the_wrong_way_and_stays_inside_the_limits() {
+    use danced::protocol::dynamixel::instruction::{SYNC_WRITE, WRITE};
+    // The zero pose: `r_knee` sits 0.05 rad below its upper limit, so a mounting that is the wrong
+    // way round turns it the other way from the one the robot file says.
+    let robot = danced::robot::load(humanoid()).unwrap();
+    let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
+    for (k, j) in robot.joints.iter().enumerate() {
+        let mut j = j.clone();
+        j.zero_offset_ticks = 9 * k as i32 - 90;
+        set.set_position(j.id, j.to_ticks(0.0));
+    }
+    let start: Vec<i32> = robot
+        .joints
+        .iter()
+        .map(|j| set.position(j.id).unwrap())
+        .collect();
+    let (port, _server) = strict_pty(&set);
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("my.toml");
+    let mut s = Session::start(&[
+        "calibrate",
+        "--robot",
+        humanoid().to_str().unwrap(),
+        "--port",
+        &port,
+        "--pose",
+        "zero",
+        "--out",
+        out.to_str().unwrap(),
+        "--guided",
+    ]);
+    s.wait_for("Continue? [y/N]", 1);
+    s.answer("y");
+    s.wait_for("press enter:", 1);
+    s.answer("");
+    let wrong = robot.joint_index("r_knee").unwrap();
+    let mut asked = 0;
+    for (k, j) in robot.joints.iter().enumerate() {
+        asked += 1;
+        s.wait_for("right way? [Y/n/s]", asked);
+        let seen = s.seen();
+        let last = seen.rsplit("right way?").nth(1).unwrap_or_default();
+        assert!(last.contains(&format!("`{}` is turning", j.name)), "{seen}");
+        s.answer(if k == wrong { "n" } else { "y" });
+    }
+    let (status, text) = s.finish();
+    assert!(status.success(), "{text}");
+    let cal = danced::robot::load(&out).unwrap();
+    for (k, (before, after)) in robot.joints.iter().zip(&cal.joints).enumerate() {
+        let want = if k == wrong {
+            -before.direction
+        } else {
+            before.direction
+        };
+        assert_eq!(after.direction, want, "{}", after.name);
+        // The calibrated joint reads the held pose as zero.
+        assert!(after.from_ticks(start[k]).abs() < 2e-3, "{}", after.name);
+    }
+    // Every goal, on the joint as calibrated (the way it really turns), inside its limits and
+    // within the small move of the held pose.
+    let goals = set.goals();
+    for j in &cal.joints {
+        let mine: Vec<i32> = goals
+            .iter()
+            .filter(|g| g.id == j.id)
+            .map(|g| g.goal)
+            .collect();
+        assert!(mine.len() >= 2, "{}: {mine:?}", j.name);
+        for &g in &mine {
+            let a = j.from_ticks(g);
+            assert!(
+                (j.min_rad - 1e-9..=j.max_rad + 1e-9).contains(&a),
+                "{}: goal {g} is {a:.3} rad, outside {}..{}",
+                j.name,
+                j.min_rad,
+                j.max_rad
+            );
+            let tick = std::f64::consts::TAU / j.model.ticks_per_rev as f64;
+            assert!(a.abs() <= 0.15 + tick, "{}: goal {g} is {a:.3} rad", j.name);
+        }
+    }
+    // Torque goes on only after a slow speed is set (Profile Velocity, 0.229 rev/min units),
+    // and everything ends with the torque off.
+    let mut speed = [None::<u32>; 256];
+    let mut torque_on = 0;
+    for r in set.received() {
+        // (id, address, data) of each write, sync writes included.
+        let writes: Vec<(u8, u16, &[u8])> = match r.instruction {
+            WRITE if r.params.len() > 2 => vec![(
+                r.id,
+                u16::from_le_bytes([r.params[0], r.params[1]]),
+                &r.params[2..],
+            )],
+            SYNC_WRITE if r.params.len() > 4 => {
+                let address = u16::from_le_bytes([r.params[0], r.params[1]]);
+                let len = u16::from_le_bytes([r.params[2], r.params[3]]) as usize;
+                r.params[4..]
+                    .chunks_exact(len + 1)
+                    .map(|c| (c[0], address, &c[1..]))
+                    .collect()
+            }
+            _ => continue,
+        };
+        for (id, address, data) in writes {
+            if address == xm430::PROFILE_VELOCITY && data.len() == 4 {
+                speed[id as usize] = Some(u32::from_le_bytes(data.try_into().unwrap()));
+            }
+            if address == xm430::TORQUE_ENABLE && data == [1] {
+                torque_on += 1;
+                let v = speed[id as usize].unwrap_or(0);
+                let rad_s = v as f64 * 0.229 * std::f64::consts::TAU / 60.0;
+                assert!(v > 0 && rad_s < 0.5, "id {id}: speed {v} at torque on");
+            }
+        }
+    }
+    assert_eq!(torque_on, robot.joints.len());
+    assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
+}

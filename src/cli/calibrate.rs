@@ -186,7 +186,7 @@ fn guide(
     let map = RegisterMap::of(protocol);
     let Some((goal, step)) = cal::nudge(joint, present, 0.15) else {
         eprintln!(
-            "`{}`: no room to move inside its limits, skipped",
+            "`{}`: no room to move a little both ways inside its limits, skipped",
             joint.name
         );
         return Ok(None);
@@ -207,11 +207,9 @@ fn guide(
         map.goal_position,
         &map.encode_ticks(map.goal_position, goal),
     )?;
-    let way = if step > 0.0 { "positive" } else { "negative" };
     let answer = wait_enter(&format!(
-        "`{}` is turning {:.2} rad its {way} way (as the robot file's axis says): right way? [Y/n/s]",
+        "`{}` is turning {step:.2} rad its positive way (as the robot file's axis says): right way? [Y/n/s]",
         joint.name,
-        step.abs()
     ))?;
     bus.write(
         joint.id,

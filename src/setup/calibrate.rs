@@ -97,30 +97,25 @@ pub fn read_positions(
         .collect()
 }
 
-/// The guided check's move of one joint: the goal (ticks, on the new offset) `step` radians from
-/// where the joint is (positive if it has room, else negative), and the step taken. Never outside
-/// the joint's limits; `None` when the joint has no room either way.
+/// The guided check's move of one joint: the goal (ticks, on the new offset) at most `step`
+/// radians from where the joint is, its positive way, and the step taken. The check is there
+/// because the joint's `direction` may be wrong, so the move fits inside the joint's limits either
+/// way it turns: it is no larger than the room to the nearer limit. `None` when that room is under
+/// a quarter of `step` (or the joint is outside its limits).
 pub fn nudge(joint: &Joint, present: i32, step: f64) -> Option<(i32, f64)> {
     let now = joint.from_ticks(present);
-    let lo = joint.min_rad;
-    let hi = joint.max_rad;
-    let now = now.clamp(lo, hi);
-    let d = if now + step <= hi {
-        step
-    } else if now - step >= lo {
-        -step
-    } else {
+    let room = (joint.max_rad - now).min(now - joint.min_rad);
+    let d = step.min(room);
+    if d < step / 4.0 {
         return None;
-    };
-    let goal = joint.to_ticks(now + d);
-    // to_ticks rounds: step back inside by one tick if rounding crossed a limit.
-    let back = joint.from_ticks(goal);
-    let goal = if back > hi || back < lo {
-        goal - joint.direction as i32 * d.signum() as i32
-    } else {
-        goal
-    };
-    Some((goal, d))
+    }
+    // Whole ticks toward the joint: the goal stays inside the room on both sides.
+    let per_rad = joint.model.ticks_per_rev as f64 / TAU;
+    let ticks = (d * per_rad).floor() as i32;
+    let goal = (present + joint.direction as i32 * ticks)
+        .clamp(joint.model.min_ticks, joint.model.max_ticks);
+    let taken = (goal - present).abs() as f64 / per_rad;
+    (taken >= step / 4.0).then_some((goal, taken))
 }
 
 #[cfg(test)]
@@ -172,9 +167,24 @@ mod tests {
             let a = j.min_rad + at * (j.max_rad - j.min_rad);
             let present = j.to_ticks(a);
             if let Some((goal, d)) = nudge(&j, present, step) {
+                // On the joint as the file says, and mounted the other way round.
                 let g = j.from_ticks(goal);
-                prop_assert!(g >= j.min_rad - 1e-9 && g <= j.max_rad + 1e-9, "{g} outside {}..{}", j.min_rad, j.max_rad);
-                prop_assert!(d.abs() == step);
+                let mirrored = 2.0 * j.from_ticks(present) - g;
+                for a in [g, mirrored] {
+                    prop_assert!(a >= j.min_rad - 1e-9 && a <= j.max_rad + 1e-9, "{a} outside {}..{}", j.min_rad, j.max_rad);
+                }
+                prop_assert!(d > 0.0 && d <= step + 1e-9, "{d}");
+                prop_assert!((g - j.from_ticks(present) - d).abs() < 1e-9);
+            } else {
+                // No room inside the limits, or none inside the servo's ticks.
+                let now = j.from_ticks(present);
+                let ticks = (step * j.model.ticks_per_rev as f64 / std::f64::consts::TAU).ceil() as i32;
+                let end = j.direction as i32 * ticks + present;
+                prop_assert!(
+                    (j.max_rad - now).min(now - j.min_rad) < step / 4.0 + 2e-3
+                        || !(j.model.min_ticks..=j.model.max_ticks).contains(&end),
+                    "{now} in {}..{}", j.min_rad, j.max_rad
+                );
             }
         }
     }
