@@ -631,3 +631,81 @@ fn guided_calibration_flips_the_joint_that_turned_the_wrong_way_and_stays_inside
     assert_eq!(torque_on, robot.joints.len());
     assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
 }
+
+#[test]
+fn calibrate_latency_reports_each_bus_round_trip_and_writes_nothing() {
+    use danced::protocol::dynamixel::instruction::{PING, READ, SYNC_READ};
+    // Each servo waits 500 µs before it answers: a round trip cannot be shorter.
+    let p = Protocol::Dynamixel2;
+    let set = FakeServoSet::with_servos(
+        p,
+        (1..=20).map(|id| ServoConfig {
+            return_delay_us: 500,
+            ..ServoConfig::standard(p, id)
+        }),
+    );
+    let (port, _server) = strict_pty(&set);
+    let robot = humanoid();
+    let args = [
+        "calibrate",
+        "--robot",
+        robot.to_str().unwrap(),
+        "--port",
+        &port,
+        "--latency",
+    ];
+    let o = danced(&[&args[..], &["--json"]].concat(), "");
+    assert!(o.status.success(), "{}", text(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let buses = doc["buses"].as_array().unwrap();
+    assert_eq!(buses.len(), 1, "{doc}");
+    let bus = &buses[0];
+    assert_eq!(
+        (bus["bus"].as_str(), bus["servos"].as_u64()),
+        (Some("body"), Some(20)),
+        "{doc}"
+    );
+    assert_eq!(bus["errors"], 0, "{doc}");
+    let ms = |k: &str, q: &str| bus[k][q].as_f64().unwrap_or(f64::NAN);
+    assert!(ms("ping_ms", "p50") >= 0.5, "{doc}");
+    assert!(ms("ping_ms", "p99") >= ms("ping_ms", "p50"), "{doc}");
+    // One sync read: twenty replies, one after the other.
+    assert!(ms("sync_read_ms", "p50") >= 20.0 * 0.5, "{doc}");
+    assert!(ms("sync_read_ms", "p50") < 1_000.0, "{doc}");
+    // The sound output: its latency, or why there is none.
+    let audio = &doc["audio"];
+    match audio["output_latency_ms"].as_f64() {
+        Some(ms) => assert!(ms >= 0.0 && audio["device"].is_string(), "{doc}"),
+        None => assert!(
+            !audio["error"]
+                .as_str()
+                .unwrap_or_default()
+                .trim()
+                .is_empty(),
+            "{doc}"
+        ),
+    }
+    // Said in words too.
+    let o = danced(&args, "");
+    assert!(o.status.success(), "{}", text(&o));
+    let out = String::from_utf8_lossy(&o.stdout);
+    assert!(
+        out.contains("bus `body` (20 servos at 1000000 baud): ping p50 "),
+        "{out}"
+    );
+    assert!(out.contains("; 0 errors"), "{out}");
+    let sound = out
+        .lines()
+        .find(|l| l.starts_with("sound output `") || l.starts_with("no sound output: "))
+        .unwrap_or_else(|| panic!("nothing about the sound output: {out}"));
+    assert!(sound.len() > "no sound output: ".len(), "{out}");
+    // Only pings and reads reached the servos: nothing written, nothing moved.
+    let writes: Vec<_> = set
+        .received()
+        .into_iter()
+        .filter(|r| ![PING, READ, SYNC_READ].contains(&r.instruction))
+        .collect();
+    assert!(writes.is_empty(), "{writes:?}");
+    assert!(set.goals().is_empty());
+    assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
+}
