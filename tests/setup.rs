@@ -629,7 +629,12 @@ fn guided_calibration_flips_the_joint_that_turned_the_wrong_way_and_stays_inside
         }
     }
     assert_eq!(torque_on, robot.joints.len());
-    assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
+    // Each joint is back where it was held, with its torque off.
+    for (j, &at) in robot.joints.iter().zip(&start) {
+        let now = set.position(j.id).unwrap();
+        assert!((now - at).abs() <= 2, "{}: at {now}, held at {at}", j.name);
+        assert_eq!(set.torque(j.id), Some(false), "{}", j.name);
+    }
 }
 
 #[test]
