@@ -50,6 +50,26 @@ fn strict_pty(set: &FakeServoSet) -> (String, danced::bus::fake::FakeServer) {
     (path.to_str().unwrap().to_owned(), server)
 }
 
+/// `danced doctor --json` on `robot` over `port`, without the sound checks and with an empty
+/// sysfs (no USB adapter to look at).
+fn doctor_json(robot: &Path, port: &str) -> Output {
+    let sysfs = tempfile::tempdir().unwrap();
+    danced(
+        &[
+            "doctor",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--port",
+            port,
+            "--json",
+            "--no-audio",
+            "--sysfs",
+            sysfs.path().to_str().unwrap(),
+        ],
+        "",
+    )
+}
+
 fn humanoid() -> PathBuf {
     root().join("robots/humanoid.toml")
 }
@@ -169,21 +189,7 @@ fn doctor_names_exactly_the_servos_that_are_wrong() {
     configs[10].model = 1060; // id 12 (id 7 is missing)
     let set = FakeServoSet::with_servos(p, configs);
     let (port, _server) = strict_pty(&set);
-    let sysfs = tempfile::tempdir().unwrap();
-    let o = danced(
-        &[
-            "doctor",
-            "--robot",
-            humanoid().to_str().unwrap(),
-            "--port",
-            &port,
-            "--json",
-            "--no-audio",
-            "--sysfs",
-            sysfs.path().to_str().unwrap(),
-        ],
-        "",
-    );
+    let o = doctor_json(&humanoid(), &port);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let findings = doc["findings"].as_array().unwrap();
@@ -238,22 +244,7 @@ fn doctor_reports_a_feetech_servos_hardware_error_not_a_missing_servo() {
     let set = FakeServoSet::with_servos(p, (1..=6).map(|id| ServoConfig::standard(p, id)));
     set.set_fault(4, Fault::Hardware(Hazard::Overload));
     let (port, _server) = strict_pty(&set);
-    let sysfs = tempfile::tempdir().unwrap();
-    let robot = root().join("robots/arm.toml");
-    let o = danced(
-        &[
-            "doctor",
-            "--robot",
-            robot.to_str().unwrap(),
-            "--port",
-            &port,
-            "--json",
-            "--no-audio",
-            "--sysfs",
-            sysfs.path().to_str().unwrap(),
-        ],
-        "",
-    );
+    let o = doctor_json(&root().join("robots/arm.toml"), &port);
     assert_eq!(o.status.code(), Some(1), "{}", text(&o));
     let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
     let wrong: Vec<(u64, &str)> = doc["findings"]
@@ -354,10 +345,12 @@ struct Session {
 }
 
 impl Session {
+    /// Runs the built `danced` with a reply margin wider than the one-shot runs' (a session
+    /// searches every joint's servo in turn, so one late reply on a loaded machine is likelier).
     fn start(args: &[&str]) -> Session {
         let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
             .args(args)
-            .args(["--timeout-ms", "100"])
+            .args(["--timeout-ms", "250"])
             .env(
                 "DANCED_CACHE_DIR",
                 std::env::temp_dir().join("danced-setup-test-cache"),

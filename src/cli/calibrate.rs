@@ -216,7 +216,7 @@ fn guide(
         map.goal_position,
         &map.encode_ticks(map.goal_position, present),
     )?;
-    std::thread::sleep(Duration::from_millis(800));
+    back_at(bus, &map, joint.id, present, step);
     bus.set_torque(&[joint.id], false)?;
     bus.write(joint.id, map.speed, &map.encode(map.speed, 0))?;
     Ok(
@@ -226,6 +226,23 @@ fn guide(
             _ => Some(false),
         },
     )
+}
+
+/// Waits until servo `id` reads back within a few ticks of `ticks`, for at least 0.8 s and at most
+/// twice the time a `step_rad` move takes at the guided speed (slowest: 0.09 rad/s) plus a second,
+/// so that torque goes off where the joint was held, not part-way.
+fn back_at(bus: &mut bus::SerialBus, map: &RegisterMap, id: u8, ticks: i32, step_rad: f64) {
+    let start = Instant::now();
+    let most = Duration::from_secs_f64(2.0 * step_rad.abs() / 0.09 + 1.0);
+    let least = Duration::from_millis(800);
+    loop {
+        std::thread::sleep(Duration::from_millis(50));
+        let here = bus.read(id, map.present_position).map(|b| map.ticks(&b));
+        let arrived = matches!(here, Ok(t) if (t - ticks).abs() <= 4);
+        if (arrived && start.elapsed() >= least) || start.elapsed() >= most {
+            return;
+        }
+    }
 }
 
 fn quantile(v: &mut [f64], q: f64) -> f64 {
