@@ -12,11 +12,12 @@ fn root() -> &'static Path {
     Path::new(env!("CARGO_MANIFEST_DIR"))
 }
 
-/// Runs the built `danced` with a reply margin a loaded test machine keeps.
-fn danced(args: &[&str], stdin: &str) -> Output {
-    let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
+/// The built `danced` with these arguments, waiting `timeout_ms` for each reply, every stream
+/// piped.
+fn spawn_danced(args: &[&str], timeout_ms: u32) -> std::process::Child {
+    Command::new(env!("CARGO_BIN_EXE_danced"))
         .args(args)
-        .args(["--timeout-ms", "100"])
+        .args(["--timeout-ms", &timeout_ms.to_string()])
         .env(
             "DANCED_CACHE_DIR",
             std::env::temp_dir().join("danced-setup-test-cache"),
@@ -25,7 +26,12 @@ fn danced(args: &[&str], stdin: &str) -> Output {
         .stdout(Stdio::piped())
         .stderr(Stdio::piped())
         .spawn()
-        .unwrap();
+        .unwrap()
+}
+
+/// Runs the built `danced` with a reply margin a loaded test machine keeps.
+fn danced(args: &[&str], stdin: &str) -> Output {
+    let mut child = spawn_danced(args, 100);
     child
         .stdin
         .take()
@@ -68,6 +74,18 @@ fn doctor_json(robot: &Path, port: &str) -> Output {
         ],
         "",
     )
+}
+
+/// The requests the servos received other than these instructions (pings and reads: what writes
+/// nothing).
+fn other_than(
+    received: Vec<danced::bus::fake::Received>,
+    instructions: [u8; 3],
+) -> Vec<danced::bus::fake::Received> {
+    received
+        .into_iter()
+        .filter(|r| !instructions.contains(&r.instruction))
+        .collect()
 }
 
 fn humanoid() -> PathBuf {
@@ -348,18 +366,7 @@ impl Session {
     /// Runs the built `danced` with a reply margin wider than the one-shot runs' (a session
     /// searches every joint's servo in turn, so one late reply on a loaded machine is likelier).
     fn start(args: &[&str]) -> Session {
-        let mut child = Command::new(env!("CARGO_BIN_EXE_danced"))
-            .args(args)
-            .args(["--timeout-ms", "250"])
-            .env(
-                "DANCED_CACHE_DIR",
-                std::env::temp_dir().join("danced-setup-test-cache"),
-            )
-            .stdin(Stdio::piped())
-            .stdout(Stdio::piped())
-            .stderr(Stdio::piped())
-            .spawn()
-            .unwrap();
+        let mut child = spawn_danced(args, 250);
         let seen = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
         let mut readers = Vec::new();
         let out: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
@@ -465,11 +472,7 @@ fn setup_all_takes_the_joints_one_at_a_time_and_refuses_two_on_the_bus() {
         if k == twice {
             s.wait_for("2 servos answered", 1);
             use danced::protocol::feetech::instruction::{PING, READ, SYNC_READ};
-            let writes: Vec<_> = set
-                .take_received()
-                .into_iter()
-                .filter(|r| ![PING, READ, SYNC_READ].contains(&r.instruction))
-                .collect();
+            let writes = other_than(set.take_received(), [PING, READ, SYNC_READ]);
             assert!(writes.is_empty(), "{writes:?}");
         }
     }
@@ -698,11 +701,7 @@ fn calibrate_latency_reports_each_bus_round_trip_and_writes_nothing() {
         .unwrap_or_else(|| panic!("nothing about the sound output: {out}"));
     assert!(sound.len() > "no sound output: ".len(), "{out}");
     // Only pings and reads reached the servos: nothing written, nothing moved.
-    let writes: Vec<_> = set
-        .received()
-        .into_iter()
-        .filter(|r| ![PING, READ, SYNC_READ].contains(&r.instruction))
-        .collect();
+    let writes = other_than(set.received(), [PING, READ, SYNC_READ]);
     assert!(writes.is_empty(), "{writes:?}");
     assert!(set.goals().is_empty());
     assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));

@@ -191,9 +191,10 @@ fn guide(
         );
         return Ok(None);
     };
-    let slow = match map.protocol {
-        crate::robot::Protocol::Dynamixel2 => 15, // 0.229 rev/min units: about 0.36 rad/s
-        _ => 60,                                  // ticks/s: about 0.09 rad/s
+    // The guided speed in the servo's units, and about what it is in rad/s.
+    let (slow, slow_rad_s) = match map.protocol {
+        crate::robot::Protocol::Dynamixel2 => (15, 0.36), // 0.229 rev/min units
+        _ => (60, 0.09),                                  // ticks/s
     };
     bus.write(joint.id, map.speed, &map.encode(map.speed, slow))?;
     bus.write(
@@ -216,7 +217,7 @@ fn guide(
         map.goal_position,
         &map.encode_ticks(map.goal_position, present),
     )?;
-    back_at(bus, &map, joint.id, present, step);
+    back_at(bus, &map, joint.id, present, step.abs() / slow_rad_s);
     bus.set_torque(&[joint.id], false)?;
     bus.write(joint.id, map.speed, &map.encode(map.speed, 0))?;
     Ok(
@@ -229,11 +230,11 @@ fn guide(
 }
 
 /// Waits until servo `id` reads back within a few ticks of `ticks`, for at least 0.8 s and at most
-/// twice the time a `step_rad` move takes at the guided speed (slowest: 0.09 rad/s) plus a second,
-/// so that torque goes off where the joint was held, not part-way.
-fn back_at(bus: &mut bus::SerialBus, map: &RegisterMap, id: u8, ticks: i32, step_rad: f64) {
+/// twice `move_s` (how long the move back takes at the guided speed) plus a second, so that torque
+/// goes off where the joint was held, not part-way.
+fn back_at(bus: &mut bus::SerialBus, map: &RegisterMap, id: u8, ticks: i32, move_s: f64) {
     let start = Instant::now();
-    let most = Duration::from_secs_f64(2.0 * step_rad.abs() / 0.09 + 1.0);
+    let most = Duration::from_secs_f64(2.0 * move_s + 1.0);
     let least = Duration::from_millis(800);
     loop {
         std::thread::sleep(Duration::from_millis(50));
