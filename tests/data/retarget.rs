@@ -1,5 +1,5 @@
 //! Data-suite tests for `danced::retarget`: golden poses built on both real rigs of
-//! `../shared/data/motion/` (their hierarchies, joint rotations set here), and the targets
+//! `../shared/data/motion/` (their hierarchies, joint rotations set here), and the bounds a dance must keep
 //! over the CMU salsa library and the default library planned on real songs, for both robots.
 
 use super::shared;
@@ -314,7 +314,7 @@ fn library(dir: PathBuf, fps: Option<f64>) -> MotionGraph {
     .unwrap()
 }
 
-/// Checks a trajectory against the targets and returns the worst arm-joint clamped share.
+/// Checks a trajectory against the bounds a dance must keep and returns the worst arm-joint clamped share.
 fn check(robot: &Robot, traj: &Trajectory, what: &str) -> f64 {
     let mut over = 0;
     let mut fast = 0;
@@ -354,7 +354,7 @@ fn check(robot: &Robot, traj: &Trajectory, what: &str) -> f64 {
     worst
 }
 
-fn targets_on(graph: &MotionGraph, lib: &str, song: &str, track: &BeatTrack) {
+fn bounds_on(graph: &MotionGraph, lib: &str, song: &str, track: &BeatTrack) {
     let plan = synth::plan(track, graph, &SynthOptions::default(), Algorithm::Greedy, 1).unwrap();
     for name in ["humanoid", "arm"] {
         let robot = load_robot(name);
@@ -373,9 +373,9 @@ fn targets_on(graph: &MotionGraph, lib: &str, song: &str, track: &BeatTrack) {
 }
 
 #[test]
-fn salsa_library_on_d_ddtbl2_meets_the_targets() {
+fn salsa_library_on_d_ddtbl2_keeps_the_bounds() {
     let graph = library(shared("motion/cmu-salsa"), Some(60.0));
-    targets_on(
+    bounds_on(
         &graph,
         "cmu-salsa",
         "D_DDTBL2",
@@ -388,9 +388,9 @@ fn repo_dir(rel: &str) -> PathBuf {
 }
 
 #[test]
-fn salsa_library_on_the_demo_song_meets_the_targets() {
+fn salsa_library_on_the_demo_song_keeps_the_bounds() {
     let graph = library(shared("motion/cmu-salsa"), Some(60.0));
-    targets_on(
+    bounds_on(
         &graph,
         "cmu-salsa",
         "demo",
@@ -399,9 +399,9 @@ fn salsa_library_on_the_demo_song_meets_the_targets() {
 }
 
 #[test]
-fn default_library_on_the_demo_song_meets_the_targets() {
+fn default_library_on_the_demo_song_keeps_the_bounds() {
     let graph = library(repo_dir("config/library"), None);
-    targets_on(
+    bounds_on(
         &graph,
         "default",
         "demo",
@@ -410,7 +410,7 @@ fn default_library_on_the_demo_song_meets_the_targets() {
 }
 
 #[test]
-fn default_library_on_d_ddtbl2_meets_the_targets() {
+fn default_library_on_d_ddtbl2_keeps_the_bounds() {
     // The clips one by one (their own frame times): the library's `library.toml` is read by the
     // motion analysis only for a directory.
     let dir = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("config/library");
@@ -421,7 +421,7 @@ fn default_library_on_d_ddtbl2_meets_the_targets() {
         .collect();
     files.sort();
     let graph = mocap::load_library(&files, &AnalyzeOptions::default()).unwrap();
-    targets_on(
+    bounds_on(
         &graph,
         "default",
         "D_DDTBL2",
