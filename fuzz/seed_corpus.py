@@ -67,6 +67,11 @@ for i, line in enumerate([
     '{"id":null,"cmd":"status"}', '{"id":[1,2],"cmd":"list"}', '{"id":{"x":1},"cmd":"subscribe"}',
     '{"id":3,"cmd":"dance"}', '{"id":4,"cmd":5}', "[1,2]", '{"id":1e400,"cmd":"play","routine":""}',
     '{"id":"\\u00e9","cmd":"play","routine":"\\ud83d\\ude00"}',
+    '{"id":5,"cmd":"play","spec":{"song":"demo.wav","beats":"demo.beats","beat_method":"paper",'
+    '"bpm_range":"80-100","library":"library","fps":30,"algorithm":"greedy","seed":3,"legs":"stance"}}',
+    '{"id":6,"cmd":"play","spec":{"song":"demo.wav","robot":"robots/arm.toml"}}',
+    '{"id":7,"cmd":"play","spec":{"song":5,"tempo":1}}', '{"id":8,"cmd":"play","spec":[]}',
+    '{"id":9,"cmd":"play","routine":"demo","spec":{}}', '{"id":10,"cmd":"play","spec":{"fps":1e308}}',
 ]):
     put("control_line", f"req{i}", line)
 

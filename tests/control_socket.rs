@@ -23,6 +23,7 @@ impl Daemon for FakeDaemon {
                 let _ = self.events.send(Event {
                     event: "started".into(),
                     routine: Some("demo".into()),
+                    song: None,
                     music_s: 0.0,
                     message: None,
                 });

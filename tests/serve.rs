@@ -53,7 +53,8 @@ impl Drop for Daemon {
     }
 }
 
-/// A config with one routine `short` (a 6 s song, four clips of the default library, greedy).
+/// A config with one routine `short` (a 6 s song, four clips of the default library, greedy), the
+/// demo song and a file named like a song that is not one beside it.
 fn start(port: &Path, extra_routine: Option<&str>) -> Daemon {
     let dir = tempfile::tempdir().unwrap();
     let root = dir.path();
@@ -61,6 +62,16 @@ fn start(port: &Path, extra_routine: Option<&str>) -> Daemon {
         std::fs::create_dir_all(root.join(d)).unwrap();
     }
     click_song(&root.join("songs/click.wav"), 6.0);
+    std::fs::copy(
+        repo().join("config/songs/demo.wav"),
+        root.join("songs/demo.wav"),
+    )
+    .unwrap();
+    std::fs::write(
+        root.join("songs/broken.wav"),
+        b"RIFF, but not a song at all",
+    )
+    .unwrap();
     let lib = repo().join("config/library");
     let mut bvhs: Vec<PathBuf> = std::fs::read_dir(&lib)
         .unwrap()
@@ -296,6 +307,241 @@ fn operators_drive_the_daemon_and_the_servos_obey() {
     };
     assert!(status.success(), "{status}");
     assert!(!sock.exists(), "the socket file was left behind");
+}
+
+/// One request line on a fresh connection, its reply.
+fn request(sock: &Path, line: &str) -> Value {
+    let s = UnixStream::connect(sock).unwrap();
+    s.set_read_timeout(Some(Duration::from_secs(10))).unwrap();
+    let mut w = s.try_clone().unwrap();
+    writeln!(w, "{line}").unwrap();
+    let mut l = String::new();
+    BufReader::new(s).read_line(&mut l).unwrap();
+    serde_json::from_str(&l).unwrap_or_else(|e| panic!("{e}: {l}"))
+}
+
+/// Every goal after `t` within its joint's limits, and no servo moved faster than its speed limit
+/// between two goals; returns how many goals were checked.
+fn goals_within_limits(set: &FakeServoSet, robot: &danced::robot::Robot, t: Duration) -> usize {
+    let mut last: std::collections::HashMap<u8, f64> = std::collections::HashMap::new();
+    let mut n = 0;
+    for g in set.goals().iter().filter(|g| g.at > t) {
+        let j = robot.joints.iter().find(|j| j.id == g.id).unwrap();
+        let one_tick = (j.from_ticks(j.to_ticks(0.0) + 1) - j.from_ticks(j.to_ticks(0.0))).abs();
+        let rad = j.from_ticks(g.goal);
+        assert!(
+            rad >= j.min_rad - one_tick && rad <= j.max_rad + one_tick,
+            "{}: goal {rad:.4} rad outside [{}, {}]",
+            j.name,
+            j.min_rad,
+            j.max_rad
+        );
+        if let Some(prev) = last.insert(g.id, rad) {
+            let step = j.max_speed_rad_s / robot.tick_hz;
+            assert!(
+                (rad - prev).abs() <= step + 2.0 * one_tick,
+                "{}: {:.4} rad in one frame, over its speed limit's {step:.4}",
+                j.name,
+                (rad - prev).abs()
+            );
+        }
+        n += 1;
+    }
+    n
+}
+
+#[test]
+fn a_dance_given_by_its_spec_is_prepared_off_the_socket_then_danced() {
+    let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=20);
+    let robot = danced::robot::load(repo().join("robots/humanoid.toml")).unwrap();
+    let (pty, _server) = set.open_pty().unwrap();
+    let d = start(&pty, None);
+    let sock = d.socket.clone();
+    wait_for("the socket", 600, || UnixStream::connect(&sock).is_ok());
+    wait_for("idle", 60, || ctl_json(&d, &["status"])["state"] == "idle");
+
+    // An e-stop while the dance is being prepared calls the preparation off: it never dances.
+    let r = ctl_json(
+        &d,
+        &[
+            "play",
+            "--song",
+            "demo.wav",
+            "--library",
+            "small",
+            "--bpm-range",
+            "90-130",
+        ],
+    );
+    assert_eq!(
+        (&r["ok"], &r["state"], &r["song"]),
+        (
+            &Value::Bool(true),
+            &Value::from("preparing"),
+            &Value::from("demo.wav")
+        ),
+        "{r}"
+    );
+    // the other requests are answered while it prepares
+    let st = ctl_json(&d, &["status"]);
+    assert_eq!(
+        (&st["state"], &st["song"]),
+        (&Value::from("preparing"), &Value::from("demo.wav")),
+        "{st}"
+    );
+    let busy = ctl(&d, &["play", "short"]);
+    assert!(
+        String::from_utf8_lossy(&busy.stderr).contains("busy"),
+        "a play while preparing is refused"
+    );
+    let e = ctl_json(&d, &["estop"]);
+    assert_eq!(
+        (&e["state"], &e["cancelled"]),
+        (&Value::from("estopped"), &Value::from("demo.wav")),
+        "{e}"
+    );
+    let t_estop = set.now();
+
+    // Bad specs: an error naming the field and what was expected; the daemon lives on.
+    for (args, words) in [
+        (
+            &["play", "--song", "nope.wav", "--library", "small"][..],
+            &["`spec.song`", "not a file"][..],
+        ),
+        (
+            &["play", "--library", "small", "--seed", "3"][..],
+            &["`spec.song`", "expected a song"][..],
+        ),
+        (
+            &["play", "--song", "broken.wav", "--library", "small"][..],
+            &["`spec.song`", "not a recognised audio file"][..],
+        ),
+        (
+            &["play", "--song", "../danced.toml", "--library", "small"][..],
+            &["`spec.song`", "no `..`"][..],
+        ),
+        (
+            &[
+                "play",
+                "--song",
+                "demo.wav",
+                "--library",
+                "small",
+                "--bpm-range",
+                "100-80",
+            ][..],
+            &["`spec.bpm_range`"][..],
+        ),
+        (
+            &["play", "--song", "demo.wav", "--library", "nolib"][..],
+            &["`spec.library`", "not a folder"][..],
+        ),
+        (
+            &[
+                "play",
+                "--song",
+                "demo.wav",
+                "--library",
+                "small",
+                "--algorithm",
+                "best",
+            ][..],
+            &["`spec.algorithm`", "greedy"][..],
+        ),
+    ] {
+        let out = ctl(&d, args);
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert_eq!(out.status.code(), Some(1), "{args:?}: {err}");
+        assert!(err.contains("bad_request"), "{args:?}: {err}");
+        for w in words {
+            assert!(err.contains(w), "{args:?}: {err}");
+        }
+    }
+    for (line, words) in [
+        (
+            r#"{"id":1,"cmd":"play","spec":{"song":"demo.wav","tempo":120}}"#,
+            &["unknown field `tempo`", "expected one of"][..],
+        ),
+        (
+            r#"{"id":2,"cmd":"play","spec":{"song":"demo.wav","robot":"robots/arm.toml"}}"#,
+            &["`spec.robot`"][..],
+        ),
+        (
+            r#"{"id":3,"cmd":"play","spec":{"song":"demo.wav","seed":"x"}}"#,
+            &["`spec.seed`"][..],
+        ),
+    ] {
+        let r = request(&sock, line);
+        assert_eq!(
+            (&r["ok"], &r["error"]["code"]),
+            (&Value::Bool(false), &Value::from("bad_request")),
+            "{r}"
+        );
+        let m = r["error"]["message"].as_str().unwrap();
+        for w in words {
+            assert!(m.contains(w), "{line}: {m}");
+        }
+    }
+    let st = ctl_json(&d, &["status"]);
+    assert_eq!(
+        st["state"], "estopped",
+        "the cancelled preparation did not start: {st}"
+    );
+    assert_eq!(goals_after(&set, t_estop), 0, "goals after the e-stop");
+
+    // A routine plays after all that.
+    assert_eq!(ctl_json(&d, &["play", "short"])["ok"], true);
+    wait_for("the routine dancing", 30, || {
+        ctl_json(&d, &["status"])["state"] == "dancing"
+    });
+    assert_eq!(ctl_json(&d, &["stop"])["ok"], true);
+    wait_for("idle after the routine", 30, || {
+        ctl_json(&d, &["status"])["state"] == "idle"
+    });
+
+    // The demo song by its spec: prepared, then danced on the same buses within the limits.
+    let t0 = set.now();
+    let r = ctl_json(
+        &d,
+        &[
+            "play",
+            "--song",
+            "demo.wav",
+            "--library",
+            "small",
+            "--algorithm",
+            "greedy",
+        ],
+    );
+    assert_eq!(r["state"], "preparing", "{r}");
+    wait_for("the dance of the spec", 600, || {
+        let st = ctl_json(&d, &["status"]);
+        assert_ne!(st["last"]["outcome"], "not-prepared", "{st}");
+        st["state"] == "dancing"
+    });
+    let st = ctl_json(&d, &["status"]);
+    assert_eq!(st["song"], "demo.wav", "{st}");
+    assert!(st.get("routine").is_none(), "{st}");
+    assert!(
+        st["duration_s"].as_f64().unwrap() > 45.0,
+        "the whole demo song: {st}"
+    );
+    let list = ctl_json(&d, &["list"]);
+    assert_eq!(list["routines"].as_array().unwrap().len(), 1, "{list}");
+    assert_eq!(list["routines"][0]["name"], "short");
+    std::thread::sleep(Duration::from_millis(1500));
+    assert_eq!(ctl_json(&d, &["stop"])["ok"], true);
+    wait_for("idle after the spec's dance", 30, || {
+        ctl_json(&d, &["status"])["state"] == "idle"
+    });
+    let st = ctl_json(&d, &["status"]);
+    assert_eq!(
+        (&st["last"]["song"], &st["last"]["outcome"]),
+        (&Value::from("demo.wav"), &Value::from("stopped")),
+        "{st}"
+    );
+    let n = goals_within_limits(&set, &robot, t0);
+    assert!(n > 20 * 50, "the dance reached the servos: {n} goals");
 }
 
 #[test]

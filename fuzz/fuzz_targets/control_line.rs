@@ -1,7 +1,8 @@
 //! Fuzz target: arbitrary text into the control socket's request parser, as the server would hand
 //! it one line. Any line gives a request or an error (with the `id` echoed when it could be read),
 //! never a panic; every reply built from either is one line of JSON that echoes the `id`; what
-//! parses re-serialises (as `dancectl` would send it) to the same command.
+//! parses re-serialises (as `dancectl` would send it) to the same command — a `play` with a dance's
+//! `spec` as well as one naming a routine.
 #![no_main]
 
 use danced::control::protocol::{err_reply, ok_reply, parse_request, request_line};

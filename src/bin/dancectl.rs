@@ -1,11 +1,12 @@
 //! `dancectl`: tells a running `danced serve` what to do over its local socket.
 //!
 //! One request per run (`play`, `stop`, `estop`, `status`, `list`), or `watch` to print the daemon's
-//! events as they come. Human-readable by default, `--json` prints the daemon's reply as it is.
+//! events as they come. `play` names a configured routine, or gives a dance by its fields
+//! (`--song`, `--library`, ...), which the daemon prepares before it dances it. Human-readable by default, `--json` prints the daemon's reply as it is.
 
 use anyhow::{bail, Context};
 use clap::{Parser, Subcommand};
-use danced::control::protocol::{request_line, Command, ListReply, StatusReply};
+use danced::control::protocol::{request_line, Command, DanceRequest, ListReply, StatusReply};
 use danced::control::server::default_socket_path;
 use serde_json::Value;
 use std::io::{BufRead, BufReader, Write};
@@ -35,9 +36,18 @@ struct Cli {
 }
 
 #[derive(Debug, Subcommand)]
+#[allow(clippy::large_enum_variant)] // parsed once per run
 enum Cmd {
-    /// Dance a configured routine.
-    Play { routine: String },
+    /// Dance a configured routine, or the dance of a song given by its fields (`--song`, ...).
+    Play {
+        /// A configured routine (see `list`).
+        routine: Option<String>,
+        #[command(flatten)]
+        spec: SpecArgs,
+        /// With a spec: wait while the daemon prepares the dance, then say whether it started.
+        #[arg(long)]
+        wait: bool,
+    },
     /// Ramp to rest now.
     Stop,
     /// Emergency stop.
@@ -48,6 +58,56 @@ enum Cmd {
     List,
     /// Print events (started, finished, stopped, fault) until interrupted.
     Watch,
+}
+
+/// A dance by its fields, as a routine file gives them; songs, beats files and libraries are names
+/// inside the daemon's configured folders.
+#[derive(Debug, Default, clap::Args)]
+struct SpecArgs {
+    /// The song, a name inside the daemon's `songs_dir`.
+    #[arg(long, value_name = "NAME")]
+    song: Option<String>,
+    /// Beat times to use instead of tracking them, a name inside `songs_dir`.
+    #[arg(long, value_name = "NAME")]
+    beats: Option<String>,
+    /// The beat tracker: default or paper.
+    #[arg(long, value_name = "METHOD")]
+    beat_method: Option<String>,
+    /// The tempo range the tracker keeps to, `LO-HI` in BPM.
+    #[arg(long, value_name = "LO-HI")]
+    bpm_range: Option<String>,
+    /// The motion library, a name inside the daemon's `libraries_dir` [default: library].
+    #[arg(long, value_name = "NAME")]
+    library: Option<String>,
+    /// Frame rate of the library's clips, overriding their files.
+    #[arg(long)]
+    fps: Option<f64>,
+    /// The search: greedy, probabilistic or genetic [default: genetic].
+    #[arg(long)]
+    algorithm: Option<String>,
+    /// The search's seed [default: 0].
+    #[arg(long)]
+    seed: Option<u64>,
+    /// The legs policy: stance, mocap or dance [default: the robot file's].
+    #[arg(long)]
+    legs: Option<String>,
+}
+
+impl SpecArgs {
+    fn request(&self) -> Option<DanceRequest> {
+        let r = DanceRequest {
+            song: self.song.clone(),
+            beats: self.beats.clone(),
+            beat_method: self.beat_method.clone(),
+            bpm_range: self.bpm_range.clone(),
+            library: self.library.clone(),
+            fps: self.fps,
+            algorithm: self.algorithm.clone(),
+            seed: self.seed,
+            legs: self.legs.clone(),
+        };
+        (r != DanceRequest::default()).then_some(r)
+    }
 }
 
 fn main() -> ExitCode {
@@ -74,12 +134,24 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     }
     stream.set_read_timeout(Some(Duration::from_secs_f64(cli.timeout)))?;
     let (command, watch) = match &cli.command {
-        Cmd::Play { routine } => (
-            Command::Play {
-                routine: routine.clone(),
-            },
-            false,
-        ),
+        Cmd::Play { routine, spec, .. } => match (routine, spec.request()) {
+            (Some(routine), None) => (
+                Command::Play {
+                    routine: routine.clone(),
+                },
+                false,
+            ),
+            (None, Some(spec)) => (
+                Command::PlaySpec {
+                    spec: Box::new(spec),
+                },
+                false,
+            ),
+            (Some(_), Some(_)) => {
+                bail!("give a routine or a dance's fields (--song, ...), not both")
+            }
+            (None, None) => bail!("give a routine (see `dancectl list`) or a song (--song NAME)"),
+        },
         Cmd::Stop => (Command::Stop, false),
         Cmd::Estop => (Command::Estop, false),
         Cmd::Status => (Command::Status, false),
@@ -107,6 +179,11 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
     if !ok {
         return Ok(ExitCode::FAILURE);
     }
+    if let Cmd::Play { wait: true, .. } = &cli.command {
+        if reply["state"] == "preparing" {
+            return wait_prepared(&mut w, &mut lines, &path, cli.json);
+        }
+    }
     if watch {
         // Events may be far apart: no read timeout while watching.
         w.set_read_timeout(None)?;
@@ -132,6 +209,52 @@ fn run(cli: Cli) -> anyhow::Result<ExitCode> {
         }
     }
     Ok(ExitCode::SUCCESS)
+}
+
+/// Polls `status` while the daemon prepares the dance; success once it starts, failure (with the
+/// daemon's reason) when the preparation failed or was cancelled.
+fn wait_prepared(
+    w: &mut UnixStream,
+    lines: &mut impl Iterator<Item = std::io::Result<String>>,
+    path: &std::path::Path,
+    json: bool,
+) -> anyhow::Result<ExitCode> {
+    let mut id = 1;
+    loop {
+        std::thread::sleep(Duration::from_millis(200));
+        id += 1;
+        writeln!(w, "{}", request_line(id, &Command::Status)).context("sending the request")?;
+        let st = next_reply(lines, path)?;
+        let state = st["state"].as_str().unwrap_or("");
+        if state == "preparing" {
+            continue;
+        }
+        if json {
+            println!("{st}");
+        }
+        if st["last"]["outcome"] == "not-prepared" {
+            if !json {
+                eprintln!(
+                    "dancectl: cannot prepare the dance: {}",
+                    st["last"]["error"].as_str().unwrap_or("?")
+                );
+            }
+            return Ok(ExitCode::FAILURE);
+        }
+        if !json {
+            println!("{state}");
+        }
+        return Ok(
+            if matches!(
+                state,
+                "starting" | "ramp-in" | "dancing" | "ramp-out" | "idle"
+            ) {
+                ExitCode::SUCCESS
+            } else {
+                ExitCode::FAILURE
+            },
+        );
+    }
 }
 
 fn next_reply(

@@ -463,6 +463,7 @@ pub(crate) fn status_reply(st: &crate::scheduler::Status) -> crate::control::pro
     StatusReply {
         state: State::of_phase(st.phase),
         routine: None,
+        song: None,
         music_s: Some(st.music_s),
         duration_s: Some(st.duration_s),
         stats: Some(LiveStats {
@@ -496,7 +497,7 @@ impl crate::control::server::Daemon for JobDaemon {
                     &crate::control::protocol::ListReply::default(),
                 ))
             }
-            Command::Play { .. } => return Err(CtlError::new(
+            Command::Play { .. } | Command::PlaySpec { .. } => return Err(CtlError::new(
                 ErrorCode::Busy,
                 "this danced runs one song from its command line; routines are for `danced serve`",
             )),
@@ -522,6 +523,7 @@ impl SocketGuard {
         let _ = self.events.send(crate::control::protocol::Event {
             event: event.into(),
             routine: None,
+            song: None,
             music_s,
             message,
         });

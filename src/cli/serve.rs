@@ -13,18 +13,20 @@ use super::main_job::{self, AnyBus};
 use crate::clock::{AudioClock, AudioOptions, ClockKind, MusicClock, WallClock};
 use crate::control::config::{Config, Idle, Routine, WhilePlaying};
 use crate::control::protocol::{
-    body, Command, CtlError, ErrorCode, Event, ListReply, RoutineInfo, State as Wire, StateReply,
-    StatusReply,
+    body, Command, CtlError, DanceRequest, ErrorCode, Event, ListReply, RoutineInfo, State as Wire,
+    StateReply, StatusReply,
 };
 use crate::control::server::{self, Daemon};
+use crate::dance::DanceSpec;
 use crate::retarget::Trajectory;
 use crate::robot::Robot;
 use crate::scheduler::{self, EStopAction, Outcome, Scheduler, SchedulerHandle};
 use anyhow::Context;
 use serde_json::{json, Value};
 use std::path::PathBuf;
+use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::mpsc;
-use std::sync::{Arc, Mutex};
+use std::sync::{Arc, Mutex, Weak};
 use tokio::sync::{broadcast, watch};
 
 /// Arguments of `danced serve`.
@@ -65,8 +67,67 @@ struct Prepared {
     pcm: Option<Arc<crate::audio::Pcm>>,
 }
 
+/// What a dance is called in replies and events: a routine's name, its song's file name, or both.
+#[derive(Clone, Debug, Default, PartialEq)]
+struct Label {
+    routine: Option<String>,
+    song: Option<String>,
+}
+
+impl Label {
+    fn of(routine: Option<&str>, spec: &DanceSpec) -> Label {
+        Label {
+            routine: routine.map(Into::into),
+            song: spec
+                .song
+                .as_ref()
+                .and_then(|s| s.file_name())
+                .map(|s| s.to_string_lossy().into_owned()),
+        }
+    }
+    /// For messages: the routine's name, else the song's.
+    fn name(&self) -> String {
+        self.routine
+            .clone()
+            .or_else(|| self.song.clone())
+            .unwrap_or_else(|| "the dance".into())
+    }
+}
+
+/// A dance ready to stream.
+struct Ready {
+    label: Label,
+    frames: Arc<Trajectory>,
+    /// The decoded song, for the audio clock.
+    pcm: Option<Arc<crate::audio::Pcm>>,
+}
+
+/// A dance waiting for the dance thread (`ticket` tells a `play` from a later one).
+struct Pending {
+    ticket: u64,
+    ready: Arc<Ready>,
+}
+
+/// A dance given by its spec, being prepared on a worker thread.
+struct Preparing {
+    ticket: u64,
+    label: Label,
+    /// Set by a `stop` or `estop`: the preparation ends at its next stage and is thrown away.
+    cancel: Arc<AtomicBool>,
+}
+
+/// The preparation's progress hooks: only the cancel flag.
+struct Cancel(Arc<AtomicBool>);
+
+impl crate::dance::Progress for Cancel {
+    fn cancelled(&self) -> bool {
+        self.0.load(Ordering::Relaxed)
+    }
+}
+
 enum Job {
-    Play(usize),
+    /// Dance the queued dance with this ticket (if it is still queued).
+    Play(u64),
     /// E-stop while no dance runs: torque off if so configured.
     IdleEstop,
     Shutdown,
@@ -74,22 +135,55 @@ enum Job {
 
 #[derive(Default)]
 struct Current {
-    /// The routine dancing now (index into `routines`), and its scheduler's handle.
-    running: Option<(usize, SchedulerHandle)>,
-    /// A `play` waiting for the running dance to ramp out (`while_playing = "replace"`).
-    queued: Option<usize>,
+    /// The dance running now, and its scheduler's handle.
+    running: Option<(Label, SchedulerHandle)>,
+    /// A dance waiting for the dance thread (or for the running dance to ramp out,
+    /// `while_playing = "replace"`).
+    queued: Option<Pending>,
+    /// A dance given by its spec, being prepared.
+    preparing: Option<Preparing>,
     /// How the last dance ended.
     last: Option<Value>,
     /// The daemon's state when no dance runs: starting, idle, estopped, faulted.
     idle_state: Wire,
+    /// The last ticket handed out.
+    tickets: u64,
+}
+
+impl Current {
+    fn ticket(&mut self) -> u64 {
+        self.tickets += 1;
+        self.tickets
+    }
+    /// Calls off a dance being prepared or waiting to start; the song of a cancelled preparation.
+    fn cancel(&mut self) -> Option<String> {
+        self.queued = None;
+        self.preparing.take().map(|p| {
+            p.cancel.store(true, Ordering::Relaxed);
+            p.label.name()
+        })
+    }
+}
+
+/// What the daemon needs to prepare a dance given on the socket.
+struct Preparer {
+    config: Config,
+    /// The daemon's robot: every dance is retargeted onto it.
+    robot: PathBuf,
+    cache: Option<crate::cache::Cache>,
+    /// Keep the decoded song (for the audio clock).
+    audio: bool,
 }
 
 struct State {
     routines: Vec<Prepared>,
+    preparer: Option<Preparer>,
     current: Mutex<Current>,
     jobs: Mutex<mpsc::Sender<Job>>,
     events: broadcast::Sender<Event>,
     while_playing: WhilePlaying,
+    /// This state itself, for the preparation threads.
+    me: Weak<State>,
 }
 
 impl State {
@@ -101,25 +195,226 @@ impl State {
         tx.send(job)
             .map_err(|_| CtlError::new(ErrorCode::Unavailable, "the dance thread has stopped"))
     }
-    fn event(&self, event: &str, routine: Option<&str>, music_s: f64, message: Option<String>) {
+    fn event(&self, event: &str, label: Option<&Label>, music_s: f64, message: Option<String>) {
         let _ = self.events.send(Event {
             event: event.into(),
-            routine: routine.map(Into::into),
+            routine: label.and_then(|l| l.routine.clone()),
+            song: label.and_then(|l| l.song.clone()),
             music_s,
             message,
         });
     }
+
+    /// Hands a ready dance to the dance thread (or queues it behind the running one).
+    fn start(&self, ready: Arc<Ready>) -> Result<Value, CtlError> {
+        let label = ready.label.clone();
+        let mut cur = self.lock();
+        if let Some(p) = &cur.preparing {
+            return Err(CtlError::new(
+                ErrorCode::Busy,
+                format!("`{}` is being prepared; stop it first", p.label.name()),
+            ));
+        }
+        if let Some((running, h)) = &cur.running {
+            let name = running.name();
+            match self.while_playing {
+                WhilePlaying::Refuse => {
+                    return Err(CtlError::new(
+                        ErrorCode::Busy,
+                        format!("`{name}` is dancing; stop it first"),
+                    ))
+                }
+                WhilePlaying::Replace => {
+                    h.stop();
+                    let ticket = cur.ticket();
+                    cur.queued = Some(Pending { ticket, ready });
+                    return Ok(body(&StateReply {
+                        state: Wire::Queued,
+                        routine: label.routine,
+                        song: label.song,
+                        replacing: Some(name),
+                        ..StateReply::default()
+                    }));
+                }
+            }
+        }
+        if cur.queued.is_some() {
+            return Err(CtlError::new(
+                ErrorCode::Busy,
+                "a dance is already starting",
+            ));
+        }
+        let ticket = cur.ticket();
+        cur.queued = Some(Pending { ticket, ready });
+        drop(cur);
+        self.send(Job::Play(ticket))?;
+        Ok(body(&StateReply {
+            state: Wire::Starting,
+            routine: label.routine,
+            song: label.song,
+            ..StateReply::default()
+        }))
+    }
+
+    /// `play` with a spec: checks it now (an error names the field), prepares it on a worker
+    /// thread, then starts it as [`State::start`] does.
+    fn play_spec(&self, fields: &DanceRequest) -> Result<Value, CtlError> {
+        let Some(preparer) = &self.preparer else {
+            return Err(CtlError::new(
+                ErrorCode::Unavailable,
+                "this daemon prepares no dances",
+            ));
+        };
+        let bad = |field: &str, message: String| {
+            CtlError::new(ErrorCode::BadRequest, format!("`spec.{field}`: {message}"))
+        };
+        let spec = preparer
+            .config
+            .dance_from(fields)
+            .map_err(|(field, message)| bad(field, message))?;
+        if let Some(song) = &spec.song {
+            crate::dance::check_song(song).map_err(|e| bad("song", e.to_string()))?;
+        }
+        let spec = DanceSpec {
+            robot: Some(preparer.robot.clone()),
+            ..spec
+        };
+        let label = Label::of(None, &spec);
+        let mut cur = self.lock();
+        if let Some(p) = &cur.preparing {
+            return Err(CtlError::new(
+                ErrorCode::Busy,
+                format!("`{}` is being prepared; stop it first", p.label.name()),
+            ));
+        }
+        if cur.queued.is_some() {
+            return Err(CtlError::new(
+                ErrorCode::Busy,
+                "a dance is already starting",
+            ));
+        }
+        let replacing = match &cur.running {
+            Some((running, _)) if self.while_playing == WhilePlaying::Refuse => {
+                return Err(CtlError::new(
+                    ErrorCode::Busy,
+                    format!("`{}` is dancing; stop it first", running.name()),
+                ))
+            }
+            Some((running, _)) => Some(running.name()),
+            None => None,
+        };
+        let ticket = cur.ticket();
+        let cancel = Arc::new(AtomicBool::new(false));
+        cur.preparing = Some(Preparing {
+            ticket,
+            label: label.clone(),
+            cancel: cancel.clone(),
+        });
+        drop(cur);
+        let me = self.me.clone();
+        let song = label.name();
+        let spawned = std::thread::Builder::new()
+            .name("danced-prepare".into())
+            .spawn(move || {
+                let Some(state) = me.upgrade() else { return };
+                let Some(preparer) = &state.preparer else {
+                    return;
+                };
+                tracing::info!("preparing {}", spec.title());
+                let res =
+                    crate::dance::prepare_with(&spec, preparer.cache.as_ref(), &Cancel(cancel));
+                let ready = res
+                    .map_err(|e| format!("{e:#}"))
+                    .and_then(|d| ready(d, &spec, preparer.audio, label.clone()));
+                state.prepared(ticket, &label, ready);
+            });
+        if let Err(e) = spawned {
+            self.lock().preparing = None;
+            return Err(CtlError::new(
+                ErrorCode::Internal,
+                format!("cannot start preparing: {e}"),
+            ));
+        }
+        Ok(body(&StateReply {
+            state: Wire::Preparing,
+            song: Some(song),
+            replacing,
+            ..StateReply::default()
+        }))
+    }
+
+    /// A preparation ended: start its dance, unless it was cancelled meanwhile; a failure is kept
+    /// in `last` and told as a `fault` event.
+    fn prepared(&self, ticket: u64, label: &Label, ready: Result<Ready, String>) {
+        let mut cur = self.lock();
+        if cur.preparing.as_ref().map(|p| p.ticket) != Some(ticket) {
+            tracing::info!("preparation of {} cancelled", label.name());
+            return;
+        }
+        cur.preparing = None;
+        match ready {
+            Err(message) => {
+                tracing::error!("cannot prepare {}: {message}", label.name());
+                cur.last = Some(json!({
+                    "song": label.song,
+                    "outcome": "not-prepared",
+                    "error": message,
+                }));
+                drop(cur);
+                self.event("fault", Some(label), 0.0, Some(message));
+            }
+            Ok(ready) => {
+                tracing::info!(
+                    "{}: {:.1} s of dance",
+                    label.name(),
+                    ready.frames.duration_s()
+                );
+                // `while_playing = "replace"`: the running dance ramps to rest first.
+                if let Some((_, h)) = &cur.running {
+                    h.stop();
+                }
+                cur.queued = Some(Pending {
+                    ticket,
+                    ready: Arc::new(ready),
+                });
+                drop(cur);
+                if let Err(e) = self.send(Job::Play(ticket)) {
+                    tracing::error!("{e}");
+                }
+            }
+        }
+    }
+}
+
+/// A prepared dance as the dance thread streams it: its trajectory checked against the robot's
+/// limits, and its song decoded when the audio clock is wanted.
+fn ready(
+    d: crate::dance::Dance,
+    spec: &DanceSpec,
+    audio: bool,
+    label: Label,
+) -> Result<Ready, String> {
+    let frames = match d.trajectory {
+        Some(t) => t.check().map(|()| t).map_err(|e| e.to_string())?,
+        None => return Err("no trajectory for the robot".into()),
+    };
+    let pcm = if audio {
+        match (d.pcm, &spec.song) {
+            (Some(pcm), _) => Some(Arc::new(pcm)),
+            (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
+            (None, None) => None,
+        }
+    } else {
+        None
+    };
+    Ok(Ready { label, frames, pcm })
 }
 
 impl Daemon for State {
     fn handle(&self, command: &Command) -> Result<Value, CtlError> {
         match command {
             Command::Play { routine } => {
-                let Some(i) = self
-                    .routines
-                    .iter()
-                    .position(|p| &p.routine.name == routine)
-                else {
+                let Some(p) = self.routines.iter().find(|p| &p.routine.name == routine) else {
                     let names: Vec<&str> = self
                         .routines
                         .iter()
@@ -130,76 +425,55 @@ impl Daemon for State {
                         format!("no routine `{routine}` (configured: {})", names.join(", ")),
                     ));
                 };
-                if let Err(e) = &self.routines[i].frames {
-                    return Err(CtlError::new(
-                        ErrorCode::Unavailable,
-                        format!("routine `{routine}` could not be planned: {e}"),
-                    ));
-                }
-                let mut cur = self.lock();
-                if let Some((r, h)) = &cur.running {
-                    let name = self.routines[*r].routine.name.clone();
-                    match self.while_playing {
-                        WhilePlaying::Refuse => {
-                            return Err(CtlError::new(
-                                ErrorCode::Busy,
-                                format!("`{name}` is dancing; stop it first"),
-                            ))
-                        }
-                        WhilePlaying::Replace => {
-                            h.stop();
-                            cur.queued = Some(i);
-                            return Ok(body(&StateReply {
-                                state: Wire::Queued,
-                                routine: Some(routine.clone()),
-                                replacing: Some(name),
-                            }));
-                        }
+                let frames = match &p.frames {
+                    Ok(f) => f.clone(),
+                    Err(e) => {
+                        return Err(CtlError::new(
+                            ErrorCode::Unavailable,
+                            format!("routine `{routine}` could not be planned: {e}"),
+                        ))
                     }
-                }
-                if cur.queued.is_some() {
-                    return Err(CtlError::new(
-                        ErrorCode::Busy,
-                        "a dance is already starting",
-                    ));
-                }
-                cur.queued = Some(i);
-                drop(cur);
-                self.send(Job::Play(i))?;
-                Ok(body(&StateReply {
-                    state: Wire::Starting,
-                    routine: Some(routine.clone()),
-                    replacing: None,
+                };
+                self.start(Arc::new(Ready {
+                    label: Label::of(Some(routine), &p.routine.spec),
+                    frames,
+                    pcm: p.pcm.clone(),
                 }))
             }
+            Command::PlaySpec { spec } => self.play_spec(spec),
             Command::Stop => {
                 let mut cur = self.lock();
-                cur.queued = None;
+                let cancelled = cur.cancel();
                 match &cur.running {
-                    Some((r, h)) => {
+                    Some((label, h)) => {
                         h.stop();
                         Ok(body(&StateReply {
                             state: Wire::Stopping,
-                            routine: Some(self.routines[*r].routine.name.clone()),
-                            replacing: None,
+                            routine: label.routine.clone(),
+                            song: label.song.clone(),
+                            cancelled,
+                            ..StateReply::default()
                         }))
                     }
                     None => Ok(body(&StateReply {
                         state: cur.idle_state,
+                        cancelled,
                         ..StateReply::default()
                     })),
                 }
             }
             Command::Estop => {
                 let mut cur = self.lock();
-                cur.queued = None;
+                let cancelled = cur.cancel();
                 match &cur.running {
-                    Some((r, h)) => {
+                    Some((label, h)) => {
                         h.estop();
                         Ok(body(&StateReply {
                             state: Wire::Estopped,
-                            routine: Some(self.routines[*r].routine.name.clone()),
-                            replacing: None,
+                            routine: label.routine.clone(),
+                            song: label.song.clone(),
+                            cancelled,
+                            ..StateReply::default()
                         }))
                     }
                     None => {
@@ -208,6 +482,7 @@ impl Daemon for State {
                         self.send(Job::IdleEstop)?;
                         Ok(body(&StateReply {
                             state: Wire::Estopped,
+                            cancelled,
                             ..StateReply::default()
                         }))
                     }
@@ -220,37 +495,39 @@ impl Daemon for State {
                     last: cur.last.clone(),
                     ..StatusReply::default()
                 };
-                if let Some((r, h)) = &cur.running {
+                if let Some((label, h)) = &cur.running {
                     let st = h.status();
                     v = StatusReply {
-                        routine: Some(self.routines[*r].routine.name.clone()),
+                        routine: label.routine.clone(),
+                        song: label.song.clone(),
                         ..main_job::status_reply(&st)
                     };
                     v.last = cur.last.clone();
+                } else if let Some(p) = &cur.preparing {
+                    v.state = Wire::Preparing;
+                    v.song = p.label.song.clone();
+                } else if let Some(p) = &cur.queued {
+                    v.state = Wire::Starting;
+                    v.routine = p.ready.label.routine.clone();
+                    v.song = p.ready.label.song.clone();
                 }
                 Ok(body(&v))
             }
             Command::List => {
                 let cur = self.lock();
+                let dancing = cur.running.as_ref().and_then(|(l, _)| l.routine.as_deref());
                 let routines: Vec<RoutineInfo> = self
                     .routines
                     .iter()
-                    .enumerate()
-                    .map(|(i, p)| {
-                        let state = match (&p.frames, &cur.running) {
-                            (Err(e), _) => format!("error: {e}"),
-                            (Ok(_), Some((r, _))) if *r == i => "dancing".into(),
-                            (Ok(_), _) => "ready".into(),
+                    .map(|p| {
+                        let state = match &p.frames {
+                            Err(e) => format!("error: {e}"),
+                            Ok(_) if dancing == Some(p.routine.name.as_str()) => "dancing".into(),
+                            Ok(_) => "ready".into(),
                         };
                         RoutineInfo {
                             name: p.routine.name.clone(),
-                            song: p
-                                .routine
-                                .spec
-                                .song
-                                .as_ref()
-                                .and_then(|s| s.file_name())
-                                .map(|s| s.to_string_lossy().into_owned()),
+                            song: Label::of(None, &p.routine.spec).song,
                             algorithm: p.routine.spec.algorithm.name().into(),
                             seed: p.routine.spec.seed,
                             duration_s: p.frames.as_ref().map(|f| f.duration_s()).ok(),
@@ -353,8 +630,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
 
     let (tx, rx) = mpsc::channel();
     let (events, _) = broadcast::channel(64);
-    let state = Arc::new(State {
+    let preparer = Preparer {
+        config: cfg.clone(),
+        robot: robot_path.clone(),
+        cache: cache.clone(),
+        audio: args.clock == ClockKind::Audio,
+    };
+    let state = Arc::new_cyclic(|me| State {
         routines: prepared,
+        preparer: Some(preparer),
         current: Mutex::new(Current {
             idle_state: Wire::Starting,
             ..Current::default()
@@ -362,6 +646,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         jobs: Mutex::new(tx),
         events,
         while_playing: cfg.while_playing,
+        me: me.clone(),
     });
     let sched_cfg = scheduler::Config {
         read_every: ((robot.tick_hz / 10.0).round() as u32).max(1),
@@ -397,7 +682,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     // Stop the dance (ramp to rest), then the runner.
     {
         let mut cur = state.lock();
-        cur.queued = None;
+        cur.cancel();
         if let Some((_, h)) = &cur.running {
             h.stop();
         }
@@ -452,19 +737,18 @@ fn runner(
                     torque_off(&robot, &mut buses);
                 }
             }
-            Job::Play(i) => {
-                let mut next = Some(i);
-                while let Some(i) = next.take() {
-                    {
+            Job::Play(ticket) => {
+                let mut next = Some(ticket);
+                while let Some(ticket) = next.take() {
+                    let ready = {
                         let mut cur = state.lock();
-                        if cur.queued != Some(i) {
-                            break; // cancelled by a stop or an e-stop before it started
+                        match cur.queued.take_if(|p| p.ticket == ticket) {
+                            Some(p) => p.ready,
+                            // cancelled by a stop or an e-stop before it started
+                            None => break,
                         }
-                        cur.queued = None;
-                    }
-                    let p = &state.routines[i];
-                    let Ok(frames) = &p.frames else { break };
-                    let music: Box<dyn MusicClock> = match (clock, &p.pcm) {
+                    };
+                    let music: Box<dyn MusicClock> = match (clock, &ready.pcm) {
                         (ClockKind::Audio, Some(pcm)) => {
                             match AudioClock::open(pcm, &AudioOptions::default()) {
                                 Ok(c) => Box::new(c),
@@ -476,17 +760,17 @@ fn runner(
                         }
                         _ => Box::new(WallClock::new()),
                     };
+                    let label = &ready.label;
                     let (report, b) = run_one(
                         &state,
                         &robot,
-                        frames.clone(),
+                        ready.frames.clone(),
                         buses,
                         music,
                         cfg.clone(),
-                        Some(i),
+                        Some(label),
                     );
                     buses = b;
-                    let name = p.routine.name.as_str();
                     let mut cur = state.lock();
                     if let Some((report, music_s)) = report {
                         let (ev, idle_state, msg) = match &report.outcome {
@@ -501,21 +785,22 @@ fn runner(
                         };
                         cur.idle_state = idle_state;
                         cur.last = serde_json::to_value(&report).ok().map(|mut v| {
-                            v["routine"] = json!(name);
+                            v["routine"] = json!(label.routine);
+                            v["song"] = json!(label.song);
                             v
                         });
-                        state.event(ev, Some(name), music_s, msg);
+                        state.event(ev, Some(label), music_s, msg);
                     } else {
                         cur.idle_state = Wire::Faulted;
                         state.event(
                             "fault",
-                            Some(name),
+                            Some(label),
                             0.0,
                             Some("the dance could not start".into()),
                         );
                     }
                     // A `play` that came in while this one ramped out (replace mode).
-                    next = cur.queued;
+                    next = cur.queued.as_ref().map(|p| p.ticket);
                 }
             }
         }
@@ -535,7 +820,7 @@ fn run_one(
     buses: Vec<AnyBus>,
     clock: Box<dyn MusicClock>,
     cfg: scheduler::Config,
-    routine: Option<usize>,
+    label: Option<&Label>,
 ) -> (Option<(scheduler::Report, f64)>, Vec<AnyBus>) {
     let mut sched = match Scheduler::new(robot, frames, buses, clock, cfg) {
         Ok(s) => s,
@@ -544,11 +829,11 @@ fn run_one(
             return (None, e.buses);
         }
     };
-    if let Some(i) = routine {
+    if let Some(label) = label {
         let mut cur = state.lock();
-        cur.running = Some((i, sched.handle()));
+        cur.running = Some((label.clone(), sched.handle()));
         drop(cur);
-        state.event("started", Some(&state.routines[i].routine.name), 0.0, None);
+        state.event("started", Some(label), 0.0, None);
     }
     let report = sched.run();
     let music_s = sched.handle().status().music_s;
@@ -591,10 +876,12 @@ mod tests {
         let (tx, _rx) = mpsc::channel();
         let state = State {
             routines: Vec::new(),
+            preparer: None,
             current: Mutex::new(Current::default()),
             jobs: Mutex::new(tx),
             events: broadcast::channel(4).0,
             while_playing: WhilePlaying::Refuse,
+            me: Weak::new(),
         };
         let cfg = scheduler::Config {
             cpu_latency_qos: false,

@@ -5,6 +5,7 @@
 //! and motion library by a name inside the configured `songs_dir` and `libraries_dir`; a name that
 //! would leave those folders (`..`, an absolute path, a symlink pointing outside) is refused.
 
+use super::protocol::DanceRequest;
 use crate::dance::{DanceError, DanceSpec, RawDanceSpec};
 use crate::synth::SynthOptions;
 use serde::Deserialize;
@@ -28,6 +29,10 @@ pub enum ConfigError {
         message: String,
     },
 }
+
+/// The library a dance given on the socket uses when it names none: `library` inside
+/// `libraries_dir` (the shipped `config/library` beside `config/danced.toml`).
+pub const DEFAULT_LIBRARY_NAME: &str = "library";
 
 /// What the servos do when no dance runs.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Deserialize)]
@@ -258,48 +263,81 @@ impl Config {
                 "expected a non-empty name without `/`".into(),
             ));
         }
-        let song = inside(&self.songs_dir, &raw.song).map_err(|m| invalid("song", m))?;
-        if !song.is_file() {
-            return Err(invalid("song", format!("{} is not a file", song.display())));
-        }
-        let library =
-            inside(&self.libraries_dir, &raw.library).map_err(|m| invalid("library", m))?;
-        if !library.is_dir() {
-            return Err(invalid(
-                "library",
-                format!("{} is not a folder", library.display()),
-            ));
-        }
-        let beats = raw
-            .beats
-            .as_deref()
-            .map(|b| inside(&self.songs_dir, b).map_err(|m| invalid("beats", m)))
-            .transpose()?;
-        let spec = RawDanceSpec {
-            song: Some(song),
-            beats,
+        let fields = DanceRequest {
+            song: Some(raw.song),
+            beats: raw.beats,
             beat_method: raw.beat_method,
             bpm_range: raw.bpm_range,
-            robot: None,
-            library: Some(library),
+            library: Some(raw.library),
             fps: raw.fps,
             algorithm: raw.algorithm,
             seed: raw.seed,
             legs: raw.legs,
+        };
+        let spec = self
+            .dance_from(&fields)
+            .map_err(|(key, message)| invalid(key, message))?;
+        Ok(Routine {
+            name,
+            spec,
+            file: file.into(),
+        })
+    }
+
+    /// Validates a dance's fields as a routine file or a socket request gives them: the song, the
+    /// beats file and the library resolved inside `songs_dir` and `libraries_dir` (the library
+    /// `library` when none is named), the configuration's synthesizer options, no robot (the
+    /// daemon's). An error names the field and what was expected.
+    pub fn dance_from(&self, fields: &DanceRequest) -> Result<DanceSpec, (&'static str, String)> {
+        let song = match fields.song.as_deref() {
+            Some(s) => inside(&self.songs_dir, s).map_err(|m| ("song", m))?,
+            None => {
+                return Err((
+                    "song",
+                    format!(
+                        "expected a song, a name inside {}",
+                        self.songs_dir.display()
+                    ),
+                ))
+            }
+        };
+        if !song.is_file() {
+            return Err(("song", format!("{} is not a file", song.display())));
+        }
+        let library = inside(
+            &self.libraries_dir,
+            fields.library.as_deref().unwrap_or(DEFAULT_LIBRARY_NAME),
+        )
+        .map_err(|m| ("library", m))?;
+        if !library.is_dir() {
+            return Err(("library", format!("{} is not a folder", library.display())));
+        }
+        let beats = fields
+            .beats
+            .as_deref()
+            .map(|b| inside(&self.songs_dir, b).map_err(|m| ("beats", m)))
+            .transpose()?;
+        let spec = RawDanceSpec {
+            song: Some(song),
+            beats,
+            beat_method: fields.beat_method.clone(),
+            bpm_range: fields.bpm_range.clone(),
+            robot: None,
+            library: Some(library),
+            fps: fields.fps,
+            algorithm: fields.algorithm.clone(),
+            seed: fields.seed,
+            legs: fields.legs.clone(),
             synth: None,
         }
         .validate()
         .map_err(|e| match e {
-            DanceError::Spec { field, message } => invalid(field, message),
-            e => invalid("song", e.to_string()),
+            DanceError::Spec { field, message } => (field, message),
+            e => ("song", e.to_string()),
         })?;
-        Ok(Routine {
-            name,
-            spec: DanceSpec {
-                synth: self.synth.clone(),
-                ..spec
-            },
-            file: file.into(),
+        Ok(DanceSpec {
+            synth: self.synth.clone(),
+            ..spec
         })
     }
 }

@@ -1,7 +1,8 @@
 //! The wire format of the control socket, pure: one JSON object per line in each direction.
 //!
-//! Requests: `{"id": ANY, "cmd": "play", "routine": "NAME"}`, and `stop`, `estop`, `status`, `list`,
-//! `subscribe` (no arguments). Replies echo the request's `id`:
+//! Requests: `{"id": ANY, "cmd": "play", "routine": "NAME"}` or `{"id": ANY, "cmd": "play", "spec":
+//! {"song": "NAME", ...}}` (a dance given by its fields, [`DanceRequest`]), and `stop`, `estop`,
+//! `status`, `list`, `subscribe` (no arguments). Replies echo the request's `id`:
 //! `{"id": ..., "ok": true, ...fields}` or `{"id": ..., "ok": false, "error": {"code", "message"}}`.
 //! Events (after `subscribe`): `{"event": "started"|"finished"|"stopped"|"fault", "routine", "music_s", ...}`.
 //! See `docs/protocol.md`.
@@ -13,10 +14,12 @@ use serde_json::{Map, Value};
 pub const MAX_LINE: usize = 64 * 1024;
 
 /// A command from an operator.
-#[derive(Clone, Debug, PartialEq, Eq)]
+#[derive(Clone, Debug, PartialEq)]
 pub enum Command {
     /// Dance a configured routine.
     Play { routine: String },
+    /// Prepare the dance these fields describe, then dance it.
+    PlaySpec { spec: Box<DanceRequest> },
     /// Ramp to rest now.
     Stop,
     /// Emergency stop: hold or torque off within one tick.
@@ -29,6 +32,40 @@ pub enum Command {
     Subscribe,
 }
 
+/// A dance given on the socket by its fields: those of a routine file (see
+/// [`crate::dance::RawDanceSpec`] for their meanings and defaults), the robot excepted — the daemon
+/// dances the robot it was started with. Songs, beats files and libraries are names inside the
+/// daemon's configured folders.
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct DanceRequest {
+    /// The song, a name inside `songs_dir`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub song: Option<String>,
+    /// Beat times to use instead of tracking them, a name inside `songs_dir`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beats: Option<String>,
+    /// `default` or `paper`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub beat_method: Option<String>,
+    /// The tempo range of the tracker, `LO-HI` in BPM.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub bpm_range: Option<String>,
+    /// The motion library, a name inside `libraries_dir` (default `library`).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub library: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub fps: Option<f64>,
+    /// `greedy`, `probabilistic` or `genetic`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub algorithm: Option<String>,
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub seed: Option<u64>,
+    /// `stance`, `mocap` or `dance`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub legs: Option<String>,
+}
+
 /// The daemon's state, in every reply that reports one (`status`, `play`, `stop`, `estop`,
 /// `list`), from `danced serve` and from the main job alike: one enum, serialized one way.
 #[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Serialize, Deserialize)]
@@ -38,6 +75,8 @@ pub enum State {
     /// dance.
     #[default]
     Starting,
+    /// Preparing a dance given by its spec (beats, plan, trajectory) before it starts.
+    Preparing,
     /// At rest, ready for a `play`.
     Idle,
     /// A `play` waits for the running dance to ramp to rest (`while_playing = "replace"`).
@@ -63,6 +102,7 @@ impl State {
     pub fn as_str(self) -> &'static str {
         match self {
             State::Starting => "starting",
+            State::Preparing => "preparing",
             State::Idle => "idle",
             State::Queued => "queued",
             State::RampIn => "ramp-in",
@@ -112,6 +152,9 @@ pub struct StatusReply {
     /// The routine dancing now.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub routine: Option<String>,
+    /// The song (file name) of the dance being prepared or danced.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub song: Option<String>,
     /// Music position of the running dance, seconds.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub music_s: Option<f64>,
@@ -133,6 +176,12 @@ pub struct StateReply {
     /// The routine a `play` replaces (`while_playing = "replace"`).
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub replacing: Option<String>,
+    /// The song (file name) of the dance concerned.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub song: Option<String>,
+    /// The song of a preparation a `stop` or `estop` cancelled.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub cancelled: Option<String>,
 }
 
 /// One routine in a `list` reply.
@@ -247,18 +296,32 @@ pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
         None => return fail(ErrorCode::UnknownCommand, "missing field `cmd`".into()),
     };
     let command = match cmd {
-        "play" => match obj.get("routine") {
-            Some(Value::String(r)) if !r.is_empty() => Command::Play { routine: r.clone() },
-            Some(_) => {
+        "play" => match (obj.get("routine"), obj.get("spec")) {
+            (Some(_), Some(_)) => {
+                return fail(
+                    ErrorCode::BadRequest,
+                    "`play` takes a field `routine` or a field `spec`, not both".into(),
+                )
+            }
+            (Some(Value::String(r)), None) if !r.is_empty() => {
+                Command::Play { routine: r.clone() }
+            }
+            (Some(_), None) => {
                 return fail(
                     ErrorCode::BadRequest,
                     "field `routine` must be a non-empty string".into(),
                 )
             }
-            None => {
+            (None, Some(spec)) => match dance_request(spec) {
+                Ok(spec) => Command::PlaySpec {
+                    spec: Box::new(spec),
+                },
+                Err(m) => return fail(ErrorCode::BadRequest, m),
+            },
+            (None, None) => {
                 return fail(
                     ErrorCode::BadRequest,
-                    "`play` needs a field `routine`".into(),
+                    "`play` needs a field `routine` (a configured routine) or `spec` (a dance: song, library, ...)".into(),
                 )
             }
         },
@@ -280,12 +343,44 @@ pub fn parse_request(line: &str) -> Result<Request, (Value, CtlError)> {
     Ok(Request { id, command })
 }
 
+/// The `spec` of a `play`: an object of [`DanceRequest`]'s fields, each of its type.
+fn dance_request(spec: &Value) -> Result<DanceRequest, String> {
+    let Value::Object(fields) = spec else {
+        return Err(
+            "field `spec` must be an object of a dance's fields (song, library, ...)".into(),
+        );
+    };
+    if fields.contains_key("robot") {
+        return Err("`spec.robot`: the daemon dances the robot it was started with; a spec cannot name another".into());
+    }
+    if fields.contains_key("synth") {
+        return Err("`spec.synth`: the daemon's synthesizer options are its configuration's `[synth]`; a spec cannot name others".into());
+    }
+    // Field by field, so that a value of the wrong type is named by its field.
+    for (k, v) in fields {
+        let one = Value::Object(Map::from_iter([(k.clone(), v.clone())]));
+        if let Err(e) = serde_json::from_value::<DanceRequest>(one) {
+            let m = e.to_string();
+            return Err(format!("`spec.{}`: {}", truncate(k, 64), truncate(&m, 200)));
+        }
+    }
+    serde_json::from_value(spec.clone()).map_err(|e| {
+        let m = e.to_string();
+        format!("`spec`: {}", truncate(&m, 200))
+    })
+}
+
 /// Serialises a request (what `dancectl` sends).
 pub fn request_line(id: u64, command: &Command) -> String {
     let mut m = Map::new();
     m.insert("id".into(), Value::from(id));
     let (cmd, routine) = match command {
         Command::Play { routine } => ("play", Some(routine)),
+        Command::PlaySpec { spec } => {
+            m.insert("cmd".into(), Value::from("play"));
+            m.insert("spec".into(), body(spec));
+            return Value::Object(m).to_string();
+        }
         Command::Stop => ("stop", None),
         Command::Estop => ("estop", None),
         Command::Status => ("status", None),
@@ -332,6 +427,9 @@ pub struct Event {
     /// The routine concerned, if any.
     #[serde(skip_serializing_if = "Option::is_none")]
     pub routine: Option<String>,
+    /// The song (file name) of the dance concerned, if known.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub song: Option<String>,
     /// Music time at the event, seconds.
     pub music_s: f64,
     /// A message for a person (faults).
@@ -432,6 +530,97 @@ mod tests {
             let r = parse_request(&request_line(42, &c)).unwrap();
             assert_eq!(r.command, c);
             assert_eq!(r.id, Value::from(42));
+        }
+    }
+
+    fn full_spec() -> DanceRequest {
+        DanceRequest {
+            song: Some("demo.wav".into()),
+            beats: Some("demo.beats".into()),
+            beat_method: Some("paper".into()),
+            bpm_range: Some("80-100".into()),
+            library: Some("library".into()),
+            fps: Some(29.97),
+            algorithm: Some("greedy".into()),
+            seed: Some(u64::MAX),
+            legs: Some("stance".into()),
+        }
+    }
+
+    #[test]
+    fn a_play_with_a_spec_round_trips() {
+        for spec in [
+            full_spec(),
+            DanceRequest {
+                song: Some("é ü.wav".into()),
+                ..DanceRequest::default()
+            },
+        ] {
+            let c = Command::PlaySpec {
+                spec: Box::new(spec),
+            };
+            let line = request_line(9, &c);
+            let v: Value = serde_json::from_str(&line).unwrap();
+            assert_eq!(v["cmd"], "play");
+            assert!(v.get("routine").is_none(), "{line}");
+            let r = parse_request(&line).unwrap();
+            assert_eq!(r.command, c, "{line}");
+            assert_eq!(r.id, Value::from(9));
+        }
+        let r = parse_request(
+            r#"{"id":1,"cmd":"play","spec":{"song":"demo.wav","bpm_range":"80-100","seed":3}}"#,
+        )
+        .unwrap();
+        assert_eq!(
+            r.command,
+            Command::PlaySpec {
+                spec: Box::new(DanceRequest {
+                    song: Some("demo.wav".into()),
+                    bpm_range: Some("80-100".into()),
+                    seed: Some(3),
+                    ..DanceRequest::default()
+                })
+            }
+        );
+    }
+
+    #[test]
+    fn a_bad_spec_is_refused_by_its_field() {
+        for (line, words) in [
+            (
+                r#"{"id":1,"cmd":"play","spec":{"song":"a.wav","tempo":5}}"#,
+                &["unknown field `tempo`", "expected one of", "`song`"][..],
+            ),
+            (
+                r#"{"id":1,"cmd":"play","spec":{"song":"a.wav","seed":-1}}"#,
+                &["`spec.seed`", "u64"][..],
+            ),
+            (
+                r#"{"id":1,"cmd":"play","spec":{"song":5}}"#,
+                &["`spec.song`", "expected a string"][..],
+            ),
+            (
+                r#"{"id":1,"cmd":"play","spec":{"song":"a.wav","robot":"robots/x.toml"}}"#,
+                &["`spec.robot`", "robot it was started with"][..],
+            ),
+            (
+                r#"{"id":1,"cmd":"play","spec":"a.wav"}"#,
+                &["`spec`", "object"][..],
+            ),
+            (
+                r#"{"id":1,"cmd":"play","routine":"demo","spec":{}}"#,
+                &["not both"][..],
+            ),
+        ] {
+            let (id, e) = parse_request(line).unwrap_err();
+            assert_eq!(
+                (id, e.code),
+                (Value::from(1), ErrorCode::BadRequest),
+                "{line}"
+            );
+            for w in words {
+                assert!(e.message.contains(w), "{line}: {}", e.message);
+            }
         }
     }
 

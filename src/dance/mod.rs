@@ -65,6 +65,9 @@ pub enum DanceError {
     Plan(#[from] SynthError),
     #[error("cache key: {0}")]
     Cache(#[from] CacheError),
+    /// The preparation was called off ([`Progress::cancelled`]).
+    #[error("the preparation was cancelled")]
+    Cancelled,
 }
 
 impl DanceError {
@@ -293,6 +296,69 @@ pub trait Progress: Sync {
     fn stage(&self, _what: &str) {}
     /// The genetic search finished generation `done` of `total`.
     fn generation(&self, _done: usize, _total: usize) {}
+    /// Whether to stop: checked before each stage, which then ends the preparation with
+    /// [`DanceError::Cancelled`].
+    fn cancelled(&self) -> bool {
+        false
+    }
+}
+
+/// Reports a stage to `progress`, unless the preparation was cancelled.
+fn stage(progress: &dyn Progress, what: &str) -> Result<(), DanceError> {
+    if progress.cancelled() {
+        return Err(DanceError::Cancelled);
+    }
+    progress.stage(what);
+    Ok(())
+}
+
+/// Checks, without decoding it, that a song file can be read and holds a format the decoder reads
+/// (its header only: quick, for checking a request before its preparation starts).
+pub fn check_song(path: &Path) -> Result<(), DanceError> {
+    use symphonia::core::{
+        formats::FormatOptions, io::MediaSourceStream, meta::MetadataOptions, probe::Hint,
+    };
+    let label = path.display().to_string();
+    let song_err = |source| DanceError::Song {
+        path: path.into(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(|source| DanceError::SongRead {
+        path: path.into(),
+        source,
+    })?;
+    match file.metadata() {
+        Ok(m) if m.len() == 0 => return Err(song_err(DecodeError::EmptyFile { file: label })),
+        Ok(_) => {}
+        Err(source) => {
+            return Err(DanceError::SongRead {
+                path: path.into(),
+                source,
+            })
+        }
+    }
+    let mut hint = Hint::new();
+    if let Some(ext) = path.extension().and_then(|e| e.to_str()) {
+        hint.with_extension(ext);
+    }
+    let mss = MediaSourceStream::new(Box::new(file), Default::default());
+    // The decoder has been seen to panic on damaged headers: that is a file it cannot read.
+    let probed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        symphonia::default::get_probe()
+            .format(
+                &hint,
+                mss,
+                &FormatOptions::default(),
+                &MetadataOptions::default(),
+            )
+            .is_ok()
+    }))
+    .unwrap_or(false);
+    if probed {
+        Ok(())
+    } else {
+        Err(song_err(DecodeError::UnknownFormat { file: label }))
+    }
 }
 
 /// No progress display.
@@ -397,7 +463,7 @@ pub fn prepare_with(
         .transpose()?;
     let song = match &spec.song {
         Some(p) => {
-            progress.stage(&format!("reading {}", p.display()));
+            stage(progress, &format!("reading {}", p.display()))?;
             Some(std::fs::read(p).map_err(|source| DanceError::SongRead {
                 path: p.clone(),
                 source,
@@ -413,7 +479,7 @@ pub fn prepare_with(
 
     let pcm = match (&spec.song, song) {
         (Some(p), Some(bytes)) => {
-            progress.stage(&format!("decoding {}", p.display()));
+            stage(progress, &format!("decoding {}", p.display()))?;
             let ext = p.extension().and_then(|e| e.to_str());
             let label = p.display().to_string();
             Some(
@@ -430,7 +496,7 @@ pub fn prepare_with(
     let track = match cache.and_then(|c| c.get_json::<BeatTrack>("beats", &keys.beats)) {
         Some(t) => t,
         None => {
-            progress.stage("finding the beats");
+            stage(progress, "finding the beats")?;
             let t = song_beats(spec, pcm.as_ref())?;
             if let Some(c) = cache {
                 store("beats", c.put_json("beats", &keys.beats, &t));
@@ -445,7 +511,10 @@ pub fn prepare_with(
         track.duration_s
     );
 
-    progress.stage(&format!("analysing the library {}", spec.library.display()));
+    stage(
+        progress,
+        &format!("analysing the library {}", spec.library.display()),
+    )?;
     let graph = library_graph(
         &spec.library,
         spec.fps,
@@ -461,7 +530,10 @@ pub fn prepare_with(
             e
         }
         _ => {
-            progress.stage(&format!("planning the dance ({})", spec.algorithm));
+            stage(
+                progress,
+                &format!("planning the dance ({})", spec.algorithm),
+            )?;
             let t = Instant::now();
             let plan = crate::synth::plan_with_progress(
                 &track,
@@ -490,7 +562,7 @@ pub fn prepare_with(
 
     let trajectory = match &robot {
         Some(r) => {
-            progress.stage(&format!("retargeting onto {}", r.name));
+            stage(progress, &format!("retargeting onto {}", r.name))?;
             let t = Instant::now();
             let traj = retarget(spec, r, &graph, &entry.plan, &track);
             tracing::info!(
