@@ -402,21 +402,10 @@ pub fn members(pcm: &Pcm, on: &Onsets, p: &TrackerParams, base: Vec<f64>) -> Vec
 /// The index of the list that agrees best with the others (mean information gain over the beats
 /// after `skip_s` seconds; the first list wins ties).
 pub fn most_agreed(lists: &[Vec<f64>], skip_s: f64) -> usize {
-    let trimmed: Vec<Vec<f64>> = lists
-        .iter()
-        .map(|l| l.iter().copied().filter(|&t| t >= skip_s).collect())
-        .collect();
-    let k = trimmed.len();
+    let sum = agreement(lists, skip_s);
+    let k = sum.len();
     if k < 3 {
         return 0;
-    }
-    let mut sum = vec![0.0f64; k];
-    for a in 0..k {
-        for b in a + 1..k {
-            let g = super::eval::information_gain(&trimmed[a], &trimmed[b]);
-            sum[a] += g;
-            sum[b] += g;
-        }
     }
     let mut best = 0;
     for i in 1..k {
@@ -425,6 +414,25 @@ pub fn most_agreed(lists: &[Vec<f64>], skip_s: f64) -> usize {
         }
     }
     best
+}
+
+/// Each list's summed information gain against all the others, over the beats after `skip_s`
+/// seconds.
+pub fn agreement(lists: &[Vec<f64>], skip_s: f64) -> Vec<f64> {
+    let trimmed: Vec<Vec<f64>> = lists
+        .iter()
+        .map(|l| l.iter().copied().filter(|&t| t >= skip_s).collect())
+        .collect();
+    let k = trimmed.len();
+    let mut sum = vec![0.0f64; k];
+    for a in 0..k {
+        for b in a + 1..k {
+            let g = super::eval::information_gain(&trimmed[a], &trimmed[b]);
+            sum[a] += g;
+            sum[b] += g;
+        }
+    }
+    sum
 }
 
 #[cfg(test)]

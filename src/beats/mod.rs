@@ -12,6 +12,7 @@ use serde::{Deserialize, Serialize};
 pub mod committee;
 pub mod eval;
 pub mod fir;
+pub mod meter;
 pub mod paper;
 pub mod tracker;
 

@@ -14,6 +14,11 @@
 //! and measured but off by default: it confused 3:2 and 4:3 levels on songs the local comb gets
 //! right (`BENCHMARKS.md`, "Beat tracking").
 //!
+//! Between the committee and the phase check, the metrical level may give way to another
+//! member's ([`super::meter`]): a level 4:3 or 3:2 from the committee's whose bar-level periodicity
+//! over the whole song is much stronger (members sharing a tempo model are not independent
+//! voters, and agree on the same wrong level).
+//!
 //! The last stage is a whole-song phase check ([`off_beat_ratio`], `phase_ratio`) on the beats
 //! the committee chose: when the kick drum (the linear power of 30–90 Hz, [`Onsets::kick`]) is
 //! stronger half-way between the beats than at them, the beats move to where in each interval the
@@ -111,6 +116,10 @@ pub struct TrackerParams {
     /// times the spread white noise gives it (1 / √frames) above zero; below, there is no pulse
     /// (noise, speech) and no beats. Default 4.
     pub min_clarity_sigmas: f64,
+    /// The committee's metrical level gives way to a member's at a level 1.2–1.8 times faster or
+    /// slower when that level's bar-level periodicity is this many times stronger
+    /// ([`super::meter`]); 0 turns the check off. Default 1.5.
+    pub level_ratio: f64,
     /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
     /// measuring the members one by one). Default none.
     pub committee_member: Option<usize>,
@@ -150,6 +159,7 @@ impl Default for TrackerParams {
             committee_rate_hz: 0.0,
             committee_member: None,
             min_clarity_sigmas: 4.0,
+            level_ratio: 1.5,
         }
     }
 }
@@ -882,7 +892,22 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         let mut lists = super::committee::members(pcm, &on, p, own);
         let i = match p.committee_member {
             Some(m) => m.min(lists.len() - 1),
-            None => super::committee::most_agreed(&lists, 5.0),
+            None => {
+                let agreement = super::committee::agreement(&lists, 5.0);
+                let chosen = super::committee::most_agreed(&lists, 5.0);
+                if lists.len() < 3 {
+                    chosen
+                } else {
+                    super::meter::choose_level(
+                        &lists,
+                        &agreement,
+                        chosen,
+                        &placed,
+                        on.frame_rate,
+                        p.level_ratio,
+                    )
+                }
+            }
         };
         lists.swap_remove(i)
     } else {
