@@ -75,6 +75,7 @@ fn library() -> MotionGraph {
                 start_frame: start,
                 end_frame: end,
                 moves: vec![],
+                legs: Default::default(),
             });
         }
     }

@@ -57,6 +57,7 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
                         strength: rng.gen_range(0.2..1.0),
                     })
                     .collect(),
+                legs: Default::default(),
             });
             f0 = f1;
         }

@@ -369,3 +369,107 @@ fn analyze_fails_with_one_clear_line() {
     let out = danced(&["analyze"]);
     assert!(!out.status.success());
 }
+
+/// The Daz rest rig of the fixtures, 30 fps, `secs` long: standing, and every `every_s` seconds the
+/// left knee bends (up to 70° and back over 0.6 s), lifting the left foot off the floor.
+fn lifting_bvh(secs: f64, every_s: f64) -> String {
+    let text = std::fs::read_to_string(fixture("daz_rest.bvh")).unwrap();
+    let b = bvh::parse_str(&text).unwrap();
+    let shin = b.joints.iter().find(|j| j.name == "lShin").unwrap();
+    let x = shin.first_channel
+        + shin
+            .channels
+            .iter()
+            .position(|c| *c == bvh::Channel::Xrotation)
+            .unwrap();
+    let n = (secs * 30.0) as usize;
+    let mut out = text[..text.find("MOTION").unwrap()].to_string();
+    out += &format!("MOTION\nFrames: {n}\nFrame Time: 0.0333333\n");
+    for k in 0..n {
+        let t = k as f64 / 30.0;
+        let phase = t % every_s - 1.0;
+        let mut row = vec![0.0f64; b.channel_count];
+        if (0.0..0.6).contains(&phase) {
+            row[x] = 70.0 * (std::f64::consts::PI * phase / 0.6).sin();
+        }
+        let line: Vec<String> = row.iter().map(|v| format!("{v:.4}")).collect();
+        out += &line.join(" ");
+        out += "\n";
+    }
+    out
+}
+
+#[test]
+fn a_lifted_foot_is_a_step_stored_with_its_figure_and_reported_by_the_plan() {
+    let b = bvh::parse_str(&lifting_bvh(8.0, 2.0)).unwrap();
+    let g = mocap::analyze(vec![("lift".into(), b)], &AnalyzeOptions::default()).unwrap();
+    use danced::legs::contacts::PhaseKind;
+    let dt = g.clips[0].frame_time_s;
+    // Lifts at 1-1.6 s, 3-3.6 s, 5-5.6 s, 7-7.6 s of the clip.
+    let lifted = |f: &mocap::Figure, a: f64, b: f64| {
+        let (s, e) = (f.start_frame as f64 * dt, f.end_frame as f64 * dt);
+        s < b && e > a
+    };
+    let mut steps = 0;
+    for f in &g.figures {
+        let lifts = (0..4).any(|i| lifted(f, 2.0 * i as f64 + 1.1, 2.0 * i as f64 + 1.5));
+        let has_step = f.legs.phases.iter().any(|p| p.kind == PhaseKind::Step);
+        assert_eq!(has_step, lifts, "figure {}: {:?}", f.id, f.legs);
+        // the right foot never leaves the floor
+        assert_eq!(f.legs.down[1].len(), 1, "{:?}", f.legs.down);
+        let len = (f.end_frame - f.start_frame) as f64 * dt;
+        assert!((f.legs.down[1][0].end_s - len).abs() < 1e-9);
+        if let Some(p) = f.legs.phases.last() {
+            assert!((p.end_s - len).abs() < 1e-9, "phases cover the figure");
+        }
+        steps += has_step as usize;
+    }
+    assert!(steps > 0, "no figure steps: {:?}", g.figures);
+
+    // Reported per segment by `danced plan --json`, in song time.
+    let dir = tempfile::tempdir().unwrap();
+    let lib = dir.path().join("lib");
+    std::fs::create_dir(&lib).unwrap();
+    std::fs::write(lib.join("lift.bvh"), lifting_bvh(8.0, 2.0)).unwrap();
+    let beats: String = (1..=24).map(|i| format!("{}\n", i as f64 * 0.5)).collect();
+    std::fs::write(dir.path().join("song.beats"), beats).unwrap();
+    let out = danced(&[
+        "plan",
+        "--beats",
+        dir.path().join("song.beats").to_str().unwrap(),
+        "--library",
+        lib.to_str().unwrap(),
+        "--algorithm",
+        "greedy",
+        "--json",
+    ]);
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let r: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let segs = r["segments"].as_array().unwrap();
+    let mut step_s = 0.0;
+    for s in segs {
+        let ph = s["leg_phases"].as_array().unwrap();
+        assert!(!ph.is_empty(), "{s}");
+        let (a, b) = (s["start_s"].as_f64().unwrap(), s["end_s"].as_f64().unwrap());
+        assert!((ph[0]["start_s"].as_f64().unwrap() - a).abs() < 1e-6, "{s}");
+        assert!(
+            (ph.last().unwrap()["end_s"].as_f64().unwrap() - b).abs() < 1e-6,
+            "{s}"
+        );
+        for p in ph {
+            let (ps, pe) = (p["start_s"].as_f64().unwrap(), p["end_s"].as_f64().unwrap());
+            assert!(a - 1e-6 <= ps && ps <= pe && pe <= b + 1e-6, "{s}");
+            if p["phase"] == "step" {
+                step_s += pe - ps;
+            }
+        }
+        let fig = &g.figures[s["figure"].as_u64().unwrap() as usize];
+        let stores_step = fig.legs.phases.iter().any(|p| p.kind == PhaseKind::Step);
+        assert_eq!(ph.iter().any(|p| p["phase"] == "step"), stores_step, "{s}");
+    }
+    assert!(step_s > 0.0, "no step in the plan: {}", r["segments"]);
+}

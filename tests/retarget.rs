@@ -129,6 +129,7 @@ fn graph_of(clips: Vec<Vec<BodyPose>>, frame_time_s: f64) -> MotionGraph {
             start_frame: 0,
             end_frame: end,
             moves: vec![],
+            legs: Default::default(),
         });
     }
     for _ in 0..n {

@@ -34,6 +34,7 @@ fn ring(n: usize, step: f64, chord_every: usize) -> MotionGraph {
             start_frame: 0,
             end_frame: (dur * fps) as usize,
             moves,
+            legs: Default::default(),
         });
         let mut next = vec![Edge {
             to: (i + 1) % n,

@@ -1,8 +1,10 @@
 //! `danced analyze`: analyse BVH motion capture into figures, transitions and moves, and report.
 
+use crate::legs::contacts::PhaseKind;
 use crate::mocap::{self, AnalyzeOptions, MotionGraph};
 use anyhow::Context;
 use serde::Serialize;
+use std::collections::BTreeMap;
 use std::path::PathBuf;
 use std::time::Instant;
 
@@ -35,13 +37,26 @@ struct ClipReport<'a> {
 }
 
 #[derive(Serialize)]
-struct FigureReport {
+struct FigureReport<'a> {
     id: usize,
     clip: usize,
     start_frame: usize,
     end_frame: usize,
     moves: Vec<usize>,
     next: Vec<usize>,
+    /// Its feet's contacts and leg phases, seconds from its start.
+    legs: &'a crate::legs::contacts::FigureLegs,
+}
+
+/// How much of the library one kind of leg phase takes.
+#[derive(Serialize)]
+struct PhaseSummary {
+    /// Phases of this kind over all figures.
+    count: usize,
+    /// Seconds in this kind over all figures.
+    time_s: f64,
+    /// Share of all figures' time.
+    share: f64,
 }
 
 #[derive(Serialize)]
@@ -59,7 +74,36 @@ struct Report<'a> {
     similar_pairs: usize,
     local_minima: usize,
     time_s: f64,
-    figures: Vec<FigureReport>,
+    /// Of `time_s`, finding the feet's contacts and the leg phases.
+    legs_time_s: f64,
+    /// Per kind of leg phase (stand, weight_shift, step, turn, squat), over all figures.
+    leg_phases: BTreeMap<&'static str, PhaseSummary>,
+    figures: Vec<FigureReport<'a>>,
+}
+
+fn leg_phases(g: &MotionGraph) -> BTreeMap<&'static str, PhaseSummary> {
+    let total: f64 = (0..g.figures.len()).map(|i| g.duration_s(i)).sum();
+    PhaseKind::ALL
+        .iter()
+        .map(|&k| {
+            let (mut count, mut time_s) = (0, 0.0);
+            for f in &g.figures {
+                for p in f.legs.phases.iter().filter(|p| p.kind == k) {
+                    count += 1;
+                    time_s += p.end_s - p.start_s;
+                }
+            }
+            let share = if total > 0.0 { time_s / total } else { 0.0 };
+            (
+                k.name(),
+                PhaseSummary {
+                    count,
+                    time_s,
+                    share,
+                },
+            )
+        })
+        .collect()
 }
 
 fn report<'a>(g: &'a MotionGraph, stats: &mocap::graph::SearchStats, time_s: f64) -> Report<'a> {
@@ -97,6 +141,8 @@ fn report<'a>(g: &'a MotionGraph, stats: &mocap::graph::SearchStats, time_s: f64
         similar_pairs: stats.similar_pairs,
         local_minima: stats.local_minima,
         time_s,
+        legs_time_s: stats.legs_s,
+        leg_phases: leg_phases(g),
         figures: g
             .figures
             .iter()
@@ -107,6 +153,7 @@ fn report<'a>(g: &'a MotionGraph, stats: &mocap::graph::SearchStats, time_s: f64
                 end_frame: f.end_frame,
                 moves: f.moves.iter().map(|m| m.frame).collect(),
                 next: g.next[f.id].iter().map(|e| e.to).collect(),
+                legs: &f.legs,
             })
             .collect(),
         clips,
@@ -169,6 +216,18 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     };
     println!("largest SCC  {} figures ({pct:.0}%)", r.largest_scc);
     println!("moves        {} ({:.2} per second)", r.moves, r.moves_per_s);
-    println!("time         {:.3} s", r.time_s);
+    println!("leg phases   (count, share of the figures' time)");
+    for (k, p) in &r.leg_phases {
+        println!(
+            "  {k:<12} {:>6}  {:>5.1}%  ({:.1} s)",
+            p.count,
+            100.0 * p.share,
+            p.time_s
+        );
+    }
+    println!(
+        "time         {:.3} s (leg phases {:.3} s)",
+        r.time_s, r.legs_time_s
+    );
     Ok(())
 }

@@ -15,11 +15,13 @@
 use crate::audio::{DecodeError, Pcm};
 use crate::beats::{Beat, BeatTrack, BpmRange, Method};
 use crate::cache::{Cache, CacheError, Key, KeyBuilder};
+use crate::legs::contacts::{FigureLegs, PhaseKind};
 use crate::mocap::{AnalyzeOptions, MocapError, MotionGraph};
 use crate::retarget::{RetargetOptions, Trajectory};
 use crate::robot::{LegsMode, Robot, RobotError};
-use crate::synth::{Algorithm, Choreography, PlanMetrics, SynthError, SynthOptions};
+use crate::synth::{Algorithm, Choreography, PlanMetrics, Segment, SynthError, SynthOptions};
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
 use std::sync::Arc;
 use std::time::Instant;
@@ -286,6 +288,9 @@ pub struct Dance {
     pub pcm: Option<Pcm>,
     /// The motion graph, when the library had to be analysed.
     pub graph: Option<MotionGraph>,
+    /// The legs (contacts, leg phases) of each figure the plan uses, by figure index, in figure
+    /// time: the analysis', also on a cache hit.
+    pub figure_legs: BTreeMap<usize, FigureLegs>,
     /// Every stage came from the cache.
     pub from_cache: bool,
 }
@@ -376,13 +381,24 @@ struct Keys {
     trajectory: Option<Key>,
 }
 
-/// What the cache keeps of a plan: the plan and its measures.
+/// What the cache keeps of a plan: the plan, its measures and the legs of its figures (as the
+/// analysis found them), so that a dance from the cache reports them without analysing the library.
 #[derive(Serialize, Deserialize)]
 struct PlanEntry {
     plan: Choreography,
     metrics: PlanMetrics,
     score: f64,
     plan_s: f64,
+    #[serde(default)]
+    figure_legs: BTreeMap<usize, FigureLegs>,
+}
+
+/// The analysis' records of the legs of the figures a plan uses.
+fn legs_of(plan: &Choreography, graph: &MotionGraph) -> BTreeMap<usize, FigureLegs> {
+    plan.segments
+        .iter()
+        .filter_map(|s| Some((s.figure, graph.figures.get(s.figure)?.legs.clone())))
+        .collect()
 }
 
 fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<Keys, DanceError> {
@@ -411,6 +427,7 @@ fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<
         .str("algorithm", spec.algorithm.name())
         .u64("seed", spec.seed)
         .str("synth", &synth)
+        .str("analysis", crate::mocap::ANALYSIS_VERSION)
         .finish();
     let trajectory = match (&spec.robot, robot) {
         (Some(path), Some(r)) => Some(
@@ -548,6 +565,7 @@ pub fn prepare_with(
             let score = crate::synth::score(&metrics, &spec.synth);
             tracing::info!("planned {} figures in {plan_s:.2} s", plan.segments.len());
             let e = PlanEntry {
+                figure_legs: legs_of(&plan, &graph),
                 plan,
                 metrics,
                 score,
@@ -578,6 +596,7 @@ pub fn prepare_with(
         None => None,
     };
     Ok(Dance {
+        figure_legs: legs_of(&entry.plan, &graph),
         beats: track,
         plan: entry.plan,
         metrics: entry.metrics,
@@ -615,6 +634,7 @@ fn from_cache(cache: &Cache, keys: &Keys, robot: Option<&Robot>) -> Option<Dance
         trajectory,
         pcm: None,
         graph: None,
+        figure_legs: entry.figure_legs,
         from_cache: true,
     })
 }
@@ -805,6 +825,54 @@ pub struct SegmentReport {
     pub start_s: f64,
     pub end_s: f64,
     pub speed: f64,
+    /// What the figure's legs do in the capture, in song time (its figure times through the
+    /// segment's time warp), end to end over the segment.
+    pub leg_phases: Vec<PhaseReport>,
+}
+
+/// One leg phase of a [`SegmentReport`], in song time.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize)]
+pub struct PhaseReport {
+    pub phase: PhaseKind,
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+/// Song time at figure time `local_s` of a segment: its time warp inverted (clamped to the
+/// segment).
+fn song_at(seg: &Segment, local_s: f64) -> f64 {
+    let w = &seg.warp;
+    match (w.first(), w.last()) {
+        (Some(a), _) if local_s <= a.local_s => a.song_s,
+        (_, Some(b)) if local_s >= b.local_s => b.song_s,
+        (Some(_), Some(_)) => {
+            let k = w
+                .partition_point(|p| p.local_s <= local_s)
+                .clamp(1, w.len() - 1);
+            let (a, b) = (w[k - 1], w[k]);
+            if b.local_s > a.local_s {
+                a.song_s + (local_s - a.local_s) / (b.local_s - a.local_s) * (b.song_s - a.song_s)
+            } else {
+                a.song_s
+            }
+        }
+        _ => seg.start_s + local_s / seg.speed().max(1e-9),
+    }
+}
+
+/// The leg phases of a figure's record, placed on a segment of the song.
+fn phases_in_song(seg: &Segment, legs: Option<&FigureLegs>) -> Vec<PhaseReport> {
+    legs.map(|l| {
+        l.phases
+            .iter()
+            .map(|p| PhaseReport {
+                phase: p.kind,
+                start_s: song_at(seg, p.start_s),
+                end_s: song_at(seg, p.end_s),
+            })
+            .collect()
+    })
+    .unwrap_or_default()
 }
 
 /// The plan of a dance as `danced plan --json` prints it (and the main job's report carries).
@@ -859,6 +927,7 @@ impl Dance {
                     start_s: s.start_s,
                     end_s: s.end_s,
                     speed: s.speed(),
+                    leg_phases: phases_in_song(s, self.figure_legs.get(&s.figure)),
                 })
                 .collect(),
             robot: self.trajectory.as_deref().map(RobotReport::of),
@@ -973,6 +1042,61 @@ mod tests {
         let s = r.validate().unwrap();
         assert_eq!(s.legs, Some(LegsMode::Mocap));
         assert!(matches!(s.beats, BeatSource::Track { range: Some(r), .. } if r.lo == 80.0));
+    }
+
+    #[test]
+    fn leg_phases_land_in_song_time_through_the_warp() {
+        use crate::legs::contacts::LegPhase;
+        use crate::synth::WarpKnot;
+        // 2 s of figure over 10..13 s of song: the first second slow (2 song s), the next fast.
+        let seg = Segment {
+            figure: 0,
+            start_s: 10.0,
+            end_s: 13.0,
+            warp: vec![
+                WarpKnot {
+                    song_s: 10.0,
+                    local_s: 0.0,
+                },
+                WarpKnot {
+                    song_s: 12.0,
+                    local_s: 1.0,
+                },
+                WarpKnot {
+                    song_s: 13.0,
+                    local_s: 2.0,
+                },
+            ],
+        };
+        assert_eq!(song_at(&seg, 0.5), 11.0);
+        assert_eq!(song_at(&seg, 1.5), 12.5);
+        assert_eq!((song_at(&seg, -1.0), song_at(&seg, 3.0)), (10.0, 13.0));
+        let legs = FigureLegs {
+            down: [vec![], vec![]],
+            phases: vec![
+                LegPhase {
+                    kind: PhaseKind::Stand,
+                    start_s: 0.0,
+                    end_s: 0.5,
+                },
+                LegPhase {
+                    kind: PhaseKind::Step,
+                    start_s: 0.5,
+                    end_s: 2.0,
+                },
+            ],
+        };
+        let p = phases_in_song(&seg, Some(&legs));
+        assert_eq!(
+            p.iter()
+                .map(|p| (p.phase, p.start_s, p.end_s))
+                .collect::<Vec<_>>(),
+            vec![
+                (PhaseKind::Stand, 10.0, 11.0),
+                (PhaseKind::Step, 11.0, 13.0)
+            ]
+        );
+        assert!(phases_in_song(&seg, None).is_empty());
     }
 
     #[test]

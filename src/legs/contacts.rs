@@ -7,7 +7,9 @@
 //!
 //! From the contacts, each stretch of a figure is classed: `step` (a foot in the air), `turn` (both
 //! feet down, the pelvis turning), `squat` (both down, the pelvis low), `weight_shift` (both down,
-//! the pelvis moving sideways over the feet) or `stand`.
+//! the pelvis moving sideways over the feet) or `stand`; stretches shorter than `min_phase_s` join
+//! their neighbours. The analysis ([`crate::mocap::analyze`]) stores each figure's contacts and
+//! phases with the figure ([`FigureLegs`]).
 
 use crate::mocap::{BodyPart, BodyPose};
 use glam::Vec3;
@@ -52,6 +54,98 @@ pub struct LegPhase {
     pub kind: PhaseKind,
     pub start_s: f64,
     pub end_s: f64,
+}
+
+/// A stretch of time, seconds.
+#[derive(Clone, Copy, Debug, PartialEq, Serialize, Deserialize)]
+pub struct Span {
+    pub start_s: f64,
+    pub end_s: f64,
+}
+
+/// What the analysis keeps of a figure's legs, in figure time (seconds from the figure's start at
+/// normal speed).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct FigureLegs {
+    /// The stretches each foot (left, right) is down.
+    pub down: [Vec<Span>; 2],
+    /// What the legs do, in order, end to end over the figure.
+    pub phases: Vec<LegPhase>,
+}
+
+impl FigureLegs {
+    /// Seconds of the figure spent in each phase kind, in [`PhaseKind::ALL`]'s order.
+    pub fn time_in(&self) -> [f64; 5] {
+        let mut t = [0.0; 5];
+        for p in &self.phases {
+            t[p.kind.index()] += p.end_s - p.start_s;
+        }
+        t
+    }
+}
+
+impl PhaseKind {
+    /// Every kind, in a fixed order.
+    pub const ALL: [PhaseKind; 5] = [
+        PhaseKind::Stand,
+        PhaseKind::WeightShift,
+        PhaseKind::Step,
+        PhaseKind::Turn,
+        PhaseKind::Squat,
+    ];
+    /// Position in [`PhaseKind::ALL`].
+    pub fn index(self) -> usize {
+        self as usize
+    }
+    /// The name in JSON.
+    pub fn name(self) -> &'static str {
+        match self {
+            PhaseKind::Stand => "stand",
+            PhaseKind::WeightShift => "weight_shift",
+            PhaseKind::Step => "step",
+            PhaseKind::Turn => "turn",
+            PhaseKind::Squat => "squat",
+        }
+    }
+}
+
+/// The contacts and leg phases of frames `start..=end` of a clip, given the clip's contacts
+/// ([`contacts`]).
+pub fn figure_legs(
+    poses: &[BodyPose],
+    contact: &[[bool; 2]],
+    start: usize,
+    end: usize,
+    frame_s: f64,
+    o: &ContactOptions,
+) -> FigureLegs {
+    let end = end.min(poses.len().min(contact.len()).saturating_sub(1));
+    if start > end {
+        return FigureLegs::default();
+    }
+    let t = |k: usize| (k - start) as f64 * frame_s;
+    let mut down: [Vec<Span>; 2] = [Vec::new(), Vec::new()];
+    for (foot, spans) in down.iter_mut().enumerate() {
+        let mut k = start;
+        while k <= end {
+            if !contact[k][foot] {
+                k += 1;
+                continue;
+            }
+            let a = k;
+            while k <= end && contact[k][foot] {
+                k += 1;
+            }
+            spans.push(Span {
+                start_s: t(a),
+                end_s: t(k - 1),
+            });
+        }
+    }
+    FigureLegs {
+        down,
+        phases: phases_with(poses, contact, start, end, frame_s, o.min_phase_s),
+    }
 }
 
 /// Per frame, whether each foot (left, right) is down.
@@ -110,13 +204,32 @@ pub fn contacts(poses: &[BodyPose], frame_s: f64, o: &ContactOptions) -> Vec<[bo
     out
 }
 
-/// The leg phases of frames `start..=end` of a clip (times from `start`), given its contacts.
+/// The leg phases of frames `start..=end` of a clip (times from `start`), given its contacts, end to
+/// end, none shorter than the default options' `min_phase_s` unless it is the only one.
 pub fn phases(
     poses: &[BodyPose],
     contact: &[[bool; 2]],
     start: usize,
     end: usize,
     frame_s: f64,
+) -> Vec<LegPhase> {
+    phases_with(
+        poses,
+        contact,
+        start,
+        end,
+        frame_s,
+        ContactOptions::default().min_phase_s,
+    )
+}
+
+fn phases_with(
+    poses: &[BodyPose],
+    contact: &[[bool; 2]],
+    start: usize,
+    end: usize,
+    frame_s: f64,
+    min_phase_s: f64,
 ) -> Vec<LegPhase> {
     let end = end.min(poses.len().min(contact.len()).saturating_sub(1));
     if start > end {
@@ -159,19 +272,44 @@ pub fn phases(
             }
         })
         .collect();
-    let mut out: Vec<LegPhase> = Vec::new();
+    // Runs of equal class, each phase ending where the next begins.
+    let mut runs: Vec<(PhaseKind, usize, usize)> = Vec::new(); // kind, first frame, frames
     for (i, &c) in class.iter().enumerate() {
-        let t = i as f64 * frame_s;
-        match out.last_mut() {
-            Some(p) if p.kind == c => p.end_s = t,
-            _ => out.push(LegPhase {
-                kind: c,
-                start_s: t,
-                end_s: t,
-            }),
+        match runs.last_mut() {
+            Some(r) if r.0 == c => r.2 += 1,
+            _ => runs.push((c, i, 1)),
         }
     }
-    out
+    // A run shorter than the minimum joins the phase before it (the first, the one after).
+    let min = ((min_phase_s / frame_s).round() as usize).max(1);
+    let mut merged: Vec<(PhaseKind, usize, usize)> = Vec::new();
+    for r in runs {
+        let only_one = merged.len() == 1;
+        if let Some(m) = merged.last_mut() {
+            if m.0 == r.0 || r.2 < min {
+                m.2 += r.2;
+                continue;
+            }
+            if only_one && m.2 < min {
+                (m.0, m.2) = (r.0, m.2 + r.2);
+                continue;
+            }
+        }
+        merged.push(r);
+    }
+    let last = class.len().saturating_sub(1) as f64 * frame_s;
+    let n = merged.len();
+    (0..n)
+        .map(|i| LegPhase {
+            kind: merged[i].0,
+            start_s: merged[i].1 as f64 * frame_s,
+            end_s: if i + 1 < n {
+                merged[i + 1].1 as f64 * frame_s
+            } else {
+                last
+            },
+        })
+        .collect()
 }
 
 #[cfg(test)]
@@ -237,7 +375,35 @@ mod tests {
             kinds.contains(&PhaseKind::Step) && kinds.contains(&PhaseKind::WeightShift),
             "{ph:?}"
         );
-        assert!(ph.windows(2).all(|w| w[0].end_s <= w[1].start_s));
+        assert!(ph
+            .windows(2)
+            .all(|w| w[0].end_s == w[1].start_s && w[0].kind != w[1].kind));
+        assert!(
+            ph.iter().all(|p| p.end_s - p.start_s >= 0.1 - 1e-9),
+            "{ph:?}"
+        );
+        assert_eq!(
+            (ph[0].start_s, ph.last().unwrap().end_s),
+            (0.0, 119.0 / 60.0)
+        );
+        let legs = figure_legs(&poses, &c, 0, 119, 1.0 / 60.0, &ContactOptions::default());
+        assert_eq!(legs.phases, ph);
+        assert_eq!(
+            legs.down[1],
+            vec![Span {
+                start_s: 0.0,
+                end_s: 119.0 / 60.0
+            }]
+        );
+        assert_eq!(
+            legs.down[0].len(),
+            2,
+            "down, lifted, down again: {:?}",
+            legs.down[0]
+        );
+        let t = legs.time_in();
+        assert!((t.iter().sum::<f64>() - 119.0 / 60.0).abs() < 1e-9);
+        assert!(t[PhaseKind::Step.index()] > 0.2, "{t:?}");
         assert!(phases(&poses, &c, 50, 10, 1.0 / 60.0).is_empty());
         assert!(contacts(&[], 0.01, &ContactOptions::default()).is_empty());
     }

@@ -439,6 +439,8 @@ pub struct SearchStats {
     pub local_minima: usize,
     /// Of those, pairs used to cut figures.
     pub used_pairs: usize,
+    /// Seconds spent finding the feet's contacts and the figures' leg phases.
+    pub legs_s: f64,
 }
 
 /// Cuts the clips into figures and connects them. `moves` holds each clip's moves by frame.
@@ -543,6 +545,7 @@ pub fn build(
                 start_frame: start,
                 end_frame: end,
                 moves: moves_in,
+                legs: Default::default(),
             });
         }
     }
@@ -595,6 +598,7 @@ pub fn build(
         similar_pairs: 0,
         local_minima: minima.len(),
         used_pairs: used.len(),
+        legs_s: 0.0,
     };
     (
         MotionGraph {
@@ -849,6 +853,7 @@ mod tests {
             start_frame: id,
             end_frame: id + 1,
             moves: vec![],
+            legs: Default::default(),
         };
         let e = |to| Edge {
             to,

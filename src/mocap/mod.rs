@@ -7,6 +7,8 @@
 //! - An edge `F_i -> F_j` means the last frame of `F_i` is similar to the first frame of `F_j`.
 //! - A figure's `moves` are those with `start_frame <= frame < end_frame` (the clip's last figure also
 //!   takes a move on the clip's last frame), so a boundary move is counted once.
+//! - A figure's `legs` are its feet's contacts and leg phases, found on the whole clip (the floor is
+//!   the clip's) and cut to the figure, in seconds from the figure's start.
 //!
 //! The pieces, each usable alone:
 //! - [`bvh::parse_str`] (or [`bvh::from_reader`]): text to [`bvh::Bvh`], errors with line numbers.
@@ -153,6 +155,10 @@ pub struct Figure {
     pub end_frame: usize,
     /// The moves inside the figure, by clip frame, in order.
     pub moves: Vec<Move>,
+    /// Its feet's contacts and its leg phases (stand, weight shift, step, turn, squat), in figure
+    /// time, read from the capture ([`crate::legs::contacts`]).
+    #[serde(default)]
+    pub legs: crate::legs::contacts::FigureLegs,
 }
 
 /// A transition `from -> to` and the alignment that makes the jump seamless: rotate the next figure
@@ -216,6 +222,10 @@ pub use distance::{align, frame_distance, Alignment};
 pub use skeleton::{SkeletonOverrides, SkeletonProfile};
 
 use std::path::{Path, PathBuf};
+
+/// Changes whenever the analysis of the same clips gives other figures or other figure records
+/// (part of the keys of cached plans, which carry their figures' records).
+pub const ANALYSIS_VERSION: &str = "figures-with-leg-phases-1";
 
 /// Settings of the analysis. Every field has a default; in TOML or JSON any subset may be given
 /// (unknown fields are refused).
@@ -464,7 +474,33 @@ pub fn analyze_inputs(
     if options.largest_scc_only {
         g = g.restricted_to(&g.largest_scc());
     }
+    let t = std::time::Instant::now();
+    add_legs(&mut g, &crate::legs::contacts::ContactOptions::default());
+    stats.legs_s = t.elapsed().as_secs_f64();
     Ok((g, stats))
+}
+
+/// Finds each clip's foot contacts and stores each figure's contacts and leg phases with it.
+pub fn add_legs(g: &mut MotionGraph, o: &crate::legs::contacts::ContactOptions) {
+    use crate::legs::contacts;
+    let clip_contacts: Vec<Vec<[bool; 2]>> = {
+        use rayon::prelude::*;
+        g.clips
+            .par_iter()
+            .map(|c| contacts::contacts(&c.poses, c.frame_time_s, o))
+            .collect()
+    };
+    for f in &mut g.figures {
+        let c = &g.clips[f.clip];
+        f.legs = contacts::figure_legs(
+            &c.poses,
+            &clip_contacts[f.clip],
+            f.start_frame,
+            f.end_frame,
+            c.frame_time_s,
+            o,
+        );
+    }
 }
 
 /// Reads and parses one BVH file.

@@ -376,6 +376,7 @@ pub(crate) mod testutil {
                         strength: 1.0,
                     })
                     .collect(),
+                legs: Default::default(),
             });
             g.next.push(Vec::new());
         }

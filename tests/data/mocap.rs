@@ -147,3 +147,101 @@ fn cmu_131_analyses_at_its_own_frame_rate() {
     assert!((g.clips[0].frame_time_s - 1.0 / 120.0).abs() < 1e-6);
     assert!(!g.figures.is_empty());
 }
+
+/// Salsa is danced with the feet: every take shows each foot lifting again and again (about one
+/// lift every one to three beats at ~160 BPM), lifts of a few tenths of a second, the analysis
+/// stores `step` phases with the figures, and steps take a good part of the dance.
+#[test]
+fn the_salsa_takes_step_and_their_figures_say_so() {
+    use danced::legs::contacts::{self, ContactOptions, PhaseKind};
+    let g = mocap::load_library(&[shared("motion/cmu-salsa")], &salsa_options()).unwrap();
+    let o = ContactOptions::default();
+    if std::env::var_os("DANCED_TRACE_FEET").is_some() {
+        // By eye: foot heights over the floor (body heights ×100) and contacts, 10 Hz, 6 s.
+        let c = &g.clips[0];
+        let down = contacts::contacts(&c.poses, c.frame_time_s, &o);
+        let floor = c
+            .poses
+            .iter()
+            .map(|p| p.at(BodyPart::LeftFoot).y.min(p.at(BodyPart::RightFoot).y))
+            .fold(f32::MAX, f32::min);
+        for k in (0..360).step_by(6) {
+            let (l, r) = (
+                c.poses[k].at(BodyPart::LeftFoot),
+                c.poses[k].at(BodyPart::RightFoot),
+            );
+            eprintln!(
+                "{:5.1} s  L {:5.1} {}  R {:5.1} {}",
+                k as f64 * c.frame_time_s,
+                100.0 * (l.y - floor),
+                if down[k][0] { "down" } else { " UP " },
+                100.0 * (r.y - floor),
+                if down[k][1] { "down" } else { " UP " }
+            );
+        }
+    }
+    for c in &g.clips {
+        let dur = c.poses.len() as f64 * c.frame_time_s;
+        let down = contacts::contacts(&c.poses, c.frame_time_s, &o);
+        for foot in 0..2 {
+            // lifts: up stretches that start after a down one
+            let mut lifts = Vec::new();
+            let mut k = 1;
+            while k < down.len() {
+                if down[k - 1][foot] && !down[k][foot] {
+                    let a = k;
+                    while k < down.len() && !down[k][foot] {
+                        k += 1;
+                    }
+                    lifts.push((k - a) as f64 * c.frame_time_s);
+                }
+                k += 1;
+            }
+            lifts.sort_by(f64::total_cmp);
+            let per_beat = lifts.len() as f64 / (dur * 160.0 / 60.0);
+            let median = lifts.get(lifts.len() / 2).copied().unwrap_or(0.0);
+            eprintln!(
+                "{} foot {}: {} lifts in {dur:.1} s ({per_beat:.2} per beat at 160 BPM), median {median:.2} s",
+                c.name,
+                ["left", "right"][foot],
+                lifts.len()
+            );
+            assert!(
+                per_beat > 0.15 && per_beat < 1.0,
+                "{} foot {foot}: {per_beat:.2} lifts per beat",
+                c.name
+            );
+            assert!(
+                median > 0.15 && median < 1.2,
+                "{}: median lift {median:.2} s",
+                c.name
+            );
+        }
+    }
+    let total: f64 = (0..g.figures.len()).map(|i| g.duration_s(i)).sum();
+    let step: f64 = g
+        .figures
+        .iter()
+        .map(|f| f.legs.time_in()[PhaseKind::Step.index()])
+        .sum();
+    let with_steps = g
+        .figures
+        .iter()
+        .filter(|f| f.legs.phases.iter().any(|p| p.kind == PhaseKind::Step))
+        .count();
+    eprintln!(
+        "step time {:.0}% of {total:.0} s; {with_steps} of {} figures step",
+        100.0 * step / total,
+        g.figures.len()
+    );
+    assert!(
+        step / total > 0.3,
+        "steps {:.0}% of the time",
+        100.0 * step / total
+    );
+    assert!(
+        with_steps * 2 > g.figures.len(),
+        "{with_steps} of {} figures step",
+        g.figures.len()
+    );
+}

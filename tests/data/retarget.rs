@@ -156,6 +156,7 @@ fn map(robot: &Robot, pose: BodyPose) -> Vec<f64> {
             start_frame: 0,
             end_frame: 1,
             moves: vec![],
+            legs: Default::default(),
         }],
         next: vec![vec![]],
     };
