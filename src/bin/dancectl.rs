@@ -296,14 +296,14 @@ fn print_human(cmd: &Cmd, reply: &Value) {
                 println!("{reply}");
                 return;
             };
-            match &st.routine {
-                Some(r) => println!(
-                    "{}: {r} at {:.1} s of {:.1} s",
+            match (st.routine.as_ref().or(st.song.as_ref()), st.music_s) {
+                (Some(r), Some(music_s)) => println!(
+                    "{}: {r} at {music_s:.1} s of {:.1} s",
                     st.state,
-                    st.music_s.unwrap_or(0.0),
                     st.duration_s.unwrap_or(0.0)
                 ),
-                None => println!("{}", st.state),
+                (Some(r), None) => println!("{}: {r}", st.state),
+                (None, _) => println!("{}", st.state),
             }
             if let Some(s) = &st.stats {
                 println!(
@@ -315,7 +315,10 @@ fn print_human(cmd: &Cmd, reply: &Value) {
                 let s = &last["stats"];
                 println!(
                     "last dance: {} {} (ticks {}, late {}, jitter p99 {} ms, bus errors {})",
-                    last["routine"].as_str().unwrap_or("?"),
+                    last["routine"]
+                        .as_str()
+                        .or(last["song"].as_str())
+                        .unwrap_or("?"),
                     last["outcome"].as_str().unwrap_or("?"),
                     s["ticks"],
                     s["late_ticks"],
