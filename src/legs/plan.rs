@@ -20,6 +20,14 @@
 //! "pelvis offset" of the DARwIn-OP and OP3 walking engines does; and the torso leans forward at the
 //! hips ([`DanceOptions::lean_rad`], their "hip pitch offset") to bring the centre of mass over the
 //! middle of the feet.
+//!
+//! Modes. Each stretch of the song has a [`LegMode`] ([`ModeSpan`]; the physics gate of
+//! [`super::gate`] picks one per figure): `dance` as above; `slowed`, weight transfers at least
+//! [`SLOW_FACTOR`] times farther apart, the extra time spent in double support (the swing lasts no
+//! longer than a dance step's); `shrunk`, slowed with the swing foot's height and the sway scaled by
+//! [`SHRINK_HEIGHT`] and [`SHRINK_SWAY`]; `stance`, both feet planted. A run of steps ends before a
+//! stance stretch begins, its weight back on both feet by then, and the next run starts after it;
+//! between the other modes the ZMP's ramps carry the change of amplitude.
 
 use super::ik::{leg_channels, LegGeometry};
 use super::zmp::Preview;
@@ -72,6 +80,102 @@ impl Default for DanceOptions {
     }
 }
 
+/// What the legs do over a stretch of the song, from the most to the least demanding.
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum LegMode {
+    /// Steps and weight transfers on the beats.
+    #[default]
+    Dance,
+    /// Transfers [`SLOW_FACTOR`] times farther apart, the extra time in double support.
+    Slowed,
+    /// Slowed, with lower steps and less sway ([`SHRINK_HEIGHT`], [`SHRINK_SWAY`]).
+    Shrunk,
+    /// Both feet planted, the weight on both.
+    Stance,
+}
+
+impl LegMode {
+    /// Every mode, in the order the gate falls back through them.
+    pub const ALL: [LegMode; 4] = [
+        LegMode::Dance,
+        LegMode::Slowed,
+        LegMode::Shrunk,
+        LegMode::Stance,
+    ];
+
+    pub fn name(self) -> &'static str {
+        match self {
+            LegMode::Dance => "dance",
+            LegMode::Slowed => "slowed",
+            LegMode::Shrunk => "shrunk",
+            LegMode::Stance => "stance",
+        }
+    }
+
+    /// The mode of this name.
+    pub fn parse(s: &str) -> Option<LegMode> {
+        LegMode::ALL.into_iter().find(|m| m.name() == s)
+    }
+
+    /// The next mode to fall back to (stance falls back to itself).
+    pub fn fallback(self) -> LegMode {
+        match self {
+            LegMode::Dance => LegMode::Slowed,
+            LegMode::Slowed => LegMode::Shrunk,
+            LegMode::Shrunk | LegMode::Stance => LegMode::Stance,
+        }
+    }
+
+    /// How many times farther apart than [`DanceOptions::min_step_s`] its transfers are.
+    fn slow(self) -> f64 {
+        match self {
+            LegMode::Dance => 1.0,
+            _ => SLOW_FACTOR,
+        }
+    }
+
+    /// Its step height and sway, as shares of the dance's.
+    fn scale(self) -> (f64, f64) {
+        match self {
+            LegMode::Shrunk => (SHRINK_HEIGHT, SHRINK_SWAY),
+            _ => (1.0, 1.0),
+        }
+    }
+}
+
+/// Slowed and shrunk steps: transfers this many times farther apart than a dance's.
+pub const SLOW_FACTOR: f64 = 2.0;
+/// Shrunk steps: the swing foot's height, as a share of a dance step's.
+pub const SHRINK_HEIGHT: f64 = 0.5;
+/// Shrunk steps: the sideways ZMP of a single support, as a share of a dance step's.
+pub const SHRINK_SWAY: f64 = 0.7;
+
+/// The legs' mode from `start_s` to `end_s` of song time.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct ModeSpan {
+    pub start_s: f64,
+    pub end_s: f64,
+    pub mode: LegMode,
+}
+
+/// The mode at song time `t` (dance outside every span; the first span holding `t` wins).
+fn mode_at(spans: &[ModeSpan], t: f64) -> LegMode {
+    spans
+        .iter()
+        .find(|s| s.start_s <= t && t < s.end_s)
+        .map_or(LegMode::Dance, |s| s.mode)
+}
+
+/// The start of the first stance span that ends after `t` (infinity: none).
+fn next_stance(spans: &[ModeSpan], t: f64) -> f64 {
+    spans
+        .iter()
+        .filter(|s| s.mode == LegMode::Stance && s.end_s > t)
+        .map(|s| s.start_s)
+        .fold(f64::INFINITY, f64::min)
+}
+
 /// A side of the body.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, serde::Serialize)]
 #[serde(rename_all = "snake_case")]
@@ -122,20 +226,40 @@ pub struct LegPlan {
     pub clamped: usize,
 }
 
-/// The weight-transfer times: beats at least `min_step_s` apart, grouped into runs of steps.
-fn runs(beats: &[f64], o: &DanceOptions, end_s: f64) -> Vec<Vec<f64>> {
+/// The weight-transfer times: beats at least `min_step_s` (times the mode's slowing) apart,
+/// grouped into runs of steps. A stance span is a pause: the run before it ends on a beat whose
+/// transfer back to both feet is over when the span begins.
+fn runs(beats: &[f64], o: &DanceOptions, end_s: f64, spans: &[ModeSpan]) -> Vec<Vec<f64>> {
+    let ds = o.double_support.clamp(0.2, 0.8);
     let mut out: Vec<Vec<f64>> = Vec::new();
     let (mut last, mut prev) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
+    let mut broken = false;
     for &b in beats {
         if !b.is_finite() || b < o.start_s || b > end_s - o.min_step_s {
             continue;
         }
+        let mode = mode_at(spans, b);
         // A pause in the beats themselves ends a run of steps.
-        let pause = b - prev > o.max_step_s;
+        let pause = b - prev > o.max_step_s || broken;
         prev = b;
-        if !pause && b - last < o.min_step_s * 0.95 {
+        if mode == LegMode::Stance {
+            broken = true;
             continue;
         }
+        if !pause && b - last < o.min_step_s * mode.slow() * 0.95 {
+            continue;
+        }
+        // This transfer, were it the run's last, must be back on both feet before a stance.
+        let ramp = if pause {
+            0.0
+        } else {
+            transfer_share(ds, b - last, mode, o) * (b - last)
+        };
+        if b + ramp > next_stance(spans, b) {
+            broken = true;
+            continue;
+        }
+        broken = false;
         if pause || out.is_empty() {
             out.push(Vec::new());
         }
@@ -144,6 +268,19 @@ fn runs(beats: &[f64], o: &DanceOptions, end_s: f64) -> Vec<Vec<f64>> {
     }
     out.retain(|r| r.len() >= 2);
     out
+}
+
+/// The share of a step of `p` seconds taken by its weight transfer: the double support's, or in the
+/// slowed modes as much more as keeps the swing no longer than a dance step's at 1.5 times the
+/// shortest step.
+fn transfer_share(ds: f64, p: f64, mode: LegMode, o: &DanceOptions) -> f64 {
+    match mode {
+        LegMode::Dance | LegMode::Stance => ds,
+        _ => {
+            let swing = (1.0 - ds) * 1.5 * o.min_step_s;
+            ds.max(1.0 - swing / p.max(1e-9)).min(0.9)
+        }
+    }
 }
 
 /// Per sample and foot, how much that foot alone carries the body: 1 while the other foot swings,
@@ -189,7 +326,8 @@ fn smooth(x: f64) -> f64 {
 
 impl LegPlan {
     /// The plan for a song of `end_s` seconds with these beats, sampled at `dt`, for a robot with
-    /// this leg geometry standing with its knees bent by `knee_bend` radians.
+    /// this leg geometry standing with its knees bent by `knee_bend` radians; each stretch of the
+    /// song in the mode `spans` give it (dance where none does).
     pub fn new(
         g: &LegGeometry,
         knee_bend: f64,
@@ -197,6 +335,7 @@ impl LegPlan {
         end_s: f64,
         dt: f64,
         o: &DanceOptions,
+        spans: &[ModeSpan],
     ) -> LegPlan {
         let n = ((end_s.max(0.0) / dt).ceil() as usize + 1).min(10_000_000);
         let ds = o.double_support.clamp(0.2, 0.8);
@@ -206,7 +345,7 @@ impl LegPlan {
         let mut touchdowns = Vec::new();
         let idx = |t: f64| ((t / dt).round().max(0.0) as usize).min(n.saturating_sub(1));
         let mut first = Foot::Left;
-        for run in runs(beats, o, end_s) {
+        for run in runs(beats, o, end_s, spans) {
             let m = run.len();
             let mut prev_y = 0.0;
             for k in 0..m {
@@ -216,16 +355,19 @@ impl LegPlan {
                 } else {
                     run[k] - run[k - 1]
                 };
+                let mode = mode_at(spans, t0);
+                let (height, sway) = mode.scale();
                 let support = if k % 2 == 0 { first } else { first.other() };
                 let last = k + 1 == m;
-                let to_y = if last { 0.0 } else { support.sign() * zy };
+                let to_y = if last { 0.0 } else { support.sign() * zy * sway };
                 touchdowns.push(Touchdown {
                     t: t0,
                     foot: support,
                     stepped: k > 0,
                 });
                 // The transfer ramp, then (but for the last) single support to the next transfer.
-                let (a, b) = (idx(t0), idx(t0 + ds * p));
+                let share = transfer_share(ds, p, mode, o);
+                let (a, b) = (idx(t0), idx(t0 + share * p));
                 for (j, z) in zmp_ref.iter_mut().enumerate().take(b.max(a) + 1).skip(a) {
                     let s = if b > a {
                         (j - a) as f64 / (b - a) as f64
@@ -245,7 +387,10 @@ impl LegPlan {
                     let col = if swing == Foot::Left { 0 } else { 1 };
                     for (j, l) in lift.iter_mut().enumerate().take(sb).skip(sa) {
                         let s = (j - sa) as f64 / (sb - sa).max(1) as f64;
-                        l[col] = o.step_height_m * 0.5 * (1.0 - (std::f64::consts::TAU * s).cos());
+                        l[col] = o.step_height_m
+                            * height
+                            * 0.5
+                            * (1.0 - (std::f64::consts::TAU * s).cos());
                     }
                 }
                 prev_y = to_y;
@@ -331,7 +476,7 @@ mod tests {
 
     #[test]
     fn without_beats_the_legs_hold_the_stance() {
-        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default());
+        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default(), &[]);
         assert!(plan.touchdowns.is_empty());
         let a = plan.at(2.0);
         assert!((a[3] - 0.6).abs() < 1e-9 && a[1].abs() < 1e-9 && (a[9] - 0.6).abs() < 1e-9);
@@ -341,7 +486,7 @@ mod tests {
     fn steps_land_on_the_beats_with_the_zmp_over_the_support_foot() {
         let o = DanceOptions::default();
         let b = beats(100.0, 0.5, 20.0);
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
         assert!(plan.touchdowns.len() > 12, "{}", plan.touchdowns.len());
         for td in &plan.touchdowns {
             assert!(
@@ -387,14 +532,14 @@ mod tests {
     #[test]
     fn the_stance_leg_gets_its_sag_back_only_while_it_stands_alone() {
         let b = beats(100.0, 0.5, 20.0);
-        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default());
+        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default(), &[]);
         let o = DanceOptions {
             support_hip_roll_rad: 0.05,
             support_ankle_roll_rad: 0.02,
             lean_rad: 0.1,
             ..Default::default()
         };
-        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
         let (mut single, mut double) = (0, 0);
         for k in 0..plain.channels.len() {
             let (p, c) = (plain.channels[k], comp.channels[k]);
@@ -441,7 +586,7 @@ mod tests {
         let o = DanceOptions::default();
         let mut b = beats(160.0, 0.5, 10.0);
         b.extend(beats(160.0, 14.0, 20.0));
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o);
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -462,7 +607,7 @@ mod tests {
             min_step_s: 0.9,
             ..Default::default()
         };
-        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o);
+        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o, &[]);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -470,5 +615,98 @@ mod tests {
             .collect();
         assert!(gaps.iter().all(|g| (g - 1.5).abs() < 1e-6), "{gaps:?}");
         assert_eq!(plan.touchdowns.iter().filter(|t| !t.stepped).count(), 1);
+    }
+
+    #[test]
+    fn a_stance_span_plants_both_feet_while_the_spans_around_it_step() {
+        let o = DanceOptions {
+            support_hip_roll_rad: 0.05,
+            support_ankle_roll_rad: 0.02,
+            ..Default::default()
+        };
+        let b = beats(100.0, 0.5, 30.0);
+        let spans = [
+            ModeSpan {
+                start_s: 0.0,
+                end_s: 10.0,
+                mode: LegMode::Dance,
+            },
+            ModeSpan {
+                start_s: 10.0,
+                end_s: 16.0,
+                mode: LegMode::Stance,
+            },
+            ModeSpan {
+                start_s: 16.0,
+                end_s: 31.0,
+                mode: LegMode::Slowed,
+            },
+        ];
+        let plan = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &spans);
+        let plain = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &[]);
+        let at = |t: f64| (t / 0.01).round() as usize;
+        // Inside the stance span: no lift, the ZMP between the feet, no support sag: the soles
+        // stay level (hip roll and ankle roll cancel) while the waist moves.
+        for k in at(10.0)..at(16.0) {
+            assert_eq!(plan.lift[k], [0.0, 0.0], "lift at {k}");
+            assert_eq!(plan.zmp_ref[k], 0.0, "ZMP off the middle at {k}");
+            let c = plan.channels[k];
+            assert!(
+                (c[1] + c[5]).abs() < 1e-9 && (c[7] + c[11]).abs() < 1e-9,
+                "a sole off level at {k}"
+            );
+        }
+        // Steps before and after it; the plan without spans steps through it.
+        let lifted = |p: &LegPlan, a: f64, z: f64| {
+            p.lift[at(a)..at(z)]
+                .iter()
+                .filter(|l| l[0] > 0.01 || l[1] > 0.01)
+                .count()
+        };
+        assert!(lifted(&plan, 2.0, 10.0) > 100 && lifted(&plan, 16.0, 30.0) > 100);
+        assert!(lifted(&plain, 10.0, 16.0) > 100);
+        // The slowed span's transfers are at least twice the shortest step apart, and fewer.
+        let slowed: Vec<f64> = plan
+            .touchdowns
+            .iter()
+            .filter(|t| t.t >= 16.0)
+            .map(|t| t.t)
+            .collect();
+        assert!(slowed.len() > 4);
+        for w in slowed.windows(2) {
+            assert!(w[1] - w[0] >= SLOW_FACTOR * o.min_step_s * 0.95, "{w:?}");
+        }
+        let plain_after = plain.touchdowns.iter().filter(|t| t.t >= 16.0).count();
+        assert!(slowed.len() < plain_after, "{} {plain_after}", slowed.len());
+        let longest_swing = |p: &LegPlan, a: f64, z: f64| {
+            let (mut best, mut run) = (0, 0);
+            for l in &p.lift[at(a)..at(z)] {
+                run = if l[0] > 0.0 || l[1] > 0.0 { run + 1 } else { 0 };
+                best = best.max(run);
+            }
+            best
+        };
+        assert!(longest_swing(&plan, 16.0, 30.0) <= longest_swing(&plain, 0.0, 30.0) + 1);
+        assert_eq!(plan.clamped, 0);
+    }
+
+    #[test]
+    fn shrunk_steps_are_lower_and_sway_less() {
+        let o = DanceOptions::default();
+        let b = beats(100.0, 0.5, 20.0);
+        let span = |mode| {
+            [ModeSpan {
+                start_s: 0.0,
+                end_s: 21.0,
+                mode,
+            }]
+        };
+        let slowed = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Slowed));
+        let shrunk = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Shrunk));
+        let top = |p: &LegPlan| p.lift.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
+        let sway = |p: &LegPlan| p.zmp_ref.iter().fold(0.0f64, |a, b| a.max(b.abs()));
+        assert!((top(&shrunk) - SHRINK_HEIGHT * top(&slowed)).abs() < 1e-3);
+        assert!((sway(&shrunk) - SHRINK_SWAY * sway(&slowed)).abs() < 1e-9);
+        assert!(top(&shrunk) > 0.01);
     }
 }

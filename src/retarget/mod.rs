@@ -40,6 +40,11 @@ pub struct RetargetOptions {
     pub beats: Vec<f64>,
     /// Overrides the robot's legs mode.
     pub legs: Option<LegsMode>,
+    /// In the `dance` legs mode, each segment's leg mode (the physics gate's verdict on its
+    /// figure); empty, or shorter than the segments: `dance` for the rest.
+    pub leg_modes: Vec<crate::legs::plan::LegMode>,
+    /// Where the leg modes came from, for reports (`none`: no gate).
+    pub gate: String,
 }
 
 impl Default for RetargetOptions {
@@ -48,8 +53,31 @@ impl Default for RetargetOptions {
             blend_s: 0.3,
             beats: Vec::new(),
             legs: None,
+            leg_modes: Vec::new(),
+            gate: "none".into(),
         }
     }
+}
+
+/// The segments' time spans with their leg modes (dance where `modes` says nothing).
+fn leg_spans(
+    choreo: &Choreography,
+    modes: &[crate::legs::plan::LegMode],
+) -> Vec<crate::legs::plan::ModeSpan> {
+    choreo
+        .segments
+        .iter()
+        .enumerate()
+        .map(|(k, s)| crate::legs::plan::ModeSpan {
+            start_s: if k == 0 { f64::NEG_INFINITY } else { s.start_s },
+            end_s: if k + 1 == choreo.segments.len() {
+                f64::INFINITY
+            } else {
+                s.end_s
+            },
+            mode: modes.get(k).copied().unwrap_or_default(),
+        })
+        .collect()
 }
 
 /// Maps the dance at any song time onto the robot's joints (raw angles, before limits).
@@ -96,6 +124,7 @@ impl<'a> Retargeter<'a> {
                 end,
                 1.0 / robot.tick_hz.max(1.0),
                 &o,
+                &leg_spans(choreo, &opts.leg_modes),
             )
         });
         Retargeter {
@@ -472,6 +501,13 @@ pub struct LegsReport {
     pub weight_shifts: usize,
     /// Plan samples where a leg target was out of reach and clamped.
     pub out_of_reach: usize,
+    /// Each segment's leg mode: `dance`, `slowed`, `shrunk` or `stance` in the dance mode (the
+    /// gate's verdict on its figure), else the robot's legs mode.
+    #[serde(default)]
+    pub segment_modes: Vec<String>,
+    /// The gate file the leg modes came from (`none`: every figure dances).
+    #[serde(default)]
+    pub gate: String,
 }
 
 impl std::fmt::Display for RetargetStats {
@@ -765,6 +801,18 @@ pub fn trajectory_with(
                 .leg_plan()
                 .map_or(0, |p| p.touchdowns.iter().filter(|t| !t.stepped).count()),
             out_of_reach: rt.leg_plan().map_or(0, |p| p.clamped),
+            segment_modes: (0..choreo.segments.len())
+                .map(|k| match rt.leg_plan() {
+                    Some(_) => opts.leg_modes.get(k).copied().unwrap_or_default().name(),
+                    None => opts.legs.unwrap_or(robot.mapping.legs.mode).name(),
+                })
+                .map(String::from)
+                .collect(),
+            gate: if rt.leg_plan().is_some() {
+                opts.gate.clone()
+            } else {
+                "none".into()
+            },
         },
     };
     // Limits, then speed, row by row over all joints at once (the joints are independent chains,
