@@ -5,6 +5,7 @@
     python -m sim render run.json OUT.gif|OUT.mp4|OUT.png [--fps N] [--size WxH] [--at SECONDS]
     python -m sim dance [--robot R] [--render OUT.mp4] -- DANCED_ARGS   # danced on the simulated robot
     python -m sim demo [--robot R] [--render OUT.gif]    # a built-in pose sequence, no daemon needed
+    python -m sim gate [--library DIR] [--model DIR] [--perturb P]  # each figure's leg mode (the legs' gate)
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
     python -m sim bench-perform [--model DIR]            # the dance as performed, song x library table
 """
@@ -254,6 +255,10 @@ def main(argv=None) -> int:
         from .bench_perform import main as bench_perform
 
         return bench_perform(argv[1:])
+    if argv and argv[0] == "gate":
+        from .gate import main as gate
+
+        return gate(argv[1:])
     if argv and argv[0] == "bench":
         from .bench import main as bench
 

@@ -43,6 +43,10 @@ pub struct DanceArgs {
     /// built-in values, which `config/synth.toml` repeats].
     #[arg(long, value_name = "FILE", alias = "config")]
     pub synth: Option<PathBuf>,
+    /// The legs' physics gate: each figure's leg mode on this robot, built by `python3 -m sim gate`
+    /// [default: the library's `gate-ROBOT.toml`, if there; without one every figure dances].
+    #[arg(long, value_name = "FILE")]
+    pub gate: Option<PathBuf>,
     /// Cache folder [default: $DANCED_CACHE_DIR, else $XDG_CACHE_HOME/danced or ~/.cache/danced].
     #[arg(long, value_name = "DIR")]
     pub cache_dir: Option<PathBuf>,
@@ -66,6 +70,7 @@ impl DanceArgs {
             seed: self.seed,
             legs: self.legs.clone(),
             synth: self.synth.clone(),
+            gate: self.gate.clone(),
         }
     }
 

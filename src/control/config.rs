@@ -287,6 +287,7 @@ impl Config {
             seed: raw.seed,
             legs: raw.legs,
             synth: None,
+            gate: None,
         }
         .validate()
         .map_err(|e| match e {

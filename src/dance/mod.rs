@@ -65,6 +65,8 @@ pub enum DanceError {
     Plan(#[from] SynthError),
     #[error("cache key: {0}")]
     Cache(#[from] CacheError),
+    #[error("{0}")]
+    Gate(#[from] crate::legs::gate::GateError),
 }
 
 impl DanceError {
@@ -110,6 +112,9 @@ pub struct RawDanceSpec {
     pub legs: Option<String>,
     /// A TOML file of synthesizer options (see `config/synth.toml`).
     pub synth: Option<PathBuf>,
+    /// The legs' physics gate: each figure's leg mode on the robot (default: the library's
+    /// `gate-ROBOT.toml`, if there; see [`crate::legs::gate`]).
+    pub gate: Option<PathBuf>,
 }
 
 /// Where the beats come from.
@@ -138,6 +143,8 @@ pub struct DanceSpec {
     pub seed: u64,
     pub legs: Option<LegsMode>,
     pub synth: SynthOptions,
+    /// The gate file named for the legs (else the library's default one, if there).
+    pub gate: Option<PathBuf>,
 }
 
 impl RawDanceSpec {
@@ -214,6 +221,12 @@ impl RawDanceSpec {
             Some(a) => a.parse().map_err(|e: String| spec_err("algorithm", e))?,
         };
         let legs = self.legs.as_deref().map(parse_legs).transpose()?;
+        if let Some(g) = &self.gate {
+            if !g.is_file() {
+                return Err(spec_err("gate", format!("{}: no such file", g.display())));
+            }
+            crate::legs::gate::Gate::load(g).map_err(|e| spec_err("gate", e.to_string()))?;
+        }
         let synth = match &self.synth {
             None => SynthOptions::default(),
             Some(p) => load_synth(p)?,
@@ -228,6 +241,7 @@ impl RawDanceSpec {
             seed: self.seed.unwrap_or(DEFAULT_SEED),
             legs,
             synth,
+            gate: self.gate,
         })
     }
 }
@@ -255,6 +269,15 @@ pub fn load_synth(path: &Path) -> Result<SynthOptions, DanceError> {
 }
 
 impl DanceSpec {
+    /// The gate file the legs use: the one named, else the library's `gate-ROBOT.toml` when it
+    /// exists (none without a robot).
+    pub fn gate_file(&self) -> Option<PathBuf> {
+        let robot = self.robot.as_ref()?;
+        self.gate.clone().or_else(|| {
+            Some(crate::legs::gate::default_path(&self.library, robot)).filter(|p| p.is_file())
+        })
+    }
+
     /// A name for the dance in reports: the song's path, else the beats file's.
     pub fn title(&self) -> String {
         match (&self.song, &self.beats) {
@@ -354,6 +377,19 @@ fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<
                 .f64("tick_hz", r.tick_hz)
                 .str("legs", spec.legs.map(LegsMode::name).unwrap_or(""))
                 .str("legs_plan", crate::legs::VERSION)
+                .str(
+                    "gate",
+                    &spec
+                        .gate_file()
+                        .map_or("none".into(), |p| p.display().to_string()),
+                )
+                .bytes(
+                    "gate file",
+                    &spec
+                        .gate_file()
+                        .and_then(|p| std::fs::read(p).ok())
+                        .unwrap_or_default(),
+                )
                 .finish(),
         ),
         _ => None,
@@ -492,7 +528,11 @@ pub fn prepare_with(
         Some(r) => {
             progress.stage(&format!("retargeting onto {}", r.name));
             let t = Instant::now();
-            let traj = retarget(spec, r, &graph, &entry.plan, &track);
+            let gate = spec
+                .gate_file()
+                .map(|p| crate::legs::gate::Gate::load(&p))
+                .transpose()?;
+            let traj = retarget(spec, r, &graph, &entry.plan, &track, gate.as_ref());
             tracing::info!(
                 "retargeted {} frames in {:.2} s",
                 traj.len(),
@@ -547,17 +587,36 @@ fn from_cache(cache: &Cache, keys: &Keys, robot: Option<&Robot>) -> Option<Dance
     })
 }
 
-/// The plan retargeted onto the robot at its tick rate, the stance bouncing on the song's beats.
+/// The plan retargeted onto the robot at its tick rate, the stance bouncing on the song's beats,
+/// each figure's legs in the mode `gate` gives it (dance without one).
 pub fn retarget(
     spec: &DanceSpec,
     robot: &Robot,
     graph: &MotionGraph,
     plan: &Choreography,
     track: &BeatTrack,
+    gate: Option<&crate::legs::gate::Gate>,
 ) -> Trajectory {
+    if let Some(g) = gate {
+        let stem = spec
+            .robot
+            .as_ref()
+            .and_then(|p| p.file_stem())
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
+        if g.robot != stem && g.robot != robot.name {
+            tracing::warn!(
+                "gate {} was built for the robot `{}`, not {stem}",
+                g.path.display(),
+                g.robot
+            );
+        }
+    }
     let opts = RetargetOptions {
         beats: track.times(),
         legs: spec.legs,
+        leg_modes: crate::legs::gate::segment_modes(gate, graph, plan),
+        gate: gate.map_or("none".into(), |g| g.path.display().to_string()),
         ..RetargetOptions::default()
     };
     crate::retarget::trajectory_with(robot, graph, plan, &opts, robot.tick_hz)
@@ -733,6 +792,10 @@ pub struct SegmentReport {
     pub start_s: f64,
     pub end_s: f64,
     pub speed: f64,
+    /// What the legs do in it, with a robot: `dance`, `slowed`, `shrunk` or `stance` (the gate's
+    /// verdict on its figure) in the dance legs mode, else the robot's legs mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub leg_mode: Option<String>,
 }
 
 /// The plan of a dance as `danced plan --json` prints it (and the main job's report carries).
@@ -751,6 +814,9 @@ pub struct PlanReport {
     /// `tracked` (with the method) or the beats file the dance used.
     pub beats: String,
     pub segments: Vec<SegmentReport>,
+    /// With a robot: the gate file its legs' modes came from, `none` without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot: Option<RobotReport>,
 }
@@ -782,13 +848,22 @@ impl Dance {
                 .plan
                 .segments
                 .iter()
-                .map(|s| SegmentReport {
+                .enumerate()
+                .map(|(k, s)| SegmentReport {
                     figure: s.figure,
                     start_s: s.start_s,
                     end_s: s.end_s,
                     speed: s.speed(),
+                    leg_mode: self
+                        .trajectory
+                        .as_deref()
+                        .and_then(|t| t.stats.legs.segment_modes.get(k).cloned()),
                 })
                 .collect(),
+            gate: self
+                .trajectory
+                .as_deref()
+                .map(|t| t.stats.legs.gate.clone()),
             robot: self.trajectory.as_deref().map(RobotReport::of),
         }
     }

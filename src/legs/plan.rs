@@ -81,7 +81,9 @@ impl Default for DanceOptions {
 }
 
 /// What the legs do over a stretch of the song, from the most to the least demanding.
-#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize)]
+#[derive(
+    Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
+)]
 #[serde(rename_all = "snake_case")]
 pub enum LegMode {
     /// Steps and weight transfers on the beats.
@@ -359,7 +361,11 @@ impl LegPlan {
                 let (height, sway) = mode.scale();
                 let support = if k % 2 == 0 { first } else { first.other() };
                 let last = k + 1 == m;
-                let to_y = if last { 0.0 } else { support.sign() * zy * sway };
+                let to_y = if last {
+                    0.0
+                } else {
+                    support.sign() * zy * sway
+                };
                 touchdowns.push(Touchdown {
                     t: t0,
                     foot: support,
