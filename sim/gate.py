@@ -22,6 +22,7 @@ from __future__ import annotations
 import argparse
 import json
 import math
+import resource
 import subprocess
 import sys
 import tempfile
@@ -143,6 +144,14 @@ def write_gate(path: Path, head: dict, figures: dict) -> None:
     path.write_text("\n".join(lines) + "\n")
 
 
+def _rel(p: Path) -> str:
+    """A path relative to the repository when it is inside it."""
+    try:
+        return str(p.resolve().relative_to(REPO))
+    except ValueError:
+        return str(p)
+
+
 def _toml(v) -> str:
     """A TOML value (tables inline; None is left out of tables, `none` alone)."""
     if isinstance(v, dict):
@@ -181,7 +190,7 @@ def main(argv=None) -> int:
     t_start, cpu0 = time.monotonic(), time.process_time()
     work = Path(tempfile.mkdtemp(prefix="danced-gate-"))
     gate_tmp = work / "gate.toml"
-    head = {"robot": robot_file.stem, "library": str(library), "model": str(model or HUMANOID.xml),
+    head = {"robot": robot_file.stem, "library": _rel(library), "model": _rel(Path(model or HUMANOID.xml)),
             "perturbation": perturbation.describe(), "bpm": a.bpm, "max_tilt_deg": a.max_tilt_deg}
     figures: dict[str, dict] = {}
     write_gate(gate_tmp, head, figures)
@@ -223,7 +232,8 @@ def main(argv=None) -> int:
             got = export(danced, robot_file, library, redo, gate_tmp, a.bpm, work / "clips.json")
             todo = dict(zip(redo, got))
     head["build_wall_s"] = round(time.monotonic() - t_start, 1)
-    head["build_cpu_s"] = round(time.process_time() - cpu0, 1)
+    kids = resource.getrusage(resource.RUSAGE_CHILDREN)
+    head["build_cpu_s"] = round(time.process_time() - cpu0 + kids.ru_utime + kids.ru_stime, 1)
     head["clip_runs"] = runs
     counts = {m: sum(1 for f in figures.values() if f["mode"] == m) for m in MODES}
     head["figures_by_mode"] = counts
