@@ -52,7 +52,7 @@ const FM_HELD: [&str; 9] = [
     "D_THEDA2",
 ];
 /// Songs in the synthetic suite.
-const SUITE_N: usize = 48;
+const SUITE_N: usize = 56;
 
 struct Song {
     set: &'static str,

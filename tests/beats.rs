@@ -447,6 +447,34 @@ fn an_off_beat_snare_does_not_move_the_beat() {
 }
 
 #[test]
+fn where_the_drums_say_nothing_the_harmony_sets_the_phase() {
+    // The kick on every eighth alike, the snare and organ stabs on every "and": the onsets pull to
+    // the off-beat and the kick is even; only the bass's new note on every beat and the chord
+    // changing every two beats mark the beat. Swung and straight, at two sample rates.
+    use danced::songgen::{render, Feel, Style};
+    for (seed, bpm, swing, sample_rate) in [(4, 118.0, 0.5, 22_050), (11, 96.0, 0.58, 44_100)] {
+        let song = render(
+            seed,
+            &Style {
+                feel: Feel::HarmonyLed,
+                bpm,
+                swing,
+                duration_s: 30.0,
+                sample_rate,
+                ..Style::default()
+            },
+        );
+        let track = beats::track(&song.pcm(), Method::Default);
+        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
+        let f = f_measure(&song.times(), &est);
+        assert!(
+            f >= 0.9,
+            "{bpm} BPM, swing {swing}, {sample_rate} Hz (seed {seed}): F = {f}"
+        );
+    }
+}
+
+#[test]
 fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
     let song = danced::songgen::demo();
     let wav = hound::WavReader::open(repo("config/songs/demo.wav")).unwrap();

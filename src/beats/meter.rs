@@ -1,5 +1,8 @@
-//! The metrical level, chosen from the whole song's bar-level periodicity among the levels the
-//! committee's members found.
+//! Two whole-song checks on the committee's beats: the metrical level, chosen from the bar-level
+//! periodicity among the levels the committee's members found ([`choose_level`]), and the phase
+//! where the drums say nothing, from where the harmony changes ([`harmonic_change_ratio`]).
+//!
+//! ## The metrical level
 //!
 //! The committee ([`super::committee`]) votes by mutual agreement, but its members are not
 //! independent: members that share a tempo model (the local comb, or Davies & Plumbley's comb bank)
@@ -18,6 +21,22 @@
 //! forgives those anyway. It switches only when the other level's bar evidence exceeds the chosen
 //! level's by `TrackerParams::level_ratio` (1.5; on the tuning halves the one switch measured 1.9,
 //! the nearest non-switch 1.08).
+//!
+//! ## The phase, from the harmony
+//!
+//! Chords and bass notes change on the beat far more often than on the "and" (Goto & Muraoka,
+//! "Real-time beat tracking for drumless audio signals: chord change detection for musical
+//! decisions", 1999, build a beat tracker on that). The measure is Harte, Sandler & Gasser's idea
+//! ("Detecting harmonic change in musical audio", 2006), the distance between successive chroma
+//! vectors, read only where it matters: the chroma (80–1300 Hz folded to 12 pitch classes, from
+//! one 186-ms Hann window on a copy decimated to 2.8 kHz) of each half-beat segment, compared
+//! across every beat and across every midpoint. Two FFTs a beat: about 1 % of the analysis.
+//!
+//! The tracker consults it only when the kick says nothing either way
+//! ([`super::tracker::off_beat_ratio`] within a factor `phase_ratio` of 1): there, a song whose
+//! chroma changes 1.5 times more across the midpoints than across the beats has its beats moved
+//! half a beat. On the tuning halves, right answers with an even kick measured at most 1.13 and
+//! the off-beat locks of the generator's harmony-led songs (kick even, snare on the "and") 2.5–9.
 
 use super::tracker::autocorrelation;
 
@@ -88,6 +107,79 @@ pub fn choose_level(
     best
 }
 
+/// The chroma (12 pitch classes, 80–1300 Hz, unit length) of `x` (at `rate` Hz) in a Hann window
+/// of `n` samples centred at `t` seconds.
+fn chroma_at(
+    stft: &mut super::tracker::HannStft,
+    pc: &[(usize, usize)],
+    x: &[f32],
+    rate: f64,
+    t: f64,
+) -> [f32; 12] {
+    let n = stft.window.len();
+    let spec = stft.frame(x, (t * rate).round() as isize - n as isize / 2);
+    let mut c = [0.0f32; 12];
+    for &(bin, class) in pc {
+        c[class] += spec[bin].norm();
+    }
+    let norm = c.iter().map(|v| v * v).sum::<f32>().sqrt();
+    if norm > 0.0 {
+        c.iter_mut().for_each(|v| *v /= norm);
+    }
+    c
+}
+
+/// How much more the harmony changes half-way between the beats `times` (seconds) than at them:
+/// the chroma of each half-beat segment of `x` (at `rate` Hz) against the next, the change across
+/// the midpoints over the change across the beats (the larger of all beats and of the strongest of
+/// every four, as [`super::tracker::off_beat_ratio`] counts the kick). About 1 when the harmony
+/// says nothing, below 1 when chords and bass notes change on the beats.
+pub fn harmonic_change_ratio(times: &[f64], x: &[f32], rate: f64) -> f64 {
+    if times.len() < 9 || x.is_empty() {
+        return 0.0;
+    }
+    let n = ((0.18 * rate).round() as usize).next_power_of_two().max(16);
+    let mut stft = super::tracker::HannStft::new(n);
+    let bin_hz = rate / n as f64;
+    let pc: Vec<(usize, usize)> = (1..n / 2)
+        .filter_map(|b| {
+            let f = b as f64 * bin_hz;
+            (80.0..=1300.0).contains(&f).then(|| {
+                let midi = 69.0 + 12.0 * (f / 440.0).log2();
+                (b, (midi.round() as i64).rem_euclid(12) as usize)
+            })
+        })
+        .collect();
+    if pc.is_empty() {
+        return 0.0;
+    }
+    // Half-beat segments: beat to midpoint, midpoint to the next beat.
+    let mut seg = Vec::with_capacity(2 * times.len());
+    for w in times.windows(2) {
+        let m = 0.5 * (w[0] + w[1]);
+        seg.push(chroma_at(&mut stft, &pc, x, rate, 0.5 * (w[0] + m)));
+        seg.push(chroma_at(&mut stft, &pc, x, rate, 0.5 * (m + w[1])));
+    }
+    let d = |a: &[f32; 12], b: &[f32; 12]| {
+        1.0 - a.iter().zip(b).map(|(x, y)| x * y).sum::<f32>() as f64
+    };
+    // Across beat i (i >= 1): segments 2i-1 and 2i; across midpoint i: 2i and 2i+1.
+    let at: Vec<f64> = (1..times.len() - 1)
+        .map(|i| d(&seg[2 * i - 1], &seg[2 * i]))
+        .collect();
+    let mid: Vec<f64> = (1..times.len() - 1)
+        .map(|i| d(&seg[2 * i], &seg[2 * i + 1]))
+        .collect();
+    let ratio = |a: f64, m: f64| m / a.max(1e-12);
+    let bar_max = |v: &[f64]| -> f64 {
+        v.chunks_exact(4)
+            .map(|c| c.iter().copied().fold(0.0, f64::max))
+            .sum()
+    };
+    let every = ratio(at.iter().sum(), mid.iter().sum());
+    every.max(ratio(bar_max(&at), bar_max(&mid)))
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -119,5 +211,30 @@ mod tests {
         assert_eq!(choose_level(&lists, &agreement, 0, &onset, 100.0, 0.0), 0);
         let octaves = vec![grid(100.0), grid(200.0), grid(50.0)];
         assert_eq!(choose_level(&octaves, &agreement, 0, &onset, 100.0, 1.5), 0);
+    }
+
+    #[test]
+    fn the_harmony_says_where_the_beat_is() {
+        // 2 beats a second at 2756.25 Hz: a new chord (a sine pair) on every beat, held through it.
+        let rate = 2756.25;
+        let notes = [
+            (220.0, 277.2),
+            (293.7, 370.0),
+            (246.9, 311.1),
+            (329.6, 415.3),
+        ];
+        let x: Vec<f32> = (0..(20.0 * rate) as usize)
+            .map(|i| {
+                let t = i as f64 / rate;
+                let (a, b) = notes[(t / 0.5) as usize % 4];
+                let tau = std::f64::consts::TAU;
+                ((tau * a * t).sin() + (tau * b * t).sin()) as f32
+            })
+            .collect();
+        let on: Vec<f64> = (1..38).map(|i| i as f64 * 0.5).collect();
+        let and: Vec<f64> = on.iter().map(|t| t + 0.25).collect();
+        assert!(harmonic_change_ratio(&on, &x, rate) < 0.5);
+        assert!(harmonic_change_ratio(&and, &x, rate) > 2.0);
+        assert_eq!(harmonic_change_ratio(&on[..4], &x, rate), 0.0);
     }
 }

@@ -27,6 +27,9 @@
 //! reggae and ska, with only a soft kick on the beat), and then every onset function puts the
 //! beat there; the kick is what a listener hears the beat in. A log-compressed band would not do:
 //! the faint leak of a bass note into it counts nearly as much as a kick. The known failure modes
+//! Where the kick is even (as strong half-way as at the beats), the harmony decides instead: the
+//! beats move half a beat when the chroma changes more across the midpoints than across the beats
+//! ([`super::meter::harmonic_change_ratio`], `harmony_ratio`). The known failure modes
 //! that remain are the ones the benchmark shows: 4:3 and 3:2 confusions of the metrical level, a
 //! half tempo chosen for songs near 145 BPM, and off-beat locks on songs whose kick does not mark
 //! the beat either.
@@ -120,6 +123,10 @@ pub struct TrackerParams {
     /// slower when that level's bar-level periodicity is this many times stronger
     /// ([`super::meter`]); 0 turns the check off. Default 1.5.
     pub level_ratio: f64,
+    /// The harmony's phase check ([`super::meter::harmonic_change_ratio`]): where the kick says
+    /// nothing either way, the beats move half a beat when the chroma changes this many times more
+    /// half-way between the beats than at them; 0 turns it off. Default 1.5.
+    pub harmony_ratio: f64,
     /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
     /// measuring the members one by one). Default none.
     pub committee_member: Option<usize>,
@@ -160,6 +167,7 @@ impl Default for TrackerParams {
             committee_member: None,
             min_clarity_sigmas: 4.0,
             level_ratio: 1.5,
+            harmony_ratio: 1.5,
         }
     }
 }
@@ -176,6 +184,11 @@ pub struct Onsets {
     /// count as much as a kick, from a window of about 93 ms (10.8 Hz bins) per frame; empty when
     /// the phase check is off (`phase_ratio` 0).
     pub kick: Vec<f32>,
+    /// The signal box-decimated to about 2.8 kHz, for the harmony's phase check
+    /// ([`super::meter::harmonic_change_ratio`]); empty when `harmony_ratio` is 0.
+    pub tonal: Vec<f32>,
+    /// The sample rate of `tonal`, Hz.
+    pub tonal_rate: f64,
     /// Frames per second (exact).
     pub frame_rate: f64,
 }
@@ -218,7 +231,7 @@ pub(crate) fn windowed_frame(x: &[f32], start: isize, window: &[f32], buf: &mut 
 
 /// A Hann-windowed real FFT of one length, with its buffers: [`HannStft::frame`] transforms the
 /// `window.len()` samples of a signal from any start (zeros outside it).
-pub(crate) struct HannStft {
+pub struct HannStft {
     pub window: Vec<f32>,
     fft: std::sync::Arc<dyn realfft::RealToComplex<f32>>,
     buf: Vec<f32>,
@@ -327,10 +340,18 @@ pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
     } else {
         Vec::new()
     };
+    let (tonal, tonal_rate) = if p.harmony_ratio > 0.0 {
+        let k = ((fs / 2756.25).floor() as usize).max(1);
+        (decimate(&x, k), fs / k as f64)
+    } else {
+        (Vec::new(), fs)
+    };
     Onsets {
         all,
         low,
         kick,
+        tonal,
+        tonal_rate,
         frame_rate,
     }
 }
@@ -799,7 +820,28 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
     let last = on.all.len().saturating_sub(1);
     let frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(last);
     let frames: Vec<usize> = times.iter().map(|&t| frame(t)).collect();
-    if off_beat_ratio(&frames, &on.kick) <= p.phase_ratio {
+    let kick = off_beat_ratio(&frames, &on.kick);
+    let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));
+    if kick <= p.phase_ratio {
+        // The kick says nothing either way (within the same factor of even): the harmony decides.
+        let silent_kick = p.phase_ratio > 1.0 && kick * p.phase_ratio > 1.0;
+        if silent_kick
+            && p.harmony_ratio > 0.0
+            && super::meter::harmonic_change_ratio(&times, &on.tonal, on.tonal_rate)
+                > p.harmony_ratio
+        {
+            // Half a beat on, to where the onsets are in the middle third of each interval (the
+            // "and" of a swung beat is not half-way).
+            let best = (35..=65)
+                .map(|k| k as f64 / 100.0)
+                .map(|f| {
+                    let s: f64 = at(f).map(|t| peak_near(&on.all, frame(t), 1)).sum();
+                    (f, s)
+                })
+                .fold((0.5, f64::MIN), |a, b| if b.1 > a.1 { b } else { a })
+                .0;
+            return at(best).collect();
+        }
         return times;
     }
     let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));

@@ -3,7 +3,8 @@
 //! The music is synthesized (kick, snare, hats, bass, a chord pad and a melodic instrument, see
 //! [`synth`]), so every beat time is known exactly, and the styles are chosen to be the hard cases
 //! for a beat tracker: snares on the off-beat, half-time feels, triplets, shuffles and 6/8, swing,
-//! reggae's one-drop (nothing on beat one, the chords on every "and"), breakbeats, tempo ramps and
+//! reggae's one-drop (nothing on beat one, the chords on every "and"), driving eighths whose drums
+//! say nothing about the phase and only the harmony marks the beat, breakbeats, tempo ramps and
 //! steps, rubato and breathing tempo, drumless passages and a pad alone (no beats listed there),
 //! humanized timing, a room (reverb), a cheap speaker (band-limit) and a compressor, at tempi
 //! 50–190 BPM. [`suite`] lists a fixed set of such songs from seeds, each tagged as belonging to the
@@ -135,10 +136,15 @@ pub enum Feel {
     Funk,
     /// Slow, sparse: kick on 1, a soft snare on 3, piano and strings.
     Ballad,
+    /// Driving eighths whose drums say nothing about the phase: the kick on every eighth alike,
+    /// the snare and organ stabs on every "and", the bass in eighths; only the harmony marks the
+    /// beat (the bass changes note on every beat, the chord every two beats).
+    HarmonyLed,
 }
 
 impl Feel {
-    /// Every feel, in the order [`suite`] cycles through them.
+    /// The feels [`suite`] cycles through for its first 48 songs, in order ([`Feel::HarmonyLed`]
+    /// comes after them).
     pub const ALL: [Feel; 12] = [
         Feel::Rock,
         Feel::FourOnFloor,
@@ -179,6 +185,7 @@ impl Feel {
             Feel::Drumless => (70.0, 130.0),
             Feel::Funk => (90.0, 115.0),
             Feel::Ballad => (60.0, 75.0),
+            Feel::HarmonyLed => (90.0, 150.0),
         }
     }
 
@@ -197,6 +204,7 @@ impl Feel {
             Feel::Drumless => "drumless",
             Feel::Funk => "funk",
             Feel::Ballad => "ballad",
+            Feel::HarmonyLed => "harmony-led",
         }
     }
 }
@@ -406,6 +414,15 @@ fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
                 hats.push((b, 0.0, 0.25, false));
             }
         }
+        Feel::HarmonyLed => {
+            for b in 0..4 {
+                kick.push((b, 0.0, 0.8));
+                kick.push((b, 0.5, 0.8));
+                snare.push((b, 0.5, 0.9));
+                hats.push((b, 0.0, 0.35, false));
+                hats.push((b, 0.5, 0.35, false));
+            }
+        }
     }
     (kick, snare, hats)
 }
@@ -486,6 +503,8 @@ pub fn render(seed: u64, style: &Style) -> Song {
     let mut beats = Vec::new();
     for (bi, bar) in bars.iter().enumerate() {
         let root = 45.0 + key + prog[bi % 4];
+        // A chord for each half of the bar, where the harmony moves every two beats.
+        let half_root = |b: usize| 45.0 + key + prog[(2 * bi + b / 2) % 4];
         let third = if minor && bi % 4 == 0 { 3.0 } else { 4.0 };
         let chord = [root + 12.0, root + 12.0 + third, root + 19.0];
         let at = |b: usize, frac: f64| -> f64 {
@@ -534,6 +553,16 @@ pub fn render(seed: u64, style: &Style) -> Song {
                     mix.bass(at(0, 0.0) + jitter(3), root, beat_len_here * 0.3, 0.35);
                 }
             }
+            Feel::HarmonyLed => {
+                // Eighths, a new note on every beat and the same note on its "and".
+                let walk = [0.0, 7.0, 12.0, 7.0];
+                for (b, w) in walk.iter().enumerate().take(bpb) {
+                    for f in [0.0, 0.5] {
+                        let n = half_root(b) + w;
+                        mix.bass(at(b, f) + jitter(3), n, beat_len_here * 0.4, 0.5);
+                    }
+                }
+            }
             Feel::Shuffle => {
                 let walk = [0.0, 4.0, 7.0, 9.0];
                 for (b, w) in walk.iter().enumerate().take(bpb) {
@@ -573,7 +602,13 @@ pub fn render(seed: u64, style: &Style) -> Song {
             }
         }
         // Harmony: a pad (or strings) per bar, and the melodic instrument.
-        if style.timbre == Timbre::Strings {
+        if style.feel == Feel::HarmonyLed {
+            for h in 0..2 {
+                let r = half_root(2 * h);
+                let c = [r + 12.0, r + 16.0, r + 19.0];
+                mix.pad(at(2 * h, 0.0), &c, 2.0 * beat_len_here, 0.02, 0.3);
+            }
+        } else if style.timbre == Timbre::Strings {
             for &n in &chord {
                 mix.note(bar[0] + jitter(4), Timbre::Strings, n, bar_len, 0.25);
             }
@@ -586,10 +621,16 @@ pub fn render(seed: u64, style: &Style) -> Song {
             style.timbre
         };
         match style.feel {
-            Feel::Reggae | Feel::OffbeatSnare => {
+            Feel::Reggae | Feel::OffbeatSnare | Feel::HarmonyLed => {
                 // Chords on every "and" (the skank).
                 for b in 0..bpb {
                     let tt = at(b, 0.5) + jitter(4);
+                    let chord = if style.feel == Feel::HarmonyLed {
+                        let r = half_root(b);
+                        [r + 12.0, r + 16.0, r + 19.0]
+                    } else {
+                        chord
+                    };
                     for &n in &chord {
                         mix.note(tt, Timbre::Organ, n, beat_len_here * 0.25, 0.25);
                     }
@@ -662,14 +703,21 @@ pub struct SuiteSong {
     pub tune: bool,
 }
 
-/// The synthetic suite: `n` songs cycling through every [`Feel`], each with a tempo curve, a
-/// timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning half
-/// (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
+/// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
+/// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
+/// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
+/// Songs from 48 on are [`Feel::HarmonyLed`] (a hard case added later, so the first 48 stay as they
+/// were), alternately in the tuning half (even) and the held-out half (odd).
 pub fn suite(n: usize) -> Vec<SuiteSong> {
     (0..n)
         .map(|i| {
             let seed = 1000 + i as u64;
-            let feel = Feel::ALL[i % Feel::ALL.len()];
+            let late = i >= 4 * Feel::ALL.len();
+            let feel = if late {
+                Feel::HarmonyLed
+            } else {
+                Feel::ALL[i % Feel::ALL.len()]
+            };
             let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9));
             let (lo, hi) = feel.tempo_range();
             let bpm = (r.gen_range(lo..=hi) * 10.0f64).round() / 10.0;
@@ -733,7 +781,11 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                 name: format!("s{i:02}-{}-{}", feel.name(), bpm.round()),
                 seed,
                 style,
-                tune: (i / Feel::ALL.len()) % 2 == 0,
+                tune: if late {
+                    i % 2 == 0
+                } else {
+                    (i / Feel::ALL.len()) % 2 == 0
+                },
             }
         })
         .collect()
