@@ -65,6 +65,11 @@ pub enum DanceError {
     Plan(#[from] SynthError),
     #[error("cache key: {0}")]
     Cache(#[from] CacheError),
+    #[error("{0}")]
+    Gate(#[from] crate::legs::gate::GateError),
+    /// The preparation was called off ([`Progress::cancelled`]).
+    #[error("the preparation was cancelled")]
+    Cancelled,
 }
 
 impl DanceError {
@@ -110,6 +115,9 @@ pub struct RawDanceSpec {
     pub legs: Option<String>,
     /// A TOML file of synthesizer options (see `config/synth.toml`).
     pub synth: Option<PathBuf>,
+    /// The legs' physics gate: each figure's leg mode on the robot (default: the library's
+    /// `gate-ROBOT.toml`, if there; see [`crate::legs::gate`]).
+    pub gate: Option<PathBuf>,
 }
 
 /// Where the beats come from.
@@ -138,6 +146,8 @@ pub struct DanceSpec {
     pub seed: u64,
     pub legs: Option<LegsMode>,
     pub synth: SynthOptions,
+    /// The gate file named for the legs (else the library's default one, if there).
+    pub gate: Option<PathBuf>,
 }
 
 impl RawDanceSpec {
@@ -214,6 +224,12 @@ impl RawDanceSpec {
             Some(a) => a.parse().map_err(|e: String| spec_err("algorithm", e))?,
         };
         let legs = self.legs.as_deref().map(parse_legs).transpose()?;
+        if let Some(g) = &self.gate {
+            if !g.is_file() {
+                return Err(spec_err("gate", format!("{}: no such file", g.display())));
+            }
+            crate::legs::gate::Gate::load(g).map_err(|e| spec_err("gate", e.to_string()))?;
+        }
         let synth = match &self.synth {
             None => SynthOptions::default(),
             Some(p) => load_synth(p)?,
@@ -228,6 +244,7 @@ impl RawDanceSpec {
             seed: self.seed.unwrap_or(DEFAULT_SEED),
             legs,
             synth,
+            gate: self.gate,
         })
     }
 }
@@ -255,6 +272,15 @@ pub fn load_synth(path: &Path) -> Result<SynthOptions, DanceError> {
 }
 
 impl DanceSpec {
+    /// The gate file the legs use: the one named, else the library's `gate-ROBOT.toml` when it
+    /// exists (none without a robot).
+    pub fn gate_file(&self) -> Option<PathBuf> {
+        let robot = self.robot.as_ref()?;
+        self.gate.clone().or_else(|| {
+            Some(crate::legs::gate::default_path(&self.library, robot)).filter(|p| p.is_file())
+        })
+    }
+
     /// A name for the dance in reports: the song's path, else the beats file's.
     pub fn title(&self) -> String {
         match (&self.song, &self.beats) {
@@ -293,6 +319,69 @@ pub trait Progress: Sync {
     fn stage(&self, _what: &str) {}
     /// The genetic search finished generation `done` of `total`.
     fn generation(&self, _done: usize, _total: usize) {}
+    /// Whether to stop: checked before each stage, which then ends the preparation with
+    /// [`DanceError::Cancelled`].
+    fn cancelled(&self) -> bool {
+        false
+    }
+}
+
+/// Reports a stage to `progress`, unless the preparation was cancelled.
+fn stage(progress: &dyn Progress, what: &str) -> Result<(), DanceError> {
+    if progress.cancelled() {
+        return Err(DanceError::Cancelled);
+    }
+    progress.stage(what);
+    Ok(())
+}
+
+/// Checks, without decoding it, that a song file can be read and holds a format the decoder reads
+/// (its header only: quick, for checking a request before its preparation starts).
+pub fn check_song(path: &Path) -> Result<(), DanceError> {
+    use symphonia::core::{
+        formats::FormatOptions, io::MediaSourceStream, meta::MetadataOptions, probe::Hint,
+    };
+    let label = path.display().to_string();
+    let song_err = |source| DanceError::Song {
+        path: path.into(),
+        source,
+    };
+    let file = std::fs::File::open(path).map_err(|source| DanceError::SongRead {
+        path: path.into(),
+        source,
+    })?;
+    match file.metadata() {
+        Ok(m) if m.len() == 0 => return Err(song_err(DecodeError::EmptyFile { file: label })),
+        Ok(_) => {}
+        Err(source) => {
+            return Err(DanceError::SongRead {
+                path: path.into(),
+                source,
+            })
+        }
+    }
+    let mut hint = Hint::new();
+    if let Some(ext) = path.extension().and_then(|e| e.to_str()) {
+        hint.with_extension(ext);
+    }
+    let mss = MediaSourceStream::new(Box::new(file), Default::default());
+    // The decoder has been seen to panic on damaged headers: that is a file it cannot read.
+    let probed = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+        symphonia::default::get_probe()
+            .format(
+                &hint,
+                mss,
+                &FormatOptions::default(),
+                &MetadataOptions::default(),
+            )
+            .is_ok()
+    }))
+    .unwrap_or(false);
+    if probed {
+        Ok(())
+    } else {
+        Err(song_err(DecodeError::UnknownFormat { file: label }))
+    }
 }
 
 /// No progress display.
@@ -354,6 +443,19 @@ fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<
                 .f64("tick_hz", r.tick_hz)
                 .str("legs", spec.legs.map(LegsMode::name).unwrap_or(""))
                 .str("legs_plan", crate::legs::VERSION)
+                .str(
+                    "gate",
+                    &spec
+                        .gate_file()
+                        .map_or("none".into(), |p| p.display().to_string()),
+                )
+                .bytes(
+                    "gate file",
+                    &spec
+                        .gate_file()
+                        .and_then(|p| std::fs::read(p).ok())
+                        .unwrap_or_default(),
+                )
                 .finish(),
         ),
         _ => None,
@@ -397,7 +499,7 @@ pub fn prepare_with(
         .transpose()?;
     let song = match &spec.song {
         Some(p) => {
-            progress.stage(&format!("reading {}", p.display()));
+            stage(progress, &format!("reading {}", p.display()))?;
             Some(std::fs::read(p).map_err(|source| DanceError::SongRead {
                 path: p.clone(),
                 source,
@@ -413,7 +515,7 @@ pub fn prepare_with(
 
     let pcm = match (&spec.song, song) {
         (Some(p), Some(bytes)) => {
-            progress.stage(&format!("decoding {}", p.display()));
+            stage(progress, &format!("decoding {}", p.display()))?;
             let ext = p.extension().and_then(|e| e.to_str());
             let label = p.display().to_string();
             Some(
@@ -430,7 +532,7 @@ pub fn prepare_with(
     let track = match cache.and_then(|c| c.get_json::<BeatTrack>("beats", &keys.beats)) {
         Some(t) => t,
         None => {
-            progress.stage("finding the beats");
+            stage(progress, "finding the beats")?;
             let t = song_beats(spec, pcm.as_ref())?;
             if let Some(c) = cache {
                 store("beats", c.put_json("beats", &keys.beats, &t));
@@ -445,7 +547,10 @@ pub fn prepare_with(
         track.duration_s
     );
 
-    progress.stage(&format!("analysing the library {}", spec.library.display()));
+    stage(
+        progress,
+        &format!("analysing the library {}", spec.library.display()),
+    )?;
     let graph = library_graph(
         &spec.library,
         spec.fps,
@@ -461,7 +566,10 @@ pub fn prepare_with(
             e
         }
         _ => {
-            progress.stage(&format!("planning the dance ({})", spec.algorithm));
+            stage(
+                progress,
+                &format!("planning the dance ({})", spec.algorithm),
+            )?;
             let t = Instant::now();
             let plan = crate::synth::plan_with_progress(
                 &track,
@@ -490,9 +598,13 @@ pub fn prepare_with(
 
     let trajectory = match &robot {
         Some(r) => {
-            progress.stage(&format!("retargeting onto {}", r.name));
+            stage(progress, &format!("retargeting onto {}", r.name))?;
             let t = Instant::now();
-            let traj = retarget(spec, r, &graph, &entry.plan, &track);
+            let gate = spec
+                .gate_file()
+                .map(|p| crate::legs::gate::Gate::load(&p))
+                .transpose()?;
+            let traj = retarget(spec, r, &graph, &entry.plan, &track, gate.as_ref());
             tracing::info!(
                 "retargeted {} frames in {:.2} s",
                 traj.len(),
@@ -547,17 +659,36 @@ fn from_cache(cache: &Cache, keys: &Keys, robot: Option<&Robot>) -> Option<Dance
     })
 }
 
-/// The plan retargeted onto the robot at its tick rate, the stance bouncing on the song's beats.
+/// The plan retargeted onto the robot at its tick rate, the stance bouncing on the song's beats,
+/// each figure's legs in the mode `gate` gives it (dance without one).
 pub fn retarget(
     spec: &DanceSpec,
     robot: &Robot,
     graph: &MotionGraph,
     plan: &Choreography,
     track: &BeatTrack,
+    gate: Option<&crate::legs::gate::Gate>,
 ) -> Trajectory {
+    if let Some(g) = gate {
+        let stem = spec
+            .robot
+            .as_ref()
+            .and_then(|p| p.file_stem())
+            .and_then(|s| s.to_str())
+            .unwrap_or_default();
+        if g.robot != stem && g.robot != robot.name {
+            tracing::warn!(
+                "gate {} was built for the robot `{}`, not {stem}",
+                g.path.display(),
+                g.robot
+            );
+        }
+    }
     let opts = RetargetOptions {
         beats: track.times(),
         legs: spec.legs,
+        leg_modes: crate::legs::gate::segment_modes(gate, graph, plan),
+        gate: gate.map_or("none".into(), |g| g.path.display().to_string()),
         ..RetargetOptions::default()
     };
     crate::retarget::trajectory_with(robot, graph, plan, &opts, robot.tick_hz)
@@ -733,6 +864,10 @@ pub struct SegmentReport {
     pub start_s: f64,
     pub end_s: f64,
     pub speed: f64,
+    /// What the legs do in it, with a robot: `dance`, `slowed`, `shrunk` or `stance` (the gate's
+    /// verdict on its figure) in the dance legs mode, else the robot's legs mode.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub leg_mode: Option<String>,
 }
 
 /// The plan of a dance as `danced plan --json` prints it (and the main job's report carries).
@@ -751,6 +886,9 @@ pub struct PlanReport {
     /// `tracked` (with the method) or the beats file the dance used.
     pub beats: String,
     pub segments: Vec<SegmentReport>,
+    /// With a robot: the gate file its legs' modes came from, `none` without one.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub gate: Option<String>,
     #[serde(skip_serializing_if = "Option::is_none")]
     pub robot: Option<RobotReport>,
 }
@@ -782,13 +920,22 @@ impl Dance {
                 .plan
                 .segments
                 .iter()
-                .map(|s| SegmentReport {
+                .enumerate()
+                .map(|(k, s)| SegmentReport {
                     figure: s.figure,
                     start_s: s.start_s,
                     end_s: s.end_s,
                     speed: s.speed(),
+                    leg_mode: self
+                        .trajectory
+                        .as_deref()
+                        .and_then(|t| t.stats.legs.segment_modes.get(k).cloned()),
                 })
                 .collect(),
+            gate: self
+                .trajectory
+                .as_deref()
+                .map(|t| t.stats.legs.gate.clone()),
             robot: self.trajectory.as_deref().map(RobotReport::of),
         }
     }
