@@ -232,13 +232,21 @@ pub struct AnalyzeOptions {
     /// Minimum figure length, seconds: no pair of one clip closer in time than this is similar, and
     /// no cut makes a figure shorter than this. Default 0.5.
     pub min_figure_s: f64,
-    /// τ of the move test `v_in · v_out < τ`, (body heights per second)². Default −0.005.
+    /// How dance moves are found: `accents` (minima of the watched parts' mean speed, the
+    /// measure of a dance as performed) or `turns` (sharp velocity turns). Default `accents`.
+    pub move_measure: moves::MoveMeasure,
+    /// Accents: σ of the Gaussian that smooths the parts' speed, seconds. Default 0.03.
+    pub accent_smooth_s: f64,
+    /// Accents: the least rise of the speed on both sides of a minimum, body heights per second.
+    /// Default 0.05.
+    pub accent_min_rise: f32,
+    /// Turns: τ of the move test `v_in · v_out < τ`, (body heights per second)². Default −0.005.
     pub tau: f32,
-    /// Lag of the velocity estimate for moves, seconds (at least one frame). Default 0.05.
+    /// Turns: lag of the velocity estimate, seconds (at least one frame). Default 0.05.
     pub move_lag_s: f64,
     /// Moves closer than this, seconds, are merged into the strongest. Default 0.15.
     pub move_merge_s: f64,
-    /// Velocity change, body heights per second, for move strength `1 − 1/e`. Default 1.
+    /// Turns: velocity change, body heights per second, for move strength `1 − 1/e`. Default 1.
     pub move_strength_scale: f32,
     /// Body part → joint name overrides for rigs whose names are not recognised.
     pub skeleton: SkeletonOverrides,
@@ -256,6 +264,9 @@ impl Default for AnalyzeOptions {
             frame_time_s: None,
             epsilon: 0.035,
             min_figure_s: 0.5,
+            move_measure: moves::MoveMeasure::Accents,
+            accent_smooth_s: 0.03,
+            accent_min_rise: 0.05,
             tau: -0.005,
             move_lag_s: 0.05,
             move_merge_s: 0.15,
@@ -276,6 +287,9 @@ impl AnalyzeOptions {
             } else {
                 moves::PartSet::of(&self.move_parts)
             },
+            measure: self.move_measure,
+            smooth_s: self.accent_smooth_s,
+            min_rise: self.accent_min_rise,
             tau: self.tau,
             lag_s: self.move_lag_s,
             merge_s: self.move_merge_s,
@@ -303,6 +317,15 @@ impl AnalyzeOptions {
         }
         if !(self.min_figure_s.is_finite() && self.min_figure_s >= 0.0) {
             return Err(bad("min_figure_s", "zero or a positive number of seconds"));
+        }
+        if !(self.accent_smooth_s.is_finite() && self.accent_smooth_s >= 0.0) {
+            return Err(bad("accent_smooth_s", "zero or a positive number of seconds"));
+        }
+        if !(self.accent_min_rise.is_finite() && self.accent_min_rise >= 0.0) {
+            return Err(bad(
+                "accent_min_rise",
+                "zero or a positive speed in body heights per second",
+            ));
         }
         if !self.tau.is_finite() {
             return Err(bad("tau", "a finite number"));

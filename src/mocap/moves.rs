@@ -1,4 +1,4 @@
-//! Dance moves: frames where a body part's velocity turns sharply (`v_in · v_out < τ`).
+//! Dance moves: the accents of the body parts a robot follows, or their sharp velocity turns.
 //!
 //! Parts watched: by default the pelvis ("hips"), the hands, the elbows (forearm joints), the knees
 //! (shin joints) and the feet (ankles); [`MoveParams::parts`] narrows them to the parts a robot shows
@@ -6,12 +6,25 @@
 //! `Robot::move_parts`). Positions are taken in the body's floor-aligned frame of each frame
 //! — origin under the pelvis, X along the hip line, Y up — so turning or travelling on the spot does
 //! not make every joint "move"; the pelvis itself uses its world displacement turned into that frame.
-//! Velocities are in body heights per second over a lag of `lag_s` (at least one frame):
-//! `v_in = (q[i] − q[i−k]) / (k·dt)`, `v_out = (q[i+k] − q[i]) / (k·dt)`. With τ < 0 only a reversal
-//! at speed counts (the default `τ = −0.005` asks for e.g. two opposite velocities of 0.07 body heights per second,
-//! about 12 cm/s for a grown-up); mocap jitter and a slow turn through standstill do not.
-//! The strength is `1 − exp(−|v_out − v_in| / strength_scale)`, in [0, 1). Moves of any parts closer
-//! than `merge_s` are near-duplicates: only the strongest is kept (ties: earliest frame, then part).
+//!
+//! Two measures ([`MoveMeasure`]):
+//! - **Accents** (the default): local minima of the watched parts' mean speed (body heights per
+//!   second, central differences, smoothed by a Gaussian of `smooth_s` = 30 ms), the moments the
+//!   body a viewer watches stops or turns — the measure of a dance as performed ("AI Choreographer:
+//!   Music Conditioned 3D Dance Generation with AIST++", Li et al. 2021), which the simulator takes on
+//!   the robot's joints. A minimum counts when the speed rises by at least `min_rise` on both sides
+//!   before the next minimum (the *rise*, the smaller of the two); its strength is the rise relative
+//!   to the speed it rises to, in (0, 1]: 1 for a stop between two strokes, ½ for a stroke that
+//!   slows to half its speed. A soft turn at the top of a stroke is as much an accent as a hit.
+//! - **Turns**: frames where a part's velocity turns sharply (`v_in · v_out < τ`). Velocities are
+//!   over a lag of `lag_s` (at least one frame): `v_in = (q[i] − q[i−k]) / (k·dt)`,
+//!   `v_out = (q[i+k] − q[i]) / (k·dt)`. With τ < 0 only a reversal at speed counts (τ = −0.005 asks
+//!   for e.g. two opposite velocities of 0.07 body heights per second, about 12 cm/s for a
+//!   grown-up); mocap jitter and a slow turn through standstill do not. The strength is
+//!   `1 − exp(−|v_out − v_in| / strength_scale)`, in [0, 1).
+//!
+//! Moves of any parts closer than `merge_s` are near-duplicates: only the strongest is kept (ties:
+//! earliest frame, then part).
 
 use super::{BodyPart, BodyPose, Move};
 use glam::Vec3;
@@ -57,11 +70,28 @@ impl Default for PartSet {
     }
 }
 
+/// How moves are found (see the module docs).
+#[derive(Clone, Copy, Debug, Default, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
+#[serde(rename_all = "snake_case")]
+pub enum MoveMeasure {
+    /// Local minima of the watched parts' mean speed.
+    #[default]
+    Accents,
+    /// Sharp velocity turns of each part.
+    Turns,
+}
+
 /// The settings of move detection (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MoveParams {
-    /// The parts whose velocity turns are moves.
+    /// The parts whose motion makes moves.
     pub parts: PartSet,
+    /// Accents or turns.
+    pub measure: MoveMeasure,
+    /// Accents: σ of the Gaussian that smooths the speed, seconds.
+    pub smooth_s: f64,
+    /// Accents: the least rise of the speed on both sides of a minimum, body heights per second.
+    pub min_rise: f32,
     /// Threshold on `v_in · v_out`, (body heights per second)².
     pub tau: f32,
     /// Lag of the velocity estimate, seconds.
@@ -106,18 +136,149 @@ impl BodyFrame {
 
 /// The moves of a clip, in frame order.
 pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
-    let n = poses.len();
-    let k = ((params.lag_s / frame_time_s).round() as usize).max(1);
-    if n < k.saturating_mul(2).saturating_add(1) {
-        return Vec::new();
+    match params.measure {
+        MoveMeasure::Accents => detect_accents(poses, frame_time_s, params),
+        MoveMeasure::Turns => detect_turns(poses, frame_time_s, params),
     }
-    let mut frames = Vec::with_capacity(n);
+}
+
+fn body_frames(poses: &[BodyPose]) -> Vec<BodyFrame> {
+    let mut frames = Vec::with_capacity(poses.len());
     let mut prev = None;
     for p in poses {
         let f = BodyFrame::of(p, prev);
         prev = Some(f.x);
         frames.push(f);
     }
+    frames
+}
+
+/// The speed of every watched part at every frame (central differences; one-sided at the ends),
+/// body heights per second, in the floor-aligned body frame: `[frame][part]`.
+fn part_speeds(poses: &[BodyPose], frame_time_s: f64, parts: &[BodyPart]) -> Vec<Vec<f32>> {
+    let n = poses.len();
+    let frames = body_frames(poses);
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let dt = ((b - a) as f64 * frame_time_s) as f32;
+            parts
+                .iter()
+                .map(|&part| {
+                    if dt <= 0.0 {
+                        return 0.0;
+                    }
+                    let j = part.index();
+                    let d = if part == BodyPart::Pelvis {
+                        frames[i].dir(poses[b].pos[j] - poses[a].pos[j])
+                    } else {
+                        frames[b].local(poses[b].pos[j]) - frames[a].local(poses[a].pos[j])
+                    };
+                    d.length() / dt
+                })
+                .collect()
+        })
+        .collect()
+}
+
+/// `x` smoothed by a Gaussian of σ = `sigma` samples (edges held).
+pub fn gaussian_smooth(x: &[f32], sigma: f64) -> Vec<f32> {
+    if sigma <= 0.0 || x.len() < 3 {
+        return x.to_vec();
+    }
+    let r = (4.0 * sigma).ceil() as isize;
+    let k: Vec<f64> = (-r..=r)
+        .map(|d| (-0.5 * (d as f64 / sigma).powi(2)).exp())
+        .collect();
+    let sum: f64 = k.iter().sum();
+    let n = x.len() as isize;
+    (0..n)
+        .map(|i| {
+            let acc: f64 = (-r..=r)
+                .map(|d| x[(i + d).clamp(0, n - 1) as usize] as f64 * k[(d + r) as usize])
+                .sum();
+            (acc / sum) as f32
+        })
+        .collect()
+}
+
+/// Local minima of `speed` with a rise of at least `min_rise` on both sides before the next
+/// minimum: `(index, rise, peak)`, `peak` the lower of the two maxima the speed rises to.
+pub fn speed_minima(speed: &[f32], min_rise: f32) -> Vec<(usize, f32, f32)> {
+    let n = speed.len();
+    if n < 3 {
+        return Vec::new();
+    }
+    let minima: Vec<usize> = (1..n - 1)
+        .filter(|&i| speed[i] < speed[i - 1] && speed[i] <= speed[i + 1])
+        .collect();
+    let max = |r: &[f32]| r.iter().copied().fold(f32::MIN, f32::max);
+    let mut out = Vec::new();
+    for (k, &i) in minima.iter().enumerate() {
+        let lo = if k > 0 { minima[k - 1] } else { 0 };
+        let hi = minima.get(k + 1).copied().unwrap_or(n - 1);
+        let peak = max(&speed[lo..=i]).min(max(&speed[i..=hi]));
+        let rise = peak - speed[i];
+        if rise >= min_rise && rise > 0.0 {
+            out.push((i, rise, peak));
+        }
+    }
+    out
+}
+
+/// The accents of a clip: minima of the watched parts' mean speed (see the module docs); each is
+/// credited to the part whose speed rises most around it.
+fn detect_accents(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
+    let parts: Vec<BodyPart> = BodyPart::ALL
+        .into_iter()
+        .filter(|&p| params.parts.contains(p))
+        .collect();
+    if parts.is_empty() || poses.len() < 3 {
+        return Vec::new();
+    }
+    let per_part = part_speeds(poses, frame_time_s, &parts);
+    let mean: Vec<f32> = per_part
+        .iter()
+        .map(|v| v.iter().sum::<f32>() / v.len() as f32)
+        .collect();
+    let speed = gaussian_smooth(&mean, params.smooth_s / frame_time_s);
+    let cands = speed_minima(&speed, params.min_rise)
+        .into_iter()
+        .map(|(i, rise, peak)| {
+            // the part that moves most within a smoothing width around the minimum
+            let w = ((params.smooth_s / frame_time_s).ceil() as usize).max(1) * 2;
+            let (a, b) = (i.saturating_sub(w), (i + w).min(poses.len() - 1));
+            let part = (0..parts.len())
+                .max_by(|&x, &y| {
+                    let r = |p: usize| {
+                        let hi = (a..=b).map(|f| per_part[f][p]).fold(f32::MIN, f32::max);
+                        hi - per_part[i][p]
+                    };
+                    r(x).total_cmp(&r(y)).then(y.cmp(&x))
+                })
+                .map(|p| parts[p])
+                .unwrap_or(parts[0]);
+            Move {
+                frame: i,
+                part,
+                strength: (rise / peak.max(1e-6)).clamp(0.0, 1.0),
+            }
+        })
+        .collect();
+    merge(
+        cands,
+        ((params.merge_s / frame_time_s).round() as usize).max(1),
+    )
+}
+
+/// The sharp velocity turns of a clip (see the module docs).
+fn detect_turns(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
+    let n = poses.len();
+    let k = ((params.lag_s / frame_time_s).round() as usize).max(1);
+    if n < k.saturating_mul(2).saturating_add(1) {
+        return Vec::new();
+    }
+    let frames = body_frames(poses);
     let scale = 1.0 / (k as f32 * frame_time_s as f32);
     let mut cands: Vec<Move> = Vec::new();
     let parts: Vec<BodyPart> = BodyPart::ALL
@@ -203,6 +364,9 @@ mod tests {
         parts: PartSet(
             1 << 0 | 1 << 7 | 1 << 10 | 1 << 6 | 1 << 9 | 1 << 12 | 1 << 15 | 1 << 13 | 1 << 16,
         ),
+        measure: MoveMeasure::Turns,
+        smooth_s: 0.03,
+        min_rise: 0.05,
         tau: -0.02,
         lag_s: 0.05,
         merge_s: 0.15,
