@@ -294,15 +294,11 @@ fn main() {
             }
         })
         .collect();
-    let parts = match filter("--robot") {
-        Some(r) => danced::robot::load(Path::new(&r))
-            .expect("--robot FILE: a robot description")
-            .move_parts(),
-        None => Vec::new(),
-    };
+    let robot = filter("--robot")
+        .map(|r| danced::robot::load(Path::new(&r)).expect("--robot FILE: a robot description"));
     for (lib, dir, fps) in libraries.iter().filter(|l| wanted(&lib_filter, l.0)) {
         let t0 = Instant::now();
-        let graph = match danced::dance::library_graph(dir, *fps, &parts) {
+        let graph = match danced::dance::library_graph(dir, *fps, robot.as_ref(), None) {
             Ok(g) => g,
             Err(e) => {
                 println!("\nskipped library {lib}: {e:#}");

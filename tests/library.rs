@@ -395,12 +395,30 @@ fn the_motion_stays_in_a_humanoid_robots_range() {
 }
 
 /// The frames where a point's velocity turns by more than 90 degrees (`v[i-1] . v[i] < 0`) while it
-/// moves at more than `min_speed` m/s on both sides — what the analyzer calls a dance move.
+/// moves at more than `min_speed` m/s on both sides, or where its speed has a minimum and rises by
+/// more than `min_speed` on both sides before the next one (it stops or turns: an accent) — what
+/// the analyzer calls a dance move.
 fn turns(points: &[DVec3], fps: f64, min_speed: f64) -> usize {
     let v: Vec<DVec3> = points.windows(2).map(|w| (w[1] - w[0]) * fps).collect();
-    v.windows(2)
-        .filter(|w| w[0].dot(w[1]) < 0.0 && w[0].length() > min_speed && w[1].length() > min_speed)
-        .count()
+    let s: Vec<f64> = v.iter().map(|x| x.length()).collect();
+    let minima: Vec<usize> = (1..s.len().saturating_sub(1))
+        .filter(|&i| s[i] < s[i - 1] && s[i] <= s[i + 1])
+        .collect();
+    let max = |r: &[f64]| r.iter().cloned().fold(f64::MIN, f64::max);
+    let mut at: BTreeSet<usize> = BTreeSet::new();
+    for (k, &i) in minima.iter().enumerate() {
+        let lo = if k > 0 { minima[k - 1] } else { 0 };
+        let hi = minima.get(k + 1).copied().unwrap_or(s.len() - 1);
+        if max(&s[lo..=i]).min(max(&s[i..=hi])) - s[i] > min_speed {
+            at.insert(i);
+        }
+    }
+    for i in 1..v.len() {
+        if v[i - 1].dot(v[i]) < 0.0 && s[i - 1] > min_speed && s[i] > min_speed {
+            at.insert(i);
+        }
+    }
+    at.len()
 }
 
 /// Positions of every joint in the body's floor frame (relative to the hips on the floor, turned
@@ -437,7 +455,15 @@ fn there_are_sharp_dance_moves_in_the_arms_hips_head_and_knees() {
             *per_part.entry(part).or_default() += n;
             in_figure += n;
         }
-        assert!(in_figure > 0, "{}: no sharp moves", g.file);
+        // A figure whose every accent is a hit (the motion comes to rest on the beat and leaves
+        // again) has no turn at speed, and its moves are its hits.
+        let hits = g
+            .figure
+            .keys
+            .iter()
+            .filter(|k| k.ease == generator::figures::Ease::Hit)
+            .count();
+        assert!(in_figure + hits > 0, "{}: no sharp moves", g.file);
         total_s += (g.frames.len() - 1) as f64 / fps;
     }
     for (part, n) in &per_part {
@@ -525,6 +551,10 @@ fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
         tempo_bpm: danced::beats::tempo_of(&beats),
         beats,
     };
+    // The graph the daemon plans with for the humanoid: its moves are the accents of the
+    // humanoid's joints.
+    let robot = danced::robot::load(root.join("robots/humanoid.toml")).unwrap();
+    let g = danced::dance::library_graph(&dir(), None, Some(&robot), None).unwrap();
     let opts = danced::synth::SynthOptions::default();
     let plan = danced::synth::plan(&track, &g, &opts, danced::synth::Algorithm::Greedy, 1).unwrap();
     let m = danced::synth::metrics(&track, &g, &plan);
@@ -545,7 +575,6 @@ fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
         "speed deviation {}",
         m.avg_speed_deviation
     );
-    let robot = danced::robot::load(root.join("robots/humanoid.toml")).unwrap();
     let tr = danced::retarget::trajectory(&robot, &g, &plan, robot.tick_hz);
     for j in 0..tr.stats.joints.len() {
         let share = tr.stats.clamped_share(j);
@@ -622,5 +651,75 @@ fn the_arms_and_head_accent_the_beat_not_the_and() {
     assert!(
         on >= 2 * and,
         "{on} accents on the beats, {and} on the \"and\": eighth-note accents"
+    );
+}
+
+/// Every figure's accents as the analyzer finds them on the humanoid's joints (the minima of the
+/// mean speed of the joints that follow the dancer, `retarget::watched_angles`), at the figure's
+/// own tempo: `(file, strength on the beats, strength off them, accents on, accents off)`, an
+/// accent within an eighth of a beat of a beat counting as on it.
+fn accents_on_the_humanoid() -> Vec<(String, f64, f64, usize, usize)> {
+    let root = Path::new(env!("CARGO_MANIFEST_DIR"));
+    let robot = danced::robot::load(root.join("robots/humanoid.toml")).unwrap();
+    let index: toml::Value = toml::from_str(&read("index.toml")).unwrap();
+    let fps = index["fps"].as_integer().unwrap() as f64;
+    let opts = danced::mocap::AnalyzeOptions {
+        move_parts: robot.move_parts(),
+        ..Default::default()
+    };
+    let angles = danced::retarget::watched_angles(&robot, None);
+    let watch = danced::mocap::moves::Watch {
+        coords: &angles,
+        min_rise: danced::retarget::WATCHED_MIN_RISE_RAD_S,
+    };
+    let mut out = Vec::new();
+    for fig in index["figure"].as_array().unwrap() {
+        let file = fig["file"].as_str().unwrap();
+        let bpm = fig["bpm"]
+            .as_float()
+            .or(fig["bpm"].as_integer().map(|x| x as f64))
+            .unwrap();
+        let input = danced::mocap::load_inputs(&[dir().join(file)])
+            .unwrap()
+            .pop()
+            .unwrap();
+        let profile = danced::mocap::SkeletonProfile::detect(&input.bvh, &input.skeleton).unwrap();
+        let poses = danced::mocap::fk::clip_poses(&input.bvh, &profile);
+        let moves = danced::mocap::moves::detect_moves_watching(
+            &poses,
+            1.0 / fps,
+            &opts.move_params(),
+            Some(&watch),
+        );
+        let (mut s_on, mut s_off, mut on, mut off) = (0.0, 0.0, 0, 0);
+        for m in &moves {
+            let phase = (m.frame as f64 / fps * bpm / 60.0).fract();
+            if phase.min(1.0 - phase) <= 0.125 {
+                s_on += m.strength as f64;
+                on += 1;
+            } else {
+                s_off += m.strength as f64;
+                off += 1;
+            }
+        }
+        out.push((file.to_string(), s_on, s_off, on, off));
+    }
+    out
+}
+
+#[test]
+fn every_figure_accents_its_beats_more_than_the_time_between_them_on_the_humanoid() {
+    let all = accents_on_the_humanoid();
+    let mut bad = Vec::new();
+    for (file, s_on, s_off, on, off) in &all {
+        eprintln!("{file}: on the beat {on} ({s_on:.1}), off it {off} ({s_off:.1})");
+        if s_on <= s_off {
+            bad.push(file.clone());
+        }
+    }
+    assert_eq!(all.len(), 36);
+    assert!(
+        bad.is_empty(),
+        "figures whose accents off the beat outweigh those on it: {bad:?}"
     );
 }

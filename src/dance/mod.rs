@@ -344,8 +344,14 @@ fn keys(spec: &DanceSpec, song: Option<&[u8]>, robot: Option<&Robot>) -> Result<
         .f64("fps", spec.fps.unwrap_or(0.0))
         .str("algorithm", spec.algorithm.name())
         .u64("seed", spec.seed)
-        .str("synth", &synth)
-        .finish();
+        .str("synth", &synth);
+    // The moves a plan puts on the beats are the accents of the robot's joints (`library_graph`).
+    let plan = match &spec.robot {
+        Some(path) => plan.file("robot", path)?,
+        None => plan,
+    }
+    .str("legs", spec.legs.map(LegsMode::name).unwrap_or(""))
+    .finish();
     let trajectory = match (&spec.robot, robot) {
         (Some(path), Some(r)) => Some(
             KeyBuilder::new("trajectory")
@@ -446,11 +452,7 @@ pub fn prepare_with(
     );
 
     progress.stage(&format!("analysing the library {}", spec.library.display()));
-    let graph = library_graph(
-        &spec.library,
-        spec.fps,
-        &move_parts(robot.as_ref(), spec.legs),
-    )?;
+    let graph = library_graph(&spec.library, spec.fps, robot.as_ref(), spec.legs)?;
     let entry = match cache.and_then(|c| c.get_json::<PlanEntry>("plan", &keys.plan)) {
         Some(e)
             if e.plan
@@ -580,25 +582,32 @@ pub fn move_parts(robot: Option<&Robot>, legs: Option<LegsMode>) -> Vec<crate::m
     }
 }
 
-/// The motion graph of a library folder, its dance moves found on `move_parts` (see
-/// [`move_parts`]; empty: every part the analysis watches by default).
+/// The motion graph of a library folder, its dance moves found on what `robot` performs: the
+/// accents of the angles of its joints that follow the dancer (`retarget::watched_angles`, with
+/// the legs per `legs`, else the robot file's policy), credited to the parts of [`move_parts`]; no
+/// robot: the accents of every part the analysis watches by default.
 pub fn library_graph(
     library: &Path,
     fps: Option<f64>,
-    move_parts: &[crate::mocap::BodyPart],
+    robot: Option<&Robot>,
+    legs: Option<LegsMode>,
 ) -> Result<MotionGraph, DanceError> {
     let t = Instant::now();
     let opts = AnalyzeOptions {
         fps,
-        move_parts: move_parts.to_vec(),
+        move_parts: move_parts(robot, legs),
         ..AnalyzeOptions::default()
     };
-    let g = crate::mocap::load_library(&[library.to_path_buf()], &opts).map_err(|source| {
-        DanceError::Library {
+    let angles = robot.map(|r| crate::retarget::watched_angles(r, legs));
+    let watch = angles.as_ref().map(|f| crate::mocap::moves::Watch {
+        coords: f,
+        min_rise: crate::retarget::WATCHED_MIN_RISE_RAD_S,
+    });
+    let g = crate::mocap::load_library_watching(&[library.to_path_buf()], &opts, watch.as_ref())
+        .map_err(|source| DanceError::Library {
             path: library.into(),
             source,
-        }
-    })?;
+        })?;
     tracing::info!(
         "library: {} clips, {} figures, analysed in {:.2} s",
         g.clips.len(),
@@ -803,7 +812,8 @@ impl Dance {
             None => Ok(std::borrow::Cow::Owned(library_graph(
                 &spec.library,
                 spec.fps,
-                &move_parts(self.robot.as_ref(), spec.legs),
+                self.robot.as_ref(),
+                spec.legs,
             )?)),
         }
     }

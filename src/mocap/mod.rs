@@ -319,7 +319,10 @@ impl AnalyzeOptions {
             return Err(bad("min_figure_s", "zero or a positive number of seconds"));
         }
         if !(self.accent_smooth_s.is_finite() && self.accent_smooth_s >= 0.0) {
-            return Err(bad("accent_smooth_s", "zero or a positive number of seconds"));
+            return Err(bad(
+                "accent_smooth_s",
+                "zero or a positive number of seconds",
+            ));
         }
         if !(self.accent_min_rise.is_finite() && self.accent_min_rise >= 0.0) {
             return Err(bad(
@@ -424,6 +427,16 @@ pub fn analyze_inputs(
     inputs: Vec<ClipInput>,
     options: &AnalyzeOptions,
 ) -> Result<(MotionGraph, graph::SearchStats), MocapError> {
+    analyze_inputs_watching(inputs, options, None)
+}
+
+/// [`analyze_inputs`], the accents taken on what `watch` says a viewer watches (a robot's joints,
+/// `retarget::watched_angles`; None: the move parts' positions).
+pub fn analyze_inputs_watching(
+    inputs: Vec<ClipInput>,
+    options: &AnalyzeOptions,
+    watch: Option<&moves::Watch>,
+) -> Result<(MotionGraph, graph::SearchStats), MocapError> {
     options.validate()?;
     if inputs.is_empty() {
         return Err(MocapError::NoClips {
@@ -454,7 +467,7 @@ pub fn analyze_inputs(
                 }
                 let frame_time_s = ft.unwrap_or(input.bvh.frame_time_s);
                 let poses = fk::clip_poses(&input.bvh, &profile);
-                let moves = moves::detect_moves(&poses, frame_time_s, &params);
+                let moves = moves::detect_moves_watching(&poses, frame_time_s, &params, watch);
                 Ok((
                     Clip {
                         name: input.name,
@@ -590,4 +603,18 @@ pub fn load_library(
         });
     }
     analyze_inputs(load_inputs(paths)?, options).map(|(g, _)| g)
+}
+
+/// [`load_library`], the accents taken on what `watch` says a viewer watches.
+pub fn load_library_watching(
+    paths: &[PathBuf],
+    options: &AnalyzeOptions,
+    watch: Option<&moves::Watch>,
+) -> Result<MotionGraph, MocapError> {
+    if paths.is_empty() {
+        return Err(MocapError::NoClips {
+            what: "no files or directories given".into(),
+        });
+    }
+    analyze_inputs_watching(load_inputs(paths)?, options, watch).map(|(g, _)| g)
 }

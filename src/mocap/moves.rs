@@ -81,6 +81,15 @@ pub enum MoveMeasure {
     Turns,
 }
 
+/// What a viewer watches of a pose, for accents: coordinates written into `out` (e.g. the angles
+/// of a robot's joints that follow the dancer, radians) whose mean speed's minima are the accents
+/// in place of the parts' positions, and the least rise of that speed that is an accent (in the
+/// coordinates' units per second).
+pub struct Watch<'a> {
+    pub coords: &'a (dyn Fn(&BodyPose, &mut Vec<f32>) + Sync),
+    pub min_rise: f32,
+}
+
 /// The settings of move detection (see the module docs).
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct MoveParams {
@@ -136,10 +145,50 @@ impl BodyFrame {
 
 /// The moves of a clip, in frame order.
 pub fn detect_moves(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
+    detect_moves_watching(poses, frame_time_s, params, None)
+}
+
+/// [`detect_moves`], the accents taken on what `watch` says a viewer watches (None: the parts'
+/// positions).
+pub fn detect_moves_watching(
+    poses: &[BodyPose],
+    frame_time_s: f64,
+    params: &MoveParams,
+    watch: Option<&Watch>,
+) -> Vec<Move> {
     match params.measure {
-        MoveMeasure::Accents => detect_accents(poses, frame_time_s, params),
+        MoveMeasure::Accents => detect_accents(poses, frame_time_s, params, watch),
         MoveMeasure::Turns => detect_turns(poses, frame_time_s, params),
     }
+}
+
+/// The mean speed of the coordinates `watch` gives at every frame (central differences, one-sided
+/// at the ends), their units per second.
+fn watched_speed(poses: &[BodyPose], frame_time_s: f64, watch: &Watch) -> Vec<f32> {
+    let n = poses.len();
+    let mut buf = Vec::new();
+    let coords: Vec<Vec<f32>> = poses
+        .iter()
+        .map(|p| {
+            buf.clear();
+            (watch.coords)(p, &mut buf);
+            buf.clone()
+        })
+        .collect();
+    (0..n)
+        .map(|i| {
+            let (a, b) = (i.saturating_sub(1), (i + 1).min(n - 1));
+            let dt = ((b - a) as f64 * frame_time_s) as f32;
+            let m = coords[a].len().min(coords[b].len());
+            if dt <= 0.0 || m == 0 {
+                return 0.0;
+            }
+            (0..m)
+                .map(|c| (coords[b][c] - coords[a][c]).abs())
+                .sum::<f32>()
+                / (m as f32 * dt)
+        })
+        .collect()
 }
 
 fn body_frames(poses: &[BodyPose]) -> Vec<BodyFrame> {
@@ -228,7 +277,12 @@ pub fn speed_minima(speed: &[f32], min_rise: f32) -> Vec<(usize, f32, f32)> {
 
 /// The accents of a clip: minima of the watched parts' mean speed (see the module docs); each is
 /// credited to the part whose speed rises most around it.
-fn detect_accents(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> Vec<Move> {
+fn detect_accents(
+    poses: &[BodyPose],
+    frame_time_s: f64,
+    params: &MoveParams,
+    watch: Option<&Watch>,
+) -> Vec<Move> {
     let parts: Vec<BodyPart> = BodyPart::ALL
         .into_iter()
         .filter(|&p| params.parts.contains(p))
@@ -237,12 +291,18 @@ fn detect_accents(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) ->
         return Vec::new();
     }
     let per_part = part_speeds(poses, frame_time_s, &parts);
-    let mean: Vec<f32> = per_part
-        .iter()
-        .map(|v| v.iter().sum::<f32>() / v.len() as f32)
-        .collect();
+    let (mean, min_rise) = match watch {
+        Some(w) => (watched_speed(poses, frame_time_s, w), w.min_rise),
+        None => (
+            per_part
+                .iter()
+                .map(|v| v.iter().sum::<f32>() / v.len() as f32)
+                .collect(),
+            params.min_rise,
+        ),
+    };
     let speed = gaussian_smooth(&mean, params.smooth_s / frame_time_s);
-    let cands = speed_minima(&speed, params.min_rise)
+    let cands = speed_minima(&speed, min_rise)
         .into_iter()
         .map(|(i, rise, peak)| {
             // the part that moves most within a smoothing width around the minimum
@@ -434,6 +494,91 @@ mod tests {
             })
             .collect();
         assert!(detect_moves(&poses, 1.0 / 60.0, &P).is_empty());
+    }
+
+    fn accents(parts: &[BodyPart]) -> MoveParams {
+        MoveParams {
+            parts: PartSet::of(parts),
+            measure: MoveMeasure::Accents,
+            ..P
+        }
+    }
+
+    /// A hand that swings out and back twice a second, and a foot on another rhythm.
+    fn hand_and_foot() -> Vec<BodyPose> {
+        let mut poses = still(121);
+        let (h, f) = (BodyPart::RightHand.index(), BodyPart::LeftFoot.index());
+        for (i, p) in poses.iter_mut().enumerate() {
+            let t = i as f32 / 60.0;
+            p.pos[h].z += 0.2 * (std::f32::consts::TAU * t).sin();
+            p.pos[f].x += 0.3 * (std::f32::consts::TAU * 0.7 * t + 1.0).sin();
+        }
+        poses
+    }
+
+    #[test]
+    fn accents_are_the_speed_minima_of_the_watched_parts_where_a_swing_turns() {
+        let poses = hand_and_foot();
+        // The hand's speed is least where its swing turns: t = 0.25, 0.75, 1.25, 1.75 s.
+        let m = detect_moves(&poses, 1.0 / 60.0, &accents(&[BodyPart::RightHand]));
+        assert_eq!(
+            m.iter().map(|m| m.frame).collect::<Vec<_>>(),
+            [15, 45, 75, 105],
+            "{m:?}"
+        );
+        assert!(m.iter().all(|m| m.part == BodyPart::RightHand));
+        // It nearly comes to rest there: the speed rises from near 0, so the strength is near 1.
+        assert!(m.iter().all(|m| m.strength > 0.8), "{m:?}");
+        // With the foot watched too, the minima of the mean speed are elsewhere.
+        let both = detect_moves(
+            &poses,
+            1.0 / 60.0,
+            &accents(&[BodyPart::RightHand, BodyPart::LeftFoot]),
+        );
+        assert_ne!(
+            both.iter().map(|m| m.frame).collect::<Vec<_>>(),
+            [15, 45, 75, 105]
+        );
+    }
+
+    #[test]
+    fn a_watch_takes_the_accents_on_its_coordinates_and_ignores_the_rest() {
+        let poses = hand_and_foot();
+        let h = BodyPart::RightHand.index();
+        // A "robot" whose one joint follows the hand's forward position (the foot drives nothing).
+        let coords = move |p: &BodyPose, out: &mut Vec<f32>| out.push(3.0 * p.pos[h].z);
+        let watch = Watch {
+            coords: &coords,
+            min_rise: 0.05,
+        };
+        let params = accents(&[BodyPart::RightHand, BodyPart::LeftFoot]);
+        let m = detect_moves_watching(&poses, 1.0 / 60.0, &params, Some(&watch));
+        assert_eq!(
+            m.iter().map(|m| m.frame).collect::<Vec<_>>(),
+            [15, 45, 75, 105],
+            "{m:?}"
+        );
+        assert!(m.iter().all(|m| m.part == BodyPart::RightHand), "{m:?}");
+        // A rise below the watch's threshold is no accent.
+        let deaf = Watch {
+            coords: &coords,
+            min_rise: 10.0,
+        };
+        assert!(detect_moves_watching(&poses, 1.0 / 60.0, &params, Some(&deaf)).is_empty());
+    }
+
+    #[test]
+    fn an_accent_is_as_strong_as_the_speed_falls() {
+        // Speed 1, down to 0.5, back to 1: a stroke that slows to half its speed.
+        let s: Vec<f32> = (0..41)
+            .map(|i| 1.0 - 0.5 * (-(((i as f32) - 20.0) / 4.0).powi(2)).exp())
+            .collect();
+        let m = speed_minima(&s, 0.05);
+        assert_eq!(m.len(), 1);
+        let (i, rise, peak) = m[0];
+        assert_eq!(i, 20);
+        assert!((rise / peak - 0.5).abs() < 0.01, "{rise} {peak}");
+        assert!(speed_minima(&s, 0.6).is_empty());
     }
 
     #[test]

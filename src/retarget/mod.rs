@@ -298,6 +298,54 @@ impl<'a> Retargeter<'a> {
     }
 }
 
+/// The least rise of the watched angles' mean speed on both sides of a minimum that is an accent,
+/// rad/s: the simulator's threshold for the dance as performed (`sim/performance.py`).
+pub const WATCHED_MIN_RISE_RAD_S: f32 = 0.05;
+
+/// The joints of `robot` whose drives follow the dancer (arms, head, torso; the legs too when
+/// `legs` — else the robot file's policy — is `mocap`), in joint order.
+pub fn watched_joints(robot: &Robot, legs: Option<LegsMode>) -> Vec<usize> {
+    let mocap = legs.unwrap_or(robot.mapping.legs.mode) == LegsMode::Mocap;
+    robot
+        .mapping
+        .drives
+        .iter()
+        .enumerate()
+        .filter(|(_, d)| {
+            !d.terms.is_empty() && d.terms.iter().all(|t| mocap || !t.channel.is_leg())
+        })
+        .map(|(j, _)| j)
+        .collect()
+}
+
+/// The angles a viewer watches of `robot` dancing a pose: each of [`watched_joints`]'s drives
+/// applied to the pose's human angles and eased into the joint's limits, as the retargeting does
+/// (speed limits and figure blends aside). Their mean speed's minima are the dance's accents as the
+/// robot performs them (`mocap::moves::Watch`).
+pub fn watched_angles(
+    robot: &Robot,
+    legs: Option<LegsMode>,
+) -> impl Fn(&crate::mocap::BodyPose, &mut Vec<f32>) + Sync + '_ {
+    let joints = watched_joints(robot, legs);
+    let mocap = legs.unwrap_or(robot.mapping.legs.mode) == LegsMode::Mocap;
+    move |pose, out| {
+        let mut ch = [0.0; Channel::COUNT];
+        features::measure(pose, &robot.mapping.legs, mocap, &mut ch);
+        out.clear();
+        for &j in &joints {
+            let d = &robot.mapping.drives[j];
+            let x = d.offset
+                + d.terms
+                    .iter()
+                    .map(|t| t.scale * ch[t.channel.index()])
+                    .sum::<f64>();
+            let x = if x.is_finite() { x } else { 0.0 };
+            let jt = &robot.joints[j];
+            out.push(soft_clamp(x, jt.min_rad, jt.max_rad, robot.mapping.soft_margin_rad) as f32);
+        }
+    }
+}
+
 /// The measured channels of every clip frame used so far, so a trajectory measures each frame once.
 struct FrameCache {
     /// Index of each clip's first frame in `slots`.
@@ -847,6 +895,47 @@ pub fn trajectory_with(
 #[cfg(test)]
 mod tests {
     use super::*;
+
+    #[test]
+    fn the_watched_joints_of_the_humanoid_are_its_arms_and_head_unless_the_legs_follow_the_dancer()
+    {
+        let robot =
+            crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+                .unwrap();
+        let names = |legs| {
+            watched_joints(&robot, legs)
+                .into_iter()
+                .map(|j| robot.joints[j].name.clone())
+                .collect::<Vec<_>>()
+        };
+        let upper = names(Some(LegsMode::Stance));
+        assert!(upper.iter().any(|n| n == "r_el") && upper.iter().any(|n| n == "head_tilt"));
+        assert!(
+            upper
+                .iter()
+                .all(|n| !["hip", "knee", "ank"].iter().any(|w| n.contains(w))),
+            "{upper:?}"
+        );
+        let all = names(Some(LegsMode::Mocap));
+        assert!(all.iter().any(|n| n == "r_knee"), "{all:?}");
+        // The angles are the drives' and keep to the limits.
+        let f = watched_angles(&robot, None);
+        let pose = crate::mocap::BodyPose {
+            pos: [glam::Vec3::ZERO; crate::mocap::BodyPart::COUNT],
+            rot: [glam::Quat::IDENTITY; crate::mocap::BodyPart::COUNT],
+        };
+        let mut out = Vec::new();
+        f(&pose, &mut out);
+        assert_eq!(out.len(), watched_joints(&robot, None).len());
+        for (x, &j) in out.iter().zip(&watched_joints(&robot, None)) {
+            let jt = &robot.joints[j];
+            assert!(
+                (jt.min_rad as f32..=jt.max_rad as f32).contains(x),
+                "{}",
+                jt.name
+            );
+        }
+    }
 
     #[test]
     fn soft_clamp_is_identity_inside_and_never_leaves_the_limits() {
