@@ -147,15 +147,24 @@ fn golden_counts_on_the_swing_fixture() {
     for e in g.next.iter().flatten() {
         assert!(e.distance < 1e-3 && e.rot_y.abs() < 1e-3, "{e:?}");
     }
-    // Each arm and leg turns twice a period; the turns come in four groups a period, each merged
-    // into its strongest move: frames 6, 15, 21, 30, 36, ... (0 and 90 lack the velocity window).
-    let moves: Vec<usize> = g
-        .figures
-        .iter()
-        .flat_map(|f| f.moves.iter().map(|m| m.frame))
-        .collect();
-    assert_eq!(moves, vec![6, 15, 21, 30, 36, 45, 51, 60, 66, 75, 81]);
-    for f in &g.figures {
+    // The accents: the mean speed of the watched parts is least once a period, at frame 22.
+    let frames = |g: &danced::mocap::MotionGraph| -> Vec<usize> {
+        g.figures
+            .iter()
+            .flat_map(|f| f.moves.iter().map(|m| m.frame))
+            .collect()
+    };
+    assert_eq!(frames(&g), vec![22, 52, 82]);
+    // The velocity turns: each arm and leg turns twice a period; the turns come in four groups a
+    // period, each merged into its strongest move: frames 6, 15, 21, 30, 36, ... (0 and 90 lack
+    // the velocity window).
+    let opts: AnalyzeOptions = toml::from_str("move_measure = \"turns\"\n").unwrap();
+    let turns = mocap::load_library(&[fixture("mixamo_swing.bvh")], &opts).unwrap();
+    assert_eq!(
+        frames(&turns),
+        vec![6, 15, 21, 30, 36, 45, 51, 60, 66, 75, 81]
+    );
+    for f in g.figures.iter().chain(&turns.figures) {
         assert!(f
             .moves
             .iter()
