@@ -569,7 +569,9 @@ impl<C: MusicClock, B: ServoBus> Scheduler<C, B> {
                     return false;
                 }
                 Mode::Dance => {
-                    if p > duration {
+                    // The last frame is sent too when the tick's pose time passes the end by a
+                    // rounding error only (music time plus look-ahead summed in floating point).
+                    if p > duration + 1e-9 {
                         tick.mode = self.enter_ramp_out(duration.max(p - tick.dt));
                         self.handle.shared.set_phase(Phase::RampOut);
                         continue;
