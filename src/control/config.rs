@@ -329,6 +329,7 @@ impl Config {
             seed: fields.seed,
             legs: fields.legs.clone(),
             synth: None,
+            gate: None,
         }
         .validate()
         .map_err(|e| match e {
