@@ -131,12 +131,8 @@ fn export_clips(args: &Args) -> anyhow::Result<()> {
                 .map_err(|_| anyhow::anyhow!("--legs {s}: expected stance, mocap or dance"))
         })
         .transpose()?;
-    let graph = crate::dance::library_graph(
-        &library,
-        d.fps,
-        &crate::dance::move_parts(Some(&robot), legs),
-    )
-    .map_err(flag_error)?;
+    let graph =
+        crate::dance::library_graph(&library, d.fps, Some(&robot), legs).map_err(flag_error)?;
     let gate_path = d.gate.clone().or_else(|| {
         Some(crate::legs::gate::default_path(&library, &robot_path)).filter(|p| p.is_file())
     });
