@@ -153,21 +153,7 @@ fn dance(g: &MotionGraph, figures: &[usize]) -> Choreography {
     let mut segments = vec![];
     for &f in figures {
         let d = g.duration_s(f);
-        segments.push(Segment {
-            figure: f,
-            start_s: t,
-            end_s: t + d,
-            warp: vec![
-                WarpKnot {
-                    song_s: t,
-                    local_s: 0.0,
-                },
-                WarpKnot {
-                    song_s: t + d,
-                    local_s: d,
-                },
-            ],
-        });
+        segments.push(Segment::at_own_speed(f, t, d));
         t += d;
     }
     Choreography {

@@ -394,20 +394,34 @@ fn ready(
     audio: bool,
     label: Label,
 ) -> Result<Ready, String> {
-    let frames = match d.trajectory {
-        Some(t) => t.check().map(|()| t).map_err(|e| e.to_string())?,
-        None => return Err("no trajectory for the robot".into()),
-    };
-    let pcm = if audio {
-        match (d.pcm, &spec.song) {
-            (Some(pcm), _) => Some(Arc::new(pcm)),
-            (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
-            (None, None) => None,
-        }
-    } else {
-        None
-    };
+    let frames = checked(d.trajectory)?;
+    let pcm = song_pcm(d.pcm, spec, audio);
     Ok(Ready { label, frames, pcm })
+}
+
+/// A prepared trajectory, checked against the robot's limits before it may be streamed.
+fn checked(trajectory: Option<Arc<Trajectory>>) -> Result<Arc<Trajectory>, String> {
+    match trajectory {
+        Some(t) => t.check().map(|()| t).map_err(|e| e.to_string()),
+        None => Err("no trajectory for the robot".into()),
+    }
+}
+
+/// The song's samples for the audio clock (the ones decoded while preparing, or decoded now when
+/// the dance came from the cache); `None` when the clock is not the audio one.
+fn song_pcm(
+    pcm: Option<crate::audio::Pcm>,
+    spec: &DanceSpec,
+    audio: bool,
+) -> Option<Arc<crate::audio::Pcm>> {
+    if !audio {
+        return None;
+    }
+    match (pcm, &spec.song) {
+        (Some(pcm), _) => Some(Arc::new(pcm)),
+        (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
+        (None, None) => None,
+    }
 }
 
 impl Daemon for State {
@@ -584,10 +598,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         let res = crate::dance::prepare(&spec, cache.as_ref());
         let (frames, pcm) = match res {
             Ok(d) => {
-                let frames = match d.trajectory {
-                    Some(t) => t.check().map(|()| t).map_err(|e| e.to_string()),
-                    None => Err("no trajectory for the robot".to_string()),
-                };
+                let frames = checked(d.trajectory);
                 if let Ok(f) = &frames {
                     tracing::info!(
                         "routine `{}`: {:.1} s of dance{}",
@@ -596,16 +607,10 @@ pub fn run(args: Args) -> anyhow::Result<()> {
                         if d.from_cache { " (cached)" } else { "" }
                     );
                 }
-                let pcm = if args.clock == ClockKind::Audio {
-                    match (d.pcm, &spec.song) {
-                        (Some(pcm), _) => Some(Arc::new(pcm)),
-                        (None, Some(song)) => main_job::decode(song).ok().map(Arc::new),
-                        (None, None) => None,
-                    }
-                } else {
-                    None
-                };
-                (frames, pcm)
+                (
+                    frames,
+                    song_pcm(d.pcm, &spec, args.clock == ClockKind::Audio),
+                )
             }
             Err(e) => {
                 tracing::error!("routine `{}` ({}): {e:#}", r.name, r.file.display());

@@ -18,7 +18,7 @@
 
 use super::plan::LegMode;
 use crate::mocap::MotionGraph;
-use crate::synth::{Choreography, Segment, WarpKnot};
+use crate::synth::{Choreography, Segment};
 use std::collections::HashMap;
 use std::path::{Path, PathBuf};
 
@@ -183,21 +183,7 @@ pub fn clip_choreography(
         .filter(|(_, f)| f.clip == clip);
     for (k, f) in figures.skip(from) {
         let d = graph.duration_s(k);
-        segments.push(Segment {
-            figure: f.id,
-            start_s: t,
-            end_s: t + d,
-            warp: vec![
-                WarpKnot {
-                    song_s: t,
-                    local_s: 0.0,
-                },
-                WarpKnot {
-                    song_s: t + d,
-                    local_s: d,
-                },
-            ],
-        });
+        segments.push(Segment::at_own_speed(f.id, t, d));
         t += d;
     }
     (!segments.is_empty()).then_some(Choreography {

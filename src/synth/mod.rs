@@ -47,6 +47,25 @@ pub struct Segment {
 }
 
 impl Segment {
+    /// The figure danced at its own speed from `start_s` for `duration_s` (its whole length).
+    pub fn at_own_speed(figure: usize, start_s: f64, duration_s: f64) -> Segment {
+        Segment {
+            figure,
+            start_s,
+            end_s: start_s + duration_s,
+            warp: vec![
+                WarpKnot {
+                    song_s: start_s,
+                    local_s: 0.0,
+                },
+                WarpKnot {
+                    song_s: start_s + duration_s,
+                    local_s: duration_s,
+                },
+            ],
+        }
+    }
+
     /// Average speed (figure seconds per song second).
     pub fn speed(&self) -> f64 {
         let (a, b) = (self.warp.first(), self.warp.last());
@@ -609,21 +628,7 @@ mod tests {
     #[test]
     fn validate_catches_a_jump_the_graph_does_not_allow() {
         let g = graph(&[(1.0, &[]), (1.0, &[])], &[(0, 0), (1, 1)]);
-        let seg = |f: usize, a: f64| Segment {
-            figure: f,
-            start_s: a,
-            end_s: a + 1.0,
-            warp: vec![
-                WarpKnot {
-                    song_s: a,
-                    local_s: 0.0,
-                },
-                WarpKnot {
-                    song_s: a + 1.0,
-                    local_s: 1.0,
-                },
-            ],
-        };
+        let seg = |f: usize, a: f64| Segment::at_own_speed(f, a, 1.0);
         let plan = Choreography {
             duration_s: 2.0,
             segments: vec![seg(0, 0.0), seg(1, 1.0)],

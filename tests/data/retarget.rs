@@ -9,7 +9,7 @@ use danced::mocap::{
 };
 use danced::retarget::{self, RetargetOptions, Retargeter, Trajectory};
 use danced::robot::{self, Robot};
-use danced::synth::{self, Algorithm, Choreography, Segment, SynthOptions, WarpKnot};
+use danced::synth::{self, Algorithm, Choreography, Segment, SynthOptions};
 use glam::{EulerRot, Quat, Vec3};
 use std::path::PathBuf;
 
@@ -162,21 +162,7 @@ fn map(robot: &Robot, pose: BodyPose) -> Vec<f64> {
     };
     let c = Choreography {
         duration_s: 0.5,
-        segments: vec![Segment {
-            figure: 0,
-            start_s: 0.0,
-            end_s: 0.5,
-            warp: vec![
-                WarpKnot {
-                    song_s: 0.0,
-                    local_s: 0.0,
-                },
-                WarpKnot {
-                    song_s: 0.5,
-                    local_s: 0.5,
-                },
-            ],
-        }],
+        segments: vec![Segment::at_own_speed(0, 0.0, 0.5)],
     };
     Retargeter::new(robot, &g, &c, &RetargetOptions::default()).pose_at(0.25)
 }
