@@ -45,7 +45,6 @@ fn salsa_plans_cover_d_runnin_and_put_most_beats_on_moves() {
     let track = annotated("D_RUNNIN", 83.0);
     let mut opts = SynthOptions::default();
     opts.genetic.generations = 20;
-    let mut scores = Vec::new();
     for alg in Algorithm::ALL {
         let plan = synth::plan(&track, &g, &opts, alg, 1).unwrap();
         synth::validate(&g, &plan, &opts).unwrap();
@@ -57,10 +56,18 @@ fn salsa_plans_cover_d_runnin_and_put_most_beats_on_moves() {
         );
         assert!(m.avg_speed_deviation <= 0.15, "{alg}: {m:?}");
         assert!(m.beat_alignment_score > 0.4, "{alg}: {m:?}");
-        scores.push(synth::score(&m, &opts));
     }
-    // The genetic algorithm starts from the greedy plan and keeps the best: never worse.
-    assert!(scores[2] >= scores[0] - 1e-12, "{scores:?}");
+    // The genetic algorithm starts from the greedy plan and keeps the best. Its fitness charges
+    // a plan short of `variety_floor` times the greedy plan's distinct figures, so by default it
+    // may trade score for variety; without that charge its fitness is the score, never worse.
+    opts.genetic.variety_floor = 0.0;
+    let greedy = synth::plan(&track, &g, &opts, Algorithm::Greedy, 1).unwrap();
+    let genetic = synth::plan(&track, &g, &opts, Algorithm::Genetic, 1).unwrap();
+    let (sg, sga) = (
+        synth::score(&synth::metrics(&track, &g, &greedy), &opts),
+        synth::score(&synth::metrics(&track, &g, &genetic), &opts),
+    );
+    assert!(sga >= sg - 1e-12, "genetic {sga} below greedy {sg}");
 }
 
 #[test]
