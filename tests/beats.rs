@@ -436,14 +436,19 @@ fn an_off_beat_snare_does_not_move_the_beat() {
                 ..Style::default()
             },
         );
-        let track = beats::track(&song.pcm(), Method::Default);
-        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
-        let f = f_measure(&song.times(), &est);
+        let f = tracked_f(&song);
         assert!(
             f >= 0.9,
             "{bpm} BPM at {sample_rate} Hz (seed {seed}): F = {f}"
         );
     }
+}
+
+/// The default tracker's F-measure on a generated song, against its exact beats.
+fn tracked_f(song: &danced::songgen::Song) -> f64 {
+    let track = beats::track(&song.pcm(), Method::Default);
+    let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
+    f_measure(&song.times(), &est)
 }
 
 #[test]
@@ -464,9 +469,7 @@ fn where_the_drums_say_nothing_the_harmony_sets_the_phase() {
                 ..Style::default()
             },
         );
-        let track = beats::track(&song.pcm(), Method::Default);
-        let est: Vec<f64> = track.beats.iter().map(|b| b.t).collect();
-        let f = f_measure(&song.times(), &est);
+        let f = tracked_f(&song);
         assert!(
             f >= 0.9,
             "{bpm} BPM, swing {swing}, {sample_rate} Hz (seed {seed}): F = {f}"
