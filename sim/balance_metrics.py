@@ -10,6 +10,11 @@ its height is the lowest corner of those boxes above the floor.
   DOWN_M (hysteresis); each lift's start time and peak height.
 - slip: while a foot is down, how far its centre slides on the floor from where it came down;
   the largest such distance of each foot, millimetres.
+- loaded slip: the same, counted only while the foot bears at least LOAD_SHARE of the body's
+  weight (the normal force of its floor contacts); the distance is measured from where it was when
+  it last began to bear it. A foot that is being unloaded (the weight gone to the other, the sole
+  tipping onto an edge before it lifts) still counts as down under the plain slip: the loaded slip
+  is the slide of a foot that stands, the plain one of a foot that touches. Both are reported.
 """
 
 from __future__ import annotations
@@ -24,6 +29,7 @@ LIFT_M = 0.01
 DOWN_M = 0.003
 SETTLE_S = 1.0  # samples before this are left out of the sway (the robot settling into its stance)
 MAX_LISTED = 200
+LOAD_SHARE = 0.2  # a foot bears weight while its contacts push up with at least this share of the body's
 
 
 def _boxes(model, body_name: str):
@@ -58,6 +64,27 @@ class BalanceMetrics:
         self.down_at = {n: None for n, _ in FEET}  # foot centre where it came down
         self.slip = {n: 0.0 for n, _ in FEET}
         self.slip_at = {n: None for n, _ in FEET}
+        self.load = {n: [] for n, _ in FEET}  # share of the body's weight on the foot
+        self.loaded_at = {n: None for n, _ in FEET}  # foot centre where it last began to bear weight
+        self.loaded_slip = {n: 0.0 for n, _ in FEET}
+        self.loaded_slip_at = {n: None for n, _ in FEET}
+        self.weight = float(model.body_subtreemass[self.root] * -model.opt.gravity[2]) if self.ok else 0.0
+        self._geom_foot = {g: n for n, gs in self.feet for g in gs}
+        self._force = np.zeros(6)
+
+    def _loads(self) -> dict:
+        """The normal force of each foot's floor contacts, as a share of the body's weight."""
+        m, d = self.model, self.data
+        out = {n: 0.0 for n, _ in FEET}
+        for i in range(d.ncon):
+            c = d.contact[i]
+            name = self._geom_foot.get(int(c.geom1)) or self._geom_foot.get(int(c.geom2))
+            if name is None:
+                continue
+            mujoco.mj_contactForce(m, d, i, self._force)
+            out[name] += abs(float(self._force[0]))
+        w = max(self.weight, 1e-9)
+        return {n: f / w for n, f in out.items()}
 
     def _foot(self, geoms):
         d = self.data
@@ -85,8 +112,10 @@ class BalanceMetrics:
         self.t.append(t)
         self.side.append(float(rel @ lat))
         self.fwd.append(float(rel @ fwd))
+        loads = self._loads()
         for (name, geoms), (low, centre) in zip(self.feet, feet.values()):
             self.height[name].append(low)
+            self.load[name].append(loads[name])
             self.xy[name].append((float(centre[0]), float(centre[1])))
             m = self.data.geom_xmat[geoms[0]]
             self.yaw[name].append(math.atan2(float(m[3]), float(m[0])))
@@ -106,6 +135,14 @@ class BalanceMetrics:
                 s = float(np.hypot(*(centre - self.down_at[name])))
                 if s > self.slip[name]:
                     self.slip[name], self.slip_at[name] = s, t
+            if not (down and loads[name] >= LOAD_SHARE):
+                self.loaded_at[name] = None
+            elif self.loaded_at[name] is None:
+                self.loaded_at[name] = centre.copy()
+            else:
+                s = float(np.hypot(*(centre - self.loaded_at[name])))
+                if s > self.loaded_slip[name]:
+                    self.loaded_slip[name], self.loaded_slip_at[name] = s, t
 
     def summary(self, until: float | None = None) -> dict | None:
         """The balance section; samples after `until` (a fall) are left out of the sway."""
@@ -135,17 +172,31 @@ class BalanceMetrics:
                 "longest_without_lift_s": round(float(max(gaps)), 3) if len(gaps) else None,
                 "max_slip_mm": round(self.slip[name] * 1000, 2),
                 "max_slip_at_s": None if self.slip_at[name] is None else round(self.slip_at[name], 3),
+                "max_loaded_slip_mm": round(self.loaded_slip[name] * 1000, 2),
+                "max_loaded_slip_at_s": (None if self.loaded_slip_at[name] is None
+                                         else round(self.loaded_slip_at[name], 3)),
             }
         return {
             "what": (f"centre of mass minus the feet's midpoint, sideways (right foot to left) and forward, after "
                      f"the first {SETTLE_S:g} s; a foot is lifted from {LIFT_M * 100:g} cm until under "
-                     f"{DOWN_M * 1000:g} mm; slip: a down foot's slide from where it came down"),
+                     f"{DOWN_M * 1000:g} mm; slip: a down foot's slide from where it came down; loaded slip: the same "
+                     f"while the foot bears at least {LOAD_SHARE:g} of the body's weight, from where it began to"),
             "com_sway_side": stats(side),
             "com_sway_forward": stats(fwd),
             "feet": feet,
             "lift_threshold_m": LIFT_M,
             "max_stance_slip_mm": max(f["max_slip_mm"] for f in feet.values()),
+            "max_loaded_slip_mm": max(f["max_loaded_slip_mm"] for f in feet.values()),
+            "load_share": LOAD_SHARE,
+            "travel_mm": self._travel(),
         }
+
+    def _travel(self) -> dict:
+        """How far the feet's midpoint ended from where it started, and the farthest it got, mm."""
+        a = np.array(self.xy["left"]) + np.array(self.xy["right"])
+        mid = 0.5 * a
+        d = np.hypot(*(mid - mid[0]).T)
+        return {"end": round(float(d[-1]) * 1000, 1), "max": round(float(d.max()) * 1000, 1)}
 
     def series(self) -> dict | None:
         if not self.ok or not self.t:
@@ -153,19 +204,22 @@ class BalanceMetrics:
         return {"com_side_m": [round(x, 5) for x in self.side],
                 "foot_height_m": {n: [round(x, 4) for x in v] for n, v in self.height.items()},
                 "foot_xy_m": {n: [[round(x, 4), round(y, 4)] for x, y in v] for n, v in self.xy.items()},
-                "foot_yaw_rad": {n: [round(x, 4) for x in v] for n, v in self.yaw.items()}}
+                "foot_yaw_rad": {n: [round(x, 4) for x in v] for n, v in self.yaw.items()},
+                "foot_load": {n: [round(x, 3) for x in v] for n, v in self.load.items()}}
 
 
 def add_check_flags(p) -> None:
     p.add_argument("--min-sway-rms-mm", type=float, help="fewest millimetres rms of sideways centre-of-mass sway")
     p.add_argument("--min-sway-range-mm", type=float, help="smallest range of sideways centre-of-mass sway, mm")
-    p.add_argument("--max-slip-mm", type=float, help="most a standing foot may slide, mm")
+    p.add_argument("--max-slip-mm", type=float, help="most a down foot may slide, mm")
+    p.add_argument("--max-loaded-slip-mm", type=float, help="most a foot bearing weight may slide, mm")
     p.add_argument("--max-seconds-without-lift", type=float, help="longest either foot may stay down, seconds")
 
 
 def check(s: dict, a) -> list[str]:
     """The balance bounds of `sim check` that `s` (a log's summary) breaks."""
-    want = [a.min_sway_rms_mm, a.min_sway_range_mm, a.max_slip_mm, a.max_seconds_without_lift]
+    loaded = getattr(a, "max_loaded_slip_mm", None)
+    want = [a.min_sway_rms_mm, a.min_sway_range_mm, a.max_slip_mm, a.max_seconds_without_lift, loaded]
     if all(w is None for w in want):
         return []
     b = s.get("balance")
@@ -180,6 +234,9 @@ def check(s: dict, a) -> list[str]:
     for n, f in b["feet"].items():
         if a.max_slip_mm is not None and f["max_slip_mm"] > a.max_slip_mm:
             bad.append(f"{n} foot slid {f['max_slip_mm']} mm while down (at {f['max_slip_at_s']} s), over {a.max_slip_mm}")
+        if loaded is not None and f.get("max_loaded_slip_mm", 0) > loaded:
+            bad.append(f"{n} foot slid {f['max_loaded_slip_mm']} mm while bearing weight "
+                       f"(at {f['max_loaded_slip_at_s']} s), over {loaded}")
         if a.max_seconds_without_lift is not None and (f["longest_without_lift_s"] or 0) > a.max_seconds_without_lift:
             bad.append(f"{n} foot stayed down {f['longest_without_lift_s']} s, over {a.max_seconds_without_lift}")
     return bad
@@ -192,4 +249,5 @@ def describe(s: dict) -> str | None:
     side, f = b["com_sway_side"], b["feet"]
     return (f"sway sideways {side['rms_mm']} mm rms, {side['range_mm']} mm range; lifts left {f['left']['lifts']} "
             f"right {f['right']['lifts']} (max {max(f['left']['max_lift_m'], f['right']['max_lift_m']) * 1000:.1f} mm); "
-            f"stance slip max {b['max_stance_slip_mm']} mm")
+            f"stance slip max {b['max_stance_slip_mm']} mm, while bearing weight {b.get('max_loaded_slip_mm')} mm; "
+            f"feet ended {b.get('travel_mm', {}).get('end')} mm from the start")

@@ -54,7 +54,14 @@ def test_a_still_stance_has_no_lift_no_slip_and_little_sway():
     b = sim.summary()["balance"]
     assert b["feet"]["left"]["lifts"] == 0 and b["feet"]["right"]["lifts"] == 0
     assert b["max_stance_slip_mm"] < 2.0
+    assert b["max_loaded_slip_mm"] <= b["max_stance_slip_mm"]
     assert b["com_sway_side"]["range_mm"] < 3.0
+    assert b["travel_mm"]["max"] < 2.0
+    # Standing still, the two feet carry the body's weight between them, about half each.
+    load = sim.balance.series()["foot_load"]
+    total = np.array(load["left"][-50:]) + np.array(load["right"][-50:])
+    assert np.all(np.abs(total - 1.0) < 0.1), total
+    assert 0.3 < load["left"][-1] < 0.7
 
 
 def test_a_lifted_foot_and_a_lean_are_seen():
@@ -74,4 +81,11 @@ def test_a_lifted_foot_and_a_lean_are_seen():
     b = sim.summary()["balance"]
     assert b["feet"]["right"]["lifts"] >= 1, b["feet"]
     assert 1.4 < b["feet"]["right"]["lift_times_s"][0] < 2.4
+    # While the right foot is up, the left one bears the whole weight and the right none.
+    t = np.array(sim.balance.t)
+    load = sim.balance.series()["foot_load"]
+    up = np.flatnonzero((np.array(sim.balance.height["right"]) > 0.01) & (t < 2.4))[:8]
+    assert len(up) == 8
+    assert np.all(np.array(load["right"])[up] == 0.0)
+    assert np.all(np.array(load["left"])[up] > 0.8), np.array(load["left"])[up]
     assert b["com_sway_side"]["range_mm"] > 5.0, b["com_sway_side"]
