@@ -7,12 +7,14 @@
 //! - [`ik`]: closed-form inverse kinematics of a 6-joint leg (the OP3's).
 //! - [`zmp`]: ZMP preview control on the cart-table model (the CoM path for a ZMP reference).
 //! - [`plan`]: the legs of a whole song: weight shifts and steps on the beat, balanced offline.
+//! - [`steps`]: where the robot puts its feet down, from where the dancer's stand.
 
 pub mod contacts;
 pub mod gate;
 pub mod ik;
 pub mod plan;
+pub mod steps;
 pub mod zmp;
 
 /// Changes whenever the legs' plan for the same inputs changes (part of cached trajectories' keys).
-pub const VERSION: &str = "dance-legs-2";
+pub const VERSION: &str = "dance-legs-3";

@@ -1,6 +1,7 @@
-//! The legs' dance for a whole song, planned offline: weight shifts and steps in place on the beat,
-//! a ZMP reference that moves between the feet, the CoM path that realizes it (preview control), and
-//! the leg angles that carry the waist along that path with the feet where they should be.
+//! The legs' dance for a whole song, planned offline: weight shifts and steps on the beat, the feet
+//! put down where the dancer's stand ([`super::steps`]) or in place, a ZMP reference that moves
+//! between the feet, the CoM path that realizes it (preview control), and the leg angles that carry
+//! the waist along that path with the feet where they should be.
 //!
 //! Timing. Weight transfers fall on beats at least [`DanceOptions::min_step_s`] apart (every beat of a
 //! slow song, every other of a fast one). Between two transfers `T_k` and `T_{k+1}`, the first
@@ -10,8 +11,14 @@
 //! music) end a run of steps: the weight goes back to both feet and the robot stands until the beats
 //! start again.
 //!
-//! Geometry. The waist stays level at the stance height (knees bent by the stance's knee bend); the
-//! ankles stay under the hips; only the waist's sideways position and the swing foot's height change.
+//! Geometry. The waist stays level at the stance height (knees bent by the stance's knee bend, less
+//! where feet placed apart would stretch a knee straighter than [`KNEE_MIN_RAD`]). Each foot stands
+//! at its place (an offset from under its hip, [`DanceOptions::footsteps`]); a swing foot rises and
+//! comes down with no vertical speed and reaches its new place by [`SWING_PLACED`] of the swing,
+//! landing with none across. The ZMP's transfers between the feet are minimum-jerk ramps; in single
+//! support it stays where it would be with the feet at home as far as the support foot's sole
+//! allows ([`ZMP_MARGIN_M`] inside its edges): the feet's places change the body's path only where
+//! a foot moved out from under it.
 //!
 //! Compliance. Position-controlled servos give under load: in single support the stance leg's hip
 //! and ankle roll sag, the pelvis dropping on the swing side, so the body tips toward the swing foot
@@ -30,6 +37,7 @@
 //! between the other modes the ZMP's ramps carry the change of amplitude.
 
 use super::ik::{leg_channels, LegGeometry};
+use super::steps::{CaptureFoot, Place, StepLimits};
 use super::zmp::Preview;
 use glam::DVec3;
 
@@ -60,6 +68,8 @@ pub struct DanceOptions {
     pub support_ankle_roll_rad: f64,
     /// Forward lean of the torso at the hips, radians (added to both hip pitches: the legs stay).
     pub lean_rad: f64,
+    /// How the feet take the capture's steps (None: they step in place).
+    pub footsteps: Option<StepLimits>,
 }
 
 impl Default for DanceOptions {
@@ -76,6 +86,7 @@ impl Default for DanceOptions {
             support_hip_roll_rad: 0.0,
             support_ankle_roll_rad: 0.0,
             lean_rad: 0.0,
+            footsteps: None,
         }
     }
 }
@@ -193,10 +204,18 @@ impl Foot {
             Foot::Right => Foot::Left,
         }
     }
-    fn sign(self) -> f64 {
+    /// +1 on the left, -1 on the right.
+    pub fn sign(self) -> f64 {
         match self {
             Foot::Left => 1.0,
             Foot::Right => -1.0,
+        }
+    }
+    /// Its column in per-foot pairs (left, right).
+    pub fn col(self) -> usize {
+        match self {
+            Foot::Left => 0,
+            Foot::Right => 1,
         }
     }
 }
@@ -208,6 +227,11 @@ pub struct Touchdown {
     pub foot: Foot,
     /// Whether the foot was in the air before (false: a weight shift onto a foot already down).
     pub stepped: bool,
+    /// Where the foot stands: metres forward and to the left of its home (under its hip at the
+    /// start), and its turn, radians counter-clockwise.
+    pub x_m: f64,
+    pub y_m: f64,
+    pub yaw_rad: f64,
 }
 
 /// The legs of a whole song, one sample every `dt` from time 0.
@@ -221,6 +245,11 @@ pub struct LegPlan {
     pub zmp_ref: Vec<f64>,
     pub com: Vec<f64>,
     pub zmp: Vec<f64>,
+    /// Per sample: ZMP reference and CoM forward, metres.
+    pub zmp_ref_x: Vec<f64>,
+    pub com_x: Vec<f64>,
+    /// Per sample: each foot's place (left, right), its offset from home.
+    pub feet: Vec<[Place; 2]>,
     /// Per sample: the height of each foot's sole above the floor (left, right), metres.
     pub lift: Vec<[f64; 2]>,
     pub touchdowns: Vec<Touchdown>,
@@ -326,10 +355,76 @@ fn smooth(x: f64) -> f64 {
     x * x * (3.0 - 2.0 * x)
 }
 
+/// Minimum jerk from 0 to 1 (zero speed and acceleration at both ends).
+fn smoother(x: f64) -> f64 {
+    let x = x.clamp(0.0, 1.0);
+    x * x * x * (10.0 + x * (6.0 * x - 15.0))
+}
+
+/// A swing foot's height over its swing `s` in 0..1, as a share of the step height: a raised
+/// cosine, leaving and meeting the floor with no vertical speed. (Held high longer, up by 0.3 and
+/// down from 0.55 of the swing with minimum jerk, the stance foot slid twice as far in the
+/// simulator; a minimum-jerk bump 64 s³(1-s)³ slid a third farther.)
+pub fn swing_height(s: f64) -> f64 {
+    0.5 * (1.0 - (std::f64::consts::TAU * s.clamp(0.0, 1.0)).cos())
+}
+
+/// A swing foot's progress toward its new place over its swing `s` in 0..1 (done at
+/// [`SWING_PLACED`], before it comes down: it lands with no horizontal speed).
+pub fn swing_progress(s: f64) -> f64 {
+    smoother(s / SWING_PLACED)
+}
+
+/// Least distance from the ZMP reference to the front or back edge of the support foot, metres.
+pub const ZMP_MARGIN_M: f64 = 0.015;
+
+/// Straightest knee of a standing leg, radians: a waist that would stretch a leg further (feet
+/// placed apart while the waist sways) comes down instead.
+const KNEE_MIN_RAD: f64 = 0.3;
+
+/// Share of a swing by which the foot is over its new place.
+const SWING_PLACED: f64 = 0.7;
+
+/// Per sample, each foot's place, from its moves (lift-off sample, touchdown sample, from, to).
+fn foot_places(moves: &[Vec<(usize, usize, Place, Place)>; 2], n: usize) -> Vec<[Place; 2]> {
+    let mut out = vec![[Place::default(); 2]; n];
+    for (col, list) in moves.iter().enumerate() {
+        let mut at = Place::default();
+        let mut it = list.iter().peekable();
+        let mut k = 0;
+        while k < n {
+            match it.peek() {
+                Some(&&(a, b, from, to)) if k >= a => {
+                    let b = b.min(n);
+                    for (j, row) in out.iter_mut().enumerate().take(b).skip(k) {
+                        let u = swing_progress((j - a) as f64 / (b - a).max(1) as f64);
+                        row[col] = Place {
+                            x: from.x + (to.x - from.x) * u,
+                            y: from.y + (to.y - from.y) * u,
+                            yaw: from.yaw + (to.yaw - from.yaw) * u,
+                        };
+                    }
+                    at = to;
+                    k = b.max(k);
+                    it.next();
+                }
+                _ => {
+                    out[k][col] = at;
+                    k += 1;
+                }
+            }
+        }
+    }
+    out
+}
+
 impl LegPlan {
     /// The plan for a song of `end_s` seconds with these beats, sampled at `dt`, for a robot with
     /// this leg geometry standing with its knees bent by `knee_bend` radians; each stretch of the
-    /// song in the mode `spans` give it (dance where none does).
+    /// song in the mode `spans` give it (dance where none does). With [`DanceOptions::footsteps`],
+    /// a foot coming down at song time `t` after lifting at `lift` goes where `dancer(foot, t,
+    /// lift)` says the dancer's stands (home if nowhere), else the feet step in place.
+    #[allow(clippy::too_many_arguments)]
     pub fn new(
         g: &LegGeometry,
         knee_bend: f64,
@@ -338,18 +433,23 @@ impl LegPlan {
         dt: f64,
         o: &DanceOptions,
         spans: &[ModeSpan],
+        dancer: &dyn Fn(Foot, f64, f64) -> Option<CaptureFoot>,
     ) -> LegPlan {
         let n = ((end_s.max(0.0) / dt).ceil() as usize + 1).min(10_000_000);
         let ds = o.double_support.clamp(0.2, 0.8);
-        let zy = o.zmp_share * g.hip_half_width_m;
+        let hw = g.hip_half_width_m;
         let mut zmp_ref = vec![0.0; n];
+        let mut zmp_ref_x = vec![0.0; n];
         let mut lift = vec![[0.0; 2]; n];
         let mut touchdowns = Vec::new();
+        // Each foot's moves: (lift-off sample, touchdown sample, from, to).
+        let mut moves: [Vec<(usize, usize, Place, Place)>; 2] = [Vec::new(), Vec::new()];
         let idx = |t: f64| ((t / dt).round().max(0.0) as usize).min(n.saturating_sub(1));
         let mut first = Foot::Left;
+        let mut place = [Place::default(); 2];
         for run in runs(beats, o, end_s, spans) {
             let m = run.len();
-            let mut prev_y = 0.0;
+            let mut prev = [0.0, 0.0];
             for k in 0..m {
                 let t0 = run[k];
                 let p = if k + 1 < m {
@@ -361,50 +461,84 @@ impl LegPlan {
                 let (height, sway) = mode.scale();
                 let support = if k % 2 == 0 { first } else { first.other() };
                 let last = k + 1 == m;
-                let to_y = if last {
-                    0.0
+                // The ZMP goes over the support foot (inward of its centre by what the sway
+                // leaves; front to back as near the start's as the sole allows), or for the last
+                // transfer of a run back between the feet.
+                let to = if last {
+                    [0.5 * (place[0].x + place[1].x), 0.5 * (place[0].y + place[1].y)]
                 } else {
-                    support.sign() * zy * sway
+                    // Where it would be with the feet at home, moved only as far as the foot's
+                    // move takes the sole's inner part (ZMP_MARGIN_M inside its edges) past it.
+                    let f = place[support.col()];
+                    let home = support.sign() * (hw + g.sole_out_m);
+                    let reach = (g.sole_half_length_m - ZMP_MARGIN_M).max(0.0);
+                    let side = (g.sole_half_width_m - ZMP_MARGIN_M).max(0.0);
+                    let y = support.sign() * o.zmp_share * hw * sway;
+                    let on = |c: f64| y.clamp(c - side, c + side);
+                    [
+                        0.0f64.clamp(f.x - reach, f.x + reach),
+                        y + on(home + f.y) - on(home),
+                    ]
                 };
+                let here = place[support.col()];
                 touchdowns.push(Touchdown {
                     t: t0,
                     foot: support,
                     stepped: k > 0,
+                    x_m: here.x,
+                    y_m: here.y,
+                    yaw_rad: here.yaw,
                 });
                 // The transfer ramp, then (but for the last) single support to the next transfer.
                 let share = transfer_share(ds, p, mode, o);
                 let (a, b) = (idx(t0), idx(t0 + share * p));
-                for (j, z) in zmp_ref.iter_mut().enumerate().take(b.max(a) + 1).skip(a) {
+                for j in a..=b.max(a) {
                     let s = if b > a {
                         (j - a) as f64 / (b - a) as f64
                     } else {
                         1.0
                     };
-                    *z = prev_y + (to_y - prev_y) * smooth(s);
+                    let u = smoother(s);
+                    zmp_ref_x[j] = prev[0] + (to[0] - prev[0]) * u;
+                    zmp_ref[j] = prev[1] + (to[1] - prev[1]) * u;
                 }
                 let hold_end = if last { n - 1 } else { idx(run[k + 1]) };
-                for z in zmp_ref.iter_mut().take(hold_end + 1).skip(b + 1) {
-                    *z = to_y;
+                for j in (b + 1)..=hold_end.min(n - 1) {
+                    zmp_ref_x[j] = to[0];
+                    zmp_ref[j] = to[1];
                 }
                 if !last {
-                    // The other foot swings from the end of the transfer to the next beat.
+                    // The other foot swings from the end of the transfer to the next beat, to its
+                    // next place: the capture's step there, or home for the run's last two.
                     let swing = support.other();
                     let (sa, sb) = (b, idx(run[k + 1]));
-                    let col = if swing == Foot::Left { 0 } else { 1 };
+                    let col = swing.col();
+                    let target = match o.footsteps {
+                        Some(lim) if k + 1 < m.saturating_sub(2) => {
+                            let lim = StepLimits {
+                                scale: lim.scale * height,
+                                ..lim
+                            };
+                            let to = dancer(swing, run[k + 1], sa as f64 * dt);
+                            lim.place(swing, place[col], to.as_ref())
+                        }
+                        _ => Place::default(),
+                    };
                     for (j, l) in lift.iter_mut().enumerate().take(sb).skip(sa) {
                         let s = (j - sa) as f64 / (sb - sa).max(1) as f64;
-                        l[col] = o.step_height_m
-                            * height
-                            * 0.5
-                            * (1.0 - (std::f64::consts::TAU * s).cos());
+                        l[col] = o.step_height_m * height * swing_height(s);
                     }
+                    moves[col].push((sa, sb, place[col], target));
+                    place[col] = target;
                 }
-                prev_y = to_y;
+                prev = to;
             }
             first = if m % 2 == 0 { first } else { first.other() };
         }
+        let feet = foot_places(&moves, n);
         let preview = Preview::new(dt, o.com_height_m, 1.6, 1e-6);
         let (com, zmp) = preview.com_path(&zmp_ref);
+        let (com_x, _) = preview.com_path(&zmp_ref_x);
         let drop = g.hip_drop_m + g.hip_to_ankle(knee_bend);
         let support = support_weights(&lift, dt);
         // The lean comes in over the half second before the first transfer, and stays.
@@ -413,18 +547,29 @@ impl LegPlan {
             .map_or(f64::INFINITY, |t| t.t - LEAN_RAMP_S);
         let mut channels = Vec::with_capacity(n);
         let mut clamped = 0;
+        let share = o.waist_share.clamp(0.3, 1.0);
+        let longest = g.hip_to_ankle(KNEE_MIN_RAD.min(knee_bend));
         for k in 0..n {
-            let wy = com[k] / o.waist_share.clamp(0.3, 1.0);
+            let (wx, wy) = (com_x[k] / share, com[k] / share);
+            // The waist comes down as far as keeps each leg's knee bent by KNEE_MIN_RAD at least.
+            let mut down = drop;
+            for (col, foot) in [(0, Foot::Left), (1, Foot::Right)] {
+                let f = feet[k][col];
+                let h = (f.x - wx).hypot(foot.sign() * hw + f.y - wy - foot.sign() * hw);
+                let v = (longest * longest - h * h).max(0.0).sqrt() + g.hip_drop_m;
+                down = down.min(v + lift[k][col]);
+            }
             let mut row = [0.0; 12];
             for (col, foot) in [(0, Foot::Left), (1, Foot::Right)] {
+                let f = feet[k][col];
                 // The ankle in the waist frame, mirrored to the left side.
                 let ankle = DVec3::new(
-                    0.0,
-                    foot.sign() * g.hip_half_width_m - wy,
-                    -drop + lift[k][col],
+                    f.x - wx,
+                    foot.sign() * hw + f.y - wy,
+                    -down + lift[k][col],
                 );
                 let mirrored = DVec3::new(ankle.x, ankle.y * foot.sign(), ankle.z);
-                let (mut ch, ok) = leg_channels(g, mirrored, 0.0);
+                let (mut ch, ok) = leg_channels(g, mirrored, foot.sign() * f.yaw);
                 clamped += usize::from(!ok);
                 // What the stance leg's servos give under the whole body's weight, added back:
                 // its hip and ankle roll sag toward the swing side.
@@ -442,6 +587,9 @@ impl LegPlan {
             zmp_ref,
             com,
             zmp,
+            zmp_ref_x,
+            com_x,
+            feet,
             lift,
             touchdowns,
             clamped,
@@ -482,7 +630,7 @@ mod tests {
 
     #[test]
     fn without_beats_the_legs_hold_the_stance() {
-        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default(), &[]);
+        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default(), &[], &|_, _, _| None);
         assert!(plan.touchdowns.is_empty());
         let a = plan.at(2.0);
         assert!((a[3] - 0.6).abs() < 1e-9 && a[1].abs() < 1e-9 && (a[9] - 0.6).abs() < 1e-9);
@@ -492,7 +640,7 @@ mod tests {
     fn steps_land_on_the_beats_with_the_zmp_over_the_support_foot() {
         let o = DanceOptions::default();
         let b = beats(100.0, 0.5, 20.0);
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
         assert!(plan.touchdowns.len() > 12, "{}", plan.touchdowns.len());
         for td in &plan.touchdowns {
             assert!(
@@ -538,14 +686,14 @@ mod tests {
     #[test]
     fn the_stance_leg_gets_its_sag_back_only_while_it_stands_alone() {
         let b = beats(100.0, 0.5, 20.0);
-        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default(), &[]);
+        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default(), &[], &|_, _, _| None);
         let o = DanceOptions {
             support_hip_roll_rad: 0.05,
             support_ankle_roll_rad: 0.02,
             lean_rad: 0.1,
             ..Default::default()
         };
-        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
+        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
         let (mut single, mut double) = (0, 0);
         for k in 0..plain.channels.len() {
             let (p, c) = (plain.channels[k], comp.channels[k]);
@@ -592,7 +740,7 @@ mod tests {
         let o = DanceOptions::default();
         let mut b = beats(160.0, 0.5, 10.0);
         b.extend(beats(160.0, 14.0, 20.0));
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[]);
+        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -613,7 +761,7 @@ mod tests {
             min_step_s: 0.9,
             ..Default::default()
         };
-        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o, &[]);
+        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o, &[], &|_, _, _| None);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -648,8 +796,8 @@ mod tests {
                 mode: LegMode::Slowed,
             },
         ];
-        let plan = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &spans);
-        let plain = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &[]);
+        let plan = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &spans, &|_, _, _| None);
+        let plain = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &[], &|_, _, _| None);
         let at = |t: f64| (t / 0.01).round() as usize;
         // Inside the stance span: no lift, the ZMP between the feet, no support sag: the soles
         // stay level (hip roll and ankle roll cancel) while the waist moves.
@@ -707,12 +855,144 @@ mod tests {
                 mode,
             }]
         };
-        let slowed = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Slowed));
-        let shrunk = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Shrunk));
+        let slowed = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Slowed), &|_, _, _| None);
+        let shrunk = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Shrunk), &|_, _, _| None);
         let top = |p: &LegPlan| p.lift.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
         let sway = |p: &LegPlan| p.zmp_ref.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         assert!((top(&shrunk) - SHRINK_HEIGHT * top(&slowed)).abs() < 1e-3);
         assert!((sway(&shrunk) - SHRINK_SWAY * sway(&slowed)).abs() < 1e-9);
         assert!(top(&shrunk) > 0.01);
+    }
+
+    /// A dancer whose left foot stands a tenth of a leg ahead and the right a tenth behind, both a
+    /// twentieth outward, turned out by 0.1 rad.
+    fn salsa(foot: Foot, _t: f64, _lift: f64) -> Option<CaptureFoot> {
+        Some(CaptureFoot {
+            forward: if foot == Foot::Left { 0.1 } else { -0.1 },
+            outward: 0.05,
+            turn_out_rad: 0.1,
+        })
+    }
+
+    fn stepping() -> DanceOptions {
+        DanceOptions {
+            footsteps: Some(StepLimits::default()),
+            ..Default::default()
+        }
+    }
+
+    #[test]
+    fn the_feet_go_where_the_dancer_stands_inside_the_box_and_come_home() {
+        let o = stepping();
+        let b = beats(100.0, 0.5, 20.0);
+        let plan = LegPlan::new(&G, 0.6, &b, 25.0, 0.01, &o, &[], &salsa);
+        let lim = StepLimits::default();
+        let moved: Vec<&Touchdown> = plan
+            .touchdowns
+            .iter()
+            .filter(|t| t.x_m.abs() > 0.02)
+            .collect();
+        assert!(moved.len() > 8, "{:?}", plan.touchdowns);
+        for t in &plan.touchdowns {
+            assert!(t.x_m.abs() <= lim.forward_m + 1e-12, "{t:?}");
+            let out = t.foot.sign() * t.y_m;
+            assert!((-1e-12..=lim.outward_m + 1e-12).contains(&out), "{t:?}");
+            assert!((t.foot.sign() * t.yaw_rad).abs() <= lim.yaw_rad + 1e-12, "{t:?}");
+        }
+        // Left ahead, right behind; after the last beat both are home again.
+        assert!(moved.iter().all(|t| (t.foot == Foot::Left) == (t.x_m > 0.0)));
+        let end = plan.feet.last().unwrap();
+        assert_eq!(*end, [Place::default(); 2]);
+        assert_eq!(plan.clamped, 0);
+        // Feet never both in the air, and a fifth of each step at least in double support.
+        for td in &plan.touchdowns {
+            let k = (td.t / 0.01).round() as usize;
+            for j in k..k + 12 {
+                assert!(plan.lift[j] == [0.0, 0.0], "lift right after {td:?}");
+            }
+        }
+    }
+
+    #[test]
+    fn a_foot_lands_with_no_speed_and_moves_only_in_the_air() {
+        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 20.0), 21.0, 0.01, &stepping(), &[], &salsa);
+        for col in 0..2 {
+            for k in 1..plan.lift.len() - 1 {
+                let (a, b) = (plan.feet[k - 1][col], plan.feet[k][col]);
+                let moving = (a.x - b.x).abs() + (a.y - b.y).abs() + (a.yaw - b.yaw).abs() > 0.0;
+                // A foot on the floor stays where it is.
+                if moving {
+                    assert!(plan.lift[k][col] > 0.0 || plan.lift[k - 1][col] > 0.0, "{col} {k}");
+                }
+            }
+            // At each touchdown the last samples of the swing barely move, up or across: the
+            // commanded speed tends to zero (down: under a tenth of the swing's fastest).
+            let peak = plan
+                .lift
+                .windows(2)
+                .map(|w| (w[1][col] - w[0][col]).abs() / 0.01)
+                .fold(0.0f64, f64::max);
+            assert!(peak > 0.1, "{peak}");
+            let mut landings = 0;
+            for k in 2..plan.lift.len() {
+                if plan.lift[k][col] == 0.0 && plan.lift[k - 1][col] > 0.0 {
+                    let v_down = (plan.lift[k - 1][col] - plan.lift[k][col]) / 0.01;
+                    let (a, b) = (plan.feet[k - 2][col], plan.feet[k][col]);
+                    let v_across = (a.x - b.x).hypot(a.y - b.y) / 0.02;
+                    assert!(v_down < 0.1 * peak && v_across < 1e-9, "{col} {k}: {v_down} {v_across}");
+                    landings += 1;
+                }
+            }
+            assert!(landings > 5);
+        }
+    }
+
+    #[test]
+    fn the_zmp_and_the_legs_follow_the_feet() {
+        let o = stepping();
+        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 20.0), 21.0, 0.01, &o, &[], &salsa);
+        let mut single = 0;
+        for k in 0..plan.lift.len() {
+            let f = plan.feet[k];
+            // In single support the ZMP reference is on the standing foot's sole, 15 mm inside
+            // its edges (the sway here puts it there with the feet at home).
+            for (swing, stand) in [(0, 1), (1, 0)] {
+                if plan.lift[k][swing] > 0.0 {
+                    let d = (plan.zmp_ref_x[k] - f[stand].x).abs();
+                    assert!(d <= G.sole_half_length_m - ZMP_MARGIN_M + 1e-12, "{k}");
+                    let sign = if stand == 0 { 1.0 } else { -1.0 };
+                    let centre = sign * (G.hip_half_width_m + G.sole_out_m) + f[stand].y;
+                    let d = (plan.zmp_ref[k] - centre).abs();
+                    assert!(d <= G.sole_half_width_m - ZMP_MARGIN_M + 1e-12, "{k}: {d}");
+                    single += 1;
+                }
+            }
+            // The legs put the ankles as far apart, front to back, as the feet are.
+            let c = plan.channels[k];
+            let q = |s: usize| [c[s], c[s + 1], -c[s + 2], c[s + 3], -c[s + 4], c[s + 5]];
+            let (l, _) = super::super::ik::fk(&G, &q(0));
+            let (r, _) = super::super::ik::fk(&G, &q(6));
+            assert!(((l.x - r.x) - (f[0].x - f[1].x)).abs() < 1e-6, "{k}: {l} {r} {f:?}");
+        }
+        assert!(single > 500, "{single}");
+    }
+
+    #[test]
+    fn a_dancer_crossing_the_floor_leaves_the_robot_where_it_started() {
+        // The dancer's foot always half a leg ahead of the other: a walk across the floor.
+        let walk = |_: Foot, _: f64, _: f64| {
+            Some(CaptureFoot {
+                forward: 0.5,
+                outward: 0.0,
+                turn_out_rad: 0.0,
+            })
+        };
+        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 240.0), 241.0, 0.01, &stepping(), &[], &walk);
+        let lim = StepLimits::default();
+        for f in &plan.feet {
+            let mid = 0.5 * (f[0].x + f[1].x);
+            assert!(mid.abs() <= lim.forward_m + 1e-12 && f[0].x.abs() <= lim.forward_m + 1e-12);
+        }
+        assert_eq!(*plan.feet.last().unwrap(), [Place::default(); 2]);
     }
 }

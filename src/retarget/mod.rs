@@ -80,6 +80,51 @@ fn leg_spans(
         .collect()
 }
 
+/// Per clip a dance's segments use, its feet's contacts (the legs' footsteps read where the dancer's
+/// feet stand).
+fn clip_contacts(graph: &MotionGraph, choreo: &Choreography) -> Vec<Option<Vec<[bool; 2]>>> {
+    let mut out: Vec<Option<Vec<[bool; 2]>>> = vec![None; graph.clips.len()];
+    let o = crate::legs::contacts::ContactOptions::default();
+    for seg in &choreo.segments {
+        let Some(fig) = graph.figures.get(seg.figure) else {
+            continue;
+        };
+        if let (Some(slot), Some(clip)) = (out.get_mut(fig.clip), graph.clips.get(fig.clip)) {
+            if slot.is_none() {
+                *slot = Some(crate::legs::contacts::contacts(
+                    &clip.poses,
+                    clip.frame_time_s,
+                    &o,
+                ));
+            }
+        }
+    }
+    out
+}
+
+/// Where the dancer's `foot` stands at song time `t`, with the pelvis's turn since `lift` (in the
+/// segment danced at `t`).
+fn dancer_foot(
+    graph: &MotionGraph,
+    choreo: &Choreography,
+    contacts: &[Option<Vec<[bool; 2]>>],
+    foot: crate::legs::plan::Foot,
+    t: f64,
+    lift: f64,
+) -> Option<crate::legs::steps::CaptureFoot> {
+    let (i, _) = choreo.locate(t)?;
+    let seg = &choreo.segments[i];
+    let fig = graph.figures.get(seg.figure)?;
+    let clip = graph.clips.get(fig.clip)?;
+    let contact = contacts.get(fig.clip)?.as_ref()?;
+    let at = |s: f64| fig.start_frame as f64 * clip.frame_time_s + seg.local_at(s);
+    crate::legs::steps::ClipFeet::new(&clip.poses, contact, clip.frame_time_s).at(
+        foot,
+        at(t),
+        at(lift.max(seg.start_s)),
+    )
+}
+
 /// Maps the dance at any song time onto the robot's joints (raw angles, before limits).
 #[derive(Clone, Debug)]
 pub struct Retargeter<'a> {
@@ -89,6 +134,8 @@ pub struct Retargeter<'a> {
     opts: RetargetOptions,
     mocap_legs: bool,
     dance_legs: Option<crate::legs::plan::LegPlan>,
+    /// How many clips' feet the legs' plan read.
+    capture_clips: usize,
 }
 
 impl<'a> Retargeter<'a> {
@@ -103,6 +150,11 @@ impl<'a> Retargeter<'a> {
         opts.beats.retain(|b| b.is_finite());
         opts.beats.sort_by(f64::total_cmp);
         let mode = opts.legs.unwrap_or(robot.mapping.legs.mode);
+        let contacts = if mode == LegsMode::Dance {
+            clip_contacts(graph, choreo)
+        } else {
+            Vec::new()
+        };
         let dance_legs = (mode == LegsMode::Dance).then(|| {
             let legs = &robot.mapping.legs;
             let end = choreo.segments.last().map_or(0.0, |s| s.end_s);
@@ -115,6 +167,11 @@ impl<'a> Retargeter<'a> {
                 support_hip_roll_rad: legs.support_hip_roll_rad,
                 support_ankle_roll_rad: legs.support_ankle_roll_rad,
                 lean_rad: legs.lean_rad,
+                footsteps: (legs.step_scale > 0.0).then(|| crate::legs::steps::StepLimits {
+                    leg_m: legs.geometry.hip_drop_m + legs.geometry.leg_length(),
+                    scale: legs.step_scale,
+                    ..Default::default()
+                }),
                 ..Default::default()
             };
             crate::legs::plan::LegPlan::new(
@@ -125,6 +182,7 @@ impl<'a> Retargeter<'a> {
                 1.0 / robot.tick_hz.max(1.0),
                 &o,
                 &leg_spans(choreo, &opts.leg_modes),
+                &|foot, t, lift| dancer_foot(graph, choreo, &contacts, foot, t, lift),
             )
         });
         Retargeter {
@@ -134,6 +192,7 @@ impl<'a> Retargeter<'a> {
             opts,
             mocap_legs: mode == LegsMode::Mocap,
             dance_legs,
+            capture_clips: contacts.iter().flatten().count(),
         }
     }
 
@@ -556,6 +615,15 @@ pub struct LegsReport {
     /// The gate file the leg modes came from (`none`: every figure dances).
     #[serde(default)]
     pub gate: String,
+    /// Steps that put a foot down away from its home (taken from the capture's steps).
+    #[serde(default)]
+    pub footsteps: usize,
+    /// The farthest a foot stands from its home over the dance, metres.
+    #[serde(default)]
+    pub farthest_from_home_m: f64,
+    /// The clips whose dancer's feet the footsteps were read from.
+    #[serde(default)]
+    pub capture_clips: usize,
 }
 
 impl std::fmt::Display for RetargetStats {
@@ -861,6 +929,19 @@ pub fn trajectory_with(
             } else {
                 "none".into()
             },
+            footsteps: rt.leg_plan().map_or(0, |p| {
+                p.touchdowns
+                    .iter()
+                    .filter(|t| t.stepped && t.x_m.hypot(t.y_m) > 1e-4)
+                    .count()
+            }),
+            farthest_from_home_m: rt.leg_plan().map_or(0.0, |p| {
+                p.feet
+                    .iter()
+                    .flatten()
+                    .fold(0.0f64, |a, f| a.max(f.x.hypot(f.y)))
+            }),
+            capture_clips: rt.capture_clips,
         },
     };
     // Limits, then speed, row by row over all joints at once (the joints are independent chains,

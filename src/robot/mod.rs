@@ -251,6 +251,9 @@ pub struct Legs {
     /// Forward lean of the torso at the hips in dance mode, radians: puts the centre of mass over
     /// the middle of the feet when the torso's mass sits behind the hips.
     pub lean_rad: f64,
+    /// Share of the capture's steps (scaled to the leg length) the feet take in dance mode,
+    /// within the reachable box of [`crate::legs::steps::StepLimits`]; 0 steps in place.
+    pub step_scale: f64,
 }
 
 impl Default for Legs {
@@ -270,6 +273,7 @@ impl Default for Legs {
             support_hip_roll_rad: 0.0,
             support_ankle_roll_rad: 0.0,
             lean_rad: 0.0,
+            step_scale: 0.0,
         }
     }
 }

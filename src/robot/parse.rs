@@ -252,6 +252,8 @@ struct RawLegs {
     support_ankle_roll_rad: Option<Spanned<f64>>,
     #[serde(default)]
     lean_rad: Option<Spanned<f64>>,
+    #[serde(default)]
+    step_scale: Option<Spanned<f64>>,
 }
 
 #[derive(Deserialize)]
@@ -838,6 +840,12 @@ impl Validator<'_> {
                 "legs.min_step_s",
                 (0.3, 1.2),
                 &mut legs.min_step_s,
+            ),
+            (
+                &l.step_scale,
+                "legs.step_scale",
+                (0.0, 1.5),
+                &mut legs.step_scale,
             ),
         ] {
             if let Some(v) = v {
