@@ -15,8 +15,9 @@
 //! where feet placed apart would stretch a knee straighter than [`KNEE_MIN_RAD`]). Each foot stands
 //! at its place (an offset from under its hip, [`DanceOptions::footsteps`]); a swing foot rises and
 //! comes down with no vertical speed and reaches its new place by [`SWING_PLACED`] of the swing,
-//! landing with none across. The ZMP's transfers between the feet are minimum-jerk ramps; in single
-//! support it stays where it would be with the feet at home as far as the support foot's sole
+//! landing with none across. The ZMP's transfers between the feet are smoothstep ramps
+//! (minimum-jerk ones, faster in their middle, tipped the project's model over under the soft and
+//! stiff sets); in single support it stays where it would be with the feet at home as far as the support foot's sole
 //! allows ([`ZMP_MARGIN_M`] inside its edges): the feet's places change the body's path only where
 //! a foot moved out from under it.
 //!
@@ -498,7 +499,7 @@ impl LegPlan {
                     } else {
                         1.0
                     };
-                    let u = smoother(s);
+                    let u = smooth(s);
                     zmp_ref_x[j] = prev[0] + (to[0] - prev[0]) * u;
                     zmp_ref[j] = prev[1] + (to[1] - prev[1]) * u;
                 }
