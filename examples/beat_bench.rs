@@ -7,7 +7,9 @@
 //! - `--sets a,b,…` only these sets (default all): `tuned` (the four songs the first tracker was
 //!   tuned on, both music004 renders and the demo), `fm-tune` / `fm-held` (the fixed halves of
 //!   `freedoom-more`, see [`FM_TUNE`]), `synth-tune` / `synth-held` (the halves of
-//!   `danced::songgen::suite`), `recordings` (librosa's recordings: no annotations, tempo only).
+//!   `danced::songgen::suite`), `recordings` (librosa's recordings: no annotations, tempo only),
+//!   and, only when named, `synth-dev` (the generator's songs after the suite: more of its
+//!   changing grooves, a development set for tuning that nothing is reported on).
 //! - `--only A,B` only the songs whose names contain one of these.
 //! - `--no-peers` skip essentia and librosa; `--method paper|default`; `--tracker JSON` parameter
 //!   overrides; `--repeat N` best-of-N timing (default 1); `--quiet` means only; `--no-process`
@@ -52,7 +54,10 @@ const FM_HELD: [&str; 9] = [
     "D_THEDA2",
 ];
 /// Songs in the synthetic suite.
-const SUITE_N: usize = 56;
+const SUITE_N: usize = 72;
+/// Songs after the suite, from the same generator, that `synth-dev` renders: more of the grooves
+/// that change on the way, for tuning only (not part of the default run).
+const DEV_N: usize = 32;
 
 struct Song {
     set: &'static str,
@@ -88,10 +93,17 @@ fn main() -> anyhow::Result<()> {
         "synth-tune",
         "synth-held",
         "recordings",
+        "synth-dev",
     ];
     let sets: Vec<String> = value("--sets")
         .map(|s| s.split(',').map(str::to_string).collect())
-        .unwrap_or_else(|| all_sets.iter().map(|s| s.to_string()).collect());
+        .unwrap_or_else(|| {
+            all_sets
+                .iter()
+                .filter(|s| **s != "synth-dev")
+                .map(|s| s.to_string())
+                .collect()
+        });
     for s in &sets {
         anyhow::ensure!(
             all_sets.contains(&s.as_str()),
@@ -168,11 +180,20 @@ fn main() -> anyhow::Result<()> {
             }
         }
     }
-    if want("synth-tune") || want("synth-held") {
+    if want("synth-tune") || want("synth-held") || want("synth-dev") {
         let dir = manifest.join("target/beat_bench/synth");
         std::fs::create_dir_all(&dir)?;
-        for s in danced::songgen::suite(SUITE_N) {
-            let set = if s.tune { "synth-tune" } else { "synth-held" };
+        for (i, s) in danced::songgen::suite(SUITE_N + DEV_N)
+            .into_iter()
+            .enumerate()
+        {
+            let set = if i >= SUITE_N {
+                "synth-dev"
+            } else if s.tune {
+                "synth-tune"
+            } else {
+                "synth-held"
+            };
             if !want(set) {
                 continue;
             }

@@ -451,6 +451,75 @@ fn tracked_f(song: &danced::songgen::Song) -> f64 {
     f_measure(&song.times(), &est)
 }
 
+/// F-measure of the default tracker's beats against the song's exact beats, both taken inside
+/// `from..to` seconds.
+fn tracked_f_within(song: &danced::songgen::Song, from: f64, to: f64) -> f64 {
+    let track = beats::track(&song.pcm(), Method::Default);
+    let inside = |v: Vec<f64>| -> Vec<f64> {
+        v.into_iter().filter(|&t| t >= from && t < to).collect()
+    };
+    f_measure(&inside(song.times()), &inside(track.times()))
+}
+
+#[test]
+fn a_phrase_of_pushes_on_the_and_keeps_the_beat() {
+    // Every other phrase of eight bars, the kick and the bass hit hardest on the "and" of two and
+    // of four while the snare stays on two and four: the loudest low-band onsets are between the
+    // beats for sixteen seconds, swung and straight.
+    use danced::songgen::{render, Feel, Style, Variation};
+    for (seed, feel, bpm, swing) in [
+        (21, Feel::Funk, 112.0, 0.62),
+        (22, Feel::Rock, 104.0, 0.5),
+    ] {
+        let song = render(
+            seed,
+            &Style {
+                feel,
+                bpm,
+                swing,
+                variation: Some(Variation::Push),
+                duration_s: 40.0,
+                ..Style::default()
+            },
+        );
+        // The second phrase: bars 8-15.
+        let t = song.times();
+        let (from, to) = (t[4 * 8], t.get(4 * 16).copied().unwrap_or(40.0));
+        let f = tracked_f_within(&song, from, to);
+        assert!(
+            f >= 0.9,
+            "{bpm} BPM, swing {swing} (seed {seed}): F = {f} over the pushes {from:.1}-{to:.1} s"
+        );
+    }
+}
+
+#[test]
+fn after_a_fermata_the_beat_restarts_on_its_new_phase() {
+    // Two and a half beats held at the middle, then the groove restarts: its beats fall half-way
+    // between the old grid's, and the tracker must follow them from the second bar after it.
+    use danced::songgen::{render, Feel, Style};
+    for (seed, feel, bpm) in [(31, Feel::Rock, 120.0), (32, Feel::FourOnFloor, 97.0)] {
+        let song = render(
+            seed,
+            &Style {
+                feel,
+                bpm,
+                fermata_beats: 2.5,
+                duration_s: 40.0,
+                ..Style::default()
+            },
+        );
+        let t = song.times();
+        let gap = t
+            .windows(2)
+            .position(|w| w[1] - w[0] > 2.0 * 60.0 / bpm)
+            .expect("the fermata leaves a gap in the beats");
+        let from = t[gap + 1] + 8.0 * 60.0 / bpm;
+        let f = tracked_f_within(&song, from, 40.0);
+        assert!(f >= 0.9, "{bpm} BPM (seed {seed}): F = {f} after {from:.1} s");
+    }
+}
+
 #[test]
 fn where_the_drums_say_nothing_the_harmony_sets_the_phase() {
     // The kick on every eighth alike, the snare and organ stabs on every "and": the onsets pull to

@@ -14,8 +14,11 @@
 //!   windows of the onset function, each autocorrelation read through a bank of four combs under a
 //!   Rayleigh tempo preference peaking at 120 BPM, the periods smoothed by Viterbi (as essentia's
 //!   `TempoTapDegara` computes them);
-//! - the beats of every member are placed on its onset function plus the low band (kick, bass) of
-//!   the tracker's own multi-band flux, which keeps the phase on the beat rather than the "and";
+//! - the beats of every member are placed on its own onset function (the tracker's low band may
+//!   be added, `TrackerParams::committee_low_weight`, 0 by default: added to every member, a kick
+//!   and bass pushing on the "and" through a phrase pulled all of them onto the pushes together,
+//!   so they agreed on the same wrong beats; the phase is the kick's to decide afterwards,
+//!   [`super::tracker::off_beat_ratio`]);
 //! - and the default tracker's own beats are a member too.
 //!
 //! The committee's answer is the member whose beats agree best with all the others, by mean
@@ -393,7 +396,7 @@ pub fn members(pcm: &Pcm, on: &Onsets, p: &TrackerParams, base: Vec<f64>) -> Vec
         if period.len() != n {
             continue;
         }
-        let place = weighted_sum(odf, &low, 1.0);
+        let place = weighted_sum(odf, &low, p.committee_low_weight);
         out.push(member_times(&place, &period, fb.frame_rate, p));
     }
     out

@@ -162,10 +162,23 @@ impl std::fmt::Display for BpmRange {
     }
 }
 
-/// The dominant tempo of a beat list: 60 over the median interval between beats, 0 for fewer than
-/// two beats.
+/// The dominant tempo of a beat list: 60 over the median interval between beats, each interval
+/// taken as the mean over four beats when there are at least eight (beats placed on onset frames
+/// alternate between two frame counts, and the median of single intervals can fall on either), 0
+/// for fewer than two beats.
 pub fn tempo_of(beats: &[Beat]) -> f64 {
-    eval::tempo_bpm(&beats.iter().map(|b| b.t).collect::<Vec<_>>())
+    let t: Vec<f64> = beats.iter().map(|b| b.t).collect();
+    if t.len() < 8 {
+        return eval::tempo_bpm(&t);
+    }
+    let mut d: Vec<f64> = t.windows(5).map(|w| (w[4] - w[0]) / 4.0).collect();
+    d.sort_by(f64::total_cmp);
+    let m = d[d.len() / 2];
+    if m > 0.0 {
+        60.0 / m
+    } else {
+        0.0
+    }
 }
 
 /// One line of a `*.beats` file.
@@ -313,6 +326,17 @@ mod tests {
             .collect();
         assert!((tempo_of(&beats) - 120.0).abs() < 1e-9);
         assert_eq!(tempo_of(&beats[..1]), 0.0);
+        // Intervals alternating 0.465 and 0.482 s three to one: 128 BPM, not either of them.
+        let mut t = 0.0;
+        let jittered: Vec<Beat> = (0..40)
+            .map(|i| {
+                let b = Beat { t, strength: 1.0 };
+                t += if i % 4 == 3 { 0.48 } else { 0.465 };
+                b
+            })
+            .collect();
+        let tempo = tempo_of(&jittered);
+        assert!((tempo - 60.0 / 0.46875).abs() < 0.1, "{tempo}");
     }
 
     #[test]

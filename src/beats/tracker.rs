@@ -127,6 +127,13 @@ pub struct TrackerParams {
     /// nothing either way, the beats move half a beat when the chroma changes this many times more
     /// half-way between the beats than at them; 0 turns it off. Default 1.5.
     pub harmony_ratio: f64,
+    /// Weight of the low bands (the tracker's own [`Onsets::low`]) added to each committee
+    /// member's onset function where its beats are placed ([`super::committee`]). Default 0: each
+    /// member places its beats on its own onset function, as in Zapata, Davies & Gómez, and the
+    /// members stay independent voters; with the low band in every member (1, the earlier
+    /// default) a phrase whose kick and bass push on the "and" pulled every member onto the
+    /// pushes at once (`BENCHMARKS.md`).
+    pub committee_low_weight: f64,
     /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
     /// measuring the members one by one). Default none.
     pub committee_member: Option<usize>,
@@ -168,6 +175,7 @@ impl Default for TrackerParams {
             min_clarity_sigmas: 4.0,
             level_ratio: 1.5,
             harmony_ratio: 1.5,
+            committee_low_weight: 0.0,
         }
     }
 }

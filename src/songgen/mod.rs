@@ -225,6 +225,19 @@ pub enum TempoCurve {
     Breathing { depth: f64, p1_s: f64, p2_s: f64 },
 }
 
+/// A phrase that plays another groove over the same beats and harmony.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Variation {
+    /// Syncopated pushes: the kick and the bass hit hardest on the "and" of two and of four (and
+    /// the "and" of three every other bar), beat one only softly, so the loudest low-band onsets
+    /// fall between the beats; the snare stays on two and four, the hats on the eighths.
+    Push,
+    /// A half-time feel: the kick on one, the only snare on three, the hats in quarters, the
+    /// bass once a bar: it sounds half as fast as the beats.
+    HalfTime,
+}
+
 /// Everything about a song but its seed.
 #[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
@@ -246,6 +259,14 @@ pub struct Style {
     pub pad_gap_s: f64,
     /// Per-note timing noise, standard deviation in ms (the beats stay exact).
     pub humanize_ms: f64,
+    /// Every other phrase of eight bars (the second, fourth, …) plays this variation of the
+    /// groove instead of the feel's own drums and bass (`None`: the feel throughout).
+    pub variation: Option<Variation>,
+    /// A fermata of this many beats at the first bar line after the middle (0: none): the drums
+    /// and the beat stop, a chord is held, and the groove restarts when it ends, so a fermata of
+    /// a whole number of beats and a half puts the new beats half-way between the old grid's. No
+    /// beats are listed inside it.
+    pub fermata_beats: f64,
     /// A room: reverb time (s) and wet fraction; `None` for a dry mix.
     pub room: Option<(f64, f64)>,
     /// A cheap speaker: high-pass and low-pass corners (Hz); `None` for full range.
@@ -269,6 +290,8 @@ impl Default for Style {
             breaks: false,
             pad_gap_s: 0.0,
             humanize_ms: 0.0,
+            variation: None,
+            fermata_beats: 0.0,
             room: None,
             speaker: None,
             compressor: None,
@@ -309,6 +332,53 @@ type Hit = (usize, f64, f64);
 
 /// A hi-hat hit: beat in the bar, fraction of the beat, gain, open.
 type HatHit = (usize, f64, f64, bool);
+
+/// The drums of a [`Variation`] in a bar of `bpb` beats.
+fn variation_pattern(v: Variation, bpb: usize, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
+    let mut kick = Vec::new();
+    let mut snare = Vec::new();
+    let mut hats = Vec::new();
+    match v {
+        Variation::Push => {
+            kick.push((0, 0.0, 0.45));
+            for b in (1..bpb).step_by(2) {
+                kick.push((b, 0.5, 1.0));
+                snare.push((b, 0.0, 0.7));
+            }
+            if bar % 2 == 1 && bpb > 2 {
+                kick.push((2, 0.5, 0.85));
+            }
+            for b in 0..bpb {
+                hats.push((b, 0.0, 0.4, false));
+                hats.push((b, 0.5, 0.4, false));
+            }
+        }
+        Variation::HalfTime => {
+            kick.push((0, 0.0, 1.0));
+            if bpb > 2 {
+                snare.push((2, 0.0, 1.0));
+            }
+            for b in 0..bpb {
+                hats.push((b, 0.0, 0.4, false));
+            }
+        }
+    }
+    (kick, snare, hats)
+}
+
+/// The bass notes of a [`Variation`]: (beat, fraction, semitones above the root, gain).
+fn variation_bass(v: Variation, bpb: usize) -> Vec<(usize, f64, f64, f64)> {
+    match v {
+        Variation::Push => {
+            let mut n = vec![(0, 0.0, 0.0, 0.3)];
+            for b in (1..bpb).step_by(2) {
+                n.push((b, 0.5, if b == 1 { 7.0 } else { 12.0 }, 0.6));
+            }
+            n
+        }
+        Variation::HalfTime => vec![(0, 0.0, 0.0, 0.6)],
+    }
+}
 
 fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
     let (bpb, sub) = feel.metre();
@@ -437,6 +507,7 @@ pub fn render(seed: u64, style: &Style) -> Song {
     // Beat times bar by bar, with the pad-alone gap (if any) at a bar line near the middle.
     let mut bars: Vec<Vec<f64>> = Vec::new();
     let mut gap: Option<(f64, f64)> = None;
+    let mut fermata: Option<(f64, f64)> = None;
     let mut t = lead_in;
     let tail = 1.0;
     let beat_len = |t: f64| {
@@ -449,6 +520,12 @@ pub fn render(seed: u64, style: &Style) -> Song {
         if style.pad_gap_s > 0.0 && gap.is_none() && t > 0.45 * duration {
             gap = Some((t, t + style.pad_gap_s));
             t += style.pad_gap_s;
+            continue;
+        }
+        if style.fermata_beats > 0.0 && fermata.is_none() && t > 0.5 * duration {
+            let len = style.fermata_beats * beat_len(t);
+            fermata = Some((t, t + len));
+            t += len;
             continue;
         }
         let mut bar = Vec::with_capacity(bpb);
@@ -464,9 +541,9 @@ pub fn render(seed: u64, style: &Style) -> Song {
     let next_beat = |bar: usize, b: usize| -> f64 {
         let i = bars[..bar].iter().map(|x| x.len()).sum::<usize>() + b + 1;
         let n = flat[i];
-        // Across the gap, the beat length continues as before it.
-        if let Some((g0, _)) = gap {
-            if bars[bar][b] < g0 && n > g0 {
+        // Across the gap or the fermata, the beat length continues as before it.
+        for (g0, _) in gap.iter().chain(&fermata) {
+            if bars[bar][b] < *g0 && n > *g0 {
                 return bars[bar][b] + beat_len(bars[bar][b]);
             }
         }
@@ -500,6 +577,9 @@ pub fn render(seed: u64, style: &Style) -> Song {
     if let Some((g0, g1)) = gap {
         let _ = writeln!(text, "# pad alone, no beats, {g0:.3}-{g1:.3} s");
     }
+    if let Some((f0, f1)) = fermata {
+        let _ = writeln!(text, "# fermata, no beats, {f0:.3}-{f1:.3} s");
+    }
     let mut beats = Vec::new();
     for (bi, bar) in bars.iter().enumerate() {
         let root = 45.0 + key + prog[bi % 4];
@@ -517,12 +597,16 @@ pub fn render(seed: u64, style: &Style) -> Song {
         };
         let bar_len = next_beat(bi, bpb - 1) - bar[0];
         let drums_on = !(style.breaks && bi % 16 >= 12);
+        let varied = style.variation.filter(|_| (bi / 8) % 2 == 1);
         for (b, &bt) in bar.iter().enumerate() {
             let _ = writeln!(text, "{bt:.6}\t{}", b + 1);
             beats.push((bt, b as u32 + 1));
         }
         if drums_on {
-            let (kick, snare, hats) = drum_pattern(style.feel, bi);
+            let (kick, snare, hats) = match varied {
+                Some(v) => variation_pattern(v, bpb, bi),
+                None => drum_pattern(style.feel, bi),
+            };
             for (b, f, g) in kick {
                 let tt = at(b, f) + jitter(0);
                 mix.kick_tuned(tt, g, kick_hz, kick_decay);
@@ -539,6 +623,11 @@ pub fn render(seed: u64, style: &Style) -> Song {
         // Bass.
         let beat_len_here = bar_len / bpb as f64;
         match style.feel {
+            _ if varied.is_some() => {
+                for (b, f, n, g) in variation_bass(varied.unwrap_or(Variation::Push), bpb) {
+                    mix.bass(at(b, f) + jitter(3), root + n, beat_len_here * 0.4, g);
+                }
+            }
             Feel::OffbeatSnare | Feel::Reggae => {
                 for b in 0..bpb {
                     let tt = at(b, 0.5) + jitter(3);
@@ -660,6 +749,12 @@ pub fn render(seed: u64, style: &Style) -> Song {
             }
         }
     }
+    if let Some((f0, f1)) = fermata {
+        // The held chord: the last bar's harmony, struck once.
+        let r = 57.0 + key + prog[bars.iter().filter(|b| b[0] < f0).count() % 4];
+        mix.pad(f0, &[r, r + 4.0, r + 7.0], f1 - f0, 0.02, 0.5);
+        mix.bass(f0, r - 12.0, (f1 - f0) * 0.9, 0.5);
+    }
     if let Some((g0, g1)) = gap {
         let mut c = g0;
         let mut k = 0;
@@ -703,20 +798,32 @@ pub struct SuiteSong {
     pub tune: bool,
 }
 
+/// Where [`suite`]'s songs of grooves that change on the way start: phrases of syncopated pushes
+/// ([`Variation::Push`]), a fermata after which the beat restarts half a beat off the old grid
+/// ([`Style::fermata_beats`]), half-time phrases ([`Variation::HalfTime`]) and pushes over a
+/// breathing tempo (two sinusoids of ±4–6 % each) with humanized timing, in that order, two songs of each in turn
+/// (the first in the tuning half, the second held out), 45 s each.
+pub const HARD_FROM: usize = 56;
+
 /// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
 /// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
 /// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
 /// Songs from 48 on are [`Feel::HarmonyLed`] (a hard case added later, so the first 48 stay as they
-/// were), alternately in the tuning half (even) and the held-out half (odd).
+/// were), alternately in the tuning half (even) and the held-out half (odd); from [`HARD_FROM`] on,
+/// grooves that change on the way (see there), likewise alternating.
 pub fn suite(n: usize) -> Vec<SuiteSong> {
     (0..n)
         .map(|i| {
             let seed = 1000 + i as u64;
             let late = i >= 4 * Feel::ALL.len();
-            let feel = if late {
-                Feel::HarmonyLed
-            } else {
-                Feel::ALL[i % Feel::ALL.len()]
+            let hard = (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % 4);
+            let mut h = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x51_7CC1_B727));
+            let feel = match hard {
+                Some(1) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk, Feel::OffbeatSnare]
+                    [h.gen_range(0..4)],
+                Some(_) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk][h.gen_range(0..3)],
+                None if late => Feel::HarmonyLed,
+                None => Feel::ALL[i % Feel::ALL.len()],
             };
             let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9));
             let (lo, hi) = feel.tempo_range();
@@ -748,7 +855,7 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
             };
             let timbre =
                 [Timbre::Piano, Timbre::Pluck, Timbre::Organ, Timbre::Strings][r.gen_range(0..4)];
-            let style = Style {
+            let mut style = Style {
                 feel,
                 bpm,
                 tempo,
@@ -776,9 +883,40 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                     .then(|| (r.gen_range(0.1..0.4), r.gen_range(2.0..6.0))),
                 duration_s,
                 sample_rate: if r.gen_bool(0.5) { 22_050 } else { 44_100 },
+                variation: None,
+                fermata_beats: 0.0,
             };
+            let mut label = feel.name().to_string();
+            if let Some(kind) = hard {
+                style.duration_s = 45.0;
+                style.pad_gap_s = 0.0;
+                style.breaks = false;
+                match kind {
+                    0 => style.variation = Some(Variation::Push),
+                    1 => style.fermata_beats = [1.5, 2.5, 3.5][h.gen_range(0..3)],
+                    2 => {
+                        style.variation = Some(Variation::HalfTime);
+                        style.bpm = (h.gen_range(90.0..140.0f64) * 10.0).round() / 10.0;
+                        style.tempo = TempoCurve::Steady;
+                    }
+                    _ => {
+                        style.variation = Some(Variation::Push);
+                        style.tempo = TempoCurve::Breathing {
+                            depth: h.gen_range(0.08..0.12),
+                            p1_s: h.gen_range(6.0..14.0),
+                            p2_s: h.gen_range(20.0..40.0),
+                        };
+                        style.humanize_ms = h.gen_range(6.0..15.0);
+                        style.fermata_beats = if h.gen_bool(0.5) { 2.5 } else { 0.0 };
+                    }
+                }
+                label = format!(
+                    "{}-{label}",
+                    ["push", "fermata", "half-phrase", "push-breathing"][kind]
+                );
+            }
             SuiteSong {
-                name: format!("s{i:02}-{}-{}", feel.name(), bpm.round()),
+                name: format!("s{i:02}-{label}-{}", style.bpm.round()),
                 seed,
                 style,
                 tune: if late {
@@ -861,6 +999,61 @@ mod tests {
             assert_eq!(s.iter().filter(|x| x.tune && x.style.feel == f).count(), 2);
         }
         assert_eq!(s, suite(48), "the suite is fixed");
+    }
+
+    #[test]
+    fn a_fermata_restarts_the_beat_half_a_beat_off_the_old_grid() {
+        let style = Style {
+            fermata_beats: 2.5,
+            duration_s: 30.0,
+            ..Style::default()
+        };
+        let song = render(4, &style);
+        let t = song.times();
+        let i = t
+            .windows(2)
+            .position(|w| w[1] - w[0] > 0.75)
+            .expect("a gap");
+        // 120 BPM: the gap is the last beat, then 2.5 beats, so 3.5 beats of 0.5 s.
+        assert!((t[i + 1] - t[i] - 1.75).abs() < 1e-9, "{}", t[i + 1] - t[i]);
+        assert!(song.beats_text.contains("fermata"));
+        assert!(t[i] > 15.0 && t[i] < 20.0);
+    }
+
+    #[test]
+    fn a_variation_plays_every_other_phrase() {
+        let plain = Style {
+            duration_s: 40.0,
+            ..Style::default()
+        };
+        let pushed = Style {
+            variation: Some(Variation::Push),
+            ..plain.clone()
+        };
+        let (a, b) = (render(6, &plain), render(6, &pushed));
+        assert_eq!(a.beats, b.beats, "the beats do not move");
+        // The same mix through the first phrase (8 bars of 2 s), different in the second.
+        let sr = a.sample_rate as f64;
+        let first = (a.times()[31] * sr) as usize;
+        let second = (a.times()[33] * sr) as usize..(a.times()[60] * sr) as usize;
+        assert_eq!(a.mix[..first], b.mix[..first]);
+        assert_ne!(a.mix[second.clone()], b.mix[second]);
+    }
+
+    #[test]
+    fn the_suite_s_changing_grooves_are_split_evenly() {
+        let s = suite(HARD_FROM + 16);
+        assert_eq!(s[..HARD_FROM], suite(HARD_FROM)[..], "earlier songs unchanged");
+        let hard = &s[HARD_FROM..];
+        assert_eq!(hard.iter().filter(|x| x.tune).count(), 8);
+        let pushes = |tune: bool| {
+            hard.iter()
+                .filter(|x| x.tune == tune && x.style.variation == Some(Variation::Push))
+                .count()
+        };
+        assert_eq!(pushes(true), pushes(false));
+        assert!(hard.iter().any(|x| x.tune && x.style.fermata_beats > 0.0));
+        assert!(hard.iter().any(|x| !x.tune && x.style.fermata_beats > 0.0));
     }
 
     #[test]
