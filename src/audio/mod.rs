@@ -4,6 +4,8 @@
 //! [`decode_file`] reads a path, [`decode_bytes`] a buffer in memory and [`decode_reader`] any
 //! seekable reader; all three give the same [`Pcm`] or a [`DecodeError`] that names the file and what
 //! is wrong with it (missing, not audio, an unsupported codec, truncated, empty, malformed).
+//! [`decode_file_to`] hands the same samples to a sink a packet at a time instead, so that a song
+//! can be analysed while it decodes without its PCM ever being held whole.
 
 use std::fmt;
 use std::io::{Cursor, Read, Seek};
@@ -96,6 +98,38 @@ pub enum DecodeError {
 
 /// Decodes a song file into mono PCM. The extension (if any) is only a hint; the content decides.
 pub fn decode_file(path: &Path) -> Result<Pcm, DecodeError> {
+    let (file, ext, label) = open_file(path)?;
+    decode_source(file, ext, &label, None).map(Packets::into_pcm)
+}
+
+/// What [`decode_file_to`] decoded.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Decoded {
+    /// Samples per second.
+    pub sample_rate: u32,
+    /// Mono samples handed to the sink.
+    pub samples: u64,
+}
+
+/// Decodes a song file as [`decode_file`] does, handing the mono samples to `sink` as they are
+/// decoded, a packet at a time: `sink(sample_rate, samples)`, with the same sample rate (already
+/// checked to be in [`MIN_SAMPLE_RATE`]..=[`MAX_SAMPLE_RATE`]) every time. Together the pieces are
+/// exactly [`decode_file`]'s samples. The checks of the whole stream (truncation, no samples) come
+/// at the end, so an error may follow samples already handed over.
+pub fn decode_file_to(
+    path: &Path,
+    sink: &mut dyn FnMut(u32, &[f32]),
+) -> Result<Decoded, DecodeError> {
+    let (file, ext, label) = open_file(path)?;
+    let out = decode_source(file, ext, &label, Some(sink))?;
+    Ok(Decoded {
+        sample_rate: out.sample_rate,
+        samples: out.frames,
+    })
+}
+
+/// Opens `path` for decoding: the file, its extension (a hint) and its name for errors.
+fn open_file(path: &Path) -> Result<(Box<dyn MediaSource>, Option<&str>, String), DecodeError> {
     let file_label = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|cause| DecodeError::Io {
         file: file_label.clone(),
@@ -118,7 +152,7 @@ pub fn decode_file(path: &Path) -> Result<Pcm, DecodeError> {
         return Err(DecodeError::EmptyFile { file: file_label });
     }
     let ext = path.extension().and_then(|e| e.to_str());
-    decode_source(Box::new(file), ext, &file_label)
+    Ok((Box::new(file), ext, file_label))
 }
 
 /// Decodes a song held in memory. `ext` is an optional file-extension hint (`"wav"`, `"ogg"`, ...);
@@ -129,7 +163,7 @@ pub fn decode_bytes(bytes: Vec<u8>, ext: Option<&str>, label: &str) -> Result<Pc
             file: label.to_string(),
         });
     }
-    decode_source(Box::new(Cursor::new(bytes)), ext, label)
+    decode_source(Box::new(Cursor::new(bytes)), ext, label, None).map(Packets::into_pcm)
 }
 
 /// Decodes a song from any seekable reader (see [`decode_bytes`] for `ext` and `label`).
@@ -138,7 +172,7 @@ pub fn decode_reader<R: Read + Seek + Send + Sync + 'static>(
     ext: Option<&str>,
     label: &str,
 ) -> Result<Pcm, DecodeError> {
-    decode_source(Box::new(SeekableReader(reader)), ext, label)
+    decode_source(Box::new(SeekableReader(reader)), ext, label, None).map(Packets::into_pcm)
 }
 
 /// Decodes a song from a reader that cannot seek (a pipe). Formats that need to seek to find their
@@ -148,7 +182,7 @@ pub fn decode_stream<R: Read + Send + Sync + 'static>(
     ext: Option<&str>,
     label: &str,
 ) -> Result<Pcm, DecodeError> {
-    decode_source(Box::new(ReadOnlySource::new(reader)), ext, label)
+    decode_source(Box::new(ReadOnlySource::new(reader)), ext, label, None).map(Packets::into_pcm)
 }
 
 /// A `Read + Seek` adapter that tells symphonia it may seek.
@@ -179,15 +213,17 @@ impl<R: Read + Seek + Send + Sync> MediaSource for SeekableReader<R> {
 /// before calling the stream malformed.
 const MAX_BAD_PACKETS_IN_A_ROW: usize = 8;
 
+/// Decodes `source`, keeping the samples, or, with a `sink`, handing them to it packet by packet.
 fn decode_source(
     source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
-) -> Result<Pcm, DecodeError> {
+    sink: Option<&mut dyn FnMut(u32, &[f32])>,
+) -> Result<Packets, DecodeError> {
     // The third-party decoders are meant never to panic, but symphonia 0.5 has been seen to on
     // damaged headers (see below): a panic there is a malformed file, not the end of the daemon.
     std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
-        decode_source_unguarded(source, ext, file)
+        decode_source_unguarded(source, ext, file, sink)
     }))
     .unwrap_or_else(|panic| {
         let detail = panic
@@ -209,19 +245,16 @@ fn decode_source_unguarded(
     mut source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
-) -> Result<Pcm, DecodeError> {
+    sink: Option<&mut dyn FnMut(u32, &[f32])>,
+) -> Result<Packets, DecodeError> {
     if source.is_seekable() {
         check_ends(&mut source, file)?;
     }
     let mut format = probe(source, ext, file)?;
     let mut track = open_track(&*format, file)?;
-    let mut decoded = decode_packets(&mut *format, &mut track, file)?;
+    let decoded = decode_packets(&mut *format, &mut track, file, sink)?;
     check_decoded(&decoded, &track, file)?;
-    clamp_samples(&mut decoded.samples);
-    Ok(Pcm {
-        samples: decoded.samples,
-        sample_rate: decoded.sample_rate,
-    })
+    Ok(decoded)
 }
 
 /// What symphonia cannot be trusted to catch in a seekable source: an OGG file cut short, and a
@@ -318,41 +351,59 @@ fn open_track(format: &dyn FormatReader, file: &str) -> Result<Track, DecodeErro
     })
 }
 
-/// The mono samples of a track as decoded, before they are checked.
-struct Decoded {
+/// The mono samples of a track as decoded (finite, in [-1, 1]), before they are checked.
+struct Packets {
+    /// All of them; with a sink, none (they went to the sink).
     samples: Vec<f32>,
+    /// How many were decoded.
+    frames: u64,
     /// From the codec parameters, or else from the first decoded packet; 0 if neither says.
     sample_rate: u32,
     /// The most frames one packet decoded to.
     largest_packet: u64,
 }
 
-impl Decoded {
+impl Packets {
     /// How far the decoding got, in seconds (0 while the sample rate is unknown).
     fn at_s(&self) -> f64 {
         if self.sample_rate == 0 {
             0.0
         } else {
-            self.samples.len() as f64 / self.sample_rate as f64
+            self.frames as f64 / self.sample_rate as f64
+        }
+    }
+
+    fn into_pcm(self) -> Pcm {
+        Pcm {
+            samples: self.samples,
+            sample_rate: self.sample_rate,
         }
     }
 }
 
-/// Decodes every packet of `track` and mixes it down, skipping up to
-/// [`MAX_BAD_PACKETS_IN_A_ROW`] undecodable packets in a row; a chained OGG stream or the end of
-/// the input ends the track.
+/// Decodes every packet of `track`, mixes it down and clamps it (see [`clamp_samples`]), keeping
+/// the samples or handing every packet's to `sink`, skipping up to [`MAX_BAD_PACKETS_IN_A_ROW`]
+/// undecodable packets in a row; a chained OGG stream or the end of the input ends the track. A
+/// sample rate outside [`MIN_SAMPLE_RATE`]..=[`MAX_SAMPLE_RATE`] is refused at the first packet.
 fn decode_packets(
     format: &mut dyn FormatReader,
     track: &mut Track,
     file: &str,
-) -> Result<Decoded, DecodeError> {
-    let mut out = Decoded {
-        samples: Vec::with_capacity(track.params.n_frames.unwrap_or(0).min(1 << 28) as usize),
+    mut sink: Option<&mut dyn FnMut(u32, &[f32])>,
+) -> Result<Packets, DecodeError> {
+    let keep = if sink.is_some() {
+        0
+    } else {
+        track.params.n_frames.unwrap_or(0).min(1 << 28) as usize
+    };
+    let mut out = Packets {
+        samples: Vec::with_capacity(keep),
+        frames: 0,
         sample_rate: track.params.sample_rate.unwrap_or(0),
         largest_packet: 0,
     };
     let mut bad_in_a_row = 0usize;
-    let malformed = |out: &Decoded, detail: String| DecodeError::Malformed {
+    let malformed = |out: &Packets, detail: String| DecodeError::Malformed {
         file: file.to_string(),
         at_s: out.at_s(),
         detail,
@@ -381,8 +432,23 @@ fn decode_packets(
                 if out.sample_rate == 0 {
                     out.sample_rate = spec.rate;
                 }
+                if !(MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(&out.sample_rate) {
+                    return Err(DecodeError::BadSampleRate {
+                        file: file.to_string(),
+                        sample_rate: out.sample_rate,
+                    });
+                }
                 out.largest_packet = out.largest_packet.max(buf.frames() as u64);
+                let from = out.samples.len();
                 mix_down(&buf, &mut out.samples);
+                clamp_samples(&mut out.samples[from..]);
+                out.frames += (out.samples.len() - from) as u64;
+                if let Some(sink) = sink.as_mut() {
+                    if !out.samples.is_empty() {
+                        sink(out.sample_rate, &out.samples);
+                    }
+                    out.samples.clear();
+                }
             }
             Err(SymError::DecodeError(detail)) => {
                 bad_in_a_row += 1;
@@ -405,7 +471,7 @@ fn decode_packets(
 
 /// Refuses what decoded to a sample rate outside [`MIN_SAMPLE_RATE`]..=[`MAX_SAMPLE_RATE`], to
 /// fewer frames than the header announces, or to nothing.
-fn check_decoded(decoded: &Decoded, track: &Track, file: &str) -> Result<(), DecodeError> {
+fn check_decoded(decoded: &Packets, track: &Track, file: &str) -> Result<(), DecodeError> {
     let sample_rate = decoded.sample_rate;
     if !(MIN_SAMPLE_RATE..=MAX_SAMPLE_RATE).contains(&sample_rate) {
         return Err(DecodeError::BadSampleRate {
@@ -413,7 +479,7 @@ fn check_decoded(decoded: &Decoded, track: &Track, file: &str) -> Result<(), Dec
             sample_rate,
         });
     }
-    let decoded_frames = decoded.samples.len() as u64;
+    let decoded_frames = decoded.frames;
     if let Some(expected) = track.params.n_frames {
         // PCM is exact; a lossy codec may come up short by its encoder delay or one packet.
         let tolerance = if is_pcm_codec(track.params.codec) {
@@ -429,7 +495,7 @@ fn check_decoded(decoded: &Decoded, track: &Track, file: &str) -> Result<(), Dec
             });
         }
     }
-    if decoded.samples.is_empty() {
+    if decoded.frames == 0 {
         return Err(DecodeError::NoSamples {
             file: file.to_string(),
         });

@@ -24,7 +24,7 @@
 //! sequence most others corroborate is rarely the wrong one. Which members sit on the committee
 //! was chosen on the tuning halves of the benchmark (`BENCHMARKS.md`).
 
-use super::tracker::{dp_beats, local_period, weighted_sum, HannStft, Onsets, TrackerParams};
+use super::tracker::{dp_beats, local_period, weighted_sum, Onsets, TrackerParams};
 use crate::audio::Pcm;
 use realfft::RealFftPlanner;
 
@@ -44,14 +44,14 @@ pub struct FullBandOnsets {
 }
 
 /// The STFT window: the power of two nearest above 46 ms of samples (2048 at 44.1 kHz).
-fn window_len(sample_rate: u32) -> usize {
+pub(crate) fn window_len(sample_rate: u32) -> usize {
     ((0.046 * sample_rate as f64).round() as usize)
         .next_power_of_two()
         .max(16)
 }
 
 /// Linear interpolation to twice the rate (`n` values become `2n - 1`).
-fn upsample2(v: &[f32]) -> Vec<f32> {
+pub(crate) fn upsample2(v: &[f32]) -> Vec<f32> {
     if v.len() < 2 {
         return v.to_vec();
     }
@@ -66,88 +66,16 @@ fn upsample2(v: &[f32]) -> Vec<f32> {
 
 /// The full-band onset functions of `pcm` (frame `i` is centred at `i / frame_rate` seconds), the
 /// signal first box-decimated by the whole factor that brings it to at most `max_rate_hz` (0: not
-/// at all).
+/// at all): a Hann STFT of [`window_len`] samples with half-window hops, each bin's magnitude and
+/// phase predicted from the two frames before. Computed by [`super::stream::FrontEnd`], which takes
+/// the song a piece at a time.
 pub fn full_band_onsets(pcm: &Pcm, max_rate_hz: f64) -> FullBandOnsets {
-    let k = if max_rate_hz > 0.0 {
-        ((pcm.sample_rate as f64 / max_rate_hz).ceil() as usize).max(1)
-    } else {
-        1
-    };
-    let decimated;
-    let x: &[f32] = if k > 1 {
-        decimated = super::tracker::decimate(&pcm.samples, k);
-        &decimated
-    } else {
-        &pcm.samples
-    };
-    let sr_hz = pcm.sample_rate.max(1) as f64 / k as f64;
-    let sr = sr_hz.round() as u32;
-    let n_fft = window_len(sr);
-    let hop = n_fft / 2;
-    let n_frames = x.len().div_ceil(hop);
-    let n_bins = n_fft / 2 + 1;
-    let mut stft = HannStft::new(n_fft);
-    type C = realfft::num_complex::Complex<f32>;
-    let zero = C::new(0.0, 0.0);
-    // The last frame's bins and unit phasors, and the phasors of the frame before.
-    let mut x1 = vec![zero; n_bins];
-    let mut u1 = vec![zero; n_bins];
-    let mut u2 = vec![zero; n_bins];
-    let mut m1s = vec![0.0f32; n_bins];
-    let (mut cd, mut fd, mut pws) = (
-        vec![0.0f32; n_bins],
-        vec![0.0f32; n_bins],
-        vec![0.0f32; n_bins],
-    );
-    let bin_index: Vec<f32> = (0..n_bins).map(|k| k as f32).collect();
-    let mut rms1 = 0.0f32;
-    let (mut complex, mut flux, mut energy, mut hfc) = (
-        Vec::with_capacity(n_frames),
-        Vec::with_capacity(n_frames),
-        Vec::with_capacity(n_frames),
-        Vec::with_capacity(n_frames),
-    );
-    let half = n_fft as isize / 2;
-    for t in 0..n_frames {
-        let spec = stft.frame(x, (t * hop) as isize - half);
-        // Per bin first (a loop the compiler vectorises), then the sums lane by lane.
-        for (k, &z) in spec.iter().enumerate() {
-            let pw = z.norm_sqr();
-            let m = pw.sqrt();
-            // The prediction keeps the last magnitude and continues the last phase advance:
-            // |X1| e^{j(2 phi1 - phi2)} = X1 u1 conj(u2), with u the unit phasors (no trigonometry).
-            let predicted = x1[k] * u1[k] * u2[k].conj();
-            cd[k] = (z - predicted).norm_sqr().sqrt();
-            fd[k] = (m - m1s[k]).max(0.0);
-            pws[k] = pw;
-            u2[k] = u1[k];
-            u1[k] = z * (1.0 / m.max(1e-30));
-            x1[k] = z;
-            m1s[k] = m;
-        }
-        let c = lane_sum(&cd, None);
-        let f = lane_sum(&fd, None);
-        let p = lane_sum(&pws, None);
-        let h = lane_sum(&pws, Some(&bin_index));
-        let rms = (p / n_bins as f64).sqrt() as f32;
-        complex.push(c as f32);
-        flux.push(f as f32);
-        energy.push((rms - rms1).max(0.0));
-        hfc.push(h as f32);
-        rms1 = rms;
-    }
-    FullBandOnsets {
-        complex: upsample2(&complex),
-        flux: upsample2(&flux),
-        energy: upsample2(&energy),
-        hfc: upsample2(&hfc),
-        frame_rate: 2.0 * sr_hz / hop as f64,
-    }
+    super::stream::full_band(&pcm.samples, pcm.sample_rate, max_rate_hz)
 }
 
 /// The sum of `x` (times `w`, element by element, when given), in eight lanes so the compiler can
 /// vectorise it.
-fn lane_sum(x: &[f32], w: Option<&[f32]>) -> f64 {
+pub(crate) fn lane_sum(x: &[f32], w: Option<&[f32]>) -> f64 {
     let mut acc = [0.0f32; 8];
     let mut tail = 0.0f64;
     match w {
@@ -354,11 +282,11 @@ fn member_times(place: &[f32], period: &[f64], frame_rate: f64, p: &TrackerParam
     out
 }
 
-/// The members' beat lists (seconds) for a song whose tracker onsets are `on`: first the default
-/// tracker's own (`base`), then the committee's (see the module).
-pub fn members(pcm: &Pcm, on: &Onsets, p: &TrackerParams, base: Vec<f64>) -> Vec<Vec<f64>> {
+/// The members' beat lists (seconds) for a song whose tracker onsets are `on` and full-band
+/// onsets `fb` ([`full_band_onsets`]): first the default tracker's own (`base`), then the
+/// committee's (see the module).
+pub fn members(fb: &FullBandOnsets, on: &Onsets, p: &TrackerParams, base: Vec<f64>) -> Vec<Vec<f64>> {
     let mut out = vec![base];
-    let fb = full_band_onsets(pcm, p.committee_rate_hz);
     let n = fb.complex.len();
     if n < 4 {
         return out;

@@ -14,6 +14,7 @@ pub mod eval;
 pub mod fir;
 pub mod meter;
 pub mod paper;
+pub mod stream;
 pub mod tracker;
 
 pub use paper::PaperParams;

@@ -196,18 +196,6 @@ pub struct Onsets {
 /// Upper edge of the "low" onset bands, Hz.
 pub const LOW_BAND_HZ: f64 = 200.0;
 
-/// Box-filters and decimates `samples` by `k` (the analysis needs no more than about 11 kHz).
-pub(crate) fn decimate(samples: &[f32], k: usize) -> Vec<f32> {
-    if k == 1 {
-        return samples.to_vec();
-    }
-    let inv = 1.0 / k as f32;
-    samples
-        .chunks(k)
-        .map(|c| c.iter().sum::<f32>() * inv)
-        .collect()
-}
-
 /// `x[start..start + window.len()]` times `window` into `buf`, zero outside `x` (`start` may be
 /// negative: frames are centred on their time).
 pub(crate) fn windowed_frame(x: &[f32], start: isize, window: &[f32], buf: &mut [f32]) {
@@ -268,120 +256,10 @@ impl HannStft {
 
 /// Multi-band spectral flux: log-compressed band energies of a Hann-windowed STFT (windows of about
 /// `p.window_s` on the signal box-decimated to about `p.analysis_rate_hz`), half-wave rectified
-/// frame-to-frame increase.
+/// frame-to-frame increase; and the kick band and the harmony's copy of the signal (see
+/// [`Onsets`]). Computed by [`super::stream::FrontEnd`], which takes the song a piece at a time.
 pub fn onset_strength(pcm: &Pcm, p: &TrackerParams) -> Onsets {
-    let sr = pcm.sample_rate.max(1) as usize;
-    let k = ((sr as f64 / p.analysis_rate_hz).floor() as usize).max(1);
-    let fs = sr as f64 / k as f64;
-    let x = decimate(&pcm.samples, k);
-    let n_fft = ((fs * p.window_s).round() as usize)
-        .next_power_of_two()
-        .max(16);
-    let hop = ((fs / p.frame_rate_hz).round() as usize).max(1);
-    let frame_rate = fs / hop as f64;
-    let n_frames = x.len().div_ceil(hop);
-
-    // Bands: a third of an octave wide from 30 Hz up, at least one FFT bin each.
-    let bin_hz = fs / n_fft as f64;
-    let n_bins = n_fft / 2 + 1;
-    let mut edges = vec![((30.0 / bin_hz).floor() as usize).max(1)];
-    let mut f = 30.0f64;
-    loop {
-        f *= 2f64.powf(1.0 / 3.0);
-        let b = ((f / bin_hz).round() as usize).min(n_bins);
-        if b > *edges.last().unwrap() {
-            edges.push(b);
-        }
-        if b >= n_bins {
-            break;
-        }
-    }
-    let bands: Vec<(usize, usize)> = edges.windows(2).map(|w| (w[0], w[1])).collect();
-    let n_low = bands
-        .iter()
-        .filter(|(lo, _)| (*lo as f64) * bin_hz < p.low_band_hz)
-        .count()
-        .max(1);
-
-    let mut stft = HannStft::new(n_fft);
-    let wsum: f32 = stft.window.iter().sum();
-    let norm = 4.0 / (wsum * wsum); // a full-scale sine gives about 1 in its bin
-    let gamma = 1.0e4f32;
-
-    let mut prev = vec![0.0f32; bands.len()];
-    let mut cur = vec![0.0f32; bands.len()];
-    let mut all = vec![0.0f32; n_frames];
-    let mut low = vec![0.0f32; n_frames];
-    let half = n_fft as isize / 2;
-    for t in 0..n_frames {
-        let spec = stft.frame(&x, (t * hop) as isize - half);
-        for (c, &(lo, hi)) in cur.iter_mut().zip(&bands) {
-            let e: f32 =
-                spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
-            *c = (1.0 + gamma * e).ln();
-        }
-        if t > 0 {
-            let mut s_all = 0.0;
-            let mut s_low = 0.0;
-            for (bi, (&c, &p)) in cur.iter().zip(&prev).enumerate() {
-                let d = (c - p).max(0.0);
-                s_all += d;
-                if bi < n_low {
-                    s_low += d;
-                }
-            }
-            all[t] = s_all / bands.len() as f32;
-            low[t] = s_low / n_low as f32;
-        }
-        std::mem::swap(&mut prev, &mut cur);
-    }
-    let kick = if p.phase_ratio > 0.0 {
-        kick_onsets(&x, fs, hop, n_frames, p.phase_band_hz)
-    } else {
-        Vec::new()
-    };
-    let (tonal, tonal_rate) = if p.harmony_ratio > 0.0 {
-        let k = ((fs / 2756.25).floor() as usize).max(1);
-        (decimate(&x, k), fs / k as f64)
-    } else {
-        (Vec::new(), fs)
-    };
-    Onsets {
-        all,
-        low,
-        kick,
-        tonal,
-        tonal_rate,
-        frame_rate,
-    }
-}
-
-/// [`Onsets::kick`]: `x` (at `fs`) box-decimated to about 1.4 kHz, a 128-sample Hann window centred
-/// on every frame (`hop` samples of `x` apart), the power of the bins from 30 Hz to `top_hz`,
-/// and its half-wave rectified rise from frame to frame.
-fn kick_onsets(x: &[f32], fs: f64, hop: usize, n_frames: usize, top_hz: f64) -> Vec<f32> {
-    let k = ((fs / 1378.125).floor() as usize).max(1);
-    let y = decimate(x, k);
-    let fy = fs / k as f64;
-    // 128 samples: 93 ms at 1378 Hz, 80-93 ms (bins of 10.8-12.5 Hz) whatever the song's rate.
-    let n_fft = 128;
-    let bin_hz = fy / n_fft as f64;
-    let lo = ((30.0 / bin_hz).floor() as usize).max(1);
-    let hi = ((top_hz / bin_hz).ceil() as usize).clamp(lo + 1, n_fft / 2 + 1);
-    let mut stft = HannStft::new(n_fft);
-    let step = hop as f64 / k as f64;
-    let half = n_fft as isize / 2;
-    let mut prev = 0.0f32;
-    let mut out = vec![0.0f32; n_frames];
-    for (t, o) in out.iter_mut().enumerate() {
-        let spec = stft.frame(&y, (t as f64 * step).round() as isize - half);
-        let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum();
-        if t > 0 {
-            *o = (e - prev).max(0.0);
-        }
-        prev = e;
-    }
-    out
+    super::stream::tracker_onsets(&pcm.samples, pcm.sample_rate, p)
 }
 
 /// Local beat period (in frames) for every frame of `onset`, from windowed autocorrelation under
@@ -885,16 +763,31 @@ pub fn pulse_clarity(onset: &[f32], frame_rate: f64, times: &[f64]) -> f64 {
 
 /// The default tracker on `pcm` with `p`.
 pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
-    let duration_s = pcm.duration_s();
+    if pcm.samples.is_empty() || pcm.sample_rate == 0 {
+        return BeatTrack {
+            duration_s: pcm.duration_s(),
+            tempo_bpm: 0.0,
+            beats: Vec::new(),
+        };
+    }
+    let mut front = super::stream::FrontEnd::new(pcm.sample_rate, p);
+    front.push(&pcm.samples);
+    track_features(front.finish(), p)
+}
+
+/// The default tracker's later stages with `p` (tempo, beats, committee, checks, gate) on the
+/// front end's `features` of a song ([`super::stream::FrontEnd`], made with the same `p`).
+pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> BeatTrack {
+    let duration_s = features.duration_s;
     let none = BeatTrack {
         duration_s,
         tempo_bpm: 0.0,
         beats: Vec::new(),
     };
-    if pcm.samples.is_empty() || pcm.sample_rate == 0 {
+    if features.samples == 0 {
         return none;
     }
-    let on = onset_strength(pcm, p);
+    let on = features.onsets;
     let placed = weighted_sum(&on.all, &on.low, p.low_weight);
     let period = if p.song_tempo {
         let Some(song_lag) = song_period(&placed, on.frame_rate, p) else {
@@ -930,8 +823,8 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
             f / on.frame_rate
         })
         .collect();
-    let times = if p.committee {
-        let mut lists = super::committee::members(pcm, &on, p, own);
+    let times = if let (true, Some(full_band)) = (p.committee, &features.full_band) {
+        let mut lists = super::committee::members(full_band, &on, p, own);
         let i = match p.committee_member {
             Some(m) => m.min(lists.len() - 1),
             None => {

@@ -1,10 +1,16 @@
 //! `danced beats SONG [--method paper|default] [--bpm-range LO-HI] [--json]`: decode a song and
 //! print its beats.
+//!
+//! The default method analyses the song while it decodes ([`track_file`]): the decoder hands each
+//! packet's samples on, and the tracker's front end ([`beats::stream::FrontEnd`]) turns them into
+//! onsets as they come, on a second thread when there is a second core, so the PCM is never held
+//! whole and little is left to do once the last packet is decoded.
 
-use crate::audio::decode_file;
-use crate::beats::{self, BeatTrack, Method};
+use crate::audio::{decode_file, decode_file_to, DecodeError};
+use crate::beats::stream::{Features, FrontEnd};
+use crate::beats::{self, BeatTrack, Method, TrackerParams};
 use serde::Serialize;
-use std::path::PathBuf;
+use std::path::{Path, PathBuf};
 use std::time::Instant;
 
 /// Arguments of `danced beats`.
@@ -43,19 +49,26 @@ struct Report<'a> {
 /// Runs `danced beats`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let started = Instant::now();
-    let pcm = decode_file(&args.song)?;
-    let decoded = started.elapsed().as_secs_f64();
-    let track = beats::track_in(&pcm, args.method, args.bpm_range);
+    let (track, sample_rate) = match args.method {
+        Method::Paper => {
+            let pcm = decode_file(&args.song)?;
+            (beats::track_in(&pcm, args.method, None), pcm.sample_rate)
+        }
+        Method::Default => {
+            let mut p = TrackerParams::default();
+            if let Some(r) = args.bpm_range {
+                r.apply(&mut p);
+            }
+            let threads = std::thread::available_parallelism().is_ok_and(|n| n.get() > 1);
+            track_file(&args.song, &p, threads)?
+        }
+    };
     let elapsed_s = started.elapsed().as_secs_f64();
-    tracing::debug!(
-        decode_s = decoded,
-        analysis_s = elapsed_s - decoded,
-        "beats done"
-    );
+    tracing::debug!(elapsed_s, "beats done");
     let report = Report {
         song: args.song.display().to_string(),
         duration_s: track.duration_s,
-        sample_rate: pcm.sample_rate,
+        sample_rate,
         method: args.method,
         bpm_range: args.bpm_range,
         tempo_bpm: track.tempo_bpm,
@@ -68,6 +81,83 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         summary(&report, &track)
     };
     write_stdout(&text)
+}
+
+/// Samples handed to the front end's thread at a time.
+const CHUNK: usize = 1 << 16;
+
+/// The default tracker's beats (with `p`) of the song at `path`, and its sample rate: the song is
+/// decoded a packet at a time and its front end fed as it comes, on a second thread when `threads`
+/// (the decoder keeps one core busy, the front end the other), else in between packets. The beats
+/// are exactly those of [`beats::tracker::track`] on the whole decoded song.
+pub fn track_file(
+    path: &Path,
+    p: &TrackerParams,
+    threads: bool,
+) -> Result<(BeatTrack, u32), DecodeError> {
+    let (features, decoded) = if threads {
+        front_end_beside(path, p)
+    } else {
+        let mut front: Option<FrontEnd> = None;
+        let decoded = decode_file_to(path, &mut |rate, samples| {
+            front
+                .get_or_insert_with(|| FrontEnd::new(rate, p))
+                .push(samples)
+        });
+        (front.map(FrontEnd::finish), decoded)
+    };
+    let decoded = decoded?;
+    let features =
+        features.unwrap_or_else(|| FrontEnd::new(decoded.sample_rate, p).finish());
+    Ok((
+        beats::tracker::track_features(features, p),
+        decoded.sample_rate,
+    ))
+}
+
+/// Decodes `path` on this thread while another runs the front end on what it decodes, in pieces
+/// of [`CHUNK`] samples (their buffers handed back to be filled again).
+fn front_end_beside(
+    path: &Path,
+    p: &TrackerParams,
+) -> (Option<Features>, Result<crate::audio::Decoded, DecodeError>) {
+    let (to_front, from_decoder) = std::sync::mpsc::sync_channel::<(u32, Vec<f32>)>(2);
+    let (to_decoder, spent) = std::sync::mpsc::channel::<Vec<f32>>();
+    let params = p.clone();
+    let front = std::thread::spawn(move || {
+        let mut front: Option<FrontEnd> = None;
+        for (rate, piece) in from_decoder {
+            front
+                .get_or_insert_with(|| FrontEnd::new(rate, &params))
+                .push(&piece);
+            // The decoder may have finished and gone: then nobody needs the buffer back.
+            let _ = to_decoder.send(piece);
+        }
+        front.map(FrontEnd::finish)
+    });
+    let mut piece = Vec::with_capacity(CHUNK);
+    let mut last_rate = 0;
+    // The front end's thread only ends when this side hangs up, so a send cannot fail unless that
+    // thread panicked, which the join below reports.
+    let decoded = decode_file_to(path, &mut |rate, samples| {
+        last_rate = rate;
+        piece.extend_from_slice(samples);
+        if piece.len() >= CHUNK {
+            let mut next = spent
+                .try_recv()
+                .unwrap_or_else(|_| Vec::with_capacity(CHUNK));
+            next.clear();
+            let _ = to_front.send((rate, std::mem::replace(&mut piece, next)));
+        }
+    });
+    if !piece.is_empty() {
+        let _ = to_front.send((last_rate, piece));
+    }
+    drop(to_front);
+    let features = front
+        .join()
+        .unwrap_or_else(|panic| std::panic::resume_unwind(panic));
+    (features, decoded)
 }
 
 /// Writes to stdout; a reader that went away (`danced beats x | head`) is not an error.
@@ -136,4 +226,89 @@ fn summary(r: &Report<'_>, track: &BeatTrack) -> String {
         s.push('\n');
     }
     s
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::songgen::{render, Style};
+
+    /// A generated song as a WAV file in `dir`, and its PCM as the decoder reads it.
+    fn song_file(dir: &Path, style: &Style) -> (PathBuf, crate::audio::Pcm) {
+        let path = dir.join("song.wav");
+        render(5, style).write_wav(&path).unwrap();
+        let pcm = decode_file(&path).unwrap();
+        (path, pcm)
+    }
+
+    #[test]
+    fn a_song_analysed_while_it_decodes_has_the_beats_of_the_whole_decoded_song() {
+        let tmp = tempfile::tempdir().unwrap();
+        for sample_rate in [22_050, 44_100] {
+            let style = Style {
+                duration_s: 20.0,
+                sample_rate,
+                ..Style::default()
+            };
+            let (path, pcm) = song_file(tmp.path(), &style);
+            let p = TrackerParams::default();
+            let whole = beats::tracker::track(&pcm, &p);
+            assert!(whole.beats.len() > 20, "{} beats", whole.beats.len());
+            for threads in [false, true] {
+                let (streamed, rate) = track_file(&path, &p, threads).unwrap();
+                assert_eq!(rate, sample_rate);
+                assert_eq!(streamed, whole, "{sample_rate} Hz, threads {threads}");
+            }
+            // A user's tempo range is kept too.
+            let mut held = p.clone();
+            beats::BpmRange::new(50.0, 70.0).unwrap().apply(&mut held);
+            let (streamed, _) = track_file(&path, &held, true).unwrap();
+            assert_eq!(streamed, beats::tracker::track(&pcm, &held));
+        }
+    }
+
+    #[test]
+    fn silence_and_a_short_file_give_no_beats_and_bad_files_name_themselves() {
+        let tmp = tempfile::tempdir().unwrap();
+        let p = TrackerParams::default();
+        let silent = Style {
+            duration_s: 3.0,
+            ..Style::default()
+        };
+        let path = tmp.path().join("quiet.wav");
+        let mut w = hound::WavWriter::create(
+            &path,
+            hound::WavSpec {
+                channels: 2,
+                sample_rate: 44_100,
+                bits_per_sample: 16,
+                sample_format: hound::SampleFormat::Int,
+            },
+        )
+        .unwrap();
+        for _ in 0..2 * 44_100 * 3 {
+            w.write_sample(0i16).unwrap();
+        }
+        w.finalize().unwrap();
+        for threads in [false, true] {
+            let (t, _) = track_file(&path, &p, threads).unwrap();
+            assert!(t.beats.is_empty() && (t.duration_s - 3.0).abs() < 1e-9);
+        }
+        let (short, _) = song_file(tmp.path(), &silent);
+        let (t, _) = track_file(&short, &p, true).unwrap();
+        assert!((t.duration_s - 3.0).abs() < 0.01);
+        // A truncated file, and one that is not audio at all.
+        let bytes = std::fs::read(&short).unwrap();
+        let cut = tmp.path().join("cut.wav");
+        std::fs::write(&cut, &bytes[..bytes.len() / 2]).unwrap();
+        let text = tmp.path().join("notes.wav");
+        std::fs::write(&text, "not a song\n".repeat(50)).unwrap();
+        for (bad, want) in [(&cut, "truncated"), (&text, "not a recognised audio file")] {
+            for threads in [false, true] {
+                let e = track_file(bad, &p, threads).unwrap_err().to_string();
+                assert!(e.starts_with(&bad.display().to_string()), "{e}");
+                assert!(e.contains(want), "{e}");
+            }
+        }
+    }
 }
