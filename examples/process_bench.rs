@@ -103,7 +103,8 @@ fn main() -> anyhow::Result<()> {
             let in_process = cpu_s(Who::Me) - c0;
             len_s = pcm.duration_s();
             drop(pcm);
-            let (dec_cpu, dec_wall) = timed_child(std::process::Command::new(&me).arg("--decode").arg(song))?;
+            let (dec_cpu, dec_wall) =
+                timed_child(std::process::Command::new(&me).arg("--decode").arg(song))?;
             let (all_cpu, all_wall) = timed_child(
                 std::process::Command::new(&bin)
                     .arg("beats")
@@ -181,11 +182,9 @@ fn audio_files(dir: &Path, out: &mut Vec<PathBuf>) -> anyhow::Result<()> {
         let p = e?.path();
         if p.is_dir() {
             audio_files(&p, out)?;
-        } else if p
-            .extension()
-            .and_then(|x| x.to_str())
-            .is_some_and(|x| ["ogg", "wav", "flac", "mp3"].contains(&x.to_ascii_lowercase().as_str()))
-        {
+        } else if p.extension().and_then(|x| x.to_str()).is_some_and(|x| {
+            ["ogg", "wav", "flac", "mp3"].contains(&x.to_ascii_lowercase().as_str())
+        }) {
             out.push(p);
         }
     }
@@ -196,7 +195,14 @@ fn truncate(s: &str, n: usize) -> String {
     if s.chars().count() <= n {
         s.to_string()
     } else {
-        let tail: String = s.chars().rev().take(n - 1).collect::<Vec<_>>().into_iter().rev().collect();
+        let tail: String = s
+            .chars()
+            .rev()
+            .take(n - 1)
+            .collect::<Vec<_>>()
+            .into_iter()
+            .rev()
+            .collect();
         format!("…{tail}")
     }
 }

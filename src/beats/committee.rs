@@ -285,7 +285,12 @@ fn member_times(place: &[f32], period: &[f64], frame_rate: f64, p: &TrackerParam
 /// The members' beat lists (seconds) for a song whose tracker onsets are `on` and full-band
 /// onsets `fb` ([`full_band_onsets`]): first the default tracker's own (`base`), then the
 /// committee's (see the module).
-pub fn members(fb: &FullBandOnsets, on: &Onsets, p: &TrackerParams, base: Vec<f64>) -> Vec<Vec<f64>> {
+pub fn members(
+    fb: &FullBandOnsets,
+    on: &Onsets,
+    p: &TrackerParams,
+    base: Vec<f64>,
+) -> Vec<Vec<f64>> {
     let mut out = vec![base];
     let n = fb.complex.len();
     if n < 4 {

@@ -235,8 +235,8 @@ impl TrackerFront {
             }
             let spec = x.frame(stft, start);
             for (c, &(lo, hi)) in cur.iter_mut().zip(bands.iter()) {
-                let e: f32 =
-                    spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm / (hi - lo) as f32;
+                let e: f32 = spec[lo..hi].iter().map(|z| z.norm_sqr()).sum::<f32>() * norm
+                    / (hi - lo) as f32;
                 *c = (1.0 + GAMMA * e).ln();
             }
             let (mut a, mut l) = (0.0, 0.0);
@@ -267,10 +267,7 @@ impl TrackerFront {
         self.take_new(from);
         let n_frames = self.x.end().div_ceil(self.hop);
         self.frames(Some(n_frames));
-        let kick = self
-            .kick
-            .map(|k| k.finish(n_frames))
-            .unwrap_or_default();
+        let kick = self.kick.map(|k| k.finish(n_frames)).unwrap_or_default();
         let (tonal, tonal_rate) = match self.tonal {
             Some((mut d, mut tonal, rate)) => {
                 d.finish(&mut tonal);

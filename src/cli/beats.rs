@@ -107,8 +107,7 @@ pub fn track_file(
         (front.map(FrontEnd::finish), decoded)
     };
     let decoded = decoded?;
-    let features =
-        features.unwrap_or_else(|| FrontEnd::new(decoded.sample_rate, p).finish());
+    let features = features.unwrap_or_else(|| FrontEnd::new(decoded.sample_rate, p).finish());
     Ok((
         beats::tracker::track_features(features, p),
         decoded.sample_rate,
