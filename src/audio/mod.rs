@@ -128,8 +128,14 @@ pub fn decode_file_to(
     })
 }
 
-/// Opens `path` for decoding: the file, its extension (a hint) and its name for errors.
-fn open_file(path: &Path) -> Result<(Box<dyn MediaSource>, Option<&str>, String), DecodeError> {
+/// What decoding a packet at a time hands the samples to: `sink(sample_rate, samples)`.
+type Sink<'a> = &'a mut dyn FnMut(u32, &[f32]);
+
+/// A file opened for decoding: the file, its extension (a hint) and its name for errors.
+type Opened<'a> = (Box<dyn MediaSource>, Option<&'a str>, String);
+
+/// Opens `path` for decoding.
+fn open_file(path: &Path) -> Result<Opened<'_>, DecodeError> {
     let file_label = path.display().to_string();
     let file = std::fs::File::open(path).map_err(|cause| DecodeError::Io {
         file: file_label.clone(),
@@ -218,7 +224,7 @@ fn decode_source(
     source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
-    sink: Option<&mut dyn FnMut(u32, &[f32])>,
+    sink: Option<Sink<'_>>,
 ) -> Result<Packets, DecodeError> {
     // The third-party decoders are meant never to panic, but symphonia 0.5 has been seen to on
     // damaged headers (see below): a panic there is a malformed file, not the end of the daemon.
@@ -245,7 +251,7 @@ fn decode_source_unguarded(
     mut source: Box<dyn MediaSource>,
     ext: Option<&str>,
     file: &str,
-    sink: Option<&mut dyn FnMut(u32, &[f32])>,
+    sink: Option<Sink<'_>>,
 ) -> Result<Packets, DecodeError> {
     if source.is_seekable() {
         check_ends(&mut source, file)?;
@@ -389,7 +395,7 @@ fn decode_packets(
     format: &mut dyn FormatReader,
     track: &mut Track,
     file: &str,
-    mut sink: Option<&mut dyn FnMut(u32, &[f32])>,
+    mut sink: Option<Sink<'_>>,
 ) -> Result<Packets, DecodeError> {
     let keep = if sink.is_some() {
         0
