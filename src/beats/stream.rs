@@ -559,17 +559,21 @@ impl FrontEnd {
     }
 }
 
+/// Samples a whole song is pushed in at a time, so that the buffers of the frames to come stay
+/// small (any size gives the same result).
+pub(crate) const PIECE: usize = 1 << 16;
+
 /// [`Onsets`] of `samples`, whole.
 pub(crate) fn tracker_onsets(samples: &[f32], sample_rate: u32, p: &TrackerParams) -> Onsets {
     let mut f = TrackerFront::new(sample_rate, p);
-    f.push(samples);
+    samples.chunks(PIECE).for_each(|piece| f.push(piece));
     f.finish()
 }
 
 /// [`FullBandOnsets`] of `samples`, whole.
 pub(crate) fn full_band(samples: &[f32], sample_rate: u32, max_rate_hz: f64) -> FullBandOnsets {
     let mut f = FullBandFront::new(sample_rate, max_rate_hz);
-    f.push(samples);
+    samples.chunks(PIECE).for_each(|piece| f.push(piece));
     f.finish()
 }
 

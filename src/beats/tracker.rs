@@ -771,7 +771,10 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
         };
     }
     let mut front = super::stream::FrontEnd::new(pcm.sample_rate, p);
-    front.push(&pcm.samples);
+    // In pieces, so that the front end's buffers stay small (the result is the same).
+    for piece in pcm.samples.chunks(super::stream::PIECE) {
+        front.push(piece);
+    }
     track_features(front.finish(), p)
 }
 
