@@ -8,6 +8,7 @@
     python -m sim gate [--library DIR] [--model DIR] [--perturb P]  # each figure's leg mode (the legs' gate)
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
     python -m sim bench-perform [--model DIR]            # the dance as performed, song x library table
+    python -m sim lag [--model DIR] [--perturb P] [--out FILE]  # the servos' tracking lag (danced calibrate --tracking)
 """
 
 from __future__ import annotations
@@ -255,6 +256,10 @@ def main(argv=None) -> int:
         from .bench_perform import main as bench_perform
 
         return bench_perform(argv[1:])
+    if argv and argv[0] == "lag":
+        from .lag import main as lag
+
+        return lag(argv[1:])
     if argv and argv[0] == "gate":
         from .gate import main as gate
 

@@ -706,3 +706,76 @@ fn calibrate_latency_reports_each_bus_round_trip_and_writes_nothing() {
     assert!(set.goals().is_empty());
     assert!(set.ids().iter().all(|&id| set.torque(id) == Some(false)));
 }
+
+#[test]
+fn calibrate_tracking_measures_how_far_the_servos_trail_a_moving_goal_and_writes_it() {
+    // The fake servos follow their goals as a first-order lag of 50 ms: on the probe's 1 Hz sine
+    // that is a delay of atan(2π · 0.05) / 2π = 48.5 ms, plus the wire and half a tick.
+    let p = Protocol::Dynamixel2;
+    let set = FakeServoSet::new(p, 1..=20);
+    let (port, _server) = strict_pty(&set);
+    let robot = humanoid();
+    let dir = tempfile::tempdir().unwrap();
+    let out = dir.path().join("lag.toml");
+    let o = danced(
+        &[
+            "calibrate",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--port",
+            &port,
+            "--latency",
+            "--tracking",
+            "--yes",
+            "--json",
+            "--out",
+            out.to_str().unwrap(),
+        ],
+        "",
+    );
+    assert!(o.status.success(), "{}", text(&o));
+    let doc: serde_json::Value = serde_json::from_slice(&o.stdout).unwrap();
+    let t = &doc["tracking"];
+    let lag = t["lag_ms"].as_f64().unwrap();
+    assert!((40.0..80.0).contains(&lag), "{t}");
+    let joints = t["joints"].as_array().unwrap();
+    // The arms and head moved, the legs held.
+    let r = danced::robot::load(&robot).unwrap();
+    let watched = danced::retarget::watched_joints(&r, None);
+    assert_eq!(joints.len(), watched.len(), "{t}");
+    for (j, &w) in joints.iter().zip(&watched) {
+        assert_eq!(j["joint"].as_str(), Some(r.joints[w].name.as_str()), "{t}");
+    }
+    for j in joints {
+        assert!(j["gain"].as_f64().unwrap() > 0.9, "{j}");
+    }
+    let written = danced::robot::load(&out).unwrap();
+    assert!((written.tracking_lag_s * 1e3 - lag).abs() < 1e-6, "{lag}");
+    let file = std::fs::read_to_string(&out).unwrap();
+    let old = std::fs::read_to_string(&robot).unwrap();
+    assert_eq!(
+        file.lines().filter(|l| !l.starts_with("tracking_lag_s")).collect::<Vec<_>>(),
+        old.lines().collect::<Vec<_>>(),
+        "only the lag is added"
+    );
+    // Every goal inside the joint's limits; the legs never moved.
+    for (id, ticks) in set.goals().iter().map(|g| (g.id, g.goal)) {
+        let j = r.joints.iter().find(|j| j.id == id).unwrap();
+        let a = j.from_ticks(ticks);
+        assert!(a >= j.min_rad - 1e-3 && a <= j.max_rad + 1e-3, "{}: {a}", j.name);
+        let k = r.joints.iter().position(|x| x.id == id).unwrap();
+        if !watched.contains(&k) {
+            assert_eq!(ticks, 2048, "{} held where it was", j.name);
+        }
+    }
+    // Without --tracking, --latency writes nothing and refuses an --out.
+    let o = danced(
+        &[
+            "calibrate", "--robot", robot.to_str().unwrap(), "--port", &port, "--latency", "--out",
+            out.to_str().unwrap(),
+        ],
+        "",
+    );
+    assert!(!o.status.success());
+    assert!(text(&o).contains("--tracking"), "{}", text(&o));
+}

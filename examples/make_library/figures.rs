@@ -23,7 +23,7 @@ pub struct RawLibrary {
     pub figure: Vec<RawFigure>,
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawFigure {
     pub name: String,
@@ -34,14 +34,49 @@ pub struct RawFigure {
     /// Beats from the last section's end to the end hub.
     #[serde(default = "one")]
     pub outro: f64,
+    /// Also make `NAME_half`, the figure at half time ([`RawFigure::half_time`]), after every
+    /// figure of the file.
+    #[serde(default)]
+    pub half_time: bool,
     pub section: Vec<RawSection>,
+}
+
+impl RawFigure {
+    /// The figure at half time, named `NAME_half`: every key twice as many beats in (each section
+    /// twice as long, its repeats halved, rounded up, so the figure lasts about as many beats), at
+    /// the same tempo. A stroke that went out on a beat and back on its "and" now goes out on one
+    /// beat and back on the next: every turn of the arms and head falls on a beat, one accent a
+    /// beat, which is what a slow song (or a fast one danced at half time) needs.
+    pub fn half_time(&self) -> RawFigure {
+        let mut f = self.clone();
+        f.name = format!("{}_half", self.name);
+        f.notes = format!("{} At half time: every key twice as many beats in.", self.notes);
+        f.half_time = false;
+        f.outro = 2.0 * self.outro;
+        for s in &mut f.section {
+            s.beats *= 2.0;
+            // Halved, but a mirrored section keeps both sides.
+            let r = s.repeat;
+            s.repeat = r.div_ceil(2);
+            if s.mirror && r >= 2 && s.repeat % 2 == 1 {
+                s.repeat += 1;
+            }
+            for k in &mut s.keys {
+                let at = k.get("at").and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+                if let Some(at) = at {
+                    k.insert("at".into(), toml::Value::Float(2.0 * at));
+                }
+            }
+        }
+        f
+    }
 }
 
 fn one() -> f64 {
     1.0
 }
 
-#[derive(Debug, Deserialize)]
+#[derive(Clone, Debug, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct RawSection {
     pub beats: f64,
@@ -208,6 +243,15 @@ pub fn load(text: &str) -> Result<Library, Error> {
             ));
         }
         figures.push(expand(f, &poses, raw.fps, &at)?);
+    }
+    // The half-time variants after every figure of the file, so the figures' file numbers stay.
+    for (fi, f) in raw.figure.iter().enumerate().filter(|(_, f)| f.half_time) {
+        let h = f.half_time();
+        let at = format!("figure[{fi}] ({}, half time)", f.name);
+        if !names.insert(h.name.clone()) {
+            return Err(bad(at, "duplicate figure name"));
+        }
+        figures.push(expand(&h, &poses, raw.fps, &at)?);
     }
     if figures.is_empty() {
         return Err(bad("figure".into(), "expected at least one [[figure]]"));
@@ -427,6 +471,32 @@ mod tests {
 
     fn err(text: &str) -> String {
         load(text).expect_err("should be rejected").to_string()
+    }
+
+    #[test]
+    fn a_half_time_figure_puts_every_key_twice_as_many_beats_in() {
+        let text = figure(
+            "beats = 2\nrepeat = 4\nkeys = [{ at = 0.5, pose = \"x\" }, { at = 1, pose = \"h\", ease = \"hit\" }, { at = 1.5, pose = \"x\" }, { at = 2, pose = \"h\" }]\n",
+        )
+        .replace("notes = \"\"\n", "notes = \"\"\nhalf_time = true\n");
+        let lib = load(&text).unwrap();
+        assert_eq!(lib.figures.len(), 2);
+        let (f, h) = (&lib.figures[0], &lib.figures[1]);
+        assert_eq!((h.name.as_str(), h.bpm), ("f_half", f.bpm));
+        // 4 x 2 beats become 2 x 4: as long, and no key on an "and".
+        assert_eq!((f.beats, h.beats), (8.0, 8.0));
+        assert!(f.keys.iter().any(|k| k.beat.fract() != 0.0));
+        let beats: Vec<f64> = h.keys.iter().map(|k| k.beat).collect();
+        assert!(beats.iter().all(|b| b.fract() == 0.0), "{beats:?}");
+        assert_eq!((h.keys[1].beat, h.keys[2].beat), (1.0, 2.0));
+        assert_eq!((h.keys[1].ease, h.keys[2].ease), (Ease::Smooth, Ease::Hit));
+        assert_eq!(h.keys[1].pose.get(C::LRaise), 90.0);
+        // A mirrored section keeps both sides.
+        let m = load(&text.replace("repeat = 4", "repeat = 2\nmirror = true")).unwrap();
+        assert_eq!(m.figures[1].beats, 8.0);
+        // Without the flag, no variant.
+        let one = figure("beats = 2\nkeys = [{ at = 1, pose = \"x\" }]\n");
+        assert_eq!(load(&one).unwrap().figures.len(), 1);
     }
 
     #[test]

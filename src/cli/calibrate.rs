@@ -1,12 +1,14 @@
 //! `danced calibrate`: the joints' zero offsets from a held pose, written into a copy of the robot
 //! file (`--pose rest|zero --out FILE`, optionally `--guided` to confirm each joint's direction),
-//! or the servo and sound latencies a show needs (`--latency`).
+//! or the servo and sound latencies a show needs (`--latency`; with `--tracking` the servos' tracking
+//! lag too, measured by moving the watched joints, and written as `tracking_lag_s` with `--out`).
 
 use super::setup::{confirm, wait_enter};
 use crate::bus::{self, ServoBus};
 use crate::robot::Robot;
 use crate::setup::calibrate::{self as cal, Pose};
 use crate::setup::edit::{self, JointEdit};
+use crate::setup::lag;
 use crate::setup::regs::{RegisterMap, Registers};
 use anyhow::{bail, Context};
 use std::path::PathBuf;
@@ -34,6 +36,15 @@ pub struct Args {
     /// Measure the servos' round trip and the sound output's latency instead.
     #[arg(long, conflicts_with = "pose")]
     pub latency: bool,
+    /// With --latency: also measure the servos' tracking lag (torque on; the arms and head swing
+    /// ±0.15 rad about their rest angles for 5 s, the other joints hold where they are); with
+    /// --out, write it into a copy of the robot file as `tracking_lag_s`.
+    #[arg(long, requires = "latency")]
+    pub tracking: bool,
+    /// The bus is the simulator in lockstep (`python3 -m sim --clock lockstep`): one physics tick
+    /// per goal frame, so time is counted in ticks and nothing waits.
+    #[arg(long, requires = "tracking")]
+    pub lockstep: bool,
     /// No questions: torque goes off without asking and the pose is read at once (a jig).
     #[arg(long)]
     pub yes: bool,
@@ -62,6 +73,9 @@ fn open_buses(robot: &Robot, args: &Args) -> anyhow::Result<Vec<bus::SerialBus>>
 /// Runs `danced calibrate`.
 pub fn run(args: Args) -> anyhow::Result<()> {
     let robot = crate::robot::load(&args.robot)?;
+    if args.out.is_some() && args.latency && !args.tracking {
+        bail!("--latency writes a robot file only with --tracking (the tracking lag is what it writes)");
+    }
     let mut buses = open_buses(&robot, &args)?;
     if args.latency {
         return latency(&robot, &mut buses, &args);
@@ -307,8 +321,17 @@ fn latency(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::
         }
         Err(e) => serde_json::json!({"error": e.to_string()}),
     };
+    let tracking = if args.tracking {
+        Some(tracking(robot, buses, args)?)
+    } else {
+        None
+    };
     if args.json {
-        println!("{}", serde_json::json!({"buses": report, "audio": audio}));
+        let mut doc = serde_json::json!({"buses": report, "audio": audio});
+        if let Some(t) = &tracking {
+            doc["tracking"] = t.clone();
+        }
+        println!("{doc}");
     } else {
         match audio.get("output_latency_ms").and_then(|v| v.as_f64()) {
             Some(ms) => println!(
@@ -323,4 +346,198 @@ fn latency(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::
         );
     }
     Ok(())
+}
+
+/// Moves the watched joints (arms, head) through the tracking probe ([`lag::Probe`]) and fits each
+/// one's lag ([`lag::fit_lag`]); the other joints hold where they were found. Torque is on
+/// throughout and stays on at the end unless the robot file turns it off after a dance. With
+/// `--out`, writes a copy of the robot file with `tracking_lag_s` set to the joints' median lag.
+/// Returns the JSON report.
+fn tracking(
+    robot: &Robot,
+    buses: &mut [bus::SerialBus],
+    args: &Args,
+) -> anyhow::Result<serde_json::Value> {
+    let n = robot.joints.len();
+    let dt = 1.0 / robot.tick_hz;
+    let margin = robot.mapping.soft_margin_rad;
+    let watched = crate::retarget::watched_joints(robot, None);
+    let probes: Vec<Option<lag::Probe>> = (0..n)
+        .map(|j| {
+            watched
+                .contains(&j)
+                .then(|| lag::Probe::of(&robot.joints[j], margin))
+                .flatten()
+        })
+        .collect();
+    if probes.iter().all(Option::is_none) {
+        bail!("no joint of the robot file both follows the dancer and has room to swing 0.02 rad inside its limits");
+    }
+    let moving: Vec<&str> = (0..n)
+        .filter(|&j| probes[j].is_some())
+        .map(|j| robot.joints[j].name.as_str())
+        .collect();
+    if !args.yes
+        && !confirm(&format!(
+            "torque goes ON on all {n} joints; {} swing ±0.15 rad about their rest angles for {:.0} s, the others hold still. Continue?",
+            moving.join(", "),
+            lag::PROBE_FADE_S + lag::PROBE_STEADY_S + 1.0
+        ))?
+    {
+        bail!("no tracking lag measured (confirm, or pass --yes)");
+    }
+    // Where every joint is now: the held joints stay there, the moving ones start from there.
+    let mut start = vec![0.0; n];
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let ids = robot.bus_ids(b);
+        let mut out = vec![Ok(0); ids.len()];
+        bus.read_positions(&ids, &mut out)
+            .context("reading the joints' positions")?;
+        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
+        let mut goals = Vec::with_capacity(ids.len());
+        for (&j, r) in on_bus.iter().zip(out) {
+            let ticks = r.with_context(|| format!("reading joint `{}`", robot.joints[j].name))?;
+            start[j] = robot.joints[j].from_ticks(ticks);
+            goals.push((robot.joints[j].id, ticks));
+        }
+        let map = RegisterMap::of(robot.buses[b].protocol);
+        for &id in &ids {
+            bus.write(id, map.speed, &map.encode(map.speed, 0))?;
+        }
+        bus.write_goals(&goals).context("holding the joints where they are")?;
+        bus.set_torque(&ids, true).context("turning the torque on")?;
+    }
+    // To the probe's centre at a quarter of each joint's speed limit (at least 1 s), then the probe,
+    // then 0.3 s held at the centre.
+    let approach_s = (0..n)
+        .filter_map(|j| {
+            probes[j].map(|p| {
+                (p.center_rad - start[j]).abs() / (0.25 * robot.joints[j].max_speed_rad_s)
+            })
+        })
+        .fold(1.0f64, f64::max);
+    let probe_s = lag::PROBE_FADE_S + lag::PROBE_STEADY_S;
+    let ticks = ((approach_s + probe_s + 0.3) / dt).ceil() as usize;
+    let goal_at = |j: usize, t: f64| -> f64 {
+        match probes[j] {
+            None => start[j],
+            Some(p) if t < approach_s => {
+                let a = t / approach_s;
+                start[j] + (p.center_rad - start[j]) * (3.0 * a * a - 2.0 * a * a * a)
+            }
+            Some(p) if t < approach_s + probe_s => p.at(t - approach_s),
+            Some(p) => p.center_rad,
+        }
+    };
+    let mut sent: Vec<Vec<(f64, f64)>> = vec![Vec::new(); n];
+    let mut read: Vec<Vec<(f64, f64)>> = vec![Vec::new(); n];
+    let t0 = Instant::now();
+    let since = |i: Instant| i.duration_since(t0).as_secs_f64();
+    let mut errors = 0usize;
+    for k in 0..ticks {
+        let due = k as f64 * dt;
+        if !args.lockstep {
+            let now = t0.elapsed().as_secs_f64();
+            if due > now {
+                std::thread::sleep(Duration::from_secs_f64(due - now));
+            }
+        }
+        for (b, bus) in buses.iter_mut().enumerate() {
+            let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
+            let ids: Vec<u8> = on_bus.iter().map(|&j| robot.joints[j].id).collect();
+            let t = if args.lockstep { due } else { t0.elapsed().as_secs_f64() };
+            let angles: Vec<f64> = on_bus.iter().map(|&j| goal_at(j, t)).collect();
+            let goals: Vec<(u8, i32)> = on_bus
+                .iter()
+                .zip(&angles)
+                .map(|(&j, &a)| {
+                    let jj = &robot.joints[j];
+                    (jj.id, jj.to_ticks(a.clamp(jj.min_rad, jj.max_rad)))
+                })
+                .collect();
+            let w0 = Instant::now();
+            bus.write_goals(&goals).context("sending the probe's goals")?;
+            let ts = if args.lockstep {
+                due
+            } else {
+                0.5 * (since(w0) + t0.elapsed().as_secs_f64())
+            };
+            for (&j, &(_, ticks)) in on_bus.iter().zip(&goals) {
+                sent[j].push((ts, robot.joints[j].from_ticks(ticks)));
+            }
+            let mut out = vec![Ok(0); ids.len()];
+            let r0 = Instant::now();
+            let ok = bus.read_positions(&ids, &mut out).is_ok();
+            let tr = if args.lockstep {
+                due + dt
+            } else {
+                0.5 * (since(r0) + t0.elapsed().as_secs_f64())
+            };
+            for (&j, r) in on_bus.iter().zip(out) {
+                match r {
+                    Ok(ticks) if ok => read[j].push((tr, robot.joints[j].from_ticks(ticks))),
+                    _ => errors += 1,
+                }
+            }
+        }
+    }
+    if robot.torque_off_at_end {
+        for (b, bus) in buses.iter_mut().enumerate() {
+            bus.set_torque(&robot.bus_ids(b), false)?;
+        }
+    }
+    let mut fits = Vec::new();
+    let mut rows = Vec::new();
+    for j in 0..n {
+        if probes[j].is_none() {
+            continue;
+        }
+        let fit = lag::fit_lag(&sent[j], &read[j], approach_s + lag::PROBE_FADE_S, lag::MAX_LAG_S);
+        let name = &robot.joints[j].name;
+        match fit {
+            Some(f) => {
+                if !args.json {
+                    println!(
+                        "{name:<14} tracking lag {:5.1} ms  follows {:3.0}% of the swing  rms {:.4} rad",
+                        f.lag_s * 1e3,
+                        f.gain * 100.0,
+                        f.rms_rad
+                    );
+                }
+                fits.push(f);
+                rows.push(serde_json::json!({"joint": name, "lag_ms": f.lag_s * 1e3, "gain": f.gain, "rms_rad": f.rms_rad, "samples": f.samples}));
+            }
+            None => {
+                eprintln!("warning: `{name}`: too few positions read back to fit its lag");
+                rows.push(serde_json::json!({"joint": name, "lag_ms": null}));
+            }
+        }
+    }
+    let Some(lag_s) = lag::robot_lag_s(&fits) else {
+        bail!("no joint followed the probe (less than a third of its swing): is the torque on, the robot free to move?");
+    };
+    if !args.json {
+        println!(
+            "tracking lag {:.0} ms (median of {} joints; the robot file says {:.0} ms); {errors} reads failed",
+            lag_s * 1e3,
+            fits.len(),
+            robot.tracking_lag_s * 1e3
+        );
+    }
+    let mut doc = serde_json::json!({
+        "lag_ms": lag_s * 1e3, "file_lag_ms": robot.tracking_lag_s * 1e3,
+        "joints": rows, "read_errors": errors, "lockstep": args.lockstep,
+    });
+    if let Some(out) = &args.out {
+        let text = std::fs::read_to_string(&args.robot)
+            .with_context(|| format!("reading {}", args.robot.display()))?;
+        let new = edit::set_top_float(&text, "tracking_lag_s", lag_s)
+            .with_context(|| format!("{}", args.robot.display()))?;
+        let name = out.display().to_string();
+        crate::robot::parse_str(&new, &name).context("the robot file with the measured lag does not validate")?;
+        std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
+        eprintln!("wrote {name}: tracking_lag_s = {lag_s:.3}");
+        doc["out"] = serde_json::json!(name);
+    }
+    Ok(doc)
 }

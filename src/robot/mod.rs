@@ -103,7 +103,10 @@ pub struct Robot {
 /// (`python3 -m sim bench-perform`): an XM430 (position gain 19–21 N m/rad, motor damping 0.85–1.08
 /// N m s/rad, so a first-order lag of damping / gain ≈ 50 ms, plus a tick of the goal's arrival and
 /// the body's inertia) reaches the goals' stops 65 ms after them in the median. An STS3215 on the
-/// arm model (11 N m/rad, 0.4 N m s/rad) by the same model: 45 ms. Unknown models: 0.
+/// arm model (11 N m/rad, 0.4 N m s/rad) by the same model: 45 ms. Unknown models: 0. A robot's own
+/// lag is measured by `danced calibrate --latency --tracking` (`crate::setup::lag`), which writes
+/// the file's `tracking_lag_s`: on the simulated reference OP3 its 1 Hz probe reads 60 ms, under
+/// the `soft` perturbation 104 ms (`python3 -m sim lag`).
 pub fn default_tracking_lag_s(model: &str) -> f64 {
     match model {
         m if m.starts_with("xm430") || m.starts_with("xl430") || m.starts_with("xc430") => 0.065,

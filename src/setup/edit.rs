@@ -45,6 +45,23 @@ pub fn set_joints(text: &str, edits: &[JointEdit]) -> Result<String, EditError> 
     Ok(doc.to_string())
 }
 
+/// `text` with the top-level `key` set to `v` (added after the last top-level value when absent),
+/// the comment after an existing value and every other byte of the file kept.
+pub fn set_top_float(text: &str, key: &str, v: f64) -> Result<String, EditError> {
+    let mut doc: toml_edit::DocumentMut = text.parse()?;
+    match doc.get_mut(key).and_then(|i| i.as_value_mut()) {
+        Some(old) => {
+            let decor = old.decor().clone();
+            *old = toml_edit::Value::from(v);
+            *old.decor_mut() = decor;
+        }
+        None => {
+            doc.insert(key, toml_edit::value(v));
+        }
+    }
+    Ok(doc.to_string())
+}
+
 /// Sets `key` to `v`, keeping the comment after an existing value.
 fn set_int(table: &mut toml_edit::Table, key: &str, v: i64) {
     match table.get_mut(key).and_then(|i| i.as_value_mut()) {
@@ -111,6 +128,17 @@ id = 2
         assert_eq!(joints[1]["zero_offset_ticks"].as_integer(), Some(7));
         assert_eq!(joints[1]["direction"].as_integer(), Some(-1));
         assert_eq!(out.lines().count(), FILE.lines().count() + 2);
+    }
+
+    #[test]
+    fn sets_a_top_level_number_and_keeps_its_comment() {
+        let out = set_top_float(FILE, "name", 0.5).unwrap();
+        assert!(out.contains("name = 0.5   # its name"), "{out}");
+        let out = set_top_float(FILE, "tracking_lag_s", 0.061).unwrap();
+        let doc: toml_edit::DocumentMut = out.parse().unwrap();
+        assert_eq!(doc["tracking_lag_s"].as_float(), Some(0.061));
+        assert!(out.starts_with("# a robot\nname = \"r\"   # its name\n"), "{out}");
+        assert!(out.contains("zero_offset_ticks = 3    # from the last calibration"), "{out}");
     }
 
     #[test]

@@ -11,6 +11,7 @@
 pub mod calibrate;
 pub mod doctor;
 pub mod edit;
+pub mod lag;
 pub mod regs;
 
 use crate::bus::{BusError, PingInfo};

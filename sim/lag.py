@@ -1,0 +1,85 @@
+"""`python -m sim lag`: the servos' tracking lag on the simulated robot, measured as on the real one.
+
+    python3 -m sim lag [--robot humanoid] [--model ../shared/models/robotis_op3] [--perturb soft|stiff|mixed]
+                       [--out ROBOT_WITH_LAG.toml] [--json]
+
+Starts the simulator on a pty in lockstep and runs `danced calibrate --latency --tracking --lockstep
+--yes` against it: the daemon swings the robot's arms and head through a 1 Hz sine about their
+rest angles and fits each joint's delay behind its goals (`src/setup/lag.rs`). The median is the
+`tracking_lag_s` the scheduler adds to its look-ahead; `--out` writes a copy of the robot file with it.
+"""
+
+from __future__ import annotations
+
+import argparse
+import json
+import signal
+import subprocess
+import sys
+import tempfile
+import time
+from pathlib import Path
+
+from .perturb import add_flags, flags_of
+from .robots import ROBOTS
+
+REPO = Path(__file__).resolve().parent.parent
+
+
+def main(argv=None) -> int:
+    p = argparse.ArgumentParser(prog="python -m sim lag", description=__doc__.split("\n\n")[0])
+    p.add_argument("--robot", choices=sorted(ROBOTS), default="humanoid")
+    p.add_argument("--robot-file", help="the robot description (default robots/ROBOT.toml)")
+    p.add_argument("--model", help="MJCF model for the simulator (e.g. ../shared/models/robotis_op3)")
+    p.add_argument("--danced", default=None, help="the danced binary (default target/release/danced, else target/debug/danced)")
+    p.add_argument("--out", help="write a copy of the robot file with the measured tracking_lag_s here")
+    p.add_argument("--json", action="store_true", help="print danced's JSON report")
+    add_flags(p)
+    a = p.parse_args(argv)
+    danced = a.danced
+    if danced is None:
+        for c in ("target/release/danced", "target/debug/danced"):
+            if (REPO / c).exists():
+                danced = str(REPO / c)
+                break
+        else:
+            print("sim lag: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
+            return 2
+    robot_file = Path(a.robot_file).resolve() if a.robot_file else REPO / "robots" / f"{a.robot}.toml"
+    link = Path(tempfile.mkdtemp(prefix="danced-lag-")) / "tty"
+    sim_cmd = [sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", "lockstep",
+               "--robot-file", str(robot_file), *flags_of(a)]
+    if a.model:
+        sim_cmd += ["--model", a.model]
+    sim = subprocess.Popen(sim_cmd, cwd=REPO)
+    try:
+        deadline = time.monotonic() + 60
+        while not link.is_symlink():
+            if sim.poll() is not None or time.monotonic() > deadline:
+                print("sim lag: the simulator did not start", file=sys.stderr)
+                return 2
+            time.sleep(0.05)
+        cmd = [danced, "calibrate", "--robot", str(robot_file), "--port", str(link), "--latency", "--tracking",
+               "--lockstep", "--yes", "--json"]
+        if a.out:
+            cmd += ["--out", str(Path(a.out).resolve())]
+        done = subprocess.run(cmd, cwd=REPO, stdout=subprocess.PIPE, text=True)
+    finally:
+        if sim.poll() is None:
+            sim.send_signal(signal.SIGTERM)
+        sim.wait(timeout=120)
+    if done.returncode != 0:
+        print(f"sim lag: danced calibrate exited with {done.returncode}", file=sys.stderr)
+        return done.returncode
+    doc = json.loads(done.stdout)
+    if a.json:
+        print(json.dumps(doc))
+        return 0
+    t = doc["tracking"]
+    for j in t["joints"]:
+        if j.get("lag_ms") is None:
+            print(f"{j['joint']:<14} no fit")
+        else:
+            print(f"{j['joint']:<14} {j['lag_ms']:5.1f} ms  gain {j['gain']:.2f}  rms {j['rms_rad']:.4f} rad")
+    print(f"tracking lag {t['lag_ms']:.0f} ms (median of the joints; the robot file says {t['file_lag_ms']:.0f} ms)")
+    return 0
