@@ -731,7 +731,10 @@ fn every_figure_accents_its_beats_more_than_the_time_between_them_on_the_humanoi
             .iter()
             .find(|a| a.0.split_once('_').unwrap().1 == name)
             .unwrap_or_else(|| panic!("{file}: no figure it is the half time of"));
-        assert!(*off <= 1 && *s_off <= *orig_off + 0.05, "{file}: off the beat {off} ({s_off:.1}); {name}: {n} ({orig_off:.1})");
+        assert!(
+            *off <= 1 && *s_off <= *orig_off + 0.05,
+            "{file}: off the beat {off} ({s_off:.1}); {name}: {n} ({orig_off:.1})"
+        );
         halves += 1;
     }
     assert_eq!(halves, 18);

@@ -754,7 +754,9 @@ fn calibrate_tracking_measures_how_far_the_servos_trail_a_moving_goal_and_writes
     let file = std::fs::read_to_string(&out).unwrap();
     let old = std::fs::read_to_string(&robot).unwrap();
     assert_eq!(
-        file.lines().filter(|l| !l.starts_with("tracking_lag_s")).collect::<Vec<_>>(),
+        file.lines()
+            .filter(|l| !l.starts_with("tracking_lag_s"))
+            .collect::<Vec<_>>(),
         old.lines().collect::<Vec<_>>(),
         "only the lag is added"
     );
@@ -762,7 +764,11 @@ fn calibrate_tracking_measures_how_far_the_servos_trail_a_moving_goal_and_writes
     for (id, ticks) in set.goals().iter().map(|g| (g.id, g.goal)) {
         let j = r.joints.iter().find(|j| j.id == id).unwrap();
         let a = j.from_ticks(ticks);
-        assert!(a >= j.min_rad - 1e-3 && a <= j.max_rad + 1e-3, "{}: {a}", j.name);
+        assert!(
+            a >= j.min_rad - 1e-3 && a <= j.max_rad + 1e-3,
+            "{}: {a}",
+            j.name
+        );
         let k = r.joints.iter().position(|x| x.id == id).unwrap();
         if !watched.contains(&k) {
             assert_eq!(ticks, 2048, "{} held where it was", j.name);
@@ -771,7 +777,13 @@ fn calibrate_tracking_measures_how_far_the_servos_trail_a_moving_goal_and_writes
     // Without --tracking, --latency writes nothing and refuses an --out.
     let o = danced(
         &[
-            "calibrate", "--robot", robot.to_str().unwrap(), "--port", &port, "--latency", "--out",
+            "calibrate",
+            "--robot",
+            robot.to_str().unwrap(),
+            "--port",
+            &port,
+            "--latency",
+            "--out",
             out.to_str().unwrap(),
         ],
         "",

@@ -50,7 +50,10 @@ impl RawFigure {
     pub fn half_time(&self) -> RawFigure {
         let mut f = self.clone();
         f.name = format!("{}_half", self.name);
-        f.notes = format!("{} At half time: every key twice as many beats in.", self.notes);
+        f.notes = format!(
+            "{} At half time: every key twice as many beats in.",
+            self.notes
+        );
         f.half_time = false;
         f.outro = 2.0 * self.outro;
         for s in &mut f.section {
@@ -62,7 +65,9 @@ impl RawFigure {
                 s.repeat += 1;
             }
             for k in &mut s.keys {
-                let at = k.get("at").and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
+                let at = k
+                    .get("at")
+                    .and_then(|v| v.as_float().or(v.as_integer().map(|i| i as f64)));
                 if let Some(at) = at {
                     k.insert("at".into(), toml::Value::Float(2.0 * at));
                 }

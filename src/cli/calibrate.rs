@@ -404,16 +404,17 @@ fn tracking(
         for &id in &ids {
             bus.write(id, map.speed, &map.encode(map.speed, 0))?;
         }
-        bus.write_goals(&goals).context("holding the joints where they are")?;
-        bus.set_torque(&ids, true).context("turning the torque on")?;
+        bus.write_goals(&goals)
+            .context("holding the joints where they are")?;
+        bus.set_torque(&ids, true)
+            .context("turning the torque on")?;
     }
     // To the probe's centre at a quarter of each joint's speed limit (at least 1 s), then the probe,
     // then 0.3 s held at the centre.
     let approach_s = (0..n)
         .filter_map(|j| {
-            probes[j].map(|p| {
-                (p.center_rad - start[j]).abs() / (0.25 * robot.joints[j].max_speed_rad_s)
-            })
+            probes[j]
+                .map(|p| (p.center_rad - start[j]).abs() / (0.25 * robot.joints[j].max_speed_rad_s))
         })
         .fold(1.0f64, f64::max);
     let probe_s = lag::PROBE_FADE_S + lag::PROBE_STEADY_S;
@@ -445,7 +446,11 @@ fn tracking(
         for (b, bus) in buses.iter_mut().enumerate() {
             let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
             let ids: Vec<u8> = on_bus.iter().map(|&j| robot.joints[j].id).collect();
-            let t = if args.lockstep { due } else { t0.elapsed().as_secs_f64() };
+            let t = if args.lockstep {
+                due
+            } else {
+                t0.elapsed().as_secs_f64()
+            };
             let angles: Vec<f64> = on_bus.iter().map(|&j| goal_at(j, t)).collect();
             let goals: Vec<(u8, i32)> = on_bus
                 .iter()
@@ -456,7 +461,8 @@ fn tracking(
                 })
                 .collect();
             let w0 = Instant::now();
-            bus.write_goals(&goals).context("sending the probe's goals")?;
+            bus.write_goals(&goals)
+                .context("sending the probe's goals")?;
             let ts = if args.lockstep {
                 due
             } else {
@@ -492,7 +498,12 @@ fn tracking(
         if probes[j].is_none() {
             continue;
         }
-        let fit = lag::fit_lag(&sent[j], &read[j], approach_s + lag::PROBE_FADE_S, lag::MAX_LAG_S);
+        let fit = lag::fit_lag(
+            &sent[j],
+            &read[j],
+            approach_s + lag::PROBE_FADE_S,
+            lag::MAX_LAG_S,
+        );
         let name = &robot.joints[j].name;
         match fit {
             Some(f) => {
@@ -534,7 +545,8 @@ fn tracking(
         let new = edit::set_top_float(&text, "tracking_lag_s", lag_s)
             .with_context(|| format!("{}", args.robot.display()))?;
         let name = out.display().to_string();
-        crate::robot::parse_str(&new, &name).context("the robot file with the measured lag does not validate")?;
+        crate::robot::parse_str(&new, &name)
+            .context("the robot file with the measured lag does not validate")?;
         std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
         eprintln!("wrote {name}: tracking_lag_s = {lag_s:.3}");
         doc["out"] = serde_json::json!(name);

@@ -137,8 +137,14 @@ id = 2
         let out = set_top_float(FILE, "tracking_lag_s", 0.061).unwrap();
         let doc: toml_edit::DocumentMut = out.parse().unwrap();
         assert_eq!(doc["tracking_lag_s"].as_float(), Some(0.061));
-        assert!(out.starts_with("# a robot\nname = \"r\"   # its name\n"), "{out}");
-        assert!(out.contains("zero_offset_ticks = 3    # from the last calibration"), "{out}");
+        assert!(
+            out.starts_with("# a robot\nname = \"r\"   # its name\n"),
+            "{out}"
+        );
+        assert!(
+            out.contains("zero_offset_ticks = 3    # from the last calibration"),
+            "{out}"
+        );
     }
 
     #[test]

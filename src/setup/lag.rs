@@ -78,7 +78,11 @@ fn interpolate(s: &[(f64, f64)], t: f64) -> Option<f64> {
         return (k == s.len() && s.last().is_some_and(|&(x, _)| x == t)).then(|| s[k - 1].1);
     }
     let ((t0, y0), (t1, y1)) = (s[k - 1], s[k]);
-    Some(if t1 > t0 { y0 + (y1 - y0) * (t - t0) / (t1 - t0) } else { y1 })
+    Some(if t1 > t0 {
+        y0 + (y1 - y0) * (t - t0) / (t1 - t0)
+    } else {
+        y1
+    })
 }
 
 /// The lag of positions `read` behind goals `sent` (both `(time s, radians)`, in time order, on one
@@ -237,9 +241,20 @@ mod tests {
         let f = fit_lag(&sent, &held, PROBE_FADE_S, MAX_LAG_S).unwrap();
         assert!(f.gain.abs() < 1e-9, "{f:?}");
         assert_eq!(robot_lag_s(&[f]), None);
-        let ok = LagFit { lag_s: 0.0612, gain: 0.95, rms_rad: 0.001, samples: 400 };
-        let ok2 = LagFit { lag_s: 0.0700, ..ok };
-        let ok3 = LagFit { lag_s: 0.0500, ..ok };
+        let ok = LagFit {
+            lag_s: 0.0612,
+            gain: 0.95,
+            rms_rad: 0.001,
+            samples: 400,
+        };
+        let ok2 = LagFit {
+            lag_s: 0.0700,
+            ..ok
+        };
+        let ok3 = LagFit {
+            lag_s: 0.0500,
+            ..ok
+        };
         assert_eq!(robot_lag_s(&[ok, f, ok2, ok3]), Some(0.061));
         assert_eq!(robot_lag_s(&[ok, ok2]), Some(0.066));
     }
@@ -275,7 +290,10 @@ mod tests {
             rest_rad: 0.1,
         };
         let p = Probe::of(&j, 0.02).unwrap();
-        assert!((p.amplitude_rad - 0.6 * 0.5 / std::f64::consts::TAU).abs() < 1e-12, "{p:?}");
+        assert!(
+            (p.amplitude_rad - 0.6 * 0.5 / std::f64::consts::TAU).abs() < 1e-12,
+            "{p:?}"
+        );
         let (lo, hi, top) = (0..5000).map(|k| k as f64 * 0.001).fold(
             (f64::MAX, f64::MIN, 0.0f64),
             |(lo, hi, top), t| {
@@ -283,7 +301,10 @@ mod tests {
                 (lo.min(p.at(t)), hi.max(p.at(t)), top.max(v.abs()))
             },
         );
-        assert!(lo >= j.min_rad + 0.02 && hi <= j.max_rad - 0.02, "{lo} {hi}");
+        assert!(
+            lo >= j.min_rad + 0.02 && hi <= j.max_rad - 0.02,
+            "{lo} {hi}"
+        );
         assert!(top <= 0.5 * j.max_speed_rad_s + 1e-3, "{top}");
         j.max_speed_rad_s = 10.0;
         let p = Probe::of(&j, 0.02).unwrap();
