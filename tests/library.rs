@@ -717,25 +717,9 @@ fn every_figure_accents_its_beats_more_than_the_time_between_them_on_the_humanoi
             bad.push(file.clone());
         }
     }
-    assert_eq!(all.len(), 54);
+    assert_eq!(all.len(), 36);
     assert!(
         bad.is_empty(),
         "figures whose accents off the beat outweigh those on it: {bad:?}"
     );
-    // A figure at half time accents its beats only: a turn that fell on an "and" of the figure
-    // falls on a beat of its variant.
-    let mut halves = 0;
-    for (file, _, s_off, _, off) in all.iter().filter(|a| a.0.contains("_half")) {
-        let name = file.split_once('_').unwrap().1.replace("_half", "");
-        let (_, _, orig_off, _, n) = all
-            .iter()
-            .find(|a| a.0.split_once('_').unwrap().1 == name)
-            .unwrap_or_else(|| panic!("{file}: no figure it is the half time of"));
-        assert!(
-            *off <= 1 && *s_off <= *orig_off + 0.05,
-            "{file}: off the beat {off} ({s_off:.1}); {name}: {n} ({orig_off:.1})"
-        );
-        halves += 1;
-    }
-    assert_eq!(halves, 18);
 }
