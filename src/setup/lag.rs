@@ -166,9 +166,12 @@ pub fn robot_lag_s(fits: &[LagFit]) -> Option<f64> {
 mod tests {
     use super::*;
 
+    /// `(time s, radians)` samples.
+    type Series = Vec<(f64, f64)>;
+
     /// A first-order loop of time constant `tau` that acts `dead` seconds after a goal is sent,
     /// simulated at 1 ms, the goal sent every `tick` s and the position read just before the next.
-    fn respond(p: &Probe, tau: f64, dead: f64, tick: f64) -> (Vec<(f64, f64)>, Vec<(f64, f64)>) {
+    fn respond(p: &Probe, tau: f64, dead: f64, tick: f64) -> (Series, Series) {
         let (mut sent, mut read) = (Vec::new(), Vec::new());
         let dt = 0.001;
         let mut x = p.center_rad;

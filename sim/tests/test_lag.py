@@ -1,0 +1,46 @@
+"""The servos' tracking lag measured on the simulated robot by `danced calibrate --tracking` (`sim lag`)."""
+
+from __future__ import annotations
+
+import json
+import os
+import subprocess
+import sys
+import tomllib
+from pathlib import Path
+
+import pytest
+
+REPO = Path(__file__).resolve().parents[2]
+
+
+def _danced() -> str | None:
+    for c in (os.environ.get("DANCED"), REPO / "target" / "debug" / "danced", REPO / "target" / "release" / "danced"):
+        if c and Path(c).is_file():
+            return str(c)
+    return None
+
+
+def _lag(danced: str, *flags: str) -> dict:
+    r = subprocess.run([sys.executable, "-m", "sim", "lag", "--danced", danced, "--json", *flags],
+                       cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout)["tracking"]
+
+
+def test_the_calibration_reads_the_simulated_servos_lag_and_soft_servos_trail_further(tmp_path):
+    danced = _danced()
+    if danced is None:
+        pytest.skip("no built danced (cargo build)")
+    out = tmp_path / "lag.toml"
+    t = _lag(danced, "--out", str(out))
+    # The project's XM430 model: a first-order loop of about 50 ms plus the tick the goal waits.
+    assert 40.0 <= t["lag_ms"] <= 80.0, t
+    assert t["lockstep"] is True and t["read_errors"] == 0, t
+    assert len(t["joints"]) == 8, t  # the humanoid's arms and head
+    assert all(0.8 < j["gain"] < 1.2 for j in t["joints"]), t
+    written = tomllib.loads(out.read_text())
+    assert written["tracking_lag_s"] == pytest.approx(t["lag_ms"] / 1e3)
+    # Lower gains and two ticks of latency: the same probe reads a longer lag.
+    soft = _lag(danced, "--perturb", "soft")
+    assert soft["lag_ms"] >= t["lag_ms"] + 20.0, (soft, t)
