@@ -455,9 +455,8 @@ fn tracked_f(song: &danced::songgen::Song) -> f64 {
 /// `from..to` seconds.
 fn tracked_f_within(song: &danced::songgen::Song, from: f64, to: f64) -> f64 {
     let track = beats::track(&song.pcm(), Method::Default);
-    let inside = |v: Vec<f64>| -> Vec<f64> {
-        v.into_iter().filter(|&t| t >= from && t < to).collect()
-    };
+    let inside =
+        |v: Vec<f64>| -> Vec<f64> { v.into_iter().filter(|&t| t >= from && t < to).collect() };
     f_measure(&inside(song.times()), &inside(track.times()))
 }
 
@@ -467,10 +466,7 @@ fn a_phrase_of_pushes_on_the_and_keeps_the_beat() {
     // of four while the snare stays on two and four: the loudest low-band onsets are between the
     // beats for sixteen seconds, swung and straight.
     use danced::songgen::{render, Feel, Style, Variation};
-    for (seed, feel, bpm, swing) in [
-        (21, Feel::Funk, 112.0, 0.62),
-        (22, Feel::Rock, 104.0, 0.5),
-    ] {
+    for (seed, feel, bpm, swing) in [(21, Feel::Funk, 112.0, 0.62), (22, Feel::Rock, 104.0, 0.5)] {
         let song = render(
             seed,
             &Style {
@@ -516,7 +512,10 @@ fn after_a_fermata_the_beat_restarts_on_its_new_phase() {
             .expect("the fermata leaves a gap in the beats");
         let from = t[gap + 1] + 8.0 * 60.0 / bpm;
         let f = tracked_f_within(&song, from, 40.0);
-        assert!(f >= 0.9, "{bpm} BPM (seed {seed}): F = {f} after {from:.1} s");
+        assert!(
+            f >= 0.9,
+            "{bpm} BPM (seed {seed}): F = {f} after {from:.1} s"
+        );
     }
 }
 

@@ -819,8 +819,12 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
             let hard = (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % 4);
             let mut h = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x51_7CC1_B727));
             let feel = match hard {
-                Some(1) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk, Feel::OffbeatSnare]
-                    [h.gen_range(0..4)],
+                Some(1) => [
+                    Feel::Rock,
+                    Feel::FourOnFloor,
+                    Feel::Funk,
+                    Feel::OffbeatSnare,
+                ][h.gen_range(0..4)],
                 Some(_) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk][h.gen_range(0..3)],
                 None if late => Feel::HarmonyLed,
                 None => Feel::ALL[i % Feel::ALL.len()],
@@ -1043,7 +1047,11 @@ mod tests {
     #[test]
     fn the_suite_s_changing_grooves_are_split_evenly() {
         let s = suite(HARD_FROM + 16);
-        assert_eq!(s[..HARD_FROM], suite(HARD_FROM)[..], "earlier songs unchanged");
+        assert_eq!(
+            s[..HARD_FROM],
+            suite(HARD_FROM)[..],
+            "earlier songs unchanged"
+        );
         let hard = &s[HARD_FROM..];
         assert_eq!(hard.iter().filter(|x| x.tune).count(), 8);
         let pushes = |tune: bool| {
