@@ -21,6 +21,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .binary import DANCED_HELP, find_danced
 from .perturb import add_flags, flags_of
 from .robots import ROBOTS
 
@@ -36,7 +37,7 @@ def main(argv=None) -> int:
     p = argparse.ArgumentParser(prog="python -m sim dance", description="Run danced against the simulated robot.")
     p.add_argument("--robot", choices=sorted(ROBOTS), default="humanoid")
     p.add_argument("--clock", choices=("lockstep", "wall"), default="lockstep")
-    p.add_argument("--danced", default=None, help="the danced binary (default target/release/danced, else target/debug/danced)")
+    p.add_argument("--danced", default=None, help=DANCED_HELP)
     p.add_argument("--log", default="sim/out/dance.json")
     p.add_argument("--render", help="OUT.mp4 or OUT.gif")
     p.add_argument("--model", help="MJCF model for the simulator (e.g. ../shared/models/robotis_op3, the reference OP3)")
@@ -44,15 +45,10 @@ def main(argv=None) -> int:
     p.add_argument("--robot-file", help="the robot description for the simulator and the daemon (default robots/ROBOT.toml)")
     add_flags(p)
     a = p.parse_args(argv)
-    danced = a.danced
+    danced = find_danced(a.danced)
     if danced is None:
-        for c in ("target/release/danced", "target/debug/danced"):
-            if (REPO / c).exists():
-                danced = str(REPO / c)
-                break
-        else:
-            print("sim dance: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
-            return 2
+        print("sim dance: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
+        return 2
     link = Path(tempfile.mkdtemp(prefix="danced-sim-")) / "tty"
     log = Path(a.log)
     robot_file = Path(a.robot_file).resolve() if a.robot_file else REPO / "robots" / f"{a.robot}.toml"

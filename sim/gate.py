@@ -32,6 +32,7 @@ from pathlib import Path
 import numpy as np
 
 from .balance_metrics import DOWN_M
+from .binary import DANCED_HELP, find_danced
 from .perturb import add_flags, from_args
 from .robots import HUMANOID, load_robot_file, resolve_model
 from .servo import rad_to_ticks
@@ -169,7 +170,7 @@ def main(argv=None) -> int:
     p.add_argument("--library", default=str(REPO / "config" / "library"))
     p.add_argument("--model", help="MJCF model (e.g. ../shared/models/robotis_op3, the reference OP3)")
     p.add_argument("--out", help="the gate file (default LIBRARY/gate-ROBOT.toml)")
-    p.add_argument("--danced", help="the danced binary (default target/release/danced, else target/debug/danced)")
+    p.add_argument("--danced", help=DANCED_HELP)
     p.add_argument("--bpm", type=float, default=120.0, help="tempo of the beats the clips are danced to")
     p.add_argument("--max-tilt-deg", type=float, default=25.0, help="a run fails where the body tilts more (a fall is 45)")
     p.add_argument("--clip", action="append", default=[], help="only these clips (default every clip)")
@@ -178,7 +179,7 @@ def main(argv=None) -> int:
     a = p.parse_args(argv)
     from .simulation import Simulation
 
-    danced = a.danced or next((str(REPO / c) for c in ("target/release/danced", "target/debug/danced") if (REPO / c).exists()), None)
+    danced = find_danced(a.danced)
     if danced is None:
         print("sim gate: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
         return 2

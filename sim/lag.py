@@ -20,6 +20,7 @@ import tempfile
 import time
 from pathlib import Path
 
+from .binary import DANCED_HELP, find_danced
 from .perturb import add_flags, flags_of
 from .robots import ROBOTS
 
@@ -31,20 +32,15 @@ def main(argv=None) -> int:
     p.add_argument("--robot", choices=sorted(ROBOTS), default="humanoid")
     p.add_argument("--robot-file", help="the robot description (default robots/ROBOT.toml)")
     p.add_argument("--model", help="MJCF model for the simulator (e.g. ../shared/models/robotis_op3)")
-    p.add_argument("--danced", default=None, help="the danced binary (default target/release/danced, else target/debug/danced)")
+    p.add_argument("--danced", default=None, help=DANCED_HELP)
     p.add_argument("--out", help="write a copy of the robot file with the measured tracking_lag_s here")
     p.add_argument("--json", action="store_true", help="print danced's JSON report")
     add_flags(p)
     a = p.parse_args(argv)
-    danced = a.danced
+    danced = find_danced(a.danced)
     if danced is None:
-        for c in ("target/release/danced", "target/debug/danced"):
-            if (REPO / c).exists():
-                danced = str(REPO / c)
-                break
-        else:
-            print("sim lag: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
-            return 2
+        print("sim lag: no danced binary: run `cargo build --release` first or pass --danced", file=sys.stderr)
+        return 2
     robot_file = Path(a.robot_file).resolve() if a.robot_file else REPO / "robots" / f"{a.robot}.toml"
     link = Path(tempfile.mkdtemp(prefix="danced-lag-")) / "tty"
     sim_cmd = [sys.executable, "-m", "sim", "--robot", a.robot, "--link", str(link), "--clock", "lockstep",

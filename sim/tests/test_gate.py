@@ -11,6 +11,7 @@ from pathlib import Path
 
 import pytest
 
+from sim.binary import find_danced
 from sim.gate import culprit, judge, play
 from sim.robots import HUMANOID, load_robot_file
 from sim.simulation import Simulation
@@ -19,10 +20,7 @@ REPO = Path(__file__).resolve().parents[2]
 
 
 def _danced() -> str | None:
-    for c in (os.environ.get("DANCED"), REPO / "target" / "debug" / "danced", REPO / "target" / "release" / "danced"):
-        if c and Path(c).is_file():
-            return str(c)
-    return None
+    return find_danced(os.environ.get("DANCED"), prefer=("debug", "release"))
 
 
 def _tiny_library(tmp_path: Path) -> Path:

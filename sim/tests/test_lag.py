@@ -11,14 +11,13 @@ from pathlib import Path
 
 import pytest
 
+from sim.binary import find_danced
+
 REPO = Path(__file__).resolve().parents[2]
 
 
 def _danced() -> str | None:
-    for c in (os.environ.get("DANCED"), REPO / "target" / "debug" / "danced", REPO / "target" / "release" / "danced"):
-        if c and Path(c).is_file():
-            return str(c)
-    return None
+    return find_danced(os.environ.get("DANCED"), prefer=("debug", "release"))
 
 
 def _lag(danced: str, *flags: str) -> dict:
