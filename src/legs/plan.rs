@@ -466,7 +466,10 @@ impl LegPlan {
                 // leaves; front to back as near the start's as the sole allows), or for the last
                 // transfer of a run back between the feet.
                 let to = if last {
-                    [0.5 * (place[0].x + place[1].x), 0.5 * (place[0].y + place[1].y)]
+                    [
+                        0.5 * (place[0].x + place[1].x),
+                        0.5 * (place[0].y + place[1].y),
+                    ]
                 } else {
                     // Where it would be with the feet at home, moved only as far as the foot's
                     // move takes the sole's inner part (ZMP_MARGIN_M inside its edges) past it.
@@ -564,11 +567,7 @@ impl LegPlan {
             for (col, foot) in [(0, Foot::Left), (1, Foot::Right)] {
                 let f = feet[k][col];
                 // The ankle in the waist frame, mirrored to the left side.
-                let ankle = DVec3::new(
-                    f.x - wx,
-                    foot.sign() * hw + f.y - wy,
-                    -down + lift[k][col],
-                );
+                let ankle = DVec3::new(f.x - wx, foot.sign() * hw + f.y - wy, -down + lift[k][col]);
                 let mirrored = DVec3::new(ankle.x, ankle.y * foot.sign(), ankle.z);
                 let (mut ch, ok) = leg_channels(g, mirrored, foot.sign() * f.yaw);
                 clamped += usize::from(!ok);
@@ -631,7 +630,16 @@ mod tests {
 
     #[test]
     fn without_beats_the_legs_hold_the_stance() {
-        let plan = LegPlan::new(&G, 0.6, &[], 5.0, 0.01, &DanceOptions::default(), &[], &|_, _, _| None);
+        let plan = LegPlan::new(
+            &G,
+            0.6,
+            &[],
+            5.0,
+            0.01,
+            &DanceOptions::default(),
+            &[],
+            &|_, _, _| None,
+        );
         assert!(plan.touchdowns.is_empty());
         let a = plan.at(2.0);
         assert!((a[3] - 0.6).abs() < 1e-9 && a[1].abs() < 1e-9 && (a[9] - 0.6).abs() < 1e-9);
@@ -687,7 +695,16 @@ mod tests {
     #[test]
     fn the_stance_leg_gets_its_sag_back_only_while_it_stands_alone() {
         let b = beats(100.0, 0.5, 20.0);
-        let plain = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &DanceOptions::default(), &[], &|_, _, _| None);
+        let plain = LegPlan::new(
+            &G,
+            0.6,
+            &b,
+            21.0,
+            0.01,
+            &DanceOptions::default(),
+            &[],
+            &|_, _, _| None,
+        );
         let o = DanceOptions {
             support_hip_roll_rad: 0.05,
             support_ankle_roll_rad: 0.02,
@@ -762,7 +779,16 @@ mod tests {
             min_step_s: 0.9,
             ..Default::default()
         };
-        let plan = LegPlan::new(&G, 0.6, &beats(80.0, 0.5, 20.0), 21.0, 0.01, &o, &[], &|_, _, _| None);
+        let plan = LegPlan::new(
+            &G,
+            0.6,
+            &beats(80.0, 0.5, 20.0),
+            21.0,
+            0.01,
+            &o,
+            &[],
+            &|_, _, _| None,
+        );
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -856,8 +882,26 @@ mod tests {
                 mode,
             }]
         };
-        let slowed = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Slowed), &|_, _, _| None);
-        let shrunk = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &span(LegMode::Shrunk), &|_, _, _| None);
+        let slowed = LegPlan::new(
+            &G,
+            0.6,
+            &b,
+            21.0,
+            0.01,
+            &o,
+            &span(LegMode::Slowed),
+            &|_, _, _| None,
+        );
+        let shrunk = LegPlan::new(
+            &G,
+            0.6,
+            &b,
+            21.0,
+            0.01,
+            &o,
+            &span(LegMode::Shrunk),
+            &|_, _, _| None,
+        );
         let top = |p: &LegPlan| p.lift.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
         let sway = |p: &LegPlan| p.zmp_ref.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         assert!((top(&shrunk) - SHRINK_HEIGHT * top(&slowed)).abs() < 1e-3);
@@ -898,10 +942,15 @@ mod tests {
             assert!(t.x_m.abs() <= lim.forward_m + 1e-12, "{t:?}");
             let out = t.foot.sign() * t.y_m;
             assert!((-1e-12..=lim.outward_m + 1e-12).contains(&out), "{t:?}");
-            assert!((t.foot.sign() * t.yaw_rad).abs() <= lim.yaw_rad + 1e-12, "{t:?}");
+            assert!(
+                (t.foot.sign() * t.yaw_rad).abs() <= lim.yaw_rad + 1e-12,
+                "{t:?}"
+            );
         }
         // Left ahead, right behind; after the last beat both are home again.
-        assert!(moved.iter().all(|t| (t.foot == Foot::Left) == (t.x_m > 0.0)));
+        assert!(moved
+            .iter()
+            .all(|t| (t.foot == Foot::Left) == (t.x_m > 0.0)));
         let end = plan.feet.last().unwrap();
         assert_eq!(*end, [Place::default(); 2]);
         assert_eq!(plan.clamped, 0);
@@ -916,14 +965,26 @@ mod tests {
 
     #[test]
     fn a_foot_lands_with_no_speed_and_moves_only_in_the_air() {
-        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 20.0), 21.0, 0.01, &stepping(), &[], &salsa);
+        let plan = LegPlan::new(
+            &G,
+            0.6,
+            &beats(100.0, 0.5, 20.0),
+            21.0,
+            0.01,
+            &stepping(),
+            &[],
+            &salsa,
+        );
         for col in 0..2 {
             for k in 1..plan.lift.len() - 1 {
                 let (a, b) = (plan.feet[k - 1][col], plan.feet[k][col]);
                 let moving = (a.x - b.x).abs() + (a.y - b.y).abs() + (a.yaw - b.yaw).abs() > 0.0;
                 // A foot on the floor stays where it is.
                 if moving {
-                    assert!(plan.lift[k][col] > 0.0 || plan.lift[k - 1][col] > 0.0, "{col} {k}");
+                    assert!(
+                        plan.lift[k][col] > 0.0 || plan.lift[k - 1][col] > 0.0,
+                        "{col} {k}"
+                    );
                 }
             }
             // At each touchdown the last samples of the swing barely move, up or across: the
@@ -940,7 +1001,10 @@ mod tests {
                     let v_down = (plan.lift[k - 1][col] - plan.lift[k][col]) / 0.01;
                     let (a, b) = (plan.feet[k - 2][col], plan.feet[k][col]);
                     let v_across = (a.x - b.x).hypot(a.y - b.y) / 0.02;
-                    assert!(v_down < 0.1 * peak && v_across < 1e-9, "{col} {k}: {v_down} {v_across}");
+                    assert!(
+                        v_down < 0.1 * peak && v_across < 1e-9,
+                        "{col} {k}: {v_down} {v_across}"
+                    );
                     landings += 1;
                 }
             }
@@ -951,7 +1015,16 @@ mod tests {
     #[test]
     fn the_zmp_and_the_legs_follow_the_feet() {
         let o = stepping();
-        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 20.0), 21.0, 0.01, &o, &[], &salsa);
+        let plan = LegPlan::new(
+            &G,
+            0.6,
+            &beats(100.0, 0.5, 20.0),
+            21.0,
+            0.01,
+            &o,
+            &[],
+            &salsa,
+        );
         let mut single = 0;
         for k in 0..plan.lift.len() {
             let f = plan.feet[k];
@@ -973,7 +1046,10 @@ mod tests {
             let q = |s: usize| [c[s], c[s + 1], -c[s + 2], c[s + 3], -c[s + 4], c[s + 5]];
             let (l, _) = super::super::ik::fk(&G, &q(0));
             let (r, _) = super::super::ik::fk(&G, &q(6));
-            assert!(((l.x - r.x) - (f[0].x - f[1].x)).abs() < 1e-6, "{k}: {l} {r} {f:?}");
+            assert!(
+                ((l.x - r.x) - (f[0].x - f[1].x)).abs() < 1e-6,
+                "{k}: {l} {r} {f:?}"
+            );
         }
         assert!(single > 500, "{single}");
     }
@@ -988,7 +1064,16 @@ mod tests {
                 turn_out_rad: 0.0,
             })
         };
-        let plan = LegPlan::new(&G, 0.6, &beats(100.0, 0.5, 240.0), 241.0, 0.01, &stepping(), &[], &walk);
+        let plan = LegPlan::new(
+            &G,
+            0.6,
+            &beats(100.0, 0.5, 240.0),
+            241.0,
+            0.01,
+            &stepping(),
+            &[],
+            &walk,
+        );
         let lim = StepLimits::default();
         for f in &plan.feet {
             let mid = 0.5 * (f[0].x + f[1].x);

@@ -222,8 +222,14 @@ mod tests {
         let lim = StepLimits::default();
         // A tenth of a leg ahead and a twentieth outward: 28 mm and 14 mm on a 0.28-m leg.
         let to = lim.place(Foot::Right, Place::default(), Some(&foot(0.1, 0.05, 0.1)));
-        assert!((to.x - 0.028).abs() < 1e-12 && (to.y + 0.014).abs() < 1e-12, "{to:?}");
-        assert!((to.yaw + 0.1).abs() < 1e-12, "toes out on the right is clockwise: {to:?}");
+        assert!(
+            (to.x - 0.028).abs() < 1e-12 && (to.y + 0.014).abs() < 1e-12,
+            "{to:?}"
+        );
+        assert!(
+            (to.yaw + 0.1).abs() < 1e-12,
+            "toes out on the right is clockwise: {to:?}"
+        );
         // The same foot again: the same place (an offset, not a move: no drift).
         assert_eq!(lim.place(Foot::Right, to, Some(&foot(0.1, 0.05, 0.1))), to);
         assert_eq!(lim.place(Foot::Right, to, None), Place::default());
@@ -270,12 +276,18 @@ mod tests {
         assert!(a.forward.abs() < 1e-6 && a.outward.abs() < 1e-6, "{a:?}");
         let b = feet.at(Foot::Left, 0.3, 0.0).unwrap();
         // The foot is 0.05 ahead of the midpoint; the leg is the pelvis's 0.5 over the floor.
-        assert!((b.forward - 0.1).abs() < 1e-6 && b.outward.abs() < 1e-6, "{b:?}");
+        assert!(
+            (b.forward - 0.1).abs() < 1e-6 && b.outward.abs() < 1e-6,
+            "{b:?}"
+        );
         let r = feet.at(Foot::Right, 0.3, 0.0).unwrap();
         assert!((r.forward + 0.1).abs() < 1e-6, "{r:?}");
         // In the air at 0.4 s: where it comes down, farther out, turned toes out.
         let c = feet.at(Foot::Left, 0.4, 0.0).unwrap();
-        assert!(c.outward > 0.02 && (c.turn_out_rad - 0.3).abs() < 1e-5, "{c:?}");
+        assert!(
+            c.outward > 0.02 && (c.turn_out_rad - 0.3).abs() < 1e-5,
+            "{c:?}"
+        );
         assert!(feet.at(Foot::Right, 0.5, 0.0).unwrap().turn_out_rad < 0.0);
     }
 }
