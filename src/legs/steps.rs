@@ -132,7 +132,7 @@ impl<'a> ClipFeet<'a> {
     /// air then), with the pelvis's turn since `lift_s`.
     pub fn at(&self, foot: Foot, t_s: f64, lift_s: f64) -> Option<CaptureFoot> {
         let n = self.poses.len().min(self.contact.len());
-        if n == 0 || !(self.frame_s > 0.0) || !t_s.is_finite() {
+        if n == 0 || self.frame_s.is_nan() || self.frame_s <= 0.0 || !t_s.is_finite() {
             return None;
         }
         let frame = |t: f64| ((t / self.frame_s).round().max(0.0) as usize).min(n - 1);
