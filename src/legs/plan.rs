@@ -618,6 +618,11 @@ impl LegPlan {
 mod tests {
     use super::*;
 
+    /// The plan of `beats` with the test geometry `G` (knee bend 0.6, 10-ms ticks), feet in place.
+    fn in_place(beats: &[f64], end_s: f64, o: &DanceOptions, spans: &[ModeSpan]) -> LegPlan {
+        LegPlan::new(&G, 0.6, beats, end_s, 0.01, o, spans, &|_, _, _| None)
+    }
+
     const G: LegGeometry = LegGeometry::OP3;
 
     fn beats(bpm: f64, from: f64, to: f64) -> Vec<f64> {
@@ -649,7 +654,7 @@ mod tests {
     fn steps_land_on_the_beats_with_the_zmp_over_the_support_foot() {
         let o = DanceOptions::default();
         let b = beats(100.0, 0.5, 20.0);
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
+        let plan = in_place(&b, 21.0, &o, &[]);
         assert!(plan.touchdowns.len() > 12, "{}", plan.touchdowns.len());
         for td in &plan.touchdowns {
             assert!(
@@ -711,7 +716,7 @@ mod tests {
             lean_rad: 0.1,
             ..Default::default()
         };
-        let comp = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
+        let comp = in_place(&b, 21.0, &o, &[]);
         let (mut single, mut double) = (0, 0);
         for k in 0..plain.channels.len() {
             let (p, c) = (plain.channels[k], comp.channels[k]);
@@ -758,7 +763,7 @@ mod tests {
         let o = DanceOptions::default();
         let mut b = beats(160.0, 0.5, 10.0);
         b.extend(beats(160.0, 14.0, 20.0));
-        let plan = LegPlan::new(&G, 0.6, &b, 21.0, 0.01, &o, &[], &|_, _, _| None);
+        let plan = in_place(&b, 21.0, &o, &[]);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -823,8 +828,8 @@ mod tests {
                 mode: LegMode::Slowed,
             },
         ];
-        let plan = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &spans, &|_, _, _| None);
-        let plain = LegPlan::new(&G, 0.6, &b, 31.0, 0.01, &o, &[], &|_, _, _| None);
+        let plan = in_place(&b, 31.0, &o, &spans);
+        let plain = in_place(&b, 31.0, &o, &[]);
         let at = |t: f64| (t / 0.01).round() as usize;
         // Inside the stance span: no lift, the ZMP between the feet, no support sag: the soles
         // stay level (hip roll and ankle roll cancel) while the waist moves.
@@ -882,26 +887,8 @@ mod tests {
                 mode,
             }]
         };
-        let slowed = LegPlan::new(
-            &G,
-            0.6,
-            &b,
-            21.0,
-            0.01,
-            &o,
-            &span(LegMode::Slowed),
-            &|_, _, _| None,
-        );
-        let shrunk = LegPlan::new(
-            &G,
-            0.6,
-            &b,
-            21.0,
-            0.01,
-            &o,
-            &span(LegMode::Shrunk),
-            &|_, _, _| None,
-        );
+        let slowed = in_place(&b, 21.0, &o, &span(LegMode::Slowed));
+        let shrunk = in_place(&b, 21.0, &o, &span(LegMode::Shrunk));
         let top = |p: &LegPlan| p.lift.iter().flatten().fold(0.0f64, |a, b| a.max(*b));
         let sway = |p: &LegPlan| p.zmp_ref.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         assert!((top(&shrunk) - SHRINK_HEIGHT * top(&slowed)).abs() < 1e-3);
