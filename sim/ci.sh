@@ -225,6 +225,11 @@ fi
 # the humanoid file's 4 rad/s, and half as much again through reversals: 0.35 rad. More means goals
 # the servo cannot follow (too fast for its motor, or blocked by the body).
 P95_BOUND="${SIM_P95_BOUND:-0.35}"
+# On the wall clock either process (the daemon sending, the simulator reading and stepping) can run
+# up to two ticks late on a shared machine, and a joint at the 4 rad/s speed limit falls 0.04 rad
+# further behind its goal per late tick: 0.35 + 0.08 rad. (Measured on the 8-s demo: 0.318 rad on
+# l_sho_pitch in lockstep and on an idle machine's wall clock, 0.343-0.351 with a few ms of jitter.)
+P95_BOUND_WALL="${SIM_P95_BOUND_WALL:-0.43}"
 FFMPEG="$(python3 -c 'import imageio_ffmpeg; print(imageio_ffmpeg.get_ffmpeg_exe())')"
 SHARED=../shared/data
 failed=()
@@ -294,9 +299,9 @@ PY
     failed+=("$name")
     return
   fi
-  local extra=()
-  [ "$clock" = wall ] && extra+=(--require-timing)
-  if ! python3 -m sim check "$log" --expect-frames "$sent" --max-p95-rad "$P95_BOUND" --require-limits "${extra[@]}"; then
+  local extra=() bound=$P95_BOUND
+  if [ "$clock" = wall ]; then extra+=(--require-timing); bound=$P95_BOUND_WALL; fi
+  if ! python3 -m sim check "$log" --expect-frames "$sent" --max-p95-rad "$bound" --require-limits "${extra[@]}"; then
     failed+=("$name")
   fi
 }
