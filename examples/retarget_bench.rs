@@ -144,7 +144,12 @@ fn cpu_s() -> f64 {
 }
 
 /// Median wall-clock milliseconds of `runs` runs (the median CPU milliseconds are printed too).
-fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
+fn median_ms(runs: usize, f: impl FnMut()) -> f64 {
+    median_wall_cpu_ms(runs, f).0
+}
+
+/// Median wall-clock and median CPU milliseconds of `runs` runs (the CPU one is printed).
+fn median_wall_cpu_ms(runs: usize, mut f: impl FnMut()) -> (f64, f64) {
     let mut wall = Vec::new();
     let mut cpu = Vec::new();
     for _ in 0..runs {
@@ -156,7 +161,7 @@ fn median_ms(runs: usize, mut f: impl FnMut()) -> f64 {
     wall.sort_by(f64::total_cmp);
     cpu.sort_by(f64::total_cmp);
     print!("[cpu {:.1} ms] ", cpu[cpu.len() / 2]);
-    wall[wall.len() / 2]
+    (wall[wall.len() / 2], cpu[cpu.len() / 2])
 }
 
 fn salsa(root: &str) {
@@ -230,6 +235,7 @@ fn main() {
     );
     for name in ["humanoid", "arm"] {
         let robot = danced::robot::load(format!("{root}/robots/{name}.toml")).unwrap();
+        let mut cpu_by_legs = Vec::new();
         for (what, legs) in [
             ("stance", danced::robot::LegsMode::Stance),
             ("mocap legs", danced::robot::LegsMode::Mocap),
@@ -241,16 +247,25 @@ fn main() {
                 ..Default::default()
             };
             let mut frames = 0;
-            let ms = median_ms(15, || {
+            let (ms, cpu) = median_wall_cpu_ms(15, || {
                 let t = retarget::trajectory_with(&robot, &g, &c, &opts, 100.0);
                 frames = t.len();
                 std::hint::black_box(t);
             });
+            cpu_by_legs.push(cpu);
             println!(
                 "{name:9} {what:10} {} joints x {frames} frames at 100 Hz: median {ms:.1} ms ({:.2} us/frame, {:.1} ms per minute of music)",
                 robot.joints.len(),
                 ms * 1e3 / frames as f64,
                 ms * 60.0 / c.duration_s
+            );
+        }
+        if name == "humanoid" {
+            // The legs' share of planning: the dance legs' CPU over the stance's, per minute.
+            let legs_s = (cpu_by_legs[2] - cpu_by_legs[0]) * 1e-3 * 60.0 / c.duration_s;
+            println!(
+                "{name:9} planning with dance legs: {legs_s:.4} s of CPU per minute of music over stance (the whole retargeting {:.4} s)",
+                cpu_by_legs[2] * 1e-3 * 60.0 / c.duration_s
             );
         }
         let t = retarget::trajectory(&robot, &g, &c, 100.0);

@@ -15,6 +15,11 @@ its height is the lowest corner of those boxes above the floor.
   it last began to bear it. A foot that is being unloaded (the weight gone to the other, the sole
   tipping onto an edge before it lifts) still counts as down under the plain slip: the loaded slip
   is the slide of a foot that stands, the plain one of a foot that touches. Both are reported.
+- lifts per window of beats (`lift_windows`, from the summary and the song's beats): of every run of
+  WINDOW_BEATS consecutive beats (one window starting on each beat after SETTLE_S of song time, up
+  to WINDOW_TAIL_S before the end of the run, or to a fall), how many saw a foot's lift begin; per
+  foot. The run's last seconds are the music's end: the daemon's ramp out after it, and the legs
+  coming back onto both feet before it.
 """
 
 from __future__ import annotations
@@ -28,7 +33,9 @@ FEET = (("left", "l_ank_roll_link"), ("right", "r_ank_roll_link"))
 LIFT_M = 0.01
 DOWN_M = 0.003
 SETTLE_S = 1.0  # samples before this are left out of the sway (the robot settling into its stance)
-MAX_LISTED = 200
+MAX_LISTED = 2000
+WINDOW_BEATS = 8
+WINDOW_TAIL_S = 3.0  # windows ending this close to the run's end are left out (the music's end)
 LOAD_SHARE = 0.2  # a foot bears weight while its contacts push up with at least this share of the body's
 
 
@@ -208,18 +215,58 @@ class BalanceMetrics:
                 "foot_load": {n: [round(x, 3) for x in v] for n, v in self.load.items()}}
 
 
+def lift_windows(summary: dict, beats: list[float] | None = None, music_start_sim_s: float | None = None,
+                 per: int = WINDOW_BEATS) -> dict | None:
+    """Per foot, of the windows of `per` consecutive beats, those without a lift's start.
+
+    `beats` are song times; `music_start_sim_s` is the sim time of song time 0. Both default to what
+    `sim dance` stored in the summary (`performance.beats_file`, `performance.music_start_sim_s`).
+    Windows start on each beat at or after SETTLE_S of song time and end on the beat `per` later, by
+    WINDOW_TAIL_S before the end of the run, or by the fall. None without a balance record, beats or
+    the music's start."""
+    b = summary.get("balance")
+    perf = summary.get("performance") or {}
+    if music_start_sim_s is None:
+        music_start_sim_s = perf.get("music_start_sim_s")
+    if beats is None and perf.get("beats_file"):
+        from .performance import read_beats
+
+        try:
+            beats = read_beats(perf["beats_file"])
+        except (OSError, ValueError):
+            beats = None
+    if not b or not beats or music_start_sim_s is None:
+        return None
+    if summary.get("fell"):
+        end = float(summary["fell_at"])
+    else:
+        end = float(summary["sim_seconds"]) - WINDOW_TAIL_S if summary.get("sim_seconds") is not None else math.inf
+    end_song = end - float(music_start_sim_s)
+    bt = sorted(x for x in beats if x >= SETTLE_S)
+    windows = [(bt[i], bt[i + per]) for i in range(len(bt) - per) if bt[i + per] <= end_song]
+    out = {"beats_per_window": per, "windows": len(windows)}
+    for name, f in b["feet"].items():
+        lifts = np.array(f["lift_times_s"], dtype=float) - float(music_start_sim_s)
+        empty = [a for a, z in windows if not np.any((lifts >= a) & (lifts < z))]
+        out[name] = {"without_lift": len(empty), "first_without_lift_s": round(empty[0], 3) if empty else None}
+    return out
+
+
 def add_check_flags(p) -> None:
     p.add_argument("--min-sway-rms-mm", type=float, help="fewest millimetres rms of sideways centre-of-mass sway")
     p.add_argument("--min-sway-range-mm", type=float, help="smallest range of sideways centre-of-mass sway, mm")
     p.add_argument("--max-slip-mm", type=float, help="most a down foot may slide, mm")
     p.add_argument("--max-loaded-slip-mm", type=float, help="most a foot bearing weight may slide, mm")
     p.add_argument("--max-seconds-without-lift", type=float, help="longest either foot may stay down, seconds")
+    p.add_argument("--max-windows-without-lift", type=int,
+                   help=f"most windows of {WINDOW_BEATS} beats in which a foot may not lift (needs the song's beats)")
 
 
 def check(s: dict, a) -> list[str]:
     """The balance bounds of `sim check` that `s` (a log's summary) breaks."""
     loaded = getattr(a, "max_loaded_slip_mm", None)
-    want = [a.min_sway_rms_mm, a.min_sway_range_mm, a.max_slip_mm, a.max_seconds_without_lift, loaded]
+    windows = getattr(a, "max_windows_without_lift", None)
+    want = [a.min_sway_rms_mm, a.min_sway_range_mm, a.max_slip_mm, a.max_seconds_without_lift, loaded, windows]
     if all(w is None for w in want):
         return []
     b = s.get("balance")
@@ -239,6 +286,16 @@ def check(s: dict, a) -> list[str]:
                        f"(at {f['max_loaded_slip_at_s']} s), over {loaded}")
         if a.max_seconds_without_lift is not None and (f["longest_without_lift_s"] or 0) > a.max_seconds_without_lift:
             bad.append(f"{n} foot stayed down {f['longest_without_lift_s']} s, over {a.max_seconds_without_lift}")
+    if windows is not None:
+        w = lift_windows(s)
+        if w is None:
+            bad.append(f"no {WINDOW_BEATS}-beat windows: the log has no song beats (run it with `sim dance --beats`)")
+        else:
+            for n in b["feet"]:
+                if w[n]["without_lift"] > windows:
+                    bad.append(f"{n} foot did not lift in {w[n]['without_lift']} of {w['windows']} windows of "
+                               f"{WINDOW_BEATS} beats (the first from {w[n]['first_without_lift_s']} s of the song), "
+                               f"over {windows}")
     return bad
 
 
@@ -247,7 +304,10 @@ def describe(s: dict) -> str | None:
     if not b:
         return None
     side, f = b["com_sway_side"], b["feet"]
+    w = lift_windows(s)
+    per = "" if w is None else (f"; {WINDOW_BEATS}-beat windows without a lift left {w['left']['without_lift']} "
+                                f"right {w['right']['without_lift']} of {w['windows']}")
     return (f"sway sideways {side['rms_mm']} mm rms, {side['range_mm']} mm range; lifts left {f['left']['lifts']} "
             f"right {f['right']['lifts']} (max {max(f['left']['max_lift_m'], f['right']['max_lift_m']) * 1000:.1f} mm); "
             f"stance slip max {b['max_stance_slip_mm']} mm, while bearing weight {b.get('max_loaded_slip_mm')} mm; "
-            f"feet ended {b.get('travel_mm', {}).get('end')} mm from the start")
+            f"feet ended {b.get('travel_mm', {}).get('end')} mm from the start{per}")

@@ -89,3 +89,56 @@ def test_a_lifted_foot_and_a_lean_are_seen():
     assert np.all(np.array(load["right"])[up] == 0.0)
     assert np.all(np.array(load["left"])[up] > 0.8), np.array(load["left"])[up]
     assert b["com_sway_side"]["range_mm"] > 5.0, b["com_sway_side"]
+
+
+def _summary(left, right, sim_seconds=30.0, fell_at=None, music_start=2.0):
+    feet = {n: {"lift_times_s": [music_start + x for x in v]} for n, v in (("left", left), ("right", right))}
+    return {"balance": {"feet": feet}, "sim_seconds": sim_seconds, "fell": fell_at is not None, "fell_at": fell_at,
+            "performance": {"music_start_sim_s": music_start}}
+
+
+def test_lift_windows_count_the_beats_a_foot_stayed_down():
+    from sim.balance_metrics import lift_windows
+
+    beats = [0.5 * k for k in range(1, 50)]  # 120 BPM, song time
+    # The left foot lifts every 4 beats; the right every 4 beats but for a gap of 12 beats from 10 s.
+    left = [1.2 + 2.0 * k for k in range(12)]
+    right = [x for x in (2.2 + 2.0 * k for k in range(12)) if not 10.0 < x < 16.0]
+    w = lift_windows(_summary(left, right), beats)
+    assert w["beats_per_window"] == 8
+    # windows start on each beat from 1.0 s and end 8 beats (4 s) later, 3 s before the run's end at
+    # 28 s of song (30 s of sim time)
+    assert w["windows"] == len([b for b in beats if 1.0 <= b and b + 4.0 <= min(25.0, beats[-1])])
+    assert w["left"]["without_lift"] == 0 and w["left"]["first_without_lift_s"] is None
+    # right lifts at 8.2 and 16.2: the windows starting on 8.5 .. 12.0 s hold none
+    assert w["right"]["without_lift"] == 8 and w["right"]["first_without_lift_s"] == 8.5
+    # A fall ends the windows counted; no beats or no music start: nothing to say.
+    fell = lift_windows(_summary(left, right, fell_at=2.0 + 9.0), beats)
+    assert fell["windows"] == len([b for b in beats if 1.0 <= b and b + 4.0 <= 9.0]) and fell["right"]["without_lift"] == 0
+    assert lift_windows(_summary(left, right), []) is None
+    assert lift_windows({"balance": None}, beats) is None
+
+
+def test_sim_check_bounds_the_windows_without_a_lift(tmp_path, capsys):
+    import json
+
+    from sim.check import check
+
+    beats = tmp_path / "song.beats"
+    beats.write_text("\n".join(f"{0.5 * k:.3f}\t1" for k in range(1, 50)) + "\n")
+    s = _summary([1.2 + 2.0 * k for k in range(12)], [2.2 + 2.0 * k for k in range(4)])
+    s["performance"]["beats_file"] = str(beats)
+    s["balance"].update({"com_sway_side": {"rms_mm": 10.0, "range_mm": 40.0}, "max_stance_slip_mm": 1.0,
+                         "max_loaded_slip_mm": 1.0, "travel_mm": {"end": 1.0}})
+    for f in s["balance"]["feet"].values():
+        f.update({"lifts": len(f["lift_times_s"]), "max_lift_m": 0.02, "max_slip_mm": 1.0,
+                  "max_slip_at_s": None, "max_loaded_slip_mm": 1.0, "max_loaded_slip_at_s": None,
+                  "longest_without_lift_s": 3.0})
+    s.update({"frames_received": 10, "frames_with_all_servos": 10, "protocol_errors": 0, "limits": {"goals_outside": 0},
+              "tracking": {"per_joint": {}, "p95_rad": 0.1, "worst_joint_p95": None}, "min_base_height": 0.2})
+    log = tmp_path / "run.json"
+    log.write_text(json.dumps({"summary": s}))
+    assert check([str(log), "--max-windows-without-lift", "0"]) == 1
+    assert "right foot did not lift in" in capsys.readouterr().err
+    assert check([str(log), "--max-windows-without-lift", "100"]) == 0
+    assert "8-beat windows without a lift left 0 right" in capsys.readouterr().err

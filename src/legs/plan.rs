@@ -92,6 +92,28 @@ impl Default for DanceOptions {
     }
 }
 
+impl DanceOptions {
+    /// The dance options a robot file's legs ask for (the rest as [`Default`]).
+    pub fn for_robot(legs: &crate::robot::Legs) -> DanceOptions {
+        DanceOptions {
+            step_height_m: legs.step_height_m,
+            zmp_share: legs.sway,
+            waist_share: legs.waist_share,
+            double_support: legs.double_support,
+            min_step_s: legs.min_step_s,
+            support_hip_roll_rad: legs.support_hip_roll_rad,
+            support_ankle_roll_rad: legs.support_ankle_roll_rad,
+            lean_rad: legs.lean_rad,
+            footsteps: (legs.step_scale > 0.0).then(|| StepLimits {
+                leg_m: legs.geometry.hip_drop_m + legs.geometry.leg_length(),
+                scale: legs.step_scale,
+                ..Default::default()
+            }),
+            ..Default::default()
+        }
+    }
+}
+
 /// What the legs do over a stretch of the song, from the most to the least demanding.
 #[derive(
     Clone, Copy, Debug, Default, PartialEq, Eq, Hash, serde::Serialize, serde::Deserialize,
@@ -631,6 +653,50 @@ mod tests {
             .map(|k| from + k as f64 * p)
             .take_while(|&t| t < to)
             .collect()
+    }
+
+    /// The shipped humanoid's single support keeps the body's centre of mass near the support
+    /// ankle, so the stance ankle and hip carry little of its weight's moment and sag little (with
+    /// it 20 mm inward, the compliant servos let the body tip past the sole's inner edge toward the
+    /// swinging foot).
+    #[test]
+    fn the_shipped_humanoid_stands_over_its_support_ankle_in_single_support() {
+        let r = crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+            .unwrap();
+        let legs = &r.mapping.legs;
+        let o = DanceOptions::for_robot(legs);
+        let g = legs.geometry;
+        let ankle = g.hip_half_width_m + g.sole_out_m;
+        // Steps 1.5, 1.2 and 0.94 s apart (every beat at 80 BPM, every other at 100 and 128).
+        for bpm in [80.0, 100.0, 128.0] {
+            let b = beats(bpm, 0.9, 30.0);
+            let plan = LegPlan::new(
+                &g,
+                legs.knee_bend_rad,
+                &b,
+                31.0,
+                0.01,
+                &o,
+                &[],
+                &|_, _, _| None,
+            );
+            let mut worst = 0.0f64;
+            let mut n = 0;
+            for (k, l) in plan.lift.iter().enumerate() {
+                for swing in [Foot::Left, Foot::Right] {
+                    if l[swing.col()] > 0.5 * o.step_height_m {
+                        let support = swing.other().sign() * ankle;
+                        worst = worst.max((plan.com[k] - support).abs());
+                        n += 1;
+                    }
+                }
+            }
+            assert!(n > 200, "{bpm} BPM: {n} samples high in a swing");
+            assert!(
+                worst < 0.015,
+                "{bpm} BPM: the CoM {worst} m from the support ankle mid-swing"
+            );
+        }
     }
 
     #[test]

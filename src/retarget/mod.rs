@@ -158,22 +158,7 @@ impl<'a> Retargeter<'a> {
         let dance_legs = (mode == LegsMode::Dance).then(|| {
             let legs = &robot.mapping.legs;
             let end = choreo.segments.last().map_or(0.0, |s| s.end_s);
-            let o = crate::legs::plan::DanceOptions {
-                step_height_m: legs.step_height_m,
-                zmp_share: legs.sway,
-                waist_share: legs.waist_share,
-                double_support: legs.double_support,
-                min_step_s: legs.min_step_s,
-                support_hip_roll_rad: legs.support_hip_roll_rad,
-                support_ankle_roll_rad: legs.support_ankle_roll_rad,
-                lean_rad: legs.lean_rad,
-                footsteps: (legs.step_scale > 0.0).then(|| crate::legs::steps::StepLimits {
-                    leg_m: legs.geometry.hip_drop_m + legs.geometry.leg_length(),
-                    scale: legs.step_scale,
-                    ..Default::default()
-                }),
-                ..Default::default()
-            };
+            let o = crate::legs::plan::DanceOptions::for_robot(legs);
             crate::legs::plan::LegPlan::new(
                 &legs.geometry,
                 legs.knee_bend_rad,
