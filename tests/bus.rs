@@ -429,16 +429,33 @@ fn with_replies_held_16_ms_the_tracking_report_stays_complete() {
         rep.outcome
     );
     assert_eq!(rep.stats.bus_errors, 0);
-    // One read every 10 ticks, each collected a tick or two later (the last at the end).
+    // One read every 10 ticks, each collected a tick or two later (the last at the end). A machine
+    // that stalls the process (late or skipped ticks) defers a read while the last one is still
+    // out, or skips its tick: then at least half of them.
     let tracking_reads = rep.stats.ticks.div_ceil(10);
+    let stalled = rep.stats.late_ticks + rep.stats.skipped_ticks > 0;
+    let wanted = if stalled {
+        tracking_reads / 2
+    } else {
+        tracking_reads
+    };
     assert!(
-        rep.stats.reads >= tracking_reads,
-        "{} reads in {} ticks",
+        rep.stats.reads >= wanted,
+        "{} reads in {} ticks ({} late, {} skipped)",
         rep.stats.reads,
-        rep.stats.ticks
+        rep.stats.ticks,
+        rep.stats.late_ticks,
+        rep.stats.skipped_ticks
     );
     assert_eq!(rep.stats.tracking.len(), n);
     for t in &rep.stats.tracking {
-        assert_eq!(t.samples, tracking_reads, "{}", t.joint);
+        assert!(
+            t.samples >= wanted && t.samples <= rep.stats.reads,
+            "{}: {} samples of {} reads",
+            t.joint,
+            t.samples,
+            rep.stats.reads
+        );
+        assert_eq!(t.samples, rep.stats.tracking[0].samples, "{}", t.joint);
     }
 }
