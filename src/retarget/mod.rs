@@ -13,7 +13,9 @@
 //! 3. Speed: each joint's goal sequence is limited to `max_speed_rad_s / tick_hz` per tick with
 //!    look-ahead: first the turning points of a stretch too fast to follow are moved towards each
 //!    other (the swing is made smaller) but kept on their ticks ([`keep_turning_points`]: a stop or
-//!    a turn the dance put on a beat stays on it), then a backward pass, so a joint leaves early and
+//!    a turn the dance put on a beat stays on it; on the joints a viewer watches each stroke keeps
+//!    its shape in time too, [`keep_stroke_shapes`], so it still eases into its turn on that tick
+//!    instead of arriving early and waiting), then a backward pass, so a joint leaves early and
 //!    arrives on time, then a forward pass from the first frame.
 //!
 //! [`trajectory`] does all three for every tick of a song into a [`Trajectory`]: the one type of a
@@ -486,6 +488,25 @@ pub fn soft_clamp(x: f64, lo: f64, hi: f64, margin: f64) -> f64 {
 /// limit's backward pass cuts a fast out-and-back on its far side and the turn slides early. The
 /// output stays within the input's range; the speed limit itself is left to [`limit_speed`].
 pub fn keep_turning_points(g: &mut [f64], step: f64) {
+    fit_swings(g, step, false);
+}
+
+/// [`keep_turning_points`] that keeps each stroke's shape in time as well. A stroke (the monotone
+/// stretch between two turning points) too fast to follow is made smaller until a stroke of its
+/// length eased in and out like a half sine (peak speed π/2 times the mean) fits the limit, or
+/// until its own fastest tick does if it is gentler than that; and it is scaled onto the smaller
+/// swing rather than clamped into it. So it still eases into every turning point on that turning
+/// point's tick, and the passes of [`limit_speed`] only take the top off its fastest part. Fitting
+/// the swing on average only and clamping (as [`keep_turning_points`] does) makes the limited
+/// stroke a ramp at full speed that reaches the smaller swing early and waits there: the joint
+/// stops (an accent) before the beat its turn was put on, and with a ramp on both sides of a turn
+/// it turns round without slowing. The output stays within the input's range.
+pub fn keep_stroke_shapes(g: &mut [f64], step: f64) {
+    fit_swings(g, step, true);
+}
+
+/// [`keep_turning_points`] (`shape` false) or [`keep_stroke_shapes`] (true).
+fn fit_swings(g: &mut [f64], step: f64, shape: bool) {
     let n = g.len();
     if n < 3 || !(step.is_finite() && step > 0.0) {
         return;
@@ -510,10 +531,31 @@ pub fn keep_turning_points(g: &mut [f64], step: f64) {
     }
     let mut y: Vec<f64> = ext.iter().map(|&i| g[i]).collect();
     let last = ext.len() - 1;
+    // The swing each stretch may make is `step` times these ticks: all of its ticks (the swing
+    // fits on average), or (shape) what a half-sine stroke of that length fits, at least its
+    // swing over its fastest tick (a gentler stroke fits as it is).
+    let ticks: Vec<f64> = ext
+        .windows(2)
+        .map(|w| {
+            let all = (w[1] - w[0]) as f64;
+            if !shape {
+                return all;
+            }
+            let fastest = g[w[0]..=w[1]]
+                .windows(2)
+                .fold(0.0f64, |m, d| m.max((d[1] - d[0]).abs()));
+            let own = if fastest > 1e-12 {
+                (g[w[1]] - g[w[0]]).abs() / fastest
+            } else {
+                all
+            };
+            own.max(all / std::f64::consts::FRAC_PI_2).min(all)
+        })
+        .collect();
     for _ in 0..64 {
         let mut changed = false;
         for w in 0..last {
-            let span = step * (ext[w + 1] - ext[w]) as f64;
+            let span = step * ticks[w];
             let d = y[w + 1] - y[w];
             let excess = d.abs() - span;
             if excess <= 1e-12 {
@@ -546,7 +588,17 @@ pub fn keep_turning_points(g: &mut [f64], step: f64) {
     for w in 0..last {
         let (a, b) = (ext[w], ext[w + 1]);
         let (ya, yb) = (y[w], y[w + 1]);
+        let (oa, ob) = (g[a], g[b]);
+        let moved = ya != oa || yb != ob;
+        let scale = if shape && moved && (ob - oa).abs() > 1e-12 {
+            Some((yb - ya) / (ob - oa))
+        } else {
+            None
+        };
         for (k, v) in g.iter_mut().enumerate().take(b).skip(a + 1) {
+            if let Some(c) = scale {
+                *v = ya + (*v - oa) * c;
+            }
             let (ka, kb) = ((k - a) as f64 * step, (b - k) as f64 * step);
             let lower = ya.min(yb).max((ya - ka).max(yb - kb));
             let upper = ya.max(yb).min((ya + ka).min(yb + kb));
@@ -963,14 +1015,21 @@ pub fn trajectory_with(
         .iter()
         .map(|j| j.max_speed_rad_s / tick_hz * (1.0 - 1e-9))
         .collect();
-    // Turning points stay on their ticks (one joint at a time), then the passes below.
+    // Turning points stay on their ticks (one joint at a time), then the passes below. The
+    // joints a viewer watches keep their strokes' shapes too (their accents are where the
+    // dance put them); the others, the legs in stance or dance, only their turning points.
     let before = raw.clone();
     let mut column = vec![0.0; count];
+    let watched = watched_joints(robot, opts.legs);
     for j in 0..n {
         for (k, c) in column.iter_mut().enumerate() {
             *c = raw[k * n + j];
         }
-        keep_turning_points(&mut column, step[j]);
+        if watched.contains(&j) {
+            keep_stroke_shapes(&mut column, step[j]);
+        } else {
+            keep_turning_points(&mut column, step[j]);
+        }
         for (k, c) in column.iter().enumerate() {
             raw[k * n + j] = *c;
         }
@@ -1105,6 +1164,71 @@ mod tests {
             passes[k] = passes[k].max(passes[k + 1] - 0.3).min(passes[k + 1] + 0.3);
         }
         assert!(argmax(&passes) < 15, "{passes:?}");
+    }
+
+    /// A joint's strokes as a viewer sees them: each tick, is it moving (more than a hundredth of
+    /// the step) or still?
+    fn still(g: &[f64], step: f64) -> Vec<bool> {
+        g.windows(2)
+            .map(|w| (w[1] - w[0]).abs() < 0.01 * step)
+            .collect()
+    }
+
+    #[test]
+    fn strokes_too_fast_to_follow_still_ease_into_their_turns_on_their_ticks() {
+        // From 1 rad out to 2 on tick 10, then between 0 and 2 every 10 ticks (turning on ticks
+        // 10, 20, ..., 70, the end on 80), each stroke a thrust that eases into its turn (a
+        // quadratic ease-out, twice its mean speed at the start: 0.4 rad per tick), against a
+        // limit of 0.15 rad per tick.
+        let ease = |x: f64| 1.0 - (1.0 - x).powi(2);
+        let g: Vec<f64> = (0..=80usize)
+            .map(|k| {
+                if k <= 10 {
+                    return 1.0 + ease(k as f64 / 10.0);
+                }
+                let (p, r) = ((k - 10) / 10, ((k - 10) % 10) as f64 / 10.0);
+                match (k, p % 2) {
+                    (80, _) => 0.0,
+                    (_, 0) => 2.0 - 2.0 * ease(r),
+                    _ => 2.0 * ease(r),
+                }
+            })
+            .collect();
+        let step = 0.15;
+        let turns = |v: &[f64]| -> Vec<usize> {
+            (1..v.len() - 1)
+                .filter(|&k| (v[k] - v[k - 1]) * (v[k + 1] - v[k]) < 0.0)
+                .collect()
+        };
+        assert_eq!(turns(&g), (1..=7).map(|i| 10 * i).collect::<Vec<_>>());
+        let mut ours = g.clone();
+        keep_stroke_shapes(&mut ours, step);
+        limit_speed(&mut ours, step);
+        assert!(
+            ours.windows(2).all(|w| (w[1] - w[0]).abs() <= step),
+            "{ours:?}"
+        );
+        assert!(ours.iter().all(|&v| (0.0..=2.0).contains(&v)), "{ours:?}");
+        // Every turn on its tick, and moving on every tick: it eases into each turn instead of
+        // getting there early and waiting.
+        assert_eq!(turns(&ours), turns(&g), "{ours:?}");
+        assert!(still(&ours, step).iter().all(|&x| !x), "{ours:?}");
+        // A smaller swing, but a swing: more than a quarter of it.
+        assert!(ours[30] - ours[40] > 0.5, "{ours:?}");
+        // Fitted on average and clamped into the smaller swing, the joint waits before turns,
+        // and some turns slide off their ticks.
+        let mut clamped = g.clone();
+        limit_speed(&mut clamped, step);
+        assert!(still(&clamped, step).iter().any(|&x| x), "{clamped:?}");
+        assert_ne!(turns(&clamped), turns(&g), "{clamped:?}");
+    }
+
+    #[test]
+    fn strokes_that_can_be_followed_keep_their_shape_exactly() {
+        let mut g: Vec<f64> = (0..100).map(|k| (k as f64 * 0.1).sin()).collect();
+        let before = g.clone();
+        keep_stroke_shapes(&mut g, 0.2);
+        assert_eq!(g, before);
     }
 
     #[test]
