@@ -14,6 +14,9 @@
 //! - `--no-peers` skip essentia and librosa; `--method paper|default`; `--tracker JSON` parameter
 //!   overrides; `--repeat N` best-of-N timing (default 1); `--quiet` means only; `--no-process`
 //!   skip timing the whole `danced beats` process.
+//! - Environment: `DANCED_BEATS_DEBUG=1` prints, per song, the phase of our beats against the
+//!   reference in eighths of a beat for each fifth of the song; `DANCED_BEATS_DUMP=DIR` writes our
+//!   beat times to `DIR/SONG.txt`.
 //!
 //! The peers run through `tools/beat_peers.py` (cached by file hash under `target/beat_peers`);
 //! when python or its modules are missing, their columns say why and are skipped. Every score is
@@ -56,8 +59,9 @@ const FM_HELD: [&str; 9] = [
 /// Songs in the synthetic suite.
 const SUITE_N: usize = 72;
 /// Songs after the suite, from the same generator, that `synth-dev` renders: more of the grooves
-/// that change on the way, for tuning only (not part of the default run).
-const DEV_N: usize = 32;
+/// that change on the way (from song 104 on, pushes through a cheap speaker among them,
+/// `songgen::PUSH_SPEAKER_FROM`), for tuning only (not part of the default run).
+const DEV_N: usize = 64;
 
 struct Song {
     set: &'static str,
@@ -290,6 +294,11 @@ fn main() -> anyhow::Result<()> {
         audio_s += len;
         analysis_s += a_s;
         let ours = track.times();
+        if let Some(dir) = std::env::var_os("DANCED_BEATS_DUMP") {
+            // Our beats, one time a line, for looking at by hand.
+            let text: String = ours.iter().map(|t| format!("{t:.4}\n")).collect();
+            std::fs::write(Path::new(&dir).join(format!("{}.txt", song.name)), text)?;
+        }
         if let (Some(r), true) = (&reference, std::env::var_os("DANCED_BEATS_DEBUG").is_some()) {
             // Phase of each estimate against the reference beat before it, in eighths of a beat,
             // per fifth of the song.

@@ -490,6 +490,35 @@ fn a_phrase_of_pushes_on_the_and_keeps_the_beat() {
 }
 
 #[test]
+fn pushes_through_a_cheap_speaker_do_not_move_the_beat_onto_the_and() {
+    // Every other phrase, the kick and the bass hit hardest on the "and" of two and of four; the
+    // speaker's high-pass (150-270 Hz) takes the body of the soft kick on the beat away, so over
+    // the whole song the kick band is louder half-way between the beats than at them. The chords
+    // and the snare stay on the beat, and so must the beats (the kick alone moved every one of
+    // these onto the "and": F 0).
+    use danced::songgen::{render, Feel, Style, TempoCurve, Variation};
+    for (seed, bpm, high_pass) in [(41, 99.0, 270.0), (42, 110.0, 230.0), (44, 104.0, 150.0)] {
+        let song = render(
+            seed,
+            &Style {
+                feel: Feel::Funk,
+                bpm,
+                tempo: TempoCurve::Steady,
+                variation: Some(Variation::Push),
+                speaker: Some((high_pass, 8000.0)),
+                duration_s: 40.0,
+                ..Style::default()
+            },
+        );
+        let f = tracked_f(&song);
+        assert!(
+            f >= 0.9,
+            "{bpm} BPM through a {high_pass}-Hz high-pass (seed {seed}): F = {f}"
+        );
+    }
+}
+
+#[test]
 fn after_a_fermata_the_beat_restarts_on_its_new_phase() {
     // Two and a half beats held at the middle, then the groove restarts: its beats fall half-way
     // between the old grid's, and the tracker must follow them from the second bar after it.

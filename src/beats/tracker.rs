@@ -29,7 +29,15 @@
 //! the faint leak of a bass note into it counts nearly as much as a kick. The known failure modes
 //! Where the kick is even (as strong half-way as at the beats), the harmony decides instead: the
 //! beats move half a beat when the chroma changes more across the midpoints than across the beats
-//! ([`super::meter::harmonic_change_ratio`], `harmony_ratio`). The known failure modes
+//! ([`super::meter::harmonic_change_ratio`], `harmony_ratio`). And where the kick says the beats
+//! are on the "and", it moves them only when the harmony does not say otherwise
+//! (`phase_harmony_agree`: the chroma must change more across the kick's candidate beats than
+//! across the beats as they are). A phrase of pushes (the kick and the bass hardest on the "and"
+//! of two and four under a snare and chords that stay on the beat) can make the kick louder
+//! half-way over the whole song, above all through a cheap speaker that takes the soft kick's body
+//! on the beat away: the kick alone moved such songs of the generator onto the "and", while the
+//! harmony measured 0.8–0.9 on them, and 1.5–16 on every tuning song the kick rightly moved. The
+//! known failure modes
 //! that remain are the ones the benchmark shows: 4:3 and 3:2 confusions of the metrical level, a
 //! half tempo chosen for songs near 145 BPM, and off-beat locks on songs whose kick does not mark
 //! the beat either.
@@ -95,6 +103,14 @@ pub struct TrackerParams {
     /// the check off (and the kick band is not computed). Default 1.5 (chosen on the tuning halves: there the right beats measured at most
     /// 1.21 and the off-beat locks 1.9–38).
     pub phase_ratio: f64,
+    /// The kick moves the beats only where the harmony does not say otherwise: the chroma must
+    /// change more than this many times as much across the kick's half-way points as across the
+    /// beats ([`super::meter::harmonic_change_ratio`]); 0 lets the kick decide alone. Default 1
+    /// (more at the half-way points at all). A phrase of pushes, whose kick and bass hit hardest on
+    /// the "and" while the chords and the snare stay on the beat, measured 0.8–0.9 on the
+    /// generator's push songs heard through a cheap speaker (which takes away the kick's body on
+    /// the beats); every song of the tuning halves the kick rightly moved measured 1.5–16.
+    pub phase_harmony_agree: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
@@ -163,6 +179,7 @@ impl Default for TrackerParams {
             follow_ratio: 1.2,
             follow_change_cost: 4.0,
             phase_ratio: 1.5,
+            phase_harmony_agree: 1.0,
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
@@ -728,6 +745,15 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
                 .0;
             return at(best).collect();
         }
+        return times;
+    }
+    // The kick says the beats are on the "and": unless the harmony changes on the beats as they
+    // are (a phrase of pushes under chords that stay on the beat).
+    if p.phase_harmony_agree > 0.0
+        && p.harmony_ratio > 0.0
+        && super::meter::harmonic_change_ratio(&times, &on.tonal, on.tonal_rate)
+            <= p.phase_harmony_agree
+    {
         return times;
     }
     let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));

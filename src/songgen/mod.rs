@@ -805,6 +805,12 @@ pub struct SuiteSong {
 /// (the first in the tuning half, the second held out), 45 s each.
 pub const HARD_FROM: usize = 56;
 
+/// From this song of [`suite`] on, a fifth kind of changing groove joins the four of
+/// [`HARD_FROM`] in turn: phrases of pushes heard through a cheap speaker (a high-pass at
+/// 100–300 Hz), which takes the body of the soft kick on the beat away and leaves the pushes'
+/// kick and bass on the "and" the loudest low sound (the songs before are unchanged).
+pub const PUSH_SPEAKER_FROM: usize = 104;
+
 /// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
 /// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
 /// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
@@ -816,7 +822,9 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
         .map(|i| {
             let seed = 1000 + i as u64;
             let late = i >= 4 * Feel::ALL.len();
-            let hard = (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % 4);
+            // From `PUSH_SPEAKER_FROM` on, a fifth kind joins the four in turn.
+            let kinds = if i >= PUSH_SPEAKER_FROM { 5 } else { 4 };
+            let hard = (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % kinds);
             let mut h = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x51_7CC1_B727));
             let feel = match hard {
                 Some(1) => [
@@ -903,6 +911,11 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                         style.bpm = (h.gen_range(90.0..140.0f64) * 10.0).round() / 10.0;
                         style.tempo = TempoCurve::Steady;
                     }
+                    4 => {
+                        style.variation = Some(Variation::Push);
+                        style.speaker =
+                            Some((h.gen_range(100.0..300.0), h.gen_range(5000.0..9000.0)));
+                    }
                     _ => {
                         style.variation = Some(Variation::Push);
                         style.tempo = TempoCurve::Breathing {
@@ -916,7 +929,13 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                 }
                 label = format!(
                     "{}-{label}",
-                    ["push", "fermata", "half-phrase", "push-breathing"][kind]
+                    [
+                        "push",
+                        "fermata",
+                        "half-phrase",
+                        "push-breathing",
+                        "push-speaker"
+                    ][kind]
                 );
             }
             SuiteSong {
@@ -1062,6 +1081,13 @@ mod tests {
         assert_eq!(pushes(true), pushes(false));
         assert!(hard.iter().any(|x| x.tune && x.style.fermata_beats > 0.0));
         assert!(hard.iter().any(|x| !x.tune && x.style.fermata_beats > 0.0));
+        let later = suite(PUSH_SPEAKER_FROM + 10);
+        assert_eq!(later[..PUSH_SPEAKER_FROM], suite(PUSH_SPEAKER_FROM)[..]);
+        let speakers = later[PUSH_SPEAKER_FROM..]
+            .iter()
+            .filter(|x| x.style.variation == Some(Variation::Push) && x.style.speaker.is_some())
+            .count();
+        assert!(speakers >= 2, "{speakers} push songs through a speaker");
     }
 
     #[test]
