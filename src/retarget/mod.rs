@@ -582,7 +582,8 @@ fn fit_swings(g: &mut [f64], step: f64, shape: bool) {
         };
         for (k, v) in g.iter_mut().enumerate().take(b).skip(a + 1) {
             if let Some(c) = scale {
-                *v = ya + (*v - oa) * c;
+                // Within the two turning points, whatever the rounding.
+                *v = (ya + (*v - oa) * c).clamp(ya.min(yb), ya.max(yb));
             }
             let (ka, kb) = ((k - a) as f64 * step, (b - k) as f64 * step);
             let lower = ya.min(yb).max((ya - ka).max(yb - kb));
