@@ -519,6 +519,21 @@ fn pushes_through_a_cheap_speaker_do_not_move_the_beat_onto_the_and() {
 }
 
 #[test]
+fn a_pulse_tracked_at_half_its_tempo_gets_its_missing_beats() {
+    // Two generated rock songs at 150 BPM with phrases of pushes (one over a breathing tempo, one
+    // through a cheap speaker): the committee takes every other beat (75 BPM), and the beats it
+    // skips carry as much onset as the ones it keeps (the snare on two and four). A dancer takes
+    // 150 BPM at its own tempo, so the skipped beats must be there (F 0.66-0.67 without them).
+    let suite = danced::songgen::suite(136);
+    for i in [70, 135] {
+        let s = &suite[i];
+        let song = danced::songgen::render(s.seed, &s.style);
+        let f = tracked_f(&song);
+        assert!(f >= 0.9, "{}: F = {f}", s.name);
+    }
+}
+
+#[test]
 fn after_a_fermata_the_beat_restarts_on_its_new_phase() {
     // Two and a half beats held at the middle, then the groove restarts: its beats fall half-way
     // between the old grid's, and the tracker must follow them from the second bar after it.

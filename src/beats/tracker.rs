@@ -17,7 +17,13 @@
 //! Between the committee and the phase check, the metrical level may give way to another
 //! member's ([`super::meter`]): a level 4:3 or 3:2 from the committee's whose bar-level periodicity
 //! over the whole song is much stronger (members sharing a tempo model are not independent
-//! voters, and agree on the same wrong level).
+//! voters, and agree on the same wrong level). And a beat list slower than 78 BPM whose half-way
+//! points carry nearly as much onset as its beats ([`mid_onset_ratio`] ≥ 0.8: the snare on two
+//! and four between a kick on one and three) is every other beat of the pulse, and gets the beats
+//! it skipped (`double_below_bpm`, `double_mid_ratio`): a dancer takes a pulse up to 150 BPM at
+//! its own tempo. A slow song's "and"s are soft (a ballad, a 6/8, measured at most 0.62 on the
+//! tuning halves), and a pulse near 80 BPM is left as it is (twice it is faster than a dancer
+//! goes).
 //!
 //! The last stage is a whole-song phase check ([`off_beat_ratio`], `phase_ratio`) on the beats
 //! the committee chose: when the kick drum (the linear power of 30–90 Hz, [`Onsets::kick`]) is
@@ -111,6 +117,16 @@ pub struct TrackerParams {
     /// generator's push songs heard through a cheap speaker (which takes away the kick's body on
     /// the beats); every song of the tuning halves the kick rightly moved measured 1.5–16.
     pub phase_harmony_agree: f64,
+    /// A beat list slower than this (BPM, from its median interval) whose half-way points carry
+    /// nearly as much onset as its beats ([`mid_onset_ratio`] at least `double_mid_ratio`) is
+    /// half the song's pulse, and gets a beat at every half-way point; 0 turns this off. Default
+    /// 78: twice that is just above the fastest tempo a dancer takes the beat at, so a level the
+    /// benchmark counts only at the double is never left at its half. A slow song whose "and"s
+    /// are soft (a ballad, a 6/8, the reggae's skank on the "and" below its kick) is left alone.
+    pub double_below_bpm: f64,
+    /// See `double_below_bpm`. Default 0.8 (on the tuning halves the slow right answers measured
+    /// at most 0.62, the half levels 0.96–1.58).
+    pub double_mid_ratio: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
@@ -180,6 +196,8 @@ impl Default for TrackerParams {
             follow_change_cost: 4.0,
             phase_ratio: 1.5,
             phase_harmony_agree: 1.0,
+            double_below_bpm: 78.0,
+            double_mid_ratio: 0.8,
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
@@ -715,6 +733,58 @@ pub fn off_beat_ratio(frames: &[usize], kick: &[f32]) -> f64 {
     every.max(ratio(bar_max(&at), bar_max(&mid)))
 }
 
+/// How much onset (`onset`, frames at `frame_rate`) the half-way points between the beats
+/// `times` (seconds) carry against the beats themselves: the sums of the largest value within an
+/// eighth of the interval of each; 0 with fewer than three beats or no onset at the beats.
+pub fn mid_onset_ratio(times: &[f64], onset: &[f32], frame_rate: f64) -> f64 {
+    if times.len() < 3 || onset.is_empty() {
+        return 0.0;
+    }
+    let last = onset.len() - 1;
+    let frame = |t: f64| ((t * frame_rate).round().max(0.0) as usize).min(last);
+    let (mut at, mut mid) = (0.0, 0.0);
+    for w in times.windows(2) {
+        let r = ((w[1] - w[0]) * frame_rate / 8.0).round() as usize;
+        at += peak_near(onset, frame(w[0]), r);
+        mid += peak_near(onset, frame(0.5 * (w[0] + w[1])), r);
+    }
+    if at <= 1e-12 {
+        0.0
+    } else {
+        mid / at
+    }
+}
+
+/// `times` (seconds) with a beat added half-way through every interval (those up to 1.5 times
+/// the median: not across a pause) when they are slower than `p.double_below_bpm` and their
+/// half-way points carry at least `p.double_mid_ratio` of their onset ([`mid_onset_ratio`] on
+/// all bands): then the beats are every other beat of the song's pulse. Never faster than
+/// `p.max_bpm` (a user's tempo range is a promise).
+fn doubled_if_half(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
+    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
+    if d.len() < 8 {
+        return times;
+    }
+    d.sort_by(f64::total_cmp);
+    let median = d[d.len() / 2];
+    if median <= 0.0
+        || 60.0 / median >= p.double_below_bpm
+        || 120.0 / median > p.max_bpm
+        || mid_onset_ratio(&times, &on.all, on.frame_rate) < p.double_mid_ratio
+    {
+        return times;
+    }
+    let mut out = Vec::with_capacity(2 * times.len());
+    for w in times.windows(2) {
+        out.push(w[0]);
+        if w[1] - w[0] <= 1.5 * median {
+            out.push(0.5 * (w[0] + w[1]));
+        }
+    }
+    out.extend(times.last());
+    out
+}
+
 /// The whole-song phase check on `times` (seconds): when the kick ([`Onsets::kick`]) is stronger
 /// half-way between the beats than at them by more than `p.phase_ratio`, the beats move to the
 /// fraction of each interval (between a quarter and three quarters) where the kick is strongest
@@ -884,6 +954,11 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
         lists.swap_remove(i)
     } else {
         own
+    };
+    let times = if p.double_below_bpm > 0.0 {
+        doubled_if_half(times, &on, p)
+    } else {
+        times
     };
     let times = if p.phase_ratio > 0.0 {
         phase_checked(times, &on, p)
