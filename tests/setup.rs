@@ -354,11 +354,13 @@ fn calibrate_recovers_each_horns_offset_and_keeps_the_file() {
 }
 
 /// The built `danced` run step by step: what it prints on stdout and stderr is gathered as it
-/// comes, and each answer is written once its prompt is there.
+/// comes, and each answer is written once its prompt is there. Stderr is also kept on its own:
+/// the two pipes' pieces interleave in `seen` (an unbuffered stderr line is several writes).
 struct Session {
     child: std::process::Child,
     stdin: Option<std::process::ChildStdin>,
     seen: std::sync::Arc<std::sync::Mutex<String>>,
+    err: std::sync::Arc<std::sync::Mutex<String>>,
     readers: Vec<std::thread::JoinHandle<()>>,
 }
 
@@ -368,17 +370,20 @@ impl Session {
     fn start(args: &[&str]) -> Session {
         let mut child = spawn_danced(args, 250);
         let seen = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
+        let err_only = std::sync::Arc::new(std::sync::Mutex::new(String::new()));
         let mut readers = Vec::new();
         let out: Box<dyn std::io::Read + Send> = Box::new(child.stdout.take().unwrap());
         let err: Box<dyn std::io::Read + Send> = Box::new(child.stderr.take().unwrap());
-        for mut pipe in [out, err] {
+        for (mut pipe, own) in [(out, None), (err, Some(err_only.clone()))] {
             let seen = seen.clone();
             readers.push(std::thread::spawn(move || {
                 let mut buf = [0u8; 1024];
                 while let Ok(n @ 1..) = pipe.read(&mut buf) {
-                    seen.lock()
-                        .unwrap()
-                        .push_str(&String::from_utf8_lossy(&buf[..n]));
+                    let text = String::from_utf8_lossy(&buf[..n]);
+                    seen.lock().unwrap().push_str(&text);
+                    if let Some(own) = &own {
+                        own.lock().unwrap().push_str(&text);
+                    }
                 }
             }));
         }
@@ -386,6 +391,7 @@ impl Session {
             stdin: child.stdin.take(),
             child,
             seen,
+            err: err_only,
             readers,
         }
     }
@@ -413,14 +419,15 @@ impl Session {
         stdin.flush().unwrap();
     }
 
-    /// Closes stdin and waits for the exit; the status and everything printed.
-    fn finish(mut self) -> (std::process::ExitStatus, String) {
+    /// Closes stdin and waits for the exit; the status, everything printed, and stderr alone.
+    fn finish(mut self) -> (std::process::ExitStatus, String, String) {
         drop(self.stdin.take());
         let status = self.child.wait().unwrap();
         for r in self.readers.drain(..) {
             r.join().unwrap();
         }
-        (status, self.seen())
+        let err = self.err.lock().unwrap().clone();
+        (status, self.seen(), err)
     }
 }
 
@@ -476,11 +483,11 @@ fn setup_all_takes_the_joints_one_at_a_time_and_refuses_two_on_the_bus() {
             assert!(writes.is_empty(), "{writes:?}");
         }
     }
-    let (status, out) = s.finish();
+    let (status, out, err) = s.finish();
     done.append(&mut set.unplug());
     assert!(!status.success(), "{out}");
-    assert!(out.contains("5 of 6 joints set up"), "{out}");
-    assert_eq!(out.matches("2 servos answered").count(), 1, "{out}");
+    assert!(err.contains("5 of 6 joints set up"), "{err}");
+    assert_eq!(err.matches("2 servos answered").count(), 1, "{err}");
     // Each joint that was alone has its id, 1 Mbaud and no return delay, kept across a power cycle.
     set.plug_in(done);
     set.power_cycle();
@@ -554,7 +561,7 @@ fn guided_calibration_flips_the_joint_that_turned_the_wrong_way_and_stays_inside
         assert!(last.contains(&format!("`{}` is turning", j.name)), "{seen}");
         s.answer(if k == wrong { "n" } else { "y" });
     }
-    let (status, text) = s.finish();
+    let (status, text, _) = s.finish();
     assert!(status.success(), "{text}");
     let cal = danced::robot::load(&out).unwrap();
     for (k, (before, after)) in robot.joints.iter().zip(&cal.joints).enumerate() {
