@@ -299,7 +299,7 @@ impl FakeOpener {
         set.set_strict_baud(true);
         FakeOpener {
             set,
-            margin: std::time::Duration::from_millis(10),
+            margin: std::time::Duration::from_millis(30),
             server: None,
         }
     }
