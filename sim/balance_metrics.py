@@ -52,6 +52,18 @@ def _boxes(model, body_name: str):
 _CORNERS = np.array([[sx, sy, sz] for sx in (-1, 1) for sy in (-1, 1) for sz in (-1, 1)], dtype=float)
 
 
+def _slide(anchor: dict, worst: dict, worst_at: dict, name: str, centre, t: float, on: bool) -> None:
+    """How far foot `name` slid since `on` last became true (from `anchor[name]`): the worst in
+    `worst[name]`, at time `worst_at[name]`."""
+    if not on:
+        anchor[name] = None
+    elif anchor[name] is None:
+        anchor[name] = centre.copy()
+    else:
+        s = float(np.hypot(*(centre - anchor[name])))
+        if s > worst[name]:
+            worst[name], worst_at[name] = s, t
+
 class BalanceMetrics:
     """Collects the samples; `summary()` is the log's `balance` section."""
 
@@ -134,22 +146,9 @@ class BalanceMetrics:
                 self.up[name] = True
                 self.lifts[name].append([t, low])
             down = low < DOWN_M and not self.up[name]
-            if not down:
-                self.down_at[name] = None
-            elif self.down_at[name] is None:
-                self.down_at[name] = centre.copy()
-            else:
-                s = float(np.hypot(*(centre - self.down_at[name])))
-                if s > self.slip[name]:
-                    self.slip[name], self.slip_at[name] = s, t
-            if not (down and loads[name] >= LOAD_SHARE):
-                self.loaded_at[name] = None
-            elif self.loaded_at[name] is None:
-                self.loaded_at[name] = centre.copy()
-            else:
-                s = float(np.hypot(*(centre - self.loaded_at[name])))
-                if s > self.loaded_slip[name]:
-                    self.loaded_slip[name], self.loaded_slip_at[name] = s, t
+            _slide(self.down_at, self.slip, self.slip_at, name, centre, t, down)
+            loaded = down and loads[name] >= LOAD_SHARE
+            _slide(self.loaded_at, self.loaded_slip, self.loaded_slip_at, name, centre, t, loaded)
 
     def summary(self, until: float | None = None) -> dict | None:
         """The balance section; samples after `until` (a fall) are left out of the sway."""

@@ -761,12 +761,10 @@ pub fn mid_onset_ratio(times: &[f64], onset: &[f32], frame_rate: f64) -> f64 {
 /// all bands): then the beats are every other beat of the song's pulse. Never faster than
 /// `p.max_bpm` (a user's tempo range is a promise).
 fn doubled_if_half(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
-    let mut d: Vec<f64> = times.windows(2).map(|w| w[1] - w[0]).collect();
-    if d.len() < 8 {
+    if times.len() < 9 {
         return times;
     }
-    d.sort_by(f64::total_cmp);
-    let median = d[d.len() / 2];
+    let median = super::meter::median_lag(&times, 1.0);
     if median <= 0.0
         || 60.0 / median >= p.double_below_bpm
         || 120.0 / median > p.max_bpm
@@ -826,7 +824,6 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
     {
         return times;
     }
-    let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));
     let best = (25..=75)
         .map(|k| k as f64 / 100.0)
         .map(|f| {

@@ -645,6 +645,16 @@ mod tests {
         LegPlan::new(&G, 0.6, beats, end_s, 0.01, o, spans, &|_, _, _| None)
     }
 
+    /// The plan for the OP3's legs following `dancer`'s feet, every figure in `dance`.
+    fn following(
+        beats: &[f64],
+        end_s: f64,
+        o: &DanceOptions,
+        dancer: &dyn Fn(Foot, f64, f64) -> Option<CaptureFoot>,
+    ) -> LegPlan {
+        LegPlan::new(&G, 0.6, beats, end_s, 0.01, o, &[], dancer)
+    }
+
     const G: LegGeometry = LegGeometry::OP3;
 
     fn beats(bpm: f64, from: f64, to: f64) -> Vec<f64> {
@@ -701,16 +711,7 @@ mod tests {
 
     #[test]
     fn without_beats_the_legs_hold_the_stance() {
-        let plan = LegPlan::new(
-            &G,
-            0.6,
-            &[],
-            5.0,
-            0.01,
-            &DanceOptions::default(),
-            &[],
-            &|_, _, _| None,
-        );
+        let plan = in_place(&[], 5.0, &DanceOptions::default(), &[]);
         assert!(plan.touchdowns.is_empty());
         let a = plan.at(2.0);
         assert!((a[3] - 0.6).abs() < 1e-9 && a[1].abs() < 1e-9 && (a[9] - 0.6).abs() < 1e-9);
@@ -766,16 +767,7 @@ mod tests {
     #[test]
     fn the_stance_leg_gets_its_sag_back_only_while_it_stands_alone() {
         let b = beats(100.0, 0.5, 20.0);
-        let plain = LegPlan::new(
-            &G,
-            0.6,
-            &b,
-            21.0,
-            0.01,
-            &DanceOptions::default(),
-            &[],
-            &|_, _, _| None,
-        );
+        let plain = in_place(&b, 21.0, &DanceOptions::default(), &[]);
         let o = DanceOptions {
             support_hip_roll_rad: 0.05,
             support_ankle_roll_rad: 0.02,
@@ -850,16 +842,7 @@ mod tests {
             min_step_s: 0.9,
             ..Default::default()
         };
-        let plan = LegPlan::new(
-            &G,
-            0.6,
-            &beats(80.0, 0.5, 20.0),
-            21.0,
-            0.01,
-            &o,
-            &[],
-            &|_, _, _| None,
-        );
+        let plan = in_place(&beats(80.0, 0.5, 20.0), 21.0, &o, &[]);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
@@ -983,7 +966,7 @@ mod tests {
     fn the_feet_go_where_the_dancer_stands_inside_the_box_and_come_home() {
         let o = stepping();
         let b = beats(100.0, 0.5, 20.0);
-        let plan = LegPlan::new(&G, 0.6, &b, 25.0, 0.01, &o, &[], &salsa);
+        let plan = following(&b, 25.0, &o, &salsa);
         let lim = StepLimits::default();
         let moved: Vec<&Touchdown> = plan
             .touchdowns
@@ -1018,16 +1001,7 @@ mod tests {
 
     #[test]
     fn a_foot_lands_with_no_speed_and_moves_only_in_the_air() {
-        let plan = LegPlan::new(
-            &G,
-            0.6,
-            &beats(100.0, 0.5, 20.0),
-            21.0,
-            0.01,
-            &stepping(),
-            &[],
-            &salsa,
-        );
+        let plan = following(&beats(100.0, 0.5, 20.0), 21.0, &stepping(), &salsa);
         for col in 0..2 {
             for k in 1..plan.lift.len() - 1 {
                 let (a, b) = (plan.feet[k - 1][col], plan.feet[k][col]);
@@ -1068,16 +1042,7 @@ mod tests {
     #[test]
     fn the_zmp_and_the_legs_follow_the_feet() {
         let o = stepping();
-        let plan = LegPlan::new(
-            &G,
-            0.6,
-            &beats(100.0, 0.5, 20.0),
-            21.0,
-            0.01,
-            &o,
-            &[],
-            &salsa,
-        );
+        let plan = following(&beats(100.0, 0.5, 20.0), 21.0, &o, &salsa);
         let mut single = 0;
         for k in 0..plan.lift.len() {
             let f = plan.feet[k];
@@ -1117,16 +1082,7 @@ mod tests {
                 turn_out_rad: 0.0,
             })
         };
-        let plan = LegPlan::new(
-            &G,
-            0.6,
-            &beats(100.0, 0.5, 240.0),
-            241.0,
-            0.01,
-            &stepping(),
-            &[],
-            &walk,
-        );
+        let plan = following(&beats(100.0, 0.5, 240.0), 241.0, &stepping(), &walk);
         let lim = StepLimits::default();
         for f in &plan.feet {
             let mid = 0.5 * (f[0].x + f[1].x);
