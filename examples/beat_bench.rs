@@ -21,7 +21,10 @@
 //! The peers run through `tools/beat_peers.py` (cached by file hash under `target/beat_peers`);
 //! when python or its modules are missing, their columns say why and are skipped. Every score is
 //! `danced::beats::eval`: F (mir_eval), the dancer's F (half a fast tempo or double a slow one may
-//! count, never the off-beat), CMLt and AMLt. The shared data folder is `../shared/data` (or
+//! count, never the off-beat), CMLt and AMLt; and beside the dancer's F, `off`, the median signed
+//! offset of the beats (ms, positive late) from the reference beats they match within ±70 ms at
+//! the dancer's level ([`eval::median_offset`]), per song and, per set, the median of the songs'
+//! with the number of songs beyond ±10 ms. The shared data folder is `../shared/data` (or
 //! `DANCED_SHARED_DATA`).
 
 use danced::audio::{decode_file, Pcm};
@@ -261,12 +264,12 @@ fn main() -> anyhow::Result<()> {
     }
 
     println!(
-        "beat_bench: method {method}, one core; dF = dancer's F, F = mir_eval F, CMLt, AMLt; speed = seconds of audio per CPU second of analysis"
+        "beat_bench: method {method}, one core; dF = dancer's F, off = median offset from the reference (ms, + late), F = mir_eval F, CMLt, AMLt; speed = seconds of audio per CPU second of analysis"
     );
-    let hdr_peer = |p: &str| format!("| {:<22}", format!("{p} dF/F/CMLt/AMLt BPM"));
+    let hdr_peer = |p: &str| format!("| {:<26}", format!("{p} dF/off/F/CMLt/AMLt BPM"));
     let mut header = format!(
-        "{:<10} {:<24} {:>6} {:>6} | {:<29}",
-        "set", "song", "len s", "ref", "ours dF/F/CMLt/AMLt BPM"
+        "{:<10} {:<24} {:>6} {:>6} | {:<33}",
+        "set", "song", "len s", "ref", "ours dF/off/F/CMLt/AMLt BPM"
     );
     for p in PEERS {
         header += &hdr_peer(p);
@@ -275,7 +278,7 @@ fn main() -> anyhow::Result<()> {
     if !has("--quiet") {
         println!("{header}");
     }
-    let mut by_set: BTreeMap<&str, Vec<[Option<eval::Scores>; 3]>> = BTreeMap::new();
+    let mut by_set: BTreeMap<&str, Vec<[Option<Scored>; 3]>> = BTreeMap::new();
     let mut audio_s = 0.0;
     let mut analysis_s = 0.0;
     let mut process_rows = Vec::new();
@@ -318,9 +321,9 @@ fn main() -> anyhow::Result<()> {
                 eprintln!("  phase part {part}: {h:?}");
             }
         }
-        let mut cells = vec![cell(reference.as_deref(), Some(&ours), track.tempo_bpm, 29)];
-        let mut row: [Option<eval::Scores>; 3] = [None, None, None];
-        row[0] = reference.as_ref().map(|r| eval::scores(r, &ours));
+        let mut cells = vec![cell(reference.as_deref(), Some(&ours), track.tempo_bpm, 33)];
+        let mut row: [Option<Scored>; 3] = [None, None, None];
+        row[0] = reference.as_ref().map(|r| scored(r, &ours));
         for (pi, p) in PEERS.iter().enumerate() {
             let got = peers.as_ref().ok().and_then(|(_, m)| {
                 m.get(&song.audio.display().to_string())
@@ -337,10 +340,10 @@ fn main() -> anyhow::Result<()> {
                 .and_then(|g| g.get("bpm").and_then(|b| b.as_f64()))
                 .unwrap_or(0.0);
             row[pi + 1] = match (&reference, &beats) {
-                (Some(r), Some(b)) => Some(eval::scores(r, b)),
+                (Some(r), Some(b)) => Some(scored(r, b)),
                 _ => None,
             };
-            cells.push(cell(reference.as_deref(), beats.as_deref(), bpm, 22));
+            cells.push(cell(reference.as_deref(), beats.as_deref(), bpm, 26));
         }
         if !has("--quiet") {
             println!(
@@ -360,10 +363,10 @@ fn main() -> anyhow::Result<()> {
         }
         process_rows.push((song.name.clone(), song.audio.clone(), decode_s));
     }
-    println!("\nmeans per set (n songs; dF = dancer's F; min = the lowest dancer's F of the set):");
+    println!("\nmeans per set (n songs; dF = dancer's F; min = the lowest dancer's F of the set; off = the median of the songs' median offsets, ms, and how many songs are beyond ±10 ms):");
     println!(
-        "{:<11} {:>3} | {:<34} | {:<34} | {:<34}",
-        "set", "n", "ours dF / F / CMLt / AMLt  min", "essentia", "librosa"
+        "{:<11} {:>3} | {:<46} | {:<46} | {:<46}",
+        "set", "n", "ours dF / F / CMLt / AMLt  min  off (>10)", "essentia", "librosa"
     );
     for set in all_sets {
         let Some(rows) = by_set.get(set) else {
@@ -371,16 +374,19 @@ fn main() -> anyhow::Result<()> {
         };
         let mut line = format!("{:<11} {:>3}", set, rows.len());
         for k in 0..3 {
-            let v: Vec<eval::Scores> = rows.iter().filter_map(|r| r[k]).collect();
+            let v: Vec<eval::Scores> = rows.iter().filter_map(|r| r[k].map(|s| s.0)).collect();
             if v.len() < rows.len() {
-                line += &format!(" | {:<34}", "-");
+                line += &format!(" | {:<46}", "-");
                 continue;
             }
+            let offs: Vec<f64> = rows.iter().filter_map(|r| r[k].and_then(|s| s.1)).collect();
+            let beyond = offs.iter().filter(|o| o.abs() > 0.010).count();
             let n = v.len() as f64;
             let m = |f: fn(&eval::Scores) -> f64| v.iter().map(f).sum::<f64>() / n;
             let min = v.iter().map(|s| s.dancer_f).fold(1.0, f64::min);
+            let off = median(offs).map_or("-".to_string(), |o| format!("{:+.1}", 1e3 * o));
             line += &format!(
-                " | {:.3} / {:.3} / {:.3} / {:.3}  {:.2}",
+                " | {:.3} / {:.3} / {:.3} / {:.3}  {:.2}  {off:>5} ({beyond:>2})",
                 m(|s| s.dancer_f),
                 m(|s| s.f),
                 m(|s| s.continuity.cml_t),
@@ -446,14 +452,39 @@ fn run(pcm: &Pcm, method: Method, tracker: &beats::TrackerParams) -> beats::Beat
     }
 }
 
-/// `dF/F/CMLt/AMLt BPM` of `est` against `reference`, or the tempo alone.
+/// A song's scores and the median offset of its beats (seconds, when any beat matches).
+type Scored = (eval::Scores, Option<f64>);
+
+fn scored(reference: &[f64], est: &[f64]) -> Scored {
+    (
+        eval::scores(reference, est),
+        eval::median_offset(reference, est),
+    )
+}
+
+/// The median of `v`, `None` when empty.
+fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
+        return None;
+    }
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    Some(if v.len() % 2 == 1 {
+        v[m]
+    } else {
+        0.5 * (v[m - 1] + v[m])
+    })
+}
+
+/// `dF off F CMLt AMLt BPM` of `est` against `reference` (off in ms), or the tempo alone.
 fn cell(reference: Option<&[f64]>, est: Option<&[f64]>, bpm: f64, width: usize) -> String {
     let s = match (reference, est) {
         (_, None) => "-".to_string(),
         (Some(r), Some(e)) => {
-            let s = eval::scores(r, e);
+            let (s, off) = scored(r, e);
+            let off = off.map_or("-".to_string(), |o| format!("{:+.0}", 1e3 * o));
             format!(
-                "{:.2} {:.2} {:.2} {:.2} {:>5.1}",
+                "{:.2} {off:>3} {:.2} {:.2} {:.2} {:>5.1}",
                 s.dancer_f, s.f, s.continuity.cml_t, s.continuity.aml_t, bpm
             )
         }

@@ -604,3 +604,34 @@ fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
         song.beats_text
     );
 }
+
+#[test]
+fn the_beats_are_on_the_attacks_not_after_them() {
+    // Generated songs whose drums start at the annotated times to the sample. The committee's
+    // complex-domain members peak a hop after an attack and the kick band about 30 ms after a
+    // kick, and the beats placed on them, with no allowance for that, were 28-30 ms late on these
+    // songs (F at ±70 ms does not show it; a dancer's accents do).
+    use danced::songgen::{render, Feel, Style};
+    for (seed, feel, bpm) in [
+        (401, Feel::Rock, 86.0),
+        (406, Feel::FourOnFloor, 134.0),
+        (301, Feel::Rock, 90.0),
+    ] {
+        let song = render(
+            seed,
+            &Style {
+                feel,
+                bpm,
+                duration_s: 40.0,
+                ..Style::default()
+            },
+        );
+        let track = beats::track(&song.pcm(), Method::Default);
+        let off = danced::beats::eval::median_offset(&song.times(), &track.times());
+        let f = f_measure(&song.times(), &track.times());
+        assert!(
+            off.is_some_and(|o| o.abs() <= 0.010) && f >= 0.9,
+            "{feel:?} {bpm} BPM (seed {seed}): median offset {off:?} s, F = {f}"
+        );
+    }
+}

@@ -267,8 +267,15 @@ pub fn davies_period(
     )
 }
 
-/// One member's beats: times in seconds.
-fn member_times(place: &[f32], period: &[f64], frame_rate: f64, p: &TrackerParams) -> Vec<f64> {
+/// One member's beats: times in seconds, `latency` (how late its onset function peaks) earlier
+/// than the frames they are placed on.
+fn member_times(
+    place: &[f32],
+    period: &[f64],
+    frame_rate: f64,
+    latency: f64,
+    p: &TrackerParams,
+) -> Vec<f64> {
     let frames = dp_beats(place, period, p.tightness);
     let mut out: Vec<f64> = frames
         .iter()
@@ -278,7 +285,7 @@ fn member_times(place: &[f32], period: &[f64], frame_rate: f64, p: &TrackerParam
             } else {
                 t as f64
             };
-            f / frame_rate
+            f / frame_rate - latency
         })
         .collect();
     out.dedup_by(|b, a| *b <= *a);
@@ -316,21 +323,22 @@ pub fn members(
     let davies = |odf: &[f32]| davies_period(odf, fb.frame_rate, d_lo, d_hi);
     let local = |odf: &[f32]| Some(local_period(odf, fb.frame_rate, p));
     type Tempo<'a> = &'a dyn Fn(&[f32]) -> Option<Vec<f64>>;
-    let plan: [(&[f32], Tempo); 6] = [
-        (&fb.complex, &davies),
-        (&fb.complex, &local),
-        (&fb.flux, &davies),
-        (&fb.flux, &local),
-        (&fb.energy, &local),
-        (&fb.hfc, &davies),
+    let lat = &p.latency;
+    let plan: [(&[f32], Tempo, f64); 6] = [
+        (&fb.complex, &davies, lat.complex),
+        (&fb.complex, &local, lat.complex),
+        (&fb.flux, &davies, lat.flux),
+        (&fb.flux, &local, lat.flux),
+        (&fb.energy, &local, lat.energy),
+        (&fb.hfc, &davies, lat.hfc),
     ];
-    for (odf, tempo) in plan {
+    for (odf, tempo, latency) in plan {
         let Some(period) = tempo(odf) else { continue };
         if period.len() != n {
             continue;
         }
         let place = weighted_sum(odf, &low, p.committee_low_weight);
-        out.push(member_times(&place, &period, fb.frame_rate, p));
+        out.push(member_times(&place, &period, fb.frame_rate, latency, p));
     }
     out
 }

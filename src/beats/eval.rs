@@ -18,6 +18,9 @@
 //!   errors, each as a fraction of the local beat interval, is from uniform; 1 for two identical
 //!   lists, near 0 for unrelated ones, and high for lists at related tempi (double, off-beat), which
 //!   is why a committee of trackers can vote with it.
+//! - [`median_offset`]: the phase bias F hides: the median signed time of the estimated beats
+//!   from the reference beats they match within ±70 ms, at the level [`dancer_f`] chose (a beat
+//!   20–30 ms late scores F 1 and still makes a dancer's accents late).
 
 /// mir_eval's default hit window, in seconds.
 pub const F_MEASURE_WINDOW_S: f64 = 0.07;
@@ -365,10 +368,70 @@ fn continuity_one(r: &[f64], e: &[f64], phase_thr: f64, period_thr: f64) -> (f64
     (longest as f64 / n as f64, hits as f64 / n as f64)
 }
 
+/// The signed times `estimated - reference` (seconds) of the pairs of a maximum one-to-one
+/// matching within `window` of sorted `r` and sorted `e` (the matching [`count_matches`] counts).
+fn matched_offsets(r: &[f64], e: &[f64], window: f64) -> Vec<f64> {
+    let mut j = 0;
+    let mut out = Vec::new();
+    for &rt in r {
+        while j < e.len() && e[j] < rt && (rt - e[j]).abs() > window {
+            j += 1;
+        }
+        if j < e.len() && (rt - e[j]).abs() <= window {
+            out.push(e[j] - rt);
+            j += 1;
+        }
+    }
+    out
+}
+
+/// The median signed offset (seconds, positive: the estimates late) of the estimated beats from
+/// the reference beats they match within ±[`F_MEASURE_WINDOW_S`], beats before
+/// [`MIN_BEAT_TIME_S`] dropped, at the reference level of [`dancer_levels`] where the F-measure
+/// is best (the dancer's level, the first of equals); `None` when no beat matches.
+pub fn median_offset(reference: &[f64], estimated: &[f64]) -> Option<f64> {
+    let e = trimmed_sorted(estimated, MIN_BEAT_TIME_S);
+    let levels = dancer_levels(reference);
+    let best = levels
+        .iter()
+        .map(|r| f_measure(r, &e))
+        .enumerate()
+        .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
+        .0;
+    let mut d = matched_offsets(&levels[best], &e, F_MEASURE_WINDOW_S);
+    if d.is_empty() {
+        return None;
+    }
+    d.sort_by(f64::total_cmp);
+    let m = d.len() / 2;
+    Some(if d.len() % 2 == 1 {
+        d[m]
+    } else {
+        0.5 * (d[m - 1] + d[m])
+    })
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use proptest::prelude::*;
+
+    #[test]
+    fn the_median_offset_is_the_phase_bias_at_the_dancers_level() {
+        let r: Vec<f64> = (0..60).map(|i| i as f64 * 0.5).collect();
+        let late: Vec<f64> = r.iter().map(|t| t + 0.025).collect();
+        assert!((median_offset(&r, &late).unwrap() - 0.025).abs() < 1e-9);
+        let early: Vec<f64> = r.iter().map(|t| t - 0.012).collect();
+        assert!((median_offset(&r, &early).unwrap() + 0.012).abs() < 1e-9);
+        // Off by more than the window: nothing matches.
+        let off: Vec<f64> = r.iter().map(|t| t + 0.25).collect();
+        assert_eq!(median_offset(&r, &off), None);
+        assert_eq!(median_offset(&r, &[]), None);
+        // A fast reference (160 BPM) danced at half its tempo, on its second phase, 10 ms late.
+        let fast: Vec<f64> = (0..120).map(|i| i as f64 * 0.375).collect();
+        let half: Vec<f64> = fast.iter().skip(1).step_by(2).map(|t| t + 0.010).collect();
+        assert!((median_offset(&fast, &half).unwrap() - 0.010).abs() < 1e-9);
+    }
 
     #[test]
     fn perfect_and_empty() {

@@ -133,6 +133,9 @@ pub struct TrackerParams {
     pub low_band_hz: f64,
     /// Move each beat onto the onset peak within two frames, to a fraction of a frame. Default true.
     pub refine: bool,
+    /// How late each onset function peaks after the onset it marks; the beats placed on a
+    /// function, or moved to where the kick is, are that much earlier ([`OnsetLatency`]).
+    pub latency: OnsetLatency,
     /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
     /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
     /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
@@ -201,6 +204,7 @@ impl Default for TrackerParams {
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
+            latency: OnsetLatency::default(),
             time_offset_s: 0.0,
             committee: true,
             committee_min_bpm: 40.0,
@@ -211,6 +215,47 @@ impl Default for TrackerParams {
             level_ratio: 1.5,
             harmony_ratio: 1.5,
             committee_low_weight: 0.0,
+        }
+    }
+}
+
+/// How late (seconds) each onset function peaks after the attack it marks, so that the beats
+/// placed on it can be put back on the attack. Measured on the tuning half of the generator's
+/// songs, whose drums start at the annotated times to the sample: the median over the songs of
+/// the peak of each function's mean around the beats, and of the median offset of each member's
+/// beats (`BENCHMARKS.md`, "Beat tracking"). A log-compressed flux rises as soon as a centred
+/// window's leading edge reaches the attack (slightly early); the complex-domain difference is
+/// largest a hop after it (a frame is predicted from the two before it, and the frame after the
+/// attack is predicted from the one that holds it, with the phase advance of the one before);
+/// high-frequency content is the power of the frame, largest when the window is over the
+/// attack's decay rather than its start; and the kick's band (30 Hz up to `phase_band_hz`) only
+/// hears a kick once its pitch has fallen into the band, through a window of 93 ms.
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[serde(default)]
+pub struct OnsetLatency {
+    /// The tracker's own multi-band flux (the beats of its own member). Default -0.002.
+    pub own: f64,
+    /// The committee's complex-domain difference. Default 0.027.
+    pub complex: f64,
+    /// The committee's spectral flux. Default 0.006.
+    pub flux: f64,
+    /// The committee's energy flux. Default 0.009.
+    pub energy: f64,
+    /// The committee's high-frequency content. Default 0.015.
+    pub hfc: f64,
+    /// The kick band of the phase check ([`Onsets::kick`]). Default 0.031.
+    pub kick: f64,
+}
+
+impl Default for OnsetLatency {
+    fn default() -> Self {
+        OnsetLatency {
+            own: -0.002,
+            complex: 0.027,
+            flux: 0.006,
+            energy: 0.009,
+            hfc: 0.015,
+            kick: 0.031,
         }
     }
 }
@@ -811,7 +856,7 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
                 })
                 .fold((0.5, f64::MIN), |a, b| if b.1 > a.1 { b } else { a })
                 .0;
-            return at(best).collect();
+            return at(best).map(|t| t - p.latency.own).collect();
         }
         return times;
     }
@@ -832,7 +877,8 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
         })
         .fold((0.5, f64::MIN), |a, b| if b.1 > a.1 { b } else { a })
         .0;
-    at(best).collect()
+    // Where the kick band peaks is its latency after the kick.
+    at(best).map(|t| t - p.latency.kick).collect()
 }
 
 /// How periodic `onset` is at the beat period of `times` (seconds): the largest autocorrelation
@@ -924,7 +970,7 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
             } else {
                 t as f64
             };
-            f / on.frame_rate
+            f / on.frame_rate - p.latency.own
         })
         .collect();
     let times = if let (true, Some(full_band)) = (p.committee, &features.full_band) {
