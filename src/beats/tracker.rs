@@ -48,6 +48,12 @@
 //! half tempo chosen for songs near 145 BPM, and off-beat locks on songs whose kick does not mark
 //! the beat either.
 //!
+//! Every onset function peaks some milliseconds after the attack it marks, each by its own
+//! amount ([`OnsetLatency`]: from 2 ms early for the log-compressed flux to about 30 ms late for
+//! the complex-domain difference and the kick band); the beats placed on a function, or moved to
+//! where the kick is, are put back by that much, so that which member the committee chose does
+//! not decide whether the beats are late.
+//!
 //! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
 
 use super::{Beat, BeatTrack};
@@ -136,9 +142,8 @@ pub struct TrackerParams {
     /// How late each onset function peaks after the onset it marks; the beats placed on a
     /// function, or moved to where the kick is, are that much earlier ([`OnsetLatency`]).
     pub latency: OnsetLatency,
-    /// Added to the tracked beat times (seconds), which are the centres of the onset frames.
-    /// Default 0: on click tracks the frame centre is within 10 ms of the attack, and on the
-    /// rendered songs the beats land 0–25 ms after the annotations (see `BENCHMARKS.md`).
+    /// Added to the tracked beat times (seconds), after each onset function's latency is taken
+    /// off them (`latency`). Default 0.
     pub time_offset_s: f64,
     /// Let a committee of trackers choose the beats ([`super::committee`]): the beats of this
     /// tracker are one member's. Default true.
