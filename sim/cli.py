@@ -7,7 +7,7 @@
     python -m sim demo [--robot R] [--render OUT.gif]    # a built-in pose sequence, no daemon needed
     python -m sim gate [--library DIR] [--model DIR] [--perturb P]  # each figure's leg mode (the legs' gate)
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
-    python -m sim bench-perform [--model DIR]            # the dance as performed, song x library table
+    python -m sim bench-perform [--set generated] [--jobs 2]  # the dance as performed, song x library table
     python -m sim lag [--model DIR] [--perturb P] [--out FILE]  # the servos' tracking lag (danced calibrate --tracking)
 """
 
