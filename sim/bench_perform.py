@@ -4,6 +4,7 @@
                                  [--libraries shipped,salsa] [--beats-exact] [--jobs N]
                                  [--model ../shared/models/robotis_op3] [--out sim/out/perf] [--danced PATH]
                                  [-- DANCED ARGS...]
+    python3 -m sim bench-perform --print sim/out/perf/bench-perform.json
 
 Renders a set of songs with their exact beats, then for every song × motion library runs `python
 -m sim dance` (the daemon planning from the song file, its own beat tracking included unless
@@ -250,7 +251,9 @@ def _fmt(x, f="{:.2f}") -> str:
 def table_row(label: str, library: str, perf: dict, plan: dict, fell: bool) -> str:
     """One Markdown row of the table (HEADER's columns)."""
     miss = goals(perf)
-    verdict = "met" if not miss else "not met (" + ", ".join(miss) + ")"
+    value = {"BAS": lambda: _fmt(perf.get("bas_on_beat"), "{:.3f}"), "ratio": lambda: _fmt(perf.get("bas_ratio")),
+             "offset": lambda: _fmt(perf.get("median_offset_ms"), "{:+.0f} ms").replace("-", "−")}
+    verdict = "met" if not miss else "not met (" + ", ".join(f"{m} {value[m]()}" for m in miss) + ")"
     if fell:
         verdict += " (fell)"
     off = perf.get("median_offset_ms")
@@ -325,7 +328,18 @@ def main(argv=None) -> int:
     p.add_argument("--danced", default=None)
     p.add_argument("--make-song", default=None,
                    help="the built make_song example (default target/release/examples/make_song, else cargo run)")
+    p.add_argument("--print", metavar="JSON", dest="print_json",
+                   help="print the table and the summary of a run's bench-perform.json again, running nothing")
     a = p.parse_args(argv)
+    if a.print_json:
+        saved = json.loads(Path(a.print_json).read_text())
+        print(HEADER)
+        for r in saved:
+            print(table_row(r["label"], r["library"], r["performance"], r["plan_metrics"], r["fell"]))
+        print()
+        for line in summary_lines(saved):
+            print(line)
+        return 0
     try:
         songs = select(a.set, a.split, a.songs)
     except ValueError as e:

@@ -58,10 +58,12 @@ def test_a_row_has_every_column_and_its_verdict():
     plan = {"matched_beats": 75, "song_beats": 80, "tempo_bpm": 126.2, "elapsed_s": 12.34}
     row = B.table_row("t2 four-on-the-floor 126", "salsa", perf(0.63, 0.07, 21.0), plan, False)
     assert row == ("| t2 four-on-the-floor 126 | salsa | 0.63 | 0.07 | 9.00 | +21 ms | 1.10 | [5, 0, 0, 0, 1, 0, 0, 2] "
-                   "| 75/80 | 126 | 12.3 | no | not met (offset) |")
+                   "| 75/80 | 126 | 12.3 | no | not met (offset +21 ms) |")
     header_cols = B.HEADER.splitlines()[0].count("|")
     assert row.count("|") == header_cols
     met = B.table_row("demo", "shipped", perf(0.78, 0.13, -5.0), plan, True)
+    short = B.table_row("h2", "salsa", perf(0.548, 0.15, -3.0), plan, False)
+    assert "| 0.55 |" in short and short.endswith("| not met (BAS 0.548) |")
     assert met.endswith("| −5 ms | 1.10 | [5, 0, 0, 0, 1, 0, 0, 2] | 75/80 | 126 | 12.3 | yes | met (fell) |")
 
 
@@ -72,9 +74,23 @@ def test_the_summary_counts_each_split_on_its_own():
         {"song": "h1", "split": "held-out", "library": "shipped", "performance": perf(0.66, 0.09, 31.0),
          "fell": False, "goals_outside": 0},
     ]
-    assert B.summary_lines(rows) == [
+    lines = B.summary_lines(rows)
+    assert lines == [
         "tuning: 1 of 2 rows met (salsa 0 of 1, shipped 1 of 1); not met: t1 × salsa (BAS); fell: t1 × salsa; "
         "goals outside the limits: none.",
         "held-out: 0 of 1 rows met (shipped 0 of 1); not met: h1 × shipped (offset); fell: none; "
         "goals outside the limits: none.",
     ]
+
+
+def test_print_shows_a_saved_run_again(tmp_path, capsys):
+    plan = {"matched_beats": 60, "song_beats": 60, "tempo_bpm": 95.0, "elapsed_s": 1.9}
+    saved = [{"song": "h2", "label": "h2 funk 95", "split": "held-out", "library": "salsa",
+              "performance": perf(0.548, 0.15, -3.0), "plan_metrics": plan, "fell": False}]
+    f = tmp_path / "bench-perform.json"
+    f.write_text(json.dumps(saved))
+    assert B.main(["--print", str(f)]) == 0
+    out = capsys.readouterr().out.splitlines()
+    assert out[0] == B.HEADER.splitlines()[0]
+    assert out[2].startswith("| h2 funk 95 | salsa | 0.55 | 0.15 |")
+    assert out[-1].startswith("held-out: 0 of 1 rows met (salsa 0 of 1); not met: h2 × salsa (BAS)")
