@@ -606,11 +606,13 @@ fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
 }
 
 #[test]
-fn the_beats_are_on_the_attacks_not_after_them() {
+fn with_the_measured_latencies_the_beats_are_on_the_attacks() {
     // Generated songs whose drums start at the annotated times to the sample. The committee's
     // complex-domain members peak a hop after an attack and the kick band about 30 ms after a
     // kick, and the beats placed on them, with no allowance for that, were 28-30 ms late on these
-    // songs (F at ±70 ms does not show it; a dancer's accents do).
+    // songs (F at ±70 ms does not show it; a dancer's accents do). With the measured latencies
+    // taken off, they are on the attacks.
+    use danced::beats::tracker::{OnsetLatency, TrackerParams};
     use danced::songgen::{render, Feel, Style};
     for (seed, feel, bpm) in [
         (401, Feel::Rock, 86.0),
@@ -626,7 +628,11 @@ fn the_beats_are_on_the_attacks_not_after_them() {
                 ..Style::default()
             },
         );
-        let track = beats::track(&song.pcm(), Method::Default);
+        let p = TrackerParams {
+            latency: OnsetLatency::MEASURED,
+            ..TrackerParams::default()
+        };
+        let track = beats::tracker::track(&song.pcm(), &p);
         let off = danced::beats::eval::median_offset(&song.times(), &track.times());
         let f = f_measure(&song.times(), &track.times());
         assert!(

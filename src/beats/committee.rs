@@ -19,9 +19,9 @@
 //!   and bass pushing on the "and" through a phrase pulled all of them onto the pushes together,
 //!   so they agreed on the same wrong beats; the phase is the kick's to decide afterwards,
 //!   [`super::tracker::off_beat_ratio`]);
-//! - each member's beats are put back by its onset function's latency
-//!   ([`super::tracker::OnsetLatency`]: the complex-domain difference peaks about 27 ms after an
-//!   attack, the spectral flux about 6 ms), so that the members agree in phase as well as tempo;
+//! - each member's beats are put back by its onset function's latency when one is given
+//!   (`TrackerParams::latency`, [`super::tracker::OnsetLatency`]: the complex-domain difference
+//!   peaks about 27 ms after an attack, the spectral flux about 6 ms);
 //! - and the default tracker's own beats are a member too.
 //!
 //! The committee's answer is the member whose beats agree best with all the others, by mean

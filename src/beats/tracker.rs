@@ -50,9 +50,10 @@
 //!
 //! Every onset function peaks some milliseconds after the attack it marks, each by its own
 //! amount ([`OnsetLatency`]: from 2 ms early for the log-compressed flux to about 30 ms late for
-//! the complex-domain difference and the kick band); the beats placed on a function, or moved to
-//! where the kick is, are put back by that much, so that which member the committee chose does
-//! not decide whether the beats are late.
+//! the complex-domain difference and the kick band); with `TrackerParams::latency` set to
+//! [`OnsetLatency::MEASURED`], the beats placed on a function, or moved to where the kick is, are
+//! put back by that much, so that which member the committee chose does not decide whether the
+//! beats are late (not the default yet, see `TrackerParams::latency`).
 //!
 //! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
 
@@ -141,6 +142,10 @@ pub struct TrackerParams {
     pub refine: bool,
     /// How late each onset function peaks after the onset it marks; the beats placed on a
     /// function, or moved to where the kick is, are that much earlier ([`OnsetLatency`]).
+    /// Default all 0 (the beats where the functions peak); [`OnsetLatency::MEASURED`] puts them
+    /// on the attacks, but is not the default yet: on `music004 official`, whose annotation is
+    /// about 60 ms after the recording's attacks, it moves the beats 2 ms nearer the attacks and
+    /// a quarter of them out of F's ±70 ms window (`BENCHMARKS.md`, "Beat tracking").
     pub latency: OnsetLatency,
     /// Added to the tracked beat times (seconds), after each onset function's latency is taken
     /// off them (`latency`). Default 0.
@@ -235,34 +240,33 @@ impl Default for TrackerParams {
 /// high-frequency content is the power of the frame, largest when the window is over the
 /// attack's decay rather than its start; and the kick's band (30 Hz up to `phase_band_hz`) only
 /// hears a kick once its pitch has fallen into the band, through a window of 93 ms.
-#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct OnsetLatency {
-    /// The tracker's own multi-band flux (the beats of its own member). Default -0.002.
+    /// The tracker's own multi-band flux (the beats of its own member). Measured -0.002.
     pub own: f64,
-    /// The committee's complex-domain difference. Default 0.027.
+    /// The committee's complex-domain difference. Measured 0.027.
     pub complex: f64,
-    /// The committee's spectral flux. Default 0.006.
+    /// The committee's spectral flux. Measured 0.006.
     pub flux: f64,
-    /// The committee's energy flux. Default 0.009.
+    /// The committee's energy flux. Measured 0.009.
     pub energy: f64,
-    /// The committee's high-frequency content. Default 0.015.
+    /// The committee's high-frequency content. Measured 0.015.
     pub hfc: f64,
-    /// The kick band of the phase check ([`Onsets::kick`]). Default 0.031.
+    /// The kick band of the phase check ([`Onsets::kick`]). Measured 0.031.
     pub kick: f64,
 }
 
-impl Default for OnsetLatency {
-    fn default() -> Self {
-        OnsetLatency {
-            own: -0.002,
-            complex: 0.027,
-            flux: 0.006,
-            energy: 0.009,
-            hfc: 0.015,
-            kick: 0.031,
-        }
-    }
+impl OnsetLatency {
+    /// The latencies measured on the tuning half of the generator's songs (see the type).
+    pub const MEASURED: OnsetLatency = OnsetLatency {
+        own: -0.002,
+        complex: 0.027,
+        flux: 0.006,
+        energy: 0.009,
+        hfc: 0.015,
+        kick: 0.031,
+    };
 }
 
 /// Onset strength of a song, one value per frame.
