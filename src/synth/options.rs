@@ -53,7 +53,7 @@ impl Default for ScoreWeights {
             repeat_limit: 0.2,
             repeat: 2.0,
             off_beat: 0.5,
-            off_beat_strength: 0.25,
+            off_beat_strength: 0.5,
         }
     }
 }
