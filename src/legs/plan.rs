@@ -3,8 +3,12 @@
 //! between the feet, the CoM path that realizes it (preview control), and the leg angles that carry
 //! the waist along that path with the feet where they should be.
 //!
-//! Timing. Weight transfers fall on beats at least [`DanceOptions::min_step_s`] apart (every beat of a
-//! slow song, every other of a fast one). Between two transfers `T_k` and `T_{k+1}`, the first
+//! Timing. Weight transfers fall on the song's beats at least [`DanceOptions::min_step_s`] apart
+//! (every beat of a slow song, every other of a fast one), and each foot lifts in every
+//! [`LIFT_WINDOW_BEATS`] of them. Beats slow enough to be every other beat of a fast song (a
+//! tracker may take its pulse at half tempo) count the half-way points as the song's beats too
+//! ([`song_beats`]): a step there is 3 of them long, and touches down on a beat or half-way
+//! between two. Between two transfers `T_k` and `T_{k+1}`, the first
 //! [`DanceOptions::double_support`] share is double support, the ZMP ramping from the last support foot
 //! to the new one; the rest is single support on it while the other foot swings up and comes down on
 //! `T_{k+1}`, the next beat. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
@@ -283,15 +287,29 @@ pub struct LegPlan {
 /// The weight-transfer times: beats at least `min_step_s` (times the mode's slowing) apart,
 /// grouped into runs of steps. A stance span is a pause: the run before it ends on a beat whose
 /// transfer back to both feet is over when the span begins.
+///
+/// The transfers fall on the song's beats ([`song_beats`]): where the beats are every other beat
+/// of a fast song, the half-way points too. Stepping every other beat there, each foot would lift
+/// every 8 beats of the song, the whole of [`LIFT_WINDOW_BEATS`], and a lift a few hundredths of a
+/// second late would leave a window without one; on the song's beats a transfer at least
+/// `min_step_s` after the last is at most 3 of them later, so each foot lifts every 6. In `dance`,
+/// two transfers after which the same foot swings (every other one) are also never more than
+/// `LIFT_WINDOW_BEATS - 1` of the song's beats apart: a transfer comes early, less than
+/// `min_step_s` after the last, where waiting would leave a foot down longer.
 fn runs(beats: &[f64], o: &DanceOptions, end_s: f64, spans: &[ModeSpan]) -> Vec<Vec<f64>> {
     let ds = o.double_support.clamp(0.2, 0.8);
     let mut out: Vec<Vec<f64>> = Vec::new();
     let (mut last, mut prev) = (f64::NEG_INFINITY, f64::NEG_INFINITY);
     let mut broken = false;
-    for &b in beats {
-        if !b.is_finite() || b < o.start_s || b > end_s - o.min_step_s {
+    // The song's beats counted from the start, and the count at the run's last two transfers.
+    let mut count = 0usize;
+    let mut at = [None::<usize>; 2];
+    let song = song_beats(beats, o.max_step_s);
+    for &b in &song {
+        if b < o.start_s || b > end_s - o.min_step_s {
             continue;
         }
+        count += 1;
         let mode = mode_at(spans, b);
         // A pause in the beats themselves ends a run of steps.
         let pause = b - prev > o.max_step_s || broken;
@@ -300,7 +318,10 @@ fn runs(beats: &[f64], o: &DanceOptions, end_s: f64, spans: &[ModeSpan]) -> Vec<
             broken = true;
             continue;
         }
-        if !pause && b - last < o.min_step_s * mode.slow() * 0.95 {
+        // Whether waiting past this beat would leave the foot that swings next down too long.
+        let due =
+            mode == LegMode::Dance && at[0].is_some_and(|a| count - a >= LIFT_WINDOW_BEATS - 1);
+        if !pause && !due && b - last < o.min_step_s * mode.slow() * 0.95 {
             continue;
         }
         // This transfer, were it the run's last, must be back on both feet before a stance.
@@ -316,11 +337,37 @@ fn runs(beats: &[f64], o: &DanceOptions, end_s: f64, spans: &[ModeSpan]) -> Vec<
         broken = false;
         if pause || out.is_empty() {
             out.push(Vec::new());
+            at = [None; 2];
         }
         out.last_mut().unwrap().push(b);
         last = b;
+        at = [at[1], Some(count)];
     }
     out.retain(|r| r.len() >= 2);
+    out
+}
+
+/// Each foot lifts at least once in every this many consecutive beats of the song.
+pub const LIFT_WINDOW_BEATS: usize = 8;
+
+/// The fastest song tempo the legs allow for, beats per minute: beats slower than half of it may
+/// be every other beat of the song (a beat tracker takes a fast song's pulse at half tempo).
+pub const FASTEST_SONG_BPM: f64 = 180.0;
+
+/// The song's beats: the finite `beats`, in order, and between two that are less than `pause_s`
+/// apart and slower than half [`FASTEST_SONG_BPM`], the half-way point (they may be every other
+/// beat of the song).
+pub fn song_beats(beats: &[f64], pause_s: f64) -> Vec<f64> {
+    let mut out = Vec::with_capacity(2 * beats.len());
+    let mut before = f64::NEG_INFINITY;
+    for &b in beats.iter().filter(|b| b.is_finite()) {
+        let p = b - before;
+        if p <= pause_s && p * FASTEST_SONG_BPM >= 2.0 * 60.0 * 0.99 {
+            out.push(before + 0.5 * p);
+        }
+        out.push(b);
+        before = b;
+    }
     out
 }
 
@@ -837,19 +884,150 @@ mod tests {
     }
 
     #[test]
-    fn slow_steps_taken_every_other_beat_stay_one_run() {
+    fn slow_steps_taken_every_third_beat_stay_one_run() {
+        // 100 BPM with transfers at least 1.5 s apart: every third beat, 1.8 s, longer than a
+        // pause between beats (1.3 s), and still one run.
         let o = DanceOptions {
-            min_step_s: 0.9,
+            min_step_s: 1.5,
             ..Default::default()
         };
-        let plan = in_place(&beats(80.0, 0.5, 20.0), 21.0, &o, &[]);
+        let plan = in_place(&beats(100.0, 0.5, 20.0), 21.0, &o, &[]);
         let gaps: Vec<f64> = plan
             .touchdowns
             .windows(2)
             .map(|w| w[1].t - w[0].t)
             .collect();
-        assert!(gaps.iter().all(|g| (g - 1.5).abs() < 1e-6), "{gaps:?}");
+        assert!(gaps.iter().all(|g| (g - 1.8).abs() < 1e-6), "{gaps:?}");
         assert_eq!(plan.touchdowns.iter().filter(|t| !t.stepped).count(), 1);
+    }
+
+    /// Per foot, the song times at which its swings start whose top is at least `min_m` high.
+    fn lift_starts(plan: &LegPlan, min_m: f64) -> [Vec<f64>; 2] {
+        let mut out = [Vec::new(), Vec::new()];
+        for (col, starts) in out.iter_mut().enumerate() {
+            let mut k = 0;
+            while k < plan.lift.len() {
+                if plan.lift[k][col] <= 0.0 {
+                    k += 1;
+                    continue;
+                }
+                let a = k;
+                let mut top = 0.0f64;
+                while k < plan.lift.len() && plan.lift[k][col] > 0.0 {
+                    top = top.max(plan.lift[k][col]);
+                    k += 1;
+                }
+                if top >= min_m {
+                    starts.push(a as f64 * plan.dt);
+                }
+            }
+        }
+        out
+    }
+
+    /// Of the windows of `per` consecutive `song` beats from the first touchdown to the last,
+    /// those in which `foot`'s swings start none.
+    fn windows_without_a_lift(plan: &LegPlan, song: &[f64], per: usize, col: usize) -> Vec<f64> {
+        let starts = &lift_starts(plan, 0.015)[col];
+        let (first, last) = (plan.touchdowns[0].t, plan.touchdowns.last().unwrap().t);
+        song.iter()
+            .enumerate()
+            .filter(|&(i, &a)| a >= first && i + per < song.len() && song[i + per] <= last)
+            .filter(|&(i, &a)| !starts.iter().any(|&t| t >= a && t < song[i + per]))
+            .map(|(_, &a)| a)
+            .collect()
+    }
+
+    /// A fast song danced at half tempo (its beats every other beat of the song): each foot still
+    /// lifts 1.5 cm or more in every 8 of the song's beats, with a beat to spare (every 7),
+    /// touching down on the song's beats with a fifth of each step in double support; the same
+    /// at the song's own tempo, slow and fast, and with the feet following a dancer's.
+    #[test]
+    fn each_foot_lifts_in_every_eight_beats_of_the_song_also_at_half_tempo() {
+        let o = DanceOptions::default();
+        // (song tempo, danced tempo): half tempo for the fast songs.
+        for (song_bpm, danced_bpm) in [
+            (160.0, 80.0),
+            (168.0, 84.0),
+            (176.0, 88.0),
+            (150.0, 75.0),
+            (100.0, 100.0),
+            (128.0, 128.0),
+            (145.0, 145.0),
+        ] {
+            let danced = beats(danced_bpm, 0.5, 40.0);
+            let song = beats(song_bpm, 0.5, 40.0);
+            for plan in [
+                in_place(&danced, 41.0, &o, &[]),
+                following(&danced, 41.0, &stepping(), &salsa),
+            ] {
+                for col in 0..2 {
+                    let empty = windows_without_a_lift(&plan, &song, LIFT_WINDOW_BEATS - 1, col);
+                    assert!(
+                        empty.is_empty(),
+                        "{song_bpm} BPM danced at {danced_bpm}: foot {col} without a lift in \
+                         the {} beats from {empty:?}",
+                        LIFT_WINDOW_BEATS - 1
+                    );
+                }
+                for (i, td) in plan.touchdowns.iter().enumerate() {
+                    assert!(
+                        song.iter().any(|x| (x - td.t).abs() < 1e-9),
+                        "{td:?} is not on a beat of the song"
+                    );
+                    // No lift in the first fifth of the step that begins at this touchdown.
+                    if let Some(next) = plan.touchdowns.get(i + 1) {
+                        let (a, z) = ((td.t / 0.01).round() as usize, (next.t / 0.01) as usize);
+                        for j in a..a + (0.2 * (z - a) as f64) as usize {
+                            assert!(plan.lift[j] == [0.0, 0.0], "lift right after {td:?}");
+                        }
+                    }
+                }
+                assert_eq!(plan.clamped, 0, "{song_bpm} BPM danced at {danced_bpm}");
+            }
+        }
+        // Beats every other one of the song's at 80 BPM: steps 3 of the song's beats apart, the
+        // first at least `min_step_s`; at the song's tempo, every other beat as before.
+        let gaps = |bpm: f64| -> Vec<f64> {
+            let plan = in_place(&beats(bpm, 0.5, 40.0), 41.0, &o, &[]);
+            plan.touchdowns
+                .windows(2)
+                .map(|w| w[1].t - w[0].t)
+                .collect()
+        };
+        assert!(gaps(80.0).iter().all(|g| (g - 1.125).abs() < 1e-6));
+        assert!(gaps(128.0).iter().all(|g| (g - 0.9375).abs() < 1e-6));
+        assert!(gaps(100.0).iter().all(|g| (g - 1.2).abs() < 1e-6));
+        let got = song_beats(&beats(80.0, 0.5, 3.0), o.max_step_s);
+        assert_eq!(got, [0.5, 0.875, 1.25, 1.625, 2.0, 2.375, 2.75]);
+        assert_eq!(song_beats(&[0.5, 1.1, 3.0, f64::NAN], 1.3), [0.5, 1.1, 3.0]);
+    }
+
+    /// Where the song's beats would leave a foot down longer than the window, a transfer comes
+    /// before `min_step_s`: with transfers at least 2 s apart at 150 BPM (every fifth beat, each
+    /// foot every tenth), every other pair is 2 beats apart, so each foot lifts every 7.
+    #[test]
+    fn a_transfer_comes_early_rather_than_leave_a_foot_down_a_whole_window() {
+        let o = DanceOptions {
+            min_step_s: 2.0,
+            ..Default::default()
+        };
+        let b = beats(150.0, 0.5, 40.0);
+        let plan = in_place(&b, 41.0, &o, &[]);
+        for col in 0..2 {
+            let empty = windows_without_a_lift(&plan, &b, LIFT_WINDOW_BEATS - 1, col);
+            assert!(empty.is_empty(), "foot {col}: {empty:?}");
+        }
+        let gaps: Vec<f64> = plan
+            .touchdowns
+            .windows(2)
+            .map(|w| w[1].t - w[0].t)
+            .collect();
+        assert!(
+            gaps.iter()
+                .all(|g| (g - 2.0).abs() < 1e-6 || (g - 0.8).abs() < 1e-6),
+            "{gaps:?}"
+        );
     }
 
     #[test]
