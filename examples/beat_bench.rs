@@ -124,9 +124,25 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|| manifest.join("../shared/data"));
     let music = root.join("music");
     let mut songs: Vec<Song> = Vec::new();
+    // The shared data's README: the upstream studio render of music004 "runs 64 ms early against
+    // the MIDI times" its beat file was written from, so its reference is the file moved that much.
+    let shift_of = |name: &str| {
+        if name == "music004 official" {
+            -0.064
+        } else {
+            0.0
+        }
+    };
     let annotated = |set, name: &str, audio: PathBuf, beats: PathBuf| -> anyhow::Result<Song> {
         let reference = if beats.exists() {
-            Some(beats::load_beats_file(&std::fs::read_to_string(&beats)?)?)
+            let shift = shift_of(name);
+            let r = beats::load_beats_file(&std::fs::read_to_string(&beats)?)?;
+            Some(
+                r.into_iter()
+                    .map(|t| t + shift)
+                    .filter(|&t| t >= 0.0)
+                    .collect(),
+            )
         } else {
             None
         };

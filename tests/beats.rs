@@ -606,13 +606,12 @@ fn the_song_generator_renders_the_committed_demo_byte_for_byte() {
 }
 
 #[test]
-fn with_the_measured_latencies_the_beats_are_on_the_attacks() {
+fn the_beats_are_on_the_attacks_not_where_the_onset_functions_peak() {
     // Generated songs whose drums start at the annotated times to the sample. The committee's
     // complex-domain members peak a hop after an attack and the kick band about 30 ms after a
     // kick, and the beats placed on them, with no allowance for that, were 28-30 ms late on these
     // songs (F at ±70 ms does not show it; a dancer's accents do). With the measured latencies
-    // taken off, they are on the attacks.
-    use danced::beats::tracker::{OnsetLatency, TrackerParams};
+    // taken off (the default), they are on the attacks.
     use danced::songgen::{render, Feel, Style};
     for (seed, feel, bpm) in [
         (401, Feel::Rock, 86.0),
@@ -628,11 +627,7 @@ fn with_the_measured_latencies_the_beats_are_on_the_attacks() {
                 ..Style::default()
             },
         );
-        let p = TrackerParams {
-            latency: OnsetLatency::MEASURED,
-            ..TrackerParams::default()
-        };
-        let track = beats::tracker::track(&song.pcm(), &p);
+        let track = beats::track(&song.pcm(), Method::Default);
         let off = danced::beats::eval::median_offset(&song.times(), &track.times());
         let f = f_measure(&song.times(), &track.times());
         assert!(

@@ -52,8 +52,8 @@
 //! amount ([`OnsetLatency`]: from 2 ms early for the log-compressed flux to about 30 ms late for
 //! the complex-domain difference and the kick band); with `TrackerParams::latency` set to
 //! [`OnsetLatency::MEASURED`], the beats placed on a function, or moved to where the kick is, are
-//! put back by that much, so that which member the committee chose does not decide whether the
-//! beats are late (not the default yet, see `TrackerParams::latency`).
+//! put back by that much (the default), so that which member the committee chose does not decide
+//! whether the beats are late.
 //!
 //! Every stage is a plain function of slices, exposed for tests and tuning; [`track`] chains them.
 
@@ -142,10 +142,8 @@ pub struct TrackerParams {
     pub refine: bool,
     /// How late each onset function peaks after the onset it marks; the beats placed on a
     /// function, or moved to where the kick is, are that much earlier ([`OnsetLatency`]).
-    /// Default all 0 (the beats where the functions peak); [`OnsetLatency::MEASURED`] puts them
-    /// on the attacks, but is not the default yet: on `music004 official`, whose annotation is
-    /// about 60 ms after the recording's attacks, it moves the beats 2 ms nearer the attacks and
-    /// a quarter of them out of F's ±70 ms window (`BENCHMARKS.md`, "Beat tracking").
+    /// Default [`OnsetLatency::MEASURED`] (the beats on the attacks); all 0 puts them where the
+    /// functions peak.
     pub latency: OnsetLatency,
     /// Added to the tracked beat times (seconds), after each onset function's latency is taken
     /// off them (`latency`). Default 0.
@@ -214,7 +212,7 @@ impl Default for TrackerParams {
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
-            latency: OnsetLatency::default(),
+            latency: OnsetLatency::MEASURED,
             time_offset_s: 0.0,
             committee: true,
             committee_min_bpm: 40.0,
@@ -240,7 +238,7 @@ impl Default for TrackerParams {
 /// high-frequency content is the power of the frame, largest when the window is over the
 /// attack's decay rather than its start; and the kick's band (30 Hz up to `phase_band_hz`) only
 /// hears a kick once its pitch has fallen into the band, through a window of 93 ms.
-#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+#[derive(Clone, Debug, PartialEq, Serialize, Deserialize)]
 #[serde(default)]
 pub struct OnsetLatency {
     /// The tracker's own multi-band flux (the beats of its own member). Measured -0.002.
@@ -255,6 +253,13 @@ pub struct OnsetLatency {
     pub hfc: f64,
     /// The kick band of the phase check ([`Onsets::kick`]). Measured 0.031.
     pub kick: f64,
+}
+
+impl Default for OnsetLatency {
+    /// [`OnsetLatency::MEASURED`]: a field left out of a `--tracker` override keeps its measure.
+    fn default() -> Self {
+        Self::MEASURED
+    }
 }
 
 impl OnsetLatency {

@@ -86,13 +86,19 @@ fn reference(rel: &str, duration_s: f64) -> Vec<f64> {
 }
 
 fn default_f(song: &str, beats_file: &str) -> (f64, f64) {
+    default_f_shifted(song, beats_file, 0.0)
+}
+
+/// As [`default_f`], against the beat file's times moved by `shift_s`.
+fn default_f_shifted(song: &str, beats_file: &str, shift_s: f64) -> (f64, f64) {
     let pcm = decode_file(&shared(song)).unwrap();
     assert_eq!(pcm.sample_rate, 44_100, "{song}");
     let track = beats::track(&pcm, Method::Default);
-    (
-        f_measure(&reference(beats_file, pcm.duration_s()), &track.times()),
-        track.tempo_bpm,
-    )
+    let r: Vec<f64> = reference(beats_file, pcm.duration_s())
+        .into_iter()
+        .map(|t| t + shift_s)
+        .collect();
+    (f_measure(&r, &track.times()), track.tempo_bpm)
 }
 
 #[test]
@@ -127,13 +133,16 @@ fn default_tracker_d_runnin_is_not_fooled_by_the_off_beat_snare() {
 
 #[test]
 fn default_tracker_music004_both_renders() {
-    for song in [
-        "music004_FluidR3_first60s.ogg",
-        "music004_official_first60s.ogg",
+    // The data's README: the upstream studio render runs 64 ms early against the MIDI times the
+    // beat file was written from.
+    for (song, shift_s) in [
+        ("music004_FluidR3_first60s.ogg", 0.0),
+        ("music004_official_first60s.ogg", -0.064),
     ] {
-        let (f, bpm) = default_f(
+        let (f, bpm) = default_f_shifted(
             &format!("music/planetblupi/{song}"),
             "music/planetblupi/music004.beats",
+            shift_s,
         );
         assert!(
             f >= 0.95,
