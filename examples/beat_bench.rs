@@ -400,7 +400,7 @@ fn main() -> anyhow::Result<()> {
             let n = v.len() as f64;
             let m = |f: fn(&eval::Scores) -> f64| v.iter().map(f).sum::<f64>() / n;
             let min = v.iter().map(|s| s.dancer_f).fold(1.0, f64::min);
-            let off = median(offs).map_or("-".to_string(), |o| format!("{:+.1}", 1e3 * o));
+            let off = eval::median(offs).map_or("-".to_string(), |o| format!("{:+.1}", 1e3 * o));
             line += &format!(
                 " | {:.3} / {:.3} / {:.3} / {:.3}  {:.2}  {off:>5} ({beyond:>2})",
                 m(|s| s.dancer_f),
@@ -476,20 +476,6 @@ fn scored(reference: &[f64], est: &[f64]) -> Scored {
         eval::scores(reference, est),
         eval::median_offset(reference, est),
     )
-}
-
-/// The median of `v`, `None` when empty.
-fn median(mut v: Vec<f64>) -> Option<f64> {
-    if v.is_empty() {
-        return None;
-    }
-    v.sort_by(f64::total_cmp);
-    let m = v.len() / 2;
-    Some(if v.len() % 2 == 1 {
-        v[m]
-    } else {
-        0.5 * (v[m - 1] + v[m])
-    })
 }
 
 /// `dF off F CMLt AMLt BPM` of `est` against `reference` (off in ms), or the tempo alone.

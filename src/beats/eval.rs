@@ -398,16 +398,20 @@ pub fn median_offset(reference: &[f64], estimated: &[f64]) -> Option<f64> {
         .enumerate()
         .fold((0, f64::NEG_INFINITY), |a, b| if b.1 > a.1 { b } else { a })
         .0;
-    let mut d = matched_offsets(&levels[best], &e, F_MEASURE_WINDOW_S);
-    if d.is_empty() {
+    median(matched_offsets(&levels[best], &e, F_MEASURE_WINDOW_S))
+}
+
+/// The median of `v` (the mean of the middle two for an even count), `None` when empty.
+pub fn median(mut v: Vec<f64>) -> Option<f64> {
+    if v.is_empty() {
         return None;
     }
-    d.sort_by(f64::total_cmp);
-    let m = d.len() / 2;
-    Some(if d.len() % 2 == 1 {
-        d[m]
+    v.sort_by(f64::total_cmp);
+    let m = v.len() / 2;
+    Some(if v.len() % 2 == 1 {
+        v[m]
     } else {
-        0.5 * (d[m - 1] + d[m])
+        0.5 * (v[m - 1] + v[m])
     })
 }
 

@@ -688,6 +688,14 @@ mod tests {
     use super::*;
 
     /// The plan of `beats` with the test geometry `G` (knee bend 0.6, 10-ms ticks), feet in place.
+    /// The times between the plan's successive touchdowns.
+    fn touchdown_gaps(plan: &LegPlan) -> Vec<f64> {
+        plan.touchdowns
+            .windows(2)
+            .map(|w| w[1].t - w[0].t)
+            .collect()
+    }
+
     fn in_place(beats: &[f64], end_s: f64, o: &DanceOptions, spans: &[ModeSpan]) -> LegPlan {
         LegPlan::new(&G, 0.6, beats, end_s, 0.01, o, spans, &|_, _, _| None)
     }
@@ -869,11 +877,7 @@ mod tests {
         let mut b = beats(160.0, 0.5, 10.0);
         b.extend(beats(160.0, 14.0, 20.0));
         let plan = in_place(&b, 21.0, &o, &[]);
-        let gaps: Vec<f64> = plan
-            .touchdowns
-            .windows(2)
-            .map(|w| w[1].t - w[0].t)
-            .collect();
+        let gaps = touchdown_gaps(&plan);
         assert!(
             gaps.iter().all(|g| *g > 0.7 || (g - 0.75).abs() < 1e-6),
             "{gaps:?}"
@@ -892,11 +896,7 @@ mod tests {
             ..Default::default()
         };
         let plan = in_place(&beats(100.0, 0.5, 20.0), 21.0, &o, &[]);
-        let gaps: Vec<f64> = plan
-            .touchdowns
-            .windows(2)
-            .map(|w| w[1].t - w[0].t)
-            .collect();
+        let gaps = touchdown_gaps(&plan);
         assert!(gaps.iter().all(|g| (g - 1.8).abs() < 1e-6), "{gaps:?}");
         assert_eq!(plan.touchdowns.iter().filter(|t| !t.stepped).count(), 1);
     }
@@ -1018,11 +1018,7 @@ mod tests {
             let empty = windows_without_a_lift(&plan, &b, LIFT_WINDOW_BEATS - 1, col);
             assert!(empty.is_empty(), "foot {col}: {empty:?}");
         }
-        let gaps: Vec<f64> = plan
-            .touchdowns
-            .windows(2)
-            .map(|w| w[1].t - w[0].t)
-            .collect();
+        let gaps = touchdown_gaps(&plan);
         assert!(
             gaps.iter()
                 .all(|g| (g - 2.0).abs() < 1e-6 || (g - 0.8).abs() < 1e-6),
