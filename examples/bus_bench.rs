@@ -1,12 +1,12 @@
 //! Servo bus benchmarks. Run: `cargo run --release --example bus_bench [SECONDS]`.
 //!
 //! 1. Codec: encode one Dynamixel sync write of 20 goals, then decode the 20 sync-read status
-//!    replies (target < 5 µs), counting heap allocations in the steady state (target 0). The same
+//!    replies (goal < 5 µs), counting heap allocations in the steady state (goal 0). The same
 //!    for Feetech STS.
 //! 2. Bus: a whole `DynamixelBus` cycle (write_goals + read_positions of 20 servos) over a transport
-//!    that replays canned replies, counting allocations (target 0).
+//!    that replays canned replies, counting allocations (goal 0).
 //! 3. Pseudo-terminal: `DynamixelBus` on a `SerialTransport` to a fake set of 20 XM430s on the
-//!    master side of a pty, complete write+read cycles per second (target ≥ 500), and the same over
+//!    master side of a pty, complete write+read cycles per second (goal ≥ 500), and the same over
 //!    the in-process `MemoryTransport`.
 
 use danced::bus::dynamixel::DynamixelBus;
@@ -284,11 +284,11 @@ fn main() {
     let iters = 200_000;
 
     let t = codec_dynamixel(iters);
-    println!("codec Dynamixel 2.0: sync write of {N} goals + decode of {N} sync-read replies: {t} in {iters} cycles (target < 5 µs, 0 allocations)");
+    println!("codec Dynamixel 2.0: sync write of {N} goals + decode of {N} sync-read replies: {t} in {iters} cycles (goal < 5 µs, 0 allocations)");
     let t = codec_feetech(iters);
     println!("codec Feetech STS:   sync write of {N} goals + decode of {N} sync-read replies: {t} in {iters} cycles");
     let t = bus_cycle_in_process(iters / 4);
-    println!("DynamixelBus cycle over a replay transport (write_goals + read_positions, {N} servos): {t} in {} cycles (target 0 allocations)", iters / 4);
+    println!("DynamixelBus cycle over a replay transport (write_goals + read_positions, {N} servos): {t} in {} cycles (goal 0 allocations)", iters / 4);
 
     let set = FakeServoSet::new(Protocol::Dynamixel2, 1..=N as u8);
     set.set_recording(false);

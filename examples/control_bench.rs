@@ -5,7 +5,7 @@
 //!
 //! Runs the built release `danced serve` on 20 fake Dynamixel servos behind a pseudo-terminal
 //! (wall clock), then: 10 times, `play`, wait until 1 s into the dance, send `estop` and measure the
-//! time from sending it to the last goal the servos receive, in ticks of the robot (target: within
+//! time from sending it to the last goal the servos receive, in ticks of the robot (goal: within
 //! two ticks); and 2,000 `status` round trips on one connection.
 
 use danced::bus::fake::FakeServoSet;
@@ -112,7 +112,7 @@ fn main() {
     }
     lat_ticks.sort_by(f64::total_cmp);
     println!(
-        "e-stop over the socket to the last goal: median {:.2} ticks, max {:.2} ticks (tick {:.0} ms; target <= 2)",
+        "e-stop over the socket to the last goal: median {:.2} ticks, max {:.2} ticks (tick {:.0} ms; goal <= 2)",
         lat_ticks[lat_ticks.len() / 2],
         lat_ticks[lat_ticks.len() - 1],
         tick * 1e3

@@ -476,17 +476,20 @@ fn main() -> anyhow::Result<()> {
         "ticks {} over {:.1} s wall; late {}; skipped {}; frames sent {}; reads {}; bus errors {}",
         s.ticks, wall, s.late_ticks, s.skipped_ticks, s.frames_sent, s.reads, s.bus_errors
     );
-    println!("tick jitter: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms   (target p99 <= 1 ms, no late tick)", s.jitter_p50_ms, s.jitter_p99_ms, s.jitter_max_ms);
+    println!(
+        "tick jitter: p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms   (goal p99 <= 1 ms, no late tick)",
+        s.jitter_p50_ms, s.jitter_p99_ms, s.jitter_max_ms
+    );
     println!(
         "clock -> bytes out lag ({lag_n} writes): p50 {:.3} ms, p99 {:.3} ms, max {:.3} ms",
         l50 * 1e3,
         l99 * 1e3,
         lmax * 1e3
     );
-    println!("CPU: {:.2}% of one core (this process: scheduler, bus, serial I/O; fake servos in a child)   (target <= 5%)", cpu / wall * 100.0);
+    println!("CPU: {:.2}% of one core (this process: scheduler, bus, serial I/O; fake servos in a child)   (goal <= 5%)", cpu / wall * 100.0);
     println!("longest sync write {max_write_ms:.3} ms, longest sync read {max_read_ms:.3} ms (20 servos, 1 Mbaud)");
     println!(
-        "peak resident memory: {:.1} MB   (target <= 50 MB)",
+        "peak resident memory: {:.1} MB   (goal <= 50 MB)",
         peak_rss_mb()
     );
     let worst = s

@@ -221,7 +221,7 @@ fn table(name: &str, track: &BeatTrack, graph: &MotionGraph, opts: &SynthOptions
 }
 
 fn main() {
-    // One core, as the targets say.
+    // One core, as the goals say.
     rayon::ThreadPoolBuilder::new()
         .num_threads(1)
         .build_global()

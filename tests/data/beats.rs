@@ -107,7 +107,7 @@ fn default_tracker_d_ddtbl2() {
         "music/freedoom/D_DDTBL2_FluidR3.ogg",
         "music/freedoom/D_DDTBL2.beats",
     );
-    assert!(f >= 0.90, "F = {f} at {bpm} BPM (target 0.90; 145 BPM)");
+    assert!(f >= 0.90, "F = {f} at {bpm} BPM (goal 0.90; 145 BPM)");
 }
 
 #[test]
@@ -118,7 +118,7 @@ fn default_tracker_d_messag() {
     );
     assert!(
         f >= 0.95,
-        "F = {f} at {bpm} BPM (target 0.95; 3/4, 135-140 BPM)"
+        "F = {f} at {bpm} BPM (goal 0.95; 3/4, 135-140 BPM)"
     );
 }
 
@@ -128,7 +128,7 @@ fn default_tracker_d_runnin_is_not_fooled_by_the_off_beat_snare() {
         "music/freedoom/D_RUNNIN_FluidR3.ogg",
         "music/freedoom/D_RUNNIN.beats",
     );
-    assert!(f >= 0.5, "F = {f} at {bpm} BPM (target 0.5; 115 BPM)");
+    assert!(f >= 0.5, "F = {f} at {bpm} BPM (goal 0.5; 115 BPM)");
 }
 
 #[test]
@@ -146,7 +146,7 @@ fn default_tracker_music004_both_renders() {
         );
         assert!(
             f >= 0.95,
-            "{song}: F = {f} at {bpm} BPM (target 0.95; 104 BPM)"
+            "{song}: F = {f} at {bpm} BPM (goal 0.95; 104 BPM)"
         );
     }
 }
