@@ -185,6 +185,7 @@ fn salsa(root: &str) {
     let track = danced::beats::BeatTrack {
         duration_s: times[times.len() - 1] + 0.4,
         tempo_bpm: 145.0,
+        half_way_onset: None,
         beats: times
             .iter()
             .map(|&t| danced::beats::Beat { t, strength: 1.0 })

@@ -100,6 +100,7 @@ fn steady_song(bpm: f64, dur: f64, seed: u64) -> BeatTrack {
     BeatTrack {
         duration_s: dur,
         tempo_bpm: bpm,
+        half_way_onset: None,
         beats,
     }
 }

@@ -549,6 +549,7 @@ fn the_motion_analyzer_finds_one_strongly_connected_graph_with_moves() {
     let track = danced::beats::BeatTrack {
         duration_s: beats.last().unwrap().t + 1.0,
         tempo_bpm: danced::beats::tempo_of(&beats),
+        half_way_onset: None,
         beats,
     };
     // The graph the daemon plans with for the humanoid: its moves are the accents of the

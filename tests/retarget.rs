@@ -791,3 +791,124 @@ fn dance_legs_step_on_the_beat_within_limits_from_the_stance() {
     let rk = col("r_knee").iter().cloned().fold(0.0, f64::min);
     assert!(lk > 0.75 && rk < -0.75, "knees {lk} {rk}");
 }
+
+/// A song at 16 kHz with a drum hit at each of `hits` (seconds): a low thump and a burst of noise.
+fn drum_song(hits: &[f64], seconds: f64) -> danced::audio::Pcm {
+    let sr = 16_000u32;
+    let n = (seconds * sr as f64) as usize;
+    let mut samples = vec![0.0f32; n];
+    let mut seed = 12345u64;
+    for &h in hits {
+        let s0 = (h * sr as f64).round() as usize;
+        for i in 0..(sr as usize / 10).min(n.saturating_sub(s0)) {
+            seed = seed
+                .wrapping_mul(6364136223846793005)
+                .wrapping_add(1442695040888963407);
+            let noise = ((seed >> 33) as f64 / (1u64 << 31) as f64) - 1.0;
+            let t = i as f64 / sr as f64;
+            let thump = (2.0 * PI * 80.0 * t).sin();
+            samples[s0 + i] += (0.5 * (0.6 * noise + thump) * (-t * 40.0).exp()) as f32;
+        }
+    }
+    danced::audio::Pcm {
+        samples,
+        sample_rate: sr,
+    }
+}
+
+fn grid(bpm: f64, from: f64, to: f64) -> Vec<f64> {
+    (0..)
+        .map(|k| from + k as f64 * 60.0 / bpm)
+        .take_while(|t| *t < to)
+        .collect()
+}
+
+/// The touchdowns (time, foot's column, whether it stepped) of the humanoid's dance legs on
+/// `beats` (seconds) with the beat track's half-way onset, the feet in place.
+fn humanoid_legs(
+    beats: &[f64],
+    half_way_onset: Option<f64>,
+    seconds: f64,
+) -> Vec<(f64, usize, bool)> {
+    let r = load("humanoid");
+    let frames = (seconds / 0.05) as usize + 1;
+    let g = graph_of(vec![vec![arms_down().pose(); frames]], 0.05);
+    let c = dance(&g, &[0]);
+    let opts = RetargetOptions {
+        beats: beats.to_vec(),
+        half_way_onset,
+        legs: Some(LegsMode::Dance),
+        ..Default::default()
+    };
+    let rt = Retargeter::new(&r, &g, &c, &opts);
+    let plan = rt.leg_plan().expect("a leg plan in dance mode");
+    assert_eq!(plan.clamped, 0);
+    plan.touchdowns
+        .iter()
+        .map(|t| (t.t, t.foot.col(), t.stepped))
+        .collect()
+}
+
+/// A slow song (80 BPM) whose beats alone sound: the tracker finds them, finds no pulse half-way
+/// between them, and the legs touch down on its beats only. A beat list with nothing measured
+/// half-way between its beats is taken as a fast song's at half tempo, and half its touchdowns
+/// fall half-way between two beats, on the slow song's "and".
+#[test]
+fn a_slow_song_without_a_pulse_half_way_touches_down_on_its_beats() {
+    let song = grid(80.0, 0.5, 39.5);
+    let track = danced::beats::track(&drum_song(&song, 40.0), danced::beats::Method::Default);
+    assert!((track.tempo_bpm - 80.0).abs() < 1.0, "{}", track.tempo_bpm);
+    let half_way = track.half_way_onset.expect("measured");
+    assert!(half_way < danced::legs::plan::HALF_WAY_PULSE, "{half_way}");
+    let beats = track.times();
+    let on_a_beat = |t: f64| beats.iter().any(|b| (b - t).abs() < 1e-9);
+    let legs = humanoid_legs(&beats, track.half_way_onset, 40.0);
+    assert!(legs.len() >= 15, "{} touchdowns", legs.len());
+    for &(t, _, _) in &legs {
+        assert!(on_a_beat(t), "a touchdown at {t} s, not on a beat");
+    }
+    let unmeasured = humanoid_legs(&beats, None, 40.0);
+    let off = unmeasured
+        .iter()
+        .filter(|&&(t, _, _)| !on_a_beat(t))
+        .count();
+    assert!(3 * off >= unmeasured.len(), "{off} of {}", unmeasured.len());
+}
+
+/// A fast song (160 BPM, a hit on every beat) given at half tempo (every other beat, as a
+/// tracker may take it): the half-way onset measured on the song says its half-way points are
+/// beats, and each foot touches down in every 7 of the song's beats (a beat to spare in 8), on
+/// the song's beats.
+#[test]
+fn a_fast_song_at_half_tempo_lifts_each_foot_in_every_eight_of_its_beats() {
+    let song = grid(160.0, 0.5, 39.5);
+    let pcm = drum_song(&song, 40.0);
+    let half: Vec<f64> = song.iter().step_by(2).copied().collect();
+    let half_way = danced::beats::half_way_onset(&pcm, &half).expect("measured");
+    assert!(half_way >= danced::legs::plan::HALF_WAY_PULSE, "{half_way}");
+    let legs = humanoid_legs(&half, Some(half_way), 40.0);
+    for &(t, _, _) in &legs {
+        assert!(
+            song.iter().any(|b| (b - t).abs() < 1e-9),
+            "a touchdown at {t} s, not on a beat of the song"
+        );
+    }
+    let (first, last) = (legs[0].0, legs[legs.len() - 1].0);
+    for col in 0..2 {
+        let downs: Vec<f64> = legs
+            .iter()
+            .filter(|&&(_, c, stepped)| c == col && stepped)
+            .map(|&(t, _, _)| t)
+            .collect();
+        for (i, &a) in song.iter().enumerate() {
+            let Some(&z) = song.get(i + 7) else { break };
+            if a < first || z > last {
+                continue;
+            }
+            assert!(
+                downs.iter().any(|&t| t > a && t <= z),
+                "foot {col}: no touchdown in the 7 beats from {a} s"
+            );
+        }
+    }
+}

@@ -65,6 +65,7 @@ fn steady(bpm: f64, dur: f64) -> BeatTrack {
     BeatTrack {
         duration_s: dur,
         tempo_bpm: bpm,
+        half_way_onset: None,
         beats,
     }
 }

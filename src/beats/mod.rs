@@ -40,6 +40,13 @@ pub struct BeatTrack {
     pub tempo_bpm: f64,
     /// Beats in increasing time order.
     pub beats: Vec<Beat>,
+    /// How much onset the music carries half-way between the beats against at them
+    /// ([`half_way_onset`]): near 1 or more where the half-way points are beats too (the beats
+    /// are every other beat of the song's pulse, as a tracker takes a fast song at half tempo),
+    /// low where they are the "and" of a slow song. `None` where nothing measured it (fewer than
+    /// three beats, a beat file read without its song, JSON written before the field existed).
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub half_way_onset: Option<f64>,
 }
 
 impl BeatTrack {
@@ -47,6 +54,24 @@ impl BeatTrack {
     pub fn times(&self) -> Vec<f64> {
         self.beats.iter().map(|b| b.t).collect()
     }
+}
+
+/// [`BeatTrack::half_way_onset`] of the beats at `times` (seconds) in `pcm`: the default
+/// tracker's onset strength over all bands ([`tracker::onset_strength`]) half-way between the
+/// beats against at them ([`tracker::mid_onset_ratio`], the measure the tracker doubles a slow
+/// beat list by). `None` for fewer than three beats.
+pub fn half_way_onset(pcm: &Pcm, times: &[f64]) -> Option<f64> {
+    if times.len() < 3 {
+        return None;
+    }
+    // The kick band and the harmony's signal are not needed.
+    let p = TrackerParams {
+        phase_ratio: 0.0,
+        harmony_ratio: 0.0,
+        ..TrackerParams::default()
+    };
+    let on = tracker::onset_strength(pcm, &p);
+    Some(tracker::mid_onset_ratio(times, &on.all, on.frame_rate))
 }
 
 /// Which beat tracker to run.

@@ -87,6 +87,7 @@ pub fn find_beats(pcm: &Pcm, params: &PaperParams) -> BeatTrack {
         duration_s: pcm.duration_s(),
         tempo_bpm: super::tempo_of(&beats),
         beats,
+        half_way_onset: None,
     }
 }
 

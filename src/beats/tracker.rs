@@ -929,6 +929,7 @@ pub fn track(pcm: &Pcm, p: &TrackerParams) -> BeatTrack {
             duration_s: pcm.duration_s(),
             tempo_bpm: 0.0,
             beats: Vec::new(),
+            half_way_onset: None,
         };
     }
     let mut front = super::stream::FrontEnd::new(pcm.sample_rate, p);
@@ -947,6 +948,7 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
         duration_s,
         tempo_bpm: 0.0,
         beats: Vec::new(),
+        half_way_onset: None,
     };
     if features.samples == 0 {
         return none;
@@ -1075,9 +1077,11 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
             strength: (strengths[i] / top).clamp(0.0, 1.0),
         });
     }
+    let kept: Vec<f64> = beats.iter().map(|b| b.t).collect();
     BeatTrack {
         duration_s,
         tempo_bpm: super::tempo_of(&beats),
+        half_way_onset: (kept.len() >= 3).then(|| mid_onset_ratio(&kept, &on.all, on.frame_rate)),
         beats,
     }
 }

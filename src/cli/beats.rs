@@ -41,6 +41,9 @@ struct Report<'a> {
     #[serde(skip_serializing_if = "Option::is_none")]
     bpm_range: Option<beats::BpmRange>,
     tempo_bpm: f64,
+    /// The onset half-way between the beats against at them (`BeatTrack::half_way_onset`).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    half_way_onset: Option<f64>,
     /// Seconds spent decoding and analysing.
     elapsed_s: f64,
     beats: &'a [beats::Beat],
@@ -72,6 +75,7 @@ pub fn run(args: Args) -> anyhow::Result<()> {
         method: args.method,
         bpm_range: args.bpm_range,
         tempo_bpm: track.tempo_bpm,
+        half_way_onset: track.half_way_onset,
         elapsed_s,
         beats: &track.beats,
     };

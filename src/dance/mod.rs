@@ -708,6 +708,7 @@ pub fn retarget(
     }
     let opts = RetargetOptions {
         beats: track.times(),
+        half_way_onset: track.half_way_onset,
         legs: spec.legs,
         leg_modes: crate::legs::gate::segment_modes(gate, graph, plan),
         gate: gate.map_or("none".into(), |g| g.path.display().to_string()),
@@ -768,18 +769,30 @@ pub fn library_graph(
     Ok(g)
 }
 
-/// The song's beats: tracked from `pcm`, or read from the spec's beats file.
+/// The song's beats: tracked from `pcm`, or read from the spec's beats file. Their
+/// [`BeatTrack::half_way_onset`] is measured on `pcm` when the tracker did not (the paper's method,
+/// a beat file: the file's beats may be hand-fixed, so its own value counts only without the song).
 pub fn song_beats(spec: &DanceSpec, pcm: Option<&Pcm>) -> Result<BeatTrack, DanceError> {
-    match (&spec.beats, pcm) {
+    let mut track = match (&spec.beats, pcm) {
         (BeatSource::Track { method, range }, Some(pcm)) => {
-            Ok(crate::beats::track_in(pcm, *method, *range))
+            crate::beats::track_in(pcm, *method, *range)
         }
-        (BeatSource::Track { .. }, None) => Err(spec_err("song", "expected a song to track")),
+        (BeatSource::Track { .. }, None) => {
+            return Err(spec_err("song", "expected a song to track"))
+        }
         (BeatSource::File(p), pcm) => {
             let text = std::fs::read_to_string(p).map_err(|e| beats_err(p, e.to_string()))?;
-            read_beats(&text, pcm.map(Pcm::duration_s)).map_err(|m| beats_err(p, m))
+            let mut t = read_beats(&text, pcm.map(Pcm::duration_s)).map_err(|m| beats_err(p, m))?;
+            if pcm.is_some() {
+                t.half_way_onset = None;
+            }
+            t
         }
+    };
+    if let (None, Some(pcm)) = (track.half_way_onset, pcm) {
+        track.half_way_onset = crate::beats::half_way_onset(pcm, &track.times());
     }
+    Ok(track)
 }
 
 /// The JSON that `danced beats --json` prints (the fields a dance needs).
@@ -788,13 +801,15 @@ struct BeatsJson {
     beats: Vec<Beat>,
     #[serde(default)]
     duration_s: Option<f64>,
+    #[serde(default)]
+    half_way_onset: Option<f64>,
 }
 
-/// Beats from the text of a `*.beats` file (strength 1) or of `danced beats --json`. The track
-/// lasts `song_s` when the song is known, else the JSON's `duration_s`, else one beat period past
-/// the last beat.
+/// Beats from the text of a `*.beats` file (strength 1) or of `danced beats --json` (with its
+/// `half_way_onset` when it has one). The track lasts `song_s` when the song is known, else the
+/// JSON's `duration_s`, else one beat period past the last beat.
 pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> {
-    let (beats, file_s) = if text.trim_start().starts_with('{') {
+    let (beats, file_s, half_way_onset) = if text.trim_start().starts_with('{') {
         let j: BeatsJson = serde_json::from_str(text)
             .map_err(|e| format!("not the JSON of `danced beats --json`: {e}"))?;
         for (i, w) in j.beats.windows(2).enumerate() {
@@ -817,14 +832,21 @@ pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> 
                 b.t, b.strength
             ));
         }
-        (j.beats, j.duration_s.filter(|d| d.is_finite() && *d > 0.0))
+        if let Some(r) = j.half_way_onset.filter(|r| !(r.is_finite() && *r >= 0.0)) {
+            return Err(format!("expected a half_way_onset >= 0, found {r}"));
+        }
+        (
+            j.beats,
+            j.duration_s.filter(|d| d.is_finite() && *d > 0.0),
+            j.half_way_onset,
+        )
     } else {
         let times = crate::beats::load_beats_file(text).map_err(|e| e.to_string())?;
         let beats = times
             .into_iter()
             .map(|t| Beat { t, strength: 1.0 })
             .collect();
-        (beats, None)
+        (beats, None, None)
     };
     let tempo_bpm = crate::beats::tempo_of(&beats);
     let duration_s = match (song_s, file_s) {
@@ -841,6 +863,7 @@ pub fn read_beats(text: &str, song_s: Option<f64>) -> Result<BeatTrack, String> 
     Ok(BeatTrack {
         duration_s,
         tempo_bpm,
+        half_way_onset,
         beats,
     })
 }
@@ -1198,6 +1221,14 @@ mod tests {
         assert_eq!(t.beats[0].strength, 0.5);
         assert_eq!(t.duration_s, 3.0);
         assert_eq!(read_beats(j, Some(10.0)).unwrap().duration_s, 10.0);
+        // JSON from before the half-way onset was measured, and with it.
+        assert_eq!(t.half_way_onset, None);
+        let with = j.replace("\"beats\"", "\"half_way_onset\":0.4,\"beats\"");
+        assert_eq!(read_beats(&with, None).unwrap().half_way_onset, Some(0.4));
+        let bad = j.replace("\"beats\"", "\"half_way_onset\":-1,\"beats\"");
+        assert!(read_beats(&bad, None)
+            .unwrap_err()
+            .contains("half_way_onset"));
         let e = read_beats("0.5\n0.4\n", None).unwrap_err();
         assert!(e.contains("line 2"), "{e}");
         let e = read_beats(

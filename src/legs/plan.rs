@@ -7,8 +7,13 @@
 //! (every beat of a slow song, every other of a fast one), and each foot lifts in every
 //! [`LIFT_WINDOW_BEATS`] of them. Beats slow enough to be every other beat of a fast song (a
 //! tracker may take its pulse at half tempo) count the half-way points as the song's beats too
-//! ([`song_beats`]): a step there is 3 of them long, and touches down on a beat or half-way
-//! between two. Between two transfers `T_k` and `T_{k+1}`, the first
+//! unless the music has no pulse there: the beat track's onset half-way between its beats is under
+//! half that at them ([`DanceOptions::half_way_onset`], [`HALF_WAY_PULSE`]). Then a step is 3 of
+//! the song's beats long, and touches down on a beat or half-way between two; a slow song whose
+//! "and"s are soft steps on its beats. Where nothing measured the onset half-way (a beat file
+//! without its song) every slow enough beat is taken as every other beat of a fast song
+//! ([`song_beats`]). Between two transfers `T_k` and
+//! `T_{k+1}`, the first
 //! [`DanceOptions::double_support`] share is double support, the ZMP ramping from the last support foot
 //! to the new one; the rest is single support on it while the other foot swings up and comes down on
 //! `T_{k+1}`, the next beat. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
@@ -75,6 +80,11 @@ pub struct DanceOptions {
     pub lean_rad: f64,
     /// How the feet take the capture's steps (None: they step in place).
     pub footsteps: Option<StepLimits>,
+    /// The song's onset half-way between its beats against at them
+    /// ([`crate::beats::BeatTrack::half_way_onset`]): below [`HALF_WAY_PULSE`] the beats are the
+    /// song's, however slow; from it up, or None (not measured), beats slow enough to be every
+    /// other beat of a fast song are taken to be ([`song_beats`]).
+    pub half_way_onset: Option<f64>,
 }
 
 impl Default for DanceOptions {
@@ -92,6 +102,7 @@ impl Default for DanceOptions {
             support_ankle_roll_rad: 0.0,
             lean_rad: 0.0,
             footsteps: None,
+            half_way_onset: None,
         }
     }
 }
@@ -289,10 +300,11 @@ pub struct LegPlan {
 /// transfer back to both feet is over when the span begins.
 ///
 /// The transfers fall on the song's beats ([`song_beats`]): where the beats are every other beat
-/// of a fast song, the half-way points too. Stepping every other beat there, each foot would lift
-/// every 8 beats of the song, the whole of [`LIFT_WINDOW_BEATS`], and a lift a few hundredths of a
-/// second late would leave a window without one; on the song's beats a transfer at least
-/// `min_step_s` after the last is at most 3 of them later, so each foot lifts every 6. In `dance`,
+/// of a fast song (as `o.half_way_onset` says), the half-way points too. Stepping every other
+/// beat there, each foot would lift every 8 beats of the song, the whole of
+/// [`LIFT_WINDOW_BEATS`], and a lift a few hundredths of a second late would leave a window
+/// without one; on the song's beats a transfer at least `min_step_s` after the last is at most 3
+/// of them later, so each foot lifts every 6. In `dance`,
 /// two transfers after which the same foot swings (every other one) are also never more than
 /// `LIFT_WINDOW_BEATS - 1` of the song's beats apart: a transfer comes early, less than
 /// `min_step_s` after the last, where waiting would leave a foot down longer.
@@ -304,7 +316,7 @@ fn runs(beats: &[f64], o: &DanceOptions, end_s: f64, spans: &[ModeSpan]) -> Vec<
     // The song's beats counted from the start, and the count at the run's last two transfers.
     let mut count = 0usize;
     let mut at = [None::<usize>; 2];
-    let song = song_beats(beats, o.max_step_s);
+    let song = song_beats(beats, o.max_step_s, o.half_way_onset);
     for &b in &song {
         if b < o.start_s || b > end_s - o.min_step_s {
             continue;
@@ -354,15 +366,37 @@ pub const LIFT_WINDOW_BEATS: usize = 8;
 /// be every other beat of the song (a beat tracker takes a fast song's pulse at half tempo).
 pub const FASTEST_SONG_BPM: f64 = 180.0;
 
+/// The beat track's onset half-way between its beats against at them
+/// ([`crate::beats::BeatTrack::half_way_onset`]) below which the half-way points are no beats:
+/// less than half the onset of a beat is no pulse to step on. It does not tell every slow song
+/// from a fast one tracked at half tempo: of the beat benchmark's tuning songs tracked at 78–92
+/// BPM, the fast ones at half tempo measured 0.63–0.93 and the slow ones 0.09–1.04 (the rock,
+/// funk and metal ones with their eighths as loud as their beats 0.66–1.04), so the bar sits under
+/// every fast one and catches the slow songs whose "and"s are soft (0.09–0.45 there).
+pub const HALF_WAY_PULSE: f64 = 0.5;
+
 /// The song's beats: the finite `beats`, in order, and between two that are less than `pause_s`
-/// apart and slower than half [`FASTEST_SONG_BPM`], the half-way point (they may be every other
-/// beat of the song).
-pub fn song_beats(beats: &[f64], pause_s: f64) -> Vec<f64> {
-    let mut out = Vec::with_capacity(2 * beats.len());
+/// apart and slower than half [`FASTEST_SONG_BPM`], the half-way point where they are every other
+/// beat of the song: where `half_way_onset` is at least [`HALF_WAY_PULSE`], or where it was not
+/// measured (None: such beats may be every other beat of a fast song, and are taken to be). Two
+/// beats [`GAP_RATIO`] times the median interval apart or more are a beat the tracker left out
+/// whatever `half_way_onset` says (it measures the beats' own half-way points): they get theirs.
+pub fn song_beats(beats: &[f64], pause_s: f64, half_way_onset: Option<f64>) -> Vec<f64> {
+    let halves = half_way_onset.is_none_or(|r| r >= HALF_WAY_PULSE);
+    let times: Vec<f64> = beats.iter().copied().filter(|b| b.is_finite()).collect();
+    let mut gaps: Vec<f64> = times
+        .windows(2)
+        .map(|w| w[1] - w[0])
+        .filter(|&p| p <= pause_s)
+        .collect();
+    gaps.sort_by(f64::total_cmp);
+    let median = gaps.get(gaps.len() / 2).copied().unwrap_or(f64::INFINITY);
+    let mut out = Vec::with_capacity(2 * times.len());
     let mut before = f64::NEG_INFINITY;
-    for &b in beats.iter().filter(|b| b.is_finite()) {
+    for b in times {
         let p = b - before;
-        if p <= pause_s && p * FASTEST_SONG_BPM >= 2.0 * 60.0 * 0.99 {
+        let slow = p <= pause_s && p * FASTEST_SONG_BPM >= 2.0 * 60.0 * 0.99;
+        if slow && (halves || p >= GAP_RATIO * median) {
             out.push(before + 0.5 * p);
         }
         out.push(b);
@@ -370,6 +404,9 @@ pub fn song_beats(beats: &[f64], pause_s: f64) -> Vec<f64> {
     }
     out
 }
+
+/// Two beats at least this many times the median interval apart have a beat left out between them.
+pub const GAP_RATIO: f64 = 1.5;
 
 /// The share of a step of `p` seconds taken by its weight transfer: the double support's, or in the
 /// slowed modes as much more as keeps the swing no longer than a dance step's at 1.5 times the
@@ -998,9 +1035,22 @@ mod tests {
         assert!(gaps(80.0).iter().all(|g| (g - 1.125).abs() < 1e-6));
         assert!(gaps(128.0).iter().all(|g| (g - 0.9375).abs() < 1e-6));
         assert!(gaps(100.0).iter().all(|g| (g - 1.2).abs() < 1e-6));
-        let got = song_beats(&beats(80.0, 0.5, 3.0), o.max_step_s);
+        let got = song_beats(&beats(80.0, 0.5, 3.0), o.max_step_s, None);
         assert_eq!(got, [0.5, 0.875, 1.25, 1.625, 2.0, 2.375, 2.75]);
-        assert_eq!(song_beats(&[0.5, 1.1, 3.0, f64::NAN], 1.3), [0.5, 1.1, 3.0]);
+        let pulse = song_beats(&beats(80.0, 0.5, 3.0), o.max_step_s, Some(HALF_WAY_PULSE));
+        assert_eq!(pulse, got);
+        let soft = song_beats(&beats(80.0, 0.5, 3.0), o.max_step_s, Some(0.3));
+        assert_eq!(soft, beats(80.0, 0.5, 3.0));
+        // A beat left out at 140 BPM comes back, whatever the half-way onset.
+        let mut gap = beats(140.0, 0.5, 4.0);
+        let left_out = gap.remove(3);
+        let back = song_beats(&gap, o.max_step_s, Some(0.3));
+        assert_eq!(back.len(), gap.len() + 1);
+        assert!((back[3] - left_out).abs() < 1e-9);
+        assert_eq!(
+            song_beats(&[0.5, 1.1, 3.0, f64::NAN], 1.3, None),
+            [0.5, 1.1, 3.0]
+        );
     }
 
     /// Where the song's beats would leave a foot down longer than the window, a transfer comes

@@ -40,6 +40,10 @@ pub struct RetargetOptions {
     pub blend_s: f64,
     /// Beat times of the song, seconds, for the stance's bounce (empty: no bounce).
     pub beats: Vec<f64>,
+    /// The song's onset half-way between those beats against at them
+    /// ([`crate::beats::BeatTrack::half_way_onset`]), for the dance legs' steps (None: not
+    /// measured).
+    pub half_way_onset: Option<f64>,
     /// Overrides the robot's legs mode.
     pub legs: Option<LegsMode>,
     /// In the `dance` legs mode, each segment's leg mode (the physics gate's verdict on its
@@ -54,6 +58,7 @@ impl Default for RetargetOptions {
         RetargetOptions {
             blend_s: 0.3,
             beats: Vec::new(),
+            half_way_onset: None,
             legs: None,
             leg_modes: Vec::new(),
             gate: "none".into(),
@@ -160,7 +165,10 @@ impl<'a> Retargeter<'a> {
         let dance_legs = (mode == LegsMode::Dance).then(|| {
             let legs = &robot.mapping.legs;
             let end = choreo.segments.last().map_or(0.0, |s| s.end_s);
-            let o = crate::legs::plan::DanceOptions::for_robot(legs);
+            let o = crate::legs::plan::DanceOptions {
+                half_way_onset: opts.half_way_onset,
+                ..crate::legs::plan::DanceOptions::for_robot(legs)
+            };
             crate::legs::plan::LegPlan::new(
                 &legs.geometry,
                 legs.knee_bend_rad,
@@ -662,6 +670,10 @@ pub struct LegsReport {
     /// The clips whose dancer's feet the footsteps were read from.
     #[serde(default)]
     pub capture_clips: usize,
+    /// The song's onset half-way between its beats against at them, as the dance legs took it
+    /// (`DanceOptions::half_way_onset`; none: not measured, or not dancing).
+    #[serde(default)]
+    pub half_way_onset: Option<f64>,
 }
 
 impl std::fmt::Display for RetargetStats {
@@ -980,6 +992,7 @@ pub fn trajectory_with(
                     .fold(0.0f64, |a, f| a.max(f.x.hypot(f.y)))
             }),
             capture_clips: rt.capture_clips,
+            half_way_onset: rt.leg_plan().and(opts.half_way_onset),
         },
     };
     // Limits, then speed, row by row over all joints at once (the joints are independent chains,

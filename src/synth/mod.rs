@@ -422,6 +422,7 @@ pub(crate) mod testutil {
         BeatTrack {
             duration_s: duration,
             tempo_bpm: 0.0,
+            half_way_onset: None,
             beats: ts.iter().map(|&t| Beat { t, strength: 1.0 }).collect(),
         }
     }
@@ -696,6 +697,7 @@ mod tests {
                 BeatTrack {
                     duration_s: dur,
                     tempo_bpm: bpm,
+                    half_way_onset: None,
                     beats,
                 }
             })

@@ -285,6 +285,7 @@ fn beats_at(path: &std::path::Path) -> BeatTrack {
     BeatTrack {
         duration_s: times[times.len() - 1] + period,
         tempo_bpm: 60.0 / period,
+        half_way_onset: None,
         beats: times.iter().map(|&t| Beat { t, strength: 1.0 }).collect(),
     }
 }

@@ -35,6 +35,7 @@ fn annotated(song: &str, duration_s: f64) -> BeatTrack {
     BeatTrack {
         duration_s,
         tempo_bpm: danced::beats::tempo_of(&beats),
+        half_way_onset: None,
         beats,
     }
 }
