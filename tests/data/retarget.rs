@@ -11,6 +11,7 @@ use danced::retarget::{self, RetargetOptions, Retargeter, Trajectory};
 use danced::robot::{self, Robot};
 use danced::synth::{self, Algorithm, Choreography, Segment, SynthOptions};
 use glam::{EulerRot, Quat, Vec3};
+use std::f64::consts::FRAC_PI_2;
 use std::path::PathBuf;
 
 fn load_robot(name: &str) -> Robot {
@@ -179,7 +180,8 @@ fn golden_poses_agree_across_both_rigs() {
     let out = |s: f32, _: Vec3, l: Vec3| l * s;
     let fwd = |_: f32, f: Vec3, _: Vec3| f;
     type Dir = fn(f32, Vec3, Vec3) -> Vec3;
-    let poses: [(&str, Dir, Dir, &[(&str, f64)]); 4] = [
+    type GoldenPose<'a> = (&'a str, Dir, Dir, &'a [(&'a str, f64)]);
+    let poses: [GoldenPose; 4] = [
         (
             "T-pose",
             out,
@@ -208,8 +210,8 @@ fn golden_poses_agree_across_both_rigs() {
             fwd,
             fwd,
             &[
-                ("l_sho_pitch", -1.5708),
-                ("r_sho_pitch", 1.5708),
+                ("l_sho_pitch", -FRAC_PI_2),
+                ("r_sho_pitch", FRAC_PI_2),
                 ("l_sho_roll", 1.3),
             ],
         ),
@@ -217,7 +219,11 @@ fn golden_poses_agree_across_both_rigs() {
             "elbows bent 90",
             down,
             fwd,
-            &[("l_sho_roll", 1.3), ("l_el", 1.5708), ("r_el", -1.5708)],
+            &[
+                ("l_sho_roll", 1.3),
+                ("l_el", FRAC_PI_2),
+                ("r_el", -FRAC_PI_2),
+            ],
         ),
     ];
     let tol = 10f64.to_radians();
