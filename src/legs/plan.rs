@@ -12,8 +12,7 @@
 //! the song's beats long, and touches down on a beat or half-way between two; a slow song whose
 //! "and"s are soft steps on its beats. Where nothing measured the onset half-way (a beat file
 //! without its song) every slow enough beat is taken as every other beat of a fast song
-//! ([`song_beats`]). Between two transfers `T_k` and
-//! `T_{k+1}`, the first
+//! ([`song_beats`]). Between two transfers `T_k` and `T_{k+1}`, the first
 //! [`DanceOptions::double_support`] share is double support, the ZMP ramping from the last support foot
 //! to the new one; the rest is single support on it while the other foot swings up and comes down on
 //! `T_{k+1}`, the next beat. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
