@@ -3,6 +3,7 @@
 
     python3 tools/legs_log.py touchdowns LOG...
     python3 tools/legs_log.py slip LOG...
+    python3 tools/legs_log.py descent MODEL.xml LOG...
 
 `touchdowns`: each foot's touchdowns against the song's reference beats (the `.beats` file the log
 names). A touchdown is the first sample after a lift (the sole 10 mm or more up) at which the foot's
@@ -14,6 +15,15 @@ per log: touchdowns, on the beat, on the "and", the median offset (ms) of those 
 after a lift), the approach is how far the sole's centre moved before the first floor contact
 force (CONTACT_LOAD of the weight), and in contact the largest slide from where it first touched.
 One markdown row per log: plain, approach and in-contact maxima, left / right, mm.
+
+`descent`: why a touchdown comes when it does. For each touchdown (as `touchdowns` finds them), the
+time at which the swing sole's lowest corner first comes within DESCENT_M of the stance sole's
+plane, by the legs' joint angles alone (the robot's forward kinematics in MODEL, the base turned so
+the stance sole is level): with every leg joint at its goal as sent (the plan and the look-ahead),
+with the swing leg's joints as measured and the stance leg's at their goals (the swing leg's
+tracking), with the stance leg's as measured and the swing leg's at their goals (the stance leg's
+give under the body), and with both as measured. One markdown row per log: the median of each from
+the nearest beat of the song, then that of the touchdown by force, ms (negative: before the beat).
 """
 
 from __future__ import annotations
@@ -31,6 +41,8 @@ LIFT_M = 0.010
 DOWN_M = 0.003
 TOUCH_LOAD = 0.05
 CONTACT_LOAD = 0.02
+DESCENT_M = 0.0005
+LEG_JOINTS = ("hip_yaw", "hip_roll", "hip_pitch", "knee", "ank_pitch", "ank_roll")
 
 
 def touchdowns(path: str) -> str:
@@ -97,12 +109,97 @@ def slip(path: str) -> str:
     return f"| {Path(path).stem} | {lp:.1f} / {rp:.1f} | {la:.1f} / {ra:.1f} | {lc:.1f} / {rc:.1f} |"
 
 
+class Legs:
+    """The OP3-class model's soles by forward kinematics of its joint angles alone."""
+
+    def __init__(self, xml: str):
+        import mujoco
+
+        from sim.balance_metrics import FEET, _boxes
+
+        self.mj = mujoco
+        self.model = mujoco.MjModel.from_xml_path(xml)
+        self.data = mujoco.MjData(self.model)
+        self.boxes = {n: _boxes(self.model, b) for n, b in FEET}
+        self.body = {n: self.model.body(b).id for n, b in FEET}
+
+    def _pose(self, names, q, quat) -> None:
+        d = self.data
+        d.qpos[:] = 0.0
+        d.qpos[3:7] = quat
+        for n, v in zip(names, q):
+            d.qpos[self.model.joint(n).qposadr[0]] = v
+        self.mj.mj_kinematics(self.model, d)
+
+    def _low(self, foot: str) -> float:
+        from sim.balance_metrics import _CORNERS
+
+        d, m = self.data, self.model
+        return min(float((d.geom_xpos[g] + (_CORNERS * m.geom_size[g]) @ d.geom_xmat[g].reshape(3, 3).T)[:, 2].min())
+                   for g in self.boxes[foot])
+
+    def clearance(self, names, q, swing: str, stance: str) -> float:
+        """The swing sole's lowest corner over the stance sole's, the stance sole level."""
+        self._pose(names, q, [1.0, 0.0, 0.0, 0.0])
+        quat = np.zeros(4)
+        self.mj.mju_mat2Quat(quat, self.data.xmat[self.body[stance]].reshape(3, 3).T.flatten())
+        self._pose(names, q, quat)
+        return self._low(swing) - self._low(stance)
+
+
+def descent(legs: Legs, path: str) -> str:
+    d = json.loads(Path(path).read_text())
+    perf = d["summary"]["performance"]
+    ref = np.array(sorted(read_beats(perf["beats_file"])))
+    names, s = d["joints"], d["samples"]
+    t = np.array(s["t"])
+    meas = np.array([s["q_rad"][n] for n in names]).T
+    frames = [f for f in d["frames"] if f["kind"] == "sync_write" and len(f["goals"]) == len(names)]
+    tf = np.array([f["t"] for f in frames])
+    goals = np.array([[(f["goals"][n] - 2048) * 2 * np.pi / 4096 for n in names] for f in frames])
+    goal = goals[np.clip(np.searchsorted(tf, t), 0, len(tf) - 1)]  # the goal in force at each sample
+    leg = {f: [i for i, n in enumerate(names) if n[0] == f[0] and n[2:] in LEG_JOINTS] for f in ("left", "right")}
+    b = s["balance"]
+    cols = [[] for _ in range(5)]
+    for swing, stance in (("left", "right"), ("right", "left")):
+        h, load = b["foot_height_m"][swing], b["foot_load"][swing]
+        swing_meas, stance_meas = goal.copy(), goal.copy()
+        swing_meas[:, leg[swing]] = meas[:, leg[swing]]
+        stance_meas[:, leg[stance]] = meas[:, leg[stance]]
+        curves = [np.array([legs.clearance(names, x, swing, stance) for x in q])
+                  for q in (goal, swing_meas, stance_meas, meas)]
+        up, top = False, 0
+        for k in range(len(t)):
+            if h[k] >= LIFT_M:
+                if not up:
+                    top = k
+                up = True
+                if h[k] > h[top]:
+                    top = k
+            elif up and load[k] >= TOUCH_LOAD:
+                up = False
+                for c, curve in zip(cols, curves):
+                    below = np.flatnonzero(curve[top:k + 30] < DESCENT_M)
+                    c.append(t[top + below[0]] if len(below) else np.nan)
+                cols[4].append(t[k])
+    music = perf["music_start_sim_s"]
+    times = np.array(cols).T - music
+    times = times[(times[:, 4] >= ref[0]) & (times[:, 4] <= ref[-1])]
+    beat = ref[np.argmin(np.abs(times[:, 4:5] - ref[None, :]), axis=1)]
+    med = [np.nanmedian(times[:, j] - beat) * 1000 for j in range(5)]
+    return f"| {Path(path).stem} | {len(times)} | " + " | ".join(f"{x:+.0f}" for x in med) + " |"
+
+
 def main() -> int:
-    if len(sys.argv) < 3 or sys.argv[1] not in ("touchdowns", "slip"):
-        print("\n".join(__doc__.strip().splitlines()[2:4]), file=sys.stderr)
+    if len(sys.argv) < 3 or sys.argv[1] not in ("touchdowns", "slip", "descent"):
+        print("\n".join(__doc__.strip().splitlines()[2:5]), file=sys.stderr)
         return 2
-    row = touchdowns if sys.argv[1] == "touchdowns" else slip
-    for path in sys.argv[2:]:
+    if sys.argv[1] == "descent":
+        legs, paths = Legs(sys.argv[2]), sys.argv[3:]
+        row = lambda p: descent(legs, p)  # noqa: E731
+    else:
+        row, paths = (touchdowns if sys.argv[1] == "touchdowns" else slip), sys.argv[2:]
+    for path in paths:
         print(row(path))
     return 0
 
