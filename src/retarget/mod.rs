@@ -222,13 +222,13 @@ impl<'a> Retargeter<'a> {
             Some((a, b, at, h)) if h > 0.0 => {
                 let w = smoothstep((t - (at - h)) / (2.0 * h));
                 let mut other = [0.0; Channel::COUNT];
-                self.segment_channels(a, t, out, cache);
-                self.segment_channels(b, t, &mut other, cache);
+                self.segment_channels(a, t, true, out, cache);
+                self.segment_channels(b, t, true, &mut other, cache);
                 for (x, y) in out.iter_mut().zip(other.iter()) {
                     *x += w * (y - *x);
                 }
             }
-            _ => self.segment_channels(i, t, out, cache),
+            _ => self.segment_channels(i, t, false, out, cache),
         }
         if let Some(plan) = &self.dance_legs {
             features::planned_legs(&plan.at(t), out);
@@ -238,11 +238,17 @@ impl<'a> Retargeter<'a> {
     }
 
     /// The channels of segment `k` at song time `t`: its time warp, then the two clip frames around
-    /// the figure time (clamped to the figure), measured and interpolated.
+    /// the figure time, measured and interpolated. Outside a fade the figure time is clamped to the
+    /// figure. In a fade (`beyond`) the figure plays on past its ends at its first and last warp
+    /// speeds, through the frames its clip has before and after it, clamped to the clip: both
+    /// figures keep moving through the cross-fade, as in "Motion Graphs" (Kovar, Gleicher and
+    /// Pighin, 2002), where a figure held at its end frame would halve the blend's speed at the
+    /// boundary and make an accent there, off the beat.
     fn segment_channels(
         &self,
         k: usize,
         t: f64,
+        beyond: bool,
         out: &mut Channels,
         cache: &mut Option<FrameCache>,
     ) {
@@ -262,9 +268,13 @@ impl<'a> Retargeter<'a> {
             fig.start_frame.min(last) as f64,
             fig.end_frame.min(last) as f64,
         );
-        let local = seg.local_at(t);
+        let (local, from, to) = if beyond {
+            (seg.local_extended(t), 0.0, last as f64)
+        } else {
+            (seg.local_at(t), lo, hi.max(lo))
+        };
         let f = if clip.frame_time_s > 0.0 && local.is_finite() {
-            (lo + local / clip.frame_time_s).clamp(lo, hi.max(lo))
+            (lo + local / clip.frame_time_s).clamp(from, to)
         } else {
             lo
         };

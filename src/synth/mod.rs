@@ -99,6 +99,30 @@ impl Segment {
         }
         w[w.len() - 1].local_s
     }
+
+    /// Figure time at song time `t`, [`Segment::local_at`] inside the segment and extended beyond
+    /// it at the speed of its first piece before it and of its last piece after it (so it may be
+    /// below 0 or past the figure's duration).
+    pub fn local_extended(&self, t: f64) -> f64 {
+        let w = &self.warp;
+        let slope = |a: &WarpKnot, b: &WarpKnot| {
+            let span = b.song_s - a.song_s;
+            if span > 0.0 {
+                (b.local_s - a.local_s) / span
+            } else {
+                1.0
+            }
+        };
+        match w.len() {
+            0 => 0.0,
+            1 => w[0].local_s,
+            _ if t < w[0].song_s => w[0].local_s + (t - w[0].song_s) * slope(&w[0], &w[1]),
+            n if t > w[n - 1].song_s => {
+                w[n - 1].local_s + (t - w[n - 1].song_s) * slope(&w[n - 2], &w[n - 1])
+            }
+            _ => self.local_at(t),
+        }
+    }
 }
 
 /// A dance: consecutive segments, each a figure that may follow the one before in the graph.
