@@ -340,6 +340,40 @@ fn figure_boundaries_cross_fade_and_speed_stays_within_limits() {
 }
 
 #[test]
+fn a_boundary_inside_one_clip_keeps_the_motion_at_its_speed() {
+    let r = load("humanoid");
+    // One clip whose left arm swings forward at a steady 0.3 rad/s, cut into two figures that meet
+    // at 1 s: the cross-fade plays both on through the clip's frames, so the arm neither slows at
+    // the boundary (an accent off the beat) nor jumps.
+    let poses: Vec<BodyPose> = (0..=100)
+        .map(|k| {
+            let a = 0.006 * k as f32;
+            let mut s = arms_down();
+            s.l_upper = DOWN * a.cos() + FWD * a.sin();
+            s.l_fore = s.l_upper;
+            s.pose()
+        })
+        .collect();
+    let mut g = graph_of(vec![poses], 0.02);
+    g.figures[0].end_frame = 50;
+    let mut second = g.figures[0].clone();
+    (second.id, second.start_frame, second.end_frame) = (1, 50, 100);
+    g.figures.push(second);
+    g.next = vec![g.next[0].clone(), vec![]];
+    g.next[0][0].to = 1;
+    let c = dance(&g, &[0, 1]);
+    let rt = Retargeter::new(&r, &g, &c, &RetargetOptions::default());
+    let j = r.joint_index("l_sho_pitch").unwrap();
+    let speed = |t: f64| (rt.pose_at(t + 0.01)[j] - rt.pose_at(t - 0.01)[j]).abs() / 0.02;
+    let away = speed(0.5);
+    assert_near(away, 0.3, 0.01, "the swing's speed");
+    for k in 0..=40 {
+        let t = 0.8 + 0.01 * k as f64;
+        assert_near(speed(t), away, 0.02 * away, &format!("speed at {t:.2} s"));
+    }
+}
+
+#[test]
 fn trajectory_frames_and_lookups() {
     let r = load("arm");
     let g = graph_of(

@@ -35,7 +35,7 @@ pub struct ScoreWeights {
     /// Penalty per strong move off the beat, per song beat (see `off_beat_strength`): a dance that
     /// accents the "and" as much as the beat looks off the beat however many beats it hits.
     pub off_beat: f64,
-    /// Moves at least this strong count as accents for `off_beat` (and `local.off_beat`), in [0, 1].
+    /// Moves at least this strong count as accents for `off_beat`, in [0, 1].
     pub off_beat_strength: f64,
 }
 
@@ -53,7 +53,7 @@ impl Default for ScoreWeights {
             repeat_limit: 0.2,
             repeat: 2.0,
             off_beat: 0.5,
-            off_beat_strength: 0.5,
+            off_beat_strength: 0.25,
         }
     }
 }
@@ -75,9 +75,11 @@ pub struct LocalWeights {
     pub speed_step: f64,
     /// Cost per song second of `|speed − 1|` beyond `score.speed_dev_limit` on average over a figure.
     pub speed_dev_excess: f64,
-    /// Cost of a strong move (`score.off_beat_strength`) that the warp leaves off the beat (farther
+    /// Cost of a strong move (`off_beat_strength`) that the warp leaves off the beat (farther
     /// than the match window from every beat, within a beat period of one).
     pub off_beat: f64,
+    /// Moves at least this strong count as accents for `off_beat`, in [0, 1].
+    pub off_beat_strength: f64,
 }
 
 impl Default for LocalWeights {
@@ -90,6 +92,7 @@ impl Default for LocalWeights {
             speed_step: 0.5,
             speed_dev_excess: 20.0,
             off_beat: 0.3,
+            off_beat_strength: 0.5,
         }
     }
 }
@@ -320,6 +323,9 @@ impl SynthOptions {
         }
         if !(0.0..=1.0).contains(&w.off_beat_strength) {
             return bad("score.off_beat_strength", "a move strength in [0, 1]");
+        }
+        if !(0.0..=1.0).contains(&l.off_beat_strength) {
+            return bad("local.off_beat_strength", "a move strength in [0, 1]");
         }
         let g = &self.greedy;
         if g.beam_width == 0 || g.beam_width > 256 {

@@ -18,7 +18,7 @@ pub(crate) struct FigInfo {
     pub dur: f64,
     /// Distinct move times in `(0, dur)`, increasing, with the strongest strength at that time.
     pub moves: Vec<(f64, f32)>,
-    /// The times of the strong moves among them (`score.off_beat_strength`), increasing.
+    /// The times of the strong moves among them (`local.off_beat_strength`), increasing.
     pub strong: Vec<f64>,
 }
 
@@ -185,7 +185,7 @@ impl<'a> Ctx<'a> {
             moves.sort_by(|a, b| a.0.total_cmp(&b.0));
             let strong = moves
                 .iter()
-                .filter(|m| m.1 as f64 >= opts.score.off_beat_strength)
+                .filter(|m| m.1 as f64 >= opts.local.off_beat_strength)
                 .map(|m| m.0)
                 .collect();
             figs.push(FigInfo { dur, moves, strong });
