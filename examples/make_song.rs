@@ -19,7 +19,8 @@ fn main() -> anyhow::Result<()> {
             .cloned()
     };
     if args.iter().any(|a| a == "--list") {
-        for (i, s) in songgen::suite(48).iter().enumerate() {
+        // The benchmark's suite (72 songs) and its development set (80 after them).
+        for (i, s) in songgen::suite(152).iter().enumerate() {
             println!(
                 "{i:2} {} seed {} {} {}",
                 s.name,

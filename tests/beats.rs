@@ -534,6 +534,28 @@ fn a_pulse_tracked_at_half_its_tempo_gets_its_missing_beats() {
 }
 
 #[test]
+fn an_off_beat_middle_section_does_not_take_the_beat_with_it() {
+    // Two generated songs (rock, 135 and 122 BPM) whose middle third puts the kick, the bass and
+    // an open hat on every "and" while the chords change at the bar line and the snare and the
+    // melody's accents stay on the beat: the committee follows the drums onto the "and" for the
+    // passage and back after it (F 0.61 and 0.64 with the phase decided for the whole song
+    // only), and the bar-by-bar phase must keep the beat through it.
+    let suite = danced::songgen::suite(152);
+    for i in [138, 143] {
+        let s = &suite[i];
+        assert_eq!(
+            s.style.variation,
+            Some(danced::songgen::Variation::Offbeat),
+            "{}",
+            s.name
+        );
+        let song = danced::songgen::render(s.seed, &s.style);
+        let f = tracked_f(&song);
+        assert!(f >= 0.9, "{}: F = {f}", s.name);
+    }
+}
+
+#[test]
 fn after_a_fermata_the_beat_restarts_on_its_new_phase() {
     // Two and a half beats held at the middle, then the groove restarts: its beats fall half-way
     // between the old grid's, and the tracker must follow them from the second bar after it.

@@ -48,6 +48,11 @@
 //! half tempo chosen for songs near 145 BPM, and off-beat locks on songs whose kick does not mark
 //! the beat either.
 //!
+//! After the whole-song checks, the phase is decided once more bar by bar
+//! ([`super::meter::sectioned_phase`], `section_phase_cost`): a stretch of bars whose harmony and
+//! high band say its beats are on the "and" (a passage whose drums and bass left the beat, which
+//! the committee followed) is moved half a beat, with one long beat at each end.
+//!
 //! Every onset function peaks some milliseconds after the attack it marks, each by its own
 //! amount ([`OnsetLatency`]: from 2 ms early for the log-compressed flux to about 30 ms late for
 //! the complex-domain difference and the kick band); with `TrackerParams::latency` set to
@@ -180,6 +185,13 @@ pub struct TrackerParams {
     /// Take this member's beats instead of the committee's choice (0 is this tracker's own; for
     /// measuring the members one by one). Default none.
     pub committee_member: Option<usize>,
+    /// The phase decided bar by bar after the whole-song checks ([`super::meter::sectioned_phase`]):
+    /// what a change between the beats as they are and the beats moved half a beat costs, in the
+    /// bars' evidence; a stretch is moved when its evidence outweighs its changes. 0 turns it off.
+    /// Default 2 (chosen on the tuning halves and the development set: 1.5–2.5 change no tuning
+    /// song for the worse, 1 moves right bars of D_E2M5 and D_RUNNIN, 3 mends fewer of the
+    /// development set's off-beat stretches).
+    pub section_phase_cost: f64,
 }
 
 impl Default for TrackerParams {
@@ -223,6 +235,7 @@ impl Default for TrackerParams {
             level_ratio: 1.5,
             harmony_ratio: 1.5,
             committee_low_weight: 0.0,
+            section_phase_cost: 2.0,
         }
     }
 }
@@ -758,7 +771,7 @@ pub fn song_period(onset: &[f32], frame_rate: f64, p: &TrackerParams) -> Option<
 }
 
 /// The largest `onset` within `w` frames of `t`.
-fn peak_near(onset: &[f32], t: usize, w: usize) -> f64 {
+pub(crate) fn peak_near(onset: &[f32], t: usize, w: usize) -> f64 {
     let a = t.saturating_sub(w).min(onset.len());
     let b = (t + w + 1).min(onset.len());
     onset[a..b].iter().copied().fold(0.0, f32::max) as f64
@@ -1022,6 +1035,12 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
     } else {
         times
     };
+    let times = super::meter::sectioned_phase(
+        times,
+        &on,
+        features.full_band.as_ref(),
+        p.section_phase_cost,
+    );
     if times.is_empty()
         || pulse_clarity(&on.all, on.frame_rate, &times)
             < p.min_clarity_sigmas / (on.all.len() as f64).sqrt()

@@ -236,6 +236,12 @@ pub enum Variation {
     /// A half-time feel: the kick on one, the only snare on three, the hats in quarters, the
     /// bass once a bar: it sounds half as fast as the beats.
     HalfTime,
+    /// An off-beat-accented passage: the kick, the bass (the bar's root, repeated) and an open hat
+    /// on every "and", the snare soft on two and four and nothing else of the drums on the beat,
+    /// so the loudest low onsets fall between the beats; the chords and the bass note still change
+    /// at the bar line and the melody's notes on the beat stay the louder, so the harmony, the
+    /// melody and the soft snare keep the beat.
+    Offbeat,
 }
 
 /// Everything about a song but its seed.
@@ -259,9 +265,11 @@ pub struct Style {
     pub pad_gap_s: f64,
     /// Per-note timing noise, standard deviation in ms (the beats stay exact).
     pub humanize_ms: f64,
-    /// Every other phrase of eight bars (the second, fourth, …) plays this variation of the
-    /// groove instead of the feel's own drums and bass (`None`: the feel throughout).
+    /// Every other phrase of `variation_bars` bars (the second, fourth, …) plays this variation
+    /// of the groove instead of the feel's own drums and bass (`None`: the feel throughout).
     pub variation: Option<Variation>,
+    /// The length of the phrases that `variation` alternates with the feel, bars. Default 8.
+    pub variation_bars: usize,
     /// A fermata of this many beats at the first bar line after the middle (0: none): the drums
     /// and the beat stop, a chord is held, and the groove restarts when it ends, so a fermata of
     /// a whole number of beats and a half puts the new beats half-way between the old grid's. No
@@ -291,6 +299,7 @@ impl Default for Style {
             pad_gap_s: 0.0,
             humanize_ms: 0.0,
             variation: None,
+            variation_bars: 8,
             fermata_beats: 0.0,
             room: None,
             speaker: None,
@@ -362,6 +371,15 @@ fn variation_pattern(v: Variation, bpb: usize, bar: usize) -> (Vec<Hit>, Vec<Hit
                 hats.push((b, 0.0, 0.4, false));
             }
         }
+        Variation::Offbeat => {
+            for b in 0..bpb {
+                kick.push((b, 0.5, if b % 2 == 0 { 1.0 } else { 0.8 }));
+                hats.push((b, 0.5, 0.5, true));
+            }
+            for b in (1..bpb).step_by(2) {
+                snare.push((b, 0.0, 0.5));
+            }
+        }
     }
     (kick, snare, hats)
 }
@@ -377,6 +395,7 @@ fn variation_bass(v: Variation, bpb: usize) -> Vec<(usize, f64, f64, f64)> {
             n
         }
         Variation::HalfTime => vec![(0, 0.0, 0.0, 0.6)],
+        Variation::Offbeat => (0..bpb).map(|b| (b, 0.5, 0.0, 0.55)).collect(),
     }
 }
 
@@ -597,7 +616,9 @@ pub fn render(seed: u64, style: &Style) -> Song {
         };
         let bar_len = next_beat(bi, bpb - 1) - bar[0];
         let drums_on = !(style.breaks && bi % 16 >= 12);
-        let varied = style.variation.filter(|_| (bi / 8) % 2 == 1);
+        let varied = style
+            .variation
+            .filter(|_| (bi / style.variation_bars.max(1)) % 2 == 1);
         for (b, &bt) in bar.iter().enumerate() {
             let _ = writeln!(text, "{bt:.6}\t{}", b + 1);
             beats.push((bt, b as u32 + 1));
@@ -811,6 +832,15 @@ pub const HARD_FROM: usize = 56;
 /// kick and bass on the "and" the loudest low sound (the songs before are unchanged).
 pub const PUSH_SPEAKER_FROM: usize = 104;
 
+/// From this song of [`suite`] on, two more kinds of changing groove take turns (two songs of
+/// each, the songs before unchanged), each a passage whose drums leave the beat for a long
+/// stretch: a phrase of pushes ([`Variation::Push`]) that starts half-way and lasts to the end
+/// (no return to the kick on the beat), over a breathing tempo with humanized timing, through a
+/// cheap speaker (a high-pass at 100–300 Hz); and a middle third
+/// whose drums and bass are all on the "and" ([`Variation::Offbeat`]) between two thirds of the
+/// feel's own groove.
+pub const SECTION_FROM: usize = 136;
+
 /// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
 /// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
 /// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
@@ -822,9 +852,14 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
         .map(|i| {
             let seed = 1000 + i as u64;
             let late = i >= 4 * Feel::ALL.len();
-            // From `PUSH_SPEAKER_FROM` on, a fifth kind joins the four in turn.
+            // From `PUSH_SPEAKER_FROM` on, a fifth kind joins the four in turn; from
+            // `SECTION_FROM` on, two others take turns.
             let kinds = if i >= PUSH_SPEAKER_FROM { 5 } else { 4 };
-            let hard = (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % kinds);
+            let hard = if i >= SECTION_FROM {
+                Some(5 + ((i - SECTION_FROM) / 2) % 2)
+            } else {
+                (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % kinds)
+            };
             let mut h = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x51_7CC1_B727));
             let feel = match hard {
                 Some(1) => [
@@ -896,6 +931,7 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                 duration_s,
                 sample_rate: if r.gen_bool(0.5) { 22_050 } else { 44_100 },
                 variation: None,
+                variation_bars: 8,
                 fermata_beats: 0.0,
             };
             let mut label = feel.name().to_string();
@@ -916,6 +952,28 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                         style.speaker =
                             Some((h.gen_range(100.0..300.0), h.gen_range(5000.0..9000.0)));
                     }
+                    5 | 6 => {
+                        // The bars of the song (four beats each), roughly: lead-in and tail off.
+                        let bars = ((style.duration_s - 2.2) * style.bpm / 240.0).floor() as usize;
+                        if kind == 5 {
+                            style.variation = Some(Variation::Push);
+                            style.variation_bars = bars.div_ceil(2).max(1);
+                            style.tempo = TempoCurve::Breathing {
+                                depth: h.gen_range(0.08..0.12),
+                                p1_s: h.gen_range(6.0..14.0),
+                                p2_s: h.gen_range(20.0..40.0),
+                            };
+                            style.humanize_ms = h.gen_range(6.0..15.0);
+                            style.speaker =
+                                Some((h.gen_range(100.0..300.0), h.gen_range(5000.0..9000.0)));
+                        } else {
+                            style.variation = Some(Variation::Offbeat);
+                            style.variation_bars = (bars / 3).max(1);
+                            if matches!(style.tempo, TempoCurve::Step { .. }) {
+                                style.tempo = TempoCurve::Steady;
+                            }
+                        }
+                    }
                     _ => {
                         style.variation = Some(Variation::Push);
                         style.tempo = TempoCurve::Breathing {
@@ -934,7 +992,9 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                         "fermata",
                         "half-phrase",
                         "push-breathing",
-                        "push-speaker"
+                        "push-speaker",
+                        "push-late",
+                        "offbeat-middle"
                     ][kind]
                 );
             }
@@ -1088,6 +1148,18 @@ mod tests {
             .filter(|x| x.style.variation == Some(Variation::Push) && x.style.speaker.is_some())
             .count();
         assert!(speakers >= 2, "{speakers} push songs through a speaker");
+        let sections = suite(SECTION_FROM + 8);
+        assert_eq!(sections[..SECTION_FROM], suite(SECTION_FROM)[..]);
+        let new = &sections[SECTION_FROM..];
+        let offbeat = new
+            .iter()
+            .filter(|x| x.style.variation == Some(Variation::Offbeat))
+            .count();
+        let late = new
+            .iter()
+            .filter(|x| x.style.variation == Some(Variation::Push) && x.name.contains("push-late"))
+            .count();
+        assert_eq!((offbeat, late), (4, 4));
     }
 
     #[test]
