@@ -321,8 +321,24 @@ fn request(sock: &Path, line: &str) -> Value {
 }
 
 /// Every goal after `t` within its joint's limits, and no servo moved faster than its speed limit
-/// between two goals; returns how many goals were checked.
-fn goals_within_limits(set: &FakeServoSet, robot: &danced::robot::Robot, t: Duration) -> usize {
+/// between two goals; returns how many goals were checked. `stats` is the run's report
+/// (`status`'s `last.stats`): the scheduler sends the pose at the music time a tick starts, so
+/// two goals to a servo are a tick apart plus how late the second tick started (at most the
+/// run's largest jitter), plus a tick for each deadline passed over or goal left out.
+fn goals_within_limits(
+    set: &FakeServoSet,
+    robot: &danced::robot::Robot,
+    t: Duration,
+    stats: &Value,
+) -> usize {
+    let count = |k: &str| {
+        stats[k]
+            .as_u64()
+            .unwrap_or_else(|| panic!("{k} in {stats}"))
+    };
+    let late_s = stats["jitter_max_ms"].as_f64().expect("jitter_max_ms") / 1000.0;
+    let gap_s =
+        (1 + count("skipped_ticks") + count("skipped_goals")) as f64 / robot.tick_hz + late_s;
     let mut last: std::collections::HashMap<u8, f64> = std::collections::HashMap::new();
     let mut n = 0;
     for g in set.goals().iter().filter(|g| g.at > t) {
@@ -337,12 +353,13 @@ fn goals_within_limits(set: &FakeServoSet, robot: &danced::robot::Robot, t: Dura
             j.max_rad
         );
         if let Some(prev) = last.insert(g.id, rad) {
-            let step = j.max_speed_rad_s / robot.tick_hz;
+            let step = j.max_speed_rad_s * gap_s;
             assert!(
                 (rad - prev).abs() <= step + 2.0 * one_tick,
-                "{}: {:.4} rad in one frame, over its speed limit's {step:.4}",
+                "{}: {:.4} rad between two goals, over its speed limit's {step:.4} in {:.1} ms",
                 j.name,
-                (rad - prev).abs()
+                (rad - prev).abs(),
+                gap_s * 1000.0
             );
         }
         n += 1;
@@ -540,7 +557,7 @@ fn a_dance_given_by_its_spec_is_prepared_off_the_socket_then_danced() {
         (&Value::from("demo.wav"), &Value::from("stopped")),
         "{st}"
     );
-    let n = goals_within_limits(&set, &robot, t0);
+    let n = goals_within_limits(&set, &robot, t0, &st["last"]["stats"]);
     assert!(n > 20 * 50, "the dance reached the servos: {n} goals");
 }
 
