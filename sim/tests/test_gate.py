@@ -34,10 +34,15 @@ def _tiny_library(tmp_path: Path) -> Path:
 
 
 def _wobbly_robot(tmp_path: Path) -> Path:
-    """The humanoid with little sway and high steps: in single support its weight hangs over the
-    standing sole's inner edge, and it tips over toward the swinging foot."""
+    """The humanoid with little sway, high steps and none of the standing hip's sag added back: in
+    single support its weight hangs over the standing sole's inner edge, and it tips over toward
+    the swinging foot."""
     text = (REPO / "robots" / "humanoid.toml").read_text()
-    for a, b in (("sway = 1.2 ", "sway = 0.3 "), ("step_height_m = 0.04 ", "step_height_m = 0.08 ")):
+    for a, b in (
+        ("sway = 1.2 ", "sway = 0.3 "),
+        ("step_height_m = 0.04 ", "step_height_m = 0.08 "),
+        ("support_hip_roll_rad = 0.10 ", "support_hip_roll_rad = 0.0 "),
+    ):
         assert a in text, a
         text = text.replace(a, b)
     p = tmp_path / "humanoid.toml"
