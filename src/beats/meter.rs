@@ -368,20 +368,17 @@ pub fn sectioned_phase(
     // Where in the moved intervals the onsets are strongest.
     let all_last = on.all.len().saturating_sub(1);
     let on_frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(all_last);
-    let interval = |i: usize| {
-        if i + 1 < n {
-            times[i + 1] - times[i]
-        } else {
-            times[i] - times[i - 1]
-        }
-    };
     let frac = (35..=65)
         .map(|k| k as f64 / 100.0)
         .map(|f| {
             let s: f64 = (0..n)
                 .filter(|&i| is_moved(i) && i + 1 < n)
                 .map(|i| {
-                    super::tracker::peak_near(&on.all, on_frame(times[i] + f * interval(i)), 1)
+                    super::tracker::peak_near(
+                        &on.all,
+                        on_frame(times[i] + f * interval(&times, i)),
+                        1,
+                    )
                 })
                 .sum();
             (f, s)
@@ -397,19 +394,10 @@ pub fn sectioned_phase(
 /// half a beat begins and ends with one beat of one and a half, never a doubled beat.
 pub fn moved_by(times: &[f64], moved: &[bool], frac: f64) -> Vec<f64> {
     let n = times.len().min(moved.len());
-    let interval = |i: usize| {
-        if i + 1 < n {
-            times[i + 1] - times[i]
-        } else if i > 0 {
-            times[i] - times[i - 1]
-        } else {
-            0.0
-        }
-    };
     let mut out = Vec::with_capacity(n);
     for i in 0..n {
         if moved[i] {
-            out.push(times[i] + frac * interval(i));
+            out.push(times[i] + frac * interval(&times[..n], i));
         } else if i > 0 && moved[i - 1] {
             // The first beat after a moved stretch would come half a beat after the last moved
             // one: it is dropped, so that the return is one long beat.
@@ -419,6 +407,18 @@ pub fn moved_by(times: &[f64], moved: &[bool], frac: f64) -> Vec<f64> {
         }
     }
     out
+}
+
+/// The interval from beat `i` of `times` to the next (from the one before for the last beat; 0
+/// for a lone beat).
+fn interval(times: &[f64], i: usize) -> f64 {
+    if i + 1 < times.len() {
+        times[i + 1] - times[i]
+    } else if i > 0 {
+        times[i] - times[i - 1]
+    } else {
+        0.0
+    }
 }
 
 /// The high band's typical bar must read at least this far from even (its median, in means of
