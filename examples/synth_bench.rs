@@ -55,6 +55,7 @@ fn synthetic_graph(seed: u64) -> MotionGraph {
                         frame: m,
                         part: BodyPart::LeftFoot,
                         strength: rng.gen_range(0.2..1.0),
+                        rise: 0.5,
                     })
                     .collect(),
                 legs: Default::default(),

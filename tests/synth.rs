@@ -26,6 +26,7 @@ fn ring(n: usize, step: f64, chord_every: usize) -> MotionGraph {
                 frame: (t * fps).round() as usize,
                 part: BodyPart::RightHand,
                 strength: 0.8,
+                rise: 0.8,
             })
             .collect();
         g.figures.push(Figure {

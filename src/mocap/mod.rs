@@ -140,6 +140,11 @@ pub struct Move {
     pub part: BodyPart,
     /// How pronounced the move is, in [0, 1].
     pub strength: f32,
+    /// How deep it is, in the measure's own units per second: for an accent, the rise of the
+    /// watched speed on both sides of its minimum (rad/s on a robot's joint angles, else body
+    /// heights per second); for a turn, the velocity change (body heights per second).
+    #[serde(default)]
+    pub rise: f32,
 }
 
 /// A dance figure: a stretch of one clip between two cuts.

@@ -322,6 +322,7 @@ fn detect_accents(
                 frame: i,
                 part,
                 strength: (rise / peak.max(1e-6)).clamp(0.0, 1.0),
+                rise,
             }
         })
         .collect();
@@ -361,11 +362,13 @@ fn detect_turns(poses: &[BodyPose], frame_time_s: f64, params: &MoveParams) -> V
                 ((q1 - q0) * scale, (q2 - q1) * scale)
             };
             if v_in.dot(v_out) < params.tau {
-                let strength = 1.0 - (-(v_out - v_in).length() / params.strength_scale).exp();
+                let change = (v_out - v_in).length();
+                let strength = 1.0 - (-change / params.strength_scale).exp();
                 cands.push(Move {
                     frame: i,
                     part,
                     strength,
+                    rise: change,
                 });
             }
         }
@@ -559,6 +562,13 @@ mod tests {
             "{m:?}"
         );
         assert!(m.iter().all(|m| m.part == BodyPart::RightHand), "{m:?}");
+        // The rise is in the watch's units: the joint's speed 3 × 0.2 × 2π rad/s at mid-swing,
+        // near 0 at the turn (the smoothing lifts the minimum a little).
+        let peak = 3.0 * 0.2 * std::f32::consts::TAU;
+        assert!(
+            m.iter().all(|m| m.rise > 0.7 * peak && m.rise <= peak),
+            "{peak} {m:?}"
+        );
         // A rise below the watch's threshold is no accent.
         let deaf = Watch {
             coords: &coords,
@@ -587,6 +597,7 @@ mod tests {
             frame,
             part: BodyPart::LeftFoot,
             strength,
+            rise: 0.0,
         };
         let out = merge(vec![mv(10, 0.2), mv(12, 0.9), mv(14, 0.5), mv(40, 0.1)], 9);
         assert_eq!(out, vec![mv(12, 0.9), mv(40, 0.1)]);

@@ -43,7 +43,8 @@ pub struct PlanMetrics {
     pub library_figures: usize,
     /// Share of the segments taken by the most used figure, in [0, 1].
     pub top_figure_share: f64,
-    /// Strong dance moves (at least `score.off_beat_strength`) off the beat: farther than the match
+    /// Strong dance moves (at least `score.off_beat_strength`, or at least `score.off_beat_rise`
+    /// deep) off the beat: farther than the match
     /// window from every beat, but within a beat period of one (a passage without beats has no "off").
     #[serde(default)]
     pub off_beat_moves: usize,
@@ -72,7 +73,21 @@ pub fn song_time(seg: &Segment, local: f64) -> f64 {
 
 /// The dance's moves `(song time, strength)` in time order, within `[0, duration]`.
 pub fn dance_moves(graph: &MotionGraph, plan: &Choreography) -> Vec<(f64, f32)> {
-    let mut out: Vec<(f64, f32)> = Vec::new();
+    dance_moves_deep(graph, plan)
+        .into_iter()
+        .map(|(t, s, _)| (t, s))
+        .collect()
+}
+
+/// Whether a move of `strength` and `rise` counts as an accent for an off-beat charge that takes
+/// moves at least `min_strength` strong or, with `min_rise` above 0, at least `min_rise` deep.
+pub(crate) fn is_accent(strength: f32, rise: f32, min_strength: f64, min_rise: f64) -> bool {
+    strength as f64 >= min_strength || (min_rise > 0.0 && rise as f64 >= min_rise)
+}
+
+/// [`dance_moves`] with each move's rise: `(song time, strength, rise)`.
+fn dance_moves_deep(graph: &MotionGraph, plan: &Choreography) -> Vec<(f64, f32, f32)> {
+    let mut out: Vec<(f64, f32, f32)> = Vec::new();
     let n = plan.segments.len();
     for (k, seg) in plan.segments.iter().enumerate() {
         let Some(fig) = graph.figures.get(seg.figure) else {
@@ -83,24 +98,24 @@ pub fn dance_moves(graph: &MotionGraph, plan: &Choreography) -> Vec<(f64, f32)> 
         };
         let dt = clip.frame_time_s;
         let mut last_frame = usize::MAX;
-        let mut mv: Vec<(usize, f32)> = fig
+        let mut mv: Vec<(usize, f32, f32)> = fig
             .moves
             .iter()
             .filter(|m| {
                 m.frame >= fig.start_frame
                     && (m.frame < fig.end_frame || (k + 1 == n && m.frame == fig.end_frame))
             })
-            .map(|m| (m.frame, m.strength))
+            .map(|m| (m.frame, m.strength, m.rise))
             .collect();
         mv.sort_by(|a, b| a.0.cmp(&b.0).then(b.1.total_cmp(&a.1)));
-        for (frame, s) in mv {
+        for (frame, s, r) in mv {
             if frame == last_frame {
                 continue;
             }
             last_frame = frame;
             let t = song_time(seg, (frame - fig.start_frame) as f64 * dt);
             if t >= 0.0 && t <= plan.duration_s {
-                out.push((t, s));
+                out.push((t, s, r));
             }
         }
     }
@@ -150,7 +165,7 @@ pub fn metrics_with(
         .filter(|b| b.t <= song)
         .map(|b| b.strength.clamp(0.0, 1.0))
         .collect();
-    let moves = dance_moves(graph, plan);
+    let moves = dance_moves_deep(graph, plan);
     let mtimes: Vec<f64> = moves.iter().map(|m| m.0).collect();
     let win = opts.match_window_s + 1e-9;
 
@@ -170,12 +185,15 @@ pub fn metrics_with(
     let mut bas = 0.0;
     let two_s2 = 2.0 * opts.bas_sigma_s * opts.bas_sigma_s;
     let period = beat_period(&beats);
-    for (&t, &(_, strength)) in mtimes.iter().zip(&moves) {
+    let w = &opts.score;
+    for &(t, strength, rise) in &moves {
         if let Some(j) = nearest(&beats, t) {
             let d = beats[j] - t;
             if d.abs() <= win {
                 matched_moves += 1;
-            } else if d.abs() <= period && strength as f64 >= opts.score.off_beat_strength {
+            } else if d.abs() <= period
+                && is_accent(strength, rise, w.off_beat_strength, w.off_beat_rise)
+            {
                 off_beat_moves += 1;
             }
             bas += (-d * d / two_s2).exp();
@@ -381,6 +399,30 @@ mod tests {
             "{} {want}",
             score(&m, &opts)
         );
+    }
+
+    #[test]
+    fn a_weak_move_off_the_beat_counts_by_its_rise_when_asked() {
+        // Beats at 0.5 and 1.0; the figure hits both and has a move on the "and" at 0.75 that is
+        // weak (the speed falls by a tenth) but deep (it rises 0.6 rad/s): a fast stroke that
+        // slows sharply.
+        let mut g = graph(&[(1.5, &[0.5, 0.75, 1.0])], &[(0, 0)]);
+        let and = &mut g.figures[0].moves[1];
+        (and.strength, and.rise) = (0.1, 0.6);
+        let track = beats_at(&[0.5, 1.0], 1.5);
+        let plan = Choreography {
+            duration_s: 1.5,
+            segments: vec![seg(0, &[(0.0, 0.0), (1.5, 1.5)])],
+        };
+        let mut opts = SynthOptions::default();
+        opts.score.off_beat_rise = 0.0;
+        assert_eq!(metrics_with(&track, &g, &plan, &opts).off_beat_moves, 0);
+        opts.score.off_beat_rise = 0.5;
+        let m = metrics_with(&track, &g, &plan, &opts);
+        assert_eq!(m.off_beat_moves, 1, "{m:?}");
+        assert_eq!(m.matched_beats, 2);
+        opts.score.off_beat_rise = 0.7;
+        assert_eq!(metrics_with(&track, &g, &plan, &opts).off_beat_moves, 0);
     }
 
     #[test]

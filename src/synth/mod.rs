@@ -417,6 +417,7 @@ pub(crate) mod testutil {
                         frame: (t * FPS).round() as usize,
                         part: BodyPart::LeftHand,
                         strength: 1.0,
+                        rise: 1.0,
                     })
                     .collect(),
                 legs: Default::default(),

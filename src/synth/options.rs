@@ -37,6 +37,11 @@ pub struct ScoreWeights {
     pub off_beat: f64,
     /// Moves at least this strong count as accents for `off_beat`, in [0, 1].
     pub off_beat_strength: f64,
+    /// Moves at least this deep count as accents for `off_beat` too, however weak: a move's rise
+    /// in the measure's own units per second (rad/s on a robot's joint angles), so a deep accent
+    /// inside a fast stroke, whose strength is low, costs the plan as the viewer sees it; 0: only
+    /// `off_beat_strength` counts.
+    pub off_beat_rise: f64,
 }
 
 impl Default for ScoreWeights {
@@ -54,6 +59,7 @@ impl Default for ScoreWeights {
             repeat: 2.0,
             off_beat: 0.5,
             off_beat_strength: 0.25,
+            off_beat_rise: 0.0,
         }
     }
 }
@@ -80,6 +86,9 @@ pub struct LocalWeights {
     pub off_beat: f64,
     /// Moves at least this strong count as accents for `off_beat`, in [0, 1].
     pub off_beat_strength: f64,
+    /// Moves at least this deep count as accents for `off_beat` too (see
+    /// [`ScoreWeights::off_beat_rise`]); 0: only `off_beat_strength` counts.
+    pub off_beat_rise: f64,
 }
 
 impl Default for LocalWeights {
@@ -93,6 +102,7 @@ impl Default for LocalWeights {
             speed_dev_excess: 20.0,
             off_beat: 0.3,
             off_beat_strength: 0.5,
+            off_beat_rise: 0.0,
         }
     }
 }
@@ -326,6 +336,12 @@ impl SynthOptions {
         }
         if !(0.0..=1.0).contains(&l.off_beat_strength) {
             return bad("local.off_beat_strength", "a move strength in [0, 1]");
+        }
+        if !(w.off_beat_rise.is_finite() && w.off_beat_rise >= 0.0) {
+            return bad("score.off_beat_rise", "a rise ≥ 0 (0: off)");
+        }
+        if !(l.off_beat_rise.is_finite() && l.off_beat_rise >= 0.0) {
+            return bad("local.off_beat_rise", "a rise ≥ 0 (0: off)");
         }
         let g = &self.greedy;
         if g.beam_width == 0 || g.beam_width > 256 {

@@ -18,7 +18,8 @@ pub(crate) struct FigInfo {
     pub dur: f64,
     /// Distinct move times in `(0, dur)`, increasing, with the strongest strength at that time.
     pub moves: Vec<(f64, f32)>,
-    /// The times of the strong moves among them (`local.off_beat_strength`), increasing.
+    /// The times of the strong moves among them (`local.off_beat_strength`, or at least
+    /// `local.off_beat_rise` deep), increasing.
     pub strong: Vec<f64>,
 }
 
@@ -167,6 +168,8 @@ impl<'a> Ctx<'a> {
             }
             let dur = graph.duration_s(i);
             let mut moves: Vec<(f64, f32)> = Vec::with_capacity(f.moves.len());
+            let mut strong: Vec<f64> = Vec::new();
+            let l = &opts.local;
             for m in &f.moves {
                 if m.frame <= f.start_frame || m.frame >= f.end_frame {
                     continue; // the start is fixed by the figure before; the end belongs to the next
@@ -181,13 +184,15 @@ impl<'a> Ctx<'a> {
                     Some(e) => e.1 = e.1.max(s),
                     None => moves.push((t, s)),
                 }
+                let rise = if m.rise.is_finite() { m.rise } else { 0.0 };
+                if super::metrics::is_accent(s, rise, l.off_beat_strength, l.off_beat_rise)
+                    && !strong.iter().any(|u| (*u - t).abs() < EPS)
+                {
+                    strong.push(t);
+                }
             }
             moves.sort_by(|a, b| a.0.total_cmp(&b.0));
-            let strong = moves
-                .iter()
-                .filter(|m| m.1 as f64 >= opts.local.off_beat_strength)
-                .map(|m| m.0)
-                .collect();
+            strong.sort_by(f64::total_cmp);
             figs.push(FigInfo { dur, moves, strong });
         }
         for (i, edges) in graph.next.iter().enumerate() {
@@ -520,6 +525,32 @@ mod tests {
         opts.local.off_beat = 0.0;
         let ctx = Ctx::new(&track, &g, &opts).unwrap();
         assert!((ctx.place(1, 0.0, 1.0).net - ctx.place(0, 0.0, 1.0).net).abs() < 1e-9);
+    }
+
+    #[test]
+    fn a_weak_but_deep_move_on_the_and_costs_the_warp_by_its_rise() {
+        // As above, with the "and" accents weak (strength 0.1) and deep (rise 0.6 rad/s).
+        let mut g = graph(
+            &[(2.0, &[0.5, 0.75, 1.0, 1.25, 1.5]), (2.0, &[0.5, 1.0, 1.5])],
+            &[(0, 1), (1, 0)],
+        );
+        for k in [1, 3] {
+            let m = &mut g.figures[0].moves[k];
+            (m.strength, m.rise) = (0.1, 0.6);
+        }
+        let track = steady(0.5, 10.0, 0.0);
+        let mut opts = SynthOptions::default();
+        opts.local.off_beat_rise = 0.0;
+        let net = |opts: &SynthOptions| {
+            let ctx = Ctx::new(&track, &g, opts).unwrap();
+            ctx.place(1, 0.0, 1.0).net - ctx.place(0, 0.0, 1.0).net
+        };
+        assert!(
+            net(&opts).abs() < 1e-9,
+            "weak moves are free by strength alone"
+        );
+        opts.local.off_beat_rise = 0.5;
+        assert!((net(&opts) - 2.0 * opts.local.off_beat).abs() < 1e-9);
     }
 
     #[test]
