@@ -439,6 +439,76 @@ pub fn watched_angles(
     }
 }
 
+/// The angles of [`watched_joints`] (with `legs`, else the robot file's policy) over the whole
+/// dance at `hz`, frame after frame: what [`trajectory_with`] sends those joints (eased into their
+/// limits, strokes kept in shape within their speed limits), without the legs' plan or the other
+/// joints, so a planner can afford it for several candidate plans. Returns the angles and how many
+/// joints each frame holds.
+pub fn watched_trajectory(
+    robot: &Robot,
+    graph: &MotionGraph,
+    choreo: &Choreography,
+    legs: Option<LegsMode>,
+    hz: f64,
+) -> (Vec<f64>, usize) {
+    let hz = if hz.is_finite() && hz > 0.0 {
+        hz
+    } else {
+        robot.tick_hz
+    };
+    let watched = watched_joints(robot, legs);
+    let w = watched.len();
+    let end = choreo
+        .segments
+        .last()
+        .map_or(0.0, |s| s.end_s)
+        .max(choreo.duration_s);
+    let end = if end.is_finite() { end.max(0.0) } else { 0.0 };
+    let count = (end * hz + 1e-9).floor() as usize + 1;
+    // The legs' plan moves only the legs: the stance stands in for it.
+    let mode = legs.unwrap_or(robot.mapping.legs.mode);
+    let opts = RetargetOptions {
+        legs: Some(if mode == LegsMode::Mocap {
+            LegsMode::Mocap
+        } else {
+            LegsMode::Stance
+        }),
+        ..RetargetOptions::default()
+    };
+    let rt = Retargeter::new(robot, graph, choreo, &opts);
+    let mut cache = Some(FrameCache::new(graph));
+    let mut pose = vec![0.0; robot.joints.len()];
+    let rest = robot.rest_pose();
+    let margin = robot.mapping.soft_margin_rad;
+    let mut out = vec![0.0; count * w];
+    for k in 0..count {
+        rt.pose_cached(k as f64 / hz, &mut pose, &mut cache);
+        for (o, &j) in out[k * w..(k + 1) * w].iter_mut().zip(&watched) {
+            let jt = &robot.joints[j];
+            let x = if pose[j].is_finite() { pose[j] } else { rest[j] };
+            *o = soft_clamp(x, jt.min_rad, jt.max_rad, margin);
+        }
+    }
+    let mut column = vec![0.0; count];
+    for (c, &j) in watched.iter().enumerate() {
+        let step = robot.joints[j].max_speed_rad_s / hz * (1.0 - 1e-9);
+        for (k, x) in column.iter_mut().enumerate() {
+            *x = out[k * w + c];
+        }
+        keep_stroke_shapes(&mut column, step);
+        for k in (0..count.saturating_sub(1)).rev() {
+            column[k] = column[k].max(column[k + 1] - step).min(column[k + 1] + step);
+        }
+        for k in 1..count {
+            column[k] = column[k].max(column[k - 1] - step).min(column[k - 1] + step);
+        }
+        for (k, x) in column.iter().enumerate() {
+            out[k * w + c] = *x;
+        }
+    }
+    (out, w)
+}
+
 /// The measured channels of every clip frame used so far, so a trajectory measures each frame once.
 struct FrameCache {
     /// Index of each clip's first frame in `slots`.

@@ -318,6 +318,21 @@ pub(crate) fn run(
     rng: &mut ChaCha8Rng,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Placement> {
+    run_best(ctx, track, graph, rng, progress, 1)
+        .swap_remove(0)
+}
+
+/// [`run`], returning the final population's `k` (at least 1) best distinct plans, best first
+/// (fewer when the population holds fewer distinct ones). Two plans are the same when they place
+/// the same figures at the same times.
+pub(crate) fn run_best(
+    ctx: &Ctx,
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    rng: &mut ChaCha8Rng,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    k: usize,
+) -> Vec<Vec<Placement>> {
     let ga = &ctx.opts.genetic;
     let greedy_plan = greedy::run(ctx, None);
     let mut used = vec![false; ctx.figs.len()];
@@ -382,5 +397,20 @@ pub(crate) fn run(
             }
         }
     }
-    pop.swap_remove(0).placements
+    let same = |a: &[Placement], b: &[Placement]| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
+    };
+    let mut out: Vec<Vec<Placement>> = Vec::new();
+    for ind in pop {
+        if out.len() >= k.max(1) {
+            break;
+        }
+        if !out.iter().any(|o| same(o, &ind.placements)) {
+            out.push(ind.placements);
+        }
+    }
+    out
 }

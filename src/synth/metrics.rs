@@ -325,11 +325,177 @@ pub fn score(m: &PlanMetrics, opts: &SynthOptions) -> f64 {
         - w.off_beat * frac(m.off_beat_moves, m.song_beats)
 }
 
+/// The beat alignment of a dance as a robot performs it, measured on joint angles (see
+/// [`performed_bas`]).
+#[derive(Clone, Debug, Default, PartialEq, Serialize, Deserialize)]
+pub struct PerformedBas {
+    /// Accents within a beat period of a beat.
+    pub accents: usize,
+    /// BAS of those accents against the beats (0 without accents).
+    pub on_beat: f64,
+    /// The same against the beats moved half a beat later (the last by the interval before it).
+    pub half_beat_off: f64,
+}
+
+/// The AIST++ Beat Alignment Score ("AI Choreographer: Music Conditioned 3D Dance Generation with
+/// AIST++", Li, Yang, Ross, Kanazawa 2021) of joint angles sampled at `hz`: `angles` holds
+/// `joints` values per frame, frame after frame. An accent is a local minimum of the joints' mean
+/// |dq/dt| (central differences, smoothed by a Gaussian of σ `smooth_s`, edges held) around which
+/// the speed rises by at least `min_rise` (rad/s) on both sides before the next minimum; accents
+/// more than a beat period (the median interval) from every beat are left out; BAS is the mean
+/// over accents of `exp(−d²/2σ²)`, `d` the distance to the nearest beat, σ `sigma_s`. The same
+/// measure as the simulator's `sim.performance.measure`. Beats need not be sorted; non-finite
+/// values are ignored. Fewer than two beats, three frames, or a non-positive `hz`: all zero.
+pub fn performed_bas(
+    angles: &[f64],
+    joints: usize,
+    hz: f64,
+    beats: &[f64],
+    smooth_s: f64,
+    min_rise: f64,
+    sigma_s: f64,
+) -> PerformedBas {
+    let mut b: Vec<f64> = beats.iter().copied().filter(|t| t.is_finite()).collect();
+    b.sort_by(f64::total_cmp);
+    let n = if joints == 0 { 0 } else { angles.len() / joints };
+    if b.len() < 2 || n < 3 || !(hz.is_finite() && hz > 0.0) {
+        return PerformedBas::default();
+    }
+    let at = |k: usize, j: usize| angles[k * joints + j];
+    let speed: Vec<f64> = (0..n)
+        .map(|k| {
+            let (a, c, dt) = match k {
+                0 => (0, 1, 1.0 / hz),
+                k if k == n - 1 => (n - 2, n - 1, 1.0 / hz),
+                k => (k - 1, k + 1, 2.0 / hz),
+            };
+            (0..joints).map(|j| ((at(c, j) - at(a, j)) / dt).abs()).sum::<f64>() / joints as f64
+        })
+        .collect();
+    let sigma = smooth_s * hz;
+    let speed = if sigma > 0.0 && sigma.is_finite() {
+        let r = (4.0 * sigma).ceil() as isize;
+        let kernel: Vec<f64> = (-r..=r)
+            .map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp())
+            .collect();
+        let total: f64 = kernel.iter().sum();
+        (0..n as isize)
+            .map(|k| {
+                kernel
+                    .iter()
+                    .zip(-r..=r)
+                    .map(|(w, i)| w * speed[(k + i).clamp(0, n as isize - 1) as usize])
+                    .sum::<f64>()
+                    / total
+            })
+            .collect()
+    } else {
+        speed
+    };
+    let minima: Vec<usize> = (1..n - 1)
+        .filter(|&i| speed[i] < speed[i - 1] && speed[i] <= speed[i + 1])
+        .collect();
+    let mut intervals: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
+    intervals.sort_by(f64::total_cmp);
+    let m = intervals.len();
+    let period = if m % 2 == 1 {
+        intervals[m / 2]
+    } else {
+        0.5 * (intervals[m / 2 - 1] + intervals[m / 2])
+    };
+    let distance = |xs: &[f64], t: f64| nearest(xs, t).map_or(f64::INFINITY, |i| (t - xs[i]).abs());
+    let peak = |lo: usize, hi: usize| speed[lo..=hi].iter().copied().fold(f64::MIN, f64::max);
+    let accents: Vec<f64> = minima
+        .iter()
+        .enumerate()
+        .filter(|&(k, &i)| {
+            let lo = if k > 0 { minima[k - 1] } else { 0 };
+            let hi = minima.get(k + 1).copied().unwrap_or(n - 1);
+            peak(lo, i).min(peak(i, hi)) - speed[i] >= min_rise
+        })
+        .map(|(_, &i)| i as f64 / hz)
+        .filter(|&t| distance(&b, t) <= period)
+        .collect();
+    if accents.is_empty() {
+        return PerformedBas::default();
+    }
+    let mut half: Vec<f64> = b
+        .windows(2)
+        .map(|w| w[0] + 0.5 * (w[1] - w[0]))
+        .collect();
+    half.push(b[b.len() - 1] + 0.5 * (b[b.len() - 1] - b[b.len() - 2]));
+    let bas = |xs: &[f64]| {
+        accents
+            .iter()
+            .map(|&t| (-distance(xs, t).powi(2) / (2.0 * sigma_s * sigma_s)).exp())
+            .sum::<f64>()
+            / accents.len() as f64
+    };
+    PerformedBas {
+        accents: accents.len(),
+        on_beat: bas(&b),
+        half_beat_off: bas(&half),
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
     use crate::synth::testutil::*;
     use crate::synth::WarpKnot;
+
+    /// One joint whose speed is `|sin(π f t)|`-like: it stops (an accent) every `1/f` seconds,
+    /// starting at `phase_s`.
+    fn stops_every(period_s: f64, phase_s: f64, hz: f64, dur_s: f64) -> Vec<f64> {
+        let n = (dur_s * hz) as usize;
+        (0..n)
+            .map(|k| {
+                let t = k as f64 / hz;
+                // q = sin(2π (t − phase) / (2 period)): |dq/dt| is 0 every `period` from `phase`.
+                (std::f64::consts::PI * (t - phase_s - 0.5 * period_s) / period_s).sin()
+            })
+            .collect()
+    }
+
+    #[test]
+    fn performed_bas_scores_accents_on_the_beat_and_half_a_beat_off() {
+        let beats: Vec<f64> = (0..20).map(|k| 0.5 * k as f64).collect();
+        let on = stops_every(0.5, 0.0, 100.0, 10.0);
+        let p = performed_bas(&on, 1, 100.0, &beats, 0.03, 0.05, 0.05);
+        assert!(p.accents >= 18, "{p:?}");
+        assert!(p.on_beat > 0.99, "{p:?}");
+        assert!(p.half_beat_off < 0.01, "{p:?}");
+        // Accents 50 ms late: exp(−0.05²/2·0.05²) = exp(−0.5).
+        let late = stops_every(0.5, 0.05, 100.0, 10.0);
+        let p = performed_bas(&late, 1, 100.0, &beats, 0.03, 0.05, 0.05);
+        assert!((p.on_beat - (-0.5f64).exp()).abs() < 0.02, "{p:?}");
+        // On the "and": the scores swap.
+        let and = stops_every(0.5, 0.25, 100.0, 10.0);
+        let p = performed_bas(&and, 1, 100.0, &beats, 0.03, 0.05, 0.05);
+        assert!(p.on_beat < 0.01 && p.half_beat_off > 0.99, "{p:?}");
+        // Two joints, one still: the mean speed stops where the moving one does.
+        let two: Vec<f64> = on.iter().flat_map(|&q| [q, 0.3]).collect();
+        let p2 = performed_bas(&two, 2, 100.0, &beats, 0.03, 0.05, 0.05);
+        assert!(p2.on_beat > 0.99, "{p2:?}");
+        // Ripples under the rise are not accents; nothing to score gives zeros, not a panic.
+        let still: Vec<f64> = on.iter().map(|q| 0.0001 * q).collect();
+        assert_eq!(
+            performed_bas(&still, 1, 100.0, &beats, 0.03, 0.05, 0.05),
+            PerformedBas::default()
+        );
+        assert_eq!(
+            performed_bas(&on, 1, 100.0, &[1.0], 0.03, 0.05, 0.05),
+            PerformedBas::default()
+        );
+        assert_eq!(
+            performed_bas(&on, 0, 100.0, &beats, 0.03, 0.05, 0.05),
+            PerformedBas::default()
+        );
+        assert_eq!(
+            performed_bas(&on, 1, f64::NAN, &beats, 0.03, 0.05, 0.05),
+            PerformedBas::default()
+        );
+    }
 
     fn seg(figure: usize, knots: &[(f64, f64)]) -> Segment {
         Segment {

@@ -15,7 +15,9 @@ mod options;
 pub mod plot;
 mod timing;
 
-pub use metrics::{dance_moves, metrics, metrics_with, score, song_time, PlanMetrics};
+pub use metrics::{
+    dance_moves, metrics, metrics_with, performed_bas, score, song_time, PerformedBas, PlanMetrics,
+};
 pub use options::{GeneticOptions, GreedyOptions, LocalWeights, ScoreWeights, SynthOptions};
 
 use crate::beats::BeatTrack;
@@ -274,6 +276,31 @@ pub fn plan_with_progress(
         Algorithm::Genetic => genetic::run(&ctx, track, graph, &mut rng, progress),
     };
     Ok(timing::to_choreography(ctx.end, &placements))
+}
+
+/// The genetic search's `k` best distinct plans, best first (at least one; fewer when its final
+/// population holds fewer distinct ones); the other algorithms give their one plan. The first is
+/// [`plan_with_progress`]'s.
+pub fn plan_candidates(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    opts: &SynthOptions,
+    algorithm: Algorithm,
+    seed: u64,
+    k: usize,
+    progress: &(dyn Fn(usize, usize) + Sync),
+) -> Result<Vec<Choreography>, SynthError> {
+    if algorithm != Algorithm::Genetic {
+        return Ok(vec![plan_with_progress(
+            track, graph, opts, algorithm, seed, progress,
+        )?]);
+    }
+    let ctx = timing::Ctx::new(track, graph, opts)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    Ok(genetic::run_best(&ctx, track, graph, &mut rng, progress, k)
+        .iter()
+        .map(|p| timing::to_choreography(ctx.end, p))
+        .collect())
 }
 
 /// Checks that a plan is a dance of `graph` within `opts`' limits: segments start at 0, follow one

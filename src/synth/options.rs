@@ -195,6 +195,10 @@ pub struct GeneticOptions {
     /// ...with the fitness (not the reported score) charged this much per unit of the share of
     /// that floor the plan falls short of.
     pub variety_shortfall: f64,
+    /// With a robot: how many of the search's best distinct plans are retargeted onto its watched
+    /// joints and re-ranked by the beat alignment of their own accents (`metrics::performed_bas`);
+    /// the best of them that matches as many beats as the search's best is kept. 0 or 1: off.
+    pub rerank: usize,
 }
 
 impl Default for GeneticOptions {
@@ -216,6 +220,7 @@ impl Default for GeneticOptions {
             rejoin_s: 0.1,
             variety_floor: 2.0,
             variety_shortfall: 2.0,
+            rerank: 0,
         }
     }
 }
