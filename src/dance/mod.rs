@@ -678,7 +678,8 @@ fn rerank_performed(
 ) -> Choreography {
     let t = Instant::now();
     let beats = track.times();
-    let matched = |p: &Choreography| crate::synth::metrics_with(track, graph, p, opts).matched_beats;
+    let matched =
+        |p: &Choreography| crate::synth::metrics_with(track, graph, p, opts).matched_beats;
     let floor = candidates.first().map_or(0, matched);
     let scored: Vec<(f64, Choreography)> = candidates
         .into_par_iter()

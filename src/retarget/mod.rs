@@ -485,7 +485,11 @@ pub fn watched_trajectory(
         rt.pose_cached(k as f64 / hz, &mut pose, &mut cache);
         for (o, &j) in out[k * w..(k + 1) * w].iter_mut().zip(&watched) {
             let jt = &robot.joints[j];
-            let x = if pose[j].is_finite() { pose[j] } else { rest[j] };
+            let x = if pose[j].is_finite() {
+                pose[j]
+            } else {
+                rest[j]
+            };
             *o = soft_clamp(x, jt.min_rad, jt.max_rad, margin);
         }
     }
@@ -497,10 +501,14 @@ pub fn watched_trajectory(
         }
         keep_stroke_shapes(&mut column, step);
         for k in (0..count.saturating_sub(1)).rev() {
-            column[k] = column[k].max(column[k + 1] - step).min(column[k + 1] + step);
+            column[k] = column[k]
+                .max(column[k + 1] - step)
+                .min(column[k + 1] + step);
         }
         for k in 1..count {
-            column[k] = column[k].max(column[k - 1] - step).min(column[k - 1] + step);
+            column[k] = column[k]
+                .max(column[k - 1] - step)
+                .min(column[k - 1] + step);
         }
         for (k, x) in column.iter().enumerate() {
             out[k * w + c] = *x;

@@ -318,8 +318,7 @@ pub(crate) fn run(
     rng: &mut ChaCha8Rng,
     progress: &(dyn Fn(usize, usize) + Sync),
 ) -> Vec<Placement> {
-    run_best(ctx, track, graph, rng, progress, 1)
-        .swap_remove(0)
+    run_best(ctx, track, graph, rng, progress, 1).swap_remove(0)
 }
 
 /// [`run`], returning the final population's `k` (at least 1) best distinct plans, best first

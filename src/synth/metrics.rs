@@ -357,7 +357,7 @@ pub fn performed_bas(
 ) -> PerformedBas {
     let mut b: Vec<f64> = beats.iter().copied().filter(|t| t.is_finite()).collect();
     b.sort_by(f64::total_cmp);
-    let n = if joints == 0 { 0 } else { angles.len() / joints };
+    let n = angles.len().checked_div(joints).unwrap_or(0);
     if b.len() < 2 || n < 3 || !(hz.is_finite() && hz > 0.0) {
         return PerformedBas::default();
     }
@@ -369,7 +369,10 @@ pub fn performed_bas(
                 k if k == n - 1 => (n - 2, n - 1, 1.0 / hz),
                 k => (k - 1, k + 1, 2.0 / hz),
             };
-            (0..joints).map(|j| ((at(c, j) - at(a, j)) / dt).abs()).sum::<f64>() / joints as f64
+            (0..joints)
+                .map(|j| ((at(c, j) - at(a, j)) / dt).abs())
+                .sum::<f64>()
+                / joints as f64
         })
         .collect();
     let sigma = smooth_s * hz;
@@ -419,10 +422,7 @@ pub fn performed_bas(
     if accents.is_empty() {
         return PerformedBas::default();
     }
-    let mut half: Vec<f64> = b
-        .windows(2)
-        .map(|w| w[0] + 0.5 * (w[1] - w[0]))
-        .collect();
+    let mut half: Vec<f64> = b.windows(2).map(|w| w[0] + 0.5 * (w[1] - w[0])).collect();
     half.push(b[b.len() - 1] + 0.5 * (b[b.len() - 1] - b[b.len() - 2]));
     let bas = |xs: &[f64]| {
         accents
