@@ -946,3 +946,37 @@ fn a_fast_song_at_half_tempo_lifts_each_foot_in_every_eight_of_its_beats() {
         }
     }
 }
+
+#[test]
+fn the_watched_trajectory_is_what_the_whole_trajectory_sends_the_watched_joints() {
+    let r = load("humanoid");
+    let g = graph_of(
+        vec![
+            vec![arms_down().pose(); 51],
+            vec![arms_forward().pose(); 51],
+        ],
+        0.02,
+    );
+    let c = dance(&g, &[0, 1, 0]);
+    let legs = Some(LegsMode::Stance);
+    let opts = RetargetOptions {
+        legs,
+        ..RetargetOptions::default()
+    };
+    let full = retarget::trajectory_with(&r, &g, &c, &opts, 100.0);
+    let (angles, joints) = retarget::watched_trajectory(&r, &g, &c, legs, 100.0);
+    let watched = retarget::watched_joints(&r, legs);
+    assert_eq!(joints, watched.len());
+    assert_eq!(angles.len(), full.len() * joints);
+    let mut worst: f64 = 0.0;
+    for k in 0..full.len() {
+        for (c, &j) in watched.iter().enumerate() {
+            worst = worst.max((angles[k * joints + c] - full.frame(k)[j]).abs());
+        }
+    }
+    assert!(worst < 1e-9, "largest difference {worst} rad");
+    assert!(
+        full.stats.speed_limited.iter().any(|&n| n > 0),
+        "the dance should reach the speed limits"
+    );
+}
