@@ -15,7 +15,9 @@
 //! ([`song_beats`]). Between two transfers `T_k` and `T_{k+1}`, the first
 //! [`DanceOptions::double_support`] share is double support, the ZMP ramping from the last support foot
 //! to the new one; the rest is single support on it while the other foot swings up and comes down on
-//! `T_{k+1}`, the next beat. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
+//! `T_{k+1}`, the next beat. Dancing, the foot leaves the floor before the ramp ends, once the ZMP
+//! is [`LIFT_MARGIN_M`] inside the support sole: a foot left on the floor with no weight on it was
+//! dragged along it. Beats farther apart than [`DanceOptions::max_step_s`] (a pause in the
 //! music) end a run of steps: the weight goes back to both feet and the robot stands until the beats
 //! start again.
 //!
@@ -484,6 +486,10 @@ pub fn swing_progress(s: f64) -> f64 {
 /// Least distance from the ZMP reference to the front or back edge of the support foot, metres.
 pub const ZMP_MARGIN_M: f64 = 0.015;
 
+/// A dancing swing foot leaves the floor once the ZMP reference is this far inside the support
+/// sole's inner edge, metres (before the transfer's ramp ends).
+pub const LIFT_MARGIN_M: f64 = 0.02;
+
 /// Straightest knee of a standing leg, radians: a waist that would stretch a leg further (feet
 /// placed apart while the waist sways) comes down instead.
 const KNEE_MIN_RAD: f64 = 0.3;
@@ -620,8 +626,21 @@ impl LegPlan {
                     // The other foot swings from the end of the transfer to the next beat, to its
                     // next place: the capture's step there, or home for the run's last two.
                     let swing = support.other();
-                    let (sa, sb) = (b, idx(run[k + 1]));
+                    // Dancing, it leaves the floor once the ZMP is LIFT_MARGIN_M inside the
+                    // support sole (it bears no weight then), before the ramp ends; the slowed
+                    // modes keep their swings no longer than a dance step's.
                     let col = swing.col();
+                    let inner = support.sign() * (g.sole_half_width_m - LIFT_MARGIN_M).max(0.0);
+                    let edge =
+                        support.sign() * (hw + g.sole_out_m) + place[support.col()].y - inner;
+                    let inside = |j: usize| support.sign() * (zmp_ref[j] - edge) >= 0.0;
+                    let early = mode == LegMode::Dance;
+                    let sa = if early {
+                        (a..=b).find(|&j| inside(j)).unwrap_or(b)
+                    } else {
+                        b
+                    };
+                    let (sa, sb) = (sa, idx(run[k + 1]));
                     let target = match o.footsteps {
                         Some(lim) if k + 1 < m.saturating_sub(2) => {
                             let lim = StepLimits {
@@ -905,6 +924,79 @@ mod tests {
             }
         }
         assert!(single > 500 && double > 500, "{single} {double}");
+    }
+
+    /// A dancing foot leaves the floor as soon as the ZMP is [`LIFT_MARGIN_M`] inside the
+    /// support sole, not at the end of the weight transfer: it bears no weight from then on (on
+    /// the OP3 a foot left on the floor unloaded was dragged along it, and a lift-off that came
+    /// later dragged it across its last millimetres). Where the single support's ZMP is not that
+    /// deep in the sole, it lifts at the end of the transfer. Double support keeps a fifth of each
+    /// step, and the ZMP stays inside the support sole by [`ZMP_MARGIN_M`] while a foot is up.
+    #[test]
+    fn a_foot_leaves_the_floor_once_the_zmp_is_inside_the_support_sole() {
+        let r = crate::robot::load(concat!(env!("CARGO_MANIFEST_DIR"), "/robots/humanoid.toml"))
+            .unwrap();
+        let legs = &r.mapping.legs;
+        let g = legs.geometry;
+        type Dancer = fn(Foot, f64, f64) -> Option<CaptureFoot>;
+        for (o, dancer, all_early) in [
+            (DanceOptions::for_robot(legs), None, true),
+            (stepping(), Some(salsa as Dancer), false),
+        ] {
+            for bpm in [80.0, 100.0, 128.0] {
+                let b = beats(bpm, 0.9, 30.0);
+                let dance = |f: Foot, t: f64, l: f64| dancer.and_then(|d| d(f, t, l));
+                let plan = LegPlan::new(&g, legs.knee_bend_rad, &b, 31.0, 0.01, &o, &[], &dance);
+                // How far inside the sole of foot `foot` the ZMP reference is at sample k, less
+                // `margin`, metres.
+                let inside = |k: usize, foot: Foot, margin: f64| {
+                    let centre = foot.sign() * (g.hip_half_width_m + g.sole_out_m)
+                        + plan.feet[k][foot.col()].y;
+                    g.sole_half_width_m - margin - (plan.zmp_ref[k] - centre).abs()
+                };
+                let (mut early, mut late) = (0, 0);
+                for foot in [Foot::Left, Foot::Right] {
+                    let (col, stand) = (foot.col(), foot.other());
+                    for k in 1..plan.lift.len() - 1 {
+                        if plan.lift[k][col] > 0.0 {
+                            assert!(inside(k, stand, ZMP_MARGIN_M) >= -1e-9, "{bpm} BPM, {k}");
+                        }
+                        // A lift's first sample (at zero height).
+                        if plan.lift[k][col] == 0.0 && plan.lift[k + 1][col] > 0.0 {
+                            let moving = (plan.zmp_ref[k + 1] - plan.zmp_ref[k]).abs() > 1e-9;
+                            if moving {
+                                // The ZMP has just come LIFT_MARGIN_M inside the sole.
+                                assert!(
+                                    inside(k - 1, stand, LIFT_MARGIN_M) < 0.0
+                                        && inside(k, stand, LIFT_MARGIN_M) >= 0.0,
+                                    "{bpm} BPM, {k}"
+                                );
+                                early += 1;
+                            } else {
+                                // The transfer is over and the ZMP never came that deep.
+                                assert!(inside(k, stand, LIFT_MARGIN_M) < 0.0, "{bpm} BPM, {k}");
+                                late += 1;
+                            }
+                        }
+                    }
+                }
+                assert!(early + late > 20, "{bpm} BPM: {early} {late}");
+                assert!(!all_early || late == 0, "{bpm} BPM: {late} late lifts");
+                for w in plan.touchdowns.windows(2) {
+                    let (a, z) = (
+                        (w[0].t / 0.01).round() as usize,
+                        (w[1].t / 0.01).round() as usize,
+                    );
+                    let both = (a..z).filter(|&k| plan.lift[k] == [0.0, 0.0]).count();
+                    assert!(
+                        both as f64 >= 0.2 * (z - a) as f64,
+                        "{bpm} BPM, {}: {both} of {}",
+                        w[0].t,
+                        z - a
+                    );
+                }
+            }
+        }
     }
 
     #[test]
