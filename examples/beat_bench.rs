@@ -64,8 +64,9 @@ const SUITE_N: usize = 72;
 /// Songs after the suite, from the same generator, that `synth-dev` renders: more of the grooves
 /// that change on the way (from song 104 on, pushes through a cheap speaker among them,
 /// `songgen::PUSH_SPEAKER_FROM`; from song 136 on, pushes from half-way to the end and an
-/// off-beat middle third, `songgen::SECTION_FROM`), for tuning only (not part of the default run).
-const DEV_N: usize = 80;
+/// off-beat middle third, `songgen::SECTION_FROM`; from song 152 on, half-time feels at 125–150 BPM
+/// and reggae at 70–85, `songgen::LEVEL_FROM`), for tuning only (not part of the default run).
+const DEV_N: usize = 112;
 
 struct Song {
     set: &'static str,

@@ -534,6 +534,32 @@ fn a_pulse_tracked_at_half_its_tempo_gets_its_missing_beats() {
 }
 
 #[test]
+fn the_metrical_level_is_the_one_the_harmony_and_the_half_way_points_say() {
+    // Reggae at 71-84 BPM (the suite's song 7, the development songs 155 and 170): the hi-hat is
+    // louder on every "and" than on the beat and the bass and the skank chords are on the "and",
+    // so most of the committee tracks the eighths (F 0.65-0.67); the chords change more half-way
+    // between those than at them and one member tracks the beat: every other one must go.
+    // Half-time feels at 136-146 BPM (songs 156 and 173): the committee takes the kick and the
+    // snare (half the tempo, F 0.66-0.67); once the phase check has put those beats on the kick,
+    // the half-way points carry more than half their onset and must get their beats.
+    use danced::songgen::Feel;
+    let suite = danced::songgen::suite(174);
+    for (i, feel) in [
+        (7, Feel::Reggae),
+        (155, Feel::Reggae),
+        (170, Feel::Reggae),
+        (156, Feel::HalfTime),
+        (173, Feel::HalfTime),
+    ] {
+        let s = &suite[i];
+        assert_eq!(s.style.feel, feel, "{}", s.name);
+        let song = danced::songgen::render(s.seed, &s.style);
+        let f = tracked_f(&song);
+        assert!(f >= 0.9, "{}: F = {f}", s.name);
+    }
+}
+
+#[test]
 fn an_off_beat_middle_section_does_not_take_the_beat_with_it() {
     // Two generated songs (rock, 135 and 122 BPM) whose middle third puts the kick, the bass and
     // an open hat on every "and" while the chords change at the bar line and the snare and the

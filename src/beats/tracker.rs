@@ -17,13 +17,24 @@
 //! Between the committee and the phase check, the metrical level may give way to another
 //! member's ([`super::meter`]): a level 4:3 or 3:2 from the committee's whose bar-level periodicity
 //! over the whole song is much stronger (members sharing a tempo model are not independent
-//! voters, and agree on the same wrong level). And a beat list slower than 78 BPM whose half-way
-//! points carry nearly as much onset as its beats ([`mid_onset_ratio`] ≥ 0.8: the snare on two
-//! and four between a kick on one and three) is every other beat of the pulse, and gets the beats
-//! it skipped (`double_below_bpm`, `double_mid_ratio`): a dancer takes a pulse up to 150 BPM at
-//! its own tempo. A slow song's "and"s are soft (a ballad, a 6/8, measured at most 0.62 on the
-//! tuning halves), and a pulse near 80 BPM is left as it is (twice it is faster than a dancer
-//! goes).
+//! voters, and agree on the same wrong level).
+//!
+//! After the phase check, the octave is decided from the harmony and the half-way points. A beat
+//! list slower than 78 BPM whose half-way points carry at least half the onset of its beats
+//! ([`mid_onset_ratio`] ≥ 0.5: the snare on two and four between a kick on one and three, a
+//! half-time feel's hats and bass between its kick and snare) is every other beat of the pulse,
+//! and gets the beats it skipped (`double_below_bpm`, `double_mid_ratio`): a dancer takes a pulse
+//! up to 150 BPM at its own tempo. A slow song's "and"s are soft (a ballad, a 6/8: at most 0.18
+//! on the tuning halves), and a pulse near 80 BPM is left as it is (twice it is faster than a
+//! dancer goes). The test runs after the phase check because the committee may take the half
+//! level on the backbeat, whose half-way points are the louder kicks. And the harmony vetoes or
+//! asks for a change of octave (`level_harmony_ratio`): chords and bass notes change on the beat,
+//! so the half-way points are not added where the chroma would change more half-way between the
+//! new beats than at them (a reggae's skank and bass on every "and" of a slow beat, whose "and"s
+//! are loud), and a list whose chroma changes more half-way between its beats than at them, with
+//! a committee member at half its tempo, loses every other beat (the eighths of a reggae, the
+//! hi-hat louder on the "and" than on the beat), keeping the half on which the kick and the
+//! harmony agree.
 //!
 //! The last stage is a whole-song phase check ([`off_beat_ratio`], `phase_ratio`) on the beats
 //! the committee chose: when the kick drum (the linear power of 30–90 Hz, [`Onsets::kick`]) is
@@ -136,9 +147,28 @@ pub struct TrackerParams {
     /// benchmark counts only at the double is never left at its half. A slow song whose "and"s
     /// are soft (a ballad, a 6/8, the reggae's skank on the "and" below its kick) is left alone.
     pub double_below_bpm: f64,
-    /// See `double_below_bpm`. Default 0.8 (on the tuning halves the slow right answers measured
-    /// at most 0.62, the half levels 0.96–1.58).
+    /// See `double_below_bpm`. Default 0.5 (measured after the phase check, on the tuning halves
+    /// and the development set: the slow right answers at most 0.18 but the reggae, whose loud
+    /// "and"s the harmony keeps from being beats, `level_harmony_ratio`; the half levels 0.60 and
+    /// more; 0.4–0.6 give the same beats).
     pub double_mid_ratio: f64,
+    /// Test the half-way points once more after the phase check (`double_below_bpm`), and check
+    /// the phase of the beats that gives: the committee can choose a half level on the backbeat
+    /// (the snare on two and four), whose half-way points are the kick's, which is the louder, so
+    /// the test passes only once the phase check has moved the beats onto the kick. Default true
+    /// (false: the test runs once, before the phase check, as it did first).
+    pub double_after_phase: bool,
+    /// The metrical level from the harmony: after the phase check, a beat list whose chroma
+    /// changes more than this many times as much half-way between its beats as at them is twice
+    /// the song's beat, and every other beat is left out (never below `min_bpm`); and the half-way
+    /// points are never added (`double_below_bpm`) where the doubled list would measure as much.
+    /// Halving also needs a member of the committee at half the list's tempo (within 6 %). 0
+    /// turns both off. Default 1 (more at the half-way points at all; chosen on the tuning halves
+    /// and the development set, where 1–1.2 change no tuning song for the worse and 1.3 mends one
+    /// reggae fewer; the right answers measured at most 0.96 with a member at half their tempo,
+    /// the reggae tracked at its eighths 1.02–2.29; the right reggae's doubled lists 1.10–1.45, the
+    /// half levels' at most 0.91).
+    pub level_harmony_ratio: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
@@ -220,7 +250,9 @@ impl Default for TrackerParams {
             phase_ratio: 1.5,
             phase_harmony_agree: 1.0,
             double_below_bpm: 78.0,
-            double_mid_ratio: 0.8,
+            double_after_phase: true,
+            level_harmony_ratio: 1.0,
+            double_mid_ratio: 0.5,
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
             refine: true,
@@ -852,7 +884,62 @@ fn doubled_if_half(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> 
         }
     }
     out.extend(times.last());
+    // Not where the harmony would change more half-way between the new beats than at them (the
+    // chords of a reggae skank on the "and" of a slow beat, whose "and"s are loud).
+    if p.level_harmony_ratio > 0.0
+        && super::meter::harmonic_change_ratio(&out, &on.tonal, on.tonal_rate)
+            > p.level_harmony_ratio
+    {
+        return times;
+    }
     out
+}
+
+/// `times` (seconds, after the phase check) with every other beat left out when the harmony
+/// changes more than `p.level_harmony_ratio` times as much half-way between the beats as at them
+/// ([`super::meter::harmonic_change_ratio`]) and half the tempo is not below `p.min_bpm`: then
+/// the beats are the eighths of the song's beat (the phase check has already tried the half-way
+/// points as the beats). Of the two halves, the one on which the kick and the harmony agree
+/// best is kept: the smaller product of its kick ratio ([`off_beat_ratio`]) and its harmony ratio.
+fn halved_if_double(
+    times: Vec<f64>,
+    on: &Onsets,
+    p: &TrackerParams,
+    member_intervals: &[f64],
+) -> Vec<f64> {
+    if p.level_harmony_ratio <= 0.0 || times.len() < 18 {
+        return times;
+    }
+    let median = super::meter::median_lag(&times, 1.0);
+    if median <= 0.0
+        || 30.0 / median < p.min_bpm
+        || !member_intervals
+            .iter()
+            .any(|&m| (m / (2.0 * median) - 1.0).abs() <= 0.06)
+        || super::meter::harmonic_change_ratio(&times, &on.tonal, on.tonal_rate)
+            <= p.level_harmony_ratio
+    {
+        return times;
+    }
+    let last = on.all.len().saturating_sub(1);
+    let frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(last);
+    let score = |h: &[f64]| -> f64 {
+        let harmony = super::meter::harmonic_change_ratio(h, &on.tonal, on.tonal_rate);
+        let kick = if on.kick.is_empty() {
+            1.0
+        } else {
+            let frames: Vec<usize> = h.iter().map(|&t| frame(t)).collect();
+            off_beat_ratio(&frames, &on.kick)
+        };
+        harmony.max(0.01) * kick.max(0.01)
+    };
+    let halves: [Vec<f64>; 2] = [0, 1].map(|k| times.iter().copied().skip(k).step_by(2).collect());
+    let [h0, h1] = halves;
+    if score(&h1) < score(&h0) {
+        h1
+    } else {
+        h0
+    }
 }
 
 /// The whole-song phase check on `times` (seconds): when the kick ([`Onsets::kick`]) is stronger
@@ -1002,8 +1089,14 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
             f / on.frame_rate - p.latency.own
         })
         .collect();
+    // The median beat interval of every committee member (s).
+    let mut member_intervals = Vec::new();
     let times = if let (true, Some(full_band)) = (p.committee, &features.full_band) {
         let mut lists = super::committee::members(full_band, &on, p, own);
+        member_intervals = lists
+            .iter()
+            .map(|l| super::meter::median_lag(l, 1.0))
+            .collect();
         let i = match p.committee_member {
             Some(m) => m.min(lists.len() - 1),
             None => {
@@ -1027,13 +1120,25 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
     } else {
         own
     };
-    let times = if p.double_below_bpm > 0.0 {
+    let times = if p.double_below_bpm > 0.0 && !(p.double_after_phase && p.phase_ratio > 0.0) {
         doubled_if_half(times, &on, p)
     } else {
         times
     };
     let times = if p.phase_ratio > 0.0 {
         phase_checked(times, &on, p)
+    } else {
+        times
+    };
+    let times = halved_if_double(times, &on, p, &member_intervals);
+    let times = if p.double_after_phase && p.double_below_bpm > 0.0 && p.phase_ratio > 0.0 {
+        let n = times.len();
+        let doubled = doubled_if_half(times, &on, p);
+        if doubled.len() > n {
+            phase_checked(doubled, &on, p)
+        } else {
+            doubled
+        }
     } else {
         times
     };

@@ -841,6 +841,15 @@ pub const PUSH_SPEAKER_FROM: usize = 104;
 /// feel's own groove.
 pub const SECTION_FROM: usize = 136;
 
+/// From this song of [`suite`] on (the songs before unchanged), two feels whose metrical level is
+/// easy to mistake take turns, two songs of each, 30 s with the seed's own tempo curve and
+/// colouring like the first 48: the half-time feel at 125–150 BPM ([`Feel::HalfTime`]: the kick
+/// on one and the snare on three sound half as fast as the beat the hats, bass and melody mark),
+/// and reggae at 70–85 BPM ([`Feel::Reggae`]: the hi-hat on every "and" louder than on the beat,
+/// the bass and the chords on the "and", the kick and snare on three, so the eighths sound like
+/// the beat).
+pub const LEVEL_FROM: usize = 152;
+
 /// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
 /// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
 /// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
@@ -855,7 +864,10 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
             // From `PUSH_SPEAKER_FROM` on, a fifth kind joins the four in turn; from
             // `SECTION_FROM` on, two others take turns.
             let kinds = if i >= PUSH_SPEAKER_FROM { 5 } else { 4 };
-            let hard = if i >= SECTION_FROM {
+            let level = (i >= LEVEL_FROM).then(|| ((i - LEVEL_FROM) / 2) % 2);
+            let hard = if level.is_some() {
+                None
+            } else if i >= SECTION_FROM {
                 Some(5 + ((i - SECTION_FROM) / 2) % 2)
             } else {
                 (i >= HARD_FROM).then(|| ((i - HARD_FROM) / 2) % kinds)
@@ -869,11 +881,17 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                     Feel::OffbeatSnare,
                 ][h.gen_range(0..4)],
                 Some(_) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk][h.gen_range(0..3)],
+                None if level == Some(0) => Feel::HalfTime,
+                None if level == Some(1) => Feel::Reggae,
                 None if late => Feel::HarmonyLed,
                 None => Feel::ALL[i % Feel::ALL.len()],
             };
             let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9));
-            let (lo, hi) = feel.tempo_range();
+            let (lo, hi) = match level {
+                Some(0) => (125.0, 150.0),
+                Some(_) => (70.0, 85.0),
+                None => feel.tempo_range(),
+            };
             let bpm = (r.gen_range(lo..=hi) * 10.0f64).round() / 10.0;
             let duration_s = 30.0;
             let tempo = match r.gen_range(0..10) {
@@ -1148,6 +1166,18 @@ mod tests {
             .filter(|x| x.style.variation == Some(Variation::Push) && x.style.speaker.is_some())
             .count();
         assert!(speakers >= 2, "{speakers} push songs through a speaker");
+        let levels = suite(LEVEL_FROM + 8);
+        assert_eq!(levels[..LEVEL_FROM], suite(LEVEL_FROM)[..]);
+        for (k, x) in levels[LEVEL_FROM..].iter().enumerate() {
+            let (feel, lo, hi) = if (k / 2) % 2 == 0 {
+                (Feel::HalfTime, 125.0, 150.0)
+            } else {
+                (Feel::Reggae, 70.0, 85.0)
+            };
+            assert_eq!(x.style.feel, feel, "{}", x.name);
+            assert!((lo..=hi).contains(&x.style.bpm), "{}", x.name);
+            assert_eq!(x.style.variation, None, "{}", x.name);
+        }
         let sections = suite(SECTION_FROM + 8);
         assert_eq!(sections[..SECTION_FROM], suite(SECTION_FROM)[..]);
         let new = &sections[SECTION_FROM..];
