@@ -301,17 +301,21 @@ fn head_turn_and_nod_against_the_chest() {
     assert_near(angle(&r, &p, "head_tilt"), 0.3, 1e-4, "head_tilt");
 }
 
-#[test]
-fn figure_boundaries_cross_fade_and_speed_stays_within_limits() {
-    let r = load("humanoid");
-    // Two figures that disagree completely: arms down vs arms forward.
-    let g = graph_of(
+/// Two figures of 1 s at 50 fps that disagree completely: arms down, then arms forward.
+fn arms_down_then_forward() -> MotionGraph {
+    graph_of(
         vec![
             vec![arms_down().pose(); 51],
             vec![arms_forward().pose(); 51],
         ],
         0.02,
-    );
+    )
+}
+
+#[test]
+fn figure_boundaries_cross_fade_and_speed_stays_within_limits() {
+    let r = load("humanoid");
+    let g = arms_down_then_forward();
     let c = dance(&g, &[0, 1, 0]);
     let rt = Retargeter::new(&r, &g, &c, &RetargetOptions::default());
     let j = r.joint_index("l_sho_pitch").unwrap();
@@ -950,13 +954,7 @@ fn a_fast_song_at_half_tempo_lifts_each_foot_in_every_eight_of_its_beats() {
 #[test]
 fn the_watched_trajectory_is_what_the_whole_trajectory_sends_the_watched_joints() {
     let r = load("humanoid");
-    let g = graph_of(
-        vec![
-            vec![arms_down().pose(); 51],
-            vec![arms_forward().pose(); 51],
-        ],
-        0.02,
-    );
+    let g = arms_down_then_forward();
     let c = dance(&g, &[0, 1, 0]);
     let legs = Some(LegsMode::Stance);
     let opts = RetargetOptions {

@@ -921,15 +921,12 @@ fn halved_if_double(
     {
         return times;
     }
-    let last = on.all.len().saturating_sub(1);
-    let frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(last);
     let score = |h: &[f64]| -> f64 {
         let harmony = super::meter::harmonic_change_ratio(h, &on.tonal, on.tonal_rate);
         let kick = if on.kick.is_empty() {
             1.0
         } else {
-            let frames: Vec<usize> = h.iter().map(|&t| frame(t)).collect();
-            off_beat_ratio(&frames, &on.kick)
+            kick_ratio(h, on)
         };
         harmony.max(0.01) * kick.max(0.01)
     };
@@ -942,6 +939,16 @@ fn halved_if_double(
     }
 }
 
+/// [`off_beat_ratio`] of the beats `times` (seconds) on the kick ([`Onsets::kick`]).
+fn kick_ratio(times: &[f64], on: &Onsets) -> f64 {
+    let last = on.all.len().saturating_sub(1);
+    let frames: Vec<usize> = times
+        .iter()
+        .map(|&t| ((t * on.frame_rate).round().max(0.0) as usize).min(last))
+        .collect();
+    off_beat_ratio(&frames, &on.kick)
+}
+
 /// The whole-song phase check on `times` (seconds): when the kick ([`Onsets::kick`]) is stronger
 /// half-way between the beats than at them by more than `p.phase_ratio`, the beats move to the
 /// fraction of each interval (between a quarter and three quarters) where the kick is strongest
@@ -949,8 +956,7 @@ fn halved_if_double(
 fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
     let last = on.all.len().saturating_sub(1);
     let frame = |t: f64| ((t * on.frame_rate).round().max(0.0) as usize).min(last);
-    let frames: Vec<usize> = times.iter().map(|&t| frame(t)).collect();
-    let kick = off_beat_ratio(&frames, &on.kick);
+    let kick = kick_ratio(&times, on);
     let at = |f: f64| times.windows(2).map(move |w| w[0] + f * (w[1] - w[0]));
     if kick <= p.phase_ratio {
         // The kick says nothing either way (within the same factor of even): the harmony decides.

@@ -451,20 +451,10 @@ pub fn watched_trajectory(
     legs: Option<LegsMode>,
     hz: f64,
 ) -> (Vec<f64>, usize) {
-    let hz = if hz.is_finite() && hz > 0.0 {
-        hz
-    } else {
-        robot.tick_hz
-    };
+    let hz = rate_or_robots(hz, robot);
     let watched = watched_joints(robot, legs);
     let w = watched.len();
-    let end = choreo
-        .segments
-        .last()
-        .map_or(0.0, |s| s.end_s)
-        .max(choreo.duration_s);
-    let end = if end.is_finite() { end.max(0.0) } else { 0.0 };
-    let count = (end * hz + 1e-9).floor() as usize + 1;
+    let count = frame_count(choreo, hz);
     // The legs' plan moves only the legs: the stance stands in for it.
     let mode = legs.unwrap_or(robot.mapping.legs.mode);
     let opts = RetargetOptions {
@@ -515,6 +505,27 @@ pub fn watched_trajectory(
         }
     }
     (out, w)
+}
+
+/// `hz` where it is a rate (finite, above 0), else the robot's tick rate.
+fn rate_or_robots(hz: f64, robot: &Robot) -> f64 {
+    if hz.is_finite() && hz > 0.0 {
+        hz
+    } else {
+        robot.tick_hz
+    }
+}
+
+/// How many frames at `hz` cover `0..=duration_s` of the choreography (the last segment's end if
+/// longer).
+fn frame_count(choreo: &Choreography, hz: f64) -> usize {
+    let end = choreo
+        .segments
+        .last()
+        .map_or(0.0, |s| s.end_s)
+        .max(choreo.duration_s);
+    let end = if end.is_finite() { end.max(0.0) } else { 0.0 };
+    (end * hz + 1e-9).floor() as usize + 1
 }
 
 /// The measured channels of every clip frame used so far, so a trajectory measures each frame once.
@@ -1021,19 +1032,9 @@ pub fn trajectory_with(
     opts: &RetargetOptions,
     tick_hz: f64,
 ) -> Trajectory {
-    let tick_hz = if tick_hz.is_finite() && tick_hz > 0.0 {
-        tick_hz
-    } else {
-        robot.tick_hz
-    };
+    let tick_hz = rate_or_robots(tick_hz, robot);
     let n = robot.joints.len();
-    let end = choreo
-        .segments
-        .last()
-        .map_or(0.0, |s| s.end_s)
-        .max(choreo.duration_s);
-    let end = if end.is_finite() { end.max(0.0) } else { 0.0 };
-    let count = (end * tick_hz + 1e-9).floor() as usize + 1;
+    let count = frame_count(choreo, tick_hz);
     let rt = Retargeter::new(robot, graph, choreo, opts);
     let mut raw = vec![0.0; count * n];
     let mut cache = Some(FrameCache::new(graph));
