@@ -375,48 +375,17 @@ pub fn performed_bas(
                 / joints as f64
         })
         .collect();
+    // The accent detector of the capture's moves, on the robot's joint speeds.
+    let speed: Vec<f32> = speed.iter().map(|&v| v as f32).collect();
     let sigma = smooth_s * hz;
-    let speed = if sigma > 0.0 && sigma.is_finite() {
-        let r = (4.0 * sigma).ceil() as isize;
-        let kernel: Vec<f64> = (-r..=r)
-            .map(|i| (-0.5 * (i as f64 / sigma).powi(2)).exp())
-            .collect();
-        let total: f64 = kernel.iter().sum();
-        (0..n as isize)
-            .map(|k| {
-                kernel
-                    .iter()
-                    .zip(-r..=r)
-                    .map(|(w, i)| w * speed[(k + i).clamp(0, n as isize - 1) as usize])
-                    .sum::<f64>()
-                    / total
-            })
-            .collect()
-    } else {
-        speed
-    };
-    let minima: Vec<usize> = (1..n - 1)
-        .filter(|&i| speed[i] < speed[i - 1] && speed[i] <= speed[i + 1])
-        .collect();
-    let mut intervals: Vec<f64> = b.windows(2).map(|w| w[1] - w[0]).collect();
-    intervals.sort_by(f64::total_cmp);
-    let m = intervals.len();
-    let period = if m % 2 == 1 {
-        intervals[m / 2]
-    } else {
-        0.5 * (intervals[m / 2 - 1] + intervals[m / 2])
-    };
+    let sigma = if sigma.is_finite() { sigma } else { 0.0 };
+    let speed = crate::mocap::moves::gaussian_smooth(&speed, sigma);
+    let period =
+        crate::beats::eval::median(b.windows(2).map(|w| w[1] - w[0]).collect()).unwrap_or(0.0);
     let distance = |xs: &[f64], t: f64| nearest(xs, t).map_or(f64::INFINITY, |i| (t - xs[i]).abs());
-    let peak = |lo: usize, hi: usize| speed[lo..=hi].iter().copied().fold(f64::MIN, f64::max);
-    let accents: Vec<f64> = minima
-        .iter()
-        .enumerate()
-        .filter(|&(k, &i)| {
-            let lo = if k > 0 { minima[k - 1] } else { 0 };
-            let hi = minima.get(k + 1).copied().unwrap_or(n - 1);
-            peak(lo, i).min(peak(i, hi)) - speed[i] >= min_rise
-        })
-        .map(|(_, &i)| i as f64 / hz)
+    let accents: Vec<f64> = crate::mocap::moves::speed_minima(&speed, min_rise as f32)
+        .into_iter()
+        .map(|(i, _, _)| i as f64 / hz)
         .filter(|&t| distance(&b, t) <= period)
         .collect();
     if accents.is_empty() {
