@@ -65,8 +65,9 @@ const SUITE_N: usize = 72;
 /// that change on the way (from song 104 on, pushes through a cheap speaker among them,
 /// `songgen::PUSH_SPEAKER_FROM`; from song 136 on, pushes from half-way to the end and an
 /// off-beat middle third, `songgen::SECTION_FROM`; from song 152 on, half-time feels at 125–150 BPM
-/// and reggae at 70–85, `songgen::LEVEL_FROM`), for tuning only (not part of the default run).
-const DEV_N: usize = 112;
+/// and reggae at 70–85, `songgen::LEVEL_FROM`; from song 184 on, a hemiola and 3+3+2 at 140–160,
+/// `songgen::METER_FROM`), for tuning only (not part of the default run).
+const DEV_N: usize = 128;
 
 struct Song {
     set: &'static str,

@@ -684,3 +684,22 @@ fn the_beats_are_on_the_attacks_not_where_the_onset_functions_peak() {
         );
     }
 }
+
+#[test]
+fn a_dotted_quarter_pulse_does_not_take_the_beat_to_two_thirds_of_its_tempo() {
+    // Two generated hemiolas (148 and 157 BPM): the kick and the bass on every dotted quarter
+    // across the bar lines, the snare on two and four, the chords changing at the bar line and
+    // the bass's note on beats one and three. The level two thirds as fast as the beat is the
+    // strongest in the onsets and in the bar comb (tracked at 99 and 104 BPM, F 0.39-0.40), but
+    // the chords change between its beats; members of the committee at the beat, whose chords
+    // change on their beats, must take over.
+    use danced::songgen::Feel;
+    let suite = danced::songgen::suite(194);
+    for i in [184, 193] {
+        let s = &suite[i];
+        assert_eq!(s.style.feel, Feel::Hemiola, "{}", s.name);
+        let song = danced::songgen::render(s.seed, &s.style);
+        let f = tracked_f(&song);
+        assert!(f >= 0.9, "{}: F = {f}", s.name);
+    }
+}

@@ -121,6 +121,50 @@ pub fn choose_level(
     best
 }
 
+/// Which of `lists` (beat times, seconds) to take after [`choose_level`] took `chosen`, from the
+/// harmony: `chosen`, unless its chroma changes more than `chosen_above` times as much half-way
+/// between its beats as at them ([`harmonic_change_ratio`] on `x`, at `rate` Hz) and a member at a
+/// level 1.2–1.8 times faster or slower (4:3, 3:2; not an octave) measures below `member_below`
+/// (its chords change on its beats); among those, the one with the most `agreement`. Chords and
+/// bass notes change on the beat, and fall across the beats of a level two thirds or three
+/// quarters as fast (a dotted-quarter pulse across the bar lines). `chosen_above` or `member_below`
+/// ≤ 0 turns it off.
+pub fn harmony_level(
+    lists: &[Vec<f64>],
+    agreement: &[f64],
+    chosen: usize,
+    x: &[f32],
+    rate: f64,
+    chosen_above: f64,
+    member_below: f64,
+) -> usize {
+    if member_below <= 0.0 || chosen_above <= 0.0 || chosen >= lists.len() {
+        return chosen;
+    }
+    let lags: Vec<f64> = lists.iter().map(|l| median_lag(l, 1.0)).collect();
+    let base = lags[chosen];
+    let other = |l: f64| {
+        let r = if l > base { l / base } else { base / l };
+        l > 0.0 && (1.2..=1.8).contains(&r)
+    };
+    if base <= 0.0
+        || !lags.iter().any(|&l| other(l))
+        || harmonic_change_ratio(&lists[chosen], x, rate) <= chosen_above
+    {
+        return chosen;
+    }
+    let mut best = chosen;
+    for (k, &l) in lags.iter().enumerate() {
+        if other(l)
+            && (best == chosen || agreement[k] > agreement[best])
+            && (0.0..member_below).contains(&harmonic_change_ratio(&lists[k], x, rate))
+        {
+            best = k;
+        }
+    }
+    best
+}
+
 /// The chroma (12 pitch classes, 80–1300 Hz, unit length) of `x` (at `rate` Hz) in a Hann window
 /// of `n` samples centred at `t` seconds.
 fn chroma_at(

@@ -169,6 +169,12 @@ pub struct TrackerParams {
     /// the reggae tracked at its eighths 1.02–2.29; the right reggae's doubled lists 1.10–1.45, the
     /// half levels' at most 0.91).
     pub level_harmony_ratio: f64,
+    /// The metrical level from the harmony between levels that are not octaves: when the chosen
+    /// list's chroma changes more than `level_harmony_ratio` times as much half-way between its
+    /// beats as at them, a committee member at a level 1.2–1.8 times faster or slower whose ratio
+    /// is below this takes over ([`super::meter::harmony_level`]); 0 (or `level_harmony_ratio`
+    /// 0) turns it off. Default 0.9.
+    pub level_switch_harmony: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
@@ -252,6 +258,7 @@ impl Default for TrackerParams {
             double_below_bpm: 78.0,
             double_after_phase: true,
             level_harmony_ratio: 1.0,
+            level_switch_harmony: 0.9,
             double_mid_ratio: 0.5,
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
@@ -1111,13 +1118,22 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
                 if lists.len() < 3 {
                     chosen
                 } else {
-                    super::meter::choose_level(
+                    let by_bar = super::meter::choose_level(
                         &lists,
                         &agreement,
                         chosen,
                         &placed,
                         on.frame_rate,
                         p.level_ratio,
+                    );
+                    super::meter::harmony_level(
+                        &lists,
+                        &agreement,
+                        by_bar,
+                        &on.tonal,
+                        on.tonal_rate,
+                        p.level_harmony_ratio,
+                        p.level_switch_harmony,
                     )
                 }
             }

@@ -140,6 +140,15 @@ pub enum Feel {
     /// the snare and organ stabs on every "and", the bass in eighths; only the harmony marks the
     /// beat (the bass changes note on every beat, the chord every two beats).
     HarmonyLed,
+    /// A hemiola over 4/4: the kick and the bass on every third eighth (every dotted quarter,
+    /// across the bar lines: eight of them in three bars), the hats on the eighths; the snare on
+    /// two and four, the chords (a new one every bar), the bass's notes (the root, then the fifth
+    /// from beat three) and the melody's louder notes on the beat keep the written beat, while
+    /// the low band's level two thirds as fast as the beat sounds strongest.
+    Hemiola,
+    /// 3+3+2 in every bar: the kick and the bass on the first, fourth and seventh eighth, the
+    /// snare on the second and fourth beat, the hats on the eighths.
+    ThreeThreeTwo,
 }
 
 impl Feel {
@@ -186,6 +195,7 @@ impl Feel {
             Feel::Funk => (90.0, 115.0),
             Feel::Ballad => (60.0, 75.0),
             Feel::HarmonyLed => (90.0, 150.0),
+            Feel::Hemiola | Feel::ThreeThreeTwo => (140.0, 160.0),
         }
     }
 
@@ -205,6 +215,8 @@ impl Feel {
             Feel::Funk => "funk",
             Feel::Ballad => "ballad",
             Feel::HarmonyLed => "harmony-led",
+            Feel::Hemiola => "hemiola",
+            Feel::ThreeThreeTwo => "three-three-two",
         }
     }
 }
@@ -512,8 +524,32 @@ fn drum_pattern(feel: Feel, bar: usize) -> (Vec<Hit>, Vec<Hit>, Vec<HatHit>) {
                 hats.push((b, 0.5, 0.35, false));
             }
         }
+        Feel::Hemiola | Feel::ThreeThreeTwo => {
+            for (b, f, g) in grouped_eighths(feel, bar) {
+                kick.push((b, f, g));
+            }
+            snare.extend([(1, 0.0, 0.8), (3, 0.0, 0.8)]);
+            for b in 0..4 {
+                hats.push((b, 0.0, 0.4, false));
+                hats.push((b, 0.5, 0.4, false));
+            }
+        }
     }
     (kick, snare, hats)
+}
+
+/// Where the kick and the bass of [`Feel::Hemiola`] and [`Feel::ThreeThreeTwo`] fall in bar `bar`
+/// (of four beats, in eighths): every third eighth counted from the song's start (a dotted-quarter
+/// pulse across the bar lines), or the first, fourth and seventh eighth of every bar; each
+/// (beat, fraction of the beat, gain).
+fn grouped_eighths(feel: Feel, bar: usize) -> Vec<Hit> {
+    (0..8)
+        .filter(|&e| match feel {
+            Feel::Hemiola => (bar * 8 + e) % 3 == 0,
+            _ => e % 3 == 0,
+        })
+        .map(|e| (e / 2, 0.5 * (e % 2) as f64, 1.0))
+        .collect()
 }
 
 /// Renders `style` with `seed`: the same pair gives the same song everywhere.
@@ -671,6 +707,14 @@ pub fn render(seed: u64, style: &Style) -> Song {
                         let n = half_root(b) + w;
                         mix.bass(at(b, f) + jitter(3), n, beat_len_here * 0.4, 0.5);
                     }
+                }
+            }
+            Feel::Hemiola | Feel::ThreeThreeTwo => {
+                // The rhythm in threes, the notes on the written beat: the root in the bar's
+                // first half, the fifth in its second.
+                for (b, f, _) in grouped_eighths(style.feel, bi) {
+                    let n = root + if b < 2 { 0.0 } else { 7.0 };
+                    mix.bass(at(b, f) + jitter(3), n, beat_len_here * 0.6, 0.55);
                 }
             }
             Feel::Shuffle => {
@@ -850,6 +894,13 @@ pub const SECTION_FROM: usize = 136;
 /// the beat).
 pub const LEVEL_FROM: usize = 152;
 
+/// From this song of [`suite`] on (the songs before unchanged), two grooves whose accents group
+/// the eighths in threes take turns, two songs of each, 30 s at 140–160 BPM with the seed's own
+/// tempo curve and colouring: the hemiola ([`Feel::Hemiola`]: the kick and bass on every dotted
+/// quarter, so a level two thirds as fast as the beat, a 3:2 confusion, sounds strongest) and
+/// 3+3+2 in every bar ([`Feel::ThreeThreeTwo`]).
+pub const METER_FROM: usize = 184;
+
 /// The synthetic suite: `n` songs, the first 48 cycling through [`Feel::ALL`], each with a tempo
 /// curve, a timbre and colouring drawn from its seed. Rounds of twelve alternate between the tuning
 /// half (rounds 0, 2, …) and the held-out half (rounds 1, 3, …), so both halves hold every feel.
@@ -864,7 +915,11 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
             // From `PUSH_SPEAKER_FROM` on, a fifth kind joins the four in turn; from
             // `SECTION_FROM` on, two others take turns.
             let kinds = if i >= PUSH_SPEAKER_FROM { 5 } else { 4 };
-            let level = (i >= LEVEL_FROM).then(|| ((i - LEVEL_FROM) / 2) % 2);
+            let level = if i >= METER_FROM {
+                Some(2 + ((i - METER_FROM) / 2) % 2)
+            } else {
+                (i >= LEVEL_FROM).then(|| ((i - LEVEL_FROM) / 2) % 2)
+            };
             let hard = if level.is_some() {
                 None
             } else if i >= SECTION_FROM {
@@ -883,13 +938,16 @@ pub fn suite(n: usize) -> Vec<SuiteSong> {
                 Some(_) => [Feel::Rock, Feel::FourOnFloor, Feel::Funk][h.gen_range(0..3)],
                 None if level == Some(0) => Feel::HalfTime,
                 None if level == Some(1) => Feel::Reggae,
+                None if level == Some(2) => Feel::Hemiola,
+                None if level == Some(3) => Feel::ThreeThreeTwo,
                 None if late => Feel::HarmonyLed,
                 None => Feel::ALL[i % Feel::ALL.len()],
             };
             let mut r = ChaCha8Rng::seed_from_u64(seed.wrapping_mul(0x9E37_79B9));
             let (lo, hi) = match level {
                 Some(0) => (125.0, 150.0),
-                Some(_) => (70.0, 85.0),
+                Some(1) => (70.0, 85.0),
+                Some(_) => (140.0, 160.0),
                 None => feel.tempo_range(),
             };
             let bpm = (r.gen_range(lo..=hi) * 10.0f64).round() / 10.0;
@@ -1177,6 +1235,13 @@ mod tests {
             assert_eq!(x.style.feel, feel, "{}", x.name);
             assert!((lo..=hi).contains(&x.style.bpm), "{}", x.name);
             assert_eq!(x.style.variation, None, "{}", x.name);
+        }
+        let meters = suite(METER_FROM + 8);
+        assert_eq!(meters[..METER_FROM], suite(METER_FROM)[..]);
+        for (k, x) in meters[METER_FROM..].iter().enumerate() {
+            let feel = [Feel::Hemiola, Feel::ThreeThreeTwo][(k / 2) % 2];
+            assert_eq!(x.style.feel, feel, "{}", x.name);
+            assert!((140.0..=160.0).contains(&x.style.bpm), "{}", x.name);
         }
         let sections = suite(SECTION_FROM + 8);
         assert_eq!(sections[..SECTION_FROM], suite(SECTION_FROM)[..]);
