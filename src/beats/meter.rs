@@ -23,6 +23,13 @@
 //! level's by `TrackerParams::level_ratio` (1.5; on the tuning halves the one switch measured 1.9,
 //! the nearest non-switch 1.08).
 //!
+//! The bar comb favours a dotted-quarter pulse that runs across the bar lines (a hemiola: three
+//! bars of four beats are two of its bars), so a second check reads the harmony
+//! ([`harmony_level`]): when the chosen level's chords change more between its beats than at them
+//! ([`harmonic_change_ratio`], as the phase check below reads it), a member at a level 1.2–1.8
+//! times faster or slower whose chords change on its beats takes over, and so does one at twice
+//! the tempo of a slow chosen level (a half level off the song's grid).
+//!
 //! ## The phase, from the harmony
 //!
 //! Chords and bass notes change on the beat far more often than on the "and" (Goto & Muraoka,
@@ -127,8 +134,11 @@ pub fn choose_level(
 /// level 1.2–1.8 times faster or slower (4:3, 3:2; not an octave) measures below `member_below`
 /// (its chords change on its beats); among those, the one with the most `agreement`. Chords and
 /// bass notes change on the beat, and fall across the beats of a level two thirds or three
-/// quarters as fast (a dotted-quarter pulse across the bar lines). `chosen_above` or `member_below`
-/// ≤ 0 turns it off.
+/// quarters as fast (a dotted-quarter pulse across the bar lines). A `chosen` list slower than
+/// `double_below_bpm` also gives way so to a member at twice its tempo (within 5 %): a half level
+/// whose chords change between its beats is off the song's grid. `chosen_above` or
+/// `member_below` ≤ 0 turns it off.
+#[allow(clippy::too_many_arguments)]
 pub fn harmony_level(
     lists: &[Vec<f64>],
     agreement: &[f64],
@@ -137,15 +147,17 @@ pub fn harmony_level(
     rate: f64,
     chosen_above: f64,
     member_below: f64,
+    double_below_bpm: f64,
 ) -> usize {
     if member_below <= 0.0 || chosen_above <= 0.0 || chosen >= lists.len() {
         return chosen;
     }
     let lags: Vec<f64> = lists.iter().map(|l| median_lag(l, 1.0)).collect();
     let base = lags[chosen];
+    let slow = base > 0.0 && 60.0 / base < double_below_bpm;
     let other = |l: f64| {
         let r = if l > base { l / base } else { base / l };
-        l > 0.0 && (1.2..=1.8).contains(&r)
+        l > 0.0 && ((1.2..=1.8).contains(&r) || (slow && (base / l - 2.0).abs() <= 0.1))
     };
     if base <= 0.0
         || !lags.iter().any(|&l| other(l))
@@ -157,7 +169,8 @@ pub fn harmony_level(
     for (k, &l) in lags.iter().enumerate() {
         if other(l)
             && (best == chosen || agreement[k] > agreement[best])
-            && (0.0..member_below).contains(&harmonic_change_ratio(&lists[k], x, rate))
+            && (f64::MIN_POSITIVE..member_below)
+                .contains(&harmonic_change_ratio(&lists[k], x, rate))
         {
             best = k;
         }

@@ -17,7 +17,11 @@
 //! Between the committee and the phase check, the metrical level may give way to another
 //! member's ([`super::meter`]): a level 4:3 or 3:2 from the committee's whose bar-level periodicity
 //! over the whole song is much stronger (members sharing a tempo model are not independent
-//! voters, and agree on the same wrong level).
+//! voters, and agree on the same wrong level); and then to a member's whose chords change on its
+//! beats, when the chosen list's change more between its beats than at them
+//! ([`super::meter::harmony_level`], `level_switch_harmony`): a 3:2 or 4:3 level, or, for a list
+//! slower than 85 BPM, the level twice as fast (a dotted-quarter pulse across the bar lines is
+//! the strongest in the onsets and in the bar comb, but the harmony moves with the written beat).
 //!
 //! After the phase check, the octave is decided from the harmony and the half-way points. A beat
 //! list slower than 78 BPM whose half-way points carry at least half the onset of its beats
@@ -175,6 +179,10 @@ pub struct TrackerParams {
     /// is below this takes over ([`super::meter::harmony_level`]); 0 (or `level_harmony_ratio`
     /// 0) turns it off. Default 0.9.
     pub level_switch_harmony: f64,
+    /// A chosen list slower than this (BPM) whose chroma changes more between its beats than at
+    /// them (`level_harmony_ratio`) also gives way, as `level_switch_harmony` says, to a member at
+    /// twice its tempo; 0 turns it off. Default 85.
+    pub level_switch_below_bpm: f64,
     /// Upper edge of the kick's band the phase check listens to, Hz. Default 90.
     pub phase_band_hz: f64,
     /// Upper edge of the "low" onset bands, Hz. Default 200.
@@ -259,6 +267,7 @@ impl Default for TrackerParams {
             double_after_phase: true,
             level_harmony_ratio: 1.0,
             level_switch_harmony: 0.9,
+            level_switch_below_bpm: 85.0,
             double_mid_ratio: 0.5,
             phase_band_hz: 90.0,
             low_band_hz: LOW_BAND_HZ,
@@ -1134,6 +1143,7 @@ pub fn track_features(features: super::stream::Features, p: &TrackerParams) -> B
                         on.tonal_rate,
                         p.level_harmony_ratio,
                         p.level_switch_harmony,
+                        p.level_switch_below_bpm,
                     )
                 }
             }
