@@ -708,7 +708,7 @@ fn a_dotted_quarter_pulse_does_not_take_the_beat_to_two_thirds_of_its_tempo() {
 fn a_half_level_whose_chords_change_between_its_beats_gives_way_to_the_beat() {
     // Two generated 3+3+2 grooves (157 and 144 BPM): the kick and the bass on the first, fourth
     // and seventh eighth of every bar. Most of the committee tracks the beat, but the one chosen
-    // tracks half of it half a beat off the song's grid (F 0.00 at 72-78 BPM); the chords change
+    // tracks half of it half a beat off the song's grid (F 0.00 at 71-78 BPM); the chords change
     // between its beats, and at the beats of the members at twice its tempo.
     use danced::songgen::Feel;
     let suite = danced::songgen::suite(200);
