@@ -720,3 +720,22 @@ fn a_half_level_whose_chords_change_between_its_beats_gives_way_to_the_beat() {
         assert!(f >= 0.9, "{}: F = {f}", s.name);
     }
 }
+
+#[test]
+fn a_one_drop_on_the_and_is_moved_by_its_kick_whatever_the_bass_says() {
+    // Two generated reggae songs (82 and 83 BPM): the kick on the third beat alone, the bass,
+    // the skank and the louder hi-hat on every "and". The committee tracks the "and"s (F 0.00);
+    // the kick is 7-21 times stronger half-way between those beats than at them, but the bass
+    // changes note on the "and", so the harmony agreed with the beats as they were and kept them;
+    // and the bar-by-bar phase, read on the harmony and the high band, must not take the whole
+    // song back.
+    use danced::songgen::Feel;
+    let suite = danced::songgen::suite(172);
+    for i in [167, 171] {
+        let s = &suite[i];
+        assert_eq!(s.style.feel, Feel::Reggae, "{}", s.name);
+        let song = danced::songgen::render(s.seed, &s.style);
+        let f = tracked_f(&song);
+        assert!(f >= 0.85, "{}: F = {f}", s.name);
+    }
+}

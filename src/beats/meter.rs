@@ -417,7 +417,10 @@ pub fn sectioned_phase(
         })
         .collect();
     let moved = two_state_path(&evidence, cost);
-    if !moved.iter().any(|&m| m) {
+    // A passage, not the song: where most of it would move, the whole-song checks have already
+    // decided its phase (a one-drop's kick against a bass that changes note on the "and").
+    let n_moved = moved.iter().filter(|&&m| m).count();
+    if n_moved == 0 || 4 * n_moved > 3 * bars {
         return times;
     }
     // Beat i is moved with its bar (the last, partial bar's beats go with the bar before).

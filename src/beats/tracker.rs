@@ -144,6 +144,11 @@ pub struct TrackerParams {
     /// generator's push songs heard through a cheap speaker (which takes away the kick's body on
     /// the beats); every song of the tuning halves the kick rightly moved measured 1.5–16.
     pub phase_harmony_agree: f64,
+    /// A kick ratio at which the kick moves the beats whatever the harmony says
+    /// (`phase_harmony_agree` is not asked); 0: never. Default 4 (on the tuning halves and the
+    /// development set, the pushes the harmony rightly keeps measured 1.60–1.96, the one-drop
+    /// reggae it wrongly kept on the "and" 6.9 and 21).
+    pub phase_kick_sure: f64,
     /// A beat list slower than this (BPM, from its median interval) whose half-way points carry
     /// nearly as much onset as its beats ([`mid_onset_ratio`] at least `double_mid_ratio`) is
     /// half the song's pulse, and gets a beat at every half-way point; 0 turns this off. Default
@@ -263,6 +268,7 @@ impl Default for TrackerParams {
             follow_change_cost: 4.0,
             phase_ratio: 1.5,
             phase_harmony_agree: 1.0,
+            phase_kick_sure: 4.0,
             double_below_bpm: 78.0,
             double_after_phase: true,
             level_harmony_ratio: 1.0,
@@ -997,9 +1003,12 @@ fn phase_checked(times: Vec<f64>, on: &Onsets, p: &TrackerParams) -> Vec<f64> {
         return times;
     }
     // The kick says the beats are on the "and": unless the harmony changes on the beats as they
-    // are (a phrase of pushes under chords that stay on the beat).
+    // are (a phrase of pushes under chords that stay on the beat) and the kick is not sure (a
+    // one-drop's kick, on the third beat alone, is many times stronger there than on the beats
+    // as they are, while the reggae's bass changes note on the "and").
     if p.phase_harmony_agree > 0.0
         && p.harmony_ratio > 0.0
+        && (p.phase_kick_sure <= 0.0 || kick < p.phase_kick_sure)
         && super::meter::harmonic_change_ratio(&times, &on.tonal, on.tonal_rate)
             <= p.phase_harmony_agree
     {
