@@ -139,6 +139,16 @@ fn the_genetic_plan_is_deterministic_whatever_the_thread_count() {
     let a = one.install(|| synth::plan(&track, &g, &opts, Algorithm::Genetic, 9).unwrap());
     let b = three.install(|| synth::plan(&track, &g, &opts, Algorithm::Genetic, 9).unwrap());
     assert_eq!(a, b);
+    // Islands evolve in parallel, each from its own random stream.
+    let mut islands = opts.clone();
+    islands.genetic.islands = 4;
+    let candidates = |pool: &rayon::ThreadPool| {
+        pool.install(|| {
+            synth::plan_candidates(&track, &g, &islands, Algorithm::Genetic, 9, 4, &|_, _| {})
+                .unwrap()
+        })
+    };
+    assert_eq!(candidates(&one), candidates(&three));
 }
 
 // ---- the binary ----

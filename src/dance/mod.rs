@@ -20,7 +20,6 @@ use crate::mocap::{AnalyzeOptions, MocapError, MotionGraph};
 use crate::retarget::{RetargetOptions, Trajectory};
 use crate::robot::{LegsMode, Robot, RobotError};
 use crate::synth::{Algorithm, Choreography, PlanMetrics, Segment, SynthError, SynthOptions};
-use rayon::prelude::*;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 use std::path::{Path, PathBuf};
@@ -591,24 +590,34 @@ pub fn prepare_with(
                 &format!("planning the dance ({})", spec.algorithm),
             )?;
             let t = Instant::now();
-            let k = match &robot {
-                Some(_) => spec.synth.genetic.rerank,
-                None => 1,
-            };
-            let candidates = crate::synth::plan_candidates(
-                &track,
-                &graph,
-                &spec.synth,
-                spec.algorithm,
-                spec.seed,
-                k,
-                &|done, total| progress.generation(done, total),
-            )?;
+            let generation = |done, total| progress.generation(done, total);
             let plan = match &robot {
-                Some(r) if candidates.len() > 1 => {
-                    rerank_performed(r, spec.legs, &graph, &track, &spec.synth, candidates)
+                Some(r) => {
+                    let judge = |p: &Choreography| {
+                        performed_bas(r, spec.legs, &graph, &track, p, &spec.synth)
+                    };
+                    let (plan, judged) = crate::synth::plan_judged(
+                        &track,
+                        &graph,
+                        &spec.synth,
+                        spec.algorithm,
+                        spec.seed,
+                        &generation,
+                        &judge,
+                    )?;
+                    if let Some(b) = judged {
+                        tracing::info!("kept the plan of performed BAS {b:.3}");
+                    }
+                    plan
                 }
-                _ => candidates.into_iter().next().expect("at least one plan"),
+                None => crate::synth::plan_with_progress(
+                    &track,
+                    &graph,
+                    &spec.synth,
+                    spec.algorithm,
+                    spec.seed,
+                    &generation,
+                )?,
             };
             let plan_s = t.elapsed().as_secs_f64();
             let metrics = crate::synth::metrics_with(&track, &graph, &plan, &spec.synth);
@@ -664,57 +673,29 @@ pub fn prepare_with(
     })
 }
 
-/// Of `candidates` (best first), the plan whose arm and head accents, retargeted onto `robot` at its
-/// tick rate (`retarget::watched_trajectory`), align best with the song's beats
-/// (`synth::performed_bas`, 30 ms smoothing, σ = `bas_sigma_s`), among those that match at least
-/// as many beats as the first; ties keep the earlier.
-fn rerank_performed(
+/// How well the plan's arm and head accents, retargeted onto `robot` at its tick rate
+/// (`retarget::watched_trajectory`), align with the song's beats: `synth::performed_bas` on the
+/// beat (30 ms smoothing, σ = `bas_sigma_s`).
+fn performed_bas(
     robot: &Robot,
     legs: Option<LegsMode>,
     graph: &MotionGraph,
     track: &BeatTrack,
+    plan: &Choreography,
     opts: &SynthOptions,
-    candidates: Vec<Choreography>,
-) -> Choreography {
-    let t = Instant::now();
-    let beats = track.times();
-    let matched =
-        |p: &Choreography| crate::synth::metrics_with(track, graph, p, opts).matched_beats;
-    let floor = candidates.first().map_or(0, matched);
-    let scored: Vec<(f64, Choreography)> = candidates
-        .into_par_iter()
-        .map(|p| {
-            let (angles, joints) =
-                crate::retarget::watched_trajectory(robot, graph, &p, legs, robot.tick_hz);
-            let b = crate::synth::performed_bas(
-                &angles,
-                joints,
-                robot.tick_hz,
-                &beats,
-                PERFORMED_SMOOTH_S,
-                f64::from(crate::retarget::WATCHED_MIN_RISE_RAD_S),
-                opts.bas_sigma_s,
-            );
-            let ok = matched(&p) >= floor;
-            (if ok { b.on_beat } else { f64::NEG_INFINITY }, p)
-        })
-        .collect();
-    for (k, (b, _)) in scored.iter().enumerate() {
-        tracing::debug!("candidate plan {k}: performed BAS {b:.3}");
-    }
-    let mut best = 0;
-    for (k, (b, _)) in scored.iter().enumerate() {
-        if *b > scored[best].0 + 1e-12 {
-            best = k;
-        }
-    }
-    tracing::info!(
-        "kept candidate plan {best} of {} (performed BAS {:.3}; re-ranked in {:.3} s)",
-        scored.len(),
-        scored[best].0,
-        t.elapsed().as_secs_f64()
-    );
-    scored.into_iter().nth(best).expect("a candidate").1
+) -> f64 {
+    let (angles, joints) =
+        crate::retarget::watched_trajectory(robot, graph, plan, legs, robot.tick_hz);
+    crate::synth::performed_bas(
+        &angles,
+        joints,
+        robot.tick_hz,
+        &track.times(),
+        PERFORMED_SMOOTH_S,
+        f64::from(crate::retarget::WATCHED_MIN_RISE_RAD_S),
+        opts.bas_sigma_s,
+    )
+    .on_beat
 }
 
 /// The smoothing of the joint speed whose minima are the performed accents, seconds (the

@@ -18,6 +18,12 @@
 //! that runs out before the song ends is completed by the probabilistic greedy without look-ahead.
 //! The best `elite` individuals survive unchanged.
 //!
+//! With `islands` above 1 the population is split into islands that evolve apart from their own
+//! seeds (see [`run_best`]), so the search's best plans come from separate searches. With a judge
+//! of the plans' performed beat alignment ([`run_judged`]), the `rerank` best distinct plans are
+//! judged, children bred from them by the same crossover and mutation are judged too, and the
+//! best judged plan that matches as many beats as the search's best is kept.
+//!
 //! Every random choice of a child is drawn from its own `ChaCha8Rng`, seeded in order from the run's
 //! generator, and children are evaluated in parallel with rayon: the result does not depend on the
 //! number of threads.
@@ -26,6 +32,7 @@ use super::greedy;
 use super::timing::{Ctx, Placement};
 use crate::beats::BeatTrack;
 use crate::mocap::MotionGraph;
+use crate::synth::SynthOptions;
 use rand::seq::SliceRandom;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
@@ -40,6 +47,7 @@ pub(crate) struct Individual {
     pub fitness: f64,
 }
 
+#[derive(Clone)]
 struct World<'c, 'a> {
     ctx: &'c Ctx<'a>,
     track: &'c BeatTrack,
@@ -48,6 +56,8 @@ struct World<'c, 'a> {
     floor: f64,
     /// `redance_rate` scaled to the graph (see [`redance_rate`]).
     redance_rate: f64,
+    /// The options the fitness scores with: `ctx.opts`, or an island's own off-beat charge.
+    fit: std::borrow::Cow<'c, SynthOptions>,
 }
 
 /// The re-dance rate for a graph: `redance_rate` where figures have at most `redance_degree`
@@ -71,13 +81,13 @@ impl World<'_, '_> {
     /// distinct figures fall short of.
     fn fitness(&self, ps: &[Placement]) -> f64 {
         let plan = super::timing::to_choreography(self.ctx.end, ps);
-        let m = super::metrics_with(self.track, self.graph, &plan, self.ctx.opts);
+        let m = super::metrics_with(self.track, self.graph, &plan, &self.fit);
         let short = if self.floor > 0.0 {
             (1.0 - m.distinct_figures as f64 / self.floor).max(0.0)
         } else {
             0.0
         };
-        super::score(&m, self.ctx.opts) - self.ctx.opts.genetic.variety_shortfall * short
+        super::score(&m, &self.fit) - self.fit.genetic.variety_shortfall * short
     }
 
     fn individual(&self, placements: Vec<Placement>) -> Individual {
@@ -203,6 +213,12 @@ impl World<'_, '_> {
     }
 
     fn child(&self, pop: &[Individual], seed: u64) -> Individual {
+        let ps = self.breed(pop, seed);
+        self.individual(ps)
+    }
+
+    /// A child's plan (see the module documentation); `pop`'s fitness picks the parents.
+    fn breed(&self, pop: &[Individual], seed: u64) -> Vec<Placement> {
         let ga = &self.ctx.opts.genetic;
         let mut rng = ChaCha8Rng::seed_from_u64(seed);
         let a = self.tournament(pop, &mut rng);
@@ -254,7 +270,7 @@ impl World<'_, '_> {
         if rng.gen::<f64>() < self.redance_rate {
             ps = self.redance(&ps, &mut rng);
         }
-        self.individual(ps)
+        ps
     }
 
     /// Dances `window_s` seconds of a plan anew from a random figure on: the probabilistic greedy
@@ -324,6 +340,12 @@ pub(crate) fn run(
 /// [`run`], returning the final population's `k` (at least 1) best distinct plans, best first
 /// (fewer when the population holds fewer distinct ones). Two plans are the same when they place
 /// the same figures at the same times.
+///
+/// With `genetic.islands` = N > 1 the population and its elite are split into N islands that
+/// evolve apart (no migration), each from the greedy plan and its own probabilistic-greedy seeds
+/// and random stream, for the same generations: about the same evaluations as one population,
+/// but N separate searches whose best plans differ. The plans returned are then each island's
+/// best, best first, then each island's second best, and so on; the first is the best of all.
 pub(crate) fn run_best(
     ctx: &Ctx,
     track: &BeatTrack,
@@ -332,70 +354,78 @@ pub(crate) fn run_best(
     progress: &(dyn Fn(usize, usize) + Sync),
     k: usize,
 ) -> Vec<Vec<Placement>> {
-    let ga = &ctx.opts.genetic;
     let greedy_plan = greedy::run(ctx, None);
-    let mut used = vec![false; ctx.figs.len()];
-    for p in &greedy_plan {
-        used[p.figure] = true;
+    let world = World::new(ctx, track, graph, &greedy_plan);
+    search(&world, &greedy_plan, rng, progress, k)
+}
+
+/// [`run_best`] in `world`, from `greedy_plan`.
+fn search(
+    world: &World,
+    greedy_plan: &[Placement],
+    rng: &mut ChaCha8Rng,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    k: usize,
+) -> Vec<Vec<Placement>> {
+    let ctx = world.ctx;
+    let ga = &ctx.opts.genetic;
+    let n = ga.islands.clamp(1, ga.population / 2);
+    if n == 1 {
+        let pop = world.evolve(greedy_plan, ga.population, ga.elite, rng, progress);
+        return distinct(pop.into_iter().map(|i| i.placements), k);
     }
-    let greedy_distinct = used.iter().filter(|&&u| u).count() as f64;
-    let floor = (ga.variety_floor * greedy_distinct).min(ctx.starts.len() as f64);
-    let world = World {
-        ctx,
-        track,
-        graph,
-        floor,
-        redance_rate: redance_rate(ctx),
+    // Island i holds every n-th of the population (from i), and its share of the elite, at least 1.
+    let islands: Vec<(usize, usize, u64)> = (0..n)
+        .map(|i| {
+            let size = (ga.population - i).div_ceil(n);
+            let elite = (ga.elite * size / ga.population).max(1).min(size - 1);
+            (size, elite, rng.gen())
+        })
+        .collect();
+    let done = std::sync::atomic::AtomicUsize::new(0);
+    let total = n * ga.generations;
+    let tick = |_: usize, _: usize| {
+        let d = done.fetch_add(1, std::sync::atomic::Ordering::Relaxed) + 1;
+        progress(d.min(total), total);
     };
-    // The greedy plan, then probabilistic-greedy plans whose reuse charge runs over SPREAD times
-    // `greedy.reuse_cost`, so the first generation spans the trade between beats and variety.
-    let seeds: Vec<(u64, f64)> = (1..=ga.seeds.min(ga.population - 1))
-        .map(|k| {
-            (
-                rng.gen(),
-                SPREAD[(k - 1) % SPREAD.len()] * ctx.opts.greedy.reuse_cost,
-            )
-        })
-        .collect();
-    let mut pop: Vec<Individual> = std::iter::once(None)
-        .chain(seeds.into_iter().map(Some))
-        .collect::<Vec<_>>()
+    let pops: Vec<Vec<Individual>> = islands
         .into_par_iter()
-        .map(|seed| match seed {
-            None => world.individual(greedy_plan.clone()),
-            Some((s, reuse)) => {
-                let mut r = ChaCha8Rng::seed_from_u64(s);
-                let mut out = Vec::new();
-                greedy::extend(ctx, &mut out, true, Some(&mut r), reuse);
-                world.individual(out)
+        .enumerate()
+        .map(|(i, (size, elite, seed))| {
+            let mut r = ChaCha8Rng::seed_from_u64(seed);
+            let scales = &ga.island_off_beat;
+            let scale = scales.get(i % scales.len().max(1)).copied().unwrap_or(1.0);
+            if scale == 1.0 {
+                return world.evolve(greedy_plan, size, elite, &mut r, &tick);
             }
+            let mut fit = ctx.opts.clone();
+            fit.score.off_beat *= scale;
+            let own = World {
+                fit: std::borrow::Cow::Owned(fit),
+                ..world.clone()
+            };
+            // Ranked by the search's own objective, as one population's plans are.
+            let mut pop = own.evolve(greedy_plan, size, elite, &mut r, &tick);
+            pop.par_iter_mut()
+                .for_each(|ind| ind.fitness = world.fitness(&ind.placements));
+            pop.sort_by(|a, b| b.fitness.total_cmp(&a.fitness));
+            pop
         })
         .collect();
-    // The rest of the first generation: children of those.
-    let fill: Vec<u64> = (pop.len()..ga.population).map(|_| rng.gen()).collect();
-    let children: Vec<Individual> = fill.par_iter().map(|&s| world.child(&pop, s)).collect();
-    pop.extend(children);
-    let by_fitness = |a: &Individual, b: &Individual| b.fitness.total_cmp(&a.fitness);
-    pop.sort_by(by_fitness);
-    let mut best = pop[0].fitness;
-    let mut stall = 0;
-    for gen in 0..ga.generations {
-        let seeds: Vec<u64> = (ga.elite..ga.population).map(|_| rng.gen()).collect();
-        let children: Vec<Individual> = seeds.par_iter().map(|&s| world.child(&pop, s)).collect();
-        pop.truncate(ga.elite);
-        pop.extend(children);
-        pop.sort_by(by_fitness);
-        progress(gen + 1, ga.generations);
-        if pop[0].fitness > best + 1e-12 {
-            best = pop[0].fitness;
-            stall = 0;
-        } else {
-            stall += 1;
-            if stall >= ga.stall_generations {
-                break;
-            }
-        }
-    }
+    // Rank by rank: every island's best (best first), then every island's second best, ...
+    let deepest = pops.iter().map(Vec::len).max().unwrap_or(0);
+    let by_fitness = |a: &&Individual, b: &&Individual| b.fitness.total_cmp(&a.fitness);
+    let ranked = (0..deepest).flat_map(|r| {
+        let mut row: Vec<&Individual> = pops.iter().filter_map(|p| p.get(r)).collect();
+        row.sort_by(by_fitness);
+        row.into_iter().map(|i| i.placements.clone())
+    });
+    distinct(ranked, k)
+}
+
+/// The first `k` (at least 1) distinct plans of `plans`: two are the same when they place the same
+/// figures at the same times.
+fn distinct(plans: impl Iterator<Item = Vec<Placement>>, k: usize) -> Vec<Vec<Placement>> {
     let same = |a: &[Placement], b: &[Placement]| {
         a.len() == b.len()
             && a.iter()
@@ -403,13 +433,170 @@ pub(crate) fn run_best(
                 .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
     };
     let mut out: Vec<Vec<Placement>> = Vec::new();
-    for ind in pop {
+    for p in plans {
         if out.len() >= k.max(1) {
             break;
         }
-        if !out.iter().any(|o| same(o, &ind.placements)) {
-            out.push(ind.placements);
+        if !out.iter().any(|o| same(o, &p)) {
+            out.push(p);
         }
     }
     out
+}
+
+impl<'c, 'a> World<'c, 'a> {
+    /// The search's world; the variety floor counts the greedy plan's distinct figures.
+    fn new(
+        ctx: &'c Ctx<'a>,
+        track: &'c BeatTrack,
+        graph: &'c MotionGraph,
+        greedy_plan: &[Placement],
+    ) -> Self {
+        let ga = &ctx.opts.genetic;
+        let mut used = vec![false; ctx.figs.len()];
+        for p in greedy_plan {
+            used[p.figure] = true;
+        }
+        let greedy_distinct = used.iter().filter(|&&u| u).count() as f64;
+        World {
+            ctx,
+            track,
+            graph,
+            floor: (ga.variety_floor * greedy_distinct).min(ctx.starts.len() as f64),
+            redance_rate: redance_rate(ctx),
+            fit: std::borrow::Cow::Borrowed(ctx.opts),
+        }
+    }
+
+    /// One population of `size` with `elite` kept unchanged, evolved from the greedy plan and
+    /// `genetic.seeds` (at most `size` − 1) probabilistic-greedy plans whose reuse charges run
+    /// over SPREAD times `greedy.reuse_cost`, so the first generation spans the trade between
+    /// beats and variety; children of those fill the rest. Best first.
+    fn evolve(
+        &self,
+        greedy_plan: &[Placement],
+        size: usize,
+        elite: usize,
+        rng: &mut ChaCha8Rng,
+        progress: &(dyn Fn(usize, usize) + Sync),
+    ) -> Vec<Individual> {
+        let ctx = self.ctx;
+        let ga = &ctx.opts.genetic;
+        let seeds: Vec<(u64, f64)> = (1..=ga.seeds.min(size - 1))
+            .map(|k| {
+                (
+                    rng.gen(),
+                    SPREAD[(k - 1) % SPREAD.len()] * ctx.opts.greedy.reuse_cost,
+                )
+            })
+            .collect();
+        let mut pop: Vec<Individual> = std::iter::once(None)
+            .chain(seeds.into_iter().map(Some))
+            .collect::<Vec<_>>()
+            .into_par_iter()
+            .map(|seed| match seed {
+                None => self.individual(greedy_plan.to_vec()),
+                Some((s, reuse)) => {
+                    let mut r = ChaCha8Rng::seed_from_u64(s);
+                    let mut out = Vec::new();
+                    greedy::extend(ctx, &mut out, true, Some(&mut r), reuse);
+                    self.individual(out)
+                }
+            })
+            .collect();
+        let fill: Vec<u64> = (pop.len()..size).map(|_| rng.gen()).collect();
+        let children: Vec<Individual> = fill.par_iter().map(|&s| self.child(&pop, s)).collect();
+        pop.extend(children);
+        let by_fitness = |a: &Individual, b: &Individual| b.fitness.total_cmp(&a.fitness);
+        pop.sort_by(by_fitness);
+        let mut best = pop[0].fitness;
+        let mut stall = 0;
+        for gen in 0..ga.generations {
+            let seeds: Vec<u64> = (elite..size).map(|_| rng.gen()).collect();
+            let children: Vec<Individual> =
+                seeds.par_iter().map(|&s| self.child(&pop, s)).collect();
+            pop.truncate(elite);
+            pop.extend(children);
+            pop.sort_by(by_fitness);
+            progress(gen + 1, ga.generations);
+            if pop[0].fitness > best + 1e-12 {
+                best = pop[0].fitness;
+                stall = 0;
+            } else {
+                stall += 1;
+                if stall >= ga.stall_generations {
+                    break;
+                }
+            }
+        }
+        pop
+    }
+}
+
+/// The search's `genetic.rerank` best distinct plans ([`run_best`]), judged by `judge` (higher is
+/// better; in practice the beat alignment of the plan's accents as the robot performs them), then
+/// `genetic.rerank_generations` generations of `genetic.rerank_children` children bred from them
+/// by the search's own crossover and mutation and judged the same way, the best kept (as many as
+/// the candidates). Only a plan that matches at least as many beats as the search's best, and
+/// whose fitness is at least the worst candidate's less `genetic.rerank_slack`, may be kept; of equally judged plans the earlier (the search's order, then the children's) is. Returns
+/// the best judged plan and its judgement.
+pub(crate) fn run_judged(
+    ctx: &Ctx,
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    rng: &mut ChaCha8Rng,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    judge: &(dyn Fn(&super::Choreography) -> f64 + Sync),
+) -> (Vec<Placement>, f64) {
+    let ga = &ctx.opts.genetic;
+    let greedy_plan = greedy::run(ctx, None);
+    let world = World::new(ctx, track, graph, &greedy_plan);
+    let candidates = search(&world, &greedy_plan, rng, progress, ga.rerank.max(1));
+    let plan_of = |ps: &[Placement]| super::timing::to_choreography(ctx.end, ps);
+    let matched =
+        |ps: &[Placement]| super::metrics_with(track, graph, &plan_of(ps), ctx.opts).matched_beats;
+    let floor = matched(&candidates[0]);
+    // Children must also score, by the search's own objective, within `rerank_slack` of the worst
+    // candidate.
+    let least = candidates
+        .iter()
+        .map(|ps| world.fitness(ps))
+        .fold(f64::INFINITY, f64::min);
+    let judged = |ps: Vec<Placement>| {
+        let fitness =
+            if matched(&ps) >= floor && world.fitness(&ps) >= least - ga.rerank_slack - 1e-12 {
+                judge(&plan_of(&ps))
+            } else {
+                f64::NEG_INFINITY
+            };
+        Individual {
+            placements: ps,
+            fitness,
+        }
+    };
+    let mut pop: Vec<Individual> = candidates.into_par_iter().map(judged).collect();
+    let by_fitness = |a: &Individual, b: &Individual| b.fitness.total_cmp(&a.fitness);
+    // A stable sort: equal judgements keep the earlier plan first.
+    pop.sort_by(by_fitness);
+    let size = pop.len();
+    let same = |a: &[Placement], b: &[Placement]| {
+        a.len() == b.len()
+            && a.iter()
+                .zip(b)
+                .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
+    };
+    for _ in 0..ga.rerank_generations {
+        let seeds: Vec<u64> = (0..ga.rerank_children).map(|_| rng.gen()).collect();
+        let children: Vec<Individual> = seeds
+            .par_iter()
+            .map(|&s| world.breed(&pop, s))
+            .filter(|ps| !pop.iter().any(|i| same(&i.placements, ps)))
+            .map(judged)
+            .collect();
+        pop.extend(children);
+        pop.sort_by(by_fitness);
+        pop.truncate(size);
+    }
+    let best = pop.swap_remove(0);
+    (best.placements, best.fitness)
 }

@@ -303,6 +303,30 @@ pub fn plan_candidates(
         .collect())
 }
 
+/// [`plan_with_progress`] for the genetic search with `genetic.rerank` above 1: its best distinct
+/// plans, and children bred from them for `genetic.rerank_generations`, judged by `judge` (higher
+/// is better), the best kept among those that match at least as many beats as the search's best
+/// (see the genetic module). Other algorithms, or `rerank` 0 or 1: the plan alone. Returns the
+/// plan and its judgement (`None` when nothing was judged).
+pub fn plan_judged(
+    track: &BeatTrack,
+    graph: &MotionGraph,
+    opts: &SynthOptions,
+    algorithm: Algorithm,
+    seed: u64,
+    progress: &(dyn Fn(usize, usize) + Sync),
+    judge: &(dyn Fn(&Choreography) -> f64 + Sync),
+) -> Result<(Choreography, Option<f64>), SynthError> {
+    if algorithm != Algorithm::Genetic || opts.genetic.rerank <= 1 {
+        let p = plan_with_progress(track, graph, opts, algorithm, seed, progress)?;
+        return Ok((p, None));
+    }
+    let ctx = timing::Ctx::new(track, graph, opts)?;
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let (ps, j) = genetic::run_judged(&ctx, track, graph, &mut rng, progress, judge);
+    Ok((timing::to_choreography(ctx.end, &ps), Some(j)))
+}
+
 /// Checks that a plan is a dance of `graph` within `opts`' limits: segments start at 0, follow one
 /// another without gaps, each figure may follow the one before (an edge of the graph), every warp
 /// runs from `(start_s, 0)` to `(end_s, figure duration)` with each piece's speed in
@@ -590,6 +614,116 @@ mod tests {
         }
     }
 
+    /// The figure each plan dances at each of `ts`, compared over every pair of plans: the mean
+    /// share of those times at which two plans dance different figures.
+    fn spread(plans: &[Choreography], ts: &[f64]) -> f64 {
+        let at = |p: &Choreography, t: f64| {
+            p.segments
+                .iter()
+                .find(|s| s.start_s <= t && t < s.end_s)
+                .map(|s| s.figure)
+        };
+        let mut sum = 0.0;
+        let mut pairs = 0;
+        for (i, a) in plans.iter().enumerate() {
+            for b in &plans[i + 1..] {
+                let differ = ts.iter().filter(|&&t| at(a, t) != at(b, t)).count();
+                sum += differ as f64 / ts.len() as f64;
+                pairs += 1;
+            }
+        }
+        sum / pairs as f64
+    }
+
+    #[test]
+    fn islands_hand_back_the_best_plans_of_separate_searches() {
+        // Ten interchangeable figures: four islands hand back four plans, each the best of a
+        // separate search.
+        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
+        let edges: Vec<(usize, usize)> =
+            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
+        let g = graph(&figs, &edges);
+        let track = steady(0.5, 40.0, 0.5);
+        let ts = track.times();
+        let mut one = SynthOptions::default();
+        one.genetic.population = 24;
+        one.genetic.generations = 20;
+        let mut islands = one.clone();
+        islands.genetic.islands = 4;
+        let best = |ps: &[Choreography]| {
+            ps.iter()
+                .map(|p| metrics(&track, &g, p).matched_beats)
+                .max()
+                .unwrap()
+        };
+        for seed in 0..4 {
+            let candidates = |o: &SynthOptions| {
+                plan_candidates(&track, &g, o, Algorithm::Genetic, seed, 4, &|_, _| {}).unwrap()
+            };
+            let (a, b) = (candidates(&one), candidates(&islands));
+            assert_eq!(b.len(), 4);
+            for p in &b {
+                validate(&g, p, &islands).unwrap();
+            }
+            // The first candidate is the plan the search hands back alone.
+            let alone = plan(&track, &g, &islands, Algorithm::Genetic, seed).unwrap();
+            assert_eq!(b[0], alone, "seed {seed}");
+            // Separate searches: their best plans differ through much of the song.
+            let s4 = spread(&b, &ts);
+            assert!(s4 > 0.25, "seed {seed}: {s4:.2}");
+            // The islands' best plan matches as many beats as one population's.
+            assert!(
+                best(&b) >= best(&a),
+                "seed {seed}: {} {}",
+                best(&b),
+                best(&a)
+            );
+        }
+    }
+
+    #[test]
+    fn judged_children_find_what_the_judge_likes_without_losing_a_beat() {
+        // Ten interchangeable figures; the judge likes figure 7, which the search has no reason to
+        // prefer.
+        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
+        let edges: Vec<(usize, usize)> =
+            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
+        let g = graph(&figs, &edges);
+        let track = steady(0.5, 40.0, 0.5);
+        let judge = |p: &Choreography| {
+            p.segments.iter().filter(|s| s.figure == 7).count() as f64 / p.segments.len() as f64
+        };
+        let mut opts = SynthOptions::default();
+        opts.genetic.population = 24;
+        opts.genetic.generations = 20;
+        let plain = plan(&track, &g, &opts, Algorithm::Genetic, 2).unwrap();
+        let judged = |o: &SynthOptions| {
+            plan_judged(&track, &g, o, Algorithm::Genetic, 2, &|_, _| {}, &judge).unwrap()
+        };
+        // Without re-ranking: the search's plan, not judged.
+        assert_eq!(judged(&opts), (plain.clone(), None));
+        opts.genetic.rerank = 4;
+        let (picked, j0) = judged(&opts);
+        let j0 = j0.unwrap();
+        assert_eq!(j0, judge(&picked));
+        opts.genetic.rerank_generations = 8;
+        opts.genetic.rerank_slack = 0.05;
+        let (bred, j1) = judged(&opts);
+        let j1 = j1.unwrap();
+        validate(&g, &bred, &opts).unwrap();
+        assert!(j1 > j0, "bred {j1:.3}, picked {j0:.3}");
+        let beats = |p: &Choreography| metrics(&track, &g, p).matched_beats;
+        assert!(beats(&bred) >= beats(&plain) && beats(&picked) >= beats(&plain));
+        // The greedy plans alone.
+        let (greedy, none) =
+            plan_judged(&track, &g, &opts, Algorithm::Greedy, 2, &|_, _| {}, &judge).unwrap();
+        assert_eq!(none, None);
+        assert_eq!(
+            greedy,
+            plan(&track, &g, &opts, Algorithm::Greedy, 2).unwrap()
+        );
+    }
+
     #[test]
     fn a_song_without_beats_is_danced_end_to_end() {
         let g = two_figures();
@@ -666,6 +800,11 @@ mod tests {
         );
         let e = SynthOptions::from_toml_str("[genetic]\nelite = 100\n", "t.toml").unwrap_err();
         assert!(e.to_string().contains("genetic.elite"), "{e}");
+        for bad in ["islands = 0", "population = 8\nislands = 5"] {
+            let e =
+                SynthOptions::from_toml_str(&format!("[genetic]\n{bad}\n"), "t.toml").unwrap_err();
+            assert!(e.to_string().contains("genetic.islands"), "{bad}: {e}");
+        }
     }
 
     #[test]

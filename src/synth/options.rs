@@ -199,6 +199,22 @@ pub struct GeneticOptions {
     /// joints and re-ranked by the beat alignment of their own accents (`metrics::performed_bas`);
     /// the best of them that matches as many beats as the search's best is kept. 0 or 1: off.
     pub rerank: usize,
+    /// Islands the population (and its elite) is split into, each evolving apart from its own
+    /// seeds for the same generations (no migration): about the same cost as one population, but
+    /// separate searches whose best plans differ, for `rerank` to choose among. 1: one population.
+    pub islands: usize,
+    /// Island i's fitness charges `score.off_beat` times the i-th of these (cycling), so islands
+    /// also trade beats for quiet between them differently; its plans are still ranked by the
+    /// search's own objective. Empty or all 1: every island the same objective.
+    pub island_off_beat: Vec<f64>,
+    /// With `rerank`: generations of children bred from the re-ranked plans by crossover and
+    /// mutation and judged the same way (the best as many as the candidates kept). 0: none.
+    pub rerank_generations: usize,
+    /// Children per such generation.
+    pub rerank_children: usize,
+    /// A child may be kept when its fitness is at most this much below the worst candidate's (and
+    /// it matches as many beats as the search's best).
+    pub rerank_slack: f64,
 }
 
 impl Default for GeneticOptions {
@@ -221,6 +237,11 @@ impl Default for GeneticOptions {
             variety_floor: 2.0,
             variety_shortfall: 2.0,
             rerank: 0,
+            islands: 1,
+            island_off_beat: vec![1.0],
+            rerank_generations: 0,
+            rerank_children: 8,
+            rerank_slack: 0.0,
         }
     }
 }
@@ -379,6 +400,22 @@ impl SynthOptions {
         }
         if ga.elite >= ga.population {
             return bad("genetic.elite", "fewer than genetic.population");
+        }
+        if ga.islands == 0 || ga.islands > ga.population / 2 {
+            return bad(
+                "genetic.islands",
+                "at least 1 and at most half of genetic.population",
+            );
+        }
+        if !(ga.rerank_slack.is_finite() && ga.rerank_slack >= 0.0) {
+            return bad("genetic.rerank_slack", "finite and not negative");
+        }
+        if ga
+            .island_off_beat
+            .iter()
+            .any(|v| !(v.is_finite() && *v >= 0.0))
+        {
+            return bad("genetic.island_off_beat", "finite and not negative");
         }
         if ga.tournament == 0 {
             return bad("genetic.tournament", "at least 1");
