@@ -9,6 +9,7 @@
     python -m sim bench [--robot R] [--seconds 60]       # lockstep speed, driven by the official SDK
     python -m sim bench-perform [--set generated] [--jobs 2]  # the dance as performed, song x library table
     python -m sim lag [--model DIR] [--perturb P] [--out FILE]  # the servos' tracking lag (danced calibrate --tracking)
+    python -m sim sag [--model DIR] [--perturb P] [--out FILE]  # the stance leg's sag (danced calibrate --sag)
 """
 
 from __future__ import annotations
@@ -260,6 +261,10 @@ def main(argv=None) -> int:
         from .lag import main as lag
 
         return lag(argv[1:])
+    if argv and argv[0] == "sag":
+        from .lag import main as lag
+
+        return lag(argv[1:], sag=True)
     if argv and argv[0] == "gate":
         from .gate import main as gate
 

@@ -43,3 +43,27 @@ def test_the_calibration_reads_the_simulated_servos_lag_and_soft_servos_trail_fu
     # Lower gains and two ticks of latency: the same probe reads a longer lag.
     soft = _lag(danced, "--perturb", "soft")
     assert soft["lag_ms"] >= t["lag_ms"] + 20.0, (soft, t)
+
+
+def _sag(danced: str, *flags: str) -> dict:
+    r = subprocess.run([sys.executable, "-m", "sim", "sag", "--danced", danced, "--json", *flags],
+                       cwd=REPO, capture_output=True, text=True, timeout=300)
+    assert r.returncode == 0, r.stderr[-2000:]
+    return json.loads(r.stdout)
+
+
+def test_the_calibration_reads_the_stance_legs_sag_and_stiff_servos_give_less(tmp_path):
+    danced = _danced()
+    if danced is None:
+        pytest.skip("no built danced (cargo build)")
+    out = tmp_path / "sag.toml"
+    s = _sag(danced, "--out", str(out))
+    assert s["lockstep"] is True and s["read_errors"] == 0, s
+    assert all(n >= 100 for n in s["samples"]), s  # the robot stood and stepped: both legs stood alone
+    # The project's model under its own weight: the hip and the ankle both give, a few hundredths.
+    assert all(0.01 < g < 0.15 for g in s["hip_roll_give_rad"] + s["ankle_roll_give_rad"]), s
+    written = tomllib.loads(out.read_text())
+    assert written["legs"]["support_hip_roll_rad"] == pytest.approx(s["support_hip_roll_rad"], abs=6e-4)
+    # Servo gain 1.3 and 10% less mass: the same probe reads less give.
+    stiff = _sag(danced, "--perturb", "stiff")
+    assert stiff["support_hip_roll_rad"] < 0.85 * s["support_hip_roll_rad"], (stiff, s)

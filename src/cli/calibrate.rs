@@ -1,7 +1,9 @@
 //! `danced calibrate`: the joints' zero offsets from a held pose, written into a copy of the robot
 //! file (`--pose rest|zero --out FILE`, optionally `--guided` to confirm each joint's direction),
 //! or the servo and sound latencies a show needs (`--latency`; with `--tracking` the servos' tracking
-//! lag too, measured by moving the watched joints, and written as `tracking_lag_s` with `--out`).
+//! lag too, measured by moving the watched joints, and written as `tracking_lag_s` with `--out`),
+//! or the stance leg's sag under the robot's weight (`--sag`: the robot steps in place on its own
+//! feet, and the sag is written as `[legs] support_hip_roll_rad` with `--out`).
 
 use super::setup::{confirm, wait_enter};
 use crate::bus::{self, ServoBus};
@@ -24,14 +26,14 @@ pub struct Args {
     #[arg(long)]
     pub port: Option<String>,
     /// The pose the robot is held in.
-    #[arg(long, value_enum, required_unless_present = "latency")]
+    #[arg(long, value_enum, required_unless_present_any = ["latency", "sag"])]
     pub pose: Option<Pose>,
     /// Where to write the calibrated copy of the robot file.
-    #[arg(long, required_unless_present = "latency")]
+    #[arg(long, required_unless_present_any = ["latency", "sag"])]
     pub out: Option<PathBuf>,
     /// Move each joint a little (torque on, slowly, inside its limits) and ask whether it turned
     /// the right way; a joint that did not gets its `direction` flipped.
-    #[arg(long, conflicts_with = "latency")]
+    #[arg(long, conflicts_with_all = ["latency", "sag"])]
     pub guided: bool,
     /// Measure the servos' round trip and the sound output's latency instead.
     #[arg(long, conflicts_with = "pose")]
@@ -41,9 +43,14 @@ pub struct Args {
     /// --out, write it into a copy of the robot file as `tracking_lag_s`.
     #[arg(long, requires = "latency")]
     pub tracking: bool,
+    /// Measure how far the stance leg's hip roll and ankle roll sag under the robot's weight
+    /// (torque on; the robot stands on the floor and steps in place as it dances, 13 s); with
+    /// --out, write their sum into a copy of the robot file as `[legs] support_hip_roll_rad`.
+    #[arg(long, conflicts_with_all = ["pose", "latency"])]
+    pub sag: bool,
     /// The bus is the simulator in lockstep (`python3 -m sim --clock lockstep`): one physics tick
-    /// per goal frame, so time is counted in ticks and nothing waits.
-    #[arg(long, requires = "tracking")]
+    /// per goal frame, so time is counted in ticks and nothing waits (with --tracking or --sag).
+    #[arg(long)]
     pub lockstep: bool,
     /// No questions: torque goes off without asking and the pose is read at once (a jig).
     #[arg(long)]
@@ -76,9 +83,15 @@ pub fn run(args: Args) -> anyhow::Result<()> {
     if args.out.is_some() && args.latency && !args.tracking {
         bail!("--latency writes a robot file only with --tracking (the tracking lag is what it writes)");
     }
+    if args.lockstep && !args.tracking && !args.sag {
+        bail!("--lockstep is for the moving measurements (--tracking or --sag)");
+    }
     let mut buses = open_buses(&robot, &args)?;
     if args.latency {
         return latency(&robot, &mut buses, &args);
+    }
+    if args.sag {
+        return sag(&robot, &mut buses, &args);
     }
     let (Some(pose), Some(out)) = (args.pose, args.out.clone()) else {
         bail!("--pose and --out are needed (or --latency)");
@@ -552,4 +565,156 @@ fn tracking(
         doc["out"] = serde_json::json!(name);
     }
     Ok(doc)
+}
+
+/// Sends one tick's goals (every joint, radians, clamped into its limits) and reads every joint
+/// back: the angles read (None where a read failed) and how many reads failed.
+fn send_and_read(
+    robot: &Robot,
+    buses: &mut [bus::SerialBus],
+    angles: &[f64],
+) -> anyhow::Result<(Vec<Option<f64>>, usize)> {
+    let n = robot.joints.len();
+    let mut read = vec![None; n];
+    let mut errors = 0;
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
+        let goals: Vec<(u8, i32)> = on_bus
+            .iter()
+            .map(|&j| {
+                let jj = &robot.joints[j];
+                (jj.id, jj.to_ticks(angles[j].clamp(jj.min_rad, jj.max_rad)))
+            })
+            .collect();
+        bus.write_goals(&goals).context("sending the goals")?;
+        let ids: Vec<u8> = goals.iter().map(|g| g.0).collect();
+        let mut out = vec![Ok(0); ids.len()];
+        let ok = bus.read_positions(&ids, &mut out).is_ok();
+        for (&j, r) in on_bus.iter().zip(out) {
+            match r {
+                Ok(ticks) if ok => read[j] = Some(robot.joints[j].from_ticks(ticks)),
+                _ => errors += 1,
+            }
+        }
+    }
+    Ok((read, errors))
+}
+
+/// The stance leg's sag ([`sagm::stance_give`]): torque on, from where the joints are to the
+/// probe's first pose in 2 s, then the probe ([`sagm::probe_plan`]: the robot file's dance legs
+/// stepping in place, arms and head at rest), every joint read back each tick. With `--out`,
+/// writes a copy of the robot file with `[legs] support_hip_roll_rad` the measured sag.
+fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Result<()> {
+    use crate::setup::sag as sagm;
+    let legs = sagm::check_legs(robot)?;
+    let roll = sagm::RollJoints::of(robot)?;
+    let n = robot.joints.len();
+    let dt = 1.0 / robot.tick_hz.max(1.0);
+    let plan = sagm::probe_plan(legs, dt);
+    const RAMP_S: f64 = 2.0;
+    let total_s = RAMP_S + plan.channels.len() as f64 * dt;
+    if !args.yes
+        && !confirm(&format!(
+            "torque goes ON on all {n} joints; the robot stands on its feet and steps in place for {total_s:.0} s (a flat floor, a hand ready to catch it). Continue?"
+        ))?
+    {
+        bail!("no sag measured (confirm, or pass --yes)");
+    }
+    let mut start = vec![0.0; n];
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let ids = robot.bus_ids(b);
+        let mut out = vec![Ok(0); ids.len()];
+        bus.read_positions(&ids, &mut out)
+            .context("reading the joints' positions")?;
+        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
+        let mut goals = Vec::with_capacity(ids.len());
+        for (&j, r) in on_bus.iter().zip(out) {
+            let ticks = r.with_context(|| format!("reading joint `{}`", robot.joints[j].name))?;
+            start[j] = robot.joints[j].from_ticks(ticks);
+            goals.push((robot.joints[j].id, ticks));
+        }
+        let map = RegisterMap::of(robot.buses[b].protocol);
+        for &id in &ids {
+            bus.write(id, map.speed, &map.encode(map.speed, 0))?;
+        }
+        bus.write_goals(&goals)
+            .context("holding the joints where they are")?;
+        bus.set_torque(&ids, true)
+            .context("turning the torque on")?;
+    }
+    let mut first = vec![0.0; n];
+    sagm::pose(robot, &plan.channels[0], &mut first);
+    let ramp_ticks = (RAMP_S / dt).ceil() as usize;
+    let t0 = Instant::now();
+    let wait = |k: usize| {
+        if !args.lockstep {
+            let due = k as f64 * dt;
+            let now = t0.elapsed().as_secs_f64();
+            if due > now {
+                std::thread::sleep(Duration::from_secs_f64(due - now));
+            }
+        }
+    };
+    let mut goal = vec![0.0; n];
+    let mut errors = 0;
+    for k in 0..ramp_ticks {
+        wait(k);
+        let a = (k + 1) as f64 / ramp_ticks as f64;
+        let s = a * a * (3.0 - 2.0 * a);
+        for j in 0..n {
+            goal[j] = start[j] + (first[j] - start[j]) * s;
+        }
+        errors += send_and_read(robot, buses, &goal)?.1;
+    }
+    let mut read = Vec::with_capacity(plan.channels.len());
+    for (k, legs_now) in plan.channels.iter().enumerate() {
+        wait(ramp_ticks + k);
+        sagm::pose(robot, legs_now, &mut goal);
+        let (angles, e) = send_and_read(robot, buses, &goal)?;
+        errors += e;
+        // Read a tick after the goal was sent, in the plan's time.
+        read.push(((k + 1) as f64 * dt, roll.channels(&angles)));
+    }
+    if robot.torque_off_at_end {
+        for (b, bus) in buses.iter_mut().enumerate() {
+            bus.set_torque(&robot.bus_ids(b), false)?;
+        }
+    }
+    let give = sagm::stance_give(&plan, robot.tracking_lag_s, &read)?;
+    let value = give.support_hip_roll_rad();
+    let mut doc = serde_json::json!({
+        "hip_roll_give_rad": give.hip_rad, "ankle_roll_give_rad": give.ankle_rad,
+        "samples": give.samples, "support_hip_roll_rad": value,
+        "file_support_hip_roll_rad": legs.support_hip_roll_rad,
+        "read_errors": errors, "lockstep": args.lockstep,
+    });
+    if !args.json {
+        for (leg, name) in ["left", "right"].iter().enumerate() {
+            println!(
+                "{name:<5} leg standing alone: hip roll gives {:.3} rad, ankle roll {:.3} rad ({} samples)",
+                give.hip_rad[leg], give.ankle_rad[leg], give.samples[leg]
+            );
+        }
+        println!(
+            "the stance leg's sag {value:.3} rad (the robot file adds back {:.3}); {errors} reads failed",
+            legs.support_hip_roll_rad
+        );
+    }
+    if let Some(out) = &args.out {
+        let text = std::fs::read_to_string(&args.robot)
+            .with_context(|| format!("reading {}", args.robot.display()))?;
+        let rounded = (value * 1000.0).round() / 1000.0;
+        let new = edit::set_table_float(&text, "legs", "support_hip_roll_rad", rounded)
+            .with_context(|| format!("{}", args.robot.display()))?;
+        let name = out.display().to_string();
+        crate::robot::parse_str(&new, &name)
+            .context("the robot file with the measured sag does not validate")?;
+        std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
+        eprintln!("wrote {name}: [legs] support_hip_roll_rad = {rounded:.3}");
+        doc["out"] = serde_json::json!(name);
+    }
+    if args.json {
+        println!("{doc}");
+    }
+    Ok(())
 }

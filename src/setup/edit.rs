@@ -13,6 +13,8 @@ pub enum EditError {
     NoJoints,
     #[error("no [[joints]] entry named `{0}`")]
     NoJoint(String),
+    #[error("no [{0}] table in the file")]
+    NoTable(String),
 }
 
 /// What to set on one joint.
@@ -57,6 +59,27 @@ pub fn set_top_float(text: &str, key: &str, v: f64) -> Result<String, EditError>
         }
         None => {
             doc.insert(key, toml_edit::value(v));
+        }
+    }
+    Ok(doc.to_string())
+}
+
+/// `text` with `key` of the table `[table]` set to `v` (the key added to the table when absent),
+/// the comment after an existing value and every other byte of the file kept. A file without the
+/// table is an error: a table added at the end could be taken for the last `[[joints]]`' own.
+pub fn set_table_float(text: &str, table: &str, key: &str, v: f64) -> Result<String, EditError> {
+    let mut doc: toml_edit::DocumentMut = text.parse()?;
+    let Some(t) = doc.get_mut(table).and_then(|i| i.as_table_mut()) else {
+        return Err(EditError::NoTable(table.to_string()));
+    };
+    match t.get_mut(key).and_then(|i| i.as_value_mut()) {
+        Some(old) => {
+            let decor = old.decor().clone();
+            *old = toml_edit::Value::from(v);
+            *old.decor_mut() = decor;
+        }
+        None => {
+            t.insert(key, toml_edit::value(v));
         }
     }
     Ok(doc.to_string())
@@ -145,6 +168,23 @@ id = 2
             out.contains("zero_offset_ticks = 3    # from the last calibration"),
             "{out}"
         );
+    }
+
+    #[test]
+    fn sets_a_number_of_a_table_and_keeps_its_comment() {
+        let file = "name = \"r\"\n\n[legs]\nmode = \"dance\"\nsupport_hip_roll_rad = 0.10    # the sag\n\n[[joints]]\nname = \"a\"\n";
+        let out = set_table_float(file, "legs", "support_hip_roll_rad", 0.072).unwrap();
+        assert!(
+            out.contains("support_hip_roll_rad = 0.072    # the sag"),
+            "{out}"
+        );
+        assert_eq!(out.lines().count(), file.lines().count());
+        let out = set_table_float(file, "legs", "lean_rad", 0.15).unwrap();
+        let doc: toml_edit::DocumentMut = out.parse().unwrap();
+        assert_eq!(doc["legs"]["lean_rad"].as_float(), Some(0.15));
+        assert!(doc["joints"][0].get("lean_rad").is_none(), "{out}");
+        let e = set_table_float("name = \"r\"\n", "legs", "lean_rad", 0.1).unwrap_err();
+        assert!(e.to_string().contains("[legs]"), "{e}");
     }
 
     #[test]

@@ -1,7 +1,8 @@
 //! From a box of servos to a robot that dances: finding a servo at any id and baud rate and
 //! giving it its joint's id, the bus's baud rate and no return delay ([`find_all`], [`plan`],
 //! [`apply`]); checking everything a first dance needs ([`doctor`]); and reading the zero offsets
-//! of the joints from a held pose ([`calibrate`]). The procedures talk to the servos only through
+//! of the joints from a held pose ([`calibrate`]), the servos' tracking lag ([`lag`]) and the
+//! stance leg's sag of a humanoid ([`sag`]). The procedures talk to the servos only through
 //! [`regs::Registers`] and [`regs::Opener`], so they run the same on a serial port and on fake
 //! servos; the decisions (what to write, what is wrong, which offset) are pure functions.
 //!
@@ -13,6 +14,7 @@ pub mod doctor;
 pub mod edit;
 pub mod lag;
 pub mod regs;
+pub mod sag;
 
 use crate::bus::{BusError, PingInfo};
 use regs::{Opener, RegisterMap, Registers};
