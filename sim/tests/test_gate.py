@@ -41,7 +41,7 @@ def _wobbly_robot(tmp_path: Path) -> Path:
     for a, b in (
         ("sway = 1.2 ", "sway = 0.3 "),
         ("step_height_m = 0.04 ", "step_height_m = 0.08 "),
-        ("support_hip_roll_rad = 0.10 ", "support_hip_roll_rad = 0.0 "),
+        ("support_hip_roll_rad = 0.072 ", "support_hip_roll_rad = 0.0 "),
     ):
         assert a in text, a
         text = text.replace(a, b)

@@ -375,9 +375,9 @@ mod tests {
         pose(&r, &plan.channels[k], &mut out);
         let angles: Vec<Option<f64>> = out.iter().copied().map(Some).collect();
         let ch = roll.channels(&angles);
-        for leg in 0..2 {
-            assert!((ch[leg][0].unwrap() - plan.channels[k][leg * 6 + 1]).abs() < 1e-12);
-            assert!((ch[leg][1].unwrap() - plan.channels[k][leg * 6 + 5]).abs() < 1e-12);
+        for (leg, [hip, ankle]) in ch.iter().enumerate() {
+            assert!((hip.unwrap() - plan.channels[k][leg * 6 + 1]).abs() < 1e-12);
+            assert!((ankle.unwrap() - plan.channels[k][leg * 6 + 5]).abs() < 1e-12);
         }
         for (j, joint) in r.joints.iter().enumerate() {
             if !joint.name.contains("hip")
