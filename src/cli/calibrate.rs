@@ -361,6 +361,35 @@ fn latency(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::
     Ok(())
 }
 
+/// Reads where every joint is, holds it there with no speed cap and turns the torque on; returns
+/// the joints' angles in rad.
+fn hold_where_they_are(robot: &Robot, buses: &mut [bus::SerialBus]) -> anyhow::Result<Vec<f64>> {
+    let n = robot.joints.len();
+    let mut start = vec![0.0; n];
+    for (b, bus) in buses.iter_mut().enumerate() {
+        let ids = robot.bus_ids(b);
+        let mut out = vec![Ok(0); ids.len()];
+        bus.read_positions(&ids, &mut out)
+            .context("reading the joints' positions")?;
+        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
+        let mut goals = Vec::with_capacity(ids.len());
+        for (&j, r) in on_bus.iter().zip(out) {
+            let ticks = r.with_context(|| format!("reading joint `{}`", robot.joints[j].name))?;
+            start[j] = robot.joints[j].from_ticks(ticks);
+            goals.push((robot.joints[j].id, ticks));
+        }
+        let map = RegisterMap::of(robot.buses[b].protocol);
+        for &id in &ids {
+            bus.write(id, map.speed, &map.encode(map.speed, 0))?;
+        }
+        bus.write_goals(&goals)
+            .context("holding the joints where they are")?;
+        bus.set_torque(&ids, true)
+            .context("turning the torque on")?;
+    }
+    Ok(start)
+}
+
 /// Moves the watched joints (arms, head) through the tracking probe ([`lag::Probe`]) and fits each
 /// one's lag ([`lag::fit_lag`]); the other joints hold where they were found. Torque is on
 /// throughout and stays on at the end unless the robot file turns it off after a dance. With
@@ -400,28 +429,7 @@ fn tracking(
         bail!("no tracking lag measured (confirm, or pass --yes)");
     }
     // Where every joint is now: the held joints stay there, the moving ones start from there.
-    let mut start = vec![0.0; n];
-    for (b, bus) in buses.iter_mut().enumerate() {
-        let ids = robot.bus_ids(b);
-        let mut out = vec![Ok(0); ids.len()];
-        bus.read_positions(&ids, &mut out)
-            .context("reading the joints' positions")?;
-        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
-        let mut goals = Vec::with_capacity(ids.len());
-        for (&j, r) in on_bus.iter().zip(out) {
-            let ticks = r.with_context(|| format!("reading joint `{}`", robot.joints[j].name))?;
-            start[j] = robot.joints[j].from_ticks(ticks);
-            goals.push((robot.joints[j].id, ticks));
-        }
-        let map = RegisterMap::of(robot.buses[b].protocol);
-        for &id in &ids {
-            bus.write(id, map.speed, &map.encode(map.speed, 0))?;
-        }
-        bus.write_goals(&goals)
-            .context("holding the joints where they are")?;
-        bus.set_torque(&ids, true)
-            .context("turning the torque on")?;
-    }
+    let start = hold_where_they_are(robot, buses)?;
     // To the probe's centre at a quarter of each joint's speed limit (at least 1 s), then the probe,
     // then 0.3 s held at the centre.
     let approach_s = (0..n)
@@ -620,28 +628,7 @@ fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Resu
     {
         bail!("no sag measured (confirm, or pass --yes)");
     }
-    let mut start = vec![0.0; n];
-    for (b, bus) in buses.iter_mut().enumerate() {
-        let ids = robot.bus_ids(b);
-        let mut out = vec![Ok(0); ids.len()];
-        bus.read_positions(&ids, &mut out)
-            .context("reading the joints' positions")?;
-        let on_bus: Vec<usize> = (0..n).filter(|&j| robot.joints[j].bus == b).collect();
-        let mut goals = Vec::with_capacity(ids.len());
-        for (&j, r) in on_bus.iter().zip(out) {
-            let ticks = r.with_context(|| format!("reading joint `{}`", robot.joints[j].name))?;
-            start[j] = robot.joints[j].from_ticks(ticks);
-            goals.push((robot.joints[j].id, ticks));
-        }
-        let map = RegisterMap::of(robot.buses[b].protocol);
-        for &id in &ids {
-            bus.write(id, map.speed, &map.encode(map.speed, 0))?;
-        }
-        bus.write_goals(&goals)
-            .context("holding the joints where they are")?;
-        bus.set_torque(&ids, true)
-            .context("turning the torque on")?;
-    }
+    let start = hold_where_they_are(robot, buses)?;
     let mut first = vec![0.0; n];
     sagm::pose(robot, &plan.channels[0], &mut first);
     let ramp_ticks = (RAMP_S / dt).ceil() as usize;
