@@ -561,18 +561,31 @@ fn tracking(
         "joints": rows, "read_errors": errors, "lockstep": args.lockstep,
     });
     if let Some(out) = &args.out {
-        let text = std::fs::read_to_string(&args.robot)
-            .with_context(|| format!("reading {}", args.robot.display()))?;
-        let new = edit::set_top_float(&text, "tracking_lag_s", lag_s)
-            .with_context(|| format!("{}", args.robot.display()))?;
-        let name = out.display().to_string();
-        crate::robot::parse_str(&new, &name)
-            .context("the robot file with the measured lag does not validate")?;
-        std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
+        let name = write_robot_copy(&args.robot, out, "lag", |text| {
+            edit::set_top_float(text, "tracking_lag_s", lag_s)
+        })?;
         eprintln!("wrote {name}: tracking_lag_s = {lag_s:.3}");
         doc["out"] = serde_json::json!(name);
     }
     Ok(doc)
+}
+
+/// Writes `out`: the robot file `robot` as `change` edits it (the measured `what` set), checked
+/// to validate first. Returns `out`'s name.
+fn write_robot_copy(
+    robot: &std::path::Path,
+    out: &std::path::Path,
+    what: &str,
+    change: impl FnOnce(&str) -> Result<String, edit::EditError>,
+) -> anyhow::Result<String> {
+    let text =
+        std::fs::read_to_string(robot).with_context(|| format!("reading {}", robot.display()))?;
+    let new = change(&text).with_context(|| format!("{}", robot.display()))?;
+    let name = out.display().to_string();
+    crate::robot::parse_str(&new, &name)
+        .with_context(|| format!("the robot file with the measured {what} does not validate"))?;
+    std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
+    Ok(name)
 }
 
 /// Sends one tick's goals (every joint, radians, clamped into its limits) and reads every joint
@@ -688,15 +701,10 @@ fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Resu
         );
     }
     if let Some(out) = &args.out {
-        let text = std::fs::read_to_string(&args.robot)
-            .with_context(|| format!("reading {}", args.robot.display()))?;
         let rounded = (value * 1000.0).round() / 1000.0;
-        let new = edit::set_table_float(&text, "legs", "support_hip_roll_rad", rounded)
-            .with_context(|| format!("{}", args.robot.display()))?;
-        let name = out.display().to_string();
-        crate::robot::parse_str(&new, &name)
-            .context("the robot file with the measured sag does not validate")?;
-        std::fs::write(out, &new).with_context(|| format!("writing {name}"))?;
+        let name = write_robot_copy(&args.robot, out, "sag", |text| {
+            edit::set_table_float(text, "legs", "support_hip_roll_rad", rounded)
+        })?;
         eprintln!("wrote {name}: [legs] support_hip_roll_rad = {rounded:.3}");
         doc["out"] = serde_json::json!(name);
     }

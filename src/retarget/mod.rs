@@ -25,6 +25,7 @@
 mod features;
 mod output;
 
+pub(crate) use features::planned_legs;
 pub use features::Channels;
 
 use crate::mocap::MotionGraph;
@@ -381,11 +382,7 @@ impl<'a> Retargeter<'a> {
             *o = if d.terms.is_empty() {
                 j.rest_rad
             } else {
-                d.offset
-                    + d.terms
-                        .iter()
-                        .map(|term| term.scale * ch[term.channel.index()])
-                        .sum::<f64>()
+                d.angle(&ch)
             };
         }
     }
@@ -427,11 +424,7 @@ pub fn watched_angles(
         out.clear();
         for &j in &joints {
             let d = &robot.mapping.drives[j];
-            let x = d.offset
-                + d.terms
-                    .iter()
-                    .map(|t| t.scale * ch[t.channel.index()])
-                    .sum::<f64>();
+            let x = d.angle(&ch);
             let x = if x.is_finite() { x } else { 0.0 };
             let jt = &robot.joints[j];
             out.push(soft_clamp(x, jt.min_rad, jt.max_rad, robot.mapping.soft_margin_rad) as f32);

@@ -211,6 +211,19 @@ pub struct Drive {
     pub offset: f64,
 }
 
+impl Drive {
+    /// The joint's angle for the human angles `ch` (indexed by [`Channel::index`]): `offset + Σ
+    /// scale · channel`.
+    pub fn angle(&self, ch: &[f64; Channel::COUNT]) -> f64 {
+        self.offset
+            + self
+                .terms
+                .iter()
+                .map(|t| t.scale * ch[t.channel.index()])
+                .sum::<f64>()
+    }
+}
+
 /// One term of a [`Drive`]: a measured human angle times a scale.
 #[derive(Clone, Copy, Debug, PartialEq)]
 pub struct DriveTerm {

@@ -51,16 +51,7 @@ pub fn set_joints(text: &str, edits: &[JointEdit]) -> Result<String, EditError> 
 /// the comment after an existing value and every other byte of the file kept.
 pub fn set_top_float(text: &str, key: &str, v: f64) -> Result<String, EditError> {
     let mut doc: toml_edit::DocumentMut = text.parse()?;
-    match doc.get_mut(key).and_then(|i| i.as_value_mut()) {
-        Some(old) => {
-            let decor = old.decor().clone();
-            *old = toml_edit::Value::from(v);
-            *old.decor_mut() = decor;
-        }
-        None => {
-            doc.insert(key, toml_edit::value(v));
-        }
-    }
+    set_value(doc.as_table_mut(), key, v);
     Ok(doc.to_string())
 }
 
@@ -72,29 +63,26 @@ pub fn set_table_float(text: &str, table: &str, key: &str, v: f64) -> Result<Str
     let Some(t) = doc.get_mut(table).and_then(|i| i.as_table_mut()) else {
         return Err(EditError::NoTable(table.to_string()));
     };
-    match t.get_mut(key).and_then(|i| i.as_value_mut()) {
-        Some(old) => {
-            let decor = old.decor().clone();
-            *old = toml_edit::Value::from(v);
-            *old.decor_mut() = decor;
-        }
-        None => {
-            t.insert(key, toml_edit::value(v));
-        }
-    }
+    set_value(t, key, v);
     Ok(doc.to_string())
 }
 
 /// Sets `key` to `v`, keeping the comment after an existing value.
 fn set_int(table: &mut toml_edit::Table, key: &str, v: i64) {
+    set_value(table, key, v);
+}
+
+/// Sets `key` to `v` (added when absent), keeping the comment after an existing value.
+fn set_value(table: &mut toml_edit::Table, key: &str, v: impl Into<toml_edit::Value>) {
+    let v = v.into();
     match table.get_mut(key).and_then(|i| i.as_value_mut()) {
         Some(old) => {
             let decor = old.decor().clone();
-            *old = toml_edit::Value::from(v);
+            *old = v;
             *old.decor_mut() = decor;
         }
         None => {
-            table.insert(key, toml_edit::value(v));
+            table.insert(key, toml_edit::Item::Value(v));
         }
     }
 }

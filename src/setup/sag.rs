@@ -95,37 +95,14 @@ pub fn probe_plan(legs: &Legs, dt: f64) -> LegPlan {
     )
 }
 
-/// Where a leg channel sits among a plan's 12 (left then right: hip yaw, hip roll, hip pitch,
-/// knee, ankle pitch, ankle roll).
-fn leg_index(c: Channel) -> Option<usize> {
-    let (side, k) = match c {
-        Channel::HipYaw(s) => (s, 0),
-        Channel::HipRoll(s) => (s, 1),
-        Channel::HipPitch(s) => (s, 2),
-        Channel::Knee(s) => (s, 3),
-        Channel::AnklePitch(s) => (s, 4),
-        Channel::AnkleRoll(s) => (s, 5),
-        _ => return None,
-    };
-    Some(if side == Side::Left { k } else { 6 + k })
-}
-
 /// The robot's joint angles for a plan's leg channels: each joint whose drive follows only leg
 /// channels through it, every other joint at its rest angle.
 pub fn pose(robot: &Robot, legs: &[f64; 12], out: &mut [f64]) {
+    let mut ch = [0.0; Channel::COUNT];
+    crate::retarget::planned_legs(legs, &mut ch);
     for ((o, j), d) in out.iter_mut().zip(&robot.joints).zip(&robot.mapping.drives) {
-        let idx: Option<Vec<usize>> = d.terms.iter().map(|t| leg_index(t.channel)).collect();
-        *o = match idx {
-            Some(idx) if !idx.is_empty() => {
-                d.offset
-                    + d.terms
-                        .iter()
-                        .zip(idx)
-                        .map(|(t, k)| t.scale * legs[k])
-                        .sum::<f64>()
-            }
-            _ => j.rest_rad,
-        };
+        let of_legs = !d.terms.is_empty() && d.terms.iter().all(|t| t.channel.is_leg());
+        *o = if of_legs { d.angle(&ch) } else { j.rest_rad };
     }
 }
 
@@ -178,16 +155,6 @@ impl RollJoints {
     }
 }
 
-fn median(v: &mut [f64]) -> f64 {
-    v.sort_by(f64::total_cmp);
-    let n = v.len();
-    if n % 2 == 1 {
-        v[n / 2]
-    } else {
-        0.5 * (v[n / 2 - 1] + v[n / 2])
-    }
-}
-
 /// The stance leg's give from the probe: `read` holds, per sample, the plan time it was read at
 /// and the roll channels read back (`[leg][hip, ankle]`, as [`RollJoints::channels`] gives them).
 /// A sample counts for a leg when in the plan that leg's foot is down and the other's is up by
@@ -235,10 +202,12 @@ pub fn stance_give(
             });
         }
     }
+    // Both legs hold at least MIN_SAMPLES, so neither median is empty.
+    let median = |v: Vec<f64>| crate::beats::eval::median(v).unwrap_or(0.0);
     Ok(Give {
         samples: [hip[0].len(), hip[1].len()],
-        hip_rad: [median(&mut hip[0]), median(&mut hip[1])],
-        ankle_rad: [median(&mut ankle[0]), median(&mut ankle[1])],
+        hip_rad: hip.map(median),
+        ankle_rad: ankle.map(median),
     })
 }
 

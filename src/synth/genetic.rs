@@ -426,22 +426,24 @@ fn search(
 /// The first `k` (at least 1) distinct plans of `plans`: two are the same when they place the same
 /// figures at the same times.
 fn distinct(plans: impl Iterator<Item = Vec<Placement>>, k: usize) -> Vec<Vec<Placement>> {
-    let same = |a: &[Placement], b: &[Placement]| {
-        a.len() == b.len()
-            && a.iter()
-                .zip(b)
-                .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
-    };
     let mut out: Vec<Vec<Placement>> = Vec::new();
     for p in plans {
         if out.len() >= k.max(1) {
             break;
         }
-        if !out.iter().any(|o| same(o, &p)) {
+        if !out.iter().any(|o| same_plan(o, &p)) {
             out.push(p);
         }
     }
     out
+}
+
+/// Whether two plans place the same figures at the same times.
+fn same_plan(a: &[Placement], b: &[Placement]) -> bool {
+    a.len() == b.len()
+        && a.iter()
+            .zip(b)
+            .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
 }
 
 impl<'c, 'a> World<'c, 'a> {
@@ -579,18 +581,12 @@ pub(crate) fn run_judged(
     // A stable sort: equal judgements keep the earlier plan first.
     pop.sort_by(by_fitness);
     let size = pop.len();
-    let same = |a: &[Placement], b: &[Placement]| {
-        a.len() == b.len()
-            && a.iter()
-                .zip(b)
-                .all(|(x, y)| x.figure == y.figure && (x.t0 - y.t0).abs() < 1e-9)
-    };
     for _ in 0..ga.rerank_generations {
         let seeds: Vec<u64> = (0..ga.rerank_children).map(|_| rng.gen()).collect();
         let children: Vec<Individual> = seeds
             .par_iter()
             .map(|&s| world.breed(&pop, s))
-            .filter(|ps| !pop.iter().any(|i| same(&i.placements, ps)))
+            .filter(|ps| !pop.iter().any(|i| same_plan(&i.placements, ps)))
             .map(judged)
             .collect();
         pop.extend(children);

@@ -517,6 +517,14 @@ mod tests {
         o
     }
 
+    /// Ten figures of 2 s, each with moves at 0.5, 1 and 1.5 s, any of which may follow any.
+    fn interchangeable() -> MotionGraph {
+        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
+        let edges: Vec<(usize, usize)> =
+            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
+        graph(&figs, &edges)
+    }
+
     /// Figure 0 has moves every 0.5 s, figure 1 none; both may follow either.
     fn two_figures() -> MotionGraph {
         graph(
@@ -589,10 +597,7 @@ mod tests {
         // greedy keeps taking the first (ties go to the smoothest transition, then the lowest
         // index); the probabilistic greedy and the genetic algorithm spread over the others at no
         // cost in beats.
-        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
-        let edges: Vec<(usize, usize)> =
-            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
-        let g = graph(&figs, &edges);
+        let g = interchangeable();
         let track = steady(0.5, 40.0, 0.5);
         let opts = small_ga();
         let m: Vec<PlanMetrics> = Algorithm::ALL
@@ -639,10 +644,7 @@ mod tests {
     fn islands_hand_back_the_best_plans_of_separate_searches() {
         // Ten interchangeable figures: four islands hand back four plans, each the best of a
         // separate search.
-        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
-        let edges: Vec<(usize, usize)> =
-            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
-        let g = graph(&figs, &edges);
+        let g = interchangeable();
         let track = steady(0.5, 40.0, 0.5);
         let ts = track.times();
         let mut one = SynthOptions::default();
@@ -685,10 +687,7 @@ mod tests {
     fn judged_children_find_what_the_judge_likes_without_losing_a_beat() {
         // Ten interchangeable figures; the judge likes figure 7, which the search has no reason to
         // prefer.
-        let figs: Vec<(f64, &[f64])> = (0..10).map(|_| (2.0, &[0.5, 1.0, 1.5][..])).collect();
-        let edges: Vec<(usize, usize)> =
-            (0..10).flat_map(|a| (0..10).map(move |b| (a, b))).collect();
-        let g = graph(&figs, &edges);
+        let g = interchangeable();
         let track = steady(0.5, 40.0, 0.5);
         let judge = |p: &Choreography| {
             p.segments.iter().filter(|s| s.figure == 7).count() as f64 / p.segments.len() as f64
