@@ -633,6 +633,7 @@ fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Resu
     let dt = 1.0 / robot.tick_hz.max(1.0);
     let plan = sagm::probe_plan(legs, dt);
     const RAMP_S: f64 = 2.0;
+    // The ramp to the stance takes longer where a joint starts far from it (below).
     let total_s = RAMP_S + plan.channels.len() as f64 * dt;
     if !args.yes
         && !confirm(&format!(
@@ -644,7 +645,12 @@ fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Resu
     let start = hold_where_they_are(robot, buses)?;
     let mut first = vec![0.0; n];
     sagm::pose(robot, &plan.channels[0], &mut first);
-    let ramp_ticks = (RAMP_S / dt).ceil() as usize;
+    // To the stance in RAMP_S, or longer where a joint would pass a quarter of its speed limit.
+    let ramp_s = (0..n)
+        .map(|j| (first[j] - start[j]).abs() / (0.25 * robot.joints[j].max_speed_rad_s))
+        .filter(|s| s.is_finite())
+        .fold(RAMP_S, f64::max);
+    let ramp_ticks = (ramp_s / dt).ceil() as usize;
     let t0 = Instant::now();
     let wait = |k: usize| {
         if !args.lockstep {
@@ -667,9 +673,15 @@ fn sag(robot: &Robot, buses: &mut [bus::SerialBus], args: &Args) -> anyhow::Resu
         errors += send_and_read(robot, buses, &goal)?.1;
     }
     let mut read = Vec::with_capacity(plan.channels.len());
+    let mut target = vec![0.0; n];
     for (k, legs_now) in plan.channels.iter().enumerate() {
         wait(ramp_ticks + k);
-        sagm::pose(robot, legs_now, &mut goal);
+        sagm::pose(robot, legs_now, &mut target);
+        // No goal moves faster than its joint's speed limit.
+        for j in 0..n {
+            let step = robot.joints[j].max_speed_rad_s * dt;
+            goal[j] += (target[j] - goal[j]).clamp(-step, step);
+        }
         let (angles, e) = send_and_read(robot, buses, &goal)?;
         errors += e;
         // Read a tick after the goal was sent, in the plan's time.
